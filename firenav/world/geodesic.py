@@ -1,0 +1,107 @@
+"""Geodesic distance fields over the walkable graph (numba BFS).
+
+The position graph ignores heading: nodes are walkable cells; edges are 4-neighbour steps, stairs links
+(STAIRS_UP at (k, r, c) <-> STAIRS_DOWN at (k + 1, r, c)) and furniture jumps (a walkable cell, one furniture
+cell, a walkable cell in a straight line). Every edge is symmetric and costs one move, so one BFS from the
+targets gives every cell's distance to them. Unreachable cells get `UNREACHABLE`.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from firenav.world.cells import WALKABLE, CellKind
+
+UNREACHABLE = np.int32(2**30)
+
+_DR = np.array([-1, 0, 1, 0], dtype=np.int64)  # headings N, E, S, W
+_DC = np.array([0, 1, 0, -1], dtype=np.int64)
+
+_WALK = WALKABLE.astype(np.bool_)
+_UP = np.uint8(CellKind.STAIRS_UP)
+_DOWN = np.uint8(CellKind.STAIRS_DOWN)
+_FURN = np.uint8(CellKind.FURNITURE)
+
+
+@nb.njit(cache=True, nogil=True)
+def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.ndarray, out: np.ndarray) -> None:
+    nf, nh, nw = kind.shape
+    out[:] = UNREACHABLE
+    n = nf * nh * nw
+    queue = np.empty(n, dtype=np.int64)
+    head = 0
+    tail = 0
+    for i in range(sources.shape[0]):
+        f, r, c = sources[i, 0], sources[i, 1], sources[i, 2]
+        if walk[kind[f, r, c]] and not blocked[f, r, c] and out[f, r, c] == UNREACHABLE:
+            out[f, r, c] = 0
+            queue[tail] = (f * nh + r) * nw + c
+            tail += 1
+    while head < tail:
+        idx = queue[head]
+        head += 1
+        f = idx // (nh * nw)
+        r = (idx // nw) % nh
+        c = idx % nw
+        d = out[f, r, c] + 1
+        for h in range(4):
+            r1 = r + _DR[h]
+            c1 = c + _DC[h]
+            if r1 < 0 or r1 >= nh or c1 < 0 or c1 >= nw:
+                continue
+            k1 = kind[f, r1, c1]
+            if walk[k1]:
+                if not blocked[f, r1, c1] and out[f, r1, c1] == UNREACHABLE:
+                    out[f, r1, c1] = d
+                    queue[tail] = (f * nh + r1) * nw + c1
+                    tail += 1
+            elif k1 == _FURN and not blocked[f, r1, c1]:
+                r2 = r1 + _DR[h]
+                c2 = c1 + _DC[h]
+                if 0 <= r2 < nh and 0 <= c2 < nw and walk[kind[f, r2, c2]]:
+                    if not blocked[f, r2, c2] and out[f, r2, c2] == UNREACHABLE:
+                        out[f, r2, c2] = d
+                        queue[tail] = (f * nh + r2) * nw + c2
+                        tail += 1
+        k = kind[f, r, c]
+        f2 = -1
+        if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
+            f2 = f + 1
+        elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
+            f2 = f - 1
+        if f2 >= 0 and not blocked[f2, r, c] and out[f2, r, c] == UNREACHABLE:
+            out[f2, r, c] = d
+            queue[tail] = (f2 * nh + r) * nw + c
+            tail += 1
+
+
+def distance_field(kind: np.ndarray, sources: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
+    """int32 [F, H, W]: moves from each cell to the nearest of `sources` ([N, 3] floor, row, col).
+
+    `blocked` (bool [F, H, W], optional) removes cells from the graph, e.g. burning ones.
+    """
+    kind = np.ascontiguousarray(kind, dtype=np.uint8)
+    src = np.ascontiguousarray(np.asarray(sources, dtype=np.int64).reshape(-1, 3))
+    if blocked is None:
+        blocked = np.zeros(kind.shape, dtype=np.bool_)
+    out = np.empty(kind.shape, dtype=np.int32)
+    _bfs(kind, np.ascontiguousarray(blocked, dtype=np.bool_), src, _WALK, out)
+    return out
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def _bfs_batch(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.ndarray, out: np.ndarray) -> None:
+    for b in nb.prange(kind.shape[0]):
+        _bfs(kind[b], blocked[b], sources[b : b + 1], walk, out[b])
+
+
+def distance_field_batch(kind: np.ndarray, sources: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
+    """int32 [B, F, H, W]: per env b, moves to its single source cell sources[b] = (floor, row, col)."""
+    kind = np.ascontiguousarray(kind, dtype=np.uint8)
+    src = np.ascontiguousarray(np.asarray(sources, dtype=np.int64).reshape(-1, 3))
+    if blocked is None:
+        blocked = np.zeros(kind.shape, dtype=np.bool_)
+    out = np.empty(kind.shape, dtype=np.int32)
+    _bfs_batch(kind, np.ascontiguousarray(blocked, dtype=np.bool_), src, _WALK, out)
+    return out
