@@ -2,6 +2,32 @@
 
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
+from firenav.world.plan_format import PlanError, load_plan, parse_plan
 
 __version__ = "0.1.0"
-__all__ = ["Building", "CellKind", "__version__"]
+
+
+def make_vec(env_id: str, num_envs: int, **kwargs):
+    """The native batched vector env for a registered firenav id (kwargs as for the single env)."""
+    from firenav.env import make_vec as _make_vec
+
+    return _make_vec(env_id, num_envs, **kwargs)
+
+
+def __getattr__(name: str):
+    if name == "SEMANTIC_CLASSES":
+        from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
+
+        return SEMANTIC_CLASSES
+    raise AttributeError(f"module 'firenav' has no attribute {name!r}")
+
+
+def _register() -> None:
+    from firenav.env import register_envs
+
+    register_envs()
+
+
+_register()
+
+__all__ = ["Building", "CellKind", "PlanError", "SEMANTIC_CLASSES", "__version__", "load_plan", "make_vec", "parse_plan"]

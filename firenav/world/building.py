@@ -40,13 +40,13 @@ class Building:
     header: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        kind = np.ascontiguousarray(self.kind, dtype=np.uint8)
+        kind = np.array(self.kind, dtype=np.uint8, copy=True, order="C")  # own copy: we freeze it
         if kind.ndim != 3:
             raise ValueError(f"Building.kind must be [floors, height, width], got shape {kind.shape}")
         kind.setflags(write=False)
         object.__setattr__(self, "kind", kind)
         for attr in ("targets", "starts"):
-            arr = np.asarray(getattr(self, attr), dtype=np.int32).reshape(-1, 3)
+            arr = np.array(getattr(self, attr), dtype=np.int32, copy=True).reshape(-1, 3)
             arr = arr[np.lexsort((arr[:, 2], arr[:, 1], arr[:, 0]))] if len(arr) else arr
             arr = np.ascontiguousarray(arr)
             arr.setflags(write=False)

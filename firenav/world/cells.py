@@ -66,13 +66,14 @@ OPEN_TO_GAS[CellKind.FURNITURE] = True
 FLOOR_AREA = OPEN_TO_GAS.copy()
 
 #: Fuel energy per cell of 1 m^2, MJ. Dwelling fire load averages 780 MJ/m^2 of floor (EN 1991-1-2 Annex E),
-#: concentrated in furnishings; bare floor/lining carries a small share, so furniture dominates.
+#: concentrated in furnishings; floor cells carry linings, carpet and small contents (burning about 12 min at
+#: 250 kW/m^2), furniture cells the heavy items.
 FUEL_MJ_PER_M2 = np.zeros(NUM_KINDS, dtype=np.float32)
-FUEL_MJ_PER_M2[CellKind.FLOOR] = 60.0
+FUEL_MJ_PER_M2[CellKind.FLOOR] = 180.0
 FUEL_MJ_PER_M2[CellKind.DOOR] = 90.0  # wooden door leaf and frame
-FUEL_MJ_PER_M2[CellKind.FURNITURE] = 780.0  # upholstered seating / beds (Bwalya et al. 2015: MW-scale items)
-FUEL_MJ_PER_M2[CellKind.STAIRS_UP] = 60.0
-FUEL_MJ_PER_M2[CellKind.STAIRS_DOWN] = 60.0
+FUEL_MJ_PER_M2[CellKind.FURNITURE] = 900.0  # upholstered seating / beds (Bwalya et al. 2015: MW-scale items)
+FUEL_MJ_PER_M2[CellKind.STAIRS_UP] = 120.0
+FUEL_MJ_PER_M2[CellKind.STAIRS_DOWN] = 120.0
 FUEL_MJ_PER_M2[CellKind.EXIT] = 20.0
 
 #: Smoke leaves through these (extinction coefficient relaxes to 0 quickly).

@@ -105,3 +105,50 @@ def distance_field_batch(kind: np.ndarray, sources: np.ndarray, blocked: np.ndar
     out = np.empty(kind.shape, dtype=np.int32)
     _bfs_batch(kind, np.ascontiguousarray(blocked, dtype=np.bool_), src, _WALK, out)
     return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _descend(kind: np.ndarray, dist: np.ndarray, start: np.ndarray, walk: np.ndarray) -> np.ndarray:
+    nf, nh, nw = kind.shape
+    f, r, c = start[0], start[1], start[2]
+    d = dist[f, r, c]
+    out = np.empty((d + 1, 3), dtype=np.int64)
+    out[0, 0], out[0, 1], out[0, 2] = f, r, c
+    for i in range(1, d + 1):
+        found = False
+        for h in range(4):  # deterministic order: N, E, S, W; step, then jump
+            r1 = r + _DR[h]
+            c1 = c + _DC[h]
+            if r1 < 0 or r1 >= nh or c1 < 0 or c1 >= nw:
+                continue
+            if walk[kind[f, r1, c1]] and dist[f, r1, c1] == d - 1:
+                r, c = r1, c1
+                found = True
+                break
+            if kind[f, r1, c1] == _FURN:
+                r2 = r1 + _DR[h]
+                c2 = c1 + _DC[h]
+                if 0 <= r2 < nh and 0 <= c2 < nw and walk[kind[f, r2, c2]] and dist[f, r2, c2] == d - 1:
+                    r, c = r2, c2
+                    found = True
+                    break
+        if not found:
+            k = kind[f, r, c]
+            if k == _UP and f + 1 < nf and dist[f + 1, r, c] == d - 1:
+                f = f + 1
+            elif k == _DOWN and f >= 1 and dist[f - 1, r, c] == d - 1:
+                f = f - 1
+        d -= 1
+        out[i, 0], out[i, 1], out[i, 2] = f, r, c
+    return out
+
+
+def shortest_cell_path(
+    kind: np.ndarray, start: np.ndarray, target: np.ndarray, blocked: np.ndarray | None = None
+) -> np.ndarray | None:
+    """int64 [L, 3] cells from start to target along a shortest move sequence, or None if unreachable."""
+    dist = distance_field(kind, np.asarray(target).reshape(1, 3), blocked)
+    s = np.asarray(start, dtype=np.int64).reshape(3)
+    if dist[s[0], s[1], s[2]] >= UNREACHABLE:
+        return None
+    return _descend(np.ascontiguousarray(kind, dtype=np.uint8), dist, s, _WALK)

@@ -1,0 +1,225 @@
+"""Batched simulator state and its step: the functional core under the Gymnasium shells.
+
+`BatchCore` owns batch-first arrays for B envs (static building arrays, fire state, agent state) and advances
+all of them with one numba call (`env.kernels.step_batch`). A single env is the B = 1 case.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from firenav.env import kernels as AK
+from firenav.env.config import EnvConfig
+from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireScenario, init_fire
+from firenav.world.building import Building
+from firenav.world.geodesic import UNREACHABLE, distance_field
+
+
+def resolve_building(plan: object, generator: dict | None = None) -> Building:
+    """A Building from a plan argument: a Building, 'paper' / 'tiny', a path, or None (procedural)."""
+    if isinstance(plan, Building):
+        return plan
+    if plan is None:
+        from firenav.world.generator import generate_building
+
+        return generate_building(**(generator or {}))
+    if isinstance(plan, (str, bytes)) or hasattr(plan, "__fspath__"):
+        from firenav.world.builtin import resolve_scenario
+
+        return resolve_scenario(str(plan))
+    raise TypeError(f"plan must be a Building, a built-in name, a path or None, got {type(plan).__name__}")
+
+
+@dataclass
+class Episode:
+    """What was drawn at reset for one env."""
+
+    spec: EpisodeSpec
+    building: Building
+
+
+class BatchCore:
+    """State arrays of `num_envs` envs and their reset / step."""
+
+    def __init__(self, config: EnvConfig, num_envs: int, building: Building | None = None) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        self.config = config
+        self.num_envs = B = int(num_envs)
+        self.building = building if building is not None else resolve_building(config.plan, config.generator)
+        if len(self.building.targets) == 0:
+            raise ValueError(f"plan {self.building.name!r} has no target cells ('T'): the env needs at least one")
+        if len(self.building.starts) == 0:
+            raise ValueError(f"plan {self.building.name!r} has no start cells ('A'): the env needs at least one")
+        self.buildings: list[Building] = [self.building] * B
+        F, H, W = self.building.shape
+        self.shape = (F, H, W)
+        self.cell_m = float(self.building.cell_m)
+        self.fire_params = config.fire_params
+        self._fire_p = config.fire_params.as_array()
+        self._rp = config.reward_array()
+        self.k_fire = int(config.fire_steps_per_agent_step)
+        self.step_seconds = self.k_fire * config.fire_params.dt_s
+        shp = (B, F, H, W)
+        self.kind = np.empty(shp, np.uint8)
+        self.kind[:] = self.building.kind
+        self.dist = np.zeros(shp, np.int32)
+        self.fuel = np.zeros(shp, np.float32)
+        self.burn = np.zeros(shp, np.uint8)
+        self.temp = np.full(shp, config.fire_params.ambient_c, np.float32)
+        self.smoke = np.zeros(shp, np.float32)
+        self._sb = np.zeros(shp, np.uint8)
+        self._st = np.zeros(shp, np.float32)
+        self._ss = np.zeros(shp, np.float32)
+        self.trail = np.zeros(shp, np.bool_)
+        self.keys = np.zeros(B, np.uint64)
+        self.fire_t = np.zeros(B, np.int64)
+        self.coverage = np.zeros(B, np.float64)
+        self.flareups = np.full((B, MAX_FLAREUPS, 5), -1, np.int64)
+        self.n_flareups = np.zeros(B, np.int64)
+        self.pos = np.zeros((B, 3), np.int64)
+        self.start = np.zeros((B, 3), np.int64)
+        self.heading = np.zeros(B, np.int64)
+        self.target = np.zeros((B, 3), np.int64)
+        self.t = np.zeros(B, np.int64)
+        self.heat_dose = np.zeros(B, np.float64)
+        self.outcome = np.zeros(B, np.int8)
+        self.reward = np.zeros(B, np.float64)
+        self.stats = np.zeros((B, 3), np.int64)
+        self.fire_dist = np.zeros(B, np.float64)
+        self.coverage_now = np.zeros(B, np.float64)
+        self.episode_seed = np.zeros(B, np.int64)
+        self.scenario = FireScenario(
+            coverage=config.coverage_range[0],
+            initial_fraction=config.initial_fire_fraction,
+            ignitions=config.ignitions,
+            flareups=config.flareups,
+            flareup_on_route=config.flareup_on_route,
+            flareup_window=tuple(config.flareup_window),
+            fire_steps_per_agent_step=self.k_fire,
+            params=config.fire_params,
+        )
+        self._dose_min_per_step = self.step_seconds / 60.0
+        self._all = np.ones(B, np.bool_)
+
+    # --- reset ---------------------------------------------------------------------------------------
+    def draw_spec(self, b: int, rng: np.random.Generator, options: dict | None = None) -> EpisodeSpec:
+        """Pick start, target, heading, fire seed and coverage for env b (options override each)."""
+        options = dict(options or {})
+        unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: start, target, heading, fire_seed, coverage, building")
+        if "building" in options:
+            bld = options["building"]
+            if not isinstance(bld, Building) or bld.shape != self.shape:
+                raise ValueError(f"reset option 'building' must be a Building of shape {self.shape}")
+            self.buildings[b] = bld
+        elif self.config.regenerate_each_episode:
+            from firenav.world.generator import generate_building
+
+            gen = dict(self.config.generator)
+            gen["seed"] = int(rng.integers(2**31))
+            self.buildings[b] = generate_building(**gen)
+        bld = self.buildings[b]
+        lo, hi = self.config.coverage_range
+        coverage = float(options.get("coverage", lo if lo == hi else rng.uniform(lo, hi)))
+        if not 0.0 <= coverage <= 1.0:
+            raise ValueError(f"reset option coverage must be in [0, 1], got {coverage!r}")
+        target = options.get("target")
+        start = options.get("start")
+        if target is not None:
+            target = _cell(bld, target, "target")
+        if start is not None:
+            start = _cell(bld, start, "start")
+        dist = None
+        for _ in range(64):
+            tg = target if target is not None else tuple(int(x) for x in bld.targets[rng.integers(len(bld.targets))])
+            dist = distance_field(bld.kind, np.array([tg]))
+            if start is not None:
+                st = start
+            else:
+                ok = dist[bld.starts[:, 0], bld.starts[:, 1], bld.starts[:, 2]] < UNREACHABLE
+                ok &= ~np.all(bld.starts == np.array(tg), axis=1)
+                if not ok.any():
+                    if target is not None:
+                        raise ValueError(f"target {tg} is not reachable from any start cell of {bld.name!r}")
+                    continue
+                cand = bld.starts[ok]
+                st = tuple(int(x) for x in cand[rng.integers(len(cand))])
+            if dist[st] < UNREACHABLE:
+                break
+            if start is not None and target is not None:
+                raise ValueError(f"target {tg} is not reachable from start {st} in {bld.name!r}")
+        else:
+            raise ValueError(f"could not find a reachable start/target pair in {bld.name!r}")
+        heading = int(options.get("heading", rng.integers(4)))
+        if heading not in (0, 1, 2, 3):
+            raise ValueError(f"reset option heading must be 0 (N), 1 (E), 2 (S) or 3 (W), got {heading!r}")
+        seed = int(options.get("fire_seed", rng.integers(2**62)))
+        self._last_dist = dist
+        return EpisodeSpec(start=tuple(st), target=tuple(tg), heading=heading, seed=seed, coverage=coverage)
+
+    def reset_env(self, b: int, spec: EpisodeSpec) -> None:
+        """Lay out env b for the episode `spec` (fire developed to its starting state)."""
+        bld = self.buildings[b]
+        self.kind[b] = bld.kind
+        dist = self._last_dist if getattr(self, "_last_dist", None) is not None else distance_field(bld.kind, np.array([spec.target]))
+        self._last_dist = None
+        self.dist[b] = dist
+        init = init_fire(bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage))
+        self.fuel[b], self.burn[b], self.temp[b], self.smoke[b] = init.fuel, init.burn, init.temp, init.smoke
+        self.keys[b] = init.key
+        self.fire_t[b] = init.t0
+        self.flareups[b] = init.flareups
+        self.n_flareups[b] = init.n_flareups
+        self.coverage[b] = spec.coverage
+        self.pos[b] = spec.start
+        self.start[b] = spec.start
+        self.target[b] = spec.target
+        self.heading[b] = spec.heading
+        self.t[b] = 0
+        self.heat_dose[b] = 0.0
+        self.outcome[b] = AK.RUNNING
+        self.reward[b] = 0.0
+        self.stats[b] = 0
+        self.trail[b] = False
+        self.trail[b, spec.start[0], spec.start[1], spec.start[2]] = True
+        self.episode_seed[b] = spec.seed
+        self.fire_dist[b] = AK.nearest_fire_cells(self.burn[b], spec.start[0], spec.start[1], spec.start[2], AK.FIRE_DISTANCE_CAP_CELLS)
+        from firenav.fire.kernels import burning_fraction
+
+        self.coverage_now[b] = burning_fraction(self.kind[b], self.burn[b])
+        if self.burn[b, spec.start[0], spec.start[1], spec.start[2]] == 1:
+            self.outcome[b] = AK.BURNT  # cannot happen with the ignition margin, kept as a guard
+
+    # --- step ----------------------------------------------------------------------------------------
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
+        """One agent step for every env with active[b] (all by default); results land in the state arrays."""
+        kernel = AK.step_batch if self.num_envs >= 4 else AK.step_serial
+        kernel(
+            actions, self._all if active is None else active, self.kind, self.dist, self.fuel, self.burn, self.temp,
+            self.smoke, self._sb, self._st, self._ss, self.keys, self.fire_t, self.coverage, self.flareups,
+            self.n_flareups, self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome, self.reward,
+            self.stats, self.fire_dist, self.coverage_now, self.trail, self.k_fire, int(self.config.max_steps),
+            self.cell_m**2, self._fire_p, self._rp, self._dose_min_per_step,
+        )
+
+    # --- views ----------------------------------------------------------------------------------------
+    def distance_to_target(self) -> np.ndarray:
+        """int64 [B]: geodesic moves from each agent to its target, ignoring fire (-1 if unreachable)."""
+        b = np.arange(self.num_envs)
+        d = self.dist[b, self.pos[:, 0], self.pos[:, 1], self.pos[:, 2]].astype(np.int64)
+        d[d >= UNREACHABLE] = -1
+        return d
+
+
+def _cell(bld: Building, value: object, what: str) -> tuple[int, int, int]:
+    try:
+        f, r, c = (int(x) for x in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise ValueError(f"reset option {what} must be (floor, row, col), got {value!r}") from None
+    if not bld.is_walkable(f, r, c):
+        raise ValueError(f"reset option {what}={(f, r, c)} is not a walkable cell of {bld.name!r}")
+    return f, r, c

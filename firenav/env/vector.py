@@ -1,0 +1,153 @@
+"""The native batched vector env: all envs advance in one numba call over batch-first arrays."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from firenav.env import kernels as AK
+from firenav.env.config import EnvConfig
+from firenav.env.core import BatchCore
+from firenav.env.fire_env import observation_space
+from firenav.sensors import make_sensor
+
+
+class FireVectorEnv(VectorEnv):
+    """`num_envs` FireEnvs stepped together (same kwargs as FireEnv, plus autoreset_mode).
+
+    Env i seeded with `seed + i` behaves exactly like `FireEnv().reset(seed=seed + i)` followed by the same
+    actions. Autoreset follows Gymnasium: NEXT_STEP (default: the step after an episode ends resets that env,
+    ignoring its action, with reward 0) or SAME_STEP (the env resets inside the step that ended it; the final
+    observation and info are under info["final_obs"] / info["final_info"], masked by info["_final_obs"]).
+    Info values are arrays over envs.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any) -> None:
+        self.config = EnvConfig.from_kwargs(**kwargs)
+        if self.config.render_mode == "human":
+            raise ValueError("render_mode='human' is not supported by the vector env; use 'rgb_array'")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        if self.autoreset_mode == AutoresetMode.DISABLED:
+            raise ValueError("autoreset_mode DISABLED is not supported; use NEXT_STEP or SAME_STEP")
+        self.metadata = dict(self.metadata, autoreset_mode=self.autoreset_mode)
+        self.render_mode = self.config.render_mode
+        self.num_envs = int(num_envs)
+        self.core = BatchCore(self.config, self.num_envs)
+        self.building = self.core.building
+        self.sensors = [make_sensor(name, self.config, self.building) for name in self.config.sensors]
+        self.single_observation_space = observation_space(self.sensors)
+        self.single_action_space = spaces.Discrete(5)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
+        self._needs_reset = np.zeros(self.num_envs, np.bool_)
+        self._was_reset = False
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
+        if seed is not None:
+            seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else [int(seed) + i for i in range(self.num_envs)]
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset(seed=...) needs {self.num_envs} seeds, got {len(seeds)}")
+            self._rngs = [seeding.np_random(None if s is None else int(s))[0] for s in seeds]
+        opts = options if isinstance(options, (list, tuple)) else [options] * self.num_envs
+        if len(opts) != self.num_envs:
+            raise ValueError(f"reset(options=[...]) needs {self.num_envs} dicts, got {len(opts)}")
+        ids = np.arange(self.num_envs)
+        for b in ids:
+            self._reset_one(int(b), opts[b])
+        for s in self.sensors:
+            s.on_reset(self.core, ids)
+        self._needs_reset[:] = False
+        self._was_reset = True
+        return self._obs(), self._info()
+
+    def _reset_one(self, b: int, options: dict | None = None) -> None:
+        spec = self.core.draw_spec(b, self._rngs[b], options)
+        self.core.reset_env(b, spec)
+
+    def step(self, actions):
+        if not self._was_reset:
+            raise RuntimeError("FireVectorEnv.step() called before reset()")
+        acts = np.asarray(actions)
+        if acts.shape != (self.num_envs,) or not np.issubdtype(acts.dtype, np.integer):
+            raise ValueError(f"actions must be an int array of shape ({self.num_envs},), got {acts.dtype} {acts.shape}")
+        if acts.min() < 0 or acts.max() > 4:
+            bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
+            raise ValueError(f"actions[{bad}] = {int(acts[bad])} is outside 0..4 (forward, back, turn_left, turn_right, jump)")
+        acts = acts.astype(np.int64, copy=False)
+        core = self.core
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            reset_ids = np.flatnonzero(self._needs_reset)
+            for b in reset_ids:
+                self._reset_one(int(b))
+            if reset_ids.size:
+                for s in self.sensors:
+                    s.on_reset(core, reset_ids)
+            active = ~self._needs_reset
+            core.step(acts, active)
+            res = core.outcome
+            terminated = ((res == AK.SUCCESS) | (res == AK.BURNT) | (res == AK.INCAPACITATED)) & active
+            truncated = (res == AK.TIMEOUT) & active
+            reward = np.where(active, core.reward, 0.0)
+            self._needs_reset = terminated | truncated
+            return self._obs(), reward, terminated, truncated, self._info()
+        # SAME_STEP
+        core.step(acts)
+        res = core.outcome
+        terminated = (res == AK.SUCCESS) | (res == AK.BURNT) | (res == AK.INCAPACITATED)
+        truncated = res == AK.TIMEOUT
+        reward = core.reward.copy()
+        done = np.flatnonzero(terminated | truncated)
+        if done.size == 0:
+            return self._obs(), reward, terminated, truncated, self._info()
+        final_obs = self._obs()
+        final_info = self._info()
+        for b in done:
+            self._reset_one(int(b))
+        for s in self.sensors:
+            s.on_reset(core, done)
+        info = self._info()
+        mask = np.zeros(self.num_envs, np.bool_)
+        mask[done] = True
+        info["final_obs"] = final_obs
+        info["final_info"] = final_info
+        info["_final_obs"] = mask
+        info["_final_info"] = mask
+        return self._obs(), reward, terminated, truncated, info
+
+    def render(self):
+        from firenav.env.render import render_frame
+
+        if self.render_mode != "rgb_array":
+            return None
+        return render_frame(self.core, 0, self.config, self.sensors)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {s.name: s.observe(self.core) for s in self.sensors}
+
+    def _info(self) -> dict[str, np.ndarray]:
+        c = self.core
+        return {
+            "outcome": np.array([AK.OUTCOME_NAMES[int(o)] for o in c.outcome], dtype=object),
+            "outcome_code": c.outcome.copy(),
+            "fire_coverage": c.coverage_now.copy(),
+            "heat_dose": c.heat_dose.copy(),
+            "distance_to_target": c.distance_to_target(),
+            "position": c.pos.copy(),
+            "heading": c.heading.copy(),
+            "target": c.target.copy(),
+            "start": c.start.copy(),
+            "steps": c.t.copy(),
+            "moves": c.stats[:, AK.S_MOVES].copy(),
+            "bumps": c.stats[:, AK.S_BUMPS].copy(),
+            "fire_distance": c.fire_dist * c.cell_m,
+            "episode_seed": c.episode_seed.copy(),
+            "requested_coverage": c.coverage.copy(),
+        }

@@ -1,0 +1,5 @@
+"""Observation sensors. Each name in an env's `sensors` argument is one entry of the observation Dict."""
+
+from firenav.sensors.base import Sensor, available_sensors, make_sensor, register_sensor
+
+__all__ = ["Sensor", "available_sensors", "make_sensor", "register_sensor"]

@@ -1,0 +1,72 @@
+"""The sensor interface and registry: each observation entry is a `Sensor` that reads the batched core."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+from gymnasium import spaces
+
+if TYPE_CHECKING:
+    from firenav.env.config import EnvConfig
+    from firenav.env.core import BatchCore
+    from firenav.world.building import Building
+
+
+class Sensor:
+    """One entry of the observation Dict. Pure: `observe` reads the core's arrays and mutates nothing.
+
+    Subclasses set `name`, build themselves from the env config and building, give the space of one env's
+    observation, and return the batched observation [B, ...] for all envs of a core.
+    """
+
+    name: str = ""
+
+    def __init__(self, config: "EnvConfig", building: "Building") -> None:
+        self.config = config
+        self.building = building
+
+    def space(self) -> spaces.Space:
+        raise NotImplementedError
+
+    def observe(self, core: "BatchCore") -> np.ndarray:
+        raise NotImplementedError
+
+    def on_reset(self, core: "BatchCore", env_ids: np.ndarray) -> None:
+        """Called after envs `env_ids` were reset (stateful sensors such as gain control reset here)."""
+
+
+_REGISTRY: dict[str, Callable[..., Sensor]] = {}
+
+
+def register_sensor(name: str) -> Callable[[type[Sensor]], type[Sensor]]:
+    def deco(cls: type[Sensor]) -> type[Sensor]:
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def available_sensors() -> list[str]:
+    _load_builtin()
+    return sorted(_REGISTRY)
+
+
+def make_sensor(name: str, config: "EnvConfig", building: "Building") -> Sensor:
+    _load_builtin()
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown sensor {name!r}; available: {', '.join(sorted(_REGISTRY))}")
+    return _REGISTRY[name](config, building)
+
+
+def _load_builtin() -> None:
+    # import for registration side effects; camera sensors live in their own modules
+    import firenav.sensors.goal  # noqa: F401
+    import firenav.sensors.local_map  # noqa: F401
+
+    try:
+        import firenav.sensors.cameras  # noqa: F401
+    except ImportError as exc:  # cameras arrive with a later module
+        if exc.name != "firenav.sensors.cameras":
+            raise

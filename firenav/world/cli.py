@@ -1,0 +1,90 @@
+"""`firenav plan ...`: check, generate and draw floor plans. Heavy imports happen inside the commands."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+plan_app = typer.Typer(no_args_is_help=True, add_completion=False, help="Check, generate and draw floor plans.")
+
+
+def _print_summary(summary: dict[str, object]) -> None:
+    for key, value in summary.items():
+        typer.echo(f"{key}: {value}")
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+@plan_app.command()
+def check(path: Annotated[str, typer.Argument(help="Plan file, or a built-in name (paper, tiny).")]) -> None:
+    """Parse and validate a plan; print its summary (exit 0) or the error (exit 1)."""
+    from firenav.world.builtin import resolve_scenario
+    from firenav.world.plan_format import PlanError
+
+    try:
+        b = resolve_scenario(path)
+    except PlanError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(1) from None
+    typer.echo(f"ok: {path}")
+    _print_summary(b.summary())
+
+
+@plan_app.command()
+def generate(
+    seed: Annotated[int, typer.Option(help="Random seed (>= 0).")],
+    out: Annotated[Path, typer.Option(help="Plan file to write.")],
+    floors: Annotated[int, typer.Option(help="Number of floors (>= 1).")] = 3,
+    height: Annotated[int, typer.Option(help="Rows per floor (>= 9).")] = 21,
+    width: Annotated[int, typer.Option(help="Columns per floor (>= 13).")] = 41,
+    furniture_density: Annotated[float, typer.Option(help="Fraction of room floor with furniture, [0, 0.5].")] = 0.08,
+    name: Annotated[Optional[str], typer.Option(help="Building name (default: derived from the arguments).")] = None,
+) -> None:
+    """Generate a random valid building and write it as a plan file (atomically)."""
+    from firenav.world.generator import generate_building
+
+    try:
+        b = generate_building(
+            seed, floors=floors, height=height, width=width, furniture_density=furniture_density, name=name
+        )
+    except ValueError as exc:  # bad arguments (PlanError would be a generator bug and is a ValueError too)
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(1) from None
+    _write_atomic(out, b.to_text())
+    typer.echo(f"wrote {out}")
+    _print_summary(b.summary())
+
+
+@plan_app.command()
+def show(
+    path: Annotated[str, typer.Argument(help="Plan file, or a built-in name (paper, tiny).")],
+    out: Annotated[Path, typer.Option(help="PNG file to write.")],
+    title: Annotated[Optional[str], typer.Option(help="Figure title (default: name and size).")] = None,
+    scale: Annotated[int, typer.Option(help="Pixels per cell.")] = 8,
+) -> None:
+    """Draw every floor of a plan into a PNG with a legend."""
+    from firenav.world.builtin import resolve_scenario
+    from firenav.world.plan_format import PlanError
+
+    try:
+        b = resolve_scenario(path)
+    except PlanError as exc:
+        typer.echo(str(exc), err=True)
+        raise typer.Exit(1) from None
+    from firenav.world.draw import save_plan_png
+
+    save_plan_png(b, out, title=title, scale=scale)
+    typer.echo(f"wrote {out}")
