@@ -65,8 +65,11 @@ def _load_builtin() -> None:
     import firenav.sensors.goal  # noqa: F401
     import firenav.sensors.local_map  # noqa: F401
 
-    try:
-        import firenav.sensors.cameras  # noqa: F401
-    except ImportError as exc:  # cameras arrive with a later module
-        if exc.name != "firenav.sensors.cameras":
-            raise
+    import importlib
+
+    for mod in ("firenav.sensors.cameras", "firenav.sensors.route"):
+        try:
+            importlib.import_module(mod)
+        except ImportError as exc:  # optional sensor modules
+            if exc.name != mod:
+                raise

@@ -1,0 +1,35 @@
+"""Shared fixtures: small hand-made plans with known geometry."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+
+import firenav  # noqa: E402
+
+TWO_FLOOR_PLAN = """firenav-plan 1
+name: two-floor
+cell_m: 1.0
+floor 0
+#########
+#A..F..T#
+#.......#
+#^..#...E
+#########
+floor 1
+#########
+#T......#
+#.......#
+#v..#..TW
+#########
+"""
+
+
+@pytest.fixture(scope="session")
+def two_floor():
+    return firenav.parse_plan(TWO_FLOOR_PLAN, "two-floor.plan")
