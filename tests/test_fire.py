@@ -47,7 +47,7 @@ def test_fuel_never_increases_and_burnt_out_cells_stay_out():
     cov = K.burning_fraction(b.kind, init.burn)
     seen_out = np.zeros_like(init.burn, dtype=bool)
     for t in range(1000):  # a floor cell holds 180 MJ: 720 s at 0.25 MW
-        t, cov = K.advance_one(b.kind, init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, p, init.flareups, 0, cov)
+        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, p, init.flareups, 0, cov)
         assert (init.fuel <= fuel_prev + 1e-6).all()
         assert not (seen_out & (init.burn != BURNT_OUT)).any()
         seen_out |= init.burn == BURNT_OUT
@@ -133,7 +133,7 @@ def test_heat_never_crosses_walls():
     cov = K.burning_fraction(b.kind, init.burn)
     t = 0
     for _ in range(300):
-        t, cov = K.advance_one(b.kind, init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
+        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
     assert init.temp[0, 1:3, 1:4].min() > 500
     assert init.temp[0, 1:3, 4].max() > 100, "the separating wall warms up on the fire side"
     np.testing.assert_allclose(init.temp[0, 1:3, 5:8], 20.0)
@@ -156,7 +156,7 @@ def test_hot_gas_and_smoke_near_fire_and_up_stairs():
     t = 0
     ignited_above = False
     for _ in range(60):
-        t, cov = K.advance_one(b.kind, init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
+        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
         ignited_above |= init.burn[1, 1, 3] != UNBURNT
     assert ignited_above, "fire climbs the stairwell"
     assert init.smoke[1].sum() > 0 and init.temp[1, 1, 3] > 100

@@ -12,6 +12,7 @@ import numpy as np
 
 from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
+from firenav.fire.kernels import neighbour_masks
 from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireScenario, init_fire
 from firenav.world.building import Building
 from firenav.world.geodesic import UNREACHABLE, distance_field
@@ -65,6 +66,8 @@ class BatchCore:
         shp = (B, F, H, W)
         self.kind = np.empty(shp, np.uint8)
         self.kind[:] = self.building.kind
+        self.nbr = np.empty(shp, np.uint8)
+        self.nbr[:] = neighbour_masks(self.building.kind)
         self.dist = np.zeros(shp, np.int32)
         self.fuel = np.zeros(shp, np.float32)
         self.burn = np.zeros(shp, np.uint8)
@@ -164,7 +167,9 @@ class BatchCore:
     def reset_env(self, b: int, spec: EpisodeSpec) -> None:
         """Lay out env b for the episode `spec` (fire developed to its starting state)."""
         bld = self.buildings[b]
-        self.kind[b] = bld.kind
+        if not np.array_equal(self.kind[b], bld.kind):
+            self.kind[b] = bld.kind
+            self.nbr[b] = neighbour_masks(bld.kind)
         dist = self._last_dist if getattr(self, "_last_dist", None) is not None else distance_field(bld.kind, np.array([spec.target]))
         self._last_dist = None
         self.dist[b] = dist
@@ -197,9 +202,9 @@ class BatchCore:
     # --- step ----------------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         """One agent step for every env with active[b] (all by default); results land in the state arrays."""
-        kernel = AK.step_batch if self.num_envs >= 4 else AK.step_serial
-        kernel(
-            actions, self._all if active is None else active, self.kind, self.dist, self.fuel, self.burn, self.temp,
+        AK.step_batch(
+            self.num_envs,
+            actions, self._all if active is None else active, self.kind, self.nbr, self.dist, self.fuel, self.burn, self.temp,
             self.smoke, self._sb, self._st, self._ss, self.keys, self.fire_t, self.coverage, self.flareups,
             self.n_flareups, self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome, self.reward,
             self.stats, self.fire_dist, self.coverage_now, self.trail, self.k_fire, int(self.config.max_steps),

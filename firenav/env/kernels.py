@@ -16,6 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from firenav._jit import batch_kernel
 from firenav.fire import kernels as FK
 from firenav.world.cells import WALKABLE, CellKind
 
@@ -84,7 +85,7 @@ def _geo(dist: np.ndarray, f: int, r: int, c: int) -> float:
 
 
 def _step_batch_py(
-    actions, active, kind, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
+    actions, active, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
     pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
     k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
 ):
@@ -93,7 +94,7 @@ def _step_batch_py(
         if not active[b]:
             continue
         _step_one(
-            b, actions, kind, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
+            b, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
             pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
             k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
         )
@@ -101,7 +102,7 @@ def _step_batch_py(
 
 @nb.njit(cache=True, nogil=True)
 def _step_one(
-    b, actions, kind, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
+    b, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
     pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
     k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
 ):
@@ -162,7 +163,7 @@ def _step_one(
             res = SUCCESS
         else:
             fire_t[b], coverage_now[b] = FK.advance_one(
-                kb, fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], fire_t[b], k_fire,
+                kb, nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], fire_t[b], k_fire,
                 coverage[b], cell_area_m2, fire_p, flareups[b], n_flareups[b], coverage_now[b],
             )
             if burn[b, f, r, c] == FK.BURNING:
@@ -192,7 +193,5 @@ def _step_one(
         reward[b] = rew
 
 
-#: all envs in parallel threads (large batches)
-step_batch = nb.njit(cache=True, nogil=True, parallel=True)(_step_batch_py)
-#: the same loop in the calling thread (one or a few envs: no thread launch cost)
-step_serial = nb.njit(cache=True, nogil=True)(_step_batch_py)
+#: call as step_batch(B, *args): threads for large batches, the calling thread for small ones
+step_batch = batch_kernel(_step_batch_py)

@@ -91,9 +91,75 @@ def burning_fraction(kind: np.ndarray, burn: np.ndarray) -> float:
     return n_burn / max(n_area, 1)
 
 
+# bits of the static neighbour mask (see `neighbour_masks`)
+M_OPEN_N, M_OPEN_E, M_OPEN_S, M_OPEN_W = 1, 2, 4, 8
+M_SELF_OPEN = 16
+M_SELF_EXIT = 32
+M_WINDOWS_SHIFT = 6  # bits 6-7: number of window neighbours (0..3)
+
+
 @nb.njit(cache=True, nogil=True)
+def neighbour_masks(kind: np.ndarray) -> np.ndarray:
+    """uint8 [F, H, W] static per building: which 4-neighbours are open to gas (bits 0-3, N E S W), whether
+    the cell itself is (bit 4) and is an exit (bit 5), and how many windows border it (bits 6-7)."""
+    nf, nh, nw = kind.shape
+    out = np.zeros(kind.shape, np.uint8)
+    for f in range(nf):
+        for r in range(nh):
+            for c in range(nw):
+                m = 0
+                nwin = 0
+                for h in range(4):
+                    r1 = r + _DR[h]
+                    c1 = c + _DC[h]
+                    if 0 <= r1 < nh and 0 <= c1 < nw:
+                        k1 = kind[f, r1, c1]
+                        if GAS_OPEN[k1]:
+                            m |= 1 << h
+                        elif k1 == _K_WINDOW:
+                            nwin += 1
+                k = kind[f, r, c]
+                if GAS_OPEN[k]:
+                    m |= M_SELF_OPEN
+                if k == _K_EXIT:
+                    m |= M_SELF_EXIT
+                m |= min(nwin, 3) << M_WINDOWS_SHIFT
+                out[f, r, c] = m
+    return out
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _gas_cell(c, cm, cp, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts):
+    """Heat and smoke of cell c of a row from the old rows above (u), at (r) and below (d)."""
+    amb, d_t, d_s, heat_loss, wall_w, flame_w, flame, leak_keep, vent, soot, smax = consts
+    one = np.float32(1.0)
+    m = np.int32(m_r[c])
+    wn = np.float32(m & 1)
+    we = np.float32((m >> 1) & 1)
+    ws = np.float32((m >> 2) & 1)
+    ww = np.float32((m >> 3) & 1)
+    is_open = np.float32((m >> 4) & 1)
+    is_exit = np.float32((m >> 5) & 1)
+    nwin = np.float32((m >> 6) & 3)
+    T = t_r[c]
+    S = s_r[c]
+    n_open = wn + we + ws + ww
+    exchange = wn * t_u[c] + we * t_r[cp] + ws * t_d[c] + ww * t_r[cm] - n_open * T
+    burning = np.float32(b_r[c] == BURNING)
+    # open cell: exchange with open neighbours, heat towards flame temperature while burning;
+    # wall / window surface: follows the gas beside it, passes nothing through
+    t_new = T + is_open * (d_t * exchange + burning * flame_w * (flame - T)) + (one - is_open) * wall_w * exchange
+    t_new = t_new - heat_loss * (t_new - amb)
+    t_o[c] = min(max(t_new, amb), flame)
+    s_exchange = wn * s_u[c] + we * s_r[cp] + ws * s_d[c] + ww * s_r[cm] - (n_open + nwin) * S  # windows: K = 0
+    s_new = (S + d_s * s_exchange + burning * soot) * (one - vent * is_exit) * leak_keep
+    s_o[c] = is_open * min(max(s_new, np.float32(0.0)), smax)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def fire_step_one(
     kind: np.ndarray,
+    nbr: np.ndarray,
     fuel: np.ndarray,
     burn: np.ndarray,
     temp: np.ndarray,
@@ -110,7 +176,9 @@ def fire_step_one(
 ) -> float:
     """Advance one env's fire by one step, in place; returns the burning fraction after it.
 
-    Spread is gated off while `coverage_before` (the burning fraction at the start of the step) >= target.
+    `nbr` is `neighbour_masks(kind)`. Spread is gated off while `coverage_before` (the burning fraction at
+    the start of the step) >= target. Three passes over the old state: heat and smoke (dense, vectorised),
+    stairwell exchange (the few stairs cells), burning and ignition.
     """
     nf, nh, nw = kind.shape
     scratch_burn[:] = burn
@@ -118,104 +186,108 @@ def fire_step_one(
     scratch_smoke[:] = smoke
     ob, ot, os_ = scratch_burn, scratch_temp, scratch_smoke  # old state
     gate = coverage_before < coverage_target
-    n_area = 0
-    n_burning = 0
-    amb = p[P_AMBIENT_C]
     dt = p[P_DT_S]
+    amb = p[P_AMBIENT_C]
     d_t = p[P_HEAT_DIFFUSION]
     d_s = p[P_SMOKE_DIFFUSION]
     buoy = p[P_BUOYANCY]
     burn_mj = p[P_HRR_MW_PER_M2] * cell_area_m2 * dt
-    heat_loss = 1.0 - (1.0 - p[P_HEAT_LOSS]) ** dt
-    leak = 1.0 - (1.0 - p[P_SMOKE_LEAK]) ** dt
-    vent = 1.0 - (1.0 - p[P_EXIT_VENT]) ** dt
-    flame_w = 1.0 - (1.0 - p[P_FLAME_HEATING]) ** dt
-    soot = p[P_SOOT_K_PER_S] * dt
-    smax = p[P_SMOKE_MAX]
+    # float32 constants keep pass 1 in float32 (twice the SIMD width)
+    consts = (
+        np.float32(amb),
+        np.float32(d_t),
+        np.float32(d_s),
+        np.float32(1.0 - (1.0 - p[P_HEAT_LOSS]) ** dt),
+        np.float32(p[P_WALL_HEATING]),
+        np.float32(1.0 - (1.0 - p[P_FLAME_HEATING]) ** dt),
+        np.float32(p[P_FLAME_C]),
+        np.float32((1.0 - p[P_SMOKE_LEAK]) ** dt),
+        np.float32(1.0 - (1.0 - p[P_EXIT_VENT]) ** dt),
+        np.float32(p[P_SOOT_K_PER_S] * dt),
+        np.float32(p[P_SMOKE_MAX]),
+    )
+    # pass 1: heat and smoke everywhere; interior columns branch-free so LLVM vectorises them
+    for f in range(nf):
+        for r in range(nh):
+            ru = max(r - 1, 0)
+            rd = min(r + 1, nh - 1)
+            m_r, b_r = nbr[f, r], ob[f, r]
+            t_u, t_r, t_d, s_u, s_r, s_d = ot[f, ru], ot[f, r], ot[f, rd], os_[f, ru], os_[f, r], os_[f, rd]
+            t_o, s_o = temp[f, r], smoke[f, r]
+            for c in range(1, nw - 1):
+                _gas_cell(c, c - 1, c + 1, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
+            _gas_cell(0, 0, min(1, nw - 1), m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
+            if nw > 1:
+                _gas_cell(nw - 1, nw - 2, nw - 1, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
+    # pass 2: stairwells link (k, r, c) '^' with (k + 1, r, c) 'v'; hot gas and smoke rise
+    for f in range(nf - 1):
+        for r in range(nh):
+            for c in range(nw):
+                if kind[f, r, c] == _K_UP and kind[f + 1, r, c] == _K_DOWN:
+                    Tl = ot[f, r, c]
+                    Tu = ot[f + 1, r, c]
+                    q = d_t * (Tu - Tl) - buoy * max(Tl - Tu, 0.0)  # heat into the lower cell
+                    temp[f, r, c] = min(max(temp[f, r, c] + q, amb), p[P_FLAME_C])
+                    temp[f + 1, r, c] = min(max(temp[f + 1, r, c] - q, amb), p[P_FLAME_C])
+                    Sl = os_[f, r, c]
+                    Su = os_[f + 1, r, c]
+                    qs = d_s * (Su - Sl) - buoy * Sl
+                    smoke[f, r, c] = min(max(smoke[f, r, c] + qs, 0.0), p[P_SMOKE_MAX])
+                    smoke[f + 1, r, c] = min(max(smoke[f + 1, r, c] - qs, 0.0), p[P_SMOKE_MAX])
+    # pass 3: burning cells consume fuel; fuelled cells beside fire (or in hot gas) may ignite
     lam = p[P_SPREAD_PROB]
     lam_up = p[P_SPREAD_UP_PROB]
     lam_down = p[P_SPREAD_DOWN_PROB]
+    t_ign = p[P_IGNITION_C]
+    q_heat = 1.0 - p[P_HEAT_IGNITION_PROB]
     qtab = np.empty(6)
     for i in range(6):
         qtab[i] = (1.0 - lam) ** i
+    n_area = 0
+    n_burning = 0
     for f in range(nf):
         for r in range(nh):
             for c in range(nw):
-                k = kind[f, r, c]
-                T = ot[f, r, c]
-                if not GAS_OPEN[k]:
-                    # walls and windows: the surface follows the gas beside it but passes no heat through
-                    s = 0.0
-                    n = 0
-                    for h in range(4):
-                        r1 = r + _DR[h]
-                        c1 = c + _DC[h]
-                        if 0 <= r1 < nh and 0 <= c1 < nw and GAS_OPEN[kind[f, r1, c1]]:
-                            s += ot[f, r1, c1]
-                            n += 1
-                    if n > 0:
-                        T = T + p[P_WALL_HEATING] * (s / n - T)
-                    temp[f, r, c] = T - heat_loss * (T - amb)
-                    smoke[f, r, c] = 0.0
+                m = nbr[f, r, c]
+                if not (m & M_SELF_OPEN):
                     continue
-                # open cell: exchange heat and smoke with open neighbours; windows count as smoke sinks (K = 0)
-                dT = 0.0
-                dS = 0.0
-                n_fire = 0
-                for h in range(4):
-                    r1 = r + _DR[h]
-                    c1 = c + _DC[h]
-                    if r1 < 0 or r1 >= nh or c1 < 0 or c1 >= nw:
-                        continue
-                    k1 = kind[f, r1, c1]
-                    if GAS_OPEN[k1]:
-                        dT += d_t * (ot[f, r1, c1] - T)
-                        dS += d_s * (os_[f, r1, c1] - os_[f, r, c])
-                        if ob[f, r1, c1] == BURNING:
-                            n_fire += 1
-                    elif k1 == _K_WINDOW:
-                        dS -= d_s * os_[f, r, c]
-                # stairwell link: same (r, c) one floor up (from ^) or down (from v); hot gas and smoke rise
-                p_up_fire = 0.0
-                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN:
-                    Tu = ot[f + 1, r, c]
-                    dT += d_t * (Tu - T) - buoy * max(T - Tu, 0.0)
-                    dS += d_s * (os_[f + 1, r, c] - os_[f, r, c]) - buoy * os_[f, r, c]
-                    if ob[f + 1, r, c] == BURNING:
-                        p_up_fire = lam_down
-                elif k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP:
-                    Tl = ot[f - 1, r, c]
-                    dT += d_t * (Tl - T) + buoy * max(Tl - T, 0.0)
-                    dS += d_s * (os_[f - 1, r, c] - os_[f, r, c]) + buoy * os_[f - 1, r, c]
-                    if ob[f - 1, r, c] == BURNING:
-                        p_up_fire = lam_up
+                n_area += 1
                 b0 = ob[f, r, c]
-                T_new = T + dT - heat_loss * (T - amb)
-                S_new = os_[f, r, c] + dS
                 if b0 == BURNING:
-                    T_new += flame_w * (p[P_FLAME_C] - T)
-                    S_new += soot
                     fu = fuel[f, r, c] - burn_mj
                     if fu <= 0.0:
-                        fu = 0.0
+                        fuel[f, r, c] = 0.0
                         burn[f, r, c] = BURNT_OUT
-                    fuel[f, r, c] = fu
-                elif b0 == UNBURNT and fuel[f, r, c] > 0.0 and gate and (n_fire > 0 or p_up_fire > 0.0 or T > p[P_IGNITION_C]):
-                    q = qtab[n_fire] * (1.0 - p_up_fire)
-                    if T > p[P_IGNITION_C]:
-                        q *= 1.0 - p[P_HEAT_IGNITION_PROB]
-                    pr = (1.0 - q) * IGNITABILITY[k]
-                    if uniform(key, t, (f * nh + r) * nw + c) < pr:
-                        burn[f, r, c] = BURNING
-                if k == _K_EXIT:
-                    S_new -= vent * S_new
-                S_new -= leak * S_new
-                temp[f, r, c] = min(max(T_new, amb), p[P_FLAME_C])
-                smoke[f, r, c] = min(max(S_new, 0.0), smax)
-                if AREA[k]:
-                    n_area += 1
-                    if burn[f, r, c] == BURNING:
+                    else:
+                        fuel[f, r, c] = fu
                         n_burning += 1
+                    continue
+                if b0 != UNBURNT or not gate or fuel[f, r, c] <= 0.0:
+                    continue
+                n_fire = 0
+                if (m & M_OPEN_N) and ob[f, r - 1, c] == BURNING:
+                    n_fire += 1
+                if (m & M_OPEN_E) and ob[f, r, c + 1] == BURNING:
+                    n_fire += 1
+                if (m & M_OPEN_S) and ob[f, r + 1, c] == BURNING:
+                    n_fire += 1
+                if (m & M_OPEN_W) and ob[f, r, c - 1] == BURNING:
+                    n_fire += 1
+                k = kind[f, r, c]
+                p_stair = 0.0
+                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN and ob[f + 1, r, c] == BURNING:
+                    p_stair = lam_down
+                elif k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP and ob[f - 1, r, c] == BURNING:
+                    p_stair = lam_up
+                hot = ot[f, r, c] > t_ign
+                if n_fire == 0 and p_stair == 0.0 and not hot:
+                    continue
+                q = qtab[n_fire] * (1.0 - p_stair)
+                if hot:
+                    q *= q_heat
+                if uniform(key, t, (f * nh + r) * nw + c) < (1.0 - q) * IGNITABILITY[k]:
+                    burn[f, r, c] = BURNING
+                    n_burning += 1
     return n_burning / max(n_area, 1)
 
 
@@ -234,7 +306,7 @@ def ignite_cluster(kind: np.ndarray, fuel: np.ndarray, burn: np.ndarray, f: int,
 
 @nb.njit(cache=True, nogil=True)
 def advance_one(
-    kind, fuel, burn, temp, smoke, sb, st, ss, key, t0, n_steps, coverage_target, cell_area_m2, p, flareups, n_flareups,
+    kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t0, n_steps, coverage_target, cell_area_m2, p, flareups, n_flareups,
     coverage_before,
 ):
     """Run `n_steps` fire steps from fire step t0, applying flare-ups scheduled for those steps.
@@ -252,28 +324,28 @@ def advance_one(
                 flared |= ignite_cluster(kind, fuel, burn, flareups[j, 1], flareups[j, 2], flareups[j, 3], flareups[j, 4]) > 0
         if flared:
             cov = burning_fraction(kind, burn)
-        cov = fire_step_one(kind, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov)
+        cov = fire_step_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov)
         t += 1
     return t, cov
 
 
 @nb.njit(cache=True, nogil=True, parallel=True)
-def advance_batch(kind, fuel, burn, temp, smoke, sb, st, ss, keys, t, n_steps, active, coverage_target, cell_area_m2, p, flareups, n_flareups, cov):
+def advance_batch(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, t, n_steps, active, coverage_target, cell_area_m2, p, flareups, n_flareups, cov):
     """`advance_one` for every env b with active[b]; t[b] and cov[b] (burning fraction) are updated in place."""
     for b in nb.prange(kind.shape[0]):
         if active[b]:
             t[b], cov[b] = advance_one(
-                kind[b], fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], t[b], n_steps,
+                kind[b], nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], t[b], n_steps,
                 coverage_target[b], cell_area_m2, p, flareups[b], n_flareups[b], cov[b],
             )
 
 
 @nb.njit(cache=True, nogil=True)
-def develop_one(kind, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p) -> np.int64:
+def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p) -> np.int64:
     """Warm-up: step the fire from its ignitions until coverage >= stop_fraction (or max_steps). Returns steps run."""
     t = np.int64(0)
     empty = np.zeros((0, 5), dtype=np.int64)
     cov = burning_fraction(kind, burn)
     while t < max_steps and cov < stop_fraction:
-        t, cov = advance_one(kind, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov)
+        t, cov = advance_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov)
     return t

@@ -34,7 +34,7 @@ class FireParams:
     heat_loss: float = 0.015
     """Fraction of the excess over ambient lost per step to the structure and outside."""
     wall_heating: float = 0.05
-    """Weight with which a wall surface follows the mean gas temperature of its open neighbours."""
+    """Heat exchange weight per open neighbour of a wall or window surface (it passes nothing through)."""
     buoyancy: float = 0.08
     """Extra upward exchange weight through stairwells for heat and smoke (hot gas rises)."""
     spread_prob: float = 0.08

@@ -136,7 +136,7 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     sb, st, ss = np.empty_like(burn), np.empty_like(temp), np.empty_like(smoke)
     t0 = int(
         K.develop_one(
-            kind, fuel, burn, temp, smoke, sb, st, ss, key, cov, scenario.initial_fraction * cov,
+            kind, K.neighbour_masks(kind), fuel, burn, temp, smoke, sb, st, ss, key, cov, scenario.initial_fraction * cov,
             scenario.max_warmup_steps, area_m2, p,
         )
     )
@@ -190,10 +190,11 @@ def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     sb, st, ss = np.empty_like(b), np.empty_like(T), np.empty_like(S)
     t = init.t0
     cov = K.burning_fraction(kind, b)
+    nbr = K.neighbour_masks(kind)
     burn[0], temp[0], smoke[0] = b, T, S
     for i in range(1, agent_steps + 1):
         t, cov = K.advance_one(
-            kind, fuel, b, T, S, sb, st, ss, init.key, t, k, spec.coverage, float(cell_m) ** 2, p, init.flareups,
+            kind, nbr, fuel, b, T, S, sb, st, ss, init.key, t, k, spec.coverage, float(cell_m) ** 2, p, init.flareups,
             init.n_flareups, cov,
         )
         burn[i], temp[i], smoke[i] = b, T, S

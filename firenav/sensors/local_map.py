@@ -6,6 +6,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from firenav._jit import batch_kernel
 from firenav.env.kernels import DC, DR
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
@@ -20,8 +21,7 @@ _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
-def _local_map(kind, burn, temp, smoke, pos, heading, target, radius, amb, span, smoke_scale, out):
+def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, span, smoke_scale, out):
     B = kind.shape[0]
     nh, nw = kind.shape[2], kind.shape[3]
     S = 2 * radius + 1
@@ -58,6 +58,9 @@ def _local_map(kind, burn, temp, smoke, pos, heading, target, radius, amb, span,
                     out[b, 6, i, j] = 1.0
 
 
+_local_map = batch_kernel(_local_map_py)
+
+
 @register_sensor("local_map")
 class LocalMapSensor(Sensor):
     """float32 [7, S, S], S = 2 * local_map_radius + 1, centred on the agent, row 0 ahead of it.
@@ -76,6 +79,7 @@ class LocalMapSensor(Sensor):
         out = np.empty((core.num_envs, len(LOCAL_MAP_CHANNELS), 2 * r + 1, 2 * r + 1), np.float32)
         fp = core.fire_params
         _local_map(
+            core.num_envs,
             core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading, core.target, r,
             fp.ambient_c, fp.flame_c - fp.ambient_c, core.cell_m, out,
         )
