@@ -134,12 +134,20 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
         chosen = rng.choice(idx, size=n_ign, replace=False)
         burn.reshape(-1)[chosen] = K.BURNING
     sb, st, ss = np.empty_like(burn), np.empty_like(temp), np.empty_like(smoke)
+    # the agent starts, and the person waits, out of the flames: their cells and neighbours cannot ignite
+    # while the fire develops (no fuel during the warm-up); afterwards the fire may reach them
+    protected = np.zeros(shape, dtype=bool)
+    for f, r, c in (start, target):
+        protected[f, max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = True
+    saved_fuel = fuel[protected].copy()
+    fuel[protected] = 0.0
     t0 = int(
         K.develop_one(
             kind, K.neighbour_masks(kind), fuel, burn, temp, smoke, sb, st, ss, key, cov, scenario.initial_fraction * cov,
             scenario.max_warmup_steps, area_m2, p,
         )
     )
+    fuel[protected] = saved_fuel
     n_fl = min(scenario.flareups, MAX_FLAREUPS)
     if n_fl:
         k = int(scenario.fire_steps_per_agent_step)
