@@ -302,3 +302,12 @@ def test_regenerated_buildings_per_episode():
 
 def test_outcome_names_cover_codes():
     assert AK.OUTCOME_NAMES[AK.SUCCESS] == "success" and AK.OUTCOME_NAMES[AK.TIMEOUT] == "timeout"
+
+
+def test_human_render_opens_a_window_offscreen(two_floor):
+    env = quiet_env(two_floor, render_mode="human")  # SDL_VIDEODRIVER=dummy (conftest): no screen needed
+    place(env, (0, 2, 2), E)
+    env.step(FWD)
+    assert env._window is not None and env._window.screen.get_size()[0] > 0
+    env.close()
+    assert env._window is None
