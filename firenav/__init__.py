@@ -1,5 +1,11 @@
 """firenav: a deep Q-learning navigation system for firefighters, on a fast burning-building simulator."""
 
+from firenav._cache import configure_numba_cache
+
+configure_numba_cache()  # before any kernel module imports numba
+
+# isort: split
+
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
 from firenav.world.plan_format import PlanError, load_plan, parse_plan
