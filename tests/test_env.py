@@ -311,3 +311,20 @@ def test_human_render_opens_a_window_offscreen(two_floor):
     assert env._window is not None and env._window.screen.get_size()[0] > 0
     env.close()
     assert env._window is None
+
+
+def test_local_map_is_egocentric(two_floor):
+    env = quiet_env(two_floor, local_map_radius=5)
+    obs, _ = place(env, (0, 2, 2), E, target=(0, 1, 7))
+    m = obs["local_map"]
+    R = 5
+    # facing east: 'ahead' is +col, 'right' is +row (south)
+    assert m[1, R - 2, R - 1] == 1.0  # furniture at (0, 1, 4): 2 ahead, 1 to the left
+    assert m[6, R - 5, R - 1] == 1.0 and m[6].sum() == 1.0  # target at (0, 1, 7)
+    assert m[0, R, R + 2] == 1.0 and m[0, R, R + 1] == 0.0  # outer wall 2 to the right (row 4), floor at row 3
+    assert m[2, R, R - 1] == 0.0 and m[2, R + 1, R + 1] == 1.0  # stairs up at (0, 3, 1): 1 behind, 1 right
+    env.core.burn[0, 0, 2, 3] = 1
+    env.step(LEFT)
+    env.step(RIGHT)
+    m = env._obs()["local_map"]
+    assert m[3, R - 1, R] == 1.0 and m[3].sum() == 1.0

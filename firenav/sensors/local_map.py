@@ -25,40 +25,48 @@ def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, sp
     B = kind.shape[0]
     nh, nw = kind.shape[2], kind.shape[3]
     S = 2 * radius + 1
+    inv_span = 1.0 / span
     for b in nb.prange(B):
         f, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
         h = heading[b]
         fr, fc = DR[h], DC[h]
         rr, rc = DR[(h + 1) % 4], DC[(h + 1) % 4]
+        o = out[b]
+        o[:] = 0.0
         for i in range(S):
             ahead = radius - i
             for j in range(S):
                 right = j - radius
                 r = r0 + ahead * fr + right * rr
                 c = c0 + ahead * fc + right * rc
-                for ch in range(7):
-                    out[b, ch, i, j] = 0.0
                 if r < 0 or r >= nh or c < 0 or c >= nw:
-                    out[b, 0, i, j] = 1.0
+                    o[0, i, j] = 1.0
                     continue
                 k = kind[b, f, r, c]
                 if k == _WALL or k == _WINDOW:
-                    out[b, 0, i, j] = 1.0
+                    o[0, i, j] = 1.0
                 elif k == _FURN:
-                    out[b, 1, i, j] = 1.0
+                    o[1, i, j] = 1.0
                 elif k == _UP:
-                    out[b, 2, i, j] = 1.0
+                    o[2, i, j] = 1.0
                 elif k == _DOWN:
-                    out[b, 2, i, j] = -1.0
+                    o[2, i, j] = -1.0
                 if burn[b, f, r, c] == BURNING:
-                    out[b, 3, i, j] = 1.0
-                out[b, 4, i, j] = min(max((temp[b, f, r, c] - amb) / span, 0.0), 1.0)
-                out[b, 5, i, j] = 1.0 - np.exp(-smoke[b, f, r, c] * smoke_scale)
-                if f == target[b, 0] and r == target[b, 1] and c == target[b, 2]:
-                    out[b, 6, i, j] = 1.0
+                    o[3, i, j] = 1.0
+                o[4, i, j] = min(max((temp[b, f, r, c] - amb) * inv_span, 0.0), 1.0)
+                x = smoke[b, f, r, c] * smoke_scale
+                o[5, i, j] = x / (1.0 + x)
+        if f == target[b, 0]:
+            # the target cell, if it falls inside the crop
+            dr_ = target[b, 1] - r0
+            dc_ = target[b, 2] - c0
+            ahead = dr_ * fr + dc_ * fc
+            right = dr_ * rr + dc_ * rc
+            if -radius <= ahead <= radius and -radius <= right <= radius:
+                o[6, radius - ahead, right + radius] = 1.0
 
 
-_local_map = batch_kernel(_local_map_py)
+_local_map = batch_kernel(_local_map_py, min_batch=512)  # ~0.5 us per env: threads only pay off for big batches
 
 
 @register_sensor("local_map")
@@ -66,8 +74,8 @@ class LocalMapSensor(Sensor):
     """float32 [7, S, S], S = 2 * local_map_radius + 1, centred on the agent, row 0 ahead of it.
 
     Channels: wall (walls, windows, outside = 1), furniture, stairs (+1 up, -1 down), fire (burning = 1),
-    temperature ((T - ambient) / (flame - ambient), clipped to [0, 1]), smoke (1 - exp(-K * cell_m): the
-    fraction of light lost crossing the cell), target (1 on the target cell when it is on this floor).
+    temperature ((T - ambient) / (flame - ambient), clipped to [0, 1]), smoke (x / (1 + x) with x = K * cell_m,
+    the optical depth of one cell squashed to [0, 1)), target (1 on the target cell when it is on this floor).
     """
 
     def space(self) -> spaces.Space:
