@@ -74,6 +74,14 @@ def show(
     out: Annotated[Path, typer.Option(help="PNG file to write.")],
     title: Annotated[Optional[str], typer.Option(help="Figure title (default: name and size).")] = None,
     scale: Annotated[int, typer.Option(help="Pixels per cell.")] = 8,
+    first_person: Annotated[
+        bool,
+        typer.Option(
+            "--first-person",
+            help="Also write OUT's stem + '_first_person.png': rgb, thermal, depth and semantic camera views from "
+            "the first start cell (most open heading), with a fire of coverage 0.3 (seed 0).",
+        ),
+    ] = False,
 ) -> None:
     """Draw every floor of a plan into a PNG with a legend."""
     from firenav.world.builtin import resolve_scenario
@@ -88,3 +96,38 @@ def show(
 
     save_plan_png(b, out, title=title, scale=scale)
     typer.echo(f"wrote {out}")
+    if first_person:
+        fp_out = out.with_name(f"{out.stem}_first_person.png")
+        try:
+            _save_first_person(b, fp_out)
+        except ValueError as exc:
+            typer.echo(f"error: {exc}", err=True)
+            raise typer.Exit(1) from None
+        typer.echo(f"wrote {fp_out}")
+
+
+def _save_first_person(building, path: Path, side: int = 192, coverage: float = 0.3, seed: int = 0) -> None:
+    """Camera views (rgb, thermal, depth, semantic) from the first start cell, side by side, as a PNG."""
+    import imageio.v3 as iio
+    import numpy as np
+
+    from firenav.env.fire_env import FireEnv
+    from firenav.sensors.cameras import most_open_heading, render_views
+
+    if len(building.starts) == 0 or len(building.targets) == 0:
+        raise ValueError(f"plan {building.name!r} needs a start ('A') and a target ('T') cell for --first-person")
+    start = tuple(int(x) for x in building.starts[0])
+    heading = most_open_heading(building.kind, start)
+    env = FireEnv(plan=building, sensors=("pose",), fire_coverage=coverage, flareups=0)
+    env.reset(seed=seed, options={"start": start, "heading": heading})
+    views = render_views(env.core, 0, env.config, side)
+    gap = np.full((side, 4, 3), 255, np.uint8)
+    row = np.concatenate([views["rgb"], gap, views["thermal"], gap, views["depth"], gap, views["semantic"]], axis=1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
+    try:
+        iio.imwrite(tmp, row)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

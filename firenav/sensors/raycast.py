@@ -1,0 +1,843 @@
+"""First-person raycaster over a floor's grid (numba, batched over envs with prange).
+
+Geometry. A camera stands at the centre of its cell, `CAMERA_HEIGHT_M` (1.6 m, a firefighter's helmet) above
+the floor, looking along the heading (0 N, 1 E, 2 S, 3 W), a pinhole with square pixels and horizontal field
+of view `fov_deg`: column x looks along fwd + u * right, u = (2 (x + 0.5) / W - 1) tan(fov / 2); row y has
+v = (H / 2 - (y + 0.5)) / f, f = (W / 2) / tan(fov / 2), so the vertical field of view follows from the aspect.
+
+One ray per column walks the floor's grid cell by cell (DDA). The scene of a column is a vertical slice, so its
+pixels are filled in two runs, bottom-up (floor, low blocks, anything standing on the floor) and top-down
+(ceiling, door lintels), each surface clipped against what nearer surfaces already cover. This is exact for
+the scene model and costs O(cells + rows) per column. Per-row distances of the floor, ceiling and block tops
+are perspective-correct: a plane at height h meets row y's ray at z = (h - 1.6 m) / v.
+
+The scene, per cell kind (cells are `cell_m` wide):
+  WALL       opaque, floor to ceiling (2.5 m)
+  WINDOW     opaque; glass between 0.9 m and 2.1 m, wall sill and lintel (glass is opaque at 8-14 um too)
+  DOOR/EXIT  open doorway with a lintel and soffit at 2.05 m; exits also have a green floor and sign
+  FURNITURE  a block 0.8 m high covering the cell (front and top faces)
+  STAIRS_UP  a block 0.5 m high (the first steps of a flight); STAIRS_DOWN: a floor of class 'stairs'
+  burning    any cell on fire holds a flame volume 2.0 m high over the whole cell (at flame temperature)
+  burnt out  charred floor (and charred furniture)
+  person     a 0.5 m wide, 1.7 m tall box (37 C, emissivity 0.98) centred on the agent's target cell
+  outside    beyond the grid (through an exit): sky at ambient temperature, depth = `max_depth`
+
+Depth is z-depth: the distance along the view direction (not along the ray), in metres. A wall k cells
+straight ahead (k - 1 open cells between) is at depth (k - 0.5) * cell_m, the same in every row and column
+that sees it.
+
+Smoke: extinction coefficient K (1/m) is uniform within a cell; along a pixel's ray the optical depth to
+z-depth z is |D| * integral_0^z K dz', |D| = sqrt(1 + u^2 + v^2) the 3-D path length per metre of depth.
+Visible light keeps exp(-optical depth) of a surface's contrast, so a lit surface fades to 5 % at the
+visibility S = 3 / K (Jin; ../shared/reference/fire-and-safety.md, "Smoke and visibility"); the thermal
+camera sees through it with the infrared extinction (`firenav.sensors.thermal`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from firenav.env.kernels import DC, DR
+from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
+from firenav.sensors.thermal import EXITANCE_TABLE, MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
+from firenav.world.cells import CellKind
+
+# --- scene dimensions (metres) ------------------------------------------------------------------------------
+CAMERA_HEIGHT_M = 1.6
+CEILING_M = 2.5
+LINTEL_M = 2.05
+SILL_M = 0.9
+WINDOW_TOP_M = 2.1
+FURNITURE_M = 0.8
+STAIRS_M = 0.5
+FLAME_M = 2.0
+PERSON_M = 1.7
+PERSON_HEAD_M = 1.45
+PERSON_HALF_WIDTH_M = 0.25
+PERSON_C = 37.0
+
+# --- materials (rows of the colour / emissivity tables) -----------------------------------------------------
+MAT_OUTSIDE, MAT_WALL, MAT_FLOOR, MAT_CEILING, MAT_DOOR, MAT_GLASS, MAT_FURN, MAT_STAIRS = 0, 1, 2, 3, 4, 5, 6, 7
+MAT_FLAME, MAT_BODY, MAT_HEAD, MAT_EXIT_FLOOR, MAT_EXIT_SIGN, MAT_CHAR, MAT_STAIRS_DOWN = 8, 9, 10, 11, 12, 13, 14
+NUM_MATS = 15
+
+_EM = MATERIAL_EMISSIVITY
+MAT_EMISSIVITY = np.array(
+    [_EM["outside"], _EM["wall"], _EM["floor"], _EM["ceiling"], _EM["door"], _EM["window"], _EM["furniture"],
+     _EM["stairs"], _EM["flame"], _EM["person"], _EM["person"], _EM["exit"], _EM["exit"], _EM["floor"], _EM["stairs"]],
+    np.float64,
+)
+#: linear RGB in [0, 1]: diffuse colour (lit by a headlamp) or, for emissive materials, emitted colour
+MAT_RGB = np.array(
+    [
+        (0.72, 0.82, 0.95),  # outside: daylight
+        (0.80, 0.78, 0.73),  # wall: plaster
+        (0.58, 0.46, 0.34),  # floor: wood
+        (0.88, 0.88, 0.86),  # ceiling
+        (0.52, 0.33, 0.17),  # door lintel: timber
+        (0.62, 0.80, 0.95),  # glass (daylight behind it)
+        (0.50, 0.36, 0.62),  # furniture: upholstery
+        (0.35, 0.62, 0.88),  # stairs
+        (1.00, 0.90, 0.40),  # flame (base colour; the top fades to red)
+        (0.95, 0.62, 0.10),  # person's clothes (high-visibility orange)
+        (0.92, 0.72, 0.58),  # person's head
+        (0.25, 0.72, 0.36),  # exit floor
+        (0.10, 1.00, 0.35),  # exit sign (emissive)
+        (0.11, 0.09, 0.08),  # char
+        (0.18, 0.38, 0.62),  # stairs down
+    ],
+    np.float64,
+)
+MAT_EMISSIVE = np.zeros(NUM_MATS, np.bool_)
+MAT_EMISSIVE[[MAT_OUTSIDE, MAT_GLASS, MAT_FLAME, MAT_EXIT_SIGN]] = True
+SMOKE_RGB = np.array((0.46, 0.46, 0.48))
+GLOW_RGB = np.array((0.95, 0.45, 0.10))
+
+# --- render modes -------------------------------------------------------------------------------------------
+MODE_THERMAL, MODE_RGB, MODE_DEPTH, MODE_SEMANTIC = 0, 1, 2, 3
+
+# --- span record fields -------------------------------------------------------------------------------------
+F_Y0, F_Y1, F_PLANE, F_Z, F_ZREF, F_IREF, F_K, F_SEM, F_MAT, F_TS, F_MSURF, F_MGAS, F_GLOW, F_SHADE = range(14)
+NFIELDS = 14
+
+# --- scalar parameter vector (Camera.params) ----------------------------------------------------------------
+P_CELL_M, P_HC, P_FLAME_C, P_AMB_C, P_KIR, P_FPX, P_CY, P_MAXD, P_HOT, P_UP, P_DOWN, P_INVSTEP, P_SIGMA = range(13)
+NPARAMS = 13
+
+_K_WALL = np.uint8(CellKind.WALL)
+_K_WINDOW = np.uint8(CellKind.WINDOW)
+_K_DOOR = np.uint8(CellKind.DOOR)
+_K_FURN = np.uint8(CellKind.FURNITURE)
+_K_UP = np.uint8(CellKind.STAIRS_UP)
+_K_DOWN = np.uint8(CellKind.STAIRS_DOWN)
+_K_EXIT = np.uint8(CellKind.EXIT)
+_BURNING = np.uint8(1)
+_BURNT = np.uint8(2)
+
+_S_OUT = SC["outside"]
+_S_WALL = SC["wall"]
+_S_FLOOR = SC["floor"]
+_S_CEIL = SC["ceiling"]
+_S_DOOR = SC["door"]
+_S_WIN = SC["window"]
+_S_FURN = SC["furniture"]
+_S_STAIRS = SC["stairs"]
+_S_FIRE = SC["fire"]
+_S_TARGET = SC["target"]
+_S_EXIT = SC["exit"]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row_ceil(v: float, cy: float, fpx: float, nrows: int) -> int:
+    x = cy - 0.5 - v * fpx
+    if x < -1.0:
+        return -1
+    if x > nrows:
+        return nrows
+    return int(math.ceil(x))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row_floor(v: float, cy: float, fpx: float, nrows: int) -> int:
+    x = cy - 0.5 - v * fpx
+    if x < -1.0:
+        return -1
+    if x > nrows:
+        return nrows
+    return int(math.floor(x))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _emit(sp, n, y0, y1, plane, z, zref, iref, k, sem, mat, ts, msurf, mgas, glow, shade):
+    sp[n, F_Y0] = y0
+    sp[n, F_Y1] = y1
+    sp[n, F_PLANE] = plane
+    sp[n, F_Z] = z
+    sp[n, F_ZREF] = zref
+    sp[n, F_IREF] = iref
+    sp[n, F_K] = k
+    sp[n, F_SEM] = sem
+    sp[n, F_MAT] = mat
+    sp[n, F_TS] = ts
+    sp[n, F_MSURF] = msurf
+    sp[n, F_MGAS] = mgas
+    sp[n, F_GLOW] = glow
+    sp[n, F_SHADE] = shade
+    return n + 1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _rad(thermal, eps, mtab, ts, m_refl):
+    """Surface band exitance eps * M(T_s) + (1 - eps) * M(T_r) (only the thermal mode needs it)."""
+    if not thermal:
+        return 0.0
+    return eps * exitance_lookup(mtab, ts) + (1.0 - eps) * m_refl
+
+
+@nb.njit(cache=True, nogil=True)
+def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, mtab, emis, sp):
+    """Spans of one column: rows [y0, y1] and the surface they see. Returns the number of spans in `sp`.
+
+    kind/burn/temp/smoke are one floor's [H, W] arrays; the camera is at the centre of cell (r0, c0) facing h;
+    (pr, pc) is the person's cell on this floor (-1: none). Gas optics are only accumulated for the modes
+    that use them (thermal: infrared opacity-weighted gas exitance; rgb: visible opacity-weighted glow).
+    """
+    nh, nw = kind.shape
+    thermal = mode == MODE_THERMAL
+    rgb = mode == MODE_RGB
+    cell_m = p[P_CELL_M]
+    hc = p[P_HC]
+    flame_c = p[P_FLAME_C]
+    amb = p[P_AMB_C]
+    kir = p[P_KIR]
+    fpx = p[P_FPX]
+    cy = p[P_CY]
+    hr = (h + 1) % 4
+    dr = DR[h] + u * DR[hr]
+    dc = DC[h] + u * DC[hr]
+    s_mid = math.sqrt(1.0 + u * u)  # 3-D path per metre of depth along the horizon row
+    step_r = 1 if dr > 0 else -1
+    step_c = 1 if dc > 0 else -1
+    inf = 1e30
+    t_dr = abs(1.0 / dr) if dr != 0.0 else inf
+    t_dc = abs(1.0 / dc) if dc != 0.0 else inf
+    t_r = 0.5 * t_dr  # depth (in cells) to the next row / column boundary
+    t_c = 0.5 * t_dc
+    r = r0
+    c = c0
+    z_in = 0.0
+    side = 0
+    top = 0
+    bot = nrows - 1
+    n = 0
+    # gas along the ray: I = integral K dz; thermal: A / W is the IR-opacity-weighted mean gas exitance
+    # (emission (1 - tau) M_gas); rgb: G / WV the visible-opacity-weighted glow of hot smoke
+    big_i = 0.0
+    a_ir = 0.0
+    w_ir = 0.0
+    tau_ir = 1.0
+    g_vis = 0.0
+    w_vis = 0.0
+    tau_vis = 1.0
+    m_prev = exitance_lookup(mtab, temp[r0, c0]) if thermal else 0.0
+    # surfaces inside an open cell sit at its gas temperature and reflect that gas: eps M + (1 - eps) M = M
+    m_flame = 0.0
+    m_person = 0.0
+    if thermal:
+        m_flame = emis[MAT_FLAME] * exitance_lookup(mtab, flame_c)
+        m_person = emis[MAT_BODY] * exitance_lookup(mtab, PERSON_C)
+    ph = PERSON_HALF_WIDTH_M / cell_m
+    if ph > 0.45:
+        ph = 0.45
+    for _ in range(nh + nw + 4):
+        if r < 0 or r >= nh or c < 0 or c >= nw:
+            if top <= bot:
+                mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
+                gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
+                ms = exitance_lookup(mtab, amb) if thermal else 0.0
+                n = _emit(sp, n, top, bot, 0.0, p[P_MAXD], z_in * cell_m, big_i, 0.0, _S_OUT, MAT_OUTSIDE, amb, ms, mg, gl, 1.0)
+            return n
+        z_out = t_r if t_r < t_c else t_c
+        z0 = z_in * cell_m
+        z1 = z_out * cell_m
+        k = kind[r, c]
+        shade_side = 1.0 if side == 0 else 0.8
+        mg_front = a_ir / w_ir if w_ir > 1e-12 else m_prev
+        gl_front = g_vis / w_vis if w_vis > 1e-12 else 0.0
+        if k == _K_WALL or k == _K_WINDOW:
+            ts = temp[r, c]
+            m_wall = _rad(thermal, emis[MAT_WALL], mtab, ts, m_prev)
+            if k == _K_WALL:
+                n = _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+            else:
+                m_glass = _rad(thermal, emis[MAT_GLASS], mtab, ts, m_prev)
+                # rows above the window top: lintel; then glass down to the sill; then the sill wall
+                y_a = _row_floor((WINDOW_TOP_M - hc) / z0, cy, fpx, nrows)
+                y_b = _row_floor((SILL_M - hc) / z0, cy, fpx, nrows)
+                if y_a > bot:
+                    y_a = bot
+                if y_a >= top:
+                    n = _emit(sp, n, top, y_a, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+                    top = y_a + 1
+                if y_b > bot:
+                    y_b = bot
+                if y_b >= top:
+                    n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, 0.0, _S_WIN, MAT_GLASS, ts, m_glass, mg_front, gl_front, shade_side)
+                    top = y_b + 1
+                if top <= bot:
+                    n = _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+            return n
+        # --- an open cell -------------------------------------------------------------------------------
+        kk = smoke[r, c]
+        tg = temp[r, c]
+        bstate = burn[r, c]
+        dz = z1 - z0
+        m_gas = 0.0
+        e_ir = 1.0
+        w_c = 0.0
+        mg_in = 0.0
+        if thermal:
+            m_gas = exitance_lookup(mtab, tg)
+            if kk > 0.0:
+                e_ir = exp_neg(kir * kk * dz * s_mid)
+                w_c = tau_ir * (1.0 - e_ir)
+            mg_in = (a_ir + w_c * m_gas) / (w_ir + w_c) if w_ir + w_c > 1e-12 else m_gas
+        e_vis = 1.0
+        wv_c = 0.0
+        glow_c = 0.0
+        gl_in = 0.0
+        if rgb:
+            glow_c = (tg - 250.0) / 500.0
+            if glow_c < 0.0:
+                glow_c = 0.0
+            elif glow_c > 1.0:
+                glow_c = 1.0
+            if kk > 0.0:
+                e_vis = exp_neg(kk * dz * s_mid)
+                wv_c = tau_vis * (1.0 - e_vis)
+            gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
+        own = z0 <= 1e-9
+        is_door = k == _K_DOOR or k == _K_EXIT
+        # 1. faces on the entry plane (z0): lintel (top-down), flames or block fronts (bottom-up)
+        if is_door and not own:
+            y_b = _row_floor((LINTEL_M - hc) / z0, cy, fpx, nrows)
+            if y_b > bot:
+                y_b = bot
+            if y_b >= top:
+                mat = MAT_DOOR if k == _K_DOOR else MAT_EXIT_SIGN
+                sem = _S_DOOR if k == _K_DOOR else _S_EXIT
+                n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, kk, sem, mat, tg, m_gas, mg_front, gl_front, shade_side)
+                top = y_b + 1
+        block_h = 0.0
+        if k == _K_FURN:
+            block_h = FURNITURE_M
+        elif k == _K_UP:
+            block_h = STAIRS_M
+        if bstate == _BURNING and not own:
+            y_a = _row_ceil((FLAME_M - hc) / z0, cy, fpx, nrows)
+            if y_a < top:
+                y_a = top
+            if y_a <= bot:
+                ms = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
+                n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, ms, mg_front, gl_front, 1.0)
+                bot = y_a - 1
+        if block_h > 0.0:
+            if k == _K_FURN:
+                mat = MAT_CHAR if bstate == _BURNT else MAT_FURN
+                sem = _S_FURN
+            else:
+                mat = MAT_CHAR if bstate == _BURNT else MAT_STAIRS
+                sem = _S_STAIRS
+            ms = m_gas
+            if not own:
+                y_a = _row_ceil((block_h - hc) / z0, cy, fpx, nrows)
+                if y_a < top:
+                    y_a = top
+                if y_a <= bot:
+                    n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, sem, mat, tg, ms, mg_front, gl_front, shade_side)
+                    bot = y_a - 1
+            y_a = _row_ceil((block_h - hc) / z1, cy, fpx, nrows)
+            if y_a < top:
+                y_a = top
+            if y_a <= bot:
+                n = _emit(sp, n, y_a, bot, 1.0, block_h - hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, 1.1)
+                bot = y_a - 1
+        else:
+            # 2. the floor, split around the person when they stand in this cell
+            if bstate == _BURNT:
+                mat = MAT_CHAR
+                sem = _S_FLOOR
+            elif k == _K_EXIT:
+                mat = MAT_EXIT_FLOOR
+                sem = _S_EXIT
+            elif k == _K_DOWN:
+                mat = MAT_STAIRS_DOWN
+                sem = _S_STAIRS
+            else:
+                mat = MAT_FLOOR
+                sem = _S_FLOOR
+            ms = m_gas
+            checker = 1.0 if (r + c) % 2 == 0 else 0.9
+            z_split = z1
+            if r == pr and c == pc:
+                # slab test against the person's box (depth in cells along this column's ray)
+                cr = pr - r0
+                cc = pc - c0
+                t_near = -inf
+                t_far = inf
+                hit = True
+                if dr != 0.0:
+                    ta = (cr - ph) / dr
+                    tb = (cr + ph) / dr
+                    if ta > tb:
+                        ta, tb = tb, ta
+                    t_near = max(t_near, ta)
+                    t_far = min(t_far, tb)
+                elif abs(cr) > ph:
+                    hit = False
+                if dc != 0.0:
+                    ta = (cc - ph) / dc
+                    tb = (cc + ph) / dc
+                    if ta > tb:
+                        ta, tb = tb, ta
+                    t_near = max(t_near, ta)
+                    t_far = min(t_far, tb)
+                elif abs(cc) > ph:
+                    hit = False
+                if hit and t_near <= t_far and t_near > 1e-6:
+                    z_split = t_near * cell_m
+            y_a = _row_ceil(-hc / z_split, cy, fpx, nrows)
+            if y_a < top:
+                y_a = top
+            if y_a <= bot:
+                n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, checker)
+                bot = y_a - 1
+            if z_split < z1:
+                ip = big_i + kk * (z_split - z0)
+                mb = m_person + (1.0 - emis[MAT_BODY]) * m_gas
+                y_a = _row_ceil((PERSON_HEAD_M - hc) / z_split, cy, fpx, nrows)
+                if y_a < top:
+                    y_a = top
+                if y_a <= bot:
+                    n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, mb, mg_in, gl_in, 1.0)
+                    bot = y_a - 1
+                y_a = _row_ceil((PERSON_M - hc) / z_split, cy, fpx, nrows)
+                if y_a < top:
+                    y_a = top
+                if y_a <= bot:
+                    n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, mb, mg_in, gl_in, 1.0)
+                    bot = y_a - 1
+                y_a = _row_ceil(-hc / z1, cy, fpx, nrows)
+                if y_a < top:
+                    y_a = top
+                if y_a <= bot:
+                    n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, checker)
+                    bot = y_a - 1
+        # 3. the ceiling (the soffit of a doorway)
+        ceil_h = LINTEL_M if is_door else CEILING_M
+        y_b = _row_floor((ceil_h - hc) / z1, cy, fpx, nrows)
+        if y_b > bot:
+            y_b = bot
+        if y_b >= top:
+            if is_door:
+                mat = MAT_DOOR
+                sem = _S_DOOR if k == _K_DOOR else _S_EXIT
+            else:
+                mat = MAT_CEILING
+                sem = _S_CEIL
+            n = _emit(sp, n, top, y_b, 1.0, ceil_h - hc, z0, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, 1.0)
+            top = y_b + 1
+        # accumulate the cell's gas and step to the next cell
+        a_ir += w_c * m_gas
+        w_ir += w_c
+        tau_ir *= e_ir
+        g_vis += wv_c * glow_c
+        w_vis += wv_c
+        tau_vis *= e_vis
+        big_i += kk * dz
+        m_prev = m_gas
+        if top > bot:
+            return n
+        if t_r < t_c:
+            r += step_r
+            z_in = t_r
+            t_r += t_dr
+            side = 0
+        else:
+            c += step_c
+            z_in = t_c
+            t_c += t_dc
+            side = 1
+    return n
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def exp_neg(x):
+    """exp(-x) for x >= 0, branch-free so loops over it vectorise: exp(-y), y = min(x, 24) / 32, by its cubic
+    Taylor polynomial, raised to the 32nd power by 5 squarings.
+
+    The relative error grows with x but multiplies exp(-x): the absolute error is below 1e-5 everywhere
+    (relative below 2e-6 for x < 1): the signal error is below 1e-5 of the surface-gas contrast.
+    """
+    y = min(x, 24.0) * (1.0 / 32.0)
+    p = 1.0 - y * (1.0 - y * (0.5 - y * (1.0 / 6.0)))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+_F1 = np.float32(1.0)
+_FHALF = np.float32(0.5)
+_F24 = np.float32(24.0)
+_FI32 = np.float32(1.0 / 32.0)
+_FI6 = np.float32(1.0 / 6.0)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def exp_neg32(x):
+    """float32 `exp_neg` (8 lanes per AVX register)."""
+    y = min(x, _F24) * _FI32
+    p = _F1 - y * (_F1 - y * (_FHALF - y * _FI6))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _shade_thermal(sp, n, x, inv_v, s3, kir, hot, sig):
+    """Signal of column x into sig [W, H]; returns how many of its pixels read above `hot`.
+
+    float32 arithmetic per pixel (the signal is float32 and ends in 8 bits): twice the SIMD lanes of float64.
+    """
+    cnt = 0
+    s3x = s3[x]
+    sx = sig[x]
+    ivx = inv_v
+    hot32 = np.float32(hot)
+    for j in range(n):
+        y0 = int(sp[j, F_Y0])
+        y1 = int(sp[j, F_Y1]) + 1
+        zc = np.float32(sp[j, F_Z])
+        zref = sp[j, F_ZREF]
+        iref = sp[j, F_IREF]
+        kk = sp[j, F_K]
+        ms = np.float32(sp[j, F_MSURF])
+        mg = np.float32(sp[j, F_MGAS])
+        d = ms - mg
+        if iref <= 0.0 and kk <= 0.0:  # clear air on the whole path
+            for y in range(y0, y1):
+                sx[y] = ms
+            if ms > hot32:
+                cnt += y1 - y0
+        elif sp[j, F_PLANE] > 0.5:
+            a = np.float32(kir * (iref - kk * zref))
+            b = np.float32(kir * kk) * zc
+            for y in range(y0, y1):
+                val = mg + exp_neg32(s3x[y] * (a + b * ivx[y])) * d
+                sx[y] = val
+                cnt += val > hot32
+        else:
+            c = np.float32(kir * (iref + kk * (sp[j, F_Z] - zref)))
+            for y in range(y0, y1):
+                val = mg + exp_neg32(c * s3x[y]) * d
+                sx[y] = val
+                cnt += val > hot32
+    return cnt
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _shade_depth(sp, n, x, inv_v, maxd, out):
+    for j in range(n):
+        y0 = int(sp[j, F_Y0])
+        y1 = int(sp[j, F_Y1])
+        zc = sp[j, F_Z]
+        if sp[j, F_PLANE] > 0.5:
+            for y in range(y0, y1 + 1):
+                z = zc * inv_v[y]
+                out[y, x] = z if z < maxd else maxd
+        else:
+            for y in range(y0, y1 + 1):
+                out[y, x] = zc
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _shade_semantic(sp, n, x, out):
+    for j in range(n):
+        sem = np.uint8(int(sp[j, F_SEM]))
+        for y in range(int(sp[j, F_Y0]), int(sp[j, F_Y1]) + 1):
+            out[y, x] = sem
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _to_u8(c):
+    return np.uint8(min(max(c, 0.0), 1.0) * 255.0 + 0.5)
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, out):
+    """Colour of column x: diffuse colour lit by a headlamp (0.3 + 0.7 / (1 + (z / 7 m)^2)) plus fire light
+    on hot surfaces, or the emitted colour; then the smoke veil: blend toward the veil colour (grey, glowing
+    orange where the gas is hot) by 1 - exp(-integral K ds) (Jin: 5 % contrast left at S = 3 / K)."""
+    amb = p[P_AMB_C]
+    hc = p[P_HC]
+    heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
+    s3x = s3[x]
+    for j in range(n):
+        y0 = int(sp[j, F_Y0])
+        y1 = int(sp[j, F_Y1]) + 1
+        plane = sp[j, F_PLANE] > 0.5
+        zc = sp[j, F_Z]
+        zref = sp[j, F_ZREF]
+        iref = sp[j, F_IREF]
+        kk = sp[j, F_K]
+        mat = int(sp[j, F_MAT])
+        shade = sp[j, F_SHADE]
+        gl = sp[j, F_GLOW]
+        heat = min(max((sp[j, F_TS] - amb) * heat_span, 0.0), 1.0)
+        br = mat_rgb[mat, 0] * shade
+        bg = mat_rgb[mat, 1] * shade
+        bb = mat_rgb[mat, 2] * shade
+        if mat_emissive[mat]:
+            ar, ag, ab = br, bg, bb
+            br = 0.0
+            bg = 0.0
+            bb = 0.0
+        else:  # fire light and incandescence of hot surfaces
+            ar = 0.7 * heat * glow_rgb[0]
+            ag = 0.7 * heat * glow_rgb[1]
+            ab = 0.7 * heat * glow_rgb[2]
+        vr = smoke_rgb[0] + gl * (glow_rgb[0] - smoke_rgb[0])
+        vg = smoke_rgb[1] + gl * (glow_rgb[1] - smoke_rgb[1])
+        vb = smoke_rgb[2] + gl * (glow_rgb[2] - smoke_rgb[2])
+        clear = iref <= 0.0 and kk <= 0.0
+        if not plane:
+            lamp = 0.3 + 0.7 / (1.0 + (zc * (1.0 / 7.0)) ** 2)
+            cr0 = br * lamp + ar
+            cg0 = bg * lamp + ag
+            cb0 = bb * lamp + ab
+            od0 = iref + kk * (zc - zref)
+            flame = mat == MAT_FLAME
+            for y in range(y0, y1):
+                cr = cr0
+                cg = cg0
+                cb = cb0
+                if flame:  # yellow at the base, red at the top
+                    hgt = min(max((hc + v[y] * zc) * (1.0 / FLAME_M), 0.0), 1.0)
+                    cg = cg * (1.0 - 0.65 * hgt)
+                    cb = cb * (1.0 - 0.9 * hgt)
+                if not clear:
+                    t = exp_neg(s3x[y] * od0)
+                    cr = vr + t * (cr - vr)
+                    cg = vg + t * (cg - vg)
+                    cb = vb + t * (cb - vb)
+                out[y, x, 0] = _to_u8(cr)
+                out[y, x, 1] = _to_u8(cg)
+                out[y, x, 2] = _to_u8(cb)
+        else:
+            a = iref - kk * zref
+            for y in range(y0, y1):
+                z = zc * inv_v[y]
+                lamp = 0.3 + 0.7 / (1.0 + (z * (1.0 / 7.0)) ** 2)
+                cr = br * lamp + ar
+                cg = bg * lamp + ag
+                cb = bb * lamp + ab
+                if not clear:
+                    t = exp_neg(s3x[y] * (a + kk * z))
+                    cr = vr + t * (cr - vr)
+                    cg = vg + t * (cg - vg)
+                    cb = vb + t * (cb - vb)
+                out[y, x, 0] = _to_u8(cr)
+                out[y, x, 1] = _to_u8(cg)
+                out[y, x, 2] = _to_u8(cb)
+
+
+@nb.njit(cache=True, nogil=True)
+def _render_columns(mode, b, xa, xb, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
+                    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, sig, out_u8, out_rgb, out_f32):
+    """Columns [xa, xb) of env b; thermal: returns how many of their pixels read above the high span."""
+    nrows = v.shape[0]
+    nh = kind.shape[2]
+    nw = kind.shape[3]
+    sp = np.empty((8 * (nh + nw + 4) + 8, NFIELDS), np.float64)
+    f = cam[b, 0]
+    cnt = 0
+    pr = person[b, 1] if person[b, 0] == f else -1
+    pc = person[b, 2] if person[b, 0] == f else -1
+    # views made once per env, not per column (each view costs reference counting)
+    kb = kind[b, f]
+    bb = burn[b, f]
+    tb = temp[b, f]
+    mb = smoke[b, f]
+    r0 = cam[b, 1]
+    c0 = cam[b, 2]
+    hb = heading[b]
+    kir = p[P_KIR]
+    hot = p[P_HOT]
+    maxd = p[P_MAXD]
+    if mode == MODE_THERMAL:
+        sb = sig[b]
+        for x in range(xa, xb):
+            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
+            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sb)
+    elif mode == MODE_DEPTH:
+        ob = out_f32[b]
+        for x in range(xa, xb):
+            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
+            _shade_depth(sp, n, x, inv_v, maxd, ob)
+    elif mode == MODE_SEMANTIC:
+        ub = out_u8[b]
+        for x in range(xa, xb):
+            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
+            _shade_semantic(sp, n, x, ub)
+    else:
+        rb = out_rgb[b]
+        for x in range(xa, xb):
+            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
+            _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, rb)
+    return cnt
+
+
+@nb.njit(cache=True, nogil=True)
+def _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick):
+    """Gain control (hysteresis) from the frame's hot-pixel count, then the grey frame of env b."""
+    fr = cnt / (sig.shape[1] * sig.shape[2])
+    hot_frac[b] = fr
+    g = gain_update(int(gain[b]), fr, p[P_UP], p[P_DOWN])
+    gain[b] = g
+    map_frame(sig[b], out_u8[b], g, lut, last, p[P_INVSTEP], p[P_SIGMA], noise_field, keys[b], tick[b])
+
+
+@nb.njit(cache=True, nogil=True, parallel=True)
+def render_batch(
+    mode, active, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb,
+    mat_emissive, smoke_rgb, glow_rgb, nblk, sig, out_u8, out_rgb, out_f32, gain, hot_frac, lut, last, noise_field,
+    keys, tick,
+):
+    """Render `mode` for every env b with active[b].
+
+    cam int64 [B, 3] (floor, row, col), heading int64 [B], person int64 [B, 3] (floor -1: none).
+    Thermal: `sig` float32 [B, W, H] is scratch, the grey frame goes to out_u8 [B, H, W], gain [B] (int8) is
+    updated with hysteresis and hot_frac [B] receives the fraction of pixels above the high span.
+    RGB -> out_rgb [B, H, W, 3]; depth -> out_f32 [B, H, W]; semantic -> out_u8.
+    nblk = 1: one parallel region over envs; nblk > 1 (small batches): column blocks of each env run in
+    parallel, and thermal frames are finished in a second region.
+    """
+    nb_env = kind.shape[0]
+    ncols = u.shape[0]
+    if nblk <= 1:
+        for b in nb.prange(nb_env):
+            if not active[b]:
+                continue
+            cnt = _render_columns(mode, b, 0, ncols, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v,
+                                  inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, sig,
+                                  out_u8, out_rgb, out_f32)
+            if mode == MODE_THERMAL:
+                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
+        return
+    per = (ncols + nblk - 1) // nblk
+    counts = np.zeros(nb_env * nblk, np.int64)
+    for task in nb.prange(nb_env * nblk):
+        b = task // nblk
+        if not active[b]:
+            continue
+        xa = (task % nblk) * per
+        counts[task] = _render_columns(mode, b, xa, min(ncols, xa + per), kind, burn, temp, smoke, cam, heading,
+                                       person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive,
+                                       smoke_rgb, glow_rgb, sig, out_u8, out_rgb, out_f32)
+    if mode == MODE_THERMAL:
+        for b in nb.prange(nb_env):
+            if active[b]:
+                cnt = 0
+                for blk in range(nblk):
+                    cnt += counts[b * nblk + blk]
+                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
+
+
+class Camera:
+    """Pinhole camera geometry (resolution, field of view) and the scene constants, ready for `render_batch`."""
+
+    def __init__(self, resolution: object, fov_deg: float, building_shape: tuple[int, int, int], cell_m: float,
+                 fire_params, thermal_model) -> None:
+        self.height, self.width = parse_resolution(resolution)
+        fov = float(fov_deg)
+        if not 1.0 <= fov <= 170.0:
+            raise ValueError(f"camera_fov_deg must be in [1, 170] degrees, got {fov_deg!r}")
+        self.fov_deg = fov
+        th = math.tan(math.radians(fov) / 2.0)
+        nh, nw = self.height, self.width
+        self.focal_px = (nw / 2.0) / th
+        self.u = ((2.0 * (np.arange(nw) + 0.5) / nw - 1.0) * th).astype(np.float64)
+        self.v = ((nh / 2.0 - (np.arange(nh) + 0.5)) / self.focal_px).astype(np.float64)
+        with np.errstate(divide="ignore"):
+            self.inv_v = np.where(self.v != 0.0, 1.0 / np.where(self.v != 0.0, self.v, 1.0), 1e30)
+        self.inv_v32 = self.inv_v.astype(np.float32)
+        self.s3 = np.ascontiguousarray(np.sqrt(1.0 + self.u[:, None] ** 2 + self.v[None, :] ** 2).astype(np.float32))
+        self.vfov_deg = float(np.degrees(2.0 * np.arctan((nh / 2.0) / self.focal_px)))
+        _, gh, gw = building_shape
+        self.max_depth = float(np.hypot(gh, gw) * cell_m)
+        self.model = thermal_model
+        self.lut, self.last = thermal_model.luts()
+        p = np.zeros(NPARAMS, np.float64)
+        p[P_CELL_M] = cell_m
+        p[P_HC] = CAMERA_HEIGHT_M
+        p[P_FLAME_C] = fire_params.flame_c
+        p[P_AMB_C] = fire_params.ambient_c
+        p[P_KIR] = thermal_model.ir_extinction_ratio
+        p[P_FPX] = self.focal_px
+        p[P_CY] = nh / 2.0
+        p[P_MAXD] = self.max_depth
+        p[P_HOT] = thermal_model.hot_signal
+        p[P_UP] = thermal_model.switch_up_fraction
+        p[P_DOWN] = thermal_model.switch_down_fraction
+        p[P_INVSTEP] = 1.0 / thermal_model.lut_step
+        p[P_SIGMA] = thermal_model.noise_sigma
+        self.params = p
+        self._dummy_u8 = np.zeros((1, 1, 1), np.uint8)
+        self._dummy_rgb = np.zeros((1, 1, 1, 3), np.uint8)
+        self._dummy_f32 = np.zeros((1, 1, 1), np.float32)
+        self._dummy_sig = np.zeros((1, 1, 1), np.float32)
+        self._dummy_i8 = np.zeros(1, np.int8)
+        self._dummy_f64 = np.zeros(1, np.float64)
+        self._dummy_u64 = np.zeros(1, np.uint64)
+        self._dummy_i64 = np.zeros(1, np.int64)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height, self.width
+
+    def blocks(self, num_envs: int) -> int:
+        """Column blocks per env so a small batch still uses every thread."""
+        threads = nb.get_num_threads()
+        if num_envs >= 2 * threads:
+            return 1
+        return int(max(1, min(self.width // 8, -(-2 * threads // num_envs))))
+
+    def render(self, mode: int, kind, burn, temp, smoke, cam, heading, person, active, *, sig=None, out_u8=None,
+               out_rgb=None, out_f32=None, gain=None, hot_frac=None, keys=None, tick=None) -> None:
+        """Run `render_batch` over the given [B, F, H, W] state arrays (outputs written in place)."""
+        render_batch(
+            mode, active, kind, burn, temp, smoke, cam, heading, person, self.u, self.v, self.inv_v, self.inv_v32, self.s3,
+            self.params, EXITANCE_TABLE, MAT_EMISSIVITY, MAT_RGB, MAT_EMISSIVE, SMOKE_RGB, GLOW_RGB,
+            self.blocks(kind.shape[0]),
+            self._dummy_sig if sig is None else sig,
+            self._dummy_u8 if out_u8 is None else out_u8,
+            self._dummy_rgb if out_rgb is None else out_rgb,
+            self._dummy_f32 if out_f32 is None else out_f32,
+            self._dummy_i8 if gain is None else gain,
+            self._dummy_f64 if hot_frac is None else hot_frac,
+            self.lut, self.last, _noise_field(),
+            self._dummy_u64 if keys is None else keys,
+            self._dummy_i64 if tick is None else tick,
+        )
+
+
+def _noise_field() -> np.ndarray:
+    from firenav.sensors.thermal import NOISE_FIELD
+
+    return NOISE_FIELD
+
+
+def parse_resolution(resolution: object) -> tuple[int, int]:
+    """(H, W) from an int (square) or an (H, W) pair; a ValueError naming camera_resolution otherwise."""
+    if isinstance(resolution, (bool, np.bool_)):
+        raise ValueError(f"camera_resolution must be an int or (H, W), got {resolution!r}")
+    if isinstance(resolution, (int, np.integer)):
+        hw = (int(resolution), int(resolution))
+    else:
+        try:
+            a, b = resolution  # type: ignore[misc]
+            if isinstance(a, (bool, np.bool_)) or isinstance(b, (bool, np.bool_)) or int(a) != a or int(b) != b:
+                raise TypeError
+            hw = (int(a), int(b))
+        except (TypeError, ValueError):
+            raise ValueError(f"camera_resolution must be an int or (H, W) of ints, got {resolution!r}") from None
+    if not (2 <= hw[0] <= 2048 and 2 <= hw[1] <= 2048):
+        raise ValueError(f"camera_resolution sides must be in [2, 2048], got {resolution!r}")
+    return hw
