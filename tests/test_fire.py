@@ -57,13 +57,20 @@ def test_fuel_never_increases_and_burnt_out_cells_stay_out():
 
 @pytest.mark.parametrize("coverage", [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
 def test_coverage_tracks_requested(coverage):
-    """Once developed (150 steps; before flare-ups add to it), coverage is within 3 points of the request."""
-    b, tl = paper_timeline(coverage, steps=200, flareups=0)
-    area = b.floor_area
-    cov = (tl.burn[:, area] == BURNING).mean(axis=1)
-    assert coverage * 0.5 - 0.02 <= cov[0] <= coverage * 0.5 + 0.03  # initial development
-    developed = cov[150:]
-    assert np.all(developed >= coverage - 0.03) and np.all(developed <= coverage + 0.03)
+    """At the start 70 % of the request burns; once developed (150 steps, no flare-ups) the mean over seeds is
+    within 3 points of it up to 0.6 and every seed above 3/4 of it (a fire walled into a few rooms can stall:
+    corridors carry little fuel). Above 0.6 the corridors must burn too and their light fuel burns out within
+    160 s, so coverage settles lower (benchmarks/fire_coverage.py measures it)."""
+    devs = []
+    for seed in (11, 12, 13, 14, 15, 16):
+        b, tl = paper_timeline(coverage, seed=seed, steps=200, flareups=0)
+        cov = (tl.burn[:, b.floor_area] == BURNING).mean(axis=1)
+        assert coverage * 0.7 - 0.01 <= cov[0] <= coverage * 0.7 + 0.03
+        developed = cov[150:]
+        assert np.all(developed <= coverage + 0.02) and np.all(developed >= 0.75 * coverage)
+        devs.append(developed.mean())
+    below = 0.03 if coverage <= 0.6 else 0.12
+    assert np.mean(devs) >= coverage - below
 
 
 def test_zero_coverage_means_no_fire():
@@ -73,22 +80,31 @@ def test_zero_coverage_means_no_fire():
 
 
 def test_fire_keeps_changing_and_flares_up_on_route():
+    from firenav.world.geodesic import UNREACHABLE, distance_field, shortest_cell_path
+
     b, tl = paper_timeline(0.4, steps=80)
     changes = [(tl.burn[i] != tl.burn[i - 1]).sum() for i in range(1, 81)]
     assert sum(c > 0 for c in changes) >= 10
-    spec = EpisodeSpec(start=tuple(b.starts[0]), target=tuple(b.targets[len(b.targets) // 2]), heading=0, seed=11, coverage=0.4)
-    init = init_fire(b.kind, b.cell_m, spec, FireScenario(coverage=0.4))
-    assert init.n_flareups == 2
-    from firenav.world.geodesic import shortest_cell_path
-
-    route = {tuple(c) for c in shortest_cell_path(b.kind, np.array(spec.start), np.array(spec.target))}
-    route_blocked = shortest_cell_path(b.kind, np.array(spec.start), np.array(spec.target), blocked=tl.burn[0] == BURNING)
-    if route_blocked is not None:
-        route = {tuple(c) for c in route_blocked}
-    for step, f, r, c, _ in init.flareups[:2]:
-        assert (f, r, c) in route and step > init.t0
-        i = (step - init.t0) // 1  # agent steps after the start
-        assert tl.burn[i + 1, f, r, c] == BURNING
+    on_route = 0
+    for seed in range(11, 21):
+        spec = EpisodeSpec(start=tuple(b.starts[0]), target=tuple(b.targets[seed * 13]), heading=0, seed=seed, coverage=0.4)
+        sc = FireScenario(coverage=0.4)
+        init = init_fire(b.kind, b.cell_m, spec, sc)
+        tl = fire_rollout(b.kind, b.cell_m, spec, sc, 70)
+        assert init.n_flareups == 2
+        start, target = np.array(spec.start), np.array(spec.target)
+        route = shortest_cell_path(b.kind, start, target, blocked=tl.burn[0] == BURNING)
+        cells = {tuple(int(x) for x in c) for c in route} if route is not None else set()
+        for step, f, r, c, radius in init.flareups[:2]:
+            i = step - init.t0  # agent steps after the start (one fire step per agent step)
+            assert 3 <= i <= 60 and tl.burn[i + 1, f, r, c] != 0, "a flare-up ignites at its scheduled step"
+            assert max(abs(r - spec.start[1]), abs(c - spec.start[2])) > 2 or f != spec.start[0]
+            if (f, r, c) in cells:
+                on_route += 1
+                blocked = tl.burn[0] == BURNING
+                blocked[f, max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1] = True
+                assert distance_field(b.kind, target[None], blocked)[tuple(start)] < UNREACHABLE, "a detour remains"
+    assert on_route >= 5
 
 
 def test_fire_is_reproducible_and_seed_dependent():
@@ -132,7 +148,7 @@ def test_heat_never_crosses_walls():
     sb, st, ss = np.empty_like(init.burn), np.empty_like(init.temp), np.empty_like(init.smoke)
     cov = K.burning_fraction(b.kind, init.burn)
     t = 0
-    for _ in range(300):
+    for _ in range(120):  # unfurnished rooms hold 40 MJ/m^2: flames for 160 s
         t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
     assert init.temp[0, 1:3, 1:4].min() > 500
     assert init.temp[0, 1:3, 4].max() > 100, "the separating wall warms up on the fire side"

@@ -1,0 +1,1 @@
+"""The benchmark harness (`firenav bench`): protocol, episode runs, metrics and reports."""

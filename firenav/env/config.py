@@ -22,7 +22,7 @@ class EnvConfig:
     """With plan=None: draw a new procedural building (same size) at every reset, for generalisation."""
     fire_coverage: Any = 0.5
     """Requested burning fraction of floor area in [0, 1], or (lo, hi) to sample one per episode."""
-    initial_fire_fraction: float = 0.5
+    initial_fire_fraction: float = 0.7
     """Fraction of the requested coverage already burning when the agent starts."""
     ignitions: int | None = None
     """Ignition points per episode; None: max(1, round(10 * coverage))."""
@@ -46,6 +46,8 @@ class EnvConfig:
     """Camera frames: an int for square frames or (H, W)."""
     camera_fov_deg: float = 90.0
     """Horizontal field of view of the cameras."""
+    thermal_netd_k: float = 0.05
+    """Thermal camera noise (NETD, kelvin; 0 for none); seeded, so frames stay reproducible."""
     target_reward: float = 10.0
     """Reward for reaching the target (paper: +10)."""
     fire_reward: float = -10.0
@@ -99,6 +101,8 @@ class EnvConfig:
             raise ValueError("regenerate_each_episode=True needs plan=None (a procedural building)")
         if not 0.0 <= float(self.initial_fire_fraction) <= 1.0:
             raise ValueError(f"initial_fire_fraction must be in [0, 1], got {self.initial_fire_fraction!r}")
+        if self.thermal_netd_k < 0:
+            raise ValueError(f"thermal_netd_k must be >= 0, got {self.thermal_netd_k!r}")
         if self.near_fire_radius <= 0:
             raise ValueError(f"near_fire_radius must be > 0, got {self.near_fire_radius!r}")
 

@@ -66,7 +66,7 @@ class BatchCore:
         shp = (B, F, H, W)
         self.kind = np.empty(shp, np.uint8)
         self.kind[:] = self.building.kind
-        self.nbr = np.empty(shp, np.uint8)
+        self.nbr = np.empty(shp, np.uint16)
         self.nbr[:] = neighbour_masks(self.building.kind)
         self.dist = np.zeros(shp, np.int32)
         self.fuel = np.zeros(shp, np.float32)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from firenav.world.cells import FLOOR_AREA, OPEN_TO_GAS, SMOKE_VENT, CellKind
+from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
 
 UNBURNT = np.uint8(0)
 BURNING = np.uint8(1)
@@ -96,14 +96,23 @@ M_OPEN_N, M_OPEN_E, M_OPEN_S, M_OPEN_W = 1, 2, 4, 8
 M_SELF_OPEN = 16
 M_SELF_EXIT = 32
 M_WINDOWS_SHIFT = 6  # bits 6-7: number of window neighbours (0..3)
+M_CIRCULATION = 256  # bit 8: a circulation cell (corridor, hall, stairwell: little fuel, hard to ignite)
+
+
+def neighbour_masks(kind: np.ndarray) -> np.ndarray:
+    """uint16 [F, H, W] static per building: which 4-neighbours are open to gas (bits 0-3, N E S W), whether
+    the cell itself is (bit 4) and is an exit (bit 5), how many windows border it (bits 6-7), and whether it
+    is a circulation cell (bit 8, see `world.zones.circulation_mask`)."""
+    from firenav.world.zones import circulation_mask
+
+    kind = np.ascontiguousarray(kind, dtype=np.uint8)
+    return _neighbour_masks(kind, circulation_mask(kind))
 
 
 @nb.njit(cache=True, nogil=True)
-def neighbour_masks(kind: np.ndarray) -> np.ndarray:
-    """uint8 [F, H, W] static per building: which 4-neighbours are open to gas (bits 0-3, N E S W), whether
-    the cell itself is (bit 4) and is an exit (bit 5), and how many windows border it (bits 6-7)."""
+def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
     nf, nh, nw = kind.shape
-    out = np.zeros(kind.shape, np.uint8)
+    out = np.zeros(kind.shape, np.uint16)
     for f in range(nf):
         for r in range(nh):
             for c in range(nw):
@@ -124,6 +133,8 @@ def neighbour_masks(kind: np.ndarray) -> np.ndarray:
                 if k == _K_EXIT:
                     m |= M_SELF_EXIT
                 m |= min(nwin, 3) << M_WINDOWS_SHIFT
+                if circulation[f, r, c]:
+                    m |= M_CIRCULATION
                 out[f, r, c] = m
     return out
 
@@ -285,10 +296,20 @@ def fire_step_one(
                 q = qtab[n_fire] * (1.0 - p_stair)
                 if hot:
                     q *= q_heat
-                if uniform(key, t, (f * nh + r) * nw + c) < (1.0 - q) * IGNITABILITY[k]:
+                ign = IGNITABILITY[k] * (CIRCULATION_IGNITABILITY if m & M_CIRCULATION else 1.0)
+                if uniform(key, t, (f * nh + r) * nw + c) < (1.0 - q) * ign:
                     burn[f, r, c] = BURNING
                     n_burning += 1
     return n_burning / max(n_area, 1)
+
+
+def fuel_map(kind: np.ndarray, cell_m: float, nbr: np.ndarray | None = None) -> np.ndarray:
+    """float32 [F, H, W] initial fuel, MJ: by kind, with circulation cells at CIRCULATION_FUEL_MJ_PER_M2."""
+    from firenav.world.cells import CIRCULATION_FUEL_MJ_PER_M2
+
+    nbr = neighbour_masks(kind) if nbr is None else nbr
+    per_m2 = np.where((nbr & M_CIRCULATION) != 0, CIRCULATION_FUEL_MJ_PER_M2, FUEL_MJ_PER_M2[kind])
+    return (per_m2 * float(cell_m) ** 2).astype(np.float32)
 
 
 @nb.njit(cache=True, nogil=True)

@@ -19,7 +19,7 @@ import numpy as np
 
 from firenav.fire import kernels as K
 from firenav.fire.params import FireParams
-from firenav.world.cells import FLOOR_AREA, FUEL_MJ_PER_M2
+from firenav.world.cells import FLOOR_AREA
 from firenav.world.geodesic import shortest_cell_path
 
 
@@ -29,18 +29,20 @@ class FireScenario:
 
     coverage: float = 0.5
     """Requested burning fraction of floor area once developed, in [0, 1]; 0 means no fire."""
-    initial_fraction: float = 0.5
+    initial_fraction: float = 0.7
     """Fraction of `coverage` already burning when the agent starts (the rest develops during the episode)."""
     ignitions: int | None = None
     """Number of ignition points; None: max(1, round(10 * coverage))."""
     flareups: int = 2
     """Sudden new ignitions during the episode."""
     flareup_on_route: bool = True
-    """Place flare-ups on the start-to-target shortest route as it stood at agent step 0 (stales one-shot plans)."""
+    """Place flare-ups on the start-to-target shortest route as it stood at agent step 0 (stales one-shot plans),
+    only where a detour remains (see `_schedule_flareups`)."""
     flareup_radius: int = 1
     """Chebyshev radius of the cluster a flare-up ignites."""
     flareup_window: tuple[int, int] = (3, 60)
-    """Agent steps within which flare-ups happen (inclusive bounds)."""
+    """Agent steps within which flare-ups happen (inclusive bounds; on-route ones also before the agent could
+    have walked past the spot)."""
     fire_steps_per_agent_step: int = 1
     """Fire steps (of FireParams.dt_s seconds each) per agent step."""
     max_warmup_steps: int = 2000
@@ -111,7 +113,7 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     area_m2 = float(cell_m) ** 2
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
     shape = kind.shape
-    fuel = (FUEL_MJ_PER_M2[kind] * area_m2).astype(np.float32)
+    fuel = K.fuel_map(kind, cell_m)
     burn = np.zeros(shape, dtype=np.uint8)
     temp = np.full(shape, scenario.params.ambient_c, dtype=np.float32)
     smoke = np.zeros(shape, dtype=np.float32)
@@ -123,8 +125,12 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x16A1])
     start = np.asarray(spec.start)
     target = np.asarray(spec.target)
-    # ignition candidates: fuelled floor area, away from the agent's start and the target
+    # ignition candidates: fuelled floor area of furnished rooms (fires start in contents, not in corridors:
+    # see world.zones), away from the agent's start and the target
     cand = FLOOR_AREA[kind] & (fuel > 0)
+    rooms = cand & ((K.neighbour_masks(kind) & K.M_CIRCULATION) == 0)
+    if rooms.any():
+        cand = rooms
     for f, r, c in (start, target):
         cand[f, max(r - 3, 0) : r + 4, max(c - 3, 0) : c + 4] = False
     idx = np.flatnonzero(cand)
@@ -150,26 +156,62 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     fuel[protected] = saved_fuel
     n_fl = min(scenario.flareups, MAX_FLAREUPS)
     if n_fl:
-        k = int(scenario.fire_steps_per_agent_step)
-        lo, hi = scenario.flareup_window
-        route = None
-        if scenario.flareup_on_route:
-            route = shortest_cell_path(kind, start, target, blocked=burn == K.BURNING)
-            if route is None:
-                route = shortest_cell_path(kind, start, target)
-        for j in range(n_fl):
-            step = int(rng.integers(lo, hi + 1))
-            if route is not None and len(route) > 4:
-                # somewhere the route would reach after the flare-up, never the start or target cell itself
-                first = min(max(2, step + 2), len(route) - 2)
-                cell = route[int(rng.integers(first, len(route) - 1))] if first < len(route) - 1 else route[len(route) // 2]
-            else:
-                free = np.flatnonzero(FLOOR_AREA[kind] & (fuel > 0) & (burn == K.UNBURNT))
-                if free.size == 0:
-                    continue
-                cell = np.array(np.unravel_index(int(rng.choice(free)), shape))
-            flare[j] = (t0 + step * k, int(cell[0]), int(cell[1]), int(cell[2]), scenario.flareup_radius)
+        flare, n_fl = _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl)
     return FireInit(fuel, burn, temp, smoke, key, t0, flare, n_fl)
+
+
+def _cluster(shape: tuple[int, ...], cell: np.ndarray, radius: int) -> np.ndarray:
+    m = np.zeros(shape, dtype=bool)
+    f, r, c = (int(x) for x in cell)
+    m[f, max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1] = True
+    return m
+
+
+def _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl):
+    """Flare-up rows (fire_step, floor, row, col, radius).
+
+    On-route flare-ups land on the route that was shortest (avoiding the fire) at step 0, somewhere the agent
+    would reach after the flare-up, at least 3 cells from both ends, and only where a detour remains around
+    the flare-up and the fire at step 0: they stale a one-shot plan without sealing the target off. Where no
+    such cell exists (or flareup_on_route is False) the flare-up lands on a random fuelled cell instead.
+    """
+    from firenav.world.geodesic import UNREACHABLE, distance_field
+
+    shape = kind.shape
+    k = int(scenario.fire_steps_per_agent_step)
+    lo, hi = scenario.flareup_window
+    flare = np.full((MAX_FLAREUPS, 5), -1, dtype=np.int64)
+    blocked = burn == K.BURNING
+    route = None
+    if scenario.flareup_on_route:
+        route = shortest_cell_path(kind, start, target, blocked=blocked)
+    away = np.ones(shape, dtype=bool)  # random flare-ups keep 3 cells from start and target
+    for f, r, c in (start, target):
+        away[f, max(r - 3, 0) : r + 4, max(c - 3, 0) : c + 4] = False
+    free = np.flatnonzero(FLOOR_AREA[kind] & (fuel > 0) & (burn == K.UNBURNT) & away)
+    n = 0
+    for _ in range(n_fl):
+        cell = None
+        if route is not None and len(route) > 8:
+            # early enough that a follower of the route has not passed the spot yet
+            step = int(rng.integers(lo, max(lo, min(hi, len(route) - 6)) + 1))
+            cand = np.arange(max(3, step + 2), len(route) - 3)
+            rng.shuffle(cand)
+            for i in cand[:12]:
+                trial = blocked | _cluster(shape, route[i], scenario.flareup_radius)
+                if distance_field(kind, target[None, :], trial)[tuple(start)] < UNREACHABLE:
+                    cell = route[i]
+                    break
+        else:
+            step = int(rng.integers(lo, hi + 1))
+        if cell is None:
+            if free.size == 0:
+                continue
+            cell = np.array(np.unravel_index(int(rng.choice(free)), shape))
+        blocked = blocked | _cluster(shape, cell, scenario.flareup_radius)
+        flare[n] = (t0 + step * k, int(cell[0]), int(cell[1]), int(cell[2]), scenario.flareup_radius)
+        n += 1
+    return flare, n
 
 
 @dataclass

@@ -76,6 +76,13 @@ FUEL_MJ_PER_M2[CellKind.STAIRS_UP] = 120.0
 FUEL_MJ_PER_M2[CellKind.STAIRS_DOWN] = 120.0
 FUEL_MJ_PER_M2[CellKind.EXIT] = 20.0
 
+#: Fuel of floor, stairs and exit cells in circulation zones (corridors, halls, stairwells, empty rooms:
+#: see `world.zones`), MJ per m^2: linings only. EN 1991-1-2 Annex E gives 100 MJ/m^2 for circulation space
+#: against 780 for dwellings; escape routes are kept free of combustibles.
+CIRCULATION_FUEL_MJ_PER_M2 = 40.0
+#: Relative ease of ignition of circulation cells (bare floor carries flame poorly without contents).
+CIRCULATION_IGNITABILITY = 0.3
+
 #: Smoke leaves through these (extinction coefficient relaxes to 0 quickly).
 SMOKE_VENT = np.zeros(NUM_KINDS, dtype=np.bool_)
 SMOKE_VENT[[CellKind.EXIT, CellKind.WINDOW]] = True

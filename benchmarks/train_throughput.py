@@ -1,0 +1,106 @@
+"""DQN training throughput: firenav's `fast` and `paper` configs and Stable-Baselines3's DQN with the same
+network on the same env, in one run. Prints JSON (frames/s of training, learning included, and the ratio).
+
+    .venv/bin/python benchmarks/train_throughput.py [--fast-frames 20000] [--paper-frames 400] [--sb3-frames 8000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+
+import numpy as np
+import torch
+
+
+def bench_firenav(cfg, frames: int) -> dict:
+    """frames/s of the firenav learner over `frames` frames after learning_starts (updates included)."""
+    from firenav.agents.dqn.learner import Trainer
+
+    with tempfile.TemporaryDirectory() as d:
+        tr = Trainer(cfg.replace(total_frames=cfg.learning_starts + frames + 10 * cfg.num_envs, eval_every=10**12,
+                                 save_every=10**12), d, progress=False)
+        tr.run(stop_at=cfg.learning_starts + 2 * cfg.num_envs)  # fill to learning_starts, compile kernels
+        f0, u0, t0 = tr.frames, tr.updates, time.perf_counter()
+        tr.run(stop_at=f0 + frames)
+        dt = time.perf_counter() - t0
+        return {"frames": tr.frames - f0, "updates": tr.updates - u0, "seconds": round(dt, 2),
+                "frames_per_s": round((tr.frames - f0) / dt, 1), "replay_mb": round(tr.replay.nbytes() / 2**20, 1),
+                "num_envs": cfg.num_envs, "batch_size": cfg.batch_size, "train_every": cfg.train_every}
+
+
+def bench_sb3(cfg, frames: int) -> dict:
+    """Stable-Baselines3 DQN, same network (conv over local_map + MLP over pointgoal/waypoint, same widths),
+    same replay ratio and batch, on FireEnv through SB3's DummyVecEnv."""
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+    from torch import nn
+
+    from firenav.agents.dqn.learner import env_kwargs
+    from firenav.agents.dqn.networks import vector_input
+    from firenav.env.fire_env import FireEnv
+
+    _, kw = env_kwargs(cfg, train=True)
+    vkeys = tuple(k for k in cfg.sensors if k != cfg.frame_key)
+
+    class Extractor(BaseFeaturesExtractor):
+        def __init__(self, space: gym.spaces.Dict) -> None:
+            super().__init__(space, features_dim=cfg.hidden)
+            c, s, _ = space[cfg.frame_key].shape
+            vdim = sum(int(np.prod(space[k].shape)) for k in vkeys)
+            side = (s + 1) // 2
+            self.conv = nn.Sequential(nn.Conv2d(c, 32, 3, stride=2, padding=1), nn.ReLU(), nn.Flatten())
+            self.vec = nn.Sequential(nn.Linear(vdim, 64), nn.ReLU())
+            self.trunk = nn.Sequential(nn.Linear(32 * side * side + 64, cfg.hidden), nn.ReLU())
+
+        def forward(self, obs: dict) -> torch.Tensor:
+            return self.trunk(torch.cat([self.conv(obs[cfg.frame_key]), self.vec(vector_input(obs, vkeys))], 1))
+
+    venv = DummyVecEnv([lambda i=i: FireEnv(**kw) for i in range(cfg.num_envs)])
+    venv.seed(0)
+    model = DQN("MultiInputPolicy", venv, learning_rate=cfg.lr, buffer_size=cfg.buffer_frames,
+                learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, gamma=cfg.gamma,
+                train_freq=max(1, cfg.train_every // cfg.num_envs), gradient_steps=1,
+                target_update_interval=cfg.target_update_frames, exploration_fraction=0.5,
+                policy_kwargs={"features_extractor_class": Extractor, "net_arch": [cfg.hidden // 2]},
+                device="cpu", seed=0, verbose=0)
+    model.learn(total_timesteps=cfg.learning_starts + 2 * cfg.num_envs)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=frames, reset_num_timesteps=False)
+    dt = time.perf_counter() - t0
+    return {"frames": frames, "seconds": round(dt, 2), "frames_per_s": round(frames / dt, 1), "num_envs": cfg.num_envs}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fast-frames", type=int, default=20_000)
+    ap.add_argument("--paper-frames", type=int, default=400)
+    ap.add_argument("--sb3-frames", type=int, default=8_000)
+    ap.add_argument("--skip-paper", action="store_true")
+    args = ap.parse_args()
+    from firenav.agents.dqn.config import fast_config, paper_config
+    from firenav.agents.dqn.replay import ReplayMemory
+
+    torch.set_num_threads(1)
+    cfg = fast_config(scenario="paper")
+    out: dict = {"cpu_count": os.cpu_count(), "load_avg_before": os.getloadavg()}
+    out["fast"] = bench_firenav(cfg, args.fast_frames)
+    out["sb3_same_network"] = bench_sb3(cfg, args.sb3_frames)
+    out["fast_over_sb3"] = round(out["fast"]["frames_per_s"] / out["sb3_same_network"]["frames_per_s"], 2)
+    pc = paper_config()
+    if not args.skip_paper:
+        out["paper"] = bench_firenav(pc.replace(learning_starts=64, threads=2), args.paper_frames)
+    mem = ReplayMemory(pc.buffer_frames, pc.num_envs, {"thermal": ((4096,), "float16"), "pointgoal": ((4,), "float32")},
+                       "thermal", pc.frame_stack, pc.n_step, pc.gamma)
+    out["paper_replay_memory_mb"] = round(mem.nbytes() / 2**20, 1)
+    out["load_avg_after"] = os.getloadavg()
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

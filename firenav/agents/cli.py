@@ -1,0 +1,115 @@
+"""`firenav train` (DQN training, resume) and `firenav backbone train` (the paper net's frozen backbone)."""
+
+from __future__ import annotations
+
+import json
+from typing import Optional
+
+import typer
+
+
+def _parse_coverage(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise typer.BadParameter(f"--coverage must be LO:HI or a number, got {text!r}") from None
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2 or not 0.0 <= vals[0] <= vals[1] <= 1.0:
+        raise typer.BadParameter(f"--coverage must be LO:HI with 0 <= LO <= HI <= 1, got {text!r}")
+    return vals[0], vals[1]
+
+
+def train_cmd(
+    config: str = typer.Option("fast", "--config", help="Preset: 'fast' (default) or 'paper'."),
+    scenario: Optional[str] = typer.Option(None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."),
+    coverage: Optional[str] = typer.Option(None, "--coverage", help="Training fire coverage LO:HI (default 0.1:0.8)."),
+    frames: Optional[int] = typer.Option(None, "--frames", help="Total env frames (default: the preset's)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of init, exploration, replay and envs."),
+    device: Optional[str] = typer.Option(None, "--device", help="cpu | cuda | auto."),
+    num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Training envs stepped together."),
+    set_: list[str] = typer.Option([], "--set", help="Override any DQNConfig field: NAME=JSON_VALUE (repeatable)."),
+    out: Optional[str] = typer.Option(None, "--out", help="Run directory (new)."),
+    resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+) -> None:
+    """Train the DQN navigation agent (or continue a run with --resume DIR)."""
+    from firenav.agents.dqn.checkpoint import CheckpointError
+    from firenav.agents.dqn.config import preset
+    from firenav.agents.dqn.learner import Trainer, load_run_config
+
+    try:
+        if resume is not None:
+            if out is not None:
+                raise typer.BadParameter("give either --resume DIR or --out DIR, not both")
+            cfg = load_run_config(resume)
+            if frames is not None:
+                cfg = cfg.replace(total_frames=int(frames))
+            if device is not None:
+                cfg = cfg.replace(device=device)
+            trainer = Trainer(cfg, resume, resume=True, progress=not no_progress)
+            out_dir = resume
+        else:
+            if out is None:
+                raise typer.BadParameter("--out DIR is required for a new run (or --resume DIR)")
+            over: dict = {}
+            for item in set_:
+                if "=" not in item:
+                    raise typer.BadParameter(f"--set expects NAME=VALUE, got {item!r}")
+                k, v = item.split("=", 1)
+                try:
+                    over[k] = json.loads(v)
+                except json.JSONDecodeError:
+                    over[k] = v
+            if scenario is not None:
+                over["scenario"] = scenario
+            if coverage is not None:
+                over["coverage"] = _parse_coverage(coverage)
+            if frames is not None:
+                over["total_frames"] = int(frames)
+            if seed is not None:
+                over["seed"] = int(seed)
+            if device is not None:
+                over["device"] = device
+            if num_envs is not None:
+                over["num_envs"] = int(num_envs)
+            cfg = preset(config, **over)
+            trainer = Trainer(cfg, out, resume=False, progress=not no_progress)
+            out_dir = out
+    except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    row = trainer.run()
+    typer.echo(json.dumps({"run_dir": out_dir, **row}))
+
+
+backbone_app = typer.Typer(no_args_is_help=True, add_completion=False, help="The paper network's thermal backbone.")
+
+
+@backbone_app.command("train")
+def backbone_train_cmd(
+    out: str = typer.Option("firenav/agents/models/backbone.safetensors", "--out", help="Weights file to write."),
+    frames: int = typer.Option(6000, "--frames", help="Simulated thermal frames to collect (10 % held out)."),
+    epochs: int = typer.Option(3, "--epochs", help="Passes over the training frames."),
+    resolution: int = typer.Option(224, "--resolution", help="Thermal frame side in pixels."),
+    scenario: str = typer.Option("paper", "--scenario", help="paper | generated | tiny | PLAN_PATH."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the frame collection and of training."),
+    device: str = typer.Option("auto", "--device", help="cpu | cuda | auto."),
+) -> None:
+    """Train the VGG-like backbone to recognise simulator-labelled classes in thermal frames."""
+    from firenav.agents.dqn.backbone import train_backbone
+
+    try:
+        res = train_backbone(out=out, frames=frames, epochs=epochs, resolution=resolution, scenario=scenario,
+                             seed=seed, device=device)
+    except ValueError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    typer.echo(json.dumps(res, indent=2))
+
+
+def register(app: typer.Typer) -> None:
+    """Add `train` and `backbone` to the firenav command line."""
+    app.command("train")(train_cmd)
+    app.add_typer(backbone_app, name="backbone")

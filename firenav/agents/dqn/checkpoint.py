@@ -1,0 +1,99 @@
+"""Checkpoints: safetensors weights with the JSON metadata embedded (and written beside them as NAME.json).
+
+The metadata holds the training config, the sensors and env keyword arguments the policy needs, the observation
+shapes and the architecture (with its hash). Nothing is pickled; loading never runs code from the file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, safe_open, save_file
+
+FORMAT = "firenav-dqn-1"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, truncated, or does not fit the env / network it is loaded into."""
+
+
+def _atomic_save(tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str) -> None:
+    tmp = path + ".tmp"
+    save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata={"firenav": json.dumps(meta)})
+    os.replace(tmp, path)
+
+
+def save_checkpoint(path: str, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
+    """Write PATH (.safetensors) and PATH minus suffix + .json, both atomically."""
+    meta = dict(meta, format=FORMAT)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    _atomic_save(tensors, meta, path)
+    jpath = os.path.splitext(path)[0] + ".json"
+    tmp = jpath + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(meta, f, indent=2, sort_keys=True)
+    os.replace(tmp, jpath)
+
+
+def read_metadata(path: str) -> dict[str, Any]:
+    """The metadata of a checkpoint file; CheckpointError for a missing, truncated or foreign file."""
+    if not os.path.exists(path):
+        raise CheckpointError(f"checkpoint {path} does not exist")
+    if not os.path.isfile(path):
+        raise CheckpointError(f"checkpoint {path} is not a file")
+    try:
+        with safe_open(path, framework="pt") as f:
+            raw = (f.metadata() or {}).get("firenav")
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {path} is truncated or not a safetensors file ({exc})") from None
+    if raw is None:
+        raise CheckpointError(f"checkpoint {path} has no firenav metadata (not a firenav DQN checkpoint)")
+    try:
+        meta = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise CheckpointError(f"checkpoint {path} has corrupt metadata ({exc})") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {path} has format {meta.get('format')!r}, expected {FORMAT!r}")
+    return meta
+
+
+def load_checkpoint(path: str) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """(tensors, metadata) of a checkpoint; CheckpointError for a missing or truncated file."""
+    meta = read_metadata(path)
+    try:
+        tensors = load_file(path)
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"checkpoint {path} is truncated or corrupt ({exc})") from None
+    return tensors, meta
+
+
+def check_obs_shapes(meta: dict[str, Any], obs_shapes: dict[str, tuple[int, ...]], where: str) -> None:
+    """CheckpointError naming each sensor missing from the env or of another shape than the checkpoint's."""
+    want = {k: tuple(v) for k, v in meta["architecture"]["obs_shapes"].items()}
+    problems = []
+    for k, s in want.items():
+        if k not in obs_shapes:
+            problems.append(f"sensor {k!r} {s} is missing from the env")
+        elif tuple(obs_shapes[k]) != s:
+            problems.append(f"sensor {k!r} has shape {tuple(obs_shapes[k])} in the env but {s} in the checkpoint")
+    if problems:
+        raise CheckpointError(f"checkpoint {where} does not match the env: " + "; ".join(problems))
+
+
+def load_state_into(module: torch.nn.Module, tensors: dict[str, torch.Tensor], prefix: str, where: str) -> None:
+    """Load tensors under `prefix` into module; CheckpointError listing missing / unexpected / mis-shaped ones."""
+    sub = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+    own = module.state_dict()
+    missing = sorted(set(own) - set(sub))
+    extra = sorted(set(sub) - set(own))
+    shaped = sorted(k for k in set(own) & set(sub) if tuple(own[k].shape) != tuple(sub[k].shape))
+    if missing or extra or shaped:
+        raise CheckpointError(
+            f"checkpoint {where} does not match the network architecture: missing {missing[:4]}, unexpected "
+            f"{extra[:4]}, wrong shape {shaped[:4]}"
+        )
+    module.load_state_dict(sub)

@@ -1,0 +1,175 @@
+"""`DQNConfig`: every knob of DQN training, with the two presets `paper` and `fast`."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+#: evaluation seeds of training runs start here (the benchmark harness uses 1_000_000+; training envs < 500_000)
+EVAL_SEED_BASE = 500_000
+
+
+@dataclass
+class DQNConfig:
+    """DQN hyper-parameters, network choice and environment settings of one training run."""
+
+    name: str = "fast"
+    """Preset this config started from ('paper' or 'fast')."""
+    # --- environment ---------------------------------------------------------------------------------
+    scenario: str = "paper"
+    """Training building: 'paper', 'tiny', 'generated' (a new procedural building every episode) or a plan path."""
+    coverage: tuple = (0.1, 0.8)
+    """Fire coverage sampled uniformly per training episode from [lo, hi]."""
+    sensors: tuple = ("local_map", "pointgoal", "waypoint")
+    """Observation entries the network reads."""
+    frame_key: str = "local_map"
+    """The image-like entry that is frame-stacked (and, for the paper net, turned into backbone features)."""
+    frame_stack: int = 1
+    """Frames of `frame_key` stacked into the state (paper: 4); earlier frames never cross an episode start."""
+    env_kwargs: dict = field(default_factory=dict)
+    """Extra env keyword arguments shared by training, evaluation and the agent (e.g. camera_resolution)."""
+    train_shaping: dict = field(
+        default_factory=lambda: {"progress_coef": 0.1, "step_cost": 0.01, "near_fire_coef": 0.05, "bump_cost": 0.02}
+    )
+    """Reward shaping of the training envs only (evaluation uses the paper's sparse reward)."""
+    generator: dict = field(default_factory=lambda: {"floors": 3, "height": 21, "width": 41})
+    """`generate_building` arguments (size) for scenario 'generated'."""
+    max_steps: int = 400
+    """Episode length limit of training and evaluation envs."""
+    num_envs: int = 32
+    """Training envs stepped together through `firenav.make_vec`."""
+    # --- network -------------------------------------------------------------------------------------
+    network: str = "fast"
+    """'fast' (small conv over local_map + MLP over vectors) or 'paper' (frozen VGG-like backbone + Q-head)."""
+    hidden: int = 256
+    """Width of the fast network's hidden layers."""
+    dueling: bool = True
+    """Dueling value/advantage head (fast network)."""
+    backbone_path: str = ""
+    """Backbone weights (.safetensors) for the paper network; '' = the shipped ones, else random (with a warning)."""
+    # --- learning ------------------------------------------------------------------------------------
+    total_frames: int = 600_000
+    """Env frames (agent steps summed over envs) of the whole run."""
+    gamma: float = 0.99
+    """Discount factor."""
+    n_step: int = 3
+    """n-step returns (1 = the paper's one-step target); they stop at episode ends."""
+    lr: float = 5e-4
+    """Learning rate."""
+    optimizer: str = "adam"
+    """'adam' or 'rmsprop' (paper)."""
+    batch_size: int = 128
+    """Minibatch size (paper: 32)."""
+    buffer_frames: int = 100_000
+    """Replay memory capacity in frames (paper: 20,000)."""
+    learning_starts: int = 5_000
+    """Frames collected before the first update."""
+    train_every: int = 64
+    """Env frames between gradient updates (with num_envs envs, num_envs / train_every updates per vector step)."""
+    updates_per_train: int = 1
+    """Gradient updates each time training happens."""
+    target_update_frames: int = 16_000
+    """Frames between hard target-network syncs (0: no target network, bootstrap from the online net)."""
+    double_dqn: bool = True
+    """Double DQN: the online net picks the next action, the target net values it."""
+    loss: str = "huber"
+    """'huber' or 'mse' (paper: squared TD error)."""
+    grad_clip: float = 10.0
+    """Max gradient L2 norm (0: off)."""
+    eps_start: float = 1.0
+    """Initial exploration rate."""
+    eps_end: float = 0.05
+    """Final exploration rate."""
+    eps_frames: int = 150_000
+    """Frames over which epsilon decays linearly from eps_start to eps_end."""
+    # --- bookkeeping ---------------------------------------------------------------------------------
+    eval_every: int = 50_000
+    """Frames between evaluations on the fixed evaluation seeds."""
+    eval_episodes: int = 64
+    """Evaluation episodes (spread evenly over eval_coverages)."""
+    eval_coverages: tuple = (0.1, 0.3, 0.5, 0.7)
+    """Fire coverages of the evaluation episodes."""
+    eval_epsilon: float = 0.02
+    """Exploration rate of evaluation and of the benchmark agent (breaks deterministic loops)."""
+    save_every: int = 50_000
+    """Frames between resumable snapshots (weights, optimizer, replay, env state, RNGs)."""
+    log_every: int = 10_000
+    """Frames between metrics.csv rows."""
+    seed: int = 0
+    """Seed of network init, exploration, replay sampling and training envs."""
+    device: str = "auto"
+    """'cpu', 'cuda' or 'auto'."""
+    threads: int = 1
+    """torch intra-op threads on CPU."""
+
+    # ---------------------------------------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        self.coverage = tuple(float(x) for x in self.coverage)
+        self.sensors = tuple(self.sensors)
+        self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
+        if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
+            raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
+        if self.network not in ("fast", "paper"):
+            raise ValueError(f"network must be 'fast' or 'paper', got {self.network!r}")
+        if self.loss not in ("huber", "mse"):
+            raise ValueError(f"loss must be 'huber' or 'mse', got {self.loss!r}")
+        if self.optimizer not in ("adam", "rmsprop"):
+            raise ValueError(f"optimizer must be 'adam' or 'rmsprop', got {self.optimizer!r}")
+        if self.device not in ("cpu", "cuda", "auto"):
+            raise ValueError(f"device must be 'cpu', 'cuda' or 'auto', got {self.device!r}")
+        for name in ("frame_stack", "n_step", "batch_size", "buffer_frames", "num_envs", "train_every", "total_frames"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        if self.frame_key not in self.sensors:
+            raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "DQNConfig":
+        names = {f.name for f in fields(cls)}
+        bad = sorted(set(d) - names)
+        if bad:
+            raise ValueError(f"unknown DQNConfig field(s) {', '.join(bad)}")
+        return cls(**d)
+
+    def replace(self, **kw: Any) -> "DQNConfig":
+        return dataclasses.replace(self, **kw)
+
+
+def paper_config(**overrides: Any) -> DQNConfig:
+    """The paper's setup (Algorithm 1 and its experiments section): 4 stacked 224x224 thermal frames through a
+    frozen VGG-like backbone (4096-d each), 4x4096 -> 512 -> (+ target) -> 5 Q-values; epsilon 1 -> 0.1 over
+    5,000 frames; replay of 20,000 frames; minibatch 32; squared TD error; RMSProp lr 1e-4; 100,000 frames.
+    One-step targets, no target network and no double DQN (the paper names none), no reward shaping."""
+    cfg = DQNConfig(
+        name="paper", sensors=("thermal", "pointgoal"), frame_key="thermal", frame_stack=4,
+        env_kwargs={"camera_resolution": 224}, train_shaping={}, num_envs=4, network="paper", dueling=False,
+        total_frames=100_000, gamma=0.99, n_step=1, lr=1e-4, optimizer="rmsprop", batch_size=32,
+        buffer_frames=20_000, learning_starts=1_000, train_every=4, target_update_frames=0, double_dqn=False,
+        loss="mse", grad_clip=0.0, eps_start=1.0, eps_end=0.1, eps_frames=5_000, eval_every=20_000,
+        eval_episodes=16, save_every=20_000, log_every=2_000,
+    )
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+def fast_config(**overrides: Any) -> DQNConfig:
+    """The fast default: local_map + pointgoal + waypoint, small conv + MLP dueling net, double DQN, 3-step
+    Huber targets, a target network, 32 envs, shaped training reward."""
+    cfg = DQNConfig()
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+PRESETS = {"paper": paper_config, "fast": fast_config}
+
+
+def preset(name: str, **overrides: Any) -> DQNConfig:
+    """A preset by name ('paper' or 'fast'); ValueError naming it otherwise."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown config {name!r}; known: {', '.join(PRESETS)}")
+    return PRESETS[name](**overrides)

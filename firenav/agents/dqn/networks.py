@@ -1,0 +1,161 @@
+"""Q-networks: the paper's frozen VGG-like backbone + Q-head, and the small fast network.
+
+Every Q-network maps a batch dict to Q-values [B, 5]: the stacked frame entry `frames` [B, K, ...] plus the
+other sensor entries by name. The paper network's frames are backbone features [B, 4, 4096] (the backbone is
+frozen, so features are computed once per frame, outside the Q-network, and kept in replay).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+import torch
+from torch import nn
+
+N_ACTIONS = 5
+FEATURE_DIM = 4096
+VECTOR_SENSORS = ("pointgoal", "waypoint", "pose")
+
+
+def vector_input(batch: dict[str, torch.Tensor], keys: tuple[str, ...]) -> torch.Tensor:
+    """The low-dimensional sensors concatenated and normalised: pointgoal distance d -> d / (d + 10),
+    floor difference clipped to [-2, 2] / 2; waypoint as is."""
+    parts = []
+    for k in keys:
+        x = batch[k].float()
+        if k == "pointgoal":
+            d = x[:, :1]
+            parts.append(torch.cat([d / (d + 10.0), x[:, 1:3], x[:, 3:4].clamp(-2, 2) / 2], dim=1))
+        else:
+            parts.append(x.reshape(x.shape[0], -1))
+    return torch.cat(parts, dim=1)
+
+
+class VGGBackbone(nn.Module):
+    """VGG-like feature extractor (Simonyan & Zisserman 2015 layout, slimmed widths for a CPU): five blocks of
+    3x3 conv + ReLU (+ a second conv in the last three) with 2x2 max-pooling, a 1x1 conv to 32 channels, then
+    fc-4096 + ReLU (12.8 MB in float16, so it can ship with the package).
+
+    Input: uint8 or float [B, 1, R, R] thermal frames (uint8 scaled by 1/255), R a multiple of 32 (paper: 224).
+    Output: [B, 4096].
+    """
+
+    widths = (16, 32, 64, 128, 128)
+
+    def __init__(self, resolution: int = 224) -> None:
+        super().__init__()
+        if resolution % 32 or resolution < 32:
+            raise ValueError(f"backbone resolution must be a multiple of 32 (e.g. 224), got {resolution}")
+        layers: list[nn.Module] = []
+        cin = 1
+        for i, w in enumerate(self.widths):
+            layers += [nn.Conv2d(cin, w, 3, padding=1), nn.ReLU(inplace=True)]
+            if i >= 2:
+                layers += [nn.Conv2d(w, w, 3, padding=1), nn.ReLU(inplace=True)]
+            layers.append(nn.MaxPool2d(2))
+            cin = w
+        layers += [nn.Conv2d(cin, 32, 1), nn.ReLU(inplace=True)]
+        self.features = nn.Sequential(*layers)
+        side = resolution // 32
+        self.resolution = resolution
+        self.fc = nn.Sequential(nn.Flatten(), nn.Linear(32 * side * side, FEATURE_DIM), nn.ReLU(inplace=True))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dtype == torch.uint8:
+            x = x.float() / 255.0
+        if x.dim() == 3:
+            x = x.unsqueeze(1)
+        return self.fc(self.features(x))
+
+
+class PaperQHead(nn.Module):
+    """The paper's Q-head: 4 x 4096 stacked features -> 512-d embedding (ReLU); the target input (pointgoal,
+    64-d after a ReLU layer) joins it; one fully connected layer to 5 Q-values."""
+
+    def __init__(self, frame_stack: int, vector_keys: tuple[str, ...], vector_dim: int) -> None:
+        super().__init__()
+        self.vector_keys = vector_keys
+        self.embed = nn.Sequential(nn.Flatten(), nn.Linear(frame_stack * FEATURE_DIM, 512), nn.ReLU(inplace=True))
+        self.target = nn.Sequential(nn.Linear(vector_dim, 64), nn.ReLU(inplace=True)) if vector_dim else None
+        self.out = nn.Linear(512 + (64 if vector_dim else 0), N_ACTIONS)
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        h = self.embed(batch["frames"].float())
+        if self.target is not None:
+            h = torch.cat([h, self.target(vector_input(batch, self.vector_keys))], dim=1)
+        return self.out(h)
+
+
+class FastQNet(nn.Module):
+    """Small conv over the stacked local map (or a small image) + MLP over the vector sensors, with an
+    optional dueling head (Wang et al. 2016): Q = V + A - mean(A)."""
+
+    def __init__(self, frame_shape: tuple[int, ...], frame_stack: int, vector_keys: tuple[str, ...], vector_dim: int,
+                 hidden: int = 256, dueling: bool = True) -> None:
+        super().__init__()
+        self.vector_keys = vector_keys
+        c = frame_shape[0] * frame_stack if len(frame_shape) == 3 else frame_stack
+        # one strided conv: measured 5x cheaper per update on the 2-core CPU than a stride-1 conv stack
+        self.conv = nn.Sequential(nn.Conv2d(c, 32, 3, stride=2, padding=1), nn.ReLU(inplace=True), nn.Flatten())
+        side = [(s + 1) // 2 for s in frame_shape[-2:]]
+        conv_out = 32 * side[0] * side[1]
+        self.vec = nn.Sequential(nn.Linear(vector_dim, 64), nn.ReLU(inplace=True)) if vector_dim else None
+        self.trunk = nn.Sequential(nn.Linear(conv_out + (64 if vector_dim else 0), hidden), nn.ReLU(inplace=True))
+        self.dueling = dueling
+        if dueling:
+            self.value = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, 1))
+            self.adv = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS))
+        else:
+            self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, N_ACTIONS))
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        x = batch["frames"]
+        if x.dtype == torch.uint8:
+            x = x.float() / 255.0
+        x = x.float()
+        x = x.reshape(x.shape[0], -1, *x.shape[-2:])  # [B, K, C, S, S] -> [B, K*C, S, S]
+        h = self.conv(x)
+        if self.vec is not None:
+            h = torch.cat([h, self.vec(vector_input(batch, self.vector_keys))], dim=1)
+        h = self.trunk(h)
+        if self.dueling:
+            a = self.adv(h)
+            return self.value(h) + a - a.mean(dim=1, keepdim=True)
+        return self.head(h)
+
+
+def vector_dim(obs_shapes: dict[str, tuple[int, ...]], keys: tuple[str, ...]) -> int:
+    n = 0
+    for k in keys:
+        s = obs_shapes[k]
+        m = 1
+        for v in s:
+            m *= int(v)
+        n += m
+    return n
+
+
+def architecture(cfg: Any, obs_shapes: dict[str, tuple[int, ...]]) -> dict[str, Any]:
+    """What fixes the Q-network's parameter shapes and meaning (stored in checkpoints and hashed)."""
+    vkeys = tuple(k for k in cfg.sensors if k != cfg.frame_key)
+    return {
+        "network": cfg.network, "frame_key": cfg.frame_key, "frame_stack": int(cfg.frame_stack),
+        "vector_keys": list(vkeys), "hidden": int(cfg.hidden), "dueling": bool(cfg.dueling),
+        "obs_shapes": {k: list(map(int, obs_shapes[k])) for k in cfg.sensors},
+    }
+
+
+def architecture_hash(arch: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(arch, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def build_qnet(arch: dict[str, Any]) -> nn.Module:
+    """The Q-network of an architecture dict (see `architecture`)."""
+    shapes = {k: tuple(v) for k, v in arch["obs_shapes"].items()}
+    vkeys = tuple(arch["vector_keys"])
+    vdim = vector_dim(shapes, vkeys)
+    if arch["network"] == "paper":
+        return PaperQHead(int(arch["frame_stack"]), vkeys, vdim)
+    return FastQNet(shapes[arch["frame_key"]], int(arch["frame_stack"]), vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"]))

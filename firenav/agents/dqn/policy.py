@@ -1,0 +1,114 @@
+"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn`, `dqn:generated`, `dqn:PATH`)."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+
+from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+
+MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
+SHIPPED = {"dqn": "dqn_paper.safetensors", "dqn:generated": "dqn_generated.safetensors"}
+"""Agent names of the shipped models -> files in firenav/agents/models/."""
+
+#: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
+_NOT_AGENT_KWARGS = frozenset({
+    "plan", "generator", "regenerate_each_episode", "fire_coverage", "initial_fire_fraction", "ignitions", "flareups",
+    "flareup_on_route", "flareup_window", "fire_steps_per_agent_step", "fire_params", "max_steps", "sensors",
+    "render_mode", "target_reward", "fire_reward", "incapacitated_reward", "step_cost", "bump_cost", "progress_coef",
+    "near_fire_coef", "near_fire_radius",
+})
+
+
+def resolve_checkpoint(name_or_path: str) -> str:
+    """The checkpoint file of an agent name ('dqn', 'dqn:generated') or 'dqn:PATH' / PATH (a .safetensors file or
+    a run directory, whose best checkpoint is used, else its last)."""
+    if name_or_path in SHIPPED:
+        path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
+        if not os.path.exists(path):
+            raise CheckpointError(f"the shipped model {path} of agent {name_or_path!r} is missing from the package")
+        return path
+    path = name_or_path[4:] if name_or_path.startswith("dqn:") else name_or_path
+    if os.path.isdir(path):
+        for cand in ("checkpoints/best.safetensors", "checkpoints/last.safetensors", "best.safetensors"):
+            p = os.path.join(path, cand)
+            if os.path.exists(p):
+                return p
+        raise CheckpointError(f"run directory {path} holds no checkpoints/best.safetensors or checkpoints/last.safetensors")
+    if not os.path.exists(path):
+        raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
+    return path
+
+
+class DQNAgent(Agent):
+    """Greedy policy of a trained Q-network (epsilon = the run's eval_epsilon, seeded per episode); the frame
+    stack is kept across act() calls and restarts at reset. Knowledge 'learned': it reads only its sensors."""
+
+    knowledge = "learned"
+
+    def __init__(self, checkpoint: str, name: str = "dqn", device: str = "cpu", epsilon: float | None = None) -> None:
+        from firenav.agents.dqn.learner import Policy
+
+        self.name = name
+        self.path = checkpoint
+        tensors, meta = load_checkpoint(checkpoint)
+        self.meta = meta
+        try:
+            arch = meta["architecture"]
+            specs = {k: (tuple(s), c) for k, (s, c) in meta["specs"].items()}
+            self.sensors = tuple(meta["sensors"])
+            self._env_kwargs = {k: v for k, v in (meta.get("env_kwargs") or {}).items() if k not in _NOT_AGENT_KWARGS}
+            cfg = meta["config"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"checkpoint {checkpoint} has incomplete metadata ({exc})") from None
+        self.policy = Policy(arch, specs, torch.device(device))
+        load_state_into(self.policy.qnet, tensors, "qnet.", checkpoint)
+        if self.policy.backbone is not None:
+            load_state_into(self.policy.backbone, tensors, "backbone.", checkpoint)
+        self.policy.eval()
+        self.epsilon = float(cfg.get("eval_epsilon", 0.0)) if epsilon is None else float(epsilon)
+        self._rng = np.random.default_rng(0)
+        self._first = True
+
+    def required_sensors(self) -> tuple[str, ...]:
+        return self.sensors
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return dict(self._env_kwargs)
+
+    def check_env(self, observation_space: Any) -> None:
+        """CheckpointError if the env's observation entries do not match the checkpoint's."""
+        shapes = {k: tuple(observation_space[k].shape) for k in observation_space.spaces}
+        check_obs_shapes(self.meta, shapes, self.path)
+
+    def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        shapes = {k: tuple(np.shape(v)) for k, v in obs.items()}
+        check_obs_shapes(self.meta, shapes, self.path)
+        self._rng = np.random.default_rng([int(ctx.spec.seed) & (2**63 - 1), 0xD017])
+        self._first = True
+        self.policy.stacker.buf = None
+
+    @torch.no_grad()
+    def q_values(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """Q-values [5] of the observation (advances the frame stack)."""
+        batch = {k: np.asarray(obs[k])[None] for k in self.sensors}
+        state = self.policy.observe(self.policy.encode(batch), np.array([self._first]))
+        self._first = False
+        return self.policy.q_values(state)[0]
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        q = self.q_values(obs)
+        if self.epsilon > 0 and self._rng.random() < self.epsilon:
+            return int(self._rng.integers(0, 5))
+        return int(np.argmax(q))
+
+
+def _factory(name: str) -> DQNAgent:
+    return DQNAgent(resolve_checkpoint(name), name=name)
+
+
+register_agent("dqn", _factory, prefix=True)

@@ -1,0 +1,604 @@
+"""The benchmark harness: the paper's protocol, episode specs, running agents, resumable episodes.jsonl.
+
+Protocol (defaults reproduce the paper's experiment): the paper building; fire coverage 0.1, 0.2, ..., 0.8;
+100 episodes per coverage level, one per target; every agent meets exactly the same episodes (same start,
+target, heading and fire seed through the env's reset options), so their fires are identical.
+
+Episode i (the same start / target / heading at every coverage level):
+- target: the i-th of a fixed ordering of every target reachable from a start, round-robin over floors and,
+  within a floor, in bit-reversed (van der Corput) order of the sorted candidates, so any first N are spread
+  over all floors and over each floor (and the first len(targets) are distinct); independent of N;
+- start and heading: drawn from `np.random.default_rng([seed, i, 0x5EC])` among the building's start cells
+  that reach the target (the fixed start set);
+- fire seed: `HARNESS_SEED_BASE + seed * SEED_STRIDE + round(1000 * coverage) * COVERAGE_STRIDE + i`, i.e. at
+  least 1_000_000. Training and evaluation code elsewhere must keep its fire seeds below 1_000_000 so the
+  benchmark's fires are never trained on.
+
+Each worker process builds its own env(s) from `make_agent(name)`'s `required_sensors()` and `env_kwargs()`
+only (so learned agents plug in through the registry) and labels every episode once with the oracle
+(solvable, optimal length); records go to `DIR/episodes.jsonl` as they finish, one JSON object per line.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from firenav.fire.scenario import EpisodeSpec
+from firenav.world.building import Building
+
+HARNESS_SEED_BASE = 1_000_000
+SEED_STRIDE = 100_000_000
+COVERAGE_STRIDE = 10_000
+MAX_EPISODES = COVERAGE_STRIDE
+DEFAULT_COVERAGES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+DEFAULT_EPISODES = 100
+DEFAULT_MAX_STEPS = 400
+RUN_FILE = "run.json"
+EPISODES_FILE = "episodes.jsonl"
+FORMAT_VERSION = 1
+
+#: env arguments that define the protocol's episodes; an agent's env_kwargs() may not change them
+PROTOCOL_ENV_KEYS = frozenset({
+    "plan", "generator", "regenerate_each_episode", "fire_coverage", "initial_fire_fraction", "ignitions", "flareups",
+    "flareup_on_route", "flareup_window", "fire_steps_per_agent_step", "fire_params", "max_steps", "sensors",
+    "render_mode",
+})
+
+
+class BenchError(ValueError):
+    """Bad benchmark input, raised before any episode runs."""
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """What fixes a benchmark's episodes (agents and workers do not)."""
+
+    scenario: str = "paper"
+    coverages: tuple[float, ...] = DEFAULT_COVERAGES
+    episodes: int = DEFAULT_EPISODES
+    seed: int = 0
+    max_steps: int = DEFAULT_MAX_STEPS
+    flareups: int | None = None
+    """Flare-ups per episode; None: the env's default (EnvConfig.flareups)."""
+    plan_sha256: str = field(default="", compare=True)
+    """sha256 of the building's plan text (filled by `resolve`): a changed plan file is another run."""
+    fire_sha256: str = field(default="", compare=True)
+    """sha256 of the effective fire settings (filled by `resolve`): changed env fire defaults are another run."""
+
+    def validate(self) -> None:
+        if not self.coverages:
+            raise BenchError("coverage: give at least one level")
+        for c in self.coverages:
+            if not isinstance(c, (int, float)) or not 0.0 <= float(c) <= 1.0 or c != c:
+                raise BenchError(f"coverage must be in [0, 1], got {c!r}")
+        if len(set(round(float(c), 6) for c in self.coverages)) != len(self.coverages):
+            raise BenchError(f"coverage lists a level twice: {list(self.coverages)}")
+        if not isinstance(self.episodes, int) or not 1 <= self.episodes <= MAX_EPISODES:
+            raise BenchError(f"episodes must be an int in 1..{MAX_EPISODES}, got {self.episodes!r}")
+        if not isinstance(self.seed, int) or not 0 <= self.seed < 2**30:
+            raise BenchError(f"seed must be an int in 0..2**30 - 1, got {self.seed!r}")
+        if not isinstance(self.max_steps, int) or self.max_steps < 1:
+            raise BenchError(f"max_steps must be an int >= 1, got {self.max_steps!r}")
+        if self.flareups is not None and (not isinstance(self.flareups, int) or self.flareups < 0):
+            raise BenchError(f"flareups must be None or an int >= 0, got {self.flareups!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["coverages"] = [float(c) for c in self.coverages]
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> "Protocol":
+        d = dict(d)
+        d["coverages"] = tuple(float(c) for c in d["coverages"])
+        d.setdefault("flareups", None)
+        d.setdefault("fire_sha256", "")
+        return cls(**d)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env arguments this protocol fixes (besides the building)."""
+        kw: dict[str, Any] = {"max_steps": self.max_steps, "fire_coverage": 0.0}
+        if self.flareups is not None:
+            kw["flareups"] = self.flareups
+        return kw
+
+
+def load_building(scenario: str) -> Building:
+    """The protocol's building ('paper', 'tiny' or a plan path); BenchError with the plan's message if unusable."""
+    from firenav.world.builtin import resolve_scenario
+    from firenav.world.plan_format import PlanError
+
+    try:
+        return resolve_scenario(scenario)
+    except PlanError as exc:
+        raise BenchError(f"scenario {scenario!r}: {exc}") from None
+    except OSError as exc:
+        raise BenchError(f"scenario {scenario!r}: cannot read plan: {exc}") from None
+
+
+def plan_fingerprint(building: Building) -> str:
+    return hashlib.sha256(building.to_text().encode("utf-8")).hexdigest()
+
+
+#: EnvConfig fields that shape an episode's fire
+FIRE_FIELDS = ("initial_fire_fraction", "ignitions", "flareups", "flareup_on_route", "flareup_window",
+               "fire_steps_per_agent_step", "fire_params", "max_steps")
+
+
+def fire_fingerprint(protocol: Protocol) -> str:
+    """sha256 of the env's effective fire settings under this protocol (defaults included)."""
+    from dataclasses import asdict, is_dataclass
+
+    from firenav.env.config import EnvConfig
+
+    cfg = EnvConfig(**protocol.env_kwargs())
+    vals = {}
+    for name in FIRE_FIELDS:
+        v = getattr(cfg, name)
+        vals[name] = asdict(v) if is_dataclass(v) else (list(v) if isinstance(v, tuple) else v)
+    return hashlib.sha256(json.dumps(vals, sort_keys=True, default=repr).encode("utf-8")).hexdigest()
+
+
+def resolve(protocol: Protocol) -> tuple[Protocol, Building]:
+    """Validate the protocol, load its building and stamp the plan and fire fingerprints."""
+    protocol.validate()
+    b = load_building(protocol.scenario)
+    from dataclasses import replace
+
+    try:
+        fire = fire_fingerprint(protocol)
+    except (TypeError, ValueError) as exc:
+        raise BenchError(f"protocol env settings: {exc}") from None
+    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_fingerprint(b),
+                   fire_sha256=fire), b
+
+
+# --- episode specs ----------------------------------------------------------------------------------------
+
+
+def _bit_reversed_order(n: int) -> list[int]:
+    if n <= 1:
+        return list(range(n))
+    bits = (n - 1).bit_length()
+    out = []
+    for k in range(1 << bits):
+        r = int(format(k, f"0{bits}b")[::-1], 2)
+        if r < n:
+            out.append(r)
+    return out
+
+
+def target_order(building: Building) -> np.ndarray:
+    """int32 [M, 3]: every target reachable from some start, in the protocol's spread order."""
+    from firenav.world.geodesic import UNREACHABLE, distance_field
+
+    dist = distance_field(building.kind, building.starts)
+    t = building.targets
+    t = t[dist[t[:, 0], t[:, 1], t[:, 2]] < UNREACHABLE]
+    per_floor = [t[t[:, 0] == f] for f in range(building.num_floors)]
+    orders = [[p[i] for i in _bit_reversed_order(len(p))] for p in per_floor]
+    out = []
+    k = 0
+    while any(k < len(o) for o in orders):
+        for o in orders:
+            if k < len(o):
+                out.append(o[k])
+        k += 1
+    if not out:
+        raise BenchError(f"building {building.name!r}: no target is reachable from a start cell")
+    return np.array(out, dtype=np.int32).reshape(-1, 3)
+
+
+def fire_seed(seed: int, coverage: float, episode: int) -> int:
+    """The fire seed of episode `episode` at `coverage` under protocol seed `seed` (>= HARNESS_SEED_BASE)."""
+    return HARNESS_SEED_BASE + int(seed) * SEED_STRIDE + int(round(1000 * float(coverage))) * COVERAGE_STRIDE + int(episode)
+
+
+def episode_placements(building: Building, seed: int, episodes: int) -> list[tuple[tuple[int, int, int], tuple[int, int, int], int]]:
+    """(start, target, heading) of episodes 0..episodes-1 (the same at every coverage)."""
+    from firenav.world.geodesic import UNREACHABLE, distance_field
+
+    order = target_order(building)
+    out = []
+    for i in range(episodes):
+        tgt = tuple(int(x) for x in order[i % len(order)])
+        d = distance_field(building.kind, np.array([tgt]))
+        s = building.starts
+        ok = (d[s[:, 0], s[:, 1], s[:, 2]] < UNREACHABLE) & ~np.all(s == np.array(tgt), axis=1)
+        cand = s[ok]
+        rng = np.random.default_rng([int(seed), i, 0x5EC])
+        start = tuple(int(x) for x in cand[int(rng.integers(len(cand)))])
+        heading = int(rng.integers(4))
+        out.append((start, tgt, heading))
+    return out
+
+
+def episode_specs(building: Building, protocol: Protocol) -> list[list[EpisodeSpec]]:
+    """specs[coverage index][episode]."""
+    place = episode_placements(building, protocol.seed, protocol.episodes)
+    return [
+        [EpisodeSpec(start=s, target=t, heading=h, seed=fire_seed(protocol.seed, c, i), coverage=float(c))
+         for i, (s, t, h) in enumerate(place)]
+        for c in protocol.coverages
+    ]
+
+
+# --- running episodes -------------------------------------------------------------------------------------
+
+
+def agent_env_kwargs(agent: Any, protocol: Protocol, building: Building) -> dict[str, Any]:
+    """The env arguments for an agent: the protocol's, its sensors and its own extras (checked)."""
+    extra = dict(agent.env_kwargs() or {})
+    bad = sorted(set(extra) & PROTOCOL_ENV_KEYS)
+    if bad:
+        raise BenchError(f"agent {agent.name!r}: env_kwargs() may not change protocol argument(s) {', '.join(bad)}")
+    sensors = tuple(agent.required_sensors() or ()) or ("pose",)
+    kw = {"plan": building, "sensors": sensors, **protocol.env_kwargs()}
+    kw.update(extra)
+    return kw
+
+
+class EpisodeRunner:
+    """Owns the agents and envs of one process and runs episodes (each worker builds its own)."""
+
+    def __init__(self, protocol: Protocol, building: Building) -> None:
+        from firenav.env.fire_env import FireEnv
+
+        self.protocol = protocol
+        self.building = building
+        self._envs: dict[str, Any] = {}
+        self._agents: dict[str, Any] = {}
+        self._label_env = FireEnv(plan=building, sensors=("pose",), **protocol.env_kwargs())
+
+    def agent(self, name: str) -> Any:
+        from firenav.agents.base import make_agent
+
+        if name not in self._agents:
+            self._agents[name] = make_agent(name)
+        return self._agents[name]
+
+    def env_for(self, agent: Any) -> Any:
+        from firenav.env.fire_env import FireEnv
+
+        kw = agent_env_kwargs(agent, self.protocol, self.building)
+        key = json.dumps({k: v for k, v in kw.items() if k != "plan"}, sort_keys=True, default=repr)
+        if key not in self._envs:
+            self._envs[key] = FireEnv(**kw)
+        return self._envs[key]
+
+    def label(self, spec: EpisodeSpec) -> Any:
+        """The oracle's verdict on an episode (solvable, optimal length), shared by all agents."""
+        from firenav.planners.oracle import solve_episode
+
+        core = self._label_env.core
+        return solve_episode(self.building, spec, core.scenario.with_coverage(spec.coverage), self.protocol.max_steps,
+                             core.step_seconds / 60.0)
+
+    def run(
+        self, agent_name: str, spec: EpisodeSpec, episode: int, label: Any = None, env: Any = None,
+        on_frame: Callable[[Any], None] | None = None,
+    ) -> dict[str, Any]:
+        """Run one episode; returns its record. `env` overrides the agent's env (e.g. one that renders);
+        `on_frame(env.render())` is called after the reset and after every step when given."""
+        from firenav.agents.base import EpisodeContext
+        from firenav.env import kernels as AK
+
+        t_wall = time.perf_counter()
+        label = self.label(spec) if label is None else label
+        agent = self.agent(agent_name)
+        env = self.env_for(agent) if env is None else env
+        options = {"start": spec.start, "target": spec.target, "heading": spec.heading, "fire_seed": spec.seed,
+                   "coverage": spec.coverage}
+        obs, info = env.reset(seed=int(spec.seed), options=options)
+        if on_frame is not None:
+            on_frame(env.render())
+        core = env.core
+        ep = env.spec_episode
+        ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
+                             max_steps=int(env.config.max_steps), core=core, env_index=0,
+                             camera_fov_deg=float(env.config.camera_fov_deg))
+        t0 = time.perf_counter()
+        agent.reset(ctx, obs, info)
+        think = time.perf_counter() - t0
+        min_fd = float(info["fire_distance"])
+        while True:
+            t0 = time.perf_counter()
+            a = agent.act(obs, info)
+            think += time.perf_counter() - t0
+            obs, _, term, trunc, info = env.step(a)
+            if on_frame is not None:
+                on_frame(env.render())
+            min_fd = min(min_fd, float(info["fire_distance"]))
+            if term or trunc:
+                break
+        success = info["outcome"] == "success"
+        return {
+            "agent": agent_name,
+            "coverage": float(spec.coverage),
+            "episode": int(episode),
+            "seed": int(spec.seed),
+            "start": list(spec.start),
+            "target": list(spec.target),
+            "heading": int(spec.heading),
+            "outcome": info["outcome"],
+            "success": bool(success),
+            "steps": int(info["steps"]),
+            "path_length": int(info["moves"]),
+            "bumps": int(info["bumps"]),
+            "optimal_length": None if label.length is None else int(label.length),
+            "solvable": bool(label.solvable),
+            "fire_contacts": int(core.stats[0, AK.S_CONTACTS]),
+            "min_fire_distance_m": min_fd,
+            "heat_dose": float(info["heat_dose"]),
+            "final_distance_to_target": int(info["distance_to_target"]),
+            "agent_ms": 1e3 * think,
+            "wall_ms": 1e3 * (time.perf_counter() - t_wall),
+        }
+
+    def run_task(self, task: tuple[int, int, EpisodeSpec, tuple[str, ...]]) -> list[dict[str, Any]]:
+        """All requested agents on one episode (the oracle label is computed once)."""
+        _, episode, spec, agents = task
+        label = self.label(spec)
+        return [self.run(a, spec, episode, label) for a in agents]
+
+
+_RUNNER: EpisodeRunner | None = None
+
+
+def _init_worker(protocol_json: dict[str, Any], building: Building) -> None:
+    global _RUNNER
+    _RUNNER = EpisodeRunner(Protocol.from_json(protocol_json), building)
+
+
+def _worker_task(task: tuple[int, int, EpisodeSpec, tuple[str, ...]]) -> list[dict[str, Any]]:
+    assert _RUNNER is not None
+    return _RUNNER.run_task(task)
+
+
+# --- the output folder ------------------------------------------------------------------------------------
+
+
+def _write_json_atomic(path: Path, obj: Any) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(obj, fh, indent=2, sort_keys=False)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def read_episodes(path: Path, repair: bool = False) -> list[dict[str, Any]]:
+    """Records of an episodes.jsonl; a torn last line (interrupted write) is dropped (and cut off if repair)."""
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1
+    if repair and end < len(data):
+        with open(path, "r+b") as fh:
+            fh.truncate(end)
+    out = []
+    for i, line in enumerate(data[:end].splitlines()):
+        if not line.strip():
+            continue
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError as exc:
+            raise BenchError(f"{path}: line {i + 1} is not valid JSON ({exc.msg}); the file is damaged") from None
+    return out
+
+
+def record_key(r: dict[str, Any]) -> tuple[str, float, int]:
+    return str(r["agent"]), round(float(r["coverage"]), 6), int(r["episode"])
+
+
+def prepare_out_dir(out: Path, protocol: Protocol, agents: list[str], resume: bool) -> tuple[list[str], list[dict[str, Any]]]:
+    """Check `out` against this run (BenchError if it holds another run), write run.json; returns
+    (all agents of the run, records already done)."""
+    out.mkdir(parents=True, exist_ok=True)
+    run_path = out / RUN_FILE
+    ep_path = out / EPISODES_FILE
+    all_agents = list(agents)
+    if run_path.exists():
+        try:
+            old = json.loads(run_path.read_text(encoding="utf-8"))
+            old_proto = Protocol.from_json(old["protocol"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise BenchError(f"out dir {out}: {RUN_FILE} is unreadable ({exc}); use another --out") from None
+        if old_proto != protocol:
+            a, b = old_proto.to_json(), protocol.to_json()
+            diff = ", ".join(f"{k}: {a[k]!r} there vs {b[k]!r} now" for k in a if a[k] != b.get(k))
+            raise BenchError(f"out dir {out} holds another run's results ({diff}); use another --out")
+        if not resume and ep_path.exists() and ep_path.stat().st_size > 0:
+            raise BenchError(f"out dir {out} already holds results of this run; pass --resume to continue it")
+        all_agents = list(old.get("agents", [])) + [a for a in agents if a not in old.get("agents", [])]
+    elif ep_path.exists() and ep_path.stat().st_size > 0:
+        raise BenchError(f"out dir {out} holds {EPISODES_FILE} but no {RUN_FILE}: results of an unknown run; use another --out")
+    done = read_episodes(ep_path, repair=True) if resume else []
+    _write_json_atomic(run_path, {"format": FORMAT_VERSION, "protocol": protocol.to_json(), "agents": all_agents})
+    return all_agents, done
+
+
+# --- the sweep --------------------------------------------------------------------------------------------
+
+
+def validate_agents(names: Iterable[str], protocol: Protocol, building: Building) -> list[str]:
+    """Build every agent once (unknown names raise) and check its env arguments."""
+    from firenav.agents.base import make_agent
+
+    out = []
+    for name in names:
+        name = name.strip()
+        if not name:
+            continue
+        try:
+            agent = make_agent(name)
+        except ValueError as exc:
+            raise BenchError(str(exc)) from None
+        kw = agent_env_kwargs(agent, protocol, building)
+        from firenav.env.config import EnvConfig
+
+        try:
+            EnvConfig.from_kwargs(**kw)  # sensor names and env arguments checked now, not in a worker
+        except (TypeError, ValueError) as exc:
+            raise BenchError(f"agent {name!r}: its env settings are invalid: {exc}") from None
+        if name in out:
+            raise BenchError(f"agents lists {name!r} twice")
+        out.append(name)
+    if not out:
+        raise BenchError("agents: give at least one agent name")
+    return out
+
+
+def run_bench(
+    protocol: Protocol,
+    agents: list[str],
+    out: str | os.PathLike[str],
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    start_method: str = "spawn",
+    stop_after: int | None = None,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Run (or resume) a sweep into `out`; returns the summary (also written as summary.json/.md/.png).
+
+    stop_after: stop after writing that many new records (simulates an interruption; for tests).
+    """
+    from firenav.bench.metrics import summarize
+    from firenav.bench.report import write_reports
+
+    if not isinstance(workers, int) or workers < 1:
+        raise BenchError(f"workers must be an int >= 1, got {workers!r}")
+    if start_method not in mp.get_all_start_methods():
+        raise BenchError(f"start_method must be one of {mp.get_all_start_methods()}, got {start_method!r}")
+    protocol, building = resolve(protocol)
+    agents = validate_agents(agents, protocol, building)
+    out = Path(out)
+    all_agents, done = prepare_out_dir(out, protocol, agents, resume)
+    done_keys = {record_key(r) for r in done}
+    specs = episode_specs(building, protocol)
+    tasks = []
+    for i in range(protocol.episodes):
+        for ci, c in enumerate(protocol.coverages):
+            todo = tuple(a for a in agents if (a, round(float(c), 6), i) not in done_keys)
+            if todo:
+                tasks.append((ci, i, specs[ci][i], todo))
+    total = sum(len(t[3]) for t in tasks)
+    written = 0
+    t_start = time.perf_counter()
+    bar = None
+    if progress and total:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="ep", desc="bench", smoothing=0.05)
+    ep_path = out / EPISODES_FILE
+    fh = open(ep_path, "a", encoding="utf-8")
+    pool = None
+    try:
+        if workers == 1 or len(tasks) <= 1:
+            runner = EpisodeRunner(protocol, building)
+            results: Iterable[list[dict[str, Any]]] = (runner.run_task(t) for t in tasks)
+        else:
+            # one thread per worker process: spawned workers inherit these; the parent's own environment is
+            # restored at once (numba refuses a changed NUMBA_NUM_THREADS once its threads are running)
+            saved = {var: os.environ.get(var) for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")}
+            try:
+                for var in saved:
+                    os.environ.setdefault(var, "1")
+                ctx = mp.get_context(start_method)
+                pool = ctx.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=(protocol.to_json(), building))
+            finally:
+                for var, value in saved.items():
+                    if value is None:
+                        os.environ.pop(var, None)
+                    else:
+                        os.environ[var] = value
+            results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
+        for recs in results:
+            for r in recs:
+                fh.write(json.dumps(r) + "\n")
+                written += 1
+                if on_record is not None:
+                    on_record(r)
+            fh.flush()
+            os.fsync(fh.fileno())
+            if bar is not None:
+                bar.update(len(recs))
+            if stop_after is not None and written >= stop_after:
+                break
+    finally:
+        fh.close()
+        if bar is not None:
+            bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    records = read_episodes(ep_path)
+    summary = summarize(records, all_agents, list(protocol.coverages))
+    summary["protocol"] = protocol.to_json()
+    summary["building"] = protocol.scenario
+    summary["complete"] = _complete(records, all_agents, protocol)
+    write_reports(out, summary)
+    summary["_wall_s"] = time.perf_counter() - t_start
+    summary["_written"] = written
+    return summary
+
+
+def _complete(records: list[dict[str, Any]], agents: list[str], protocol: Protocol) -> bool:
+    keys = {record_key(r) for r in records}
+    return all((a, round(float(c), 6), i) in keys for a in agents for c in protocol.coverages for i in range(protocol.episodes))
+
+
+def report_only(out: str | os.PathLike[str]) -> dict[str, Any]:
+    """Rebuild summary.json / .md / .png from DIR/run.json and DIR/episodes.jsonl."""
+    from firenav.bench.metrics import summarize
+    from firenav.bench.report import write_reports
+
+    out = Path(out)
+    run_path = out / RUN_FILE
+    if not run_path.exists():
+        raise BenchError(f"{out}: no {RUN_FILE}; not a benchmark output folder")
+    run = json.loads(run_path.read_text(encoding="utf-8"))
+    protocol = Protocol.from_json(run["protocol"])
+    records = read_episodes(out / EPISODES_FILE)
+    summary = summarize(records, list(run.get("agents", [])), list(protocol.coverages))
+    summary["protocol"] = protocol.to_json()
+    summary["building"] = protocol.scenario
+    summary["complete"] = _complete(records, list(run.get("agents", [])), protocol)
+    write_reports(out, summary)
+    return summary
+
+
+def run_benchmark(
+    out: str | os.PathLike[str],
+    agents: Iterable[str] | str = ("random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite",
+                                   "risk-astar", "oracle"),
+    scenario: str = "paper",
+    coverages: Iterable[float] | str = DEFAULT_COVERAGES,
+    episodes: int = DEFAULT_EPISODES,
+    seed: int = 0,
+    max_steps: int = DEFAULT_MAX_STEPS,
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    flareups: int | None = None,
+) -> dict[str, Any]:
+    """Keyword-friendly `run_bench`: agents and coverages may be comma-separated strings."""
+    if isinstance(agents, str):
+        agents = [a.strip() for a in agents.split(",") if a.strip()]
+    if isinstance(coverages, str):
+        try:
+            coverages = [float(c) for c in coverages.split(",") if c.strip()]
+        except ValueError:
+            raise BenchError(f"coverage must be comma-separated numbers in [0, 1], got {coverages!r}") from None
+    proto = Protocol(scenario=scenario, coverages=tuple(float(c) for c in coverages), episodes=int(episodes), seed=int(seed),
+                     max_steps=int(max_steps), flareups=flareups)
+    return run_bench(proto, list(agents), out, workers=workers, resume=resume, progress=progress)

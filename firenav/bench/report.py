@@ -1,0 +1,138 @@
+"""Benchmark reports: summary.json, a Markdown table summary.md and success_vs_coverage.png."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _pct(x: float | None, digits: int = 0) -> str:
+    return "-" if x is None else f"{100 * x:.{digits}f}"
+
+
+def _num(x: float | None, fmt: str = ".2f") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _cov(c: float) -> str:
+    return f"{c:g}"
+
+
+def markdown_table(summary: dict[str, Any]) -> str:
+    """The Markdown report of a summary (see `metrics.summarize`)."""
+    agents, covs = summary["agents"], summary["coverages"]
+    rows = {(r["agent"], r["coverage"]): r for r in summary["rows"]}
+    overall = summary["overall"]
+    proto = summary.get("protocol", {})
+    lines = [f"# firenav benchmark: {summary.get('building', proto.get('scenario', '?'))}", ""]
+    if proto:
+        lines.append(
+            f"Protocol: {proto.get('episodes')} episodes per coverage level, seed {proto.get('seed')}, "
+            f"max {proto.get('max_steps')} steps, flare-ups "
+            f"{'env default' if proto.get('flareups') is None else proto.get('flareups')}; "
+            f"{'complete' if summary.get('complete') else 'INCOMPLETE (partial run)'}."
+        )
+        lines.append("")
+    head = "| agent | " + " | ".join(_cov(c) for c in covs) + " | all |"
+    sep = "|---|" + "---:|" * (len(covs) + 1)
+
+    def table(title: str, cell, total) -> None:
+        lines.extend([f"## {title}", "", head, sep])
+        for a in agents:
+            vals = [cell(rows[(a, c)]) if (a, c) in rows else "-" for c in covs]
+            lines.append(f"| {a} | " + " | ".join(vals) + f" | {total(overall[a])} |")
+        lines.append("")
+
+    def succ(r: dict[str, Any]) -> str:
+        lo, hi = r["success_ci95"]
+        return f"{_pct(r['success_rate'])} [{_pct(lo)}, {_pct(hi)}]"
+
+    table("Success rate, % [95 % Wilson interval], by fire coverage", succ, succ)
+    # the oracle's verdict is shared by all agents: show it once, from any agent's rows
+    lines.extend(["Solvable episodes (oracle: some action sequence reaches the target), %:", "", head, sep])
+    ref = agents[0] if agents else None
+    if ref is not None:
+        vals = [_pct(rows[(ref, c)]["solvable_rate"]) if (ref, c) in rows else "-" for c in covs]
+        lines.append("| solvable | " + " | ".join(vals) + f" | {_pct(overall[ref]['solvable_rate'])} |")
+    lines.append("")
+    table("Success among solvable episodes, %", lambda r: _pct(r["success_rate_solvable"]), lambda r: _pct(r["success_rate_solvable"]))
+    table("SPL (success weighted by oracle length / steps taken)", lambda r: _num(r["spl"]), lambda r: _num(r["spl"]))
+    lines.extend([
+        "## Details", "",
+        "| agent | coverage | n | success % | burnt % | incapacitated % | timeout % | solvable % | success / solvable % "
+        "| SPL | mean steps | mean heat dose (FED) | mean min fire distance (m) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ])
+    for a in agents:
+        for c in covs:
+            r = rows.get((a, c))
+            if r is None:
+                continue
+            lines.append(
+                f"| {a} | {_cov(c)} | {r['episodes']} | {_pct(r['success_rate'], 1)} | {_pct(r['burnt_rate'], 1)} | "
+                f"{_pct(r['incapacitated_rate'], 1)} | {_pct(r['timeout_rate'], 1)} | {_pct(r['solvable_rate'], 1)} | "
+                f"{_pct(r['success_rate_solvable'], 1)} | {_num(r['spl'], '.3f')} | {_num(r['mean_steps'], '.1f')} | "
+                f"{_num(r['mean_heat_dose'], '.3f')} | {_num(r['mean_min_fire_distance_m'], '.2f')} |"
+            )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def plot_success(summary: dict[str, Any], path: Path) -> None:
+    """Success rate vs coverage per agent with Wilson 95 % intervals (matplotlib Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=110)
+    markers = "osD^v<>pXh*"
+    for i, a in enumerate(summary["agents"]):
+        rs = sorted((r for r in summary["rows"] if r["agent"] == a), key=lambda r: r["coverage"])
+        if not rs:
+            continue
+        x = [100 * r["coverage"] for r in rs]
+        y = [100 * r["success_rate"] for r in rs]
+        lo = [max(0.0, 100 * (r["success_rate"] - r["success_ci95"][0])) for r in rs]
+        hi = [max(0.0, 100 * (r["success_ci95"][1] - r["success_rate"])) for r in rs]
+        ax.errorbar(x, y, yerr=[lo, hi], marker=markers[i % len(markers)], ms=4, capsize=2, lw=1.2, label=a,
+                    ls="--" if a == "oracle" else "-")
+    ax.set_xlabel("fire coverage of the floor area (%)")
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3)
+    ax.set_title(f"Success vs fire coverage: {summary.get('building', '')} (95 % Wilson intervals)")
+    ax.legend(fontsize=8, ncol=2, loc="upper right")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
+    try:
+        fig.savefig(tmp)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_reports(out: str | os.PathLike[str], summary: dict[str, Any]) -> None:
+    """Write summary.json, summary.md and success_vs_coverage.png into `out` (atomically)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    clean = {k: v for k, v in summary.items() if not k.startswith("_")}
+    _atomic_write(out / "summary.json", (json.dumps(clean, indent=2) + "\n").encode("utf-8"))
+    _atomic_write(out / "summary.md", markdown_table(clean).encode("utf-8"))
+    if clean["rows"]:
+        plot_success(clean, out / "success_vs_coverage.png")

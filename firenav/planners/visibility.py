@@ -1,0 +1,97 @@
+"""What an agent can see: a camera view cone with line of sight on the grid, plus a small sensing radius.
+
+Used by the 'observed' knowledge mode: the agent's fire map holds, for every cell it has seen, the fire as it
+was when last seen (cells never seen count as not burning; the floor plan itself is known).
+
+Seen cells (on the agent's floor only; floors and ceilings block the view):
+- camera: cells whose centre lies within `view_range` cells and within half the horizontal field of view
+  (`camera_fov_deg`, the env's camera setting) of the heading, and whose line of sight from the agent's cell
+  centre (Bresenham cells in between) crosses no wall or window (glass is opaque to a thermal camera at
+  8-14 um: ../shared/reference/fire-and-safety.md); furniture and smoke do not block it (a thermal camera
+  sees through smoke);
+- sensing radius: every cell within Chebyshev distance `sense_radius` (radiant heat is felt all around).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from firenav.world.cells import CellKind
+
+_OPAQUE = np.zeros(len(CellKind), np.bool_)
+_OPAQUE[[CellKind.WALL, CellKind.WINDOW]] = True
+_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
+_DC = np.array([0, 1, 0, -1], dtype=np.int64)
+
+
+@nb.njit(cache=True, nogil=True)
+def _clear(kind: np.ndarray, f: int, r0: int, c0: int, r1: int, c1: int) -> bool:
+    """Bresenham from (r0, c0) to (r1, c1): no opaque cell strictly between them."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    err = dc - dr
+    r, c = r0, c0
+    while True:
+        e2 = 2 * err
+        if e2 > -dr:
+            err -= dr
+            c += sc
+        if e2 < dc:
+            err += dc
+            r += sr
+        if r == r1 and c == c1:
+            return True
+        if _OPAQUE[kind[f, r, c]]:
+            return False
+
+
+@nb.njit(cache=True, nogil=True)
+def mark_visible(kind: np.ndarray, f: int, r: int, c: int, h: int, cos_half: float, view_range: int, sense_radius: int, out: np.ndarray) -> int:
+    """Set out[f, r1, c1] = True for every cell seen from pose (f, r, c, h); returns how many were set."""
+    nh, nw = kind.shape[1], kind.shape[2]
+    n = 0
+    R = max(view_range, sense_radius)
+    hr = _DR[h]
+    hc = _DC[h]
+    for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
+        for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
+            dr = r1 - r
+            dc = c1 - c
+            ok = max(abs(dr), abs(dc)) <= sense_radius
+            if not ok:
+                d2 = dr * dr + dc * dc
+                if d2 <= view_range * view_range and (dr * hr + dc * hc) >= cos_half * math.sqrt(d2):
+                    ok = _clear(kind, f, r, c, r1, c1)
+            if ok:
+                out[f, r1, c1] = True
+                n += 1
+    return n
+
+
+class FireMemory:
+    """The 'observed' fire map: last seen burn state of every cell (unseen cells: not burning)."""
+
+    def __init__(self, kind: np.ndarray, fov_deg: float = 90.0, view_range: int = 20, sense_radius: int = 1) -> None:
+        if not 0.0 < float(fov_deg) <= 360.0:
+            raise ValueError(f"camera_fov_deg must be in (0, 360], got {fov_deg!r}")
+        self.kind = np.ascontiguousarray(kind, np.uint8)
+        self.cos_half = math.cos(math.radians(min(float(fov_deg), 359.999) / 2.0))
+        self.view_range = int(view_range)
+        self.sense_radius = int(sense_radius)
+        self.belief = np.zeros(self.kind.shape, np.bool_)
+        self.seen = np.zeros(self.kind.shape, np.bool_)
+        self._now = np.zeros(self.kind.shape, np.bool_)
+
+    def observe(self, pose: tuple[int, int, int, int], burning: np.ndarray) -> np.ndarray:
+        """Look from `pose` at the true fire `burning` (bool [F, H, W]); returns the updated belief (a view)."""
+        f, r, c, h = pose
+        self._now[:] = False
+        mark_visible(self.kind, int(f), int(r), int(c), int(h), self.cos_half, self.view_range, self.sense_radius, self._now)
+        self.seen |= self._now
+        self.belief[self._now] = burning[self._now]
+        return self.belief

@@ -1,0 +1,165 @@
+"""DQN training end to end on tiny scenes: checkpoint round trip, bad checkpoints, exact resume, learning."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from firenav.agents.dqn.checkpoint import CheckpointError, read_metadata
+from firenav.agents.dqn.config import fast_config, paper_config
+from firenav.agents.dqn.learner import Trainer, env_kwargs
+
+
+def tiny_cfg(**kw):
+    base = dict(scenario="tiny", coverage=(0.1, 0.1), max_steps=60, num_envs=4, total_frames=800, learning_starts=200,
+                train_every=8, batch_size=16, buffer_frames=2000, eps_frames=400, target_update_frames=160,
+                eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9, log_every=200, hidden=32)
+    base.update(kw)
+    return fast_config(**base)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("run"))
+    tr = Trainer(tiny_cfg(), out, progress=False)
+    tr.run()
+    return tr, out
+
+
+def test_run_directory_layout(tiny_run):
+    tr, out = tiny_run
+    for f in ("config.json", "metrics.csv", "learning_curve.png", "checkpoints/best.safetensors",
+              "checkpoints/best.json", "checkpoints/last.safetensors", "state/replay.npz", "state/state.json"):
+        assert os.path.exists(os.path.join(out, f)), f
+    with open(os.path.join(out, "metrics.csv")) as fh:
+        header = fh.readline().strip().split(",")
+    assert header[:3] == ["frames", "updates", "episodes"] and "eval_success" in header
+    meta = read_metadata(os.path.join(out, "checkpoints", "last.safetensors"))
+    assert meta["sensors"] == ["local_map", "pointgoal", "waypoint"] and meta["frames"] == 800
+
+
+def test_checkpoint_round_trip_gives_identical_q_values(tiny_run):
+    from firenav.agents.base import make_agent
+
+    tr, out = tiny_run
+    tr.save_model(os.path.join(out, "rt.safetensors"))
+    agent = make_agent("dqn:" + os.path.join(out, "rt.safetensors"))
+    assert agent.knowledge == "learned"
+    assert agent.required_sensors() == ("local_map", "pointgoal", "waypoint")
+    import firenav
+
+    _, kw = env_kwargs(tr.cfg, train=False)
+    env = firenav.make_vec("firenav/Building-v0", 3, **kw)
+    obs, _ = env.reset(seed=[7, 8, 9])
+    for i in range(3):
+        one = {k: v[i : i + 1] for k, v in obs.items()}
+        tr.policy.stacker.buf = None
+        q_train = tr.policy.q_values(tr.policy.observe(tr.policy.encode(one), np.ones(1, bool)))[0]
+        agent._first = True
+        q_agent = agent.q_values({k: v[0] for k, v in one.items()})
+        np.testing.assert_array_equal(q_agent, q_train)
+        assert agent.act({k: v[0] for k, v in one.items()}, {}) in range(5)
+    # a run directory resolves to its best checkpoint
+    assert make_agent("dqn:" + out).path.endswith(os.path.join("checkpoints", "best.safetensors"))
+
+
+def test_bad_checkpoints_get_clear_errors(tiny_run, tmp_path):
+    from firenav.agents.base import make_agent
+    from firenav.agents.dqn.policy import DQNAgent
+
+    tr, out = tiny_run
+    with pytest.raises(CheckpointError, match="does not exist"):
+        make_agent("dqn:" + str(tmp_path / "missing.safetensors"))
+    good = os.path.join(out, "checkpoints", "last.safetensors")
+    data = open(good, "rb").read()
+    trunc = tmp_path / "trunc.safetensors"
+    trunc.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match="truncated"):
+        DQNAgent(str(trunc))
+    (tmp_path / "junk.safetensors").write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError):
+        DQNAgent(str(tmp_path / "junk.safetensors"))
+    with pytest.raises(CheckpointError, match="no checkpoints"):
+        make_agent("dqn:" + str(tmp_path))
+    # sensors of another shape than the checkpoint's (a bigger local map)
+    import firenav
+
+    agent = DQNAgent(good)
+    env = firenav.make_vec("firenav/Building-v0", 1, plan="tiny", sensors=("local_map", "pointgoal", "waypoint"),
+                           local_map_radius=3)
+    with pytest.raises(CheckpointError, match="local_map"):
+        agent.check_env(env.single_observation_space)
+    env2 = firenav.make_vec("firenav/Building-v0", 1, plan="tiny", sensors=("local_map", "pointgoal"))
+    with pytest.raises(CheckpointError, match="waypoint"):
+        agent.check_env(env2.single_observation_space)
+    # weights of another architecture under the same metadata
+    from firenav.agents.dqn.checkpoint import load_checkpoint, save_checkpoint
+
+    tensors, meta = load_checkpoint(good)
+    meta["architecture"] = dict(meta["architecture"], hidden=64)
+    bad = str(tmp_path / "arch.safetensors")
+    save_checkpoint(bad, tensors, meta)
+    with pytest.raises(CheckpointError, match="architecture"):
+        DQNAgent(bad)
+
+
+def _weights(tr):
+    return {k: v.clone() for k, v in tr.qnet.state_dict().items()}
+
+
+def test_resumed_run_reproduces_uninterrupted_run(tmp_path):
+    cfg = tiny_cfg(total_frames=640, learning_starts=160, save_every=10**9)
+    full = Trainer(cfg, str(tmp_path / "a"), progress=False)
+    full.run()
+    part = Trainer(cfg, str(tmp_path / "b"), progress=False)
+    part.run(stop_at=320)
+    part.save_state()
+    assert 0 < part.updates < full.updates
+    resumed = Trainer(cfg, str(tmp_path / "b"), resume=True, progress=False)
+    assert resumed.frames == 320 and resumed.replay.t == part.replay.t
+    resumed.run()
+    assert resumed.updates == full.updates
+    wa, wb = _weights(full), _weights(resumed)
+    for k in wa:
+        assert torch.equal(wa[k], wb[k]), k
+    with pytest.raises(CheckpointError, match="no resumable snapshot"):
+        Trainer(cfg, str(tmp_path / "c"), resume=True, progress=False)
+    with pytest.raises(FileExistsError):
+        Trainer(cfg, str(tmp_path / "a"), progress=False)
+
+
+def test_paper_config_runs_end_to_end_at_low_resolution(tmp_path):
+    cfg = paper_config(scenario="tiny", env_kwargs={"camera_resolution": 64}, num_envs=2, total_frames=96,
+                       learning_starts=32, batch_size=8, buffer_frames=200, eval_episodes=2, eval_coverages=(0.1,),
+                       max_steps=30, log_every=32)
+    with pytest.warns(UserWarning, match="backbone"):
+        tr = Trainer(cfg.replace(backbone_path=str(tmp_path / "none.safetensors")), str(tmp_path / "p"), progress=False)
+    tr.run()
+    assert tr.replay.obs["thermal"].shape[2:] == (4096,) and tr.replay.obs["thermal"].dtype == np.float16
+    assert tr.updates > 0
+    from firenav.agents.dqn.policy import DQNAgent
+
+    agent = DQNAgent(str(tmp_path / "p" / "checkpoints" / "last.safetensors"))
+    assert agent.required_sensors() == ("thermal", "pointgoal") and agent.env_kwargs()["camera_resolution"] == 64
+
+
+def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):
+    """A short run on the tiny plan with low fire; the harness then plays the same episodes for both agents."""
+    from firenav.bench import harness as H
+
+    proto, building = H.resolve(H.Protocol(scenario="tiny", coverages=(0.02,), episodes=24, seed=0, max_steps=80))
+    cfg = fast_config(scenario="tiny", coverage=(0.0, 0.1), max_steps=80, num_envs=16, total_frames=24_000,
+                      learning_starts=1000, eps_frames=8_000, train_every=8, batch_size=64, buffer_frames=24_000,
+                      target_update_frames=2000, eval_every=6000, eval_episodes=16, eval_coverages=(0.02,),
+                      save_every=10**9, lr=5e-4, hidden=128, eps_end=0.05, eval_epsilon=0.05, gamma=0.95)
+    Trainer(cfg, str(tmp_path / "t"), progress=False).run()
+    runner = H.EpisodeRunner(proto, building)
+    specs = H.episode_specs(building, proto)[0]
+    succ = {}
+    for name in ("random-walk", "dqn:" + str(tmp_path / "t")):
+        succ[name] = float(np.mean([runner.run(name, s, i)["success"] for i, s in enumerate(specs)]))
+    rw, dqn = succ["random-walk"], succ["dqn:" + str(tmp_path / "t")]
+    assert dqn >= rw + 0.25, succ
