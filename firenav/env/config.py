@@ -22,7 +22,7 @@ class EnvConfig:
     """With plan=None: draw a new procedural building (same size) at every reset, for generalisation."""
     fire_coverage: Any = 0.5
     """Requested burning fraction of floor area in [0, 1], or (lo, hi) to sample one per episode."""
-    initial_fire_fraction: float = 0.7
+    initial_fire_fraction: float = 0.5
     """Fraction of the requested coverage already burning when the agent starts."""
     ignitions: int | None = None
     """Ignition points per episode; None: max(1, round(10 * coverage))."""

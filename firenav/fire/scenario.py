@@ -29,7 +29,7 @@ class FireScenario:
 
     coverage: float = 0.5
     """Requested burning fraction of floor area once developed, in [0, 1]; 0 means no fire."""
-    initial_fraction: float = 0.7
+    initial_fraction: float = 0.5
     """Fraction of `coverage` already burning when the agent starts (the rest develops during the episode)."""
     ignitions: int | None = None
     """Number of ignition points; None: max(1, round(10 * coverage))."""
@@ -38,7 +38,7 @@ class FireScenario:
     flareup_on_route: bool = True
     """Place flare-ups on the start-to-target shortest route as it stood at agent step 0 (stales one-shot plans),
     only where a detour remains (see `_schedule_flareups`)."""
-    flareup_radius: int = 1
+    flareup_radius: int = 0
     """Chebyshev radius of the cluster a flare-up ignites."""
     flareup_window: tuple[int, int] = (3, 60)
     """Agent steps within which flare-ups happen (inclusive bounds; on-route ones also before the agent could
@@ -171,7 +171,8 @@ def _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl)
     """Flare-up rows (fire_step, floor, row, col, radius).
 
     On-route flare-ups land on the route that was shortest (avoiding the fire) at step 0, somewhere the agent
-    would reach after the flare-up, at least 3 cells from both ends, and only where a detour remains around
+    would reach after the flare-up, at least 3 cells from both ends and outside the start's and the target's
+    rooms (zones, see `world.zones`), and only where a detour remains around
     the flare-up and the fire at step 0: they stale a one-shot plan without sealing the target off. Where no
     such cell exists (or flareup_on_route is False) the flare-up lands on a random fuelled cell instead.
     """
@@ -185,9 +186,16 @@ def _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl)
     route = None
     if scenario.flareup_on_route:
         route = shortest_cell_path(kind, start, target, blocked=blocked)
-    away = np.ones(shape, dtype=bool)  # random flare-ups keep 3 cells from start and target
+    away = np.ones(shape, dtype=bool)  # flare-ups keep 3 cells from start and target, and out of their rooms
     for f, r, c in (start, target):
         away[f, max(r - 3, 0) : r + 4, max(c - 3, 0) : c + 4] = False
+    from firenav.world.zones import zone_labels
+
+    zones, _ = zone_labels(kind)
+    for cell in (start, target):
+        z = zones[tuple(cell)]
+        if z >= 0:
+            away &= zones != z
     free = np.flatnonzero(FLOOR_AREA[kind] & (fuel > 0) & (burn == K.UNBURNT) & away)
     n = 0
     for _ in range(n_fl):
@@ -198,6 +206,8 @@ def _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl)
             cand = np.arange(max(3, step + 2), len(route) - 3)
             rng.shuffle(cand)
             for i in cand[:12]:
+                if not away[tuple(route[i])]:
+                    continue
                 trial = blocked | _cluster(shape, route[i], scenario.flareup_radius)
                 if distance_field(kind, target[None, :], trial)[tuple(start)] < UNREACHABLE:
                     cell = route[i]
