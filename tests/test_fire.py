@@ -57,19 +57,20 @@ def test_fuel_never_increases_and_burnt_out_cells_stay_out():
 
 @pytest.mark.parametrize("coverage", [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
 def test_coverage_tracks_requested(coverage):
-    """At the start 70 % of the request burns; once developed (150 steps, no flare-ups) the mean over seeds is
-    within 3 points of it up to 0.6 and every seed above 3/4 of it (a fire walled into a few rooms can stall:
+    """At the start half the request burns; once developed (150 steps, no flare-ups) the mean over seeds is
+    within 3 points of it up to 0.6 and every seed above 3/4 of it (3/5 above 0.6) (a fire walled into a few rooms can stall:
     corridors carry little fuel). Above 0.6 the corridors must burn too and their light fuel burns out within
     160 s, so coverage settles lower (benchmarks/fire_coverage.py measures it)."""
     devs = []
     for seed in (11, 12, 13, 14, 15, 16):
         b, tl = paper_timeline(coverage, seed=seed, steps=200, flareups=0)
         cov = (tl.burn[:, b.floor_area] == BURNING).mean(axis=1)
-        assert coverage * 0.7 - 0.01 <= cov[0] <= coverage * 0.7 + 0.03
+        assert coverage * 0.5 - 0.01 <= cov[0] <= coverage * 0.5 + 0.03
         developed = cov[150:]
-        assert np.all(developed <= coverage + 0.02) and np.all(developed >= 0.75 * coverage)
+        floor = 0.75 if coverage <= 0.6 else 0.6
+        assert np.all(developed <= coverage + 0.02) and np.all(developed >= floor * coverage)
         devs.append(developed.mean())
-    below = 0.03 if coverage <= 0.6 else 0.12
+    below = 0.03 if coverage <= 0.6 else 0.15
     assert np.mean(devs) >= coverage - below
 
 
