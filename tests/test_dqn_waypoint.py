@@ -55,3 +55,21 @@ def test_following_the_waypoint_reaches_the_target_without_fire():
         if done.all():
             break
     assert ok.all()
+
+
+def test_fire_waypoint_detours_around_burning_cells(two_floor):
+    from firenav.env import FireEnv
+    from firenav.sensors.route import WAYPOINT_FIELDS
+
+    env = FireEnv(plan=two_floor, fire_coverage=0.0, flareups=0, sensors=("waypoint", "fire_waypoint"))
+    obs, _ = env.reset(seed=0, options={"start": (0, 2, 2), "target": (0, 1, 7), "heading": 1})
+    ahead, left = WAYPOINT_FIELDS.index("ahead"), WAYPOINT_FIELDS.index("left")
+    assert obs["waypoint"][ahead] == 1.0 and obs["fire_waypoint"][ahead] == 1.0 and obs["fire_waypoint"][-1] == 0.0
+    env.core.burn[0, 0, 2, 3] = 1  # fire right ahead
+    obs = env._obs()
+    assert obs["waypoint"][ahead] == 1.0, "the floor-plan waypoint ignores fire"
+    assert obs["fire_waypoint"][ahead] == 0.0 and obs["fire_waypoint"][left] == 1.0
+    env.core.burn[0, 0, 1:4, 1:4] = 1  # surrounded: cut off, falls back to the fire-ignoring direction
+    env.core.burn[0, 0, 2, 2] = 0
+    obs = env._obs()
+    assert obs["fire_waypoint"][-1] == 1.0 and obs["fire_waypoint"][ahead] == 1.0

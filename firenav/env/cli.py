@@ -35,7 +35,6 @@ def demo(
     import numpy as np
 
     from firenav.env import FireEnv
-    from firenav.env.render import core_topdown
     from firenav.world.builtin import paper_building
     from firenav.world.draw import save_plan_png
 
@@ -78,7 +77,6 @@ def demo(
         f"episode (agent {name or 'random'}, coverage 0.5, seed {seed}): {info['outcome']} after {info['steps']} steps, "
         f"heat dose {info['heat_dose']:.3f} -> {out / 'episode.gif'}, {out / 'episode_final.png'}"
     )
-    del core_topdown
     try:
         from firenav.bench.harness import run_benchmark  # noqa: F401
     except ImportError:
@@ -88,4 +86,12 @@ def demo(
 
 
 def _short_benchmark(out: Path, agents: str, coverage: str, episodes: int, workers: int) -> None:
-    raise NotImplementedError
+    """Run (or finish, or reuse) the short benchmark in `out` and print its success table."""
+    from firenav.bench.harness import run_benchmark
+
+    typer.echo(f"short benchmark: agents {agents}, coverage {coverage}, {episodes} episodes per level -> {out}")
+    run_benchmark(out, agents=agents, coverages=coverage, episodes=episodes, workers=workers,
+                  resume=(out / "run.json").exists(), progress=True)
+    text = (out / "summary.md").read_text(encoding="utf-8")
+    blocks = text.split("\n\n")
+    typer.echo("\n\n".join(b for b in blocks[:6]))

@@ -13,6 +13,7 @@ from gymnasium import spaces
 from firenav.env.kernels import DC, DR
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.geodesic import _bfs
 
 WAYPOINT_FIELDS = ("ahead", "right", "behind", "left", "stairs", "furniture_jump", "distance")
 """Entries of the waypoint vector, in order."""
@@ -98,3 +99,39 @@ class WaypointSensor(Sensor):
         out = np.empty((core.num_envs, len(WAYPOINT_FIELDS)), np.float32)
         _waypoint(core.kind, core.dist, core.pos, core.heading, out)
         return out
+
+
+@register_sensor("fire_waypoint")
+class FireWaypointSensor(Sensor):
+    """float32 [8]: like `waypoint`, but the shortest path avoids the cells burning now (what an assistant fed
+    with a live fire map would say), plus `cut_off` (1: no fire-free path exists now; the other entries then
+    follow the fire-ignoring path). An agent reading it has knowledge 'full' of the current fire.
+    """
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(low=0.0, high=1.0, shape=(len(WAYPOINT_FIELDS) + 1,), dtype=np.float32)
+
+    def observe(self, core) -> np.ndarray:
+        B = core.num_envs
+        if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
+            self._field = np.empty_like(core.dist)
+            self._cut = np.zeros(B, np.int8)
+        _fire_distance(core.kind, core.burn, core.target, core.pos, core.dist, _WALK, self._field)  # every step
+        out = np.empty((B, len(WAYPOINT_FIELDS) + 1), np.float32)
+        _waypoint(core.kind, self._field, core.pos, core.heading, out[:, :-1])
+        bidx = np.arange(B)
+        reach = self._field[bidx, core.pos[:, 0], core.pos[:, 1], core.pos[:, 2]] < _UNREACHABLE
+        out[:, -1] = ~reach
+        if not reach.all():  # cut off now: point along the fire-ignoring path
+            idx = np.flatnonzero(~reach)
+            tmp = np.empty((idx.size, len(WAYPOINT_FIELDS)), np.float32)
+            _waypoint(core.kind[idx], core.dist[idx], core.pos[idx], core.heading[idx], tmp)
+            out[idx, :-1] = tmp
+        return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _fire_distance(kind, burn, target, pos, dist, walk, out):
+    for b in range(kind.shape[0]):
+        blocked = burn[b] == 1
+        _bfs(kind[b], blocked, target[b : b + 1], walk, out[b])
