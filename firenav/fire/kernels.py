@@ -350,17 +350,6 @@ def advance_one(
     return t, cov
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
-def advance_batch(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, t, n_steps, active, coverage_target, cell_area_m2, p, flareups, n_flareups, cov):
-    """`advance_one` for every env b with active[b]; t[b] and cov[b] (burning fraction) are updated in place."""
-    for b in nb.prange(kind.shape[0]):
-        if active[b]:
-            t[b], cov[b] = advance_one(
-                kind[b], nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], t[b], n_steps,
-                coverage_target[b], cell_area_m2, p, flareups[b], n_flareups[b], cov[b],
-            )
-
-
 @nb.njit(cache=True, nogil=True)
 def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p) -> np.int64:
     """Warm-up: step the fire from its ignitions until coverage >= stop_fraction (or max_steps). Returns steps run."""

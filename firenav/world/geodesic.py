@@ -90,23 +90,6 @@ def distance_field(kind: np.ndarray, sources: np.ndarray, blocked: np.ndarray | 
     return out
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
-def _bfs_batch(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.ndarray, out: np.ndarray) -> None:
-    for b in nb.prange(kind.shape[0]):
-        _bfs(kind[b], blocked[b], sources[b : b + 1], walk, out[b])
-
-
-def distance_field_batch(kind: np.ndarray, sources: np.ndarray, blocked: np.ndarray | None = None) -> np.ndarray:
-    """int32 [B, F, H, W]: per env b, moves to its single source cell sources[b] = (floor, row, col)."""
-    kind = np.ascontiguousarray(kind, dtype=np.uint8)
-    src = np.ascontiguousarray(np.asarray(sources, dtype=np.int64).reshape(-1, 3))
-    if blocked is None:
-        blocked = np.zeros(kind.shape, dtype=np.bool_)
-    out = np.empty(kind.shape, dtype=np.int32)
-    _bfs_batch(kind, np.ascontiguousarray(blocked, dtype=np.bool_), src, _WALK, out)
-    return out
-
-
 @nb.njit(cache=True, nogil=True)
 def _descend(kind: np.ndarray, dist: np.ndarray, start: np.ndarray, walk: np.ndarray) -> np.ndarray:
     nf, nh, nw = kind.shape
