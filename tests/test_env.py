@@ -328,3 +328,13 @@ def test_local_map_is_egocentric(two_floor):
     env.step(RIGHT)
     m = env._obs()["local_map"]
     assert m[3, R - 1, R] == 1.0 and m[3].sum() == 1.0
+
+
+def test_heat_dose_shaping_and_vitals(two_floor):
+    env = quiet_env(two_floor, heat_dose_coef=10.0, sensors=("pose", "vitals"))
+    place(env, (0, 2, 2), E)
+    env.core.temp[0, 0] = 200.0
+    obs, r, _, _, info = env.step(LEFT)
+    assert r == pytest.approx(-10.0 * info["heat_dose"], rel=1e-6) and r < 0
+    assert obs["vitals"][0] == pytest.approx(info["heat_dose"], rel=1e-5)
+    assert 0.2 < obs["vitals"][1] < 0.25  # ~197 C of a 20..850 C span

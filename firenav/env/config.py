@@ -64,6 +64,8 @@ class EnvConfig:
     """Shaping: up to this much subtracted per step when fire is closer than near_fire_radius cells."""
     near_fire_radius: float = 2.0
     """Shaping: radius in cells of the near-fire penalty."""
+    heat_dose_coef: float = 0.0
+    """Shaping: coef * (heat dose gained in the step), FED units (10 spreads the -10 of incapacitation)."""
     render_mode: str | None = None
     """None, 'rgb_array' or 'human'."""
     render_scale: int = 8
@@ -128,7 +130,7 @@ class EnvConfig:
     def reward_array(self) -> np.ndarray:
         return np.array(
             [self.target_reward, self.fire_reward, self.incapacitated_reward, self.step_cost, self.bump_cost,
-             self.progress_coef, self.near_fire_coef, self.near_fire_radius],
+             self.progress_coef, self.near_fire_coef, self.near_fire_radius, self.heat_dose_coef],
             dtype=np.float64,
         )
 

@@ -40,6 +40,7 @@ R_BUMP = 4
 R_PROGRESS = 5
 R_NEAR_FIRE = 6
 R_NEAR_RADIUS = 7
+R_DOSE = 8
 
 # stats columns
 S_MOVES = 0
@@ -169,7 +170,9 @@ def _step_one(
             if burn[b, f, r, c] == FK.BURNING:
                 res = BURNT
             else:
-                heat_dose[b] += convective_fed_per_min(temp[b, f, r, c]) * dose_min_per_step
+                inc = convective_fed_per_min(temp[b, f, r, c]) * dose_min_per_step
+                heat_dose[b] += inc
+                rew -= rp[R_DOSE] * inc
                 if heat_dose[b] >= 1.0:
                     res = INCAPACITATED
         if res == BURNT:

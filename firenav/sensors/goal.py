@@ -61,3 +61,22 @@ def _pointgoal(pos, heading, target, cell_m, out):
         out[b, 1] = right / d if d > 0 else 0.0
         out[b, 2] = fwd / d if d > 0 else 1.0
         out[b, 3] = target[b, 0] - pos[b, 0]
+
+
+@register_sensor("vitals")
+class VitalsSensor(Sensor):
+    """float32 [2]: the firefighter's heat dose so far (ISO 13571 FED, 1 = incapacitated, clipped to [0, 1])
+    and the gas temperature at its cell as (T - ambient) / (flame - ambient) in [0, 1] (what its suit
+    sensors read)."""
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(low=0.0, high=1.0, shape=(2,), dtype=np.float32)
+
+    def observe(self, core) -> np.ndarray:
+        out = np.empty((core.num_envs, 2), np.float32)
+        b = np.arange(core.num_envs)
+        fp = core.fire_params
+        out[:, 0] = np.clip(core.heat_dose, 0.0, 1.0)
+        t = core.temp[b, core.pos[:, 0], core.pos[:, 1], core.pos[:, 2]]
+        out[:, 1] = np.clip((t - fp.ambient_c) / (fp.flame_c - fp.ambient_c), 0.0, 1.0)
+        return out
