@@ -27,15 +27,17 @@ import numpy as np
 from firenav.world.building import Building
 from firenav.world.cells import WALKABLE, CellKind
 
-FORWARD, BACK, TURN_LEFT, TURN_RIGHT, JUMP = 0, 1, 2, 3, 4
+# the env's own action codes and heading vectors: one definition of the action semantics
+from firenav.env.kernels import BACK, FORWARD, JUMP, TURN_LEFT, TURN_RIGHT  # noqa: E402,F401
+from firenav.env.kernels import DC as _DC  # noqa: E402
+from firenav.env.kernels import DR as _DR  # noqa: E402
+
 NUM_ACTIONS = 5
 
 _WALK = WALKABLE.copy()
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _FURN = np.uint8(CellKind.FURNITURE)
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)
