@@ -56,6 +56,10 @@ IGNITABILITY[CellKind.STAIRS_UP] = 1.0
 IGNITABILITY[CellKind.STAIRS_DOWN] = 1.0
 IGNITABILITY[CellKind.EXIT] = 0.3
 
+#: smoke below this extinction coefficient (1/m) is set to 0. Visibility S = 3 / K (Jin; reference
+#: fire-and-safety.md) is then 3,000 km, so nothing that reads smoke can tell; the fire and heat never read it.
+SMOKE_FLOOR_PER_M = 1e-6
+
 _DR = np.array([-1, 0, 1, 0], dtype=np.int64)
 _DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
@@ -139,12 +143,17 @@ def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
     return out
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _gas_cell(c, cm, cp, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts):
-    """Heat and smoke of cell c of a row from the old rows above (u), at (r) and below (d)."""
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
+    """Heat and smoke of flat cell i from the old state; iu / ie / isd / iw index its N / E / S / W neighbours.
+
+    A neighbour that is not open to gas (or off the grid) has a zero mask bit, so its index only has to be
+    in bounds: its value is multiplied by 0. Indices are unsigned so numba emits no negative-index
+    wraparound, which would turn the loads into gathers (measured: 5x slower than the vectorised loop).
+    """
     amb, d_t, d_s, heat_loss, wall_w, flame_w, flame, leak_keep, vent, soot, smax = consts
     one = np.float32(1.0)
-    m = np.int32(m_r[c])
+    m = np.int32(m_f[i])
     wn = np.float32(m & 1)
     we = np.float32((m >> 1) & 1)
     ws = np.float32((m >> 2) & 1)
@@ -152,19 +161,22 @@ def _gas_cell(c, cm, cp, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, const
     is_open = np.float32((m >> 4) & 1)
     is_exit = np.float32((m >> 5) & 1)
     nwin = np.float32((m >> 6) & 3)
-    T = t_r[c]
-    S = s_r[c]
+    T = t_f[i]
+    S = s_f[i]
     n_open = wn + we + ws + ww
-    exchange = wn * t_u[c] + we * t_r[cp] + ws * t_d[c] + ww * t_r[cm] - n_open * T
-    burning = np.float32(b_r[c] == BURNING)
+    exchange = wn * t_f[iu] + we * t_f[ie] + ws * t_f[isd] + ww * t_f[iw] - n_open * T
+    burning = np.float32(b_f[i] == BURNING)
     # open cell: exchange with open neighbours, heat towards flame temperature while burning;
     # wall / window surface: follows the gas beside it, passes nothing through
     t_new = T + is_open * (d_t * exchange + burning * flame_w * (flame - T)) + (one - is_open) * wall_w * exchange
     t_new = t_new - heat_loss * (t_new - amb)
-    t_o[c] = min(max(t_new, amb), flame)
-    s_exchange = wn * s_u[c] + we * s_r[cp] + ws * s_d[c] + ww * s_r[cm] - (n_open + nwin) * S  # windows: K = 0
+    t_o[i] = min(max(t_new, amb), flame)
+    s_exchange = wn * s_f[iu] + we * s_f[ie] + ws * s_f[isd] + ww * s_f[iw] - (n_open + nwin) * S  # windows: K = 0
     s_new = (S + d_s * s_exchange + burning * soot) * (one - vent * is_exit) * leak_keep
-    s_o[c] = is_open * min(max(s_new, np.float32(0.0)), smax)
+    s_new = min(max(s_new, np.float32(0.0)), smax)
+    # flush traces below SMOKE_FLOOR_PER_M to 0: the diffusion front otherwise leaves float32 denormals
+    # (K ~ 1e-38), which cost CPUs ~100x per operation and made this pass 1.5x slower while smoke spreads
+    s_o[i] = is_open * np.float32(s_new >= np.float32(SMOKE_FLOOR_PER_M)) * s_new
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -189,13 +201,30 @@ def fire_step_one(
 
     `nbr` is `neighbour_masks(kind)`. Spread is gated off while `coverage_before` (the burning fraction at
     the start of the step) >= target. Three passes over the old state: heat and smoke (dense, vectorised),
-    stairwell exchange (the few stairs cells), burning and ignition.
+    stairwell exchange (the few stairs cells), burning and ignition. All passes index the C-contiguous
+    [F, H, W] arrays flat (cell i = (f * H + r) * W + c, the same index the random draws use).
     """
     nf, nh, nw = kind.shape
-    scratch_burn[:] = burn
-    scratch_temp[:] = temp
-    scratch_smoke[:] = smoke
-    ob, ot, os_ = scratch_burn, scratch_temp, scratch_smoke  # old state
+    # flat views: the old state (scratch) and the new state (in place); explicit loops copy it 5x faster
+    # than slice assignment, which goes through numba's generic (overlap-checking) path
+    k_f = kind.ravel()
+    m_f = nbr.ravel()
+    fu_f = fuel.ravel()
+    ob = scratch_burn.ravel()
+    ot = scratch_temp.ravel()
+    os_ = scratch_smoke.ravel()
+    nb_f = burn.ravel()
+    t_o = temp.ravel()
+    s_o = smoke.ravel()
+    for i in range(k_f.size):
+        ob[i] = nb_f[i]
+    for i in range(k_f.size):
+        ot[i] = t_o[i]
+        os_[i] = s_o[i]
+    n = np.uint64(k_f.size)
+    unw = np.uint64(nw)
+    one_u = np.uint64(1)
+    floor_n = np.uint64(nh * nw)
     gate = coverage_before < coverage_target
     dt = p[P_DT_S]
     amb = p[P_AMBIENT_C]
@@ -217,34 +246,37 @@ def fire_step_one(
         np.float32(p[P_SOOT_K_PER_S] * dt),
         np.float32(p[P_SMOKE_MAX]),
     )
-    # pass 1: heat and smoke everywhere; interior columns branch-free so LLVM vectorises them
-    for f in range(nf):
-        for r in range(nh):
-            ru = max(r - 1, 0)
-            rd = min(r + 1, nh - 1)
-            m_r, b_r = nbr[f, r], ob[f, r]
-            t_u, t_r, t_d, s_u, s_r, s_d = ot[f, ru], ot[f, r], ot[f, rd], os_[f, ru], os_[f, r], os_[f, rd]
-            t_o, s_o = temp[f, r], smoke[f, r]
-            for c in range(1, nw - 1):
-                _gas_cell(c, c - 1, c + 1, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
-            _gas_cell(0, 0, min(1, nw - 1), m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
-            if nw > 1:
-                _gas_cell(nw - 1, nw - 2, nw - 1, m_r, b_r, t_u, t_r, t_d, s_u, s_r, s_d, t_o, s_o, consts)
+    # pass 1: heat and smoke everywhere. Interior cells (all but the first and last grid rows) take their
+    # neighbours at i -+ W and i -+ 1 in one branch-free loop; a row's first / last cell then reads the
+    # previous / next row's cell, and a floor's first / last row the other floor's, always with a zero
+    # mask bit (the grid edge is closed), so the result is the same as clamping.
+    if n > 2 * unw:
+        # (an int64 loop cast to uint64, and _gas_cell left to LLVM's inliner rather than numba's
+        # inline="always": both measured to be what lets this loop vectorise)
+        for ii in range(nw, k_f.size - nw):
+            i = np.uint64(ii)
+            _gas_cell(i, i - unw, i + one_u, i + unw, i - one_u, m_f, ob, ot, os_, t_o, s_o, consts)
+    for j in range(min(unw, n)):  # first row of the first floor, last row of the last floor: clamp
+        for i in (j, n - one_u - j):
+            iu = i - unw if i >= unw else i
+            isd = i + unw if i + unw < n else i
+            ie = i + one_u if i + one_u < n else i
+            iw = i - one_u if i >= one_u else i
+            _gas_cell(i, iu, ie, isd, iw, m_f, ob, ot, os_, t_o, s_o, consts)
     # pass 2: stairwells link (k, r, c) '^' with (k + 1, r, c) 'v'; hot gas and smoke rise
-    for f in range(nf - 1):
-        for r in range(nh):
-            for c in range(nw):
-                if kind[f, r, c] == _K_UP and kind[f + 1, r, c] == _K_DOWN:
-                    Tl = ot[f, r, c]
-                    Tu = ot[f + 1, r, c]
-                    q = d_t * (Tu - Tl) - buoy * max(Tl - Tu, 0.0)  # heat into the lower cell
-                    temp[f, r, c] = min(max(temp[f, r, c] + q, amb), p[P_FLAME_C])
-                    temp[f + 1, r, c] = min(max(temp[f + 1, r, c] - q, amb), p[P_FLAME_C])
-                    Sl = os_[f, r, c]
-                    Su = os_[f + 1, r, c]
-                    qs = d_s * (Su - Sl) - buoy * Sl
-                    smoke[f, r, c] = min(max(smoke[f, r, c] + qs, 0.0), p[P_SMOKE_MAX])
-                    smoke[f + 1, r, c] = min(max(smoke[f + 1, r, c] - qs, 0.0), p[P_SMOKE_MAX])
+    for il in range(n - floor_n if n > floor_n else 0):
+        iu = il + floor_n
+        if k_f[il] == _K_UP and k_f[iu] == _K_DOWN:
+            Tl = ot[il]
+            Tu = ot[iu]
+            q = d_t * (Tu - Tl) - buoy * max(Tl - Tu, 0.0)  # heat into the lower cell
+            t_o[il] = min(max(t_o[il] + q, amb), p[P_FLAME_C])
+            t_o[iu] = min(max(t_o[iu] - q, amb), p[P_FLAME_C])
+            Sl = os_[il]
+            Su = os_[iu]
+            qs = d_s * (Su - Sl) - buoy * Sl
+            s_o[il] = min(max(s_o[il] + qs, 0.0), p[P_SMOKE_MAX])
+            s_o[iu] = min(max(s_o[iu] - qs, 0.0), p[P_SMOKE_MAX])
     # pass 3: burning cells consume fuel; fuelled cells beside fire (or in hot gas) may ignite
     lam = p[P_SPREAD_PROB]
     lam_up = p[P_SPREAD_UP_PROB]
@@ -256,50 +288,49 @@ def fire_step_one(
         qtab[i] = (1.0 - lam) ** i
     n_area = 0
     n_burning = 0
-    for f in range(nf):
-        for r in range(nh):
-            for c in range(nw):
-                m = nbr[f, r, c]
-                if not (m & M_SELF_OPEN):
-                    continue
-                n_area += 1
-                b0 = ob[f, r, c]
-                if b0 == BURNING:
-                    fu = fuel[f, r, c] - burn_mj
-                    if fu <= 0.0:
-                        fuel[f, r, c] = 0.0
-                        burn[f, r, c] = BURNT_OUT
-                    else:
-                        fuel[f, r, c] = fu
-                        n_burning += 1
-                    continue
-                if b0 != UNBURNT or not gate or fuel[f, r, c] <= 0.0:
-                    continue
-                n_fire = 0
-                if (m & M_OPEN_N) and ob[f, r - 1, c] == BURNING:
-                    n_fire += 1
-                if (m & M_OPEN_E) and ob[f, r, c + 1] == BURNING:
-                    n_fire += 1
-                if (m & M_OPEN_S) and ob[f, r + 1, c] == BURNING:
-                    n_fire += 1
-                if (m & M_OPEN_W) and ob[f, r, c - 1] == BURNING:
-                    n_fire += 1
-                k = kind[f, r, c]
-                p_stair = 0.0
-                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN and ob[f + 1, r, c] == BURNING:
-                    p_stair = lam_down
-                elif k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP and ob[f - 1, r, c] == BURNING:
-                    p_stair = lam_up
-                hot = ot[f, r, c] > t_ign
-                if n_fire == 0 and p_stair == 0.0 and not hot:
-                    continue
-                q = qtab[n_fire] * (1.0 - p_stair)
-                if hot:
-                    q *= q_heat
-                ign = IGNITABILITY[k] * (CIRCULATION_IGNITABILITY if m & M_CIRCULATION else 1.0)
-                if uniform(key, t, (f * nh + r) * nw + c) < (1.0 - q) * ign:
-                    burn[f, r, c] = BURNING
-                    n_burning += 1
+    for i in range(n):
+        m = m_f[i]
+        if not (m & M_SELF_OPEN):
+            continue
+        n_area += 1
+        b0 = ob[i]
+        if b0 == BURNING:
+            fu = fu_f[i] - burn_mj
+            if fu <= 0.0:
+                fu_f[i] = 0.0
+                nb_f[i] = BURNT_OUT
+            else:
+                fu_f[i] = fu
+                n_burning += 1
+            continue
+        if b0 != UNBURNT or not gate or fu_f[i] <= 0.0:
+            continue
+        # an open neighbour is on the grid (the mask bit says so), so these indices are in bounds
+        n_fire = 0
+        if (m & M_OPEN_N) and ob[i - unw] == BURNING:
+            n_fire += 1
+        if (m & M_OPEN_E) and ob[i + one_u] == BURNING:
+            n_fire += 1
+        if (m & M_OPEN_S) and ob[i + unw] == BURNING:
+            n_fire += 1
+        if (m & M_OPEN_W) and ob[i - one_u] == BURNING:
+            n_fire += 1
+        k = k_f[i]
+        p_stair = 0.0
+        if k == _K_UP and i + floor_n < n and k_f[i + floor_n] == _K_DOWN and ob[i + floor_n] == BURNING:
+            p_stair = lam_down
+        elif k == _K_DOWN and i >= floor_n and k_f[i - floor_n] == _K_UP and ob[i - floor_n] == BURNING:
+            p_stair = lam_up
+        hot = ot[i] > t_ign
+        if n_fire == 0 and p_stair == 0.0 and not hot:
+            continue
+        q = qtab[n_fire] * (1.0 - p_stair)
+        if hot:
+            q *= q_heat
+        ign = IGNITABILITY[k] * (CIRCULATION_IGNITABILITY if m & M_CIRCULATION else 1.0)
+        if uniform(key, t, np.int64(i)) < (1.0 - q) * ign:
+            nb_f[i] = BURNING
+            n_burning += 1
     return n_burning / max(n_area, 1)
 
 
