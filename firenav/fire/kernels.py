@@ -110,7 +110,20 @@ def neighbour_masks(kind: np.ndarray) -> np.ndarray:
     from firenav.world.zones import circulation_mask
 
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
-    return _neighbour_masks(kind, circulation_mask(kind))
+    key = (kind.shape, kind.tobytes())
+    hit = _NBR_CACHE.get(key)
+    if hit is None:
+        hit = _neighbour_masks(kind, circulation_mask(kind))
+        _NBR_CACHE[key] = hit
+        while len(_NBR_CACHE) > _STATIC_CACHE_SIZE:
+            _NBR_CACHE.pop(next(iter(_NBR_CACHE)))
+    return hit.copy()  # a 5 KB copy keeps the memo safe from callers that change their array
+
+
+#: per-layout memo of the static maps (a reset asks for them several times; generated scenarios bring a new
+#: building per episode, so the memo is bounded)
+_STATIC_CACHE_SIZE = 64
+_NBR_CACHE: dict = {}
 
 
 @nb.njit(cache=True, nogil=True)
@@ -141,6 +154,11 @@ def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
                     m |= M_CIRCULATION
                 out[f, r, c] = m
     return out
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _flush(k: float) -> float:
+    return k if k >= SMOKE_FLOOR_PER_M else 0.0
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -275,8 +293,8 @@ def fire_step_one(
             Sl = os_[il]
             Su = os_[iu]
             qs = d_s * (Su - Sl) - buoy * Sl
-            s_o[il] = min(max(s_o[il] + qs, 0.0), p[P_SMOKE_MAX])
-            s_o[iu] = min(max(s_o[iu] - qs, 0.0), p[P_SMOKE_MAX])
+            s_o[il] = _flush(min(max(s_o[il] + qs, 0.0), p[P_SMOKE_MAX]))
+            s_o[iu] = _flush(min(max(s_o[iu] - qs, 0.0), p[P_SMOKE_MAX]))
     # pass 3: burning cells consume fuel; fuelled cells beside fire (or in hot gas) may ignite
     lam = p[P_SPREAD_PROB]
     lam_up = p[P_SPREAD_UP_PROB]

@@ -68,7 +68,11 @@ class FireParams:
 
     def as_array(self) -> np.ndarray:
         """float64 vector in field order, for numba kernels (see `fire.kernels.P_*` indices)."""
-        return np.array(astuple(self), dtype=np.float64)
+        values = self.__dict__.get("_values")
+        if values is None:  # astuple deep-copies every field: once per params object, not per reset
+            values = astuple(self)
+            object.__setattr__(self, "_values", values)
+        return np.array(values, dtype=np.float64)
 
 
 PARAM_FIELDS = tuple(FireParams.__dataclass_fields__)

@@ -70,9 +70,19 @@ def _furnished(kind: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
 def zone_labels(kind: np.ndarray) -> tuple[np.ndarray, int]:
     """int32 [F, H, W] zone id of every floor, stairs and exit cell (-1 elsewhere), and the zone count."""
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
-    labels = np.empty(kind.shape, np.int32)
-    n = _zones(kind, _FLOORLIKE, labels)
-    return labels, int(n)
+    key = (kind.shape, kind.tobytes())
+    hit = _ZONE_CACHE.get(key)
+    if hit is None:
+        labels = np.empty(kind.shape, np.int32)
+        n = _zones(kind, _FLOORLIKE, labels)
+        hit = (labels, int(n))
+        _ZONE_CACHE[key] = hit
+        while len(_ZONE_CACHE) > 64:  # bounded: generated scenarios bring a new building per episode
+            _ZONE_CACHE.pop(next(iter(_ZONE_CACHE)))
+    return hit[0].copy(), hit[1]  # a copy keeps the memo safe from callers that change their array
+
+
+_ZONE_CACHE: dict = {}
 
 
 def circulation_mask(kind: np.ndarray) -> np.ndarray:
