@@ -194,8 +194,8 @@ def test_same_seed_same_episode_different_seed_differs():
     assert a != c
 
 
-def test_vector_env_equals_single_envs_across_autoresets():
-    n = 4
+@pytest.mark.parametrize("n", [4, 12])  # 12 >= PARALLEL_MIN_BATCH: the threaded kernel with per-thread scratch
+def test_vector_env_equals_single_envs_across_autoresets(n):
     kw = dict(fire_coverage=0.5, max_steps=30)
     vec = make_vec("firenav/PaperBuilding-v0", n, **kw)
     singles = [gym.make("firenav/PaperBuilding-v0", **kw) for _ in range(n)]
@@ -216,6 +216,9 @@ def test_vector_env_equals_single_envs_across_autoresets():
             for k in o:
                 np.testing.assert_array_equal(vobs[k][i], o[k], err_msg=f"step {step} env {i} key {k}")
             assert vr[i] == pytest.approx(r) and vterm[i] == term and vtrunc[i] == trunc
+            core = e.unwrapped.core
+            np.testing.assert_array_equal(vec.core.temp[i], core.temp[0], err_msg=f"step {step} env {i} temp")
+            np.testing.assert_array_equal(vec.core.smoke[i], core.smoke[0], err_msg=f"step {step} env {i} smoke")
     assert vec.observation_space.contains(vobs)
 
 

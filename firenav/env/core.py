@@ -73,9 +73,13 @@ class BatchCore:
         self.burn = np.zeros(shp, np.uint8)
         self.temp = np.full(shp, config.fire_params.ambient_c, np.float32)
         self.smoke = np.zeros(shp, np.float32)
-        self._sb = np.zeros(shp, np.uint8)
-        self._st = np.zeros(shp, np.float32)
-        self._ss = np.zeros(shp, np.float32)
+        # fire-step scratch, one per kernel thread (not per env): it stays hot in cache
+        import numba
+
+        scratch = (int(numba.config.NUMBA_NUM_THREADS), F, H, W)  # thread ids are < NUMBA_NUM_THREADS
+        self._sb = np.zeros(scratch, np.uint8)
+        self._st = np.zeros(scratch, np.float32)
+        self._ss = np.zeros(scratch, np.float32)
         self.trail = np.zeros(shp, np.bool_)
         self.keys = np.zeros(B, np.uint64)
         self.fire_t = np.zeros(B, np.int64)

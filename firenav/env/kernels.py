@@ -94,8 +94,9 @@ def _step_batch_py(
     for b in nb.prange(actions.shape[0]):
         if not active[b]:
             continue
+        w = nb.get_thread_id() % sb.shape[0]  # this thread's fire scratch
         _step_one(
-            b, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
+            b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
             pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
             k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
         )
@@ -103,7 +104,7 @@ def _step_batch_py(
 
 @nb.njit(cache=True, nogil=True)
 def _step_one(
-    b, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
+    b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
     pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
     k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
 ):
@@ -164,7 +165,7 @@ def _step_one(
             res = SUCCESS
         else:
             fire_t[b], coverage_now[b] = FK.advance_one(
-                kb, nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[b], st[b], ss[b], keys[b], fire_t[b], k_fire,
+                kb, nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[w], st[w], ss[w], keys[b], fire_t[b], k_fire,
                 coverage[b], cell_area_m2, fire_p, flareups[b], n_flareups[b], coverage_now[b],
             )
             if burn[b, f, r, c] == FK.BURNING:
