@@ -87,7 +87,9 @@ def main() -> None:
     from firenav.agents.dqn.replay import ReplayMemory
 
     torch.set_num_threads(1)
-    cfg = fast_config(scenario="paper")
+    # the RL phase of the fast preset (demonstration mixing and margin loss included); a small demonstration
+    # memory and no pretraining keep the set-up out of the measurement
+    cfg = fast_config(scenario="paper", demo_frames=4_096, pretrain_updates=0)
     out: dict = {"cpu_count": os.cpu_count(), "load_avg_before": os.getloadavg()}
     out["fast"] = bench_firenav(cfg, args.fast_frames)
     out["sb3_same_network"] = bench_sb3(cfg, args.sb3_frames)

@@ -13,10 +13,17 @@ from firenav.agents.dqn.config import fast_config, paper_config
 from firenav.agents.dqn.learner import Trainer, env_kwargs
 
 
+#: the plain DQN (no demonstrations, the floor-plan waypoint) these tests were written for; tests/test_dqfd.py
+#: covers the demonstrations of the `fast` preset
+NO_DEMOS = dict(sensors=("local_map", "pointgoal", "waypoint"), demo_expert="", demo_frames=0, pretrain_updates=0,
+                eps_start=1.0, eps_end=0.05)
+
+
 def tiny_cfg(**kw):
     base = dict(scenario="tiny", coverage=(0.1, 0.1), max_steps=60, num_envs=4, total_frames=800, learning_starts=200,
                 train_every=8, batch_size=16, buffer_frames=2000, eps_frames=400, target_update_frames=160,
-                eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9, log_every=200, hidden=32)
+                eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9, log_every=200, hidden=32,
+                **NO_DEMOS)
     base.update(kw)
     return fast_config(**base)
 
@@ -154,7 +161,7 @@ def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):
     cfg = fast_config(scenario="tiny", coverage=(0.0, 0.1), max_steps=80, num_envs=16, total_frames=24_000,
                       learning_starts=1000, eps_frames=8_000, train_every=8, batch_size=64, buffer_frames=24_000,
                       target_update_frames=2000, eval_every=6000, eval_episodes=16, eval_coverages=(0.02,),
-                      save_every=10**9, lr=5e-4, hidden=128, eps_end=0.05, eval_epsilon=0.05, gamma=0.95)
+                      save_every=10**9, lr=5e-4, hidden=128, eval_epsilon=0.05, gamma=0.95, **NO_DEMOS)
     Trainer(cfg, str(tmp_path / "t"), progress=False).run()
     runner = H.EpisodeRunner(proto, building)
     specs = H.episode_specs(building, proto)[0]

@@ -84,6 +84,19 @@ class DQNConfig:
     """Final exploration rate."""
     eps_frames: int = 150_000
     """Frames over which epsilon decays linearly from eps_start to eps_end."""
+    # --- learning from demonstrations (DQfD, Hester et al. 2018) -------------------------------------
+    demo_expert: str = ""
+    """Demonstrator: '' (off) or 'fire_waypoint' (follows the fire_waypoint route; `firenav.agents.expert`)."""
+    demo_frames: int = 0
+    """Frames of expert play collected (before RL) into a separate demonstration memory that is never overwritten."""
+    demo_fraction: float = 0.25
+    """Share of each RL minibatch drawn from the demonstration memory."""
+    margin: float = 0.8
+    """Large-margin l(a_E, a) of the supervised loss J_E = max_a[Q(s, a) + l(a_E, a)] - Q(s, a_E)."""
+    margin_coef: float = 1.0
+    """Weight lambda of J_E, applied to demonstration samples only."""
+    pretrain_updates: int = 0
+    """Gradient updates on demonstration data only (TD + margin loss) before RL starts."""
     # --- bookkeeping ---------------------------------------------------------------------------------
     eval_every: int = 50_000
     """Frames between evaluations on the fixed evaluation seeds."""
@@ -124,6 +137,17 @@ class DQNConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         if self.frame_key not in self.sensors:
             raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
+        if self.demo_expert not in ("", "fire_waypoint"):
+            raise ValueError(f"demo_expert must be '' or 'fire_waypoint', got {self.demo_expert!r}")
+        if self.demo_expert and int(self.demo_frames) < self.num_envs * (self.frame_stack + self.n_step + 1):
+            raise ValueError(f"demo_expert {self.demo_expert!r} needs demo_frames >= "
+                             f"{self.num_envs * (self.frame_stack + self.n_step + 1)}, got {self.demo_frames!r}")
+        if not 0.0 <= self.demo_fraction < 1.0:
+            raise ValueError(f"demo_fraction must be in [0, 1), got {self.demo_fraction!r}")
+        if self.margin < 0 or self.margin_coef < 0 or int(self.pretrain_updates) < 0:
+            raise ValueError("margin, margin_coef and pretrain_updates must be >= 0")
+        if int(self.pretrain_updates) > 0 and not self.demo_expert:
+            raise ValueError("pretrain_updates > 0 needs demonstrations (demo_expert)")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
 
@@ -158,10 +182,20 @@ def paper_config(**overrides: Any) -> DQNConfig:
     return cfg.replace(**overrides) if overrides else cfg
 
 
+#: what `fast` adds to the DQNConfig defaults: learning from fire_waypoint demonstrations (DQfD)
+FAST_DEMO = dict(
+    sensors=("local_map", "pointgoal", "fire_waypoint"), demo_expert="fire_waypoint", demo_frames=50_000,
+    demo_fraction=0.25, margin=0.8, margin_coef=1.0, pretrain_updates=5_000, eps_start=0.1, eps_end=0.02,
+)
+
+
 def fast_config(**overrides: Any) -> DQNConfig:
-    """The fast default: local_map + pointgoal + waypoint, small conv + MLP dueling net, double DQN, 3-step
-    Huber targets, a target network, 32 envs, shaped training reward."""
-    cfg = DQNConfig()
+    """The fast default: local_map + pointgoal + fire_waypoint, small conv + MLP dueling net, double DQN, 3-step
+    Huber targets, a target network, 32 envs, shaped training reward, and DQfD: 50,000 frames of the
+    fire_waypoint expert in a demonstration memory, 5,000 pretraining updates on it, then a quarter of every
+    minibatch from it with the large-margin loss (margin 0.8, weight 1); epsilon 0.1 -> 0.02 after pretraining.
+    `DQNConfig()` itself has no demonstrations (the earlier default, sensors local_map + pointgoal + waypoint)."""
+    cfg = DQNConfig(**FAST_DEMO)
     return cfg.replace(**overrides) if overrides else cfg
 
 

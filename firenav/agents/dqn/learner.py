@@ -6,10 +6,18 @@
              Huber or squared loss, gradient clipping, Adam or RMSProp
     track:   metrics.csv, tqdm bar (frames/s, epsilon, return, success), periodic evaluation on fixed seeds
              (EVAL_SEED_BASE + i, sparse paper reward), best checkpoint, learning_curve.png
-    resume:  a snapshot in DIR/state (weights, optimizer, replay .npz, env arrays, RNG states as JSON)
+    demos:   with cfg.demo_expert (DQfD, Hester et al. 2018): before RL, demo_frames of expert play go into a
+             separate demonstration memory that is never overwritten; pretrain_updates updates on it alone, then
+             every RL minibatch draws demo_fraction of its samples from it; demonstration samples add the
+             large-margin loss J_E = max_a[Q(s, a) + margin 1(a != a_E)] - Q(s, a_E), weighted margin_coef
+    resume:  a snapshot in DIR/state (weights, optimizer, replay .npz, demo .npz, env arrays, RNG states as JSON)
 
 Run directory: config.json, metrics.csv, checkpoints/{best,last}.safetensors (+ .json), learning_curve.png,
 state/ (resumable snapshot).
+
+Phases of a run (each resumable from its snapshot): demonstration collection (new runs, in the constructor,
+then a snapshot), pretraining on demonstrations (snapshots every PRETRAIN_SNAPSHOT_EVERY updates, an evaluation
+at its end), RL to total_frames. `frames` counts RL frames only; demonstration frames are extra.
 """
 
 from __future__ import annotations
@@ -34,8 +42,13 @@ from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, architecture, 
 from firenav.agents.dqn.replay import FrameStacker, ReplayMemory, _decode, _encode
 
 METRICS = ("frames", "updates", "episodes", "wall_s", "fps", "epsilon", "loss", "q_mean", "train_return",
-           "train_success", "train_length", "eval_success", "eval_return", "eval_length", "best_eval_success")
-"""Columns of metrics.csv, in order (eval_* are empty on rows without an evaluation)."""
+           "train_success", "train_length", "eval_success", "eval_return", "eval_length", "best_eval_success",
+           "margin_loss", "demo_accuracy", "pretrain_updates")
+"""Columns of metrics.csv, in order (eval_* are empty on rows without an evaluation; margin_loss (J_E) and
+demo_accuracy (share of demonstration samples whose greedy action is the expert's) are empty without demos)."""
+
+PRETRAIN_SNAPSHOT_EVERY = 5_000
+"""Pretraining updates between resumable snapshots."""
 
 
 # --- small pure helpers (unit-tested) ------------------------------------------------------------------
@@ -59,6 +72,30 @@ def td_targets(ret: torch.Tensor, discount: torch.Tensor, q_next_online: torch.T
     return ret + discount * nxt
 
 
+def margin_loss(q: torch.Tensor, a_expert: torch.Tensor, margin: float) -> torch.Tensor:
+    """DQfD's large-margin supervised loss per sample [B]: J_E = max_a [Q(s, a) + margin * 1(a != a_E)] - Q(s, a_E).
+    It is 0 exactly when Q(s, a_E) exceeds every other action's value by at least the margin."""
+    q_e = q.gather(1, a_expert[:, None]).squeeze(1)
+    bonus = torch.full_like(q, float(margin))
+    bonus.scatter_(1, a_expert[:, None], 0.0)
+    return (q + bonus).max(dim=1).values - q_e
+
+
+def demo_count(batch_size: int, demo_fraction: float) -> int:
+    """Demonstration samples in an RL minibatch: round(batch_size * demo_fraction), at least 1 when the fraction
+    is positive and at most batch_size - 1 (the rest come from the agent's own replay)."""
+    if demo_fraction <= 0:
+        return 0
+    return int(min(max(round(batch_size * demo_fraction), 1), batch_size - 1))
+
+
+def mix_batches(demo: dict[str, np.ndarray], own: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """One minibatch: the demonstration samples first, then the replay samples; `is_demo` marks the former."""
+    out = {k: np.concatenate([demo[k], own[k]]) for k in demo}
+    out["is_demo"] = np.concatenate([np.ones(len(demo["action"]), np.bool_), np.zeros(len(own["action"]), np.bool_)])
+    return out
+
+
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -69,7 +106,10 @@ def resolve_device(name: str) -> torch.device:
 
 def env_kwargs(cfg: DQNConfig, train: bool, seed: int = 0) -> tuple[str, dict[str, Any]]:
     """(env id, kwargs) of the training (shaped) or evaluation (sparse reward) envs of a config."""
-    kw: dict[str, Any] = {"sensors": tuple(cfg.sensors), "max_steps": int(cfg.max_steps)}
+    sensors = tuple(cfg.sensors)
+    if train and cfg.demo_expert and cfg.demo_expert not in sensors:
+        sensors = sensors + (cfg.demo_expert,)  # the expert acts from its sensor even if the network does not read it
+    kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
     kw.update(cfg.env_kwargs)
     if cfg.scenario == "generated":
         kw.update(plan=None, regenerate_each_episode=True, generator=dict(cfg.generator, seed=int(seed)))
@@ -260,6 +300,14 @@ class Trainer:
             self.opt = torch.optim.RMSprop(self.qnet.parameters(), lr=cfg.lr, foreach=True)
         self.replay = ReplayMemory(cfg.buffer_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
                                    cfg.n_step, cfg.gamma)
+        self.demo: ReplayMemory | None = None
+        if cfg.demo_expert:
+            self.demo = ReplayMemory(cfg.demo_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
+                                     cfg.n_step, cfg.gamma)
+        self.pretrained = 0
+        self.demo_stats: dict[str, Any] = {}
+        self.margins: list[float] = []
+        self.agree: list[float] = []
         self.frames = 0
         self.updates = 0
         self.episodes = 0
@@ -282,6 +330,84 @@ class Trainer:
             self.enc = self.policy.encode(obs)
             with open(os.path.join(out_dir, "metrics.csv"), "w", newline="") as f:
                 csv.writer(f).writerow(METRICS)
+            if self.demo is not None:
+                self._collect_demos(obs)
+                self.save_state()
+
+    # --- demonstrations -------------------------------------------------------------------------------
+    def _collect_demos(self, obs: dict[str, np.ndarray]) -> None:
+        """Fill the demonstration memory with expert play in the training envs (which then go on with RL)."""
+        from firenav.agents.expert import expert_actions
+
+        cfg, N, demo = self.cfg, self.cfg.num_envs, self.demo
+        assert demo is not None
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=demo.T * N, unit="frame", desc="demonstrations", dynamic_ncols=True)
+        t0 = time.perf_counter()
+        ep_ret = np.zeros(N)
+        rets, succ, lens = [], [], []
+        for _ in range(demo.T):
+            actions = expert_actions(obs[cfg.demo_expert])
+            obs, reward, term, trunc, info = self.env.step(actions)
+            ended = term | trunc
+            demo.add(self.enc, actions, reward, term, ended, self.first)
+            ep_ret += reward
+            for i in np.flatnonzero(ended):
+                fi = info["final_info"]
+                rets.append(float(ep_ret[i]))
+                succ.append(float(fi["outcome"][i] == "success"))
+                lens.append(int(fi["steps"][i]))
+                ep_ret[i] = 0.0
+            self.first = ended.copy()
+            self.enc = self.policy.encode(obs)
+            if bar is not None:
+                bar.update(N)
+        if bar is not None:
+            bar.close()
+        self.ep_ret = ep_ret  # the envs' running episodes continue under RL
+        self.demo_stats = {"frames": demo.frames, "episodes": len(succ), "success": float(np.mean(succ)) if succ else 0.0,
+                           "return": float(np.mean(rets)) if rets else 0.0, "length": float(np.mean(lens)) if lens else 0.0,
+                           "wall_s": round(time.perf_counter() - t0, 2)}
+        self.wall += time.perf_counter() - t0
+
+    def _pretrain(self) -> None:
+        """pretrain_updates updates on demonstration minibatches only (resumable), then an evaluation."""
+        cfg = self.cfg
+        if self.demo is None or self.pretrained >= cfg.pretrain_updates:
+            return
+        bar = None
+        if self.progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=cfg.pretrain_updates, initial=self.pretrained, unit="update", desc="pretraining",
+                       dynamic_ncols=True)
+        t0 = time.perf_counter()
+        wall0 = self.wall
+        sync = max(1, cfg.target_update_frames // cfg.train_every)
+        while self.pretrained < cfg.pretrain_updates:
+            self._update(demo_only=True)
+            self.pretrained += 1
+            if self.target is not None and self.pretrained % sync == 0:
+                self.target.load_state_dict(self.qnet.state_dict())
+            self.wall = wall0 + time.perf_counter() - t0
+            if bar is not None:
+                bar.update(1)
+                if self.pretrained % 100 == 0:
+                    bar.set_postfix(margin=f"{np.mean(self.margins[-100:]):.3f}", acc=f"{np.mean(self.agree[-100:]):.3f}",
+                                    refresh=False)
+            if self.pretrained >= cfg.pretrain_updates:
+                if self.target is not None:
+                    self.target.load_state_dict(self.qnet.state_dict())
+                self._evaluate()
+                self._log(epsilon_at(0, cfg.eps_start, cfg.eps_end, cfg.eps_frames), 0.0)
+                self.save_state()
+            elif self.pretrained % PRETRAIN_SNAPSHOT_EVERY == 0:
+                self.save_state()
+        if bar is not None:
+            bar.close()
 
     # --- the loop -------------------------------------------------------------------------------------
     def run(self, stop_at: int | None = None) -> dict[str, Any]:
@@ -289,6 +415,7 @@ class Trainer:
         cfg = self.cfg
         end = cfg.total_frames if stop_at is None else min(stop_at, cfg.total_frames)
         N = cfg.num_envs
+        self._pretrain()
         bar = None
         if self.progress:
             from tqdm import tqdm
@@ -301,6 +428,7 @@ class Trainer:
         while self.frames < end:
             # 1) act epsilon-greedily from the stacked state
             eps = epsilon_at(self.frames, cfg.eps_start, cfg.eps_end, cfg.eps_frames)
+            self._pin_threads()
             state = self.policy.observe(self.enc, self.first)
             greedy = self.policy.q_values(state).argmax(1)
             rand = self.rng.random(N) < eps
@@ -350,9 +478,31 @@ class Trainer:
         self.plot()
         return row
 
-    def _update(self) -> None:
+    def _batch(self, demo_only: bool) -> tuple[dict[str, np.ndarray], int]:
+        """A minibatch and how many of its (leading) samples are demonstrations."""
         cfg = self.cfg
-        b = self.replay.sample(cfg.batch_size, self.rng)
+        if self.demo is None:
+            return self.replay.sample(cfg.batch_size, self.rng), 0
+        if demo_only:
+            return self.demo.sample(cfg.batch_size, self.rng), cfg.batch_size
+        n_demo = demo_count(cfg.batch_size, cfg.demo_fraction)
+        if n_demo == 0:
+            return self.replay.sample(cfg.batch_size, self.rng), 0
+        d = self.demo.sample(n_demo, self.rng)
+        own = self.replay.sample(cfg.batch_size - n_demo, self.rng)
+        return mix_batches(d, own), n_demo
+
+    def _pin_threads(self) -> None:
+        """Keep torch at cfg.threads: numba's first parallel env step re-initialises the shared OpenMP runtime
+        and resets torch's intra-op threads to the core count (measured: 2 threads on the busy 2-core machine
+        made an update 25x slower)."""
+        if self.device.type == "cpu" and torch.get_num_threads() != int(self.cfg.threads):
+            torch.set_num_threads(int(self.cfg.threads))
+
+    def _update(self, demo_only: bool = False) -> None:
+        cfg = self.cfg
+        self._pin_threads()
+        b, n_demo = self._batch(demo_only)
         s = self.policy.to_batch(b)
         s2 = self.policy.to_batch(b, "next_")
         a = torch.as_tensor(b["action"], device=self.device)
@@ -363,8 +513,15 @@ class Trainer:
             q_next_t = tnet(s2)
             q_next_o = self.qnet(s2) if (cfg.double_dqn and self.target is not None) else q_next_t
             y = td_targets(ret, disc, q_next_o, q_next_t, cfg.double_dqn)
-        q = self.qnet(s).gather(1, a[:, None]).squeeze(1)
+        q_all = self.qnet(s)
+        q = q_all.gather(1, a[:, None]).squeeze(1)
         loss = F.smooth_l1_loss(q, y) if cfg.loss == "huber" else F.mse_loss(q, y)
+        if n_demo > 0:
+            je = margin_loss(q_all[:n_demo], a[:n_demo], cfg.margin).mean()
+            if cfg.margin_coef > 0:
+                loss = loss + cfg.margin_coef * je
+            self.margins.append(float(je.detach()))
+            self.agree.append(float((q_all[:n_demo].detach().argmax(1) == a[:n_demo]).float().mean()))
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.grad_clip > 0:
@@ -375,6 +532,9 @@ class Trainer:
         if len(self.losses) > 1000:
             self.losses = self.losses[-500:]
             self.qs = self.qs[-500:]
+        if len(self.margins) > 1000:
+            self.margins = self.margins[-500:]
+            self.agree = self.agree[-500:]
 
     # --- evaluation, logging, checkpoints -------------------------------------------------------------
     def _evaluate(self) -> None:
@@ -399,6 +559,9 @@ class Trainer:
             "train_length": round(float(np.mean([r[2] for r in rec])), 1) if rec else "",
             "eval_success": round(ev["success"], 4) if ev else "", "eval_return": round(ev["return"], 4) if ev else "",
             "eval_length": round(ev["length"], 1) if ev else "", "best_eval_success": round(max(self.best, 0.0), 4),
+            "margin_loss": round(float(np.mean(self.margins[-100:])), 5) if self.margins else "",
+            "demo_accuracy": round(float(np.mean(self.agree[-100:])), 4) if self.agree else "",
+            "pretrain_updates": self.pretrained,
         }
         self.last_eval = None
         with open(os.path.join(self.out, "metrics.csv"), "a", newline="") as f:
@@ -414,6 +577,7 @@ class Trainer:
             "obs_shapes": {k: list(v) for k, v in self.obs_shapes.items()}, "env_kwargs": agent_kw,
             "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()}, "frames": self.frames,
             "updates": self.updates, "eval": eval_result, "backbone_source": self.backbone_source,
+            "pretrain_updates": self.pretrained, "demonstrations": self.demo_stats or None,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:
@@ -450,6 +614,8 @@ class Trainer:
         tensors["torch_rng"] = torch.get_rng_state()
         save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors"))
         self.replay.save(os.path.join(tmp, "replay.npz"))
+        if self.demo is not None:
+            self.demo.save(os.path.join(tmp, "demo.npz"))
         core = self.env.core
         arrays = {f"core__{k}": v for k, v in vars(core).items() if isinstance(v, np.ndarray)}
         stk = self.policy.stacker.buf
@@ -465,6 +631,8 @@ class Trainer:
             "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
             "opt_scalar_keys": {str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()},
             "config": json.loads(self.cfg.to_json()), "architecture_hash": architecture_hash(self.arch),
+            "pretrained": self.pretrained, "demo_stats": self.demo_stats, "margins": self.margins[-100:],
+            "agree": self.agree[-100:],
         }
         self._write_json("state.json", state, tmp)
         old = final + ".old"
@@ -504,6 +672,11 @@ class Trainer:
         self.opt.load_state_dict({"state": opt_state, "param_groups": st["opt_param_groups"]})
         torch.set_rng_state(tensors["torch_rng"])
         self.replay.load(os.path.join(d, "replay.npz"))
+        if self.demo is not None:
+            dpath = os.path.join(d, "demo.npz")
+            if not os.path.exists(dpath):
+                raise CheckpointError(f"--resume {self.out}: the snapshot has no demonstration memory ({dpath})")
+            self.demo.load(dpath)
         with np.load(os.path.join(d, "env.npz"), allow_pickle=False) as z:
             core = self.env.core
             for k in z.files:
@@ -522,6 +695,9 @@ class Trainer:
         self.wall, self.best = float(st["wall"]), float(st["best"])
         self.recent = [tuple(x) for x in st["recent"]]
         self.losses, self.qs = list(st["losses"]), list(st["qs"])
+        self.pretrained = int(st.get("pretrained", 0))
+        self.demo_stats = dict(st.get("demo_stats") or {})
+        self.margins, self.agree = list(st.get("margins", [])), list(st.get("agree", []))
         # drop metrics rows logged after the snapshot
         mpath = os.path.join(self.out, "metrics.csv")
         if os.path.exists(mpath):
@@ -596,4 +772,5 @@ def resume(out_dir: str, total_frames: int | None = None, progress: bool = True)
     return Trainer(cfg, out_dir, resume=True, progress=progress).run()
 
 
-__all__ = ["METRICS", "Policy", "Trainer", "epsilon_at", "evaluate", "resume", "td_targets", "train", "math"]
+__all__ = ["METRICS", "Policy", "Trainer", "demo_count", "epsilon_at", "evaluate", "margin_loss", "mix_batches", "resume",
+           "td_targets", "train", "math"]
