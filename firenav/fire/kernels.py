@@ -161,6 +161,21 @@ def _flush(k: float) -> float:
     return k if k >= SMOKE_FLOOR_PER_M else 0.0
 
 
+@nb.njit(cache=True, nogil=True)
+def _packed_burn(i, iu, ie, isd, iw, m_f, b_f):
+    """Cell i's burn state (bits 0-1) with its count of burning open 4-neighbours (bits 2-4), branch-free so
+    the copy of the old burn state vectorises and pass 3 needs no neighbour loads (same index rules as
+    `_gas_cell`)."""
+    m = m_f[i]
+    cnt = (
+        (np.uint8(m & 1) & np.uint8(b_f[iu] == BURNING))
+        + (np.uint8((m >> 1) & 1) & np.uint8(b_f[ie] == BURNING))
+        + (np.uint8((m >> 2) & 1) & np.uint8(b_f[isd] == BURNING))
+        + (np.uint8((m >> 3) & 1) & np.uint8(b_f[iw] == BURNING))
+    )
+    return np.uint8(b_f[i] | (cnt << np.uint8(2)))
+
+
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     """Heat and smoke of flat cell i from the old state; iu / ie / isd / iw index its N / E / S / W neighbours.
@@ -183,7 +198,7 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     S = s_f[i]
     n_open = wn + we + ws + ww
     exchange = wn * t_f[iu] + we * t_f[ie] + ws * t_f[isd] + ww * t_f[iw] - n_open * T
-    burning = np.float32(b_f[i] == BURNING)
+    burning = np.float32((b_f[i] & 3) == BURNING)  # b_f packs the neighbour count above bit 1
     # open cell: exchange with open neighbours, heat towards flame temperature while burning;
     # wall / window surface: follows the gas beside it, passes nothing through
     t_new = T + is_open * (d_t * exchange + burning * flame_w * (flame - T)) + (one - is_open) * wall_w * exchange
@@ -235,14 +250,24 @@ def fire_step_one(
     t_o = temp.ravel()
     s_o = smoke.ravel()
     for i in range(k_f.size):
-        ob[i] = nb_f[i]
-    for i in range(k_f.size):
         ot[i] = t_o[i]
         os_[i] = s_o[i]
     n = np.uint64(k_f.size)
     unw = np.uint64(nw)
     one_u = np.uint64(1)
     floor_n = np.uint64(nh * nw)
+    # old burn state, packed with each cell's count of burning open neighbours (see _packed_burn)
+    if n > 2 * unw:
+        for ii in range(nw, k_f.size - nw):
+            i = np.uint64(ii)
+            ob[i] = _packed_burn(i, i - unw, i + one_u, i + unw, i - one_u, m_f, nb_f)
+    for j in range(min(unw, n)):
+        for i in (j, n - one_u - j):
+            iu = i - unw if i >= unw else i
+            isd = i + unw if i + unw < n else i
+            ie = i + one_u if i + one_u < n else i
+            iw = i - one_u if i >= one_u else i
+            ob[i] = _packed_burn(i, iu, ie, isd, iw, m_f, nb_f)
     gate = coverage_before < coverage_target
     dt = p[P_DT_S]
     amb = p[P_AMBIENT_C]
@@ -311,7 +336,7 @@ def fire_step_one(
         if not (m & M_SELF_OPEN):
             continue
         n_area += 1
-        b0 = ob[i]
+        b0 = ob[i] & 3
         if b0 == BURNING:
             fu = fu_f[i] - burn_mj
             if fu <= 0.0:
@@ -323,21 +348,12 @@ def fire_step_one(
             continue
         if b0 != UNBURNT or not gate or fu_f[i] <= 0.0:
             continue
-        # an open neighbour is on the grid (the mask bit says so), so these indices are in bounds
-        n_fire = 0
-        if (m & M_OPEN_N) and ob[i - unw] == BURNING:
-            n_fire += 1
-        if (m & M_OPEN_E) and ob[i + one_u] == BURNING:
-            n_fire += 1
-        if (m & M_OPEN_S) and ob[i + unw] == BURNING:
-            n_fire += 1
-        if (m & M_OPEN_W) and ob[i - one_u] == BURNING:
-            n_fire += 1
+        n_fire = ob[i] >> 2
         k = k_f[i]
         p_stair = 0.0
-        if k == _K_UP and i + floor_n < n and k_f[i + floor_n] == _K_DOWN and ob[i + floor_n] == BURNING:
+        if k == _K_UP and i + floor_n < n and k_f[i + floor_n] == _K_DOWN and (ob[i + floor_n] & 3) == BURNING:
             p_stair = lam_down
-        elif k == _K_DOWN and i >= floor_n and k_f[i - floor_n] == _K_UP and ob[i - floor_n] == BURNING:
+        elif k == _K_DOWN and i >= floor_n and k_f[i - floor_n] == _K_UP and (ob[i - floor_n] & 3) == BURNING:
             p_stair = lam_up
         hot = ot[i] > t_ign
         if n_fire == 0 and p_stair == 0.0 and not hot:
