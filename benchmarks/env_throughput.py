@@ -56,7 +56,8 @@ def main() -> None:
 
     warm = gym.make("firenav/PaperBuilding-v0", fire_coverage=args.coverage)
     single_env_rate(warm.unwrapped, 0.5)  # compile / load numba caches outside the timing
-    v = firenav.make_vec("firenav/PaperBuilding-v0", 4, fire_coverage=args.coverage)
+    # same batch size as the timed run, so its threaded kernel is compiled / loaded outside the timing
+    v = firenav.make_vec("firenav/PaperBuilding-v0", args.num_envs, fire_coverage=args.coverage)
     vector_rate(v, 0.3)
 
     out: dict[str, object] = {"coverage": args.coverage, "building": "paper (3 x 21 x 41)"}

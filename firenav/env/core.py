@@ -73,10 +73,10 @@ class BatchCore:
         self.burn = np.zeros(shp, np.uint8)
         self.temp = np.full(shp, config.fire_params.ambient_c, np.float32)
         self.smoke = np.zeros(shp, np.float32)
-        # fire-step scratch, one per kernel thread (not per env): it stays hot in cache
+        # fire-step scratch, one per chunk of envs a kernel thread steps (not per env): it stays hot in cache
         import numba
 
-        scratch = (int(numba.config.NUMBA_NUM_THREADS), F, H, W)  # thread ids are < NUMBA_NUM_THREADS
+        scratch = (max(1, min(int(numba.config.NUMBA_NUM_THREADS), B)), F, H, W)
         self._sb = np.zeros(scratch, np.uint8)
         self._st = np.zeros(scratch, np.float32)
         self._ss = np.zeros(scratch, np.float32)

@@ -90,16 +90,21 @@ def _step_batch_py(
     pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
     k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
 ):
-    """Advance every active env by one agent step (see module docstring for the order)."""
-    for b in nb.prange(actions.shape[0]):
-        if not active[b]:
-            continue
-        w = nb.get_thread_id() % sb.shape[0]  # this thread's fire scratch
-        _step_one(
-            b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
-            pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
-            k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
-        )
+    """Advance every active env by one agent step (see module docstring for the order).
+
+    sb / st / ss hold one fire scratch per chunk (`sb.shape[0]` chunks, as many as numba threads): chunk w
+    steps envs w, w + chunks, ... with scratch w, so no two threads ever share one.
+    """
+    nchunk = sb.shape[0]
+    for w in nb.prange(nchunk):
+        for b in range(w, actions.shape[0], nchunk):
+            if not active[b]:
+                continue
+            _step_one(
+                b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups,
+                n_flareups, pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
+                k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
+            )
 
 
 @nb.njit(cache=True, nogil=True)

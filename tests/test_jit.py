@@ -1,0 +1,35 @@
+"""Batch kernels: the serial and the threaded build of one function must never share numba cache entries."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from firenav.env import kernels as AK
+
+_PARALLEL_THEN_CHECK = """
+import numpy as np, numba, firenav
+v = firenav.make_vec("firenav/PaperBuilding-v0", 16, fire_coverage=0.3)
+v.reset(seed=0)
+v.step(np.zeros(16, np.int64))
+print(numba.threading_layer())  # raises if the 'threaded' kernel ran serial machine code
+"""
+
+_SERIAL_ONLY = """
+import numpy as np, gymnasium as gym, firenav
+env = gym.make("firenav/PaperBuilding-v0", fire_coverage=0.3).unwrapped
+env.reset(seed=0)
+for _ in range(5):
+    env.step(0)
+print("ok")
+"""
+
+
+def test_serial_and_threaded_builds_have_their_own_cache_entries():
+    assert AK.step_batch.serial.py_func.__qualname__ != AK.step_batch.parallel.py_func.__qualname__
+    # fresh processes load both builds from the shared on-disk cache, in both orders: each must get its own
+    # code (before the fix the threaded dispatcher ran serial code, and serial callers crashed on threaded code)
+    for script in (_PARALLEL_THEN_CHECK, _SERIAL_ONLY, _PARALLEL_THEN_CHECK):
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        assert out.stdout.strip().splitlines()[-1] in ("omp", "tbb", "workqueue", "ok")
