@@ -234,8 +234,10 @@ def fire_step_one(
 
     `nbr` is `neighbour_masks(kind)`. Spread is gated off while `coverage_before` (the burning fraction at
     the start of the step) >= target. Three passes over the old state: heat and smoke (dense, vectorised),
-    stairwell exchange (the few stairs cells), burning and ignition. All passes index the C-contiguous
-    [F, H, W] arrays flat (cell i = (f * H + r) * W + c, the same index the random draws use).
+    stairwell exchange (the few stairs cells), burning and ignition. All passes index the [F, H, W] arrays
+    flat (cell i = (f * H + r) * W + c, the same index the random draws use), so every array must be
+    C-contiguous (as the env's batch slices and `init_fire`'s arrays are): `ravel` of any other layout is a
+    copy, and the step would be lost. The scratch arrays come back holding packed values, not a state.
     """
     nf, nh, nw = kind.shape
     # flat views: the old state (scratch) and the new state (in place); explicit loops copy it 5x faster
