@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import types
 from typing import Callable
 
@@ -27,17 +28,57 @@ def _renamed(py_func: Callable, suffix: str) -> Callable:
 
 class BatchKernel:
     """A batch kernel compiled twice from one Python function (its loop over envs uses `nb.prange`):
-    serially for small batches and with threads for large ones. Call it like the function; `batch` picks."""
+    serially and with threads. Call it like the function, with the batch size first.
 
-    def __init__(self, py_func: Callable, min_batch: int = PARALLEL_MIN_BATCH) -> None:
+    Below `min_batch` envs the serial build runs. From there on the faster build wins, measured as it runs:
+    every `probe_every` calls the other build runs once, and a running mean of each build's seconds per
+    call decides. On an idle 2-core machine that is the threaded build; with another process busy on the
+    second core, a threaded call waits for a descheduled thread and was measured 10x slower than the
+    serial one, so the kernel falls back to serial until threads pay again. Both builds compute the same
+    result (envs never interact), so the choice never changes what an env does.
+    """
+
+    def __init__(self, py_func: Callable, min_batch: int = PARALLEL_MIN_BATCH, probe_every: int = 64) -> None:
         self.py_func = py_func
         self.min_batch = min_batch
+        self.probe_every = probe_every
         self.serial = nb.njit(cache=True, nogil=True)(py_func)
         self.parallel = nb.njit(cache=True, nogil=True, parallel=True)(_renamed(py_func, "_parallel"))
+        self._warm = [False, False]  # a build's first call compiles or loads it: never timed
+        self._stats: dict[int, list] = {}  # batch size -> [serial mean, threaded mean, calls]
 
     def __call__(self, batch: int, *args):
-        kern = self.parallel if batch >= self.min_batch else self.serial
-        return kern(*args)
+        if batch < self.min_batch:
+            return self.serial(*args)
+        st = self._stats.setdefault(batch, [None, None, 0])
+        st[2] += 1
+        if st[1] is None:
+            pick = 1
+        elif st[0] is None:
+            pick = 0
+        else:
+            pick = 1 if st[1] <= st[0] else 0
+            if st[2] % self.probe_every == 0:
+                pick = 1 - pick  # look at the other build now and then: the machine's load changes
+        kern = self.parallel if pick else self.serial
+        if not self._warm[pick]:
+            self._warm[pick] = True
+            st[2] -= 1
+            return kern(*args)
+        t0 = time.perf_counter()
+        out = kern(*args)
+        dt = time.perf_counter() - t0
+        m = st[pick]
+        st[pick] = dt if m is None else 0.8 * m + 0.2 * dt
+        return out
+
+    def prefers_threads(self, batch: int) -> bool | None:
+        """Whether the threaded build is currently the faster one at this batch size (None before both were
+        timed; False below min_batch)."""
+        if batch < self.min_batch:
+            return False
+        st = self._stats.get(batch)
+        return None if st is None or st[0] is None or st[1] is None else st[1] <= st[0]
 
 
 def batch_kernel(py_func: Callable | None = None, *, min_batch: int = PARALLEL_MIN_BATCH):

@@ -33,3 +33,44 @@ def test_serial_and_threaded_builds_have_their_own_cache_entries():
         out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr[-2000:]
         assert out.stdout.strip().splitlines()[-1] in ("omp", "tbb", "workqueue", "ok")
+
+
+def _noop(x):
+    return x
+
+
+def test_batch_kernel_picks_the_faster_build_and_keeps_probing():
+    import time as _time
+
+    from firenav._jit import BatchKernel
+
+    k = BatchKernel(_noop, min_batch=8, probe_every=4)
+    calls = []
+    delay = {"serial": 0.004, "parallel": 0.0005}
+
+    def build(name):
+        def run(*args):
+            calls.append(name)
+            _time.sleep(delay[name])
+            return args
+
+        return run
+
+    k.serial, k.parallel = build("serial"), build("parallel")
+    assert k(4, 1) == (1,) and calls == ["serial"]  # small batches: always serial, never timed
+    assert k.prefers_threads(4) is False
+    for _ in range(6):
+        k(64, 1)
+    assert k.prefers_threads(64) is True
+    calls.clear()
+    for _ in range(12):
+        k(64, 1)
+    assert calls.count("serial") == 3 and calls.count("parallel") == 9  # one probe of serial per 4 calls
+    delay["parallel"] = 0.02  # another process now holds the second core: threads got slow
+    for _ in range(40):
+        k(64, 1)
+    assert k.prefers_threads(64) is False
+    calls.clear()
+    for _ in range(8):
+        k(64, 1)
+    assert calls.count("serial") == 6 and calls.count("parallel") == 2
