@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.env.kernels import BACK, FORWARD, JUMP, TURN_LEFT, TURN_RIGHT
 from firenav.sensors.route import WAYPOINT_FIELDS
 
-FORWARD, BACK, TURN_LEFT, TURN_RIGHT, JUMP = 0, 1, 2, 3, 4
 IDLE = TURN_LEFT
 """Action when the vector names no move (on the target, or no route even ignoring fire)."""
 
