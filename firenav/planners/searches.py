@@ -19,6 +19,8 @@ import numba as nb
 import numpy as np
 
 from firenav.planners.graph import StateGraph
+from firenav.env.kernels import DC as _DC
+from firenav.env.kernels import DR as _DR
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
@@ -26,8 +28,6 @@ _WALK = WALKABLE.copy()
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _FURN = np.uint8(CellKind.FURNITURE)
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @dataclass(frozen=True)
