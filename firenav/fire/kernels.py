@@ -73,11 +73,22 @@ def _mix64(z: np.uint64) -> np.uint64:
 
 
 @nb.njit(inline="always")
+def step_key(key: np.uint64, t: np.int64) -> np.uint64:
+    """The part of `uniform` that depends on (episode key, fire step) only: computed once per fire step."""
+    return _mix64(key + np.uint64(t) * np.uint64(0x9E3779B97F4A7C15))
+
+
+@nb.njit(inline="always")
+def uniform_at(kt: np.uint64, i: np.int64) -> float:
+    """`uniform(key, t, i)` given kt = step_key(key, t)."""
+    z = _mix64(kt ^ (np.uint64(i) * np.uint64(0xD1B54A32D192ED03)))
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(inline="always")
 def uniform(key: np.uint64, t: np.int64, i: np.int64) -> float:
     """Counter-based U[0, 1) draw for (episode key, fire step, cell index)."""
-    z = _mix64(key + np.uint64(t) * np.uint64(0x9E3779B97F4A7C15))
-    z = _mix64(z ^ (np.uint64(i) * np.uint64(0xD1B54A32D192ED03)))
-    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return uniform_at(step_key(key, t), i)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -101,12 +112,16 @@ M_SELF_OPEN = 16
 M_SELF_EXIT = 32
 M_WINDOWS_SHIFT = 6  # bits 6-7: number of window neighbours (0..3)
 M_CIRCULATION = 256  # bit 8: a circulation cell (corridor, hall, stairwell: little fuel, hard to ignite)
+M_STAIR_LOW = 512  # bit 9: a '^' with its paired 'v' on the floor above
+M_STAIR_HIGH = 1024  # bit 10: a 'v' with its paired '^' on the floor below
+M_STAIR_PAIR = M_STAIR_LOW | M_STAIR_HIGH
 
 
 def neighbour_masks(kind: np.ndarray) -> np.ndarray:
     """uint16 [F, H, W] static per building: which 4-neighbours are open to gas (bits 0-3, N E S W), whether
-    the cell itself is (bit 4) and is an exit (bit 5), how many windows border it (bits 6-7), and whether it
-    is a circulation cell (bit 8, see `world.zones.circulation_mask`)."""
+    the cell itself is (bit 4) and is an exit (bit 5), how many windows border it (bits 6-7), whether it
+    is a circulation cell (bit 8, see `world.zones.circulation_mask`), and whether it is the lower (bit 9) or
+    upper (bit 10) cell of a stairwell pair."""
     from firenav.world.zones import circulation_mask
 
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
@@ -152,6 +167,10 @@ def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
                 m |= min(nwin, 3) << M_WINDOWS_SHIFT
                 if circulation[f, r, c]:
                     m |= M_CIRCULATION
+                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN:
+                    m |= M_STAIR_LOW
+                if k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP:
+                    m |= M_STAIR_HIGH
                 out[f, r, c] = m
     return out
 
@@ -161,55 +180,70 @@ def _flush(k: float) -> float:
     return k if k >= SMOKE_FLOOR_PER_M else 0.0
 
 
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
+    """Heat and smoke of flat cell i from the old state; iu / ie / isd / iw index its N / E / S / W neighbours.
+
+    A neighbour that is not open to gas (or off the grid) has a zero mask bit, so its index only has to be
+    in bounds: its value is replaced by 0. Indices are unsigned so numba emits no negative-index
+    wraparound, which would turn the loads into gathers (measured: 5x slower than the vectorised loop).
+    Every 0/1 weight of the model is applied as a select of two values computed in the same order, which
+    gives the same float32 results as multiplying by 0.0 / 1.0 with fewer operations per cell.
+    """
+    amb, d_t, d_s, heat_loss, wall_w, flame_w, flame, leak_keep, exit_keep, soot, smax = consts
+    zero = np.float32(0.0)
+    m = np.int32(m_f[i])
+    on = (m & 1) != 0
+    oe = (m & 2) != 0
+    os_ = (m & 4) != 0
+    ow = (m & 8) != 0
+    n_open = np.float32((m & 1) + ((m >> 1) & 1) + ((m >> 2) & 1) + ((m >> 3) & 1))
+    nwin = np.float32((m >> 6) & 3)
+    T = t_f[i]
+    S = s_f[i]
+    # loads are unconditional (every index is in bounds): selects of loaded values vectorise
+    tu, te, ts, tw = t_f[iu], t_f[ie], t_f[isd], t_f[iw]
+    su, se, ss, sw = s_f[iu], s_f[ie], s_f[isd], s_f[iw]
+    exchange = (tu if on else zero) + (te if oe else zero) + (ts if os_ else zero) + (tw if ow else zero) - n_open * T
+    burning = (b_f[i] & 3) == BURNING  # b_f packs the neighbour count and flags above bit 1
+    # open cell: exchange with open neighbours, heat towards flame temperature while burning;
+    # wall / window surface: follows the gas beside it, passes nothing through
+    flame_gain = flame_w * (flame - T)
+    t_open = T + (d_t * exchange + (flame_gain if burning else zero))
+    t_wall = T + wall_w * exchange
+    t_new = t_open if (m & M_SELF_OPEN) else t_wall
+    t_new = t_new - heat_loss * (t_new - amb)
+    t_o[i] = min(max(t_new, amb), flame)
+    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (n_open + nwin) * S  # windows: K = 0
+    s_new = (S + d_s * s_exchange + (soot if burning else zero)) * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0)) * leak_keep
+    s_new = min(max(s_new, zero), smax)
+    # flush traces below SMOKE_FLOOR_PER_M to 0: the diffusion front otherwise leaves float32 denormals
+    # (K ~ 1e-38), which cost CPUs ~100x per operation and made this pass 1.5x slower while smoke spreads
+    s_o[i] = s_new if ((m & M_SELF_OPEN) and s_new >= np.float32(SMOKE_FLOOR_PER_M)) else zero
+
+
+#: bits of the packed old-burn scratch (see `_packed_burn`) above the burn state and neighbour count
+_OB_STAIR = np.uint8(0x20)  # the lower cell of a stairwell pair (its exchange runs in the sparse scan)
+_OB_CAND = np.uint8(0x80)  # an ignition candidate
+#: cells per block of the sparse scan: a block is skipped after one vectorised OR over its flags, so the
+#: scalar loop only visits the few blocks that hold a stairwell or an ignition candidate
+_SCAN_BLOCK = 64
+
+
 @nb.njit(cache=True, nogil=True)
 def _packed_burn(i, iu, ie, isd, iw, m_f, b_f):
-    """Cell i's burn state (bits 0-1) with its count of burning open 4-neighbours (bits 2-4), branch-free so
-    the copy of the old burn state vectorises and pass 3 needs no neighbour loads (same index rules as
-    `_gas_cell`)."""
-    m = m_f[i]
+    """Cell i's old burn state (bits 0-1), its count of burning open 4-neighbours (bits 2-4) and whether it is
+    the lower cell of a stairwell pair (bit 5); branch-free so the loop vectorises (same index rules as
+    `_gas_cell`). Pass 0 then adds the candidate bit 7 in a loop of its own (floats in this loop stop it
+    from vectorising well: measured 3x slower)."""
+    m = np.int32(m_f[i])
     cnt = (
         (np.uint8(m & 1) & np.uint8(b_f[iu] == BURNING))
         + (np.uint8((m >> 1) & 1) & np.uint8(b_f[ie] == BURNING))
         + (np.uint8((m >> 2) & 1) & np.uint8(b_f[isd] == BURNING))
         + (np.uint8((m >> 3) & 1) & np.uint8(b_f[iw] == BURNING))
     )
-    return np.uint8(b_f[i] | (cnt << np.uint8(2)))
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
-    """Heat and smoke of flat cell i from the old state; iu / ie / isd / iw index its N / E / S / W neighbours.
-
-    A neighbour that is not open to gas (or off the grid) has a zero mask bit, so its index only has to be
-    in bounds: its value is multiplied by 0. Indices are unsigned so numba emits no negative-index
-    wraparound, which would turn the loads into gathers (measured: 5x slower than the vectorised loop).
-    """
-    amb, d_t, d_s, heat_loss, wall_w, flame_w, flame, leak_keep, vent, soot, smax = consts
-    one = np.float32(1.0)
-    m = np.int32(m_f[i])
-    wn = np.float32(m & 1)
-    we = np.float32((m >> 1) & 1)
-    ws = np.float32((m >> 2) & 1)
-    ww = np.float32((m >> 3) & 1)
-    is_open = np.float32((m >> 4) & 1)
-    is_exit = np.float32((m >> 5) & 1)
-    nwin = np.float32((m >> 6) & 3)
-    T = t_f[i]
-    S = s_f[i]
-    n_open = wn + we + ws + ww
-    exchange = wn * t_f[iu] + we * t_f[ie] + ws * t_f[isd] + ww * t_f[iw] - n_open * T
-    burning = np.float32((b_f[i] & 3) == BURNING)  # b_f packs the neighbour count above bit 1
-    # open cell: exchange with open neighbours, heat towards flame temperature while burning;
-    # wall / window surface: follows the gas beside it, passes nothing through
-    t_new = T + is_open * (d_t * exchange + burning * flame_w * (flame - T)) + (one - is_open) * wall_w * exchange
-    t_new = t_new - heat_loss * (t_new - amb)
-    t_o[i] = min(max(t_new, amb), flame)
-    s_exchange = wn * s_f[iu] + we * s_f[ie] + ws * s_f[isd] + ww * s_f[iw] - (n_open + nwin) * S  # windows: K = 0
-    s_new = (S + d_s * s_exchange + burning * soot) * (one - vent * is_exit) * leak_keep
-    s_new = min(max(s_new, np.float32(0.0)), smax)
-    # flush traces below SMOKE_FLOOR_PER_M to 0: the diffusion front otherwise leaves float32 denormals
-    # (K ~ 1e-38), which cost CPUs ~100x per operation and made this pass 1.5x slower while smoke spreads
-    s_o[i] = is_open * np.float32(s_new >= np.float32(SMOKE_FLOOR_PER_M)) * s_new
+    return np.uint8(b_f[i] | (cnt << np.uint8(2)) | (np.uint8((m >> 9) & 1) << np.uint8(5)))
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -233,11 +267,13 @@ def fire_step_one(
     """Advance one env's fire by one step, in place; returns the burning fraction after it.
 
     `nbr` is `neighbour_masks(kind)`. Spread is gated off while `coverage_before` (the burning fraction at
-    the start of the step) >= target. Three passes over the old state: heat and smoke (dense, vectorised),
-    stairwell exchange (the few stairs cells), burning and ignition. All passes index the [F, H, W] arrays
-    flat (cell i = (f * H + r) * W + c, the same index the random draws use), so every array must be
-    C-contiguous (as the env's batch slices and `init_fire`'s arrays are): `ravel` of any other layout is a
-    copy, and the step would be lost. The scratch arrays come back holding packed values, not a state.
+    the start of the step) >= target. Dense passes over the old state, each branch-free so it vectorises:
+    pack (old burn state, burning-neighbour counts, flags), heat and smoke, fuel and burn-out; then one sparse
+    scan that visits only flagged cells: stairwell exchange and ignition of candidates. All passes index the
+    [F, H, W] arrays flat (cell i = (f * H + r) * W + c, the same index the random draws use), so every
+    array must be C-contiguous (as the env's batch slices and `init_fire`'s arrays are): `ravel` of any
+    other layout is a copy, and the step would be lost. The scratch arrays come back holding packed values,
+    not a state.
     """
     nf, nh, nw = kind.shape
     # flat views: the old state (scratch) and the new state (in place); explicit loops copy it 5x faster
@@ -251,32 +287,26 @@ def fire_step_one(
     nb_f = burn.ravel()
     t_o = temp.ravel()
     s_o = smoke.ravel()
-    for i in range(k_f.size):
+    size = k_f.size
+    for i in range(size):
         ot[i] = t_o[i]
         os_[i] = s_o[i]
-    n = np.uint64(k_f.size)
+    n = np.uint64(size)
     unw = np.uint64(nw)
     one_u = np.uint64(1)
+    last = n - one_u
     floor_n = np.uint64(nh * nw)
-    # old burn state, packed with each cell's count of burning open neighbours (see _packed_burn)
-    if n > 2 * unw:
-        for ii in range(nw, k_f.size - nw):
-            i = np.uint64(ii)
-            ob[i] = _packed_burn(i, i - unw, i + one_u, i + unw, i - one_u, m_f, nb_f)
-    for j in range(min(unw, n)):
-        for i in (j, n - one_u - j):
-            iu = i - unw if i >= unw else i
-            isd = i + unw if i + unw < n else i
-            ie = i + one_u if i + one_u < n else i
-            iw = i - one_u if i >= one_u else i
-            ob[i] = _packed_burn(i, iu, ie, isd, iw, m_f, nb_f)
-    gate = coverage_before < coverage_target
     dt = p[P_DT_S]
     amb = p[P_AMBIENT_C]
     d_t = p[P_HEAT_DIFFUSION]
     d_s = p[P_SMOKE_DIFFUSION]
     buoy = p[P_BUOYANCY]
     burn_mj = p[P_HRR_MW_PER_M2] * cell_area_m2 * dt
+    t_ign = p[P_IGNITION_C]
+    t_ign32 = np.float32(t_ign)
+    if t_ign32 > t_ign:
+        t_ign32 = np.nextafter(t_ign32, np.float32(-np.inf))
+    gate = np.uint8(coverage_before < coverage_target)
     # float32 constants keep pass 1 in float32 (twice the SIMD width)
     consts = (
         np.float32(amb),
@@ -287,86 +317,141 @@ def fire_step_one(
         np.float32(1.0 - (1.0 - p[P_FLAME_HEATING]) ** dt),
         np.float32(p[P_FLAME_C]),
         np.float32((1.0 - p[P_SMOKE_LEAK]) ** dt),
-        np.float32(1.0 - (1.0 - p[P_EXIT_VENT]) ** dt),
+        np.float32(1.0) - np.float32(1.0 - (1.0 - p[P_EXIT_VENT]) ** dt),  # smoke kept at an exit
         np.float32(p[P_SOOT_K_PER_S] * dt),
         np.float32(p[P_SMOKE_MAX]),
     )
-    # pass 1: heat and smoke everywhere. Interior cells (all but the first and last grid rows) take their
-    # neighbours at i -+ W and i -+ 1 in one branch-free loop; a row's first / last cell then reads the
-    # previous / next row's cell, and a floor's first / last row the other floor's, always with a zero
-    # mask bit (the grid edge is closed), so the result is the same as clamping.
+    # Interior cells (all but the first and last grid rows) take their neighbours at i -+ W and i -+ 1 in
+    # branch-free loops; a row's first / last cell then reads the previous / next row's cell, and a floor's
+    # first / last row the other floor's, always with a zero mask bit (the grid edge is closed), so the
+    # result is the same as clamping. The two edge rows clamp their indices with selects (vectorised too); a
+    # cell in both (grids of one or two rows) is computed twice from the same old state, which is harmless.
+    # (Loops over int64 cast to uint64, and _gas_cell left to LLVM's inliner rather than numba's
+    # inline="always": both measured to be what lets these loops vectorise.)
+    e0 = min(unw, n)  # end of the first edge row
+    e1 = n - e0  # start of the last edge row
+    # pass 0: pack the old burn state with neighbour counts and flags
     if n > 2 * unw:
-        # (an int64 loop cast to uint64, and _gas_cell left to LLVM's inliner rather than numba's
-        # inline="always": both measured to be what lets this loop vectorise)
-        for ii in range(nw, k_f.size - nw):
+        for ii in range(nw, size - nw):
+            i = np.uint64(ii)
+            ob[i] = _packed_burn(i, i - unw, i + one_u, i + unw, i - one_u, m_f, nb_f)
+    for ii in range(np.int64(e0)):
+        i = np.uint64(ii)
+        isd = i + unw if i + unw <= last else i
+        ie = i + one_u if i < last else i
+        iw = i - one_u if i >= one_u else i
+        ob[i] = _packed_burn(i, i, ie, isd, iw, m_f, nb_f)
+    for ii in range(np.int64(e1), size):
+        i = np.uint64(ii)
+        iu = i - unw if i >= unw else i
+        ie = i + one_u if i < last else i
+        iw = i - one_u if i >= one_u else i
+        ob[i] = _packed_burn(i, iu, ie, i, iw, m_f, nb_f)
+    # ignition candidates (bit 7): open, unburnt, fuelled, spreading allowed, and beside fire, in gas hotter
+    # than ignition or on a stairwell; t_ign32 is the largest float32 <= ignition_c, so `T > t_ign32` is
+    # exactly the float64 test `T > ignition_c`
+    for ii in range(size):
+        i = np.uint64(ii)
+        m = np.int32(m_f[i])
+        o = np.int32(ob[i])
+        near = np.int32(o >= 4) | np.int32(ot[i] > t_ign32) | np.int32((m & M_STAIR_PAIR) != 0)
+        cand = np.int32(gate) & ((m >> 4) & 1) & np.int32((o & 3) == UNBURNT) & np.int32(fu_f[i] > np.float32(0.0)) & near
+        ob[i] = np.uint8(o | (cand << 7))
+    # pass 1: heat and smoke everywhere
+    if n > 2 * unw:
+        for ii in range(nw, size - nw):
             i = np.uint64(ii)
             _gas_cell(i, i - unw, i + one_u, i + unw, i - one_u, m_f, ob, ot, os_, t_o, s_o, consts)
-    for j in range(min(unw, n)):  # first row of the first floor, last row of the last floor: clamp
-        for i in (j, n - one_u - j):
-            iu = i - unw if i >= unw else i
-            isd = i + unw if i + unw < n else i
-            ie = i + one_u if i + one_u < n else i
-            iw = i - one_u if i >= one_u else i
-            _gas_cell(i, iu, ie, isd, iw, m_f, ob, ot, os_, t_o, s_o, consts)
-    # pass 2: stairwells link (k, r, c) '^' with (k + 1, r, c) 'v'; hot gas and smoke rise
-    for il in range(n - floor_n if n > floor_n else 0):
-        iu = il + floor_n
-        if k_f[il] == _K_UP and k_f[iu] == _K_DOWN:
-            Tl = ot[il]
-            Tu = ot[iu]
-            q = d_t * (Tu - Tl) - buoy * max(Tl - Tu, 0.0)  # heat into the lower cell
-            t_o[il] = min(max(t_o[il] + q, amb), p[P_FLAME_C])
-            t_o[iu] = min(max(t_o[iu] - q, amb), p[P_FLAME_C])
-            Sl = os_[il]
-            Su = os_[iu]
-            qs = d_s * (Su - Sl) - buoy * Sl
-            s_o[il] = _flush(min(max(s_o[il] + qs, 0.0), p[P_SMOKE_MAX]))
-            s_o[iu] = _flush(min(max(s_o[iu] - qs, 0.0), p[P_SMOKE_MAX]))
-    # pass 3: burning cells consume fuel; fuelled cells beside fire (or in hot gas) may ignite
+    for ii in range(np.int64(e0)):
+        i = np.uint64(ii)
+        isd = i + unw if i + unw <= last else i
+        ie = i + one_u if i < last else i
+        iw = i - one_u if i >= one_u else i
+        _gas_cell(i, i, ie, isd, iw, m_f, ob, ot, os_, t_o, s_o, consts)
+    for ii in range(np.int64(e1), size):
+        i = np.uint64(ii)
+        iu = i - unw if i >= unw else i
+        ie = i + one_u if i < last else i
+        iw = i - one_u if i >= one_u else i
+        _gas_cell(i, iu, ie, i, iw, m_f, ob, ot, os_, t_o, s_o, consts)
+    # pass 2: burning cells consume fuel and burn out (float64, as before)
+    for ii in range(size):
+        i = np.uint64(ii)
+        m = np.int32(m_f[i])
+        b0 = np.int32(ob[i]) & 3
+        fu = fu_f[i]
+        left = np.float64(fu) - burn_mj
+        burning = ((m >> 4) & 1) & np.int32(b0 == 1)  # BURNING and open
+        out = burning & np.int32(left <= 0.0)
+        still = burning & np.int32(left > 0.0)
+        fu_f[i] = np.float32(0.0) if out else (np.float32(left) if still else fu)
+        nb_f[i] = np.uint8(b0 + out)  # BURNING + 1 = BURNT_OUT
+    # pass 3 (sparse): stairwells link (k, r, c) '^' with (k + 1, r, c) 'v', hot gas and smoke rise (float64);
+    # candidates may ignite: 1 - prod(1 - lambda) over burning neighbours and stairwell partners, raised by
+    # hot gas, scaled by the cell's ignitability
     lam = p[P_SPREAD_PROB]
     lam_up = p[P_SPREAD_UP_PROB]
     lam_down = p[P_SPREAD_DOWN_PROB]
-    t_ign = p[P_IGNITION_C]
     q_heat = 1.0 - p[P_HEAT_IGNITION_PROB]
-    qtab = np.empty(6)
-    for i in range(6):
-        qtab[i] = (1.0 - lam) ** i
+    qtab = np.ones(6)
+    if gate:
+        for j in range(6):
+            qtab[j] = (1.0 - lam) ** j
+    flags = _OB_STAIR | _OB_CAND
+    kt = step_key(key, t)
+    for blk in range(0, size, _SCAN_BLOCK):
+        end = min(blk + _SCAN_BLOCK, size)
+        acc = np.uint8(0)
+        for jj in range(blk, end):
+            acc = np.uint8(acc | ob[np.uint64(jj)])
+        if not (acc & flags):
+            continue
+        for jj in range(blk, end):
+            i = np.uint64(jj)
+            o = ob[i]
+            if o & _OB_STAIR:
+                iu = i + floor_n
+                Tl = ot[i]
+                Tu = ot[iu]
+                q = d_t * (Tu - Tl) - buoy * max(Tl - Tu, 0.0)  # heat into the lower cell
+                t_o[i] = min(max(t_o[i] + q, amb), p[P_FLAME_C])
+                t_o[iu] = min(max(t_o[iu] - q, amb), p[P_FLAME_C])
+                Sl = os_[i]
+                Su = os_[iu]
+                qs = d_s * (Su - Sl) - buoy * Sl
+                s_o[i] = _flush(min(max(s_o[i] + qs, 0.0), p[P_SMOKE_MAX]))
+                s_o[iu] = _flush(min(max(s_o[iu] - qs, 0.0), p[P_SMOKE_MAX]))
+            if o & _OB_CAND:
+                m = m_f[i]
+                n_fire = (o >> np.uint8(2)) & np.uint8(7)
+                p_stair = 0.0
+                if m & M_STAIR_LOW and (ob[i + floor_n] & 3) == BURNING:
+                    p_stair = lam_down
+                elif m & M_STAIR_HIGH and (ob[i - floor_n] & 3) == BURNING:
+                    p_stair = lam_up
+                hot = ot[i] > t_ign
+                if n_fire == 0 and p_stair == 0.0 and not hot:
+                    continue
+                q = qtab[n_fire] * (1.0 - p_stair)
+                if hot:
+                    q *= q_heat
+                ign = IGNITABILITY[k_f[i]] * (CIRCULATION_IGNITABILITY if m & M_CIRCULATION else 1.0)
+                if uniform_at(kt, np.int64(i)) < (1.0 - q) * ign:
+                    nb_f[i] = BURNING
+    # burning fraction of the open area, counted in uint8 lanes per block of 128 cells
     n_area = 0
     n_burning = 0
-    for i in range(n):
-        m = m_f[i]
-        if not (m & M_SELF_OPEN):
-            continue
-        n_area += 1
-        b0 = ob[i] & 3
-        if b0 == BURNING:
-            fu = fu_f[i] - burn_mj
-            if fu <= 0.0:
-                fu_f[i] = 0.0
-                nb_f[i] = BURNT_OUT
-            else:
-                fu_f[i] = fu
-                n_burning += 1
-            continue
-        if b0 != UNBURNT or not gate or fu_f[i] <= 0.0:
-            continue
-        n_fire = ob[i] >> 2
-        k = k_f[i]
-        p_stair = 0.0
-        if k == _K_UP and i + floor_n < n and k_f[i + floor_n] == _K_DOWN and (ob[i + floor_n] & 3) == BURNING:
-            p_stair = lam_down
-        elif k == _K_DOWN and i >= floor_n and k_f[i - floor_n] == _K_UP and (ob[i - floor_n] & 3) == BURNING:
-            p_stair = lam_up
-        hot = ot[i] > t_ign
-        if n_fire == 0 and p_stair == 0.0 and not hot:
-            continue
-        q = qtab[n_fire] * (1.0 - p_stair)
-        if hot:
-            q *= q_heat
-        ign = IGNITABILITY[k] * (CIRCULATION_IGNITABILITY if m & M_CIRCULATION else 1.0)
-        if uniform(key, t, np.int64(i)) < (1.0 - q) * ign:
-            nb_f[i] = BURNING
-            n_burning += 1
+    for blk in range(0, size, 128):
+        end = min(blk + 128, size)
+        a8 = np.uint8(0)
+        b8 = np.uint8(0)
+        for jj in range(blk, end):
+            i = np.uint64(jj)
+            op = np.uint8((m_f[i] >> 4) & 1)
+            a8 = np.uint8(a8 + op)
+            b8 = np.uint8(b8 + (op & np.uint8(nb_f[i] == BURNING)))
+        n_area += a8
+        n_burning += b8
     return n_burning / max(n_area, 1)
 
 
