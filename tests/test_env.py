@@ -222,6 +222,48 @@ def test_vector_env_equals_single_envs_across_autoresets(n):
     assert vec.observation_space.contains(vobs)
 
 
+@pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
+def test_vector_prefetch_is_invisible_to_explicit_resets_and_checkpoints(mode):
+    """Autoresets draw each env's next episode ahead of time (and develop its fire); the generator states a
+    checkpoint saves, and an explicit reset with options in mid-run, must be as if nothing had been drawn."""
+    n = 3
+    kw = dict(fire_coverage=0.5, max_steps=25)
+    vec = make_vec("firenav/PaperBuilding-v0", n, autoreset_mode=mode, **kw)
+    singles = [FireEnv(plan="paper", **kw) for _ in range(n)]
+    vec.reset(seed=7)
+    for i, e in enumerate(singles):
+        e.reset(seed=7 + i)
+    rng = np.random.default_rng(3)
+    need_reset = [False] * n
+    for _ in range(200):  # until an env holds a prefetched episode (when another env's reset drew it)
+        if any(nxt is not None for nxt in vec._next):
+            break
+        acts = rng.integers(0, 5, n)
+        vec.step(acts)
+        for i, e in enumerate(singles):
+            if mode == "NextStep" and need_reset[i]:
+                e.reset()
+                need_reset[i] = False
+                continue
+            _, _, term, trunc, _ = e.step(int(acts[i]))
+            if mode == "SameStep" and (term or trunc):
+                e.reset()
+            need_reset[i] = term or trunc
+    assert any(nxt is not None for nxt in vec._next), "no episode was prefetched: the test tests nothing"
+    for i, (state, e) in enumerate(zip(vec.rng_states(), singles)):
+        assert state == e.np_random.bit_generator.state, f"env {i}: checkpointed generator state is ahead"
+    target = tuple(int(x) for x in vec.core.building.targets[5])
+    opts = [{"coverage": 0.6}, {"target": target}, None]
+    vobs, vinfo = vec.reset(options=opts)
+    for i, e in enumerate(singles):
+        o, info = e.reset(options=opts[i])
+        for k in o:
+            np.testing.assert_array_equal(vobs[k][i], o[k], err_msg=f"env {i} key {k}")
+        assert vinfo["episode_seed"][i] == info["episode_seed"] and tuple(vinfo["target"][i]) == tuple(info["target"])
+        np.testing.assert_array_equal(vec.core.burn[i], e.core.burn[0], err_msg=f"env {i} fire")
+    assert all(nxt is None for nxt in vec._next)
+
+
 def test_vector_same_step_autoreset_gives_final_obs(two_floor):
     vec = make_vec("firenav/Building-v0", 2, plan=two_floor, fire_coverage=0.0, flareups=0, max_steps=3, autoreset_mode="SameStep")
     vec.reset(seed=0)

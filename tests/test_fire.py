@@ -192,3 +192,21 @@ def test_scenario_rejects_bad_values():
 
 def test_floor_area_definition():
     assert not FLOOR_AREA[CellKind.WALL] and not FLOOR_AREA[CellKind.WINDOW] and FLOOR_AREA[CellKind.FURNITURE]
+
+
+def test_init_fires_batched_equals_init_fire_one_by_one():
+    """The batched warm-up (threads over episodes) gives each episode exactly its own init_fire."""
+    from firenav.fire.scenario import init_fires
+
+    b = paper_building()
+    jobs = []
+    for s in range(10):  # >= 2 jobs with fire: the threaded build; coverage 0 is no fire at all
+        cov = (0.0, 0.1, 0.5, 0.8, 0.3)[s % 5]
+        spec = EpisodeSpec(start=tuple(b.starts[s % len(b.starts)]), target=tuple(b.targets[(37 * s) % len(b.targets)]),
+                           heading=0, seed=s, coverage=cov)
+        jobs.append((b.kind, b.cell_m, spec, FireScenario(coverage=cov)))
+    for one, many in zip((init_fire(*j) for j in jobs), init_fires(jobs)):
+        assert one.t0 == many.t0 and one.key == many.key and one.n_flareups == many.n_flareups
+        np.testing.assert_array_equal(one.flareups, many.flareups)
+        for name in ("fuel", "burn", "temp", "smoke"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)

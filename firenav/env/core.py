@@ -13,7 +13,7 @@ import numpy as np
 from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.fire.kernels import neighbour_masks
-from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireScenario, init_fire
+from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireInit, FireScenario, init_fire
 from firenav.world.building import Building
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
@@ -110,10 +110,32 @@ class BatchCore:
         )
         self._dose_min_per_step = self.step_seconds / 60.0
         self._all = np.ones(B, np.bool_)
+        self._dist_memo: dict = {}
 
     # --- reset ---------------------------------------------------------------------------------------
     def draw_spec(self, b: int, rng: np.random.Generator, options: dict | None = None) -> EpisodeSpec:
-        """Pick start, target, heading, fire seed and coverage for env b (options override each)."""
+        """Pick start, target, heading, fire seed and coverage for env b (options override each); env b's
+        building becomes the episode's (see `draw_episode`) and `reset_env` then uses it."""
+        spec, bld, dist = self.draw_episode(b, rng, options)
+        self.buildings[b] = bld
+        self._last_dist = dist
+        return spec
+
+    def target_distance(self, bld: Building, target: tuple[int, int, int]) -> np.ndarray:
+        """Geodesic distance field to `target` (ignoring fire), memoised per layout and target: read-only."""
+        key = (bld.kind.shape, bld.kind.tobytes(), tuple(target))
+        hit = self._dist_memo.get(key)
+        if hit is None:
+            hit = distance_field(bld.kind, np.array([target]))
+            hit.flags.writeable = False
+            self._dist_memo[key] = hit
+            while len(self._dist_memo) > 256:
+                self._dist_memo.pop(next(iter(self._dist_memo)))
+        return hit
+
+    def draw_episode(self, b: int, rng: np.random.Generator, options: dict | None = None) -> tuple[EpisodeSpec, Building, np.ndarray]:
+        """`draw_spec` without side effects: (spec, the episode's building, distance field to its target).
+        Draws from `rng` exactly as draw_spec does."""
         options = dict(options or {})
         unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
         if unknown:
@@ -122,14 +144,14 @@ class BatchCore:
             bld = options["building"]
             if not isinstance(bld, Building) or bld.shape != self.shape:
                 raise ValueError(f"reset option 'building' must be a Building of shape {self.shape}")
-            self.buildings[b] = bld
         elif self.config.regenerate_each_episode:
             from firenav.world.generator import generate_building
 
             gen = dict(self.config.generator)
             gen["seed"] = int(rng.integers(2**31))
-            self.buildings[b] = generate_building(**gen)
-        bld = self.buildings[b]
+            bld = generate_building(**gen)
+        else:
+            bld = self.buildings[b]
         lo, hi = self.config.coverage_range
         coverage = float(options.get("coverage", lo if lo == hi else rng.uniform(lo, hi)))
         if not 0.0 <= coverage <= 1.0:
@@ -143,7 +165,7 @@ class BatchCore:
         dist = None
         for _ in range(64):
             tg = target if target is not None else tuple(int(x) for x in bld.targets[rng.integers(len(bld.targets))])
-            dist = distance_field(bld.kind, np.array([tg]))
+            dist = self.target_distance(bld, tg)
             if start is not None:
                 st = start
             else:
@@ -165,19 +187,24 @@ class BatchCore:
         if heading not in (0, 1, 2, 3):
             raise ValueError(f"reset option heading must be 0 (N), 1 (E), 2 (S) or 3 (W), got {heading!r}")
         seed = int(options.get("fire_seed", rng.integers(2**62)))
-        self._last_dist = dist
-        return EpisodeSpec(start=tuple(st), target=tuple(tg), heading=heading, seed=seed, coverage=coverage)
+        return EpisodeSpec(start=tuple(st), target=tuple(tg), heading=heading, seed=seed, coverage=coverage), bld, dist
 
-    def reset_env(self, b: int, spec: EpisodeSpec) -> None:
-        """Lay out env b for the episode `spec` (fire developed to its starting state)."""
+    def fire_job(self, spec: EpisodeSpec, bld: Building) -> tuple:
+        """The `init_fire` arguments of an episode (for `fire.scenario.init_fires`)."""
+        return bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage)
+
+    def reset_env(self, b: int, spec: EpisodeSpec, init: FireInit | None = None) -> None:
+        """Lay out env b for the episode `spec` (fire developed to its starting state; `init`, when given, is
+        that fire, made beforehand by `init_fire(*fire_job(spec, building))`)."""
         bld = self.buildings[b]
         if not np.array_equal(self.kind[b], bld.kind):
             self.kind[b] = bld.kind
             self.nbr[b] = neighbour_masks(bld.kind)
-        dist = self._last_dist if getattr(self, "_last_dist", None) is not None else distance_field(bld.kind, np.array([spec.target]))
+        dist = self._last_dist if getattr(self, "_last_dist", None) is not None else self.target_distance(bld, spec.target)
         self._last_dist = None
         self.dist[b] = dist
-        init = init_fire(bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage))
+        if init is None:
+            init = init_fire(*self.fire_job(spec, bld))
         self.fuel[b], self.burn[b], self.temp[b], self.smoke[b] = init.fuel, init.burn, init.temp, init.smoke
         self.keys[b] = init.key
         self.fire_t[b] = init.t0

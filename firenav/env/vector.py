@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -14,7 +15,24 @@ from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.env.core import BatchCore
 from firenav.env.fire_env import observation_space
+from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
+from firenav.world.building import Building
+
+
+_OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
+
+
+@dataclass
+class _NextEpisode:
+    """An env's next episode, drawn ahead of its reset."""
+
+    rng_state: dict
+    """The env's generator state before the draw."""
+    spec: EpisodeSpec
+    building: Building
+    dist: np.ndarray
+    fire: FireInit
 
 
 class FireVectorEnv(VectorEnv):
@@ -49,8 +67,11 @@ class FireVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
         self._needs_reset = np.zeros(self.num_envs, np.bool_)
         self._was_reset = False
+        # autoreset prefetch: env b's next episode, drawn and its fire developed ahead of time (see _autoreset)
+        self._next: list[_NextEpisode | None] = [None] * self.num_envs
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
+        self._drop_prefetch()
         if seed is not None:
             seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else [int(seed) + i for i in range(self.num_envs)]
             if len(seeds) != self.num_envs:
@@ -72,6 +93,58 @@ class FireVectorEnv(VectorEnv):
         spec = self.core.draw_spec(b, self._rngs[b], options)
         self.core.reset_env(b, spec)
 
+    def _autoreset(self, ids: np.ndarray) -> None:
+        """Reset envs `ids` to their next episodes. Each env's next episode is drawn from its own generator, so
+        it can be drawn, and its fire developed, before the env gets there: when an env that resets has none
+        ready, every env without one gets its next episode now, their warm-up fires developed together in one
+        threaded kernel (`init_fires`) rather than one by one on the calling thread. Episodes are the same as
+        drawing each at its reset (the fire depends on the episode alone; generators are used for nothing
+        else), so env i still matches `FireEnv().reset(seed=seed + i)`."""
+        if any(self._next[int(b)] is None for b in ids):
+            self._prefetch()
+        core = self.core
+        for b in ids:
+            nxt = self._next[int(b)]
+            self._next[int(b)] = None
+            core.buildings[int(b)] = nxt.building
+            core._last_dist = nxt.dist
+            core.reset_env(int(b), nxt.spec, nxt.fire)
+
+    def _prefetch(self) -> None:
+        from firenav.fire.scenario import init_fires
+
+        core = self.core
+        empty = [b for b in range(self.num_envs) if self._next[b] is None]
+        drawn = []
+        for b in empty:
+            rng = self._rngs[b]
+            before = rng.bit_generator.state
+            spec, bld, dist = core.draw_episode(b, rng)
+            drawn.append((b, before, spec, bld, dist))
+        fires = init_fires([core.fire_job(spec, bld) for _, _, spec, bld, _ in drawn])
+        for (b, before, spec, bld, dist), fire in zip(drawn, fires):
+            self._next[b] = _NextEpisode(before, spec, bld, dist, fire)
+
+    def _drop_prefetch(self) -> None:
+        """Forget prefetched episodes, rewinding each generator to before its draw (so an explicit reset, its
+        options included, draws exactly what it would have drawn without the prefetch)."""
+        for b, nxt in enumerate(self._next):
+            if nxt is not None:
+                self._rngs[b].bit_generator.state = nxt.rng_state
+                self._next[b] = None
+
+    def rng_states(self) -> list[dict]:
+        """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""
+        return [nxt.rng_state if nxt is not None else r.bit_generator.state for r, nxt in zip(self._rngs, self._next)]
+
+    def set_rng_states(self, states: list[dict]) -> None:
+        """Restore generator states saved by `rng_states` (drops prefetched episodes)."""
+        if len(states) != self.num_envs:
+            raise ValueError(f"set_rng_states needs {self.num_envs} states, got {len(states)}")
+        self._next = [None] * self.num_envs
+        for r, st in zip(self._rngs, states):
+            r.bit_generator.state = st
+
     def step(self, actions):
         if not self._was_reset:
             raise RuntimeError("FireVectorEnv.step() called before reset()")
@@ -85,9 +158,8 @@ class FireVectorEnv(VectorEnv):
         core = self.core
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             reset_ids = np.flatnonzero(self._needs_reset)
-            for b in reset_ids:
-                self._reset_one(int(b))
             if reset_ids.size:
+                self._autoreset(reset_ids)
                 for s in self.sensors:
                     s.on_reset(core, reset_ids)
             active = ~self._needs_reset
@@ -109,8 +181,7 @@ class FireVectorEnv(VectorEnv):
             return self._obs(), reward, terminated, truncated, self._info()
         final_obs = self._obs()
         final_info = self._info()
-        for b in done:
-            self._reset_one(int(b))
+        self._autoreset(done)
         for s in self.sensors:
             s.on_reset(core, done)
         info = self._info()
@@ -135,7 +206,7 @@ class FireVectorEnv(VectorEnv):
     def _info(self) -> dict[str, np.ndarray]:
         c = self.core
         return {
-            "outcome": np.array([AK.OUTCOME_NAMES[int(o)] for o in c.outcome], dtype=object),
+            "outcome": _OUTCOME_NAMES[c.outcome],
             "outcome_code": c.outcome.copy(),
             "fire_coverage": c.coverage_now.copy(),
             "heat_dose": c.heat_dose.copy(),

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from firenav._jit import batch_kernel as _batch_kernel
+
 from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
 
 UNBURNT = np.uint8(0)
@@ -511,3 +513,18 @@ def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_ta
     while t < max_steps and cov < stop_fraction:
         t, cov = advance_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov)
     return t
+
+
+def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out):
+    """`develop_one` for every job e = order[j] (arrays [K, F, H, W]); thread chunk w takes j = w, w + chunks, ...
+    with scratch w. Writes the warm-up steps run to t0_out[e]."""
+    nchunk = sb.shape[0]
+    for w in nb.prange(nchunk):
+        for j in range(w, order.shape[0], nchunk):
+            e = order[j]
+            t0_out[e] = develop_one(kind[e], nbr[e], fuel[e], burn[e], temp[e], smoke[e], sb[w], st[w], ss[w], keys[e],
+                                    coverage_target[e], stop_fraction[e], max_steps, area[e], p)
+
+
+#: call as develop_batch(K, *args): a warm-up is milliseconds of work, so two jobs already pay for threads
+develop_batch = _batch_kernel(_develop_batch_py, min_batch=2)

@@ -107,10 +107,91 @@ def episode_key(seed: int) -> np.uint64:
     return np.uint64(ss.generate_state(1, dtype=np.uint64)[0])
 
 
+@dataclass
+class FirePrep:
+    """An episode's fire between `prepare_fire` (ignitions laid) and `finish_fire` (developed, flare-ups
+    scheduled). `fuel` has the start's and target's neighbourhoods emptied for the warm-up."""
+
+    kind: np.ndarray
+    cell_m: float
+    spec: EpisodeSpec
+    scenario: FireScenario
+    fuel: np.ndarray
+    burn: np.ndarray
+    temp: np.ndarray
+    smoke: np.ndarray
+    key: np.uint64
+    rng: np.random.Generator
+    protected: np.ndarray
+    saved_fuel: np.ndarray
+
+
 def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario) -> FireInit:
     """Ignite, develop and schedule the fire of one episode (deterministic in spec.seed)."""
-    p = scenario.params.as_array()
-    area_m2 = float(cell_m) ** 2
+    prep = prepare_fire(kind, cell_m, spec, scenario)
+    if isinstance(prep, FireInit):
+        return prep
+    sb, st, ss = np.empty_like(prep.burn), np.empty_like(prep.temp), np.empty_like(prep.smoke)
+    t0 = int(
+        K.develop_one(
+            prep.kind, K.neighbour_masks(prep.kind), prep.fuel, prep.burn, prep.temp, prep.smoke, sb, st, ss, prep.key,
+            float(spec.coverage), scenario.initial_fraction * float(spec.coverage), scenario.max_warmup_steps,
+            float(cell_m) ** 2, scenario.params.as_array(),
+        )
+    )
+    return finish_fire(prep, t0)
+
+
+def init_fires(jobs: list[tuple[np.ndarray, float, EpisodeSpec, FireScenario]]) -> list[FireInit]:
+    """`init_fire` of many episodes, their warm-ups developed together by one batched kernel (threads when
+    there are several): the same FireInit for each as `init_fire` gives, faster when there are many."""
+    preps = [prepare_fire(*job) for job in jobs]
+    todo = [i for i, pr in enumerate(preps) if isinstance(pr, FirePrep)]
+    t0s: dict[int, int] = {}
+    if todo:
+        import numba
+
+        first = preps[todo[0]]
+        shape = (len(todo),) + first.kind.shape
+        kind = np.empty(shape, np.uint8)
+        nbr = np.empty(shape, np.uint16)
+        fuel = np.empty(shape, np.float32)
+        burn = np.empty(shape, np.uint8)
+        temp = np.empty(shape, np.float32)
+        smoke = np.empty(shape, np.float32)
+        keys = np.empty(len(todo), np.uint64)
+        cov = np.empty(len(todo))
+        stop = np.empty(len(todo))
+        area = np.empty(len(todo))
+        for j, i in enumerate(todo):
+            pr = preps[i]
+            if pr.kind.shape != first.kind.shape or pr.scenario.params != first.scenario.params or \
+                    pr.scenario.max_warmup_steps != first.scenario.max_warmup_steps:
+                raise ValueError("init_fires: every job needs the same building shape, FireParams and max_warmup_steps")
+            kind[j], nbr[j] = pr.kind, K.neighbour_masks(pr.kind)
+            fuel[j], burn[j], temp[j], smoke[j] = pr.fuel, pr.burn, pr.temp, pr.smoke
+            keys[j] = pr.key
+            cov[j] = float(pr.spec.coverage)
+            stop[j] = pr.scenario.initial_fraction * cov[j]
+            area[j] = float(pr.cell_m) ** 2
+        nchunk = max(1, min(int(numba.config.NUMBA_NUM_THREADS), len(todo)))
+        sb = np.empty((nchunk,) + first.kind.shape, np.uint8)
+        st = np.empty((nchunk,) + first.kind.shape, np.float32)
+        ss = np.empty((nchunk,) + first.kind.shape, np.float32)
+        # longest warm-ups (highest coverage) first, dealt round-robin to the threads: balanced enough
+        order = np.argsort(-stop, kind="stable").astype(np.int64)
+        out = np.zeros(len(todo), np.int64)
+        K.develop_batch(len(todo), order, kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, cov, stop,
+                        int(first.scenario.max_warmup_steps), area, first.scenario.params.as_array(), out)
+        for j, i in enumerate(todo):
+            pr = preps[i]
+            pr.fuel, pr.burn, pr.temp, pr.smoke = fuel[j], burn[j], temp[j], smoke[j]
+            t0s[i] = int(out[j])
+    return [finish_fire(pr, t0s[i]) if isinstance(pr, FirePrep) else pr for i, pr in enumerate(preps)]
+
+
+def prepare_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario) -> FirePrep | FireInit:
+    """Lay an episode's ignitions (the warm-up is still to run); a FireInit straight away when there is no fire."""
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
     shape = kind.shape
     fuel = K.fuel_map(kind, cell_m)
@@ -139,7 +220,6 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     if n_ign > 0:
         chosen = rng.choice(idx, size=n_ign, replace=False)
         burn.reshape(-1)[chosen] = K.BURNING
-    sb, st, ss = np.empty_like(burn), np.empty_like(temp), np.empty_like(smoke)
     # the agent starts, and the person waits, out of the flames: their cells and neighbours cannot ignite
     # while the fire develops (no fuel during the warm-up); afterwards the fire may reach them
     protected = np.zeros(shape, dtype=bool)
@@ -147,17 +227,20 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
         protected[f, max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = True
     saved_fuel = fuel[protected].copy()
     fuel[protected] = 0.0
-    t0 = int(
-        K.develop_one(
-            kind, K.neighbour_masks(kind), fuel, burn, temp, smoke, sb, st, ss, key, cov, scenario.initial_fraction * cov,
-            scenario.max_warmup_steps, area_m2, p,
-        )
-    )
-    fuel[protected] = saved_fuel
-    n_fl = min(scenario.flareups, MAX_FLAREUPS)
+    return FirePrep(kind, float(cell_m), spec, scenario, fuel, burn, temp, smoke, key, rng, protected, saved_fuel)
+
+
+def finish_fire(prep: FirePrep, t0: int) -> FireInit:
+    """The developed fire (after `t0` warm-up steps) with its fuel restored and its flare-ups scheduled."""
+    fuel = prep.fuel
+    fuel[prep.protected] = prep.saved_fuel
+    flare = np.full((MAX_FLAREUPS, 5), -1, dtype=np.int64)
+    n_fl = min(prep.scenario.flareups, MAX_FLAREUPS)
     if n_fl:
-        flare, n_fl = _schedule_flareups(kind, fuel, burn, start, target, t0, scenario, rng, n_fl)
-    return FireInit(fuel, burn, temp, smoke, key, t0, flare, n_fl)
+        start = np.asarray(prep.spec.start)
+        target = np.asarray(prep.spec.target)
+        flare, n_fl = _schedule_flareups(prep.kind, fuel, prep.burn, start, target, t0, prep.scenario, prep.rng, n_fl)
+    return FireInit(fuel, prep.burn, prep.temp, prep.smoke, prep.key, int(t0), flare, n_fl)
 
 
 def _cluster(shape: tuple[int, ...], cell: np.ndarray, radius: int) -> np.ndarray:

@@ -66,7 +66,7 @@ def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, sp
                 o[6, radius - ahead, right + radius] = 1.0
 
 
-_local_map = batch_kernel(_local_map_py, min_batch=512)  # ~0.5 us per env: threads only pay off for big batches
+_local_map = batch_kernel(_local_map_py)  # ~1 us per env; BatchKernel times both builds and keeps the faster
 
 
 @register_sensor("local_map")

@@ -626,7 +626,7 @@ class Trainer:
         state = {
             "frames": self.frames, "updates": self.updates, "episodes": self.episodes, "wall": self.wall,
             "best": self.best, "recent": self.recent, "losses": self.losses[-100:], "qs": self.qs[-100:],
-            "rng": _rng_state(self.rng), "env_rngs": [_rng_state(r) for r in self.env._rngs],
+            "rng": _rng_state(self.rng), "env_rngs": self.env.rng_states(),
             "env_needs_reset": self.env._needs_reset.tolist(), "opt_param_groups": opt["param_groups"],
             "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
             "opt_scalar_keys": {str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()},
@@ -686,8 +686,7 @@ class Trainer:
             self.ep_ret = z["ep_ret"].copy()
             self.enc = {k[5:]: z[k].copy() for k in z.files if k.startswith("enc__")}
             self.policy.stacker.buf = z["stacker"].copy() if "stacker" in z.files else None
-        for r, s in zip(self.env._rngs, st["env_rngs"]):
-            r.bit_generator.state = s
+        self.env.set_rng_states(st["env_rngs"])
         self.env._needs_reset[:] = st["env_needs_reset"]
         self.env._was_reset = True
         self.rng.bit_generator.state = st["rng"]
