@@ -1,8 +1,9 @@
 """firenav: a deep Q-learning navigation system for firefighters, on a fast burning-building simulator."""
 
-from firenav._cache import configure_numba_cache
+from firenav._cache import configure_numba_cache, configure_numba_vector_width
 
 configure_numba_cache()  # before any kernel module imports numba
+configure_numba_vector_width()
 
 # isort: split
 

@@ -59,3 +59,31 @@ def configure_numba_cache() -> None:
             cfg.CACHE_DIR = str(folder)
     except ImportError:
         pass
+
+
+def configure_numba_vector_width() -> None:
+    """On CPUs with AVX-512, let numba's LLVM vectorise with 512-bit registers.
+
+    LLVM's default tuning for AVX-512 cores prefers 256-bit vectors; the fire kernel's dense passes
+    (float32, branch-free) measured about 10 % faster with 512-bit ones. Vector width never changes a result
+    here: the kernels are compiled without fast-math, so no floating-point reduction is reordered. Skipped
+    when NUMBA_CPU_FEATURES is already set, or with FIRENAV_PREFER_512=0.
+    """
+    if os.environ.get("NUMBA_CPU_FEATURES") or os.environ.get("FIRENAV_PREFER_512", "1") == "0":
+        return
+    try:
+        import llvmlite.binding as ll
+
+        features = ll.get_host_cpu_features()
+        if not features.get("avx512f"):
+            return
+        flat = features.flatten() + ",-prefer-256-bit"
+    except Exception:  # an llvmlite without host feature queries: keep numba's defaults
+        return
+    os.environ["NUMBA_CPU_FEATURES"] = flat
+    import sys
+
+    if "numba" in sys.modules:  # config already read; it applies if nothing has been compiled yet
+        import numba.core.config as cfg
+
+        cfg.CPU_FEATURES = flat
