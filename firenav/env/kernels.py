@@ -93,11 +93,14 @@ def _step_batch_py(
     """Advance every active env by one agent step (see module docstring for the order).
 
     sb / st / ss hold one fire scratch per chunk (`sb.shape[0]` chunks, as many as numba threads): chunk w
-    steps envs w, w + chunks, ... with scratch w, so no two threads ever share one.
+    steps the contiguous block of envs [w B / chunks, (w + 1) B / chunks) with scratch w, so no two threads
+    ever share one. Contiguous, not interleaved: with envs w, w + chunks, ... neighbouring envs' per-env
+    fields (pos, reward, t, ...) share cache lines across threads, and that false sharing made the threaded
+    kernel only 1.3x faster than the serial one on 2 cores (2.1x with blocks).
     """
     nchunk = sb.shape[0]
     for w in nb.prange(nchunk):
-        for b in range(w, actions.shape[0], nchunk):
+        for b in range(w * actions.shape[0] // nchunk, (w + 1) * actions.shape[0] // nchunk):
             if not active[b]:
                 continue
             _step_one(

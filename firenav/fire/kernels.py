@@ -515,15 +515,17 @@ def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_ta
     return t
 
 
-def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out):
-    """`develop_one` for every job e = order[j] (arrays [K, F, H, W]); thread chunk w takes j = w, w + chunks, ...
-    with scratch w. Writes the warm-up steps run to t0_out[e]."""
-    nchunk = sb.shape[0]
-    for w in nb.prange(nchunk):
-        for j in range(w, order.shape[0], nchunk):
-            e = order[j]
-            t0_out[e] = develop_one(kind[e], nbr[e], fuel[e], burn[e], temp[e], smoke[e], sb[w], st[w], ss[w], keys[e],
-                                    coverage_target[e], stop_fraction[e], max_steps, area[e], p)
+def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out):
+    """`develop_one` for every job e = order[j] (arrays [K, F, H, W]), writing its warm-up steps to t0_out[e].
+    Warm-ups differ in length, so the caller hands jobs out one at a time (`numba.parallel_chunksize(1)`:
+    dynamic scheduling); each job allocates its own scratch (10 KB against milliseconds of work)."""
+    for j in nb.prange(order.shape[0]):
+        e = order[j]
+        sb = np.empty(kind.shape[1:], np.uint8)
+        st = np.empty(kind.shape[1:], np.float32)
+        ss = np.empty(kind.shape[1:], np.float32)
+        t0_out[e] = develop_one(kind[e], nbr[e], fuel[e], burn[e], temp[e], smoke[e], sb, st, ss, keys[e],
+                                coverage_target[e], stop_fraction[e], max_steps, area[e], p)
 
 
 #: call as develop_batch(K, *args): a warm-up is milliseconds of work, so two jobs already pay for threads

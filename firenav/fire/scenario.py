@@ -174,15 +174,12 @@ def init_fires(jobs: list[tuple[np.ndarray, float, EpisodeSpec, FireScenario]]) 
             cov[j] = float(pr.spec.coverage)
             stop[j] = pr.scenario.initial_fraction * cov[j]
             area[j] = float(pr.cell_m) ** 2
-        nchunk = max(1, min(int(numba.config.NUMBA_NUM_THREADS), len(todo)))
-        sb = np.empty((nchunk,) + first.kind.shape, np.uint8)
-        st = np.empty((nchunk,) + first.kind.shape, np.float32)
-        ss = np.empty((nchunk,) + first.kind.shape, np.float32)
-        # longest warm-ups (highest coverage) first, dealt round-robin to the threads: balanced enough
+        # longest warm-ups (highest coverage) first, handed out one at a time: threads stay balanced
         order = np.argsort(-stop, kind="stable").astype(np.int64)
         out = np.zeros(len(todo), np.int64)
-        K.develop_batch(len(todo), order, kind, nbr, fuel, burn, temp, smoke, sb, st, ss, keys, cov, stop,
-                        int(first.scenario.max_warmup_steps), area, first.scenario.params.as_array(), out)
+        with numba.parallel_chunksize(1):
+            K.develop_batch(len(todo), order, kind, nbr, fuel, burn, temp, smoke, keys, cov, stop,
+                            int(first.scenario.max_warmup_steps), area, first.scenario.params.as_array(), out)
         for j, i in enumerate(todo):
             pr = preps[i]
             pr.fuel, pr.burn, pr.temp, pr.smoke = fuel[j], burn[j], temp[j], smoke[j]
@@ -194,7 +191,8 @@ def prepare_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     """Lay an episode's ignitions (the warm-up is still to run); a FireInit straight away when there is no fire."""
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
     shape = kind.shape
-    fuel = K.fuel_map(kind, cell_m)
+    fuel0, ignitable = _static_maps(kind, float(cell_m))
+    fuel = fuel0.copy()
     burn = np.zeros(shape, dtype=np.uint8)
     temp = np.full(shape, scenario.params.ambient_c, dtype=np.float32)
     smoke = np.zeros(shape, dtype=np.float32)
@@ -206,12 +204,8 @@ def prepare_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x16A1])
     start = np.asarray(spec.start)
     target = np.asarray(spec.target)
-    # ignition candidates: fuelled floor area of furnished rooms (fires start in contents, not in corridors:
-    # see world.zones), away from the agent's start and the target
-    cand = FLOOR_AREA[kind] & (fuel > 0)
-    rooms = cand & ((K.neighbour_masks(kind) & K.M_CIRCULATION) == 0)
-    if rooms.any():
-        cand = rooms
+    # ignition candidates (see _static_maps), away from the agent's start and the target
+    cand = ignitable.copy()
     for f, r, c in (start, target):
         cand[f, max(r - 3, 0) : r + 4, max(c - 3, 0) : c + 4] = False
     idx = np.flatnonzero(cand)
@@ -228,6 +222,29 @@ def prepare_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     saved_fuel = fuel[protected].copy()
     fuel[protected] = 0.0
     return FirePrep(kind, float(cell_m), spec, scenario, fuel, burn, temp, smoke, key, rng, protected, saved_fuel)
+
+
+_STATIC_MAPS: dict = {}
+
+
+def _static_maps(kind: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per layout, memoised (read-only): the initial fuel map, and where fires may start: fuelled floor area of
+    furnished rooms (fires start in contents, not in corridors: see world.zones), or all fuelled floor area
+    in a layout without rooms."""
+    key = (kind.shape, kind.tobytes(), cell_m)
+    hit = _STATIC_MAPS.get(key)
+    if hit is None:
+        fuel = K.fuel_map(kind, cell_m)
+        cand = FLOOR_AREA[kind] & (fuel > 0)
+        rooms = cand & ((K.neighbour_masks(kind) & K.M_CIRCULATION) == 0)
+        if rooms.any():
+            cand = rooms
+        fuel.flags.writeable = False
+        cand.flags.writeable = False
+        hit = _STATIC_MAPS[key] = (fuel, cand)
+        while len(_STATIC_MAPS) > 64:  # generated scenarios bring a new layout per episode
+            _STATIC_MAPS.pop(next(iter(_STATIC_MAPS)))
+    return hit
 
 
 def finish_fire(prep: FirePrep, t0: int) -> FireInit:

@@ -27,23 +27,26 @@ _FURN = np.uint8(CellKind.FURNITURE)
 @nb.njit(cache=True, nogil=True)
 def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.ndarray, out: np.ndarray) -> None:
     nf, nh, nw = kind.shape
-    out[:] = UNREACHABLE
+    for f in range(nf):  # explicit loops: 3-D slice assignment takes numba's slow generic path
+        for r in range(nh):
+            for c in range(nw):
+                out[f, r, c] = UNREACHABLE
     n = nf * nh * nw
-    queue = np.empty(n, dtype=np.int64)
+    # the queue holds (floor, row, col) rather than a flat index: no integer divisions per visit
+    qf = np.empty(n, dtype=np.int32)
+    qr = np.empty(n, dtype=np.int32)
+    qc = np.empty(n, dtype=np.int32)
     head = 0
     tail = 0
     for i in range(sources.shape[0]):
         f, r, c = sources[i, 0], sources[i, 1], sources[i, 2]
         if walk[kind[f, r, c]] and not blocked[f, r, c] and out[f, r, c] == UNREACHABLE:
             out[f, r, c] = 0
-            queue[tail] = (f * nh + r) * nw + c
+            qf[tail], qr[tail], qc[tail] = f, r, c
             tail += 1
     while head < tail:
-        idx = queue[head]
+        f, r, c = np.int64(qf[head]), np.int64(qr[head]), np.int64(qc[head])
         head += 1
-        f = idx // (nh * nw)
-        r = (idx // nw) % nh
-        c = idx % nw
         d = out[f, r, c] + 1
         for h in range(4):
             r1 = r + _DR[h]
@@ -54,7 +57,7 @@ def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.nd
             if walk[k1]:
                 if not blocked[f, r1, c1] and out[f, r1, c1] == UNREACHABLE:
                     out[f, r1, c1] = d
-                    queue[tail] = (f * nh + r1) * nw + c1
+                    qf[tail], qr[tail], qc[tail] = f, r1, c1
                     tail += 1
             elif k1 == _FURN and not blocked[f, r1, c1]:
                 r2 = r1 + _DR[h]
@@ -62,7 +65,7 @@ def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.nd
                 if 0 <= r2 < nh and 0 <= c2 < nw and walk[kind[f, r2, c2]]:
                     if not blocked[f, r2, c2] and out[f, r2, c2] == UNREACHABLE:
                         out[f, r2, c2] = d
-                        queue[tail] = (f * nh + r2) * nw + c2
+                        qf[tail], qr[tail], qc[tail] = f, r2, c2
                         tail += 1
         k = kind[f, r, c]
         f2 = -1
@@ -72,7 +75,7 @@ def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.nd
             f2 = f - 1
         if f2 >= 0 and not blocked[f2, r, c] and out[f2, r, c] == UNREACHABLE:
             out[f2, r, c] = d
-            queue[tail] = (f2 * nh + r) * nw + c
+            qf[tail], qr[tail], qc[tail] = f2, r, c
             tail += 1
 
 
