@@ -194,13 +194,15 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     """
     amb, d_t, d_s, heat_loss, wall_w, flame_w, flame, leak_keep, exit_keep, soot, smax = consts
     zero = np.float32(0.0)
-    m = np.int32(m_f[i])
+    m = m_f[i]
+    one = np.float32(1.0)
+    # bit tests only (LLVM keeps them 16 bits wide; integer arithmetic on the mask is widened to 64)
     on = (m & 1) != 0
     oe = (m & 2) != 0
     os_ = (m & 4) != 0
     ow = (m & 8) != 0
-    n_open = np.float32((m & 1) + ((m >> 1) & 1) + ((m >> 2) & 1) + ((m >> 3) & 1))
-    nwin = np.float32((m >> 6) & 3)
+    n_open = (one if on else zero) + (one if oe else zero) + (one if os_ else zero) + (one if ow else zero)
+    nwin = (one if (m & 64) != 0 else zero) + (np.float32(2.0) if (m & 128) != 0 else zero)
     T = t_f[i]
     S = s_f[i]
     # loads are unconditional (every index is in bounds): selects of loaded values vectorise
@@ -238,14 +240,14 @@ def _packed_burn(i, iu, ie, isd, iw, m_f, b_f):
     the lower cell of a stairwell pair (bit 5); branch-free so the loop vectorises (same index rules as
     `_gas_cell`). Pass 0 then adds the candidate bit 7 in a loop of its own (floats in this loop stop it
     from vectorising well: measured 3x slower)."""
-    m = np.int32(m_f[i])
+    m = m_f[i]
     cnt = (
-        (np.uint8(m & 1) & np.uint8(b_f[iu] == BURNING))
-        + (np.uint8((m >> 1) & 1) & np.uint8(b_f[ie] == BURNING))
-        + (np.uint8((m >> 2) & 1) & np.uint8(b_f[isd] == BURNING))
-        + (np.uint8((m >> 3) & 1) & np.uint8(b_f[iw] == BURNING))
+        np.uint8(((m & 1) != 0) & (b_f[iu] == BURNING))
+        + np.uint8(((m & 2) != 0) & (b_f[ie] == BURNING))
+        + np.uint8(((m & 4) != 0) & (b_f[isd] == BURNING))
+        + np.uint8(((m & 8) != 0) & (b_f[iw] == BURNING))
     )
-    return np.uint8(b_f[i] | (cnt << np.uint8(2)) | (np.uint8((m >> 9) & 1) << np.uint8(5)))
+    return np.uint8(b_f[i] | (cnt << np.uint8(2)) | (np.uint8((m & M_STAIR_LOW) != 0) << np.uint8(5)))
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -309,6 +311,7 @@ def fire_step_one(
     if t_ign32 > t_ign:
         t_ign32 = np.nextafter(t_ign32, np.float32(-np.inf))
     gate = np.uint8(coverage_before < coverage_target)
+    spread = coverage_before < coverage_target
     # float32 constants keep pass 1 in float32 (twice the SIMD width)
     consts = (
         np.float32(amb),
@@ -354,11 +357,11 @@ def fire_step_one(
     # exactly the float64 test `T > ignition_c`
     for ii in range(size):
         i = np.uint64(ii)
-        m = np.int32(m_f[i])
-        o = np.int32(ob[i])
-        near = np.int32(o >= 4) | np.int32(ot[i] > t_ign32) | np.int32((m & M_STAIR_PAIR) != 0)
-        cand = np.int32(gate) & ((m >> 4) & 1) & np.int32((o & 3) == UNBURNT) & np.int32(fu_f[i] > np.float32(0.0)) & near
-        ob[i] = np.uint8(o | (cand << 7))
+        m = m_f[i]
+        o = ob[i]
+        near = (o >= 4) | (ot[i] > t_ign32) | ((m & M_STAIR_PAIR) != 0)
+        cand = spread & ((m & M_SELF_OPEN) != 0) & ((o & 3) == UNBURNT) & (fu_f[i] > np.float32(0.0)) & near
+        ob[i] = np.uint8(o | (np.uint8(cand) << np.uint8(7)))
     # pass 1: heat and smoke everywhere
     if n > 2 * unw:
         for ii in range(nw, size - nw):
@@ -379,15 +382,15 @@ def fire_step_one(
     # pass 2: burning cells consume fuel and burn out (float64, as before)
     for ii in range(size):
         i = np.uint64(ii)
-        m = np.int32(m_f[i])
-        b0 = np.int32(ob[i]) & 3
+        m = m_f[i]
+        b0 = np.uint8(ob[i] & 3)
         fu = fu_f[i]
         left = np.float64(fu) - burn_mj
-        burning = ((m >> 4) & 1) & np.int32(b0 == 1)  # BURNING and open
-        out = burning & np.int32(left <= 0.0)
-        still = burning & np.int32(left > 0.0)
+        burning = ((m & M_SELF_OPEN) != 0) & (b0 == BURNING)
+        out = burning & (left <= 0.0)
+        still = burning & (left > 0.0)
         fu_f[i] = np.float32(0.0) if out else (np.float32(left) if still else fu)
-        nb_f[i] = np.uint8(b0 + out)  # BURNING + 1 = BURNT_OUT
+        nb_f[i] = BURNT_OUT if out else b0
     # pass 3 (sparse): stairwells link (k, r, c) '^' with (k + 1, r, c) 'v', hot gas and smoke rise (float64);
     # candidates may ignite: 1 - prod(1 - lambda) over burning neighbours and stairwell partners, raised by
     # hot gas, scaled by the cell's ignitability
