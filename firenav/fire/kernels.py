@@ -229,9 +229,14 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
 #: bits of the packed old-burn scratch (see `_packed_burn`) above the burn state and neighbour count
 _OB_STAIR = np.uint8(0x20)  # the lower cell of a stairwell pair (its exchange runs in the sparse scan)
 _OB_CAND = np.uint8(0x80)  # an ignition candidate
-#: cells per block of the sparse scan: a block is skipped after one vectorised OR over its flags, so the
-#: scalar loop only visits the few blocks that hold a stairwell or an ignition candidate
+#: cells per block of the sparse scan (one 64-bit mask of flagged cells per block)
 _SCAN_BLOCK = 64
+#: count trailing zeros of a power of two x: _DEBRUIJN_CTZ[(x * _DEBRUIJN) >> 58] (de Bruijn sequence B(2, 6))
+_DEBRUIJN = np.uint64(0x03F79D71B4CB0A89)
+_DEBRUIJN_CTZ = np.zeros(64, dtype=np.int64)
+for _k in range(64):
+    _DEBRUIJN_CTZ[((1 << _k) * 0x03F79D71B4CB0A89 % (1 << 64)) >> 58] = _k
+del _k
 
 
 @nb.njit(cache=True, nogil=True)
@@ -405,14 +410,15 @@ def fire_step_one(
     flags = _OB_STAIR | _OB_CAND
     kt = step_key(key, t)
     for blk in range(0, size, _SCAN_BLOCK):
-        end = min(blk + _SCAN_BLOCK, size)
-        acc = np.uint8(0)
-        for jj in range(blk, end):
-            acc = np.uint8(acc | ob[np.uint64(jj)])
-        if not (acc & flags):
-            continue
-        for jj in range(blk, end):
-            i = np.uint64(jj)
+        # a 64-bit mask of the block's flagged cells (branch-free), then only its set bits are visited: a
+        # branch per cell mispredicted on every flagged one
+        bits = np.uint64(0)
+        for k in range(min(_SCAN_BLOCK, size - blk)):
+            bits |= np.uint64((ob[np.uint64(blk + k)] & flags) != 0) << np.uint64(k)
+        while bits:
+            lowest = bits & (~bits + np.uint64(1))
+            bits ^= lowest
+            i = np.uint64(blk) + np.uint64(_DEBRUIJN_CTZ[(lowest * _DEBRUIJN) >> np.uint64(58)])
             o = ob[i]
             if o & _OB_STAIR:
                 iu = i + floor_n
