@@ -80,8 +80,8 @@ def reference_step(kind, nbr, fuel, burn, temp, smoke, key, t, coverage_target, 
     new_b, new_fuel = burn.copy(), fuel.copy()
     opened = (m & K.M_SELF_OPEN) != 0
     on_fire = opened & (burn == K.BURNING)
-    left = fuel - np.float32(p[K.P_HRR_MW_PER_M2] * cell_area * dt)
-    out = on_fire & (left <= 0)
+    left = (fuel.astype(np.float64) - p[K.P_HRR_MW_PER_M2] * cell_area * dt).astype(np.float32)  # float64, stored float32
+    out = on_fire & ((fuel.astype(np.float64) - p[K.P_HRR_MW_PER_M2] * cell_area * dt) <= 0)
     new_fuel[on_fire] = np.where(out[on_fire], 0.0, left[on_fire])
     new_b[out] = K.BURNT_OUT
     n_fire = np.zeros(kind.shape, np.int64)
@@ -110,9 +110,13 @@ def _open_edges(building):
     return kind
 
 
-@pytest.mark.parametrize("case", ["paper", "tiny", "generated-1-floor", "paper-open-edges"])
+@pytest.mark.parametrize("case", ["paper", "tiny", "generated-1-floor", "paper-open-edges", "paper-1.3m-cells"])
 def test_fire_step_matches_numpy_reference(case):
-    if case == "paper":
+    cell_area = 1.0
+    if case in ("paper", "paper-1.3m-cells"):
+        # 1.3 m cells: the burn per step (0.25 MW/m^2 x 1.69 m^2 x 1 s) is not a float32 value, so the kernel
+        # takes its float64 fuel path rather than the float32 one
+        cell_area = 1.69 if case == "paper-1.3m-cells" else 1.0
         b = paper_building()
         kind = b.kind
     elif case == "tiny":
@@ -135,8 +139,8 @@ def test_fire_step_matches_numpy_reference(case):
     sb, st, ss = np.empty_like(burn), np.empty_like(temp), np.empty_like(smoke)
     cov = K.burning_fraction(kind, burn)
     for t in range(init.t0, init.t0 + 25):
-        ref = reference_step(kind, nbr, fuel, burn, temp, smoke, init.key, t, 0.6, b.cell_m**2, p, cov)
-        cov = K.fire_step_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, init.key, t, 0.6, b.cell_m**2, p, cov)
+        ref = reference_step(kind, nbr, fuel, burn, temp, smoke, init.key, t, 0.6, cell_area, p, cov)
+        cov = K.fire_step_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, init.key, t, 0.6, cell_area, p, cov)
         for name, a, r in zip(("fuel", "burn", "temp", "smoke"), (fuel, burn, temp, smoke), ref[:4]):
             np.testing.assert_array_equal(a, r, err_msg=f"{case}: {name} differs at fire step {t}")
         assert cov == pytest.approx(ref[4], abs=0)

@@ -384,18 +384,35 @@ def fire_step_one(
         ie = i + one_u if i < last else i
         iw = i - one_u if i >= one_u else i
         _gas_cell(i, iu, ie, i, iw, m_f, ob, ot, os_, t_o, s_o, consts)
-    # pass 2: burning cells consume fuel and burn out (float64, as before)
-    for ii in range(size):
-        i = np.uint64(ii)
-        m = m_f[i]
-        b0 = np.uint8(ob[i] & 3)
-        fu = fu_f[i]
-        left = np.float64(fu) - burn_mj
-        burning = ((m & M_SELF_OPEN) != 0) & (b0 == BURNING)
-        out = burning & (left <= 0.0)
-        still = burning & (left > 0.0)
-        fu_f[i] = np.float32(0.0) if out else (np.float32(left) if still else fu)
-        nb_f[i] = BURNT_OUT if out else b0
+    # pass 2: burning cells consume fuel and burn out. The model subtracts in float64 and stores float32;
+    # when the burn per step is itself a float32 value (1 m cells, 1 s steps: 0.25 MJ) a float32
+    # subtraction gives the same bits (the difference of two float32 values rounds to the same float32
+    # either way, and keeps its sign), at twice the SIMD width
+    bm32 = np.float32(burn_mj)
+    if np.float64(bm32) == burn_mj:
+        for ii in range(size):
+            i = np.uint64(ii)
+            m = m_f[i]
+            b0 = np.uint8(ob[i] & 3)
+            fu = fu_f[i]
+            left32 = fu - bm32
+            burning = ((m & M_SELF_OPEN) != 0) & (b0 == BURNING)
+            out = burning & (left32 <= np.float32(0.0))
+            still = burning & (left32 > np.float32(0.0))
+            fu_f[i] = np.float32(0.0) if out else (left32 if still else fu)
+            nb_f[i] = BURNT_OUT if out else b0
+    else:
+        for ii in range(size):
+            i = np.uint64(ii)
+            m = m_f[i]
+            b0 = np.uint8(ob[i] & 3)
+            fu = fu_f[i]
+            left = np.float64(fu) - burn_mj
+            burning = ((m & M_SELF_OPEN) != 0) & (b0 == BURNING)
+            out = burning & (left <= 0.0)
+            still = burning & (left > 0.0)
+            fu_f[i] = np.float32(0.0) if out else (np.float32(left) if still else fu)
+            nb_f[i] = BURNT_OUT if out else b0
     # pass 3 (sparse): stairwells link (k, r, c) '^' with (k + 1, r, c) 'v', hot gas and smoke rise (float64);
     # candidates may ignite: 1 - prod(1 - lambda) over burning neighbours and stairwell partners, raised by
     # hot gas, scaled by the cell's ignitability
