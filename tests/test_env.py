@@ -222,6 +222,33 @@ def test_vector_env_equals_single_envs_across_autoresets(n):
     assert vec.observation_space.contains(vobs)
 
 
+def test_vector_env_with_buildings_regenerated_per_episode_equals_single_envs():
+    """Prefetched episodes carry their own (regenerated) building: the vector env still matches single envs."""
+    n = 3
+    kw = dict(plan=None, regenerate_each_episode=True, generator={"seed": 0, "floors": 2, "height": 15, "width": 25},
+              fire_coverage=0.4, max_steps=15)
+    vec = make_vec("firenav/Building-v0", n, **kw)
+    singles = [FireEnv(**kw) for _ in range(n)]
+    vobs, _ = vec.reset(seed=11)
+    for i, e in enumerate(singles):
+        e.reset(seed=11 + i)
+    rng = np.random.default_rng(2)
+    need_reset = [False] * n
+    for step in range(50):  # three episodes or more per env
+        acts = rng.integers(0, 5, n)
+        vobs, vr, vterm, vtrunc, _ = vec.step(acts)
+        for i, e in enumerate(singles):
+            if need_reset[i]:
+                o, _ = e.reset()
+                term = trunc = False
+            else:
+                o, _, term, trunc, _ = e.step(int(acts[i]))
+            need_reset[i] = term or trunc
+            np.testing.assert_array_equal(vec.core.kind[i], e.core.kind[0], err_msg=f"step {step} env {i} building")
+            for k in o:
+                np.testing.assert_array_equal(vobs[k][i], o[k], err_msg=f"step {step} env {i} key {k}")
+
+
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
 def test_vector_prefetch_is_invisible_to_explicit_resets_and_checkpoints(mode):
     """Autoresets draw each env's next episode ahead of time (and develop its fire); the generator states a
