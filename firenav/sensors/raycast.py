@@ -40,6 +40,7 @@ import math
 import numba as nb
 import numpy as np
 
+from firenav._jit import batch_kernel
 from firenav.env.kernels import DC, DR
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
 from firenav.sensors.thermal import EXITANCE_TABLE, MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
@@ -694,8 +695,7 @@ def _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_fie
     map_frame(sig[b], out_u8[b], g, lut, last, p[P_INVSTEP], p[P_SIGMA], noise_field, keys[b], tick[b])
 
 
-@nb.njit(cache=True, nogil=True, parallel=True)
-def render_batch(
+def _render_batch_py(
     mode, active, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb,
     mat_emissive, smoke_rgb, glow_rgb, nblk, sig, out_u8, out_rgb, out_f32, gain, hot_frac, lut, last, noise_field,
     keys, tick,
@@ -738,6 +738,11 @@ def render_batch(
                 for blk in range(nblk):
                     cnt += counts[b * nblk + blk]
                 _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
+
+
+#: call as render_batch(tasks, *args), tasks = envs x column blocks: a frame is tens of microseconds or more,
+#: so two tasks can pay for threads; BatchKernel keeps whichever build runs faster on this machine's load
+render_batch = batch_kernel(_render_batch_py, min_batch=2)
 
 
 class Camera:
@@ -802,10 +807,12 @@ class Camera:
     def render(self, mode: int, kind, burn, temp, smoke, cam, heading, person, active, *, sig=None, out_u8=None,
                out_rgb=None, out_f32=None, gain=None, hot_frac=None, keys=None, tick=None) -> None:
         """Run `render_batch` over the given [B, F, H, W] state arrays (outputs written in place)."""
+        nblk = self.blocks(kind.shape[0])
         render_batch(
+            kind.shape[0] * nblk,
             mode, active, kind, burn, temp, smoke, cam, heading, person, self.u, self.v, self.inv_v, self.inv_v32, self.s3,
             self.params, EXITANCE_TABLE, MAT_EMISSIVITY, MAT_RGB, MAT_EMISSIVE, SMOKE_RGB, GLOW_RGB,
-            self.blocks(kind.shape[0]),
+            nblk,
             self._dummy_sig if sig is None else sig,
             self._dummy_u8 if out_u8 is None else out_u8,
             self._dummy_rgb if out_rgb is None else out_rgb,
