@@ -193,18 +193,22 @@ class BatchCore:
         """The `init_fire` arguments of an episode (for `fire.scenario.init_fires`)."""
         return bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage)
 
-    def reset_env(self, b: int, spec: EpisodeSpec, init: FireInit | None = None) -> None:
-        """Lay out env b for the episode `spec` (fire developed to its starting state; `init`, when given, is
-        that fire, made beforehand by `init_fire(*fire_job(spec, building))`)."""
+    def reset_env(self, b: int, spec: EpisodeSpec, *, building: Building | None = None, dist: np.ndarray | None = None,
+                  fire: FireInit | None = None) -> None:
+        """Lay out env b for the episode `spec` (fire developed to its starting state). A prefetched episode
+        brings its own `building`, target distance field `dist` and `fire` (made by
+        `init_fire(*fire_job(spec, building))`); otherwise they come from the last `draw_spec`."""
+        if building is not None:
+            self.buildings[b] = building
         bld = self.buildings[b]
         if not np.array_equal(self.kind[b], bld.kind):
             self.kind[b] = bld.kind
             self.nbr[b] = neighbour_masks(bld.kind)
-        dist = self._last_dist if getattr(self, "_last_dist", None) is not None else self.target_distance(bld, spec.target)
+        if dist is None:
+            dist = self._last_dist if getattr(self, "_last_dist", None) is not None else self.target_distance(bld, spec.target)
         self._last_dist = None
         self.dist[b] = dist
-        if init is None:
-            init = init_fire(*self.fire_job(spec, bld))
+        init = fire if fire is not None else init_fire(*self.fire_job(spec, bld))
         self.fuel[b], self.burn[b], self.temp[b], self.smoke[b] = init.fuel, init.burn, init.temp, init.smoke
         self.keys[b] = init.key
         self.fire_t[b] = init.t0

@@ -106,9 +106,7 @@ class FireVectorEnv(VectorEnv):
         for b in ids:
             nxt = self._next[int(b)]
             self._next[int(b)] = None
-            core.buildings[int(b)] = nxt.building
-            core._last_dist = nxt.dist
-            core.reset_env(int(b), nxt.spec, nxt.fire)
+            core.reset_env(int(b), nxt.spec, building=nxt.building, dist=nxt.dist, fire=nxt.fire)
 
     def _prefetch(self) -> None:
         from firenav.fire.scenario import init_fires
