@@ -1,4 +1,8 @@
-"""The `firenav` command line. Each subsystem owns its sub-commands; this file only wires them together."""
+"""The `firenav` command line. Each subsystem owns its sub-commands; this file only wires them together.
+
+Command-line modules sit on top of every other package (tests/test_import_stack.py checks it): the plan
+tools and the demo live in `firenav/commands/`; `bench/cli.py` and `agents/cli.py` register their own.
+"""
 
 from __future__ import annotations
 
@@ -8,15 +12,11 @@ app = typer.Typer(no_args_is_help=True, add_completion=False, help="firenav: DQN
 
 
 def _register() -> None:
-    from firenav.world.cli import plan_app
+    from firenav.commands.demo import register as register_demo
+    from firenav.commands.plan import plan_app
 
     app.add_typer(plan_app, name="plan", help="Check, generate and draw floor plans.")
-    try:  # sub-commands of later subsystems register themselves here once they exist
-        from firenav.env.cli import register as register_env
-    except ImportError:
-        register_env = None
-    if register_env is not None:
-        register_env(app)
+    register_demo(app)
     for module in ("firenav.bench.cli", "firenav.agents.cli"):
         try:
             mod = __import__(module, fromlist=["register"])

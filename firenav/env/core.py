@@ -13,7 +13,7 @@ import numpy as np
 from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.fire.kernels import neighbour_masks
-from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireInit, FireScenario, init_fire
+from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireInit, init_fire
 from firenav.world.building import Building
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
@@ -58,11 +58,10 @@ class BatchCore:
         F, H, W = self.building.shape
         self.shape = (F, H, W)
         self.cell_m = float(self.building.cell_m)
-        self.fire_params = config.fire_params
-        self._fire_p = config.fire_params.as_array()
-        self._rp = config.reward_array()
-        self.k_fire = int(config.fire_steps_per_agent_step)
-        self.step_seconds = self.k_fire * config.fire_params.dt_s
+        self.fire_params = config.fire.params
+        self._fire_p = self.fire_params.as_array()
+        self.k_fire = int(config.fire.fire_steps_per_agent_step)
+        self.step_seconds = self.k_fire * self.fire_params.dt_s
         shp = (B, F, H, W)
         self.kind = np.empty(shp, np.uint8)
         self.kind[:] = self.building.kind
@@ -71,7 +70,7 @@ class BatchCore:
         self.dist = np.zeros(shp, np.int32)
         self.fuel = np.zeros(shp, np.float32)
         self.burn = np.zeros(shp, np.uint8)
-        self.temp = np.full(shp, config.fire_params.ambient_c, np.float32)
+        self.temp = np.full(shp, self.fire_params.ambient_c, np.float32)
         self.smoke = np.zeros(shp, np.float32)
         # fire-step scratch, one per chunk of envs a kernel thread steps (not per env): it stays hot in cache
         import numba
@@ -98,19 +97,11 @@ class BatchCore:
         self.fire_dist = np.zeros(B, np.float64)
         self.coverage_now = np.zeros(B, np.float64)
         self.episode_seed = np.zeros(B, np.int64)
-        self.scenario = FireScenario(
-            coverage=config.coverage_range[0],
-            initial_fraction=config.initial_fire_fraction,
-            ignitions=config.ignitions,
-            flareups=config.flareups,
-            flareup_on_route=config.flareup_on_route,
-            flareup_window=tuple(config.flareup_window),
-            fire_steps_per_agent_step=self.k_fire,
-            params=config.fire_params,
-        )
+        self.scenario = config.fire.scenario()
         self._dose_min_per_step = self.step_seconds / 60.0
         self._all = np.ones(B, np.bool_)
         self._dist_memo: dict = {}
+        self._records()
 
     # --- reset ---------------------------------------------------------------------------------------
     def draw_spec(self, b: int, rng: np.random.Generator, options: dict | None = None) -> EpisodeSpec:
@@ -234,16 +225,25 @@ class BatchCore:
         if self.burn[b, spec.start[0], spec.start[1], spec.start[2]] == 1:
             self.outcome[b] = AK.BURNT  # cannot happen with the ignition margin, kept as a guard
 
-    # --- step ----------------------------------------------------------------------------------------
+    # --- step ---------------------------------------------------------------------------------------
+    def _records(self) -> None:
+        """The kernel's named records over this core's arrays. They hold the arrays themselves, so every state
+        change goes in place (`arr[...] = ...`, as `reset_env` and `load_state_dict` do), never by rebinding."""
+        self._layout = AK.Layout(self.kind, self.nbr, self.dist)
+        self._fire = AK.FireArrays(self.fuel, self.burn, self.temp, self.smoke, self.keys, self.fire_t, self.coverage,
+                                   self.flareups, self.n_flareups, self.coverage_now)
+        self._scratch = AK.FireScratch(self._sb, self._st, self._ss)
+        self._agent = AK.AgentArrays(self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome,
+                                     self.reward, self.stats, self.fire_dist, self.trail)
+        self._params = AK.StepParams(self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step,
+                                     self._fire_p)
+        self._reward_params = self.config.reward.params()
+
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         """One agent step for every env with active[b] (all by default); results land in the state arrays."""
         AK.step_batch(
-            self.num_envs,
-            actions, self._all if active is None else active, self.kind, self.nbr, self.dist, self.fuel, self.burn, self.temp,
-            self.smoke, self._sb, self._st, self._ss, self.keys, self.fire_t, self.coverage, self.flareups,
-            self.n_flareups, self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome, self.reward,
-            self.stats, self.fire_dist, self.coverage_now, self.trail, self.k_fire, int(self.config.max_steps),
-            self.cell_m**2, self._fire_p, self._rp, self._dose_min_per_step,
+            self.num_envs, actions, self._all if active is None else active, self._layout, self._fire, self._scratch,
+            self._agent, self._params, self._reward_params,
         )
 
     # --- views ----------------------------------------------------------------------------------------

@@ -1,60 +1,142 @@
 """The agent's step kernel: move, check fire contact, advance the fire, check again, dose, reward.
 
 Update order inside one agent step (every env of the batch at once, `prange` over envs):
-  1. the agent acts (move / turn / jump; a blocked move is a bump and the agent stays);
+  1. the agent acts (`firenav.world.motion.transition`; a blocked move is a bump and the agent stays);
   2. contact check: standing on, or jumping over, a burning cell ends the episode as "burnt";
      otherwise reaching the target ends it as "success" (the fire does not advance on that step);
   3. the fire advances `fire_steps_per_agent_step` fire steps (flare-ups included);
   4. contact check again (fire spreading onto the agent is "burnt");
   5. the heat dose (ISO 13571 convective FED) grows by the step's exposure at the agent's cell;
      FED >= 1 ends the episode as "incapacitated";
-  6. the step counter grows; reaching max_steps truncates the episode as "timeout".
+  6. the reward (`firenav.env.reward.step_reward`), then the step counter grows; reaching max_steps truncates
+     the episode as "timeout".
+
+The kernel reads and writes `BatchCore`'s arrays through a few named records (`Layout`, `FireArrays`,
+`FireScratch`, `AgentArrays`, `StepParams`, `RewardParams`): typed tuples of arrays and scalars numba
+passes by field name, built once per core over the same arrays.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel
+from firenav.env.outcomes import BURNT, INCAPACITATED, OUTCOME_NAMES, RUNNING, SUCCESS, TIMEOUT
+from firenav.env.reward import RewardParams, step_reward
 from firenav.fire import kernels as FK
-from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.motion import (
+    ACTION_NAMES,
+    BACK,
+    DC,
+    DR,
+    FORWARD,
+    HEADING_NAMES,
+    JUMP,
+    TURN_LEFT,
+    TURN_RIGHT,
+    transition,
+)
 
-RUNNING = np.int8(0)
-SUCCESS = np.int8(1)
-BURNT = np.int8(2)
-INCAPACITATED = np.int8(3)
-TIMEOUT = np.int8(4)
-OUTCOME_NAMES = (None, "success", "burnt", "incapacitated", "timeout")
+__all__ = [
+    "ACTION_NAMES", "BACK", "BURNT", "DC", "DR", "FIRE_DISTANCE_CAP_CELLS", "FORWARD", "HEADING_NAMES",
+    "INCAPACITATED", "JUMP", "OUTCOME_NAMES", "RUNNING", "SUCCESS", "S_BUMPS", "S_CONTACTS", "S_MOVES", "TIMEOUT",
+    "TURN_LEFT", "TURN_RIGHT", "AgentArrays", "FireArrays", "FireScratch", "Layout", "RewardParams", "StepParams",
+    "convective_fed_per_min", "nearest_fire_cells", "step_batch",
+]
 
-FORWARD, BACK, TURN_LEFT, TURN_RIGHT, JUMP = 0, 1, 2, 3, 4
-ACTION_NAMES = ("forward", "back", "turn_left", "turn_right", "jump")
-HEADING_NAMES = ("N", "E", "S", "W")
-
-# reward parameter indices (EnvConfig.reward_array)
-R_TARGET = 0
-R_FIRE = 1
-R_INCAP = 2
-R_STEP = 3
-R_BUMP = 4
-R_PROGRESS = 5
-R_NEAR_FIRE = 6
-R_NEAR_RADIUS = 7
-R_DOSE = 8
-
-# stats columns
+# stats columns (AgentArrays.stats)
 S_MOVES = 0
 S_BUMPS = 1
 S_CONTACTS = 2
 
 FIRE_DISTANCE_CAP_CELLS = 10
 
-_WALK = WALKABLE.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
-_FURN = np.uint8(CellKind.FURNITURE)
-DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-DC = np.array([0, 1, 0, -1], dtype=np.int64)
+
+class Layout(NamedTuple):
+    """Static per episode, [B, F, H, W] each."""
+
+    kind: np.ndarray
+    """uint8 cell kinds."""
+    nbr: np.ndarray
+    """uint16 neighbour masks (`fire.kernels.neighbour_masks`)."""
+    dist: np.ndarray
+    """int32 geodesic moves to the target, ignoring fire (`UNREACHABLE` where unreachable)."""
+
+
+class FireArrays(NamedTuple):
+    """The fire of every env (what `fire.kernels.advance_one` steps)."""
+
+    fuel: np.ndarray
+    """float32 [B, F, H, W] MJ left."""
+    burn: np.ndarray
+    """uint8 [B, F, H, W] UNBURNT / BURNING / BURNT_OUT."""
+    temp: np.ndarray
+    """float32 [B, F, H, W] gas temperature, deg C."""
+    smoke: np.ndarray
+    """float32 [B, F, H, W] extinction coefficient, 1/m."""
+    keys: np.ndarray
+    """uint64 [B] episode keys of the counter-based draws."""
+    fire_t: np.ndarray
+    """int64 [B] fire steps run so far (warm-up included)."""
+    coverage: np.ndarray
+    """float64 [B] requested coverage (spread stops at it)."""
+    flareups: np.ndarray
+    """int64 [B, K, 5] flare-up rows (fire step, floor, row, col, radius)."""
+    n_flareups: np.ndarray
+    """int64 [B] rows of `flareups` in use."""
+    coverage_now: np.ndarray
+    """float64 [B] burning fraction of floor area now."""
+
+
+class FireScratch(NamedTuple):
+    """Old-state copies of one fire step, one [F, H, W] slice per thread chunk (not per env)."""
+
+    burn: np.ndarray
+    temp: np.ndarray
+    smoke: np.ndarray
+
+
+class AgentArrays(NamedTuple):
+    """The agent of every env and what its last step produced."""
+
+    pos: np.ndarray
+    """int64 [B, 3] floor, row, col."""
+    heading: np.ndarray
+    """int64 [B] 0 N, 1 E, 2 S, 3 W."""
+    target: np.ndarray
+    """int64 [B, 3] the target cell."""
+    t: np.ndarray
+    """int64 [B] agent steps taken."""
+    heat_dose: np.ndarray
+    """float64 [B] accumulated convective FED."""
+    outcome: np.ndarray
+    """int8 [B] outcome code (`env.outcomes`)."""
+    reward: np.ndarray
+    """float64 [B] reward of the last step."""
+    stats: np.ndarray
+    """int64 [B, 3] moves, bumps, fire contacts (S_* columns)."""
+    fire_dist: np.ndarray
+    """float64 [B] cells to the nearest burning cell (capped at FIRE_DISTANCE_CAP_CELLS)."""
+    trail: np.ndarray
+    """bool [B, F, H, W] cells visited this episode."""
+
+
+class StepParams(NamedTuple):
+    """Constants of the step, the same for every env of a core."""
+
+    fire_steps: int
+    """Fire steps per agent step."""
+    max_steps: int
+    """Agent steps before truncation."""
+    cell_area_m2: float
+    """Floor area of one cell."""
+    dose_min_per_step: float
+    """Minutes of exposure per agent step (the FED rate is per minute)."""
+    fire: np.ndarray
+    """float64 `FireParams.as_array()` (read through `fire.kernels.P_*`)."""
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -86,124 +168,77 @@ def _geo(dist: np.ndarray, f: int, r: int, c: int) -> float:
 
 
 def _step_batch_py(
-    actions, active, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
-    pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
-    k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
-):
-    """Advance every active env by one agent step (see module docstring for the order).
+    actions: np.ndarray, active: np.ndarray, layout: Layout, fire: FireArrays, scratch: FireScratch,
+    agent: AgentArrays, params: StepParams, rp: RewardParams,
+) -> None:
+    """Advance every env with active[b] by one agent step (see the module docstring for the order).
 
-    sb / st / ss hold one fire scratch per chunk (`sb.shape[0]` chunks, as many as numba threads): chunk w
-    steps the contiguous block of envs [w B / chunks, (w + 1) B / chunks) with scratch w, so no two threads
+    scratch holds one fire scratch per chunk (`scratch.burn.shape[0]` chunks, as many as numba threads): chunk
+    w steps the contiguous block of envs [w B / chunks, (w + 1) B / chunks) with scratch w, so no two threads
     ever share one. Contiguous, not interleaved: with envs w, w + chunks, ... neighbouring envs' per-env
     fields (pos, reward, t, ...) share cache lines across threads, and that false sharing made the threaded
     kernel only 1.3x faster than the serial one on 2 cores (2.1x with blocks).
     """
-    nchunk = sb.shape[0]
+    nchunk = scratch.burn.shape[0]
     for w in nb.prange(nchunk):
         for b in range(w * actions.shape[0] // nchunk, (w + 1) * actions.shape[0] // nchunk):
-            if not active[b]:
-                continue
-            _step_one(
-                b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups,
-                n_flareups, pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
-                k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
-            )
+            if active[b]:
+                _step_one(b, w, actions[b], layout, fire, scratch, agent, params, rp)
 
 
 @nb.njit(cache=True, nogil=True)
 def _step_one(
-    b, w, actions, kind, nbr, dist, fuel, burn, temp, smoke, sb, st, ss, keys, fire_t, coverage, flareups, n_flareups,
-    pos, heading, target, t, heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail,
-    k_fire, max_steps, cell_area_m2, fire_p, rp, dose_min_per_step,
-):
-    if True:
-        kb = kind[b]
-        a = actions[b]
-        f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
-        h = heading[b]
-        d_prev = _geo(dist[b], f, r, c)
-        rew = 0.0
-        bumped = False
-        jr, jc = -1, -1
-        nh, nw = kb.shape[1], kb.shape[2]
-        if a == FORWARD or a == BACK:
-            s = 1 if a == FORWARD else -1
-            r1 = r + s * DR[h]
-            c1 = c + s * DC[h]
-            if 0 <= r1 < nh and 0 <= c1 < nw and _WALK[kb[f, r1, c1]]:
-                r, c = r1, c1
-                stats[b, S_MOVES] += 1
-            else:
-                bumped = True
-        elif a == TURN_LEFT:
-            h = (h + 3) % 4
-        elif a == TURN_RIGHT:
-            h = (h + 1) % 4
-        else:  # JUMP
-            k = kb[f, r, c]
-            r1 = r + DR[h]
-            c1 = c + DC[h]
-            r2 = r1 + DR[h]
-            c2 = c1 + DC[h]
-            if k == _UP and f + 1 < kb.shape[0] and kb[f + 1, r, c] == _DOWN:
-                f += 1
-                stats[b, S_MOVES] += 1
-            elif k == _DOWN and f >= 1 and kb[f - 1, r, c] == _UP:
-                f -= 1
-                stats[b, S_MOVES] += 1
-            elif (
-                0 <= r2 < nh and 0 <= c2 < nw and kb[f, r1, c1] == _FURN and _WALK[kb[f, r2, c2]]
-            ):
-                jr, jc = r1, c1
-                r, c = r2, c2
-                stats[b, S_MOVES] += 1
-            else:
-                bumped = True
-        pos[b, 0], pos[b, 1], pos[b, 2] = f, r, c
-        heading[b] = h
-        trail[b, f, r, c] = True
-        if bumped:
-            stats[b, S_BUMPS] += 1
-            rew -= rp[R_BUMP]
-        rew -= rp[R_STEP]
-        res = RUNNING
-        if burn[b, f, r, c] == FK.BURNING or (jr >= 0 and burn[b, f, jr, jc] == FK.BURNING):
+    b: int, w: int, a: int, layout: Layout, fire: FireArrays, scratch: FireScratch, agent: AgentArrays,
+    params: StepParams, rp: RewardParams,
+) -> None:
+    """One agent step of env b (with thread chunk w's scratch)."""
+    kb = layout.kind[b]
+    pos = agent.pos
+    f0, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
+    d_prev = _geo(layout.dist[b], f0, r0, c0)
+    # 1. act
+    f, r, c, h, jr, jc, ok = transition(kb, f0, r0, c0, agent.heading[b], a)
+    bumped = not ok
+    if ok and a != TURN_LEFT and a != TURN_RIGHT:
+        agent.stats[b, S_MOVES] += 1
+    pos[b, 0], pos[b, 1], pos[b, 2] = f, r, c
+    agent.heading[b] = h
+    agent.trail[b, f, r, c] = True
+    if bumped:
+        agent.stats[b, S_BUMPS] += 1
+    # 2. contact / target; 3. the fire advances; 4. contact; 5. dose
+    burn = fire.burn
+    res = RUNNING
+    dose_gain = 0.0
+    if burn[b, f, r, c] == FK.BURNING or (jr >= 0 and burn[b, f, jr, jc] == FK.BURNING):
+        res = BURNT
+    elif f == agent.target[b, 0] and r == agent.target[b, 1] and c == agent.target[b, 2]:
+        res = SUCCESS
+    else:
+        fire.fire_t[b], fire.coverage_now[b] = FK.advance_one(
+            kb, layout.nbr[b], fire.fuel[b], burn[b], fire.temp[b], fire.smoke[b], scratch.burn[w], scratch.temp[w],
+            scratch.smoke[w], fire.keys[b], fire.fire_t[b], params.fire_steps, fire.coverage[b], params.cell_area_m2,
+            params.fire, fire.flareups[b], fire.n_flareups[b], fire.coverage_now[b],
+        )
+        if burn[b, f, r, c] == FK.BURNING:
             res = BURNT
-        elif f == target[b, 0] and r == target[b, 1] and c == target[b, 2]:
-            res = SUCCESS
         else:
-            fire_t[b], coverage_now[b] = FK.advance_one(
-                kb, nbr[b], fuel[b], burn[b], temp[b], smoke[b], sb[w], st[w], ss[w], keys[b], fire_t[b], k_fire,
-                coverage[b], cell_area_m2, fire_p, flareups[b], n_flareups[b], coverage_now[b],
-            )
-            if burn[b, f, r, c] == FK.BURNING:
-                res = BURNT
-            else:
-                inc = convective_fed_per_min(temp[b, f, r, c]) * dose_min_per_step
-                heat_dose[b] += inc
-                rew -= rp[R_DOSE] * inc
-                if heat_dose[b] >= 1.0:
-                    res = INCAPACITATED
-        if res == BURNT:
-            stats[b, S_CONTACTS] += 1
-            rew += rp[R_FIRE]
-        elif res == SUCCESS:
-            rew += rp[R_TARGET]
-        elif res == INCAPACITATED:
-            rew += rp[R_INCAP]
-        d_new = _geo(dist[b], f, r, c)
-        if rp[R_PROGRESS] != 0.0 and d_prev >= 0.0 and d_new >= 0.0:
-            rew += rp[R_PROGRESS] * (d_prev - d_new)  # potential-based (Ng et al. 1999) with gamma = 1
-        fd = nearest_fire_cells(burn[b], f, r, c, FIRE_DISTANCE_CAP_CELLS)
-        fire_dist[b] = fd
-        if rp[R_NEAR_FIRE] != 0.0 and fd < rp[R_NEAR_RADIUS]:
-            rew -= rp[R_NEAR_FIRE] * (rp[R_NEAR_RADIUS] - fd) / rp[R_NEAR_RADIUS]
-        t[b] += 1
-        if res == RUNNING and t[b] >= max_steps:
-            res = TIMEOUT
-        outcome[b] = res
-        reward[b] = rew
+            dose_gain = convective_fed_per_min(fire.temp[b, f, r, c]) * params.dose_min_per_step
+            agent.heat_dose[b] += dose_gain
+            if agent.heat_dose[b] >= 1.0:
+                res = INCAPACITATED
+    if res == BURNT:
+        agent.stats[b, S_CONTACTS] += 1
+    # 6. reward, step counter, truncation
+    fd = nearest_fire_cells(burn[b], f, r, c, FIRE_DISTANCE_CAP_CELLS)
+    agent.fire_dist[b] = fd
+    agent.reward[b] = step_reward(rp, res, bumped, dose_gain, d_prev, _geo(layout.dist[b], f, r, c), fd)
+    agent.t[b] += 1
+    if res == RUNNING and agent.t[b] >= params.max_steps:
+        res = TIMEOUT
+    agent.outcome[b] = res
 
 
-#: call as step_batch(B, *args): threads for large batches, the calling thread for small ones
+#: call as step_batch(B, actions, active, layout, fire, scratch, agent, params, reward_params): threads for
+#: large batches, the calling thread for small ones
 step_batch = batch_kernel(_step_batch_py)

@@ -13,6 +13,8 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from firenav.io import atomic_path
+
 VIDEO_SUFFIXES = (".gif", ".mp4")
 
 
@@ -58,18 +60,12 @@ def save_video(frames: Iterable[np.ndarray], path: str | os.PathLike[str], fps: 
     if not fps > 0:
         raise ValueError(f"save_video: fps must be > 0, got {fps!r}")
     arr = _pad_to(_as_frames(frames), 2 if suffix == ".mp4" else 1)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(f".{p.stem}.tmp{os.getpid()}{suffix}")
-    try:
+    with atomic_path(p) as tmp:  # the encoders write by file name; the suffix is kept
         if suffix == ".gif":
             iio.imwrite(tmp, arr, extension=".gif", duration=1000.0 / fps, loop=0)
         else:
             iio.imwrite(tmp, arr, extension=".mp4", plugin="FFMPEG", fps=fps, codec="libx264", macro_block_size=2,
                         pixelformat="yuv420p")
-        os.replace(tmp, p)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return p
 
 

@@ -12,8 +12,9 @@ import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel as _batch_kernel
-
 from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 
 UNBURNT = np.uint8(0)
 BURNING = np.uint8(1)
@@ -62,8 +63,6 @@ IGNITABILITY[CellKind.EXIT] = 0.3
 #: fire-and-safety.md) is then 3,000 km, so nothing that reads smoke can tell; the fire and heat never read it.
 SMOKE_FLOOR_PER_M = 1e-6
 
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(inline="always")

@@ -2,14 +2,9 @@
 
 A state s = ((f * H + r) * W + c) * 4 + h covers every cell of the grid (non-walkable cells simply have no
 edges), so `s >> 2` is the flat cell index and `s & 3` the heading (0 N, 1 E, 2 S, 3 W). The edges are the
-env's actions exactly as `firenav.env.kernels._step_one` applies them:
-
-- forward / back: the 4-neighbour cell ahead / behind (heading kept), if it is walkable;
-- turn left / right: same cell, heading -1 / +1 (mod 4);
-- jump: on linked stairs (STAIRS_UP at (k, r, c) with STAIRS_DOWN at (k + 1, r, c), or the reverse), move
-  to the other floor (heading kept) - stairs take precedence over furniture; otherwise, facing a furniture
-  cell with a walkable cell behind it, land there (the furniture cell is the edge's `via`, which must not
-  be burning either).
+env's actions: each comes from `firenav.world.motion.transition`, the function the env's step kernel moves
+the agent with (a furniture jump's edge records the furniture cell as its `via`, which must not be burning
+either).
 
 An action that would bump (blocked move or jump) is no edge; `bump_action[s]` names one such action per
 state (or -1) for planners that want to stand still (the space-time oracle). Every path length over this
@@ -25,52 +20,12 @@ import numba as nb
 import numpy as np
 
 from firenav.world.building import Building
-from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.cells import WALKABLE
+from firenav.world.motion import BACK, FORWARD, JUMP, NUM_ACTIONS, TURN_LEFT, TURN_RIGHT, transition
 
-# the env's own action codes and heading vectors: one definition of the action semantics
-from firenav.env.kernels import BACK, FORWARD, JUMP, TURN_LEFT, TURN_RIGHT  # noqa: E402,F401
-from firenav.env.kernels import DC as _DC  # noqa: E402
-from firenav.env.kernels import DR as _DR  # noqa: E402
-
-NUM_ACTIONS = 5
+__all__ = ["BACK", "FORWARD", "JUMP", "NUM_ACTIONS", "TURN_LEFT", "TURN_RIGHT", "StateGraph", "state_graph"]
 
 _WALK = WALKABLE.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
-_FURN = np.uint8(CellKind.FURNITURE)
-
-
-@nb.njit(cache=True, nogil=True)
-def transition(kind: np.ndarray, f: int, r: int, c: int, h: int, a: int) -> tuple[int, int, int, int, int, bool]:
-    """(f2, r2, c2, h2, via_cell, moved_or_turned) after action a, mirroring the env's step kernel.
-
-    via_cell is the flat index of the furniture cell jumped over (else -1). A bump returns the same pose and
-    False.
-    """
-    nf, nh, nw = kind.shape
-    if a == 0 or a == 1:
-        s = 1 if a == 0 else -1
-        r1 = r + s * _DR[h]
-        c1 = c + s * _DC[h]
-        if 0 <= r1 < nh and 0 <= c1 < nw and _WALK[kind[f, r1, c1]]:
-            return f, r1, c1, h, -1, True
-        return f, r, c, h, -1, False
-    if a == 2:
-        return f, r, c, (h + 3) % 4, -1, True
-    if a == 3:
-        return f, r, c, (h + 1) % 4, -1, True
-    k = kind[f, r, c]
-    if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-        return f + 1, r, c, h, -1, True
-    if k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-        return f - 1, r, c, h, -1, True
-    r1 = r + _DR[h]
-    c1 = c + _DC[h]
-    r2 = r1 + _DR[h]
-    c2 = c1 + _DC[h]
-    if 0 <= r2 < nh and 0 <= c2 < nw and kind[f, r1, c1] == _FURN and _WALK[kind[f, r2, c2]]:
-        return f, r2, c2, h, (f * nh + r1) * nw + c1, True
-    return f, r, c, h, -1, False
 
 
 @nb.njit(cache=True, nogil=True)
@@ -92,10 +47,10 @@ def _build(kind: np.ndarray):
                     s = ((f * nh + r) * nw + c) * 4 + h
                     if walk:
                         for a in range(NUM_ACTIONS):
-                            f2, r2, c2, h2, v, ok = transition(kind, f, r, c, h, a)
+                            f2, r2, c2, h2, jr, jc, ok = transition(kind, f, r, c, h, a)
                             if ok:
                                 dst[e] = ((f2 * nh + r2) * nw + c2) * 4 + h2
-                                via[e] = v
+                                via[e] = (f * nh + jr) * nw + jc if jr >= 0 else -1
                                 act[e] = a
                                 src[e] = s
                                 e += 1
@@ -180,7 +135,7 @@ class StateGraph:
     def step(self, s: int, a: int) -> int:
         """The state after action a in state s (the same state for a bump)."""
         f, r, c, h = self.pose(s)
-        f2, r2, c2, h2, _, _ = transition(self.building.kind, f, r, c, h, int(a))
+        f2, r2, c2, h2, _, _, _ = transition(self.building.kind, f, r, c, h, int(a))
         return self.state(f2, r2, c2, h2)
 
     def edge_action(self, s: int, s2: int) -> int:

@@ -18,12 +18,12 @@ import numpy as np
 
 from firenav.env.kernels import convective_fed_per_min
 from firenav.world.cells import OPEN_TO_GAS, CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 
 _OPEN = OPEN_TO_GAS.copy()
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)

@@ -19,9 +19,9 @@ import numba as nb
 import numpy as np
 
 from firenav.planners.graph import StateGraph
-from firenav.env.kernels import DC as _DC
-from firenav.env.kernels import DR as _DR
 from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
 _WALK = WALKABLE.copy()

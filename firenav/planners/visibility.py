@@ -20,11 +20,11 @@ import numba as nb
 import numpy as np
 
 from firenav.world.cells import CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 
 _OPAQUE = np.zeros(len(CellKind), np.bool_)
 _OPAQUE[[CellKind.WALL, CellKind.WINDOW]] = True
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)

@@ -6,7 +6,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from firenav.env.kernels import DC, DR
+from firenav.world.motion import DC, DR
 from firenav.sensors.base import Sensor, register_sensor
 
 

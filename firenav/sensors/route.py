@@ -10,7 +10,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from firenav.env.kernels import DC, DR
+from firenav.world.motion import DC, DR
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import _bfs

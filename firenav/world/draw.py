@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from firenav.io import atomic_open
 from firenav.world.building import Building
 from firenav.world.cells import NUM_KINDS, CellKind
 
@@ -100,14 +101,8 @@ def save_plan_png(
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
     fig.suptitle(title if title is not None else f"{b.name}: {nf} x {nh} x {nw} cells", fontsize=11)
     fig.subplots_adjust(left=0.02, right=0.98, top=1 - 0.5 / fig_h, bottom=1.0 / fig_h, wspace=0.05)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    try:
-        fig.savefig(tmp, format="png", dpi=dpi)
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
     return out
 
 

@@ -12,11 +12,11 @@ import numba as nb
 import numpy as np
 
 from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 
 UNREACHABLE = np.int32(2**30)
 
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)  # headings N, E, S, W
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 _WALK = WALKABLE.astype(np.bool_)
 _UP = np.uint8(CellKind.STAIRS_UP)

@@ -12,12 +12,12 @@ import numba as nb
 import numpy as np
 
 from firenav.world.cells import CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
 
 _FLOORLIKE = np.zeros(len(CellKind), np.bool_)
 _FLOORLIKE[[CellKind.FLOOR, CellKind.STAIRS_UP, CellKind.STAIRS_DOWN, CellKind.EXIT]] = True
 _FURN = np.uint8(CellKind.FURNITURE)
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+
+from firenav.io import atomic_write_bytes, atomic_write_text
 
 plan_app = typer.Typer(no_args_is_help=True, add_completion=False, help="Check, generate and draw floor plans.")
 
@@ -14,18 +15,6 @@ plan_app = typer.Typer(no_args_is_help=True, add_completion=False, help="Check, 
 def _print_summary(summary: dict[str, object]) -> None:
     for key, value in summary.items():
         typer.echo(f"{key}: {value}")
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 @plan_app.command()
@@ -63,7 +52,7 @@ def generate(
     except ValueError as exc:  # bad arguments (PlanError would be a generator bug and is a ValueError too)
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
-    _write_atomic(out, b.to_text())
+    atomic_write_text(out, b.to_text())
     typer.echo(f"wrote {out}")
     _print_summary(b.summary())
 
@@ -123,11 +112,4 @@ def _save_first_person(building, path: Path, side: int = 192, coverage: float = 
     views = render_views(env.core, 0, env.config, side)
     gap = np.full((side, 4, 3), 255, np.uint8)
     row = np.concatenate([views["rgb"], gap, views["thermal"], gap, views["depth"], gap, views["semantic"]], axis=1)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    try:
-        iio.imwrite(tmp, row)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    atomic_write_bytes(path, iio.imwrite("<bytes>", row, extension=".png"))
