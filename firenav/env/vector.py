@@ -22,6 +22,13 @@ from firenav.world.building import Building
 
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
 
+#: the `BatchCore` arrays that make up an env's state between steps (static per building ones excluded)
+CORE_STATE_ARRAYS = (
+    "dist", "fuel", "burn", "temp", "smoke", "trail", "keys", "fire_t", "coverage", "flareups", "n_flareups", "pos",
+    "start", "heading", "target", "t", "heat_dose", "outcome", "reward", "stats", "fire_dist", "coverage_now",
+    "episode_seed",
+)
+
 
 @dataclass
 class _NextEpisode:
@@ -142,6 +149,46 @@ class FireVectorEnv(VectorEnv):
         self._next = [None] * self.num_envs
         for r, st in zip(self._rngs, states):
             r.bit_generator.state = st
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly from here: the core's per-env arrays, each env's generator state
+        (as if nothing had been prefetched, see `rng_states`) and which envs reset on their next step. Not
+        included: the thermal camera's gain state, which `load_state_dict` restarts.
+
+        Arrays are copies; the dict holds only arrays, lists, dicts and bools (JSON for the generator states,
+        `np.savez` for the arrays), so a checkpoint never needs pickle."""
+        core = self.core
+        return {
+            "kind": core.kind.copy(),
+            "core": {name: getattr(core, name).copy() for name in CORE_STATE_ARRAYS},
+            "rng_states": self.rng_states(),
+            "needs_reset": self._needs_reset.copy(),
+            "was_reset": bool(self._was_reset),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a `state_dict()` of a vector env with the same settings (arrays are copied in place, so the
+        step kernel's records keep pointing at them). Prefetched episodes are dropped."""
+        core = self.core
+        arrays = state["core"]
+        kind = np.asarray(state.get("kind", core.kind))
+        if kind.shape != core.kind.shape or not np.array_equal(kind, core.kind):
+            raise ValueError("load_state_dict: the saved envs stand in other buildings than this env's (a state of "
+                             "buildings regenerated per episode cannot be restored from arrays alone)")
+        missing = [n for n in CORE_STATE_ARRAYS if n not in arrays]
+        if missing:
+            raise ValueError(f"load_state_dict: the state has no core array(s) {', '.join(missing)}")
+        for name in CORE_STATE_ARRAYS:
+            dst = getattr(core, name)
+            src = np.asarray(arrays[name])
+            if src.shape != dst.shape:
+                raise ValueError(f"load_state_dict: core array {name!r} has shape {src.shape}, this env's is {dst.shape}")
+            dst[...] = src
+        self.set_rng_states(state["rng_states"])
+        self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)
+        self._was_reset = bool(state["was_reset"])
+        for s in self.sensors:  # stateful sensors restart (the thermal camera's gain control and noise tick)
+            s.on_reset(core, np.arange(self.num_envs))
 
     def step(self, actions):
         if not self._was_reset:

@@ -1,0 +1,151 @@
+"""The sub-packages form a one-way stack: no module imports a package above its own.
+
+Every `import` / `from ... import` of every module under firenav/ counts, those inside functions too (lazy
+imports are still dependencies); only imports under `if TYPE_CHECKING:` are left out (they never run).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1] / "firenav"
+
+#: bottom to top; a module may import its own layer and the layers below it
+LAYERS: list[tuple[str, ...]] = [
+    ("_cache", "_jit", "io"),  # helpers with no firenav imports
+    ("world",),
+    ("fire",),
+    ("sensors",),
+    ("env",),
+    ("planners",),
+    ("agents",),
+    ("bench",),
+    ("commands", "cli", "__init__"),  # command-line code and the package's public front door sit on top
+]
+#: modules that are command-line code wherever they live (they sit on top of everything)
+COMMAND_MODULES = {"firenav.bench.cli", "firenav.agents.cli"}
+
+#: Edges that still point upwards, owned by other work (each pair is importer module -> imported package).
+#: Shrink this list; the test fails on any edge not in it, and on an entry that no longer occurs.
+ALLOWED_UPWARD: set[tuple[str, str]] = {
+    # planners/agents.py registers the planners as agents: it belongs to the agents layer (a later move)
+    ("firenav.planners.agents", "agents"),
+}
+
+
+def _layer_of_name(name: str) -> int:
+    for i, names in enumerate(LAYERS):
+        if name in names:
+            return i
+    raise AssertionError(f"firenav.{name} is in no layer of tests/test_import_stack.py: add it to LAYERS")
+
+
+def _module_layer(module: str) -> int:
+    if module in COMMAND_MODULES:
+        return len(LAYERS) - 1
+    parts = module.split(".")
+    return _layer_of_name(parts[1] if len(parts) > 1 else "__init__")
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _imports(tree: ast.AST, module: str, is_pkg: bool) -> list[tuple[str, int]]:
+    """(imported firenav module, line) for every import outside `if TYPE_CHECKING:` blocks."""
+    out: list[tuple[str, int]] = []
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.Import):
+            out.extend((a.name, node.lineno) for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = module.split(".")
+                base = base if is_pkg else base[:-1]
+                base = base[: len(base) - (node.level - 1)]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            out.append((target, node.lineno))
+            # `from firenav import x` may name a sub-package
+            out.extend((f"{target}.{a.name}", node.lineno) for a in node.names if target == "firenav")
+        elif isinstance(node, ast.Call) and getattr(node.func, "id", None) == "__import__" and node.args:
+            arg = node.args[0]
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                out.append((arg.value, node.lineno))
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return [(m, ln) for m, ln in out if m == "firenav" or m.startswith("firenav.")]
+
+
+def _modules() -> list[tuple[str, Path]]:
+    mods = []
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT.parent).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__" and len(parts) > 1 and parts != ["firenav", "__init__"]:
+            parts = parts[:-1]
+        mods.append((".".join(parts) if parts != ["firenav", "__init__"] else "firenav", path))
+    return mods
+
+
+def _edges() -> list[tuple[str, str, str, int]]:
+    """(importer, imported package, file:line, imported layer) for every upward import."""
+    bad = []
+    for module, path in _modules():
+        src = path.read_text(encoding="utf-8")
+        tree = ast.parse(src, filename=str(path))
+        is_pkg = path.name == "__init__.py"
+        mine = _module_layer(module) if module != "firenav" else len(LAYERS) - 1
+        for target, line in _imports(tree, module, is_pkg):
+            if target == "firenav":
+                continue
+            theirs = _module_layer(target)
+            if theirs > mine:
+                bad.append((module, target.split(".")[1], f"{path.relative_to(ROOT.parent)}:{line}", theirs))
+    return bad
+
+
+def test_every_module_is_in_a_layer():
+    for module, _ in _modules():
+        _module_layer(module)
+
+
+def test_no_module_imports_a_layer_above_its_own():
+    edges = _edges()
+    new = [f"{where}: {mod} imports firenav.{pkg}" for mod, pkg, where, _ in edges if (mod, pkg) not in ALLOWED_UPWARD]
+    assert not new, "imports against the layer order " + " < ".join("/".join(x) for x in LAYERS) + ":\n" + "\n".join(new)
+    stale = ALLOWED_UPWARD - {(mod, pkg) for mod, pkg, _, _ in edges}
+    assert not stale, f"allowed upward imports that no longer occur (remove them from ALLOWED_UPWARD): {sorted(stale)}"
+
+
+def test_the_checker_sees_lazy_imports_and_skips_type_checking_blocks():
+    src = (
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from firenav.bench import harness\n"
+        "def f():\n    from firenav.agents.base import make_agent\n    import firenav.env.core\n"
+        "from . import kernels\n"
+    )
+    found = [m for m, _ in _imports(ast.parse(src), "firenav.fire.scenario", False)]
+    assert found == ["firenav.agents.base", "firenav.env.core", "firenav.fire"]
+
+
+@pytest.mark.parametrize("module", ["firenav.world.motion", "firenav.env.kernels", "firenav.sensors.raycast"])
+def test_heading_vectors_are_defined_once(module):
+    import importlib
+
+    from firenav.world import motion
+
+    m = importlib.import_module(module)
+    assert m.__dict__.get("DR", m.__dict__.get("_DR")) is motion.DR
