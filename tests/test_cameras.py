@@ -277,7 +277,7 @@ def test_same_seed_same_frames_and_noise_is_seeded() -> None:
         return out
 
     a, b = run(5, 0.05), run(5, 0.05)
-    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     # with a visible NETD the noise differs between episodes of the same scene
     bld = room()
     frames = []

@@ -148,7 +148,7 @@ def test_heat_dose_incapacitates(two_floor):
 def test_timeout_truncates(two_floor):
     env = quiet_env(two_floor, max_steps=5)
     place(env, (0, 2, 2), E)
-    for i in range(5):
+    for _ in range(5):
         _, _, term, trunc, info = env.step(LEFT)
     assert trunc and not term and info["outcome"] == "timeout" and info["steps"] == 5
 
@@ -201,6 +201,9 @@ def test_vector_env_equals_single_envs_across_autoresets(n):
     singles = [gym.make("firenav/PaperBuilding-v0", **kw) for _ in range(n)]
     vobs, _ = vec.reset(seed=100)
     sobs = [e.reset(seed=100 + i)[0] for i, e in enumerate(singles)]
+    for i, o in enumerate(sobs):
+        for k in o:
+            np.testing.assert_array_equal(vobs[k][i], o[k], err_msg=f"reset env {i} key {k}")
     rng = np.random.default_rng(1)
     need_reset = [False] * n
     for step in range(80):  # several episodes per env (max_steps=30)
@@ -277,7 +280,7 @@ def test_vector_prefetch_is_invisible_to_explicit_resets_and_checkpoints(mode):
                 e.reset()
             need_reset[i] = term or trunc
     assert any(nxt is not None for nxt in vec._next), "no episode was prefetched: the test tests nothing"
-    for i, (state, e) in enumerate(zip(vec.rng_states(), singles)):
+    for i, (state, e) in enumerate(zip(vec.rng_states(), singles, strict=True)):
         assert state == e.np_random.bit_generator.state, f"env {i}: checkpointed generator state is ahead"
     target = tuple(int(x) for x in vec.core.building.targets[5])
     opts = [{"coverage": 0.6}, {"target": target}, None]

@@ -140,7 +140,7 @@ def test_vector_env_state_dict_resumes_exactly():
     b.load_state_dict(state)
     got = [b.step(act) for act in actions[30:]]
     assert any(r[2].any() or r[3].any() for r in ref)  # episodes ended (and autoreset) after the snapshot
-    for (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) in zip(ref, got):
+    for (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) in zip(ref, got, strict=True):
         for k in o1:
             np.testing.assert_array_equal(o1[k], o2[k])
         np.testing.assert_array_equal(r1, r2)

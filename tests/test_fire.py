@@ -205,7 +205,7 @@ def test_init_fires_batched_equals_init_fire_one_by_one():
         spec = EpisodeSpec(start=tuple(b.starts[s % len(b.starts)]), target=tuple(b.targets[(37 * s) % len(b.targets)]),
                            heading=0, seed=s, coverage=cov)
         jobs.append((b.kind, b.cell_m, spec, FireScenario(coverage=cov)))
-    for one, many in zip((init_fire(*j) for j in jobs), init_fires(jobs)):
+    for one, many in zip((init_fire(*j) for j in jobs), init_fires(jobs), strict=True):
         assert one.t0 == many.t0 and one.key == many.key and one.n_flareups == many.n_flareups
         np.testing.assert_array_equal(one.flareups, many.flareups)
         for name in ("fuel", "burn", "temp", "smoke"):

@@ -106,7 +106,7 @@ def test_searches_match_networkx(building: Building) -> None:
     gr = state_graph(building)
     S = GraphSearch(gr)
     walk = np.argwhere(building.walkable)
-    for trial in range(4):
+    for _ in range(4):
         burning = (rng.random(building.shape) < 0.12) & building.floor_area
         cost = rng.random(building.shape) * 3.0
         G = reference_graph(building.kind, burning)
@@ -125,12 +125,12 @@ def test_searches_match_networkx(building: Building) -> None:
                 assert got == ref, (name, building.name, (f, r, c, h), goal)
                 if plan is not None:
                     assert plan.cost == ref
-                    assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(plan.states[:-1], plan.states[1:]))
+                    assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(plan.states[:-1], plan.states[1:], strict=True))
             dfs = S.dfs(s0, gc, blocked)
             assert (dfs is None) == (ref == math.inf), ("dfs", building.name)
             if dfs is not None:
                 assert gr.pose(dfs.states[-1])[:3] == goal
-                assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:]))
+                assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:], strict=True))
             # weighted (risk-style) costs: A* and Dijkstra equal networkx's weighted shortest path
             refw = nx_length(Gw, (f, r, c, h), goal)
             for plan in (S.dijkstra(s0, gc, blocked, cost.reshape(-1)), S.astar(s0, gc, blocked, heur, cost.reshape(-1))):

@@ -19,7 +19,6 @@ from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
 from firenav.world.building import Building
 
-
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
 
 #: the `BatchCore` arrays that make up an env's state between steps (static per building ones excluded)
@@ -127,7 +126,7 @@ class FireVectorEnv(VectorEnv):
             spec, bld, dist = core.draw_episode(b, rng)
             drawn.append((b, before, spec, bld, dist))
         fires = init_fires([core.fire_job(spec, bld) for _, _, spec, bld, _ in drawn])
-        for (b, before, spec, bld, dist), fire in zip(drawn, fires):
+        for (b, before, spec, bld, dist), fire in zip(drawn, fires, strict=True):
             self._next[b] = _NextEpisode(before, spec, bld, dist, fire)
 
     def _drop_prefetch(self) -> None:
@@ -140,14 +139,14 @@ class FireVectorEnv(VectorEnv):
 
     def rng_states(self) -> list[dict]:
         """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""
-        return [nxt.rng_state if nxt is not None else r.bit_generator.state for r, nxt in zip(self._rngs, self._next)]
+        return [nxt.rng_state if nxt is not None else r.bit_generator.state for r, nxt in zip(self._rngs, self._next, strict=True)]
 
     def set_rng_states(self, states: list[dict]) -> None:
         """Restore generator states saved by `rng_states` (drops prefetched episodes)."""
         if len(states) != self.num_envs:
             raise ValueError(f"set_rng_states needs {self.num_envs} states, got {len(states)}")
         self._next = [None] * self.num_envs
-        for r, st in zip(self._rngs, states):
+        for r, st in zip(self._rngs, states, strict=True):
             r.bit_generator.state = st
 
     def state_dict(self) -> dict[str, Any]:

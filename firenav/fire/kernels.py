@@ -8,10 +8,13 @@ episode with key s is `uniform(s, t, i)`, so any step can be recomputed on its o
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel as _batch_kernel
+from firenav.fire.params import FireParams
 from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
@@ -20,26 +23,28 @@ UNBURNT = np.uint8(0)
 BURNING = np.uint8(1)
 BURNT_OUT = np.uint8(2)
 
-# indices into FireParams.as_array()
-P_DT_S = 0
-P_AMBIENT_C = 1
-P_FLAME_C = 2
-P_HRR_MW_PER_M2 = 3
-P_IGNITION_C = 4
-P_FLAME_HEATING = 5
-P_HEAT_DIFFUSION = 6
-P_HEAT_LOSS = 7
-P_WALL_HEATING = 8
-P_BUOYANCY = 9
-P_SPREAD_PROB = 10
-P_SPREAD_UP_PROB = 11
-P_SPREAD_DOWN_PROB = 12
-P_HEAT_IGNITION_PROB = 13
-P_SOOT_K_PER_S = 14
-P_SMOKE_DIFFUSION = 15
-P_SMOKE_LEAK = 16
-P_EXIT_VENT = 17
-P_SMOKE_MAX = 18
+# indices into FireParams.as_array(), by field name (the order is the dataclass's: it cannot drift)
+_P = {f.name: i for i, f in enumerate(fields(FireParams))}
+P_DT_S = _P["dt_s"]
+P_AMBIENT_C = _P["ambient_c"]
+P_FLAME_C = _P["flame_c"]
+P_HRR_MW_PER_M2 = _P["hrr_mw_per_m2"]
+P_IGNITION_C = _P["ignition_c"]
+P_FLAME_HEATING = _P["flame_heating"]
+P_HEAT_DIFFUSION = _P["heat_diffusion"]
+P_HEAT_LOSS = _P["heat_loss"]
+P_WALL_HEATING = _P["wall_heating"]
+P_BUOYANCY = _P["buoyancy"]
+P_SPREAD_PROB = _P["spread_prob"]
+P_SPREAD_UP_PROB = _P["spread_up_prob"]
+P_SPREAD_DOWN_PROB = _P["spread_down_prob"]
+P_HEAT_IGNITION_PROB = _P["heat_ignition_prob"]
+P_SOOT_K_PER_S = _P["soot_k_per_s"]
+P_SMOKE_DIFFUSION = _P["smoke_diffusion"]
+P_SMOKE_LEAK = _P["smoke_leak"]
+P_EXIT_VENT = _P["exit_vent"]
+P_SMOKE_MAX = _P["smoke_max"]
+del _P
 
 _K_WALL = np.uint8(CellKind.WALL)
 _K_WINDOW = np.uint8(CellKind.WINDOW)

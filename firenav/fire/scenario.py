@@ -65,7 +65,7 @@ class FireScenario:
         if not 0 <= lo <= hi:
             raise ValueError(f"flareup_window must be (lo, hi) with 0 <= lo <= hi, got {self.flareup_window!r}")
 
-    def with_coverage(self, coverage: float) -> "FireScenario":
+    def with_coverage(self, coverage: float) -> FireScenario:
         from dataclasses import replace
 
         return replace(self, coverage=float(coverage))

@@ -82,12 +82,12 @@ def _sift_down(hv, hpos, k1, k2, i, size):
     a1 = k1[s]
     a2 = k2[s]
     while True:
-        l = 2 * i + 1
-        if l >= size:
+        lc = 2 * i + 1
+        if lc >= size:
             break
-        m = l
-        r = l + 1
-        if r < size and _less(k1[hv[r]], k2[hv[r]], k1[hv[l]], k2[hv[l]]):
+        m = lc
+        r = lc + 1
+        if r < size and _less(k1[hv[r]], k2[hv[r]], k1[hv[lc]], k2[hv[lc]]):
             m = r
         ms = hv[m]
         if _less(k1[ms], k2[ms], a1, a2):
@@ -107,22 +107,22 @@ def _hset(hv, hpos, k1, k2, meta, s, a1, a2):
     k2[s] = a2
     i = hpos[s]
     if i < 0:
-        i = meta[2]
-        meta[2] += 1
+        i = meta[M_HEAP_SIZE]
+        meta[M_HEAP_SIZE] += 1
         hv[i] = s
         hpos[s] = i
         _sift_up(hv, hpos, k1, k2, i)
     else:
         _sift_up(hv, hpos, k1, k2, i)
-        _sift_down(hv, hpos, k1, k2, hpos[s], meta[2])
+        _sift_down(hv, hpos, k1, k2, hpos[s], meta[M_HEAP_SIZE])
 
 
 @nb.njit(cache=True, nogil=True)
 def _hremove(hv, hpos, k1, k2, meta, s):
     i = hpos[s]
     hpos[s] = -1
-    meta[2] -= 1
-    size = meta[2]
+    meta[M_HEAP_SIZE] -= 1
+    size = meta[M_HEAP_SIZE]
     if i < size:
         last = hv[size]
         hv[i] = last
@@ -132,13 +132,18 @@ def _hremove(hv, hpos, k1, k2, meta, s):
 
 
 # --- D* Lite ------------------------------------------------------------------------------------------------
-# meta (int64): [s_start, s_last, heap size, expansions]; fmeta (float64): [k_m]
+# meta (int64) and fmeta (float64) hold the search's mutable scalars (arrays, so kernels update them in place)
+M_START = 0  # the agent's current state
+M_LAST = 1  # the start at the last k_m update
+M_HEAP_SIZE = 2  # states in the open list
+M_EXPANSIONS = 3  # states expanded so far
+F_KM = 0  # k_m: the key modifier (sum of heuristic moves of the start)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
 def _key(s, g, rhs, lm, meta, fmeta):
     m = min(g[s], rhs[s])
-    return m + _h(lm, meta[0] >> 2, s >> 2) + fmeta[0], m
+    return m + _h(lm, meta[M_START] >> 2, s >> 2) + fmeta[F_KM], m
 
 
 @nb.njit(cache=True, nogil=True)
@@ -166,8 +171,8 @@ def _min_succ(u, indptr, dst, via, blocked, g):
 def _compute(indptr, dst, via, src, rindptr, redge, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta):
     """ComputeShortestPath(); returns the number of vertices popped."""
     n = 0
-    while meta[2] > 0:
-        ss = meta[0]
+    while meta[M_HEAP_SIZE] > 0:
+        ss = meta[M_START]
         u = hv[0]
         ko1 = k1[u]
         ko2 = k2[u]
@@ -203,7 +208,7 @@ def _compute(indptr, dst, via, src, rindptr, redge, blocked, is_goal, g, rhs, hv
             if not is_goal[u]:
                 rhs[u] = _min_succ(u, indptr, dst, via, blocked, g)
             _update_vertex(u, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta)
-    meta[3] += n
+    meta[M_EXPANSIONS] += n
     return n
 
 
@@ -256,9 +261,9 @@ def _sync(new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, 
                 if new[x] != blocked[x]:
                     cells[n] = x
                     n += 1
-    if meta[0] != meta[1]:  # the start moved since the last k_m update
-        fmeta[0] += _h(lm, meta[1] >> 2, meta[0] >> 2)
-        meta[1] = meta[0]
+    if meta[M_START] != meta[M_LAST]:  # the start moved since the last k_m update
+        fmeta[F_KM] += _h(lm, meta[M_LAST] >> 2, meta[M_START] >> 2)
+        meta[M_LAST] = meta[M_START]
     for i in range(n):
         blocked[cells[i]] = new[cells[i]]
         cmark[cells[i]] = stamp
@@ -300,7 +305,7 @@ def _best_edge(s, indptr, dst, via, blocked, g):
 def _replan(state, new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, via_edges, blocked, is_goal, g, rhs,
             hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp, cells):
     """Move the start to `state`, sync the mask, repair, and return the edge to take (-1: at the goal / no path)."""
-    meta[0] = state
+    meta[M_START] = state
     _sync(new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, via_edges, blocked, is_goal, g, rhs, hv,
           hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp, cells)
     if is_goal[state] or not rhs[state] < INF:
@@ -387,7 +392,7 @@ class DStarLite:
 
     def set_start(self, state: int) -> None:
         """The agent is now in `state` (call before `update_blocked` / `next_action`)."""
-        self.meta[0] = int(state)
+        self.meta[M_START] = int(state)
 
     def update_blocked(self, blocked: np.ndarray) -> int:
         """Make the blocked-cell mask `blocked` (bool [cells] or [F, H, W]) current and repair; returns cells changed."""
@@ -401,11 +406,11 @@ class DStarLite:
             self._emark[:] = 0
             self._stamp = 1
         gr = self.graph
-        before = int(self.meta[3])
+        before = int(self.meta[M_EXPANSIONS])
         n = _sync(self._new_buf, self._new_buf.view(np.uint64), self._blocked_buf.view(np.uint64), gr.indptr, gr.dst, gr.via, gr.src, gr.rindptr, gr.redge, gr.via_indptr, gr.via_edges, self.blocked,
                   self.is_goal, self.g, self.rhs, self.hv, self.hpos, self.k1, self.k2, self.lm, self.meta, self.fmeta,
                   self._cmark, self._emark, self._stamp, self._cells)
-        self.last_expanded = int(self.meta[3]) - before
+        self.last_expanded = int(self.meta[M_EXPANSIONS]) - before
         return int(n)
 
     def replan(self, state: int, blocked: np.ndarray) -> int | None:
@@ -429,7 +434,7 @@ class DStarLite:
     # --- reading the result -----------------------------------------------------------------------------------
     @property
     def start(self) -> int:
-        return int(self.meta[0])
+        return int(self.meta[M_START])
 
     @property
     def cost(self) -> float:

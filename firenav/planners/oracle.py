@@ -20,8 +20,8 @@ does, no action sequence can succeed (the episode is unsolvable).
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numba as nb
 import numpy as np
@@ -140,7 +140,7 @@ def solve(graph: StateGraph, spec: EpisodeSpec, timeline: FireTimeline, max_step
     return OracleResult(True, int(L), states, acts.astype(np.int8), float(dose + 0.0))
 
 
-_CACHE: "OrderedDict[tuple, tuple[Building, OracleResult]]" = OrderedDict()
+_CACHE: OrderedDict[tuple, tuple[Building, OracleResult]] = OrderedDict()
 _CACHE_SIZE = 64
 
 

@@ -20,9 +20,9 @@ import numpy as np
 
 from firenav.planners.graph import StateGraph
 from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.geodesic import UNREACHABLE, distance_field
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
-from firenav.world.geodesic import UNREACHABLE, distance_field
 
 _WALK = WALKABLE.copy()
 _UP = np.uint8(CellKind.STAIRS_UP)
@@ -79,12 +79,12 @@ def heap_pop(hk1: np.ndarray, hk2: np.ndarray, hv: np.ndarray, size: int) -> tup
         x1, x2, xv = hk1[size], hk2[size], hv[size]
         i = 0
         while True:
-            l = 2 * i + 1
-            if l >= size:
+            lc = 2 * i + 1
+            if lc >= size:
                 break
-            m = l
-            rr = l + 1
-            if rr < size and _less(hk1[rr], hk2[rr], hk1[l], hk2[l]):
+            m = lc
+            rr = lc + 1
+            if rr < size and _less(hk1[rr], hk2[rr], hk1[lc], hk2[lc]):
                 m = rr
             if _less(hk1[m], hk2[m], x1, x2):
                 hk1[i], hk2[i], hv[i] = hk1[m], hk2[m], hv[m]

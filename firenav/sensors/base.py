@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from gymnasium import spaces
@@ -22,17 +23,17 @@ class Sensor:
 
     name: str = ""
 
-    def __init__(self, config: "EnvConfig", building: "Building") -> None:
+    def __init__(self, config: EnvConfig, building: Building) -> None:
         self.config = config
         self.building = building
 
     def space(self) -> spaces.Space:
         raise NotImplementedError
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         raise NotImplementedError
 
-    def on_reset(self, core: "BatchCore", env_ids: np.ndarray) -> None:
+    def on_reset(self, core: BatchCore, env_ids: np.ndarray) -> None:
         """Called after envs `env_ids` were reset (stateful sensors such as gain control reset here)."""
 
 
@@ -53,7 +54,7 @@ def available_sensors() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_sensor(name: str, config: "EnvConfig", building: "Building") -> Sensor:
+def make_sensor(name: str, config: EnvConfig, building: Building) -> Sensor:
     _load_builtin()
     if name not in _REGISTRY:
         raise ValueError(f"unknown sensor {name!r}; available: {', '.join(sorted(_REGISTRY))}")
@@ -62,10 +63,10 @@ def make_sensor(name: str, config: "EnvConfig", building: "Building") -> Sensor:
 
 def _load_builtin() -> None:
     # import for registration side effects; camera sensors live in their own modules
+    import importlib
+
     import firenav.sensors.goal  # noqa: F401
     import firenav.sensors.local_map  # noqa: F401
-
-    import importlib
 
     for mod in ("firenav.sensors.cameras", "firenav.sensors.route"):
         try:

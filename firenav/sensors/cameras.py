@@ -40,10 +40,10 @@ if TYPE_CHECKING:
 CAMERA_SENSORS = ("thermal", "rgb", "depth", "semantic", "target_view")
 
 # thermal sensors by the core they last saw, so the render panel can show the same gain (read-only)
-_THERMAL_BY_CORE: "weakref.WeakKeyDictionary[object, ThermalSensor]" = weakref.WeakKeyDictionary()
+_THERMAL_BY_CORE: weakref.WeakKeyDictionary[object, ThermalSensor] = weakref.WeakKeyDictionary()
 
 
-def thermal_model_from_config(config: "EnvConfig") -> ThermalModel:
+def thermal_model_from_config(config: EnvConfig) -> ThermalModel:
     """The thermal camera constants: defaults, with `thermal_netd_k` taken from the config when it has one."""
     netd = getattr(config, "thermal_netd_k", None)
     return ThermalModel() if netd is None else ThermalModel(netd_k=float(netd))
@@ -52,7 +52,7 @@ def thermal_model_from_config(config: "EnvConfig") -> ThermalModel:
 class CameraSensor(Sensor):
     """Common set-up of the camera sensors: one `raycast.Camera` built from the env config."""
 
-    def __init__(self, config: "EnvConfig", building: "Building") -> None:
+    def __init__(self, config: EnvConfig, building: Building) -> None:
         super().__init__(config, building)
         self.model = thermal_model_from_config(config)
         self.camera = RC.Camera(
@@ -72,7 +72,7 @@ class CameraSensor(Sensor):
             float(self.building.cell_m), self.config.fire_params, model,
         )
 
-    def _all(self, core: "BatchCore") -> np.ndarray:
+    def _all(self, core: BatchCore) -> np.ndarray:
         if self._ones is None or self._ones.shape[0] != core.num_envs:
             self._ones = np.ones(core.num_envs, np.bool_)
         return self._ones
@@ -94,19 +94,19 @@ class ThermalSensor(CameraSensor):
 
     VIEW = 0
 
-    def __init__(self, config: "EnvConfig", building: "Building") -> None:
+    def __init__(self, config: EnvConfig, building: Building) -> None:
         super().__init__(config, building)
         self._st: _ThermalState | None = None
 
     def space(self) -> spaces.Space:
         return spaces.Box(0, 255, (self.height, self.width), np.uint8)
 
-    def _state(self, core: "BatchCore") -> _ThermalState:
+    def _state(self, core: BatchCore) -> _ThermalState:
         if self._st is None or self._st.gain.shape[0] != core.num_envs:
             self.on_reset(core, np.arange(core.num_envs))
         return self._st  # type: ignore[return-value]
 
-    def on_reset(self, core: "BatchCore", env_ids: np.ndarray) -> None:
+    def on_reset(self, core: BatchCore, env_ids: np.ndarray) -> None:
         """High gain and a fresh noise key (from the episode seed) for each reset env."""
         if self._st is None or self._st.gain.shape[0] != core.num_envs:
             self._st = _ThermalState(core.num_envs, self.width, self.height)
@@ -119,7 +119,7 @@ class ThermalSensor(CameraSensor):
             st.keys[b] = noise_key(int(core.episode_seed[b]), self.VIEW)
         _THERMAL_BY_CORE[core] = self
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         st = self._state(core)
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
         self.camera.render(
@@ -151,7 +151,7 @@ class RgbSensor(CameraSensor):
     def space(self) -> spaces.Space:
         return spaces.Box(0, 255, (self.height, self.width, 3), np.uint8)
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width, 3), np.uint8)
         self.camera.render(RC.MODE_RGB, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
                            core.target, self._all(core), out_rgb=out)
@@ -165,7 +165,7 @@ class DepthSensor(CameraSensor):
     def space(self) -> spaces.Space:
         return spaces.Box(0.0, self.camera.max_depth, (self.height, self.width), np.float32)
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.float32)
         self.camera.render(RC.MODE_DEPTH, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
                            core.target, self._all(core), out_f32=out)
@@ -179,7 +179,7 @@ class SemanticSensor(CameraSensor):
     def space(self) -> spaces.Space:
         return spaces.Box(0, NUM_SEMANTIC_CLASSES - 1, (self.height, self.width), np.uint8)
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
         self.camera.render(RC.MODE_SEMANTIC, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
                            core.target, self._all(core), out_u8=out)
@@ -229,7 +229,7 @@ class TargetViewSensor(CameraSensor):
 
     VIEW = 1
 
-    def __init__(self, config: "EnvConfig", building: "Building") -> None:
+    def __init__(self, config: EnvConfig, building: Building) -> None:
         super().__init__(config, building)
         self._frames: np.ndarray | None = None
         self._heading: np.ndarray | None = None
@@ -237,7 +237,7 @@ class TargetViewSensor(CameraSensor):
     def space(self) -> spaces.Space:
         return spaces.Box(0, 255, (self.height, self.width), np.uint8)
 
-    def on_reset(self, core: "BatchCore", env_ids: np.ndarray) -> None:
+    def on_reset(self, core: BatchCore, env_ids: np.ndarray) -> None:
         B = core.num_envs
         if self._frames is None or self._frames.shape[0] != B:
             self._frames = np.zeros((B, self.height, self.width), np.uint8)
@@ -260,7 +260,7 @@ class TargetViewSensor(CameraSensor):
             tick=np.zeros(B, np.int64),
         )
 
-    def observe(self, core: "BatchCore") -> np.ndarray:
+    def observe(self, core: BatchCore) -> np.ndarray:
         if self._frames is None or self._frames.shape[0] != core.num_envs:
             self.on_reset(core, np.arange(core.num_envs))
         return self._frames.copy()
@@ -301,7 +301,7 @@ def colourise_thermal(grey: np.ndarray, signal_wh: np.ndarray, threshold_c: floa
     return rgb
 
 
-def render_thermal_view(core: "BatchCore", b: int, side: int, fov_deg: float, gain: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+def render_thermal_view(core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """(grey uint8 [side, side], signal float32 [side, side] (W, H order), gain used) of env b's thermal view.
 
     `gain` None: decided from this frame alone, else the state the gain control starts from.
@@ -319,7 +319,7 @@ def render_thermal_view(core: "BatchCore", b: int, side: int, fov_deg: float, ga
     return out[0], sig[0], int(g[0])
 
 
-def first_person_panel(core: "BatchCore", b: int, config: "EnvConfig", topdown_rgb: np.ndarray) -> np.ndarray:
+def first_person_panel(core: BatchCore, b: int, config: EnvConfig, topdown_rgb: np.ndarray) -> np.ndarray:
     """uint8 [H, W, 3]: the top-down map with env b's first-person thermal view beside it.
 
     The thermal panel is square, at least 160 px, as tall as the map otherwise; a bar in its top-left corner
@@ -344,7 +344,7 @@ def first_person_panel(core: "BatchCore", b: int, config: "EnvConfig", topdown_r
     return canvas
 
 
-def render_views(core: "BatchCore", b: int, config: "EnvConfig", side: int = 160) -> dict[str, np.ndarray]:
+def render_views(core: BatchCore, b: int, config: EnvConfig, side: int = 160) -> dict[str, np.ndarray]:
     """Env b's first-person thermal (colourised), rgb, depth (grey, near = bright) and semantic (palette) views,
     each uint8 [side, side, 3], for pictures (`firenav plan show --first-person`)."""
     from firenav.sensors.semantic_classes import SEMANTIC_NAMES

@@ -6,8 +6,8 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from firenav.world.motion import DC, DR
 from firenav.sensors.base import Sensor, register_sensor
+from firenav.world.motion import DC, DR
 
 
 @register_sensor("pose")

@@ -7,10 +7,10 @@ import numpy as np
 from gymnasium import spaces
 
 from firenav._jit import batch_kernel
-from firenav.world.motion import DC, DR
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import CellKind
+from firenav.world.motion import DC, DR
 
 LOCAL_MAP_CHANNELS = ("wall", "furniture", "stairs", "fire", "temperature", "smoke", "target")
 

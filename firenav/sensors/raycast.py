@@ -41,10 +41,10 @@ import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel
-from firenav.world.motion import DC, DR
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
 from firenav.sensors.thermal import EXITANCE_TABLE, MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
 from firenav.world.cells import CellKind
+from firenav.world.motion import DC, DR
 
 # --- scene dimensions (metres) ------------------------------------------------------------------------------
 CAMERA_HEIGHT_M = 1.6

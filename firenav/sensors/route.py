@@ -10,10 +10,10 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from firenav.world.motion import DC, DR
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import _bfs
+from firenav.world.motion import DC, DR
 
 WAYPOINT_FIELDS = ("ahead", "right", "behind", "left", "stairs", "furniture_jump", "distance")
 """Entries of the waypoint vector, in order."""
