@@ -7,9 +7,9 @@ configure_numba_vector_width()
 
 # isort: split
 
-from firenav.world.building import Building
-from firenav.world.cells import CellKind
-from firenav.world.plan_format import PlanError, load_plan, parse_plan
+from firenav.world.building import Building  # noqa: E402 (after the numba configuration, on purpose)
+from firenav.world.cells import CellKind  # noqa: E402
+from firenav.world.plan_format import PlanError, load_plan, parse_plan  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -37,4 +37,6 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["Building", "CellKind", "PlanError", "SEMANTIC_CLASSES", "__version__", "load_plan", "make_vec", "parse_plan"]
+__all__ = [
+    "Building", "CellKind", "PlanError", "SEMANTIC_CLASSES", "__version__", "load_plan", "make_vec", "parse_plan",
+]

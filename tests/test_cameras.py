@@ -82,7 +82,9 @@ def test_floor_and_ceiling_depth_are_perspective_correct() -> None:
     ceil_rows = o["semantic"][:, col] == SEM["ceiling"]
     assert floor_rows[-1] and ceil_rows[0]
     np.testing.assert_allclose(o["depth"][floor_rows, col], RC.CAMERA_HEIGHT_M / -v[floor_rows], rtol=1e-5)
-    np.testing.assert_allclose(o["depth"][ceil_rows, col], (RC.CEILING_M - RC.CAMERA_HEIGHT_M) / v[ceil_rows], rtol=1e-5)
+    np.testing.assert_allclose(
+        o["depth"][ceil_rows, col], (RC.CEILING_M - RC.CAMERA_HEIGHT_M) / v[ceil_rows], rtol=1e-5
+    )
 
 
 def row_of(cam, v: float) -> int:
@@ -328,8 +330,18 @@ def test_check_env_with_all_cameras() -> None:
     check_env(env, skip_render_check=True)
     obs, _ = env.reset(seed=1)
     assert env.observation_space.contains(obs)
-    assert set(firenav.SEMANTIC_CLASSES) >= {"wall", "floor", "ceiling", "door", "window", "furniture", "stairs",
-                                             "fire", "target", "exit"}
+    assert set(firenav.SEMANTIC_CLASSES) >= {
+        "wall",
+        "floor",
+        "ceiling",
+        "door",
+        "window",
+        "furniture",
+        "stairs",
+        "fire",
+        "target",
+        "exit",
+    }
 
 
 def test_vector_env_cameras_match_single_envs() -> None:
@@ -366,7 +378,10 @@ def test_render_shows_first_person_thermal_beside_map(tmp_path) -> None:
         import imageio.v3 as iio
 
         back = iio.imread(p)
-        assert back.shape[0] == len(frames) and back.shape[1:3] == (f.shape[0] + f.shape[0] % 2, f.shape[1] + f.shape[1] % 2)
+        assert back.shape[0] == len(frames) and back.shape[1:3] == (
+            f.shape[0] + f.shape[0] % 2,
+            f.shape[1] + f.shape[1] % 2,
+        )
     with pytest.raises(ValueError, match="gif or .mp4"):
         save_video(frames, tmp_path / "ep.avi")
 

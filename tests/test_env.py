@@ -295,7 +295,9 @@ def test_vector_prefetch_is_invisible_to_explicit_resets_and_checkpoints(mode):
 
 
 def test_vector_same_step_autoreset_gives_final_obs(two_floor):
-    vec = make_vec("firenav/Building-v0", 2, plan=two_floor, fire_coverage=0.0, flareups=0, max_steps=3, autoreset_mode="SameStep")
+    vec = make_vec(
+        "firenav/Building-v0", 2, plan=two_floor, fire_coverage=0.0, flareups=0, max_steps=3, autoreset_mode="SameStep"
+    )
     vec.reset(seed=0)
     for _ in range(2):
         _, _, _, trunc, info = vec.step(np.array([2, 2]))
@@ -368,7 +370,9 @@ def test_rgb_render_shows_all_floors(two_floor):
 
 
 def test_regenerated_buildings_per_episode():
-    env = FireEnv(plan=None, regenerate_each_episode=True, generator={"seed": 0, "floors": 2, "height": 15, "width": 25})
+    env = FireEnv(
+        plan=None, regenerate_each_episode=True, generator={"seed": 0, "floors": 2, "height": 15, "width": 25}
+    )
     env.reset(seed=0)
     k0 = env.core.kind[0].copy()
     env.reset()

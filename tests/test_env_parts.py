@@ -62,7 +62,9 @@ def test_step_reward_terms():
     assert step_reward(rp, int(AK.BURNT), True, 0.0, 5.0, 5.0, 0.0) == pytest.approx(-10.0 - 0.03 - 0.3)
     r = step_reward(rp, int(AK.INCAPACITATED), False, 0.25, 3.0, 4.0, 1.0)
     assert r == pytest.approx(-9.0 - 0.01 - 4.0 * 0.25 - 0.5 - 0.3 * 0.5)
-    assert step_reward(rp, int(AK.RUNNING), False, 0.0, -1.0, 4.0, 10.0) == pytest.approx(-0.01)  # unreachable: no progress
+    assert step_reward(rp, int(AK.RUNNING), False, 0.0, -1.0, 4.0, 10.0) == pytest.approx(
+        -0.01
+    )  # unreachable: no progress
 
 
 def test_reward_params_follow_reward_config_fields():
@@ -71,11 +73,20 @@ def test_reward_params_follow_reward_config_fields():
 
 
 def test_flat_and_nested_config_agree():
-    flat = EnvConfig(fire_coverage=(0.2, 0.4), initial_fire_fraction=0.3, fire_params=firenav.fire.FireParams(),
-                     step_cost=0.02, heat_dose_coef=1.5, camera_fov_deg=60.0, camera_resolution=(24, 32))
-    nested = EnvConfig(fire=FireConfig(coverage=(0.2, 0.4), initial_fraction=0.3),
-                       reward={"step_cost": 0.02, "heat_dose_coef": 1.5}, camera=CameraConfig(fov_deg=60.0,
-                                                                                          resolution=(24, 32)))
+    flat = EnvConfig(
+        fire_coverage=(0.2, 0.4),
+        initial_fire_fraction=0.3,
+        fire_params=firenav.fire.FireParams(),
+        step_cost=0.02,
+        heat_dose_coef=1.5,
+        camera_fov_deg=60.0,
+        camera_resolution=(24, 32),
+    )
+    nested = EnvConfig(
+        fire=FireConfig(coverage=(0.2, 0.4), initial_fraction=0.3),
+        reward={"step_cost": 0.02, "heat_dose_coef": 1.5},
+        camera=CameraConfig(fov_deg=60.0, resolution=(24, 32)),
+    )
     assert flat == nested
     assert flat.step_cost == 0.02 and flat.reward.step_cost == 0.02 and flat.camera_fov_deg == 60.0
     assert flat.initial_fire_fraction == 0.3 and flat.coverage_range == (0.2, 0.4)
@@ -89,8 +100,16 @@ def test_flat_and_nested_config_agree():
 
 
 def test_key_lists_come_from_the_dataclasses():
-    assert FIRE_KEYS == ("fire_coverage", "initial_fire_fraction", "ignitions", "flareups", "flareup_on_route",
-                         "flareup_window", "fire_steps_per_agent_step", "fire_params")
+    assert FIRE_KEYS == (
+        "fire_coverage",
+        "initial_fire_fraction",
+        "ignitions",
+        "flareups",
+        "flareup_on_route",
+        "flareup_window",
+        "fire_steps_per_agent_step",
+        "fire_params",
+    )
     assert CAMERA_KEYS == ("camera_resolution", "camera_fov_deg", "thermal_netd_k")
     assert set(FLAT_KEYS) == set(FIRE_KEYS) | set(REWARD_KEYS) | set(CAMERA_KEYS)
     assert {"plan", "sensors", "max_steps", "heat_dose_coef", "fire"} <= set(known_keys())

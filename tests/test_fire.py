@@ -14,7 +14,9 @@ from firenav.world.cells import FLOOR_AREA, CellKind
 
 def paper_timeline(coverage: float, seed: int = 11, steps: int = 120, **kw):
     b = paper_building()
-    spec = EpisodeSpec(start=tuple(b.starts[0]), target=tuple(b.targets[len(b.targets) // 2]), heading=0, seed=seed, coverage=coverage)
+    spec = EpisodeSpec(
+        start=tuple(b.starts[0]), target=tuple(b.targets[len(b.targets) // 2]), heading=0, seed=seed, coverage=coverage
+    )
     return b, fire_rollout(b.kind, b.cell_m, spec, FireScenario(coverage=coverage, **kw), steps)
 
 
@@ -33,9 +35,7 @@ def test_invariants_over_an_episode(coverage):
 
 
 def test_fuel_never_increases_and_burnt_out_cells_stay_out():
-    b = firenav.parse_plan(
-        "firenav-plan 1\nname: strip\nfloor 0\n#######\n#A...T#\n#######\n", "strip.plan"
-    )
+    b = firenav.parse_plan("firenav-plan 1\nname: strip\nfloor 0\n#######\n#A...T#\n#######\n", "strip.plan")
     spec = EpisodeSpec(start=(0, 1, 1), target=(0, 1, 5), heading=1, seed=0, coverage=1.0)
     init = init_fire(b.kind, 1.0, spec, FireScenario(coverage=1.0, flareups=0, ignitions=0))
     init.burn[0, 1, 3] = BURNING
@@ -47,7 +47,26 @@ def test_fuel_never_increases_and_burnt_out_cells_stay_out():
     cov = K.burning_fraction(b.kind, init.burn)
     seen_out = np.zeros_like(init.burn, dtype=bool)
     for t in range(1000):  # a floor cell holds 180 MJ: 720 s at 0.25 MW
-        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, p, init.flareups, 0, cov)
+        t, cov = K.advance_one(
+            b.kind,
+            K.neighbour_masks(b.kind),
+            init.fuel,
+            init.burn,
+            init.temp,
+            init.smoke,
+            sb,
+            st,
+            ss,
+            init.key,
+            t,
+            1,
+            1.0,
+            1.0,
+            p,
+            init.flareups,
+            0,
+            cov,
+        )
         assert (init.fuel <= fuel_prev + 1e-6).all()
         assert not (seen_out & (init.burn != BURNT_OUT)).any()
         seen_out |= init.burn == BURNT_OUT
@@ -58,9 +77,9 @@ def test_fuel_never_increases_and_burnt_out_cells_stay_out():
 @pytest.mark.parametrize("coverage", [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8])
 def test_coverage_tracks_requested(coverage):
     """At the start half the request burns; once developed (150 steps, no flare-ups) the mean over seeds is
-    within 3 points of it up to 0.6 and every seed above 3/4 of it (3/5 above 0.6) (a fire walled into a few rooms can stall:
-    corridors carry little fuel). Above 0.6 the corridors must burn too and their light fuel burns out within
-    160 s, so coverage settles lower (benchmarks/fire_coverage.py measures it)."""
+    within 3 points of it up to 0.6 and every seed above 3/4 of it (3/5 above 0.6) (a fire walled into a few
+    rooms can stall: corridors carry little fuel). Above 0.6 the corridors must burn too and their light fuel
+    burns out within 160 s, so coverage settles lower (benchmarks/fire_coverage.py measures it)."""
     devs = []
     for seed in (11, 12, 13, 14, 15, 16):
         b, tl = paper_timeline(coverage, seed=seed, steps=200, flareups=0)
@@ -88,7 +107,9 @@ def test_fire_keeps_changing_and_flares_up_on_route():
     assert sum(c > 0 for c in changes) >= 10
     on_route = 0
     for seed in range(11, 21):
-        spec = EpisodeSpec(start=tuple(b.starts[0]), target=tuple(b.targets[seed * 13]), heading=0, seed=seed, coverage=0.4)
+        spec = EpisodeSpec(
+            start=tuple(b.starts[0]), target=tuple(b.targets[seed * 13]), heading=0, seed=seed, coverage=0.4
+        )
         sc = FireScenario(coverage=0.4)
         init = init_fire(b.kind, b.cell_m, spec, sc)
         tl = fire_rollout(b.kind, b.cell_m, spec, sc, 70)
@@ -150,7 +171,26 @@ def test_heat_never_crosses_walls():
     cov = K.burning_fraction(b.kind, init.burn)
     t = 0
     for _ in range(120):  # unfurnished rooms hold 40 MJ/m^2: flames for 160 s
-        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
+        t, cov = K.advance_one(
+            b.kind,
+            K.neighbour_masks(b.kind),
+            init.fuel,
+            init.burn,
+            init.temp,
+            init.smoke,
+            sb,
+            st,
+            ss,
+            init.key,
+            t,
+            1,
+            1.0,
+            1.0,
+            FireParams().as_array(),
+            init.flareups,
+            0,
+            cov,
+        )
     assert init.temp[0, 1:3, 1:4].min() > 500
     assert init.temp[0, 1:3, 4].max() > 100, "the separating wall warms up on the fire side"
     np.testing.assert_allclose(init.temp[0, 1:3, 5:8], 20.0)
@@ -173,7 +213,26 @@ def test_hot_gas_and_smoke_near_fire_and_up_stairs():
     t = 0
     ignited_above = False
     for _ in range(60):
-        t, cov = K.advance_one(b.kind, K.neighbour_masks(b.kind), init.fuel, init.burn, init.temp, init.smoke, sb, st, ss, init.key, t, 1, 1.0, 1.0, FireParams().as_array(), init.flareups, 0, cov)
+        t, cov = K.advance_one(
+            b.kind,
+            K.neighbour_masks(b.kind),
+            init.fuel,
+            init.burn,
+            init.temp,
+            init.smoke,
+            sb,
+            st,
+            ss,
+            init.key,
+            t,
+            1,
+            1.0,
+            1.0,
+            FireParams().as_array(),
+            init.flareups,
+            0,
+            cov,
+        )
         ignited_above |= init.burn[1, 1, 3] != UNBURNT
     assert ignited_above, "fire climbs the stairwell"
     assert init.smoke[1].sum() > 0 and init.temp[1, 1, 3] > 100
@@ -202,8 +261,13 @@ def test_init_fires_batched_equals_init_fire_one_by_one():
     jobs = []
     for s in range(10):  # >= 2 jobs with fire: the threaded build; coverage 0 is no fire at all
         cov = (0.0, 0.1, 0.5, 0.8, 0.3)[s % 5]
-        spec = EpisodeSpec(start=tuple(b.starts[s % len(b.starts)]), target=tuple(b.targets[(37 * s) % len(b.targets)]),
-                           heading=0, seed=s, coverage=cov)
+        spec = EpisodeSpec(
+            start=tuple(b.starts[s % len(b.starts)]),
+            target=tuple(b.targets[(37 * s) % len(b.targets)]),
+            heading=0,
+            seed=s,
+            coverage=cov,
+        )
         jobs.append((b.kind, b.cell_m, spec, FireScenario(coverage=cov)))
     for one, many in zip((init_fire(*j) for j in jobs), init_fires(jobs), strict=True):
         assert one.t0 == many.t0 and one.key == many.key and one.n_flareups == many.n_flareups

@@ -21,7 +21,12 @@ from firenav.world.generator import generate_building
 def _open_edges(building):
     """The same layout with its outer wall ring opened (floor), so the grid edge itself is open."""
     kind = building.kind.copy()
-    for sl in ((slice(None), 0, slice(None)), (slice(None), -1, slice(None)), (slice(None), slice(None), 0), (slice(None), slice(None), -1)):
+    for sl in (
+        (slice(None), 0, slice(None)),
+        (slice(None), -1, slice(None)),
+        (slice(None), slice(None), 0),
+        (slice(None), slice(None), -1),
+    ):
         ring = kind[sl]
         ring[ring == CellKind.WALL] = CellKind.FLOOR
     return kind
@@ -52,7 +57,9 @@ def test_fire_step_matches_numpy_reference(case):
     p = sc.params.as_array()
     fuel, burn, temp, smoke = init.fuel.copy(), init.burn.copy(), init.temp.copy(), init.smoke.copy()
     if not (burn == K.BURNING).any():  # make sure the step has fire to work on
-        burn.reshape(-1)[np.flatnonzero(((nbr & K.M_SELF_OPEN) != 0).reshape(-1) & (fuel.reshape(-1) > 0))[:3]] = K.BURNING
+        burn.reshape(-1)[np.flatnonzero(((nbr & K.M_SELF_OPEN) != 0).reshape(-1) & (fuel.reshape(-1) > 0))[:3]] = (
+            K.BURNING
+        )
     sb, st, ss = np.empty_like(burn), np.empty_like(temp), np.empty_like(smoke)
     cov = K.burning_fraction(kind, burn)
     for t in range(init.t0, init.t0 + 25):

@@ -125,7 +125,8 @@ def test_every_module_is_in_a_layer():
 def test_no_module_imports_a_layer_above_its_own():
     edges = _edges()
     new = [f"{where}: {mod} imports firenav.{pkg}" for mod, pkg, where, _ in edges if (mod, pkg) not in ALLOWED_UPWARD]
-    assert not new, "imports against the layer order " + " < ".join("/".join(x) for x in LAYERS) + ":\n" + "\n".join(new)
+    order = " < ".join("/".join(x) for x in LAYERS)
+    assert not new, f"imports against the layer order {order}:\n" + "\n".join(new)
     stale = ALLOWED_UPWARD - {(mod, pkg) for mod, pkg, _, _ in edges}
     assert not stale, f"allowed upward imports that no longer occur (remove them from ALLOWED_UPWARD): {sorted(stale)}"
 

@@ -9,7 +9,10 @@ import sys
 
 import pytest
 
-_PROBE = "import json, os, firenav, numba; print(json.dumps({'env': os.environ.get('NUMBA_CPU_FEATURES'), 'cfg': numba.config.CPU_FEATURES}))"
+_PROBE = (
+    "import json, os, firenav, numba; "
+    "print(json.dumps({'env': os.environ.get('NUMBA_CPU_FEATURES'), 'cfg': numba.config.CPU_FEATURES}))"
+)
 
 
 def _probe(**env: str) -> dict:

@@ -125,15 +125,23 @@ def test_searches_match_networkx(building: Building) -> None:
                 assert got == ref, (name, building.name, (f, r, c, h), goal)
                 if plan is not None:
                     assert plan.cost == ref
-                    assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(plan.states[:-1], plan.states[1:], strict=True))
+                    assert all(
+                        G.has_edge(gr.pose(a), gr.pose(b))
+                        for a, b in zip(plan.states[:-1], plan.states[1:], strict=True)
+                    )
             dfs = S.dfs(s0, gc, blocked)
             assert (dfs is None) == (ref == math.inf), ("dfs", building.name)
             if dfs is not None:
                 assert gr.pose(dfs.states[-1])[:3] == goal
-                assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:], strict=True))
+                assert all(
+                    G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:], strict=True)
+                )
             # weighted (risk-style) costs: A* and Dijkstra equal networkx's weighted shortest path
             refw = nx_length(Gw, (f, r, c, h), goal)
-            for plan in (S.dijkstra(s0, gc, blocked, cost.reshape(-1)), S.astar(s0, gc, blocked, heur, cost.reshape(-1))):
+            for plan in (
+                S.dijkstra(s0, gc, blocked, cost.reshape(-1)),
+                S.astar(s0, gc, blocked, heur, cost.reshape(-1)),
+            ):
                 got = math.inf if plan is None else plan.cost
                 assert got == pytest.approx(refw, abs=1e-9)
 
@@ -246,8 +254,20 @@ def test_view_cone_and_walls() -> None:
 
 
 def test_every_harness_name_is_registered() -> None:
-    for name in ("random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite", "risk-astar", "oracle",
-                 "astar-replan-observed", "dstar-lite-full", "risk-astar-oneshot"):
+    for name in (
+        "random-walk",
+        "bfs",
+        "dfs",
+        "dijkstra",
+        "astar",
+        "astar-replan",
+        "dstar-lite",
+        "risk-astar",
+        "oracle",
+        "astar-replan-observed",
+        "dstar-lite-full",
+        "risk-astar-oneshot",
+    ):
         a = make_agent(name)
         assert a.name == name and a.knowledge in ("none", "initial", "observed", "full", "future")
     with pytest.raises(ValueError, match="unknown agent"):

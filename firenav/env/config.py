@@ -76,7 +76,9 @@ class FireConfig:
         lo, hi = self.coverage_range
         for v in (lo, hi):
             if not isinstance(v, (int, float, np.floating, np.integer)) or not 0.0 <= float(v) <= 1.0:
-                raise ValueError(f"fire_coverage must be in [0, 1] (or a (lo, hi) pair within it), got {self.coverage!r}")
+                raise ValueError(
+                    f"fire_coverage must be in [0, 1] (or a (lo, hi) pair within it), got {self.coverage!r}"
+                )
         if lo > hi:
             raise ValueError(f"fire_coverage range must have lo <= hi, got {self.coverage!r}")
         k = self.fire_steps_per_agent_step

@@ -124,13 +124,18 @@ class BatchCore:
                 self._dist_memo.pop(next(iter(self._dist_memo)))
         return hit
 
-    def draw_episode(self, b: int, rng: np.random.Generator, options: dict | None = None) -> tuple[EpisodeSpec, Building, np.ndarray]:
+    def draw_episode(
+        self, b: int, rng: np.random.Generator, options: dict | None = None
+    ) -> tuple[EpisodeSpec, Building, np.ndarray]:
         """`draw_spec` without side effects: (spec, the episode's building, distance field to its target).
         Draws from `rng` exactly as draw_spec does."""
         options = dict(options or {})
         unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: start, target, heading, fire_seed, coverage, building")
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; "
+                "known: start, target, heading, fire_seed, coverage, building"
+            )
         if "building" in options:
             bld = options["building"]
             if not isinstance(bld, Building) or bld.shape != self.shape:
@@ -184,8 +189,15 @@ class BatchCore:
         """The `init_fire` arguments of an episode (for `fire.scenario.init_fires`)."""
         return bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage)
 
-    def reset_env(self, b: int, spec: EpisodeSpec, *, building: Building | None = None, dist: np.ndarray | None = None,
-                  fire: FireInit | None = None) -> None:
+    def reset_env(
+        self,
+        b: int,
+        spec: EpisodeSpec,
+        *,
+        building: Building | None = None,
+        dist: np.ndarray | None = None,
+        fire: FireInit | None = None,
+    ) -> None:
         """Lay out env b for the episode `spec` (fire developed to its starting state). A prefetched episode
         brings its own `building`, target distance field `dist` and `fire` (made by
         `init_fire(*fire_job(spec, building))`); otherwise they come from the last `draw_spec`."""
@@ -196,7 +208,11 @@ class BatchCore:
             self.kind[b] = bld.kind
             self.nbr[b] = neighbour_masks(bld.kind)
         if dist is None:
-            dist = self._last_dist if getattr(self, "_last_dist", None) is not None else self.target_distance(bld, spec.target)
+            dist = (
+                self._last_dist
+                if getattr(self, "_last_dist", None) is not None
+                else self.target_distance(bld, spec.target)
+            )
         self._last_dist = None
         self.dist[b] = dist
         init = fire if fire is not None else init_fire(*self.fire_job(spec, bld))
@@ -218,7 +234,9 @@ class BatchCore:
         self.trail[b] = False
         self.trail[b, spec.start[0], spec.start[1], spec.start[2]] = True
         self.episode_seed[b] = spec.seed
-        self.fire_dist[b] = AK.nearest_fire_cells(self.burn[b], spec.start[0], spec.start[1], spec.start[2], AK.FIRE_DISTANCE_CAP_CELLS)
+        self.fire_dist[b] = AK.nearest_fire_cells(
+            self.burn[b], spec.start[0], spec.start[1], spec.start[2], AK.FIRE_DISTANCE_CAP_CELLS
+        )
         from firenav.fire.kernels import burning_fraction
 
         self.coverage_now[b] = burning_fraction(self.kind[b], self.burn[b])
@@ -230,20 +248,48 @@ class BatchCore:
         """The kernel's named records over this core's arrays. They hold the arrays themselves, so every state
         change goes in place (`arr[...] = ...`, as `reset_env` and `load_state_dict` do), never by rebinding."""
         self._layout = AK.Layout(self.kind, self.nbr, self.dist)
-        self._fire = AK.FireArrays(self.fuel, self.burn, self.temp, self.smoke, self.keys, self.fire_t, self.coverage,
-                                   self.flareups, self.n_flareups, self.coverage_now)
+        self._fire = AK.FireArrays(
+            self.fuel,
+            self.burn,
+            self.temp,
+            self.smoke,
+            self.keys,
+            self.fire_t,
+            self.coverage,
+            self.flareups,
+            self.n_flareups,
+            self.coverage_now,
+        )
         self._scratch = AK.FireScratch(self._sb, self._st, self._ss)
-        self._agent = AK.AgentArrays(self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome,
-                                     self.reward, self.stats, self.fire_dist, self.trail)
-        self._params = AK.StepParams(self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step,
-                                     self._fire_p)
+        self._agent = AK.AgentArrays(
+            self.pos,
+            self.heading,
+            self.target,
+            self.t,
+            self.heat_dose,
+            self.outcome,
+            self.reward,
+            self.stats,
+            self.fire_dist,
+            self.trail,
+        )
+        self._params = AK.StepParams(
+            self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step, self._fire_p
+        )
         self._reward_params = self.config.reward.params()
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         """One agent step for every env with active[b] (all by default); results land in the state arrays."""
         AK.step_batch(
-            self.num_envs, actions, self._all if active is None else active, self._layout, self._fire, self._scratch,
-            self._agent, self._params, self._reward_params,
+            self.num_envs,
+            actions,
+            self._all if active is None else active,
+            self._layout,
+            self._fire,
+            self._scratch,
+            self._agent,
+            self._params,
+            self._reward_params,
         )
 
     # --- views ----------------------------------------------------------------------------------------

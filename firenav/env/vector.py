@@ -53,7 +53,9 @@ class FireVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any
+    ) -> None:
         self.config = EnvConfig.from_kwargs(**kwargs)
         if self.config.render_mode == "human":
             raise ValueError("render_mode='human' is not supported by the vector env; use 'rgb_array'")
@@ -79,7 +81,11 @@ class FireVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
         self._drop_prefetch()
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else [int(seed) + i for i in range(self.num_envs)]
+            seeds = (
+                list(seed)
+                if isinstance(seed, (list, tuple, np.ndarray))
+                else [int(seed) + i for i in range(self.num_envs)]
+            )
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset(seed=...) needs {self.num_envs} seeds, got {len(seeds)}")
             self._rngs = [seeding.np_random(None if s is None else int(s))[0] for s in seeds]
@@ -139,7 +145,10 @@ class FireVectorEnv(VectorEnv):
 
     def rng_states(self) -> list[dict]:
         """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""
-        return [nxt.rng_state if nxt is not None else r.bit_generator.state for r, nxt in zip(self._rngs, self._next, strict=True)]
+        return [
+            nxt.rng_state if nxt is not None else r.bit_generator.state
+            for r, nxt in zip(self._rngs, self._next, strict=True)
+        ]
 
     def set_rng_states(self, states: list[dict]) -> None:
         """Restore generator states saved by `rng_states` (drops prefetched episodes)."""
@@ -172,8 +181,10 @@ class FireVectorEnv(VectorEnv):
         arrays = state["core"]
         kind = np.asarray(state.get("kind", core.kind))
         if kind.shape != core.kind.shape or not np.array_equal(kind, core.kind):
-            raise ValueError("load_state_dict: the saved envs stand in other buildings than this env's (a state of "
-                             "buildings regenerated per episode cannot be restored from arrays alone)")
+            raise ValueError(
+                "load_state_dict: the saved envs stand in other buildings than this env's (a state of "
+                "buildings regenerated per episode cannot be restored from arrays alone)"
+            )
         missing = [n for n in CORE_STATE_ARRAYS if n not in arrays]
         if missing:
             raise ValueError(f"load_state_dict: the state has no core array(s) {', '.join(missing)}")
@@ -181,7 +192,9 @@ class FireVectorEnv(VectorEnv):
             dst = getattr(core, name)
             src = np.asarray(arrays[name])
             if src.shape != dst.shape:
-                raise ValueError(f"load_state_dict: core array {name!r} has shape {src.shape}, this env's is {dst.shape}")
+                raise ValueError(
+                    f"load_state_dict: core array {name!r} has shape {src.shape}, this env's is {dst.shape}"
+                )
             dst[...] = src
         self.set_rng_states(state["rng_states"])
         self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)
@@ -197,7 +210,9 @@ class FireVectorEnv(VectorEnv):
             raise ValueError(f"actions must be an int array of shape ({self.num_envs},), got {acts.dtype} {acts.shape}")
         if acts.min() < 0 or acts.max() > 4:
             bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
-            raise ValueError(f"actions[{bad}] = {int(acts[bad])} is outside 0..4 (forward, back, turn_left, turn_right, jump)")
+            raise ValueError(
+                f"actions[{bad}] = {int(acts[bad])} is outside 0..4 (forward, back, turn_left, turn_right, jump)"
+            )
         acts = acts.astype(np.int64, copy=False)
         core = self.core
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:

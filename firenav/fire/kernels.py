@@ -222,8 +222,15 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     t_new = t_open if (m & M_SELF_OPEN) else t_wall
     t_new = t_new - heat_loss * (t_new - amb)
     t_o[i] = min(max(t_new, amb), flame)
-    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (n_open + nwin) * S  # windows: K = 0
-    s_new = (S + d_s * s_exchange + (soot if burning else zero)) * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0)) * leak_keep
+    # windows count as neighbours with K = 0 (smoke vents through them)
+    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (
+        n_open + nwin
+    ) * S
+    s_new = (
+        (S + d_s * s_exchange + (soot if burning else zero))
+        * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0))
+        * leak_keep
+    )
     s_new = min(max(s_new, zero), smax)
     # flush traces below SMOKE_FLOOR_PER_M to 0: the diffusion front otherwise leaves float32 denormals
     # (K ~ 1e-38), which cost CPUs ~100x per operation and made this pass 1.5x slower while smoke spreads
@@ -511,7 +518,23 @@ def ignite_cluster(kind: np.ndarray, fuel: np.ndarray, burn: np.ndarray, f: int,
 
 @nb.njit(cache=True, nogil=True)
 def advance_one(
-    kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t0, n_steps, coverage_target, cell_area_m2, p, flareups, n_flareups,
+    kind,
+    nbr,
+    fuel,
+    burn,
+    temp,
+    smoke,
+    sb,
+    st,
+    ss,
+    key,
+    t0,
+    n_steps,
+    coverage_target,
+    cell_area_m2,
+    p,
+    flareups,
+    n_flareups,
     coverage_before,
 ):
     """Run `n_steps` fire steps from fire step t0, applying flare-ups scheduled for those steps.
@@ -526,26 +549,36 @@ def advance_one(
         flared = False
         for j in range(n_flareups):
             if flareups[j, 0] == t:
-                flared |= ignite_cluster(kind, fuel, burn, flareups[j, 1], flareups[j, 2], flareups[j, 3], flareups[j, 4]) > 0
+                flared |= (
+                    ignite_cluster(kind, fuel, burn, flareups[j, 1], flareups[j, 2], flareups[j, 3], flareups[j, 4]) > 0
+                )
         if flared:
             cov = burning_fraction(kind, burn)
-        cov = fire_step_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov)
+        cov = fire_step_one(
+            kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov
+        )
         t += 1
     return t, cov
 
 
 @nb.njit(cache=True, nogil=True)
-def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p) -> np.int64:
+def develop_one(
+    kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p
+) -> np.int64:
     """Warm-up: step the fire from its ignitions until coverage >= stop_fraction (or max_steps). Returns steps run."""
     t = np.int64(0)
     empty = np.zeros((0, 5), dtype=np.int64)
     cov = burning_fraction(kind, burn)
     while t < max_steps and cov < stop_fraction:
-        t, cov = advance_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov)
+        t, cov = advance_one(
+            kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov
+        )
     return t
 
 
-def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out):
+def _develop_batch_py(
+    order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out
+):
     """`develop_one` for every job e = order[j] (arrays [K, F, H, W]), writing its warm-up steps to t0_out[e].
     Warm-ups differ in length, so the caller hands jobs out one at a time (`numba.parallel_chunksize(1)`:
     dynamic scheduling); each job allocates its own scratch (10 KB against milliseconds of work)."""
@@ -554,8 +587,23 @@ def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_
         sb = np.empty(kind.shape[1:], np.uint8)
         st = np.empty(kind.shape[1:], np.float32)
         ss = np.empty(kind.shape[1:], np.float32)
-        t0_out[e] = develop_one(kind[e], nbr[e], fuel[e], burn[e], temp[e], smoke[e], sb, st, ss, keys[e],
-                                coverage_target[e], stop_fraction[e], max_steps, area[e], p)
+        t0_out[e] = develop_one(
+            kind[e],
+            nbr[e],
+            fuel[e],
+            burn[e],
+            temp[e],
+            smoke[e],
+            sb,
+            st,
+            ss,
+            keys[e],
+            coverage_target[e],
+            stop_fraction[e],
+            max_steps,
+            area[e],
+            p,
+        )
 
 
 #: call as develop_batch(K, *args): a warm-up is milliseconds of work, so two jobs already pay for threads

@@ -62,7 +62,9 @@ class FireParams:
         if self.dt_s <= 0:
             raise ValueError(f"FireParams.dt_s must be > 0, got {self.dt_s}")
         if 5 * self.heat_diffusion + self.buoyancy + self.heat_loss + self.flame_heating > 1.0:
-            raise ValueError("FireParams: heat weights must sum to <= 1 (5*heat_diffusion+buoyancy+heat_loss+flame_heating)")
+            raise ValueError(
+                "FireParams: heat weights must sum to <= 1 (5*heat_diffusion+buoyancy+heat_loss+flame_heating)"
+            )
         if 5 * self.smoke_diffusion + self.buoyancy + self.smoke_leak > 1.0:
             raise ValueError("FireParams: smoke weights must sum to <= 1 (5*smoke_diffusion+buoyancy+smoke_leak)")
 

@@ -102,7 +102,13 @@ def reference_step(
     new_t = np.minimum(np.maximum(t_new, amb), flame)
 
     # 2. smoke
-    sx = wn * _shift(S, -1, 0) + we * _shift(S, 0, 1) + ws * _shift(S, 1, 0) + ww * _shift(S, 0, -1) - (n_open + nwin) * S
+    sx = (
+        wn * _shift(S, -1, 0)
+        + we * _shift(S, 0, 1)
+        + ws * _shift(S, 1, 0)
+        + ww * _shift(S, 0, -1)
+        - (n_open + nwin) * S
+    )
     s_new = (S + d_s * sx + burning * soot) * (one - vent * is_exit) * leak_keep
     s_new = np.minimum(np.maximum(s_new, f32(0.0)), smax)
     new_s = is_open * (s_new >= f32(K.SMOKE_FLOOR_PER_M)).astype(f32) * s_new

@@ -336,7 +336,9 @@ class FireTimeline:
     """float32 [T + 1, F, H, W]."""
 
 
-def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario, agent_steps: int) -> FireTimeline:
+def fire_rollout(
+    kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario, agent_steps: int
+) -> FireTimeline:
     """Replay an episode's fire for `agent_steps` agent steps, exactly as the env produces it."""
     init = init_fire(kind, cell_m, spec, scenario)
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
@@ -354,8 +356,24 @@ def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     burn[0], temp[0], smoke[0] = b, T, S
     for i in range(1, agent_steps + 1):
         t, cov = K.advance_one(
-            kind, nbr, fuel, b, T, S, sb, st, ss, init.key, t, k, spec.coverage, float(cell_m) ** 2, p, init.flareups,
-            init.n_flareups, cov,
+            kind,
+            nbr,
+            fuel,
+            b,
+            T,
+            S,
+            sb,
+            st,
+            ss,
+            init.key,
+            t,
+            k,
+            spec.coverage,
+            float(cell_m) ** 2,
+            p,
+            init.flareups,
+            init.n_flareups,
+            cov,
         )
         burn[i], temp[i], smoke[i] = b, T, S
     return FireTimeline(burn, temp, smoke)

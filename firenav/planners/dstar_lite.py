@@ -225,7 +225,9 @@ def _cost_old(e: int, dst: np.ndarray, via: np.ndarray, blocked: np.ndarray, cma
 
 
 @nb.njit(cache=True, nogil=True)
-def _relax_edge(e, indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp):
+def _relax_edge(
+    e, indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp
+):
     """The changed-edge step of D* Lite's main loop for edge e (once per update)."""
     if emark[e] == stamp:
         return
@@ -249,8 +251,34 @@ def _relax_edge(e, indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1
 
 
 @nb.njit(cache=True, nogil=True)
-def _sync(new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, via_edges, blocked, is_goal, g, rhs, hv,
-          hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp, cells):
+def _sync(
+    new,
+    new64,
+    old64,
+    indptr,
+    dst,
+    via,
+    src,
+    rindptr,
+    redge,
+    via_indptr,
+    via_edges,
+    blocked,
+    is_goal,
+    g,
+    rhs,
+    hv,
+    hpos,
+    k1,
+    k2,
+    lm,
+    meta,
+    fmeta,
+    cmark,
+    emark,
+    stamp,
+    cells,
+):
     """Make blocked equal to `new`, applying D* Lite's edge-cost updates to every edge into (or jumping over) a
     changed cell, each edge once, then ComputeShortestPath (also when only the start moved, so an agent that
     left the path still gets a correct next step). Returns the number of cells that changed."""
@@ -276,13 +304,51 @@ def _sync(new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, 
             if g[v] == INF:
                 continue
             for j in range(rindptr[v], rindptr[v + 1]):
-                _relax_edge(redge[j], indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta,
-                            cmark, emark, stamp)
+                _relax_edge(
+                    redge[j],
+                    indptr,
+                    dst,
+                    via,
+                    src,
+                    blocked,
+                    is_goal,
+                    g,
+                    rhs,
+                    hv,
+                    hpos,
+                    k1,
+                    k2,
+                    lm,
+                    meta,
+                    fmeta,
+                    cmark,
+                    emark,
+                    stamp,
+                )
         for j in range(via_indptr[x], via_indptr[x + 1]):
             e = via_edges[j]
             if g[dst[e]] < INF:
-                _relax_edge(e, indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta,
-                            cmark, emark, stamp)
+                _relax_edge(
+                    e,
+                    indptr,
+                    dst,
+                    via,
+                    src,
+                    blocked,
+                    is_goal,
+                    g,
+                    rhs,
+                    hv,
+                    hpos,
+                    k1,
+                    k2,
+                    lm,
+                    meta,
+                    fmeta,
+                    cmark,
+                    emark,
+                    stamp,
+                )
     _compute(indptr, dst, via, src, rindptr, redge, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta)
     return n
 
@@ -302,12 +368,65 @@ def _best_edge(s, indptr, dst, via, blocked, g):
 
 
 @nb.njit(cache=True, nogil=True)
-def _replan(state, new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, via_edges, blocked, is_goal, g, rhs,
-            hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp, cells):
+def _replan(
+    state,
+    new,
+    new64,
+    old64,
+    indptr,
+    dst,
+    via,
+    src,
+    rindptr,
+    redge,
+    via_indptr,
+    via_edges,
+    blocked,
+    is_goal,
+    g,
+    rhs,
+    hv,
+    hpos,
+    k1,
+    k2,
+    lm,
+    meta,
+    fmeta,
+    cmark,
+    emark,
+    stamp,
+    cells,
+):
     """Move the start to `state`, sync the mask, repair, and return the edge to take (-1: at the goal / no path)."""
     meta[M_START] = state
-    _sync(new, new64, old64, indptr, dst, via, src, rindptr, redge, via_indptr, via_edges, blocked, is_goal, g, rhs, hv,
-          hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp, cells)
+    _sync(
+        new,
+        new64,
+        old64,
+        indptr,
+        dst,
+        via,
+        src,
+        rindptr,
+        redge,
+        via_indptr,
+        via_edges,
+        blocked,
+        is_goal,
+        g,
+        rhs,
+        hv,
+        hpos,
+        k1,
+        k2,
+        lm,
+        meta,
+        fmeta,
+        cmark,
+        emark,
+        stamp,
+        cells,
+    )
     if is_goal[state] or not rhs[state] < INF:
         return -1
     return _best_edge(state, indptr, dst, via, blocked, g)
@@ -324,7 +443,9 @@ def landmark_table(graph: StateGraph, cells: list[tuple[int, int, int]]) -> np.n
     return np.ascontiguousarray(np.stack(rows))
 
 
-def default_landmarks(graph: StateGraph, target: tuple[int, int, int], start: tuple[int, int, int] | None) -> list[tuple[int, int, int]]:
+def default_landmarks(
+    graph: StateGraph, target: tuple[int, int, int], start: tuple[int, int, int] | None
+) -> list[tuple[int, int, int]]:
     """Target, start (if given) and every stairs cell of the building."""
     kind = graph.building.kind
     out = [tuple(int(x) for x in target)]
@@ -382,8 +503,25 @@ class DStarLite:
     # --- the algorithm's entry points ------------------------------------------------------------------------
     def _args(self) -> tuple:
         gr = self.graph
-        return (gr.indptr, gr.dst, gr.via, gr.src, gr.rindptr, gr.redge, self.blocked, self.is_goal, self.g, self.rhs,
-                self.hv, self.hpos, self.k1, self.k2, self.lm, self.meta, self.fmeta)
+        return (
+            gr.indptr,
+            gr.dst,
+            gr.via,
+            gr.src,
+            gr.rindptr,
+            gr.redge,
+            self.blocked,
+            self.is_goal,
+            self.g,
+            self.rhs,
+            self.hv,
+            self.hpos,
+            self.k1,
+            self.k2,
+            self.lm,
+            self.meta,
+            self.fmeta,
+        )
 
     def compute(self) -> int:
         """ComputeShortestPath(); returns the vertices popped."""
@@ -395,7 +533,8 @@ class DStarLite:
         self.meta[M_START] = int(state)
 
     def update_blocked(self, blocked: np.ndarray) -> int:
-        """Make the blocked-cell mask `blocked` (bool [cells] or [F, H, W]) current and repair; returns cells changed."""
+        """Make the blocked-cell mask `blocked` (bool [cells] or [F, H, W]) current and repair; returns the number
+        of cells changed."""
         new = np.asarray(blocked, dtype=np.bool_).reshape(-1)
         if new.shape[0] != self.blocked.shape[0]:
             raise ValueError(f"blocked mask must have {self.blocked.shape[0]} cells, got {new.shape[0]}")
@@ -407,9 +546,34 @@ class DStarLite:
             self._stamp = 1
         gr = self.graph
         before = int(self.meta[M_EXPANSIONS])
-        n = _sync(self._new_buf, self._new_buf.view(np.uint64), self._blocked_buf.view(np.uint64), gr.indptr, gr.dst, gr.via, gr.src, gr.rindptr, gr.redge, gr.via_indptr, gr.via_edges, self.blocked,
-                  self.is_goal, self.g, self.rhs, self.hv, self.hpos, self.k1, self.k2, self.lm, self.meta, self.fmeta,
-                  self._cmark, self._emark, self._stamp, self._cells)
+        n = _sync(
+            self._new_buf,
+            self._new_buf.view(np.uint64),
+            self._blocked_buf.view(np.uint64),
+            gr.indptr,
+            gr.dst,
+            gr.via,
+            gr.src,
+            gr.rindptr,
+            gr.redge,
+            gr.via_indptr,
+            gr.via_edges,
+            self.blocked,
+            self.is_goal,
+            self.g,
+            self.rhs,
+            self.hv,
+            self.hpos,
+            self.k1,
+            self.k2,
+            self.lm,
+            self.meta,
+            self.fmeta,
+            self._cmark,
+            self._emark,
+            self._stamp,
+            self._cells,
+        )
         self.last_expanded = int(self.meta[M_EXPANSIONS]) - before
         return int(n)
 
@@ -425,10 +589,35 @@ class DStarLite:
             self._emark[:] = 0
             self._stamp = 1
         gr = self.graph
-        e = _replan(int(state), self._new_buf, self._new_buf.view(np.uint64), self._blocked_buf.view(np.uint64), gr.indptr,
-                    gr.dst, gr.via, gr.src, gr.rindptr, gr.redge, gr.via_indptr, gr.via_edges, self.blocked, self.is_goal,
-                    self.g, self.rhs, self.hv, self.hpos, self.k1, self.k2, self.lm, self.meta, self.fmeta, self._cmark,
-                    self._emark, self._stamp, self._cells)
+        e = _replan(
+            int(state),
+            self._new_buf,
+            self._new_buf.view(np.uint64),
+            self._blocked_buf.view(np.uint64),
+            gr.indptr,
+            gr.dst,
+            gr.via,
+            gr.src,
+            gr.rindptr,
+            gr.redge,
+            gr.via_indptr,
+            gr.via_edges,
+            self.blocked,
+            self.is_goal,
+            self.g,
+            self.rhs,
+            self.hv,
+            self.hpos,
+            self.k1,
+            self.k2,
+            self.lm,
+            self.meta,
+            self.fmeta,
+            self._cmark,
+            self._emark,
+            self._stamp,
+            self._cells,
+        )
         return None if e < 0 else int(gr.act[e])
 
     # --- reading the result -----------------------------------------------------------------------------------

@@ -123,14 +123,27 @@ def _search(indptr, dst, via, act, bump, burn, temp, start, goal_cell, max_steps
     return -1, empty, 0.0
 
 
-def solve(graph: StateGraph, spec: EpisodeSpec, timeline: FireTimeline, max_steps: int, dose_min_per_step: float) -> OracleResult:
+def solve(
+    graph: StateGraph, spec: EpisodeSpec, timeline: FireTimeline, max_steps: int, dose_min_per_step: float
+) -> OracleResult:
     """Space-time search of one episode over its fire timeline (slices 0..T, T >= max_steps for exactness)."""
     start = graph.state(*spec.start, spec.heading)
     goal = graph.cell(*spec.target)
     burn = np.ascontiguousarray(timeline.burn)
     temp = np.ascontiguousarray(timeline.temp)
-    L, acts, dose = _search(graph.indptr, graph.dst, graph.via, graph.act, graph.bump_action, burn, temp, int(start),
-                            int(goal), int(max_steps), float(dose_min_per_step))
+    L, acts, dose = _search(
+        graph.indptr,
+        graph.dst,
+        graph.via,
+        graph.act,
+        graph.bump_action,
+        burn,
+        temp,
+        int(start),
+        int(goal),
+        int(max_steps),
+        float(dose_min_per_step),
+    )
     if L < 0:
         return OracleResult(False, None, None, None, None)
     states = np.empty(L + 1, np.int64)
@@ -145,7 +158,11 @@ _CACHE_SIZE = 64
 
 
 def solve_episode(
-    building: Building, spec: EpisodeSpec, scenario: FireScenario, max_steps: int, dose_min_per_step: float,
+    building: Building,
+    spec: EpisodeSpec,
+    scenario: FireScenario,
+    max_steps: int,
+    dose_min_per_step: float,
     timeline: FireTimeline | None = None,
     timeline_fn: Callable[[], FireTimeline] | None = None,
 ) -> OracleResult:

@@ -73,7 +73,15 @@ def fire_distance(kind: np.ndarray, burning: np.ndarray, radius: int) -> np.ndar
 
 
 @nb.njit(cache=True, nogil=True)
-def _risk(temp: np.ndarray, fdist: np.ndarray, dose_w: float, dose_min_per_step: float, near_w: float, radius: int, out: np.ndarray) -> None:
+def _risk(
+    temp: np.ndarray,
+    fdist: np.ndarray,
+    dose_w: float,
+    dose_min_per_step: float,
+    near_w: float,
+    radius: int,
+    out: np.ndarray,
+) -> None:
     t = temp.reshape(-1)
     d = fdist.reshape(-1)
     for i in range(out.shape[0]):
@@ -97,11 +105,24 @@ class RiskWeights:
 
 
 def risk_costs(
-    kind: np.ndarray, burning: np.ndarray, temp: np.ndarray, dose_min_per_step: float, weights: RiskWeights = RiskWeights()
+    kind: np.ndarray,
+    burning: np.ndarray,
+    temp: np.ndarray,
+    dose_min_per_step: float,
+    weights: RiskWeights = RiskWeights(),
 ) -> np.ndarray:
     """float64 [cells]: extra entry cost per cell (>= 0) from temperature and nearness to fire."""
-    fd = fire_distance(np.ascontiguousarray(kind, np.uint8), np.ascontiguousarray(burning, np.bool_), int(weights.radius))
+    fd = fire_distance(
+        np.ascontiguousarray(kind, np.uint8), np.ascontiguousarray(burning, np.bool_), int(weights.radius)
+    )
     out = np.empty(kind.size, np.float64)
-    _risk(np.ascontiguousarray(temp), fd, float(weights.dose_weight), float(dose_min_per_step), float(weights.near_weight),
-          int(weights.radius), out)
+    _risk(
+        np.ascontiguousarray(temp),
+        fd,
+        float(weights.dose_weight),
+        float(dose_min_per_step),
+        float(weights.near_weight),
+        int(weights.radius),
+        out,
+    )
     return out

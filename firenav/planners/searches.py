@@ -163,7 +163,9 @@ def _dfs(indptr, dst, via, blocked, start, goal_cell, mark, stamp, parent, stack
 
 
 @nb.njit(cache=True, nogil=True)
-def _astar(indptr, dst, via, blocked, cost, use_cost, hcell, start, goal_cell, mark, closed, stamp, g, parent, hk1, hk2, hv):
+def _astar(
+    indptr, dst, via, blocked, cost, use_cost, hcell, start, goal_cell, mark, closed, stamp, g, parent, hk1, hk2, hv
+):
     """A* (Dijkstra with hcell = 0). Ties on f go to the larger g. Returns (goal state or -1, expansions)."""
     mark[start] = stamp
     g[start] = 0.0
@@ -337,21 +339,51 @@ class GraphSearch:
         if self._cstamp >= 2**31 - 1:
             self._cmark[:] = 0
             self._cstamp = 1
-        return bool(_reachable(self._kind, self._blocked(blocked), int(start) >> 2, int(goal_cell), self._cmark,
-                               self._cstamp, self._queue))
+        return bool(
+            _reachable(
+                self._kind,
+                self._blocked(blocked),
+                int(start) >> 2,
+                int(goal_cell),
+                self._cmark,
+                self._cstamp,
+                self._queue,
+            )
+        )
 
     def bfs(self, start: int, goal_cell: int, blocked: np.ndarray | None = None) -> Plan | None:
         """Breadth-first search: a fewest-steps path, or None."""
         g = self.graph
-        goal, n = _bfs(g.indptr, g.dst, g.via, self._blocked(blocked), int(start), int(goal_cell), self._mark,
-                       self._next_stamp(), self._parent, self._queue)
+        goal, n = _bfs(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._next_stamp(),
+            self._parent,
+            self._queue,
+        )
         return self._plan(goal, None, n)
 
     def dfs(self, start: int, goal_cell: int, blocked: np.ndarray | None = None) -> Plan | None:
         """Depth-first search (edges tried in action order): some path if one exists (not a shortest one)."""
         g = self.graph
-        goal, n = _dfs(g.indptr, g.dst, g.via, self._blocked(blocked), int(start), int(goal_cell), self._mark,
-                       self._next_stamp(), self._parent, self._queue, self._stack_e)
+        goal, n = _dfs(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._next_stamp(),
+            self._parent,
+            self._queue,
+            self._stack_e,
+        )
         return self._plan(goal, None, n)
 
     def astar(
@@ -368,10 +400,29 @@ class GraphSearch:
         use_cost = cost is not None
         c = np.ascontiguousarray(cost, dtype=np.float64) if use_cost else self._no_cost
         stamp = self._next_stamp()
-        goal, n = _astar(g.indptr, g.dst, g.via, self._blocked(blocked), c, use_cost, h, int(start), int(goal_cell),
-                         self._mark, self._closed, stamp, self._g, self._parent, self._hk1, self._hk2, self._hv)
+        goal, n = _astar(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            c,
+            use_cost,
+            h,
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._closed,
+            stamp,
+            self._g,
+            self._parent,
+            self._hk1,
+            self._hk2,
+            self._hv,
+        )
         return self._plan(goal, float(self._g[goal]) if goal >= 0 else None, n)
 
-    def dijkstra(self, start: int, goal_cell: int, blocked: np.ndarray | None = None, cost: np.ndarray | None = None) -> Plan | None:
+    def dijkstra(
+        self, start: int, goal_cell: int, blocked: np.ndarray | None = None, cost: np.ndarray | None = None
+    ) -> Plan | None:
         """Dijkstra's shortest path (the paper's 'shortest path' planner)."""
         return self.astar(start, goal_cell, blocked, None, cost)

@@ -51,7 +51,17 @@ def _clear(kind: np.ndarray, f: int, r0: int, c0: int, r1: int, c1: int) -> bool
 
 
 @nb.njit(cache=True, nogil=True)
-def mark_visible(kind: np.ndarray, f: int, r: int, c: int, h: int, cos_half: float, view_range: int, sense_radius: int, out: np.ndarray) -> int:
+def mark_visible(
+    kind: np.ndarray,
+    f: int,
+    r: int,
+    c: int,
+    h: int,
+    cos_half: float,
+    view_range: int,
+    sense_radius: int,
+    out: np.ndarray,
+) -> int:
     """Set out[f, r1, c1] = True for every cell seen from pose (f, r, c, h); returns how many were set."""
     nh, nw = kind.shape[1], kind.shape[2]
     n = 0
@@ -91,7 +101,9 @@ class FireMemory:
         """Look from `pose` at the true fire `burning` (bool [F, H, W]); returns the updated belief (a view)."""
         f, r, c, h = pose
         self._now[:] = False
-        mark_visible(self.kind, int(f), int(r), int(c), int(h), self.cos_half, self.view_range, self.sense_radius, self._now)
+        mark_visible(
+            self.kind, int(f), int(r), int(c), int(h), self.cos_half, self.view_range, self.sense_radius, self._now
+        )
         self.seen |= self._now
         self.belief[self._now] = burning[self._now]
         return self.belief

@@ -285,7 +285,9 @@ def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_param
     return cam
 
 
-def colourise_thermal(grey: np.ndarray, signal_wh: np.ndarray, threshold_c: float = 260.0, top_c: float = 650.0) -> np.ndarray:
+def colourise_thermal(
+    grey: np.ndarray, signal_wh: np.ndarray, threshold_c: float = 260.0, top_c: float = 650.0
+) -> np.ndarray:
     """uint8 [H, W, 3]: white-hot grey, with yellow-to-red above `threshold_c` (NFPA 1801 basic mode style).
 
     `signal_wh` is the float32 [W, H] band-exitance scratch the grey frame was made from.
@@ -301,7 +303,9 @@ def colourise_thermal(grey: np.ndarray, signal_wh: np.ndarray, threshold_c: floa
     return rgb
 
 
-def render_thermal_view(core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+def render_thermal_view(
+    core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
     """(grey uint8 [side, side], signal float32 [side, side] (W, H order), gain used) of env b's thermal view.
 
     `gain` None: decided from this frame alone, else the state the gain control starts from.
@@ -312,9 +316,21 @@ def render_thermal_view(core: BatchCore, b: int, side: int, fov_deg: float, gain
     sig = np.zeros((1, side, side), np.float32)
     out = np.zeros((1, side, side), np.uint8)
     cam.render(
-        RC.MODE_THERMAL, core.kind[sl], core.burn[sl], core.temp[sl], core.smoke[sl], core.pos[sl], core.heading[sl],
-        core.target[sl], np.ones(1, np.bool_), sig=sig, out_u8=out, gain=g, hot_frac=np.zeros(1),
-        keys=np.array([noise_key(int(core.episode_seed[b]), 2)], np.uint64), tick=core.t[sl].copy(),
+        RC.MODE_THERMAL,
+        core.kind[sl],
+        core.burn[sl],
+        core.temp[sl],
+        core.smoke[sl],
+        core.pos[sl],
+        core.heading[sl],
+        core.target[sl],
+        np.ones(1, np.bool_),
+        sig=sig,
+        out_u8=out,
+        gain=g,
+        hot_frac=np.zeros(1),
+        keys=np.array([noise_key(int(core.episode_seed[b]), 2)], np.uint64),
+        tick=core.t[sl].copy(),
     )
     return out[0], sig[0], int(g[0])
 
@@ -351,8 +367,16 @@ def render_views(core: BatchCore, b: int, config: EnvConfig, side: int = 160) ->
 
     cam = _panel_camera(side, float(config.camera_fov_deg), core.shape, core.cell_m, core.fire_params)
     sl = slice(b, b + 1)
-    args = (core.kind[sl], core.burn[sl], core.temp[sl], core.smoke[sl], core.pos[sl], core.heading[sl], core.target[sl],
-            np.ones(1, np.bool_))
+    args = (
+        core.kind[sl],
+        core.burn[sl],
+        core.temp[sl],
+        core.smoke[sl],
+        core.pos[sl],
+        core.heading[sl],
+        core.target[sl],
+        np.ones(1, np.bool_),
+    )
     grey, sig, _ = render_thermal_view(core, b, side, float(config.camera_fov_deg))
     rgb = np.zeros((1, side, side, 3), np.uint8)
     cam.render(RC.MODE_RGB, *args, out_rgb=rgb)
@@ -370,8 +394,19 @@ def semantic_palette(n: int) -> np.ndarray:
     """uint8 [n, 3] colours for semantic ids (outside, wall, floor, ceiling, door, window, furniture, stairs,
     fire, target, exit, then greys)."""
     base = np.array(
-        [(20, 20, 30), (150, 150, 155), (170, 130, 90), (230, 230, 225), (140, 80, 30), (120, 200, 250),
-         (150, 90, 190), (60, 130, 220), (255, 90, 0), (0, 230, 0), (40, 200, 90)],
+        [
+            (20, 20, 30),
+            (150, 150, 155),
+            (170, 130, 90),
+            (230, 230, 225),
+            (140, 80, 30),
+            (120, 200, 250),
+            (150, 90, 190),
+            (60, 130, 220),
+            (255, 90, 0),
+            (0, 230, 0),
+            (40, 200, 90),
+        ],
         np.uint8,
     )
     if n <= len(base):

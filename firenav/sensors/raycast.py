@@ -239,7 +239,8 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
                 gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
                 ms = exitance_lookup(mtab, amb) if thermal else 0.0
-                n = _emit(sp, n, top, bot, 0.0, p[P_MAXD], z_in * cell_m, big_i, 0.0, _S_OUT, MAT_OUTSIDE, amb, ms, mg, gl, 1.0)
+                zr = z_in * cell_m
+                n = _emit(sp, n, top, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, amb, ms, mg, gl, 1.0)
             return n
         z_out = t_r if t_r < t_c else t_c
         z0 = z_in * cell_m
@@ -252,7 +253,24 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
             ts = temp[r, c]
             m_wall = _rad(thermal, emis[MAT_WALL], mtab, ts, m_prev)
             if k == _K_WALL:
-                n = _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+                n = _emit(
+                    sp,
+                    n,
+                    top,
+                    bot,
+                    0.0,
+                    z0,
+                    z0,
+                    big_i,
+                    0.0,
+                    _S_WALL,
+                    MAT_WALL,
+                    ts,
+                    m_wall,
+                    mg_front,
+                    gl_front,
+                    shade_side,
+                )
             else:
                 m_glass = _rad(thermal, emis[MAT_GLASS], mtab, ts, m_prev)
                 # rows above the window top: lintel; then glass down to the sill; then the sill wall
@@ -261,15 +279,66 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 if y_a > bot:
                     y_a = bot
                 if y_a >= top:
-                    n = _emit(sp, n, top, y_a, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+                    n = _emit(
+                        sp,
+                        n,
+                        top,
+                        y_a,
+                        0.0,
+                        z0,
+                        z0,
+                        big_i,
+                        0.0,
+                        _S_WALL,
+                        MAT_WALL,
+                        ts,
+                        m_wall,
+                        mg_front,
+                        gl_front,
+                        shade_side,
+                    )
                     top = y_a + 1
                 if y_b > bot:
                     y_b = bot
                 if y_b >= top:
-                    n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, 0.0, _S_WIN, MAT_GLASS, ts, m_glass, mg_front, gl_front, shade_side)
+                    n = _emit(
+                        sp,
+                        n,
+                        top,
+                        y_b,
+                        0.0,
+                        z0,
+                        z0,
+                        big_i,
+                        0.0,
+                        _S_WIN,
+                        MAT_GLASS,
+                        ts,
+                        m_glass,
+                        mg_front,
+                        gl_front,
+                        shade_side,
+                    )
                     top = y_b + 1
                 if top <= bot:
-                    n = _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg_front, gl_front, shade_side)
+                    n = _emit(
+                        sp,
+                        n,
+                        top,
+                        bot,
+                        0.0,
+                        z0,
+                        z0,
+                        big_i,
+                        0.0,
+                        _S_WALL,
+                        MAT_WALL,
+                        ts,
+                        m_wall,
+                        mg_front,
+                        gl_front,
+                        shade_side,
+                    )
             return n
         # --- an open cell -------------------------------------------------------------------------------
         kk = smoke[r, c]
@@ -323,7 +392,9 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 y_a = top
             if y_a <= bot:
                 ms = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
-                n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, ms, mg_front, gl_front, 1.0)
+                n = _emit(
+                    sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, ms, mg_front, gl_front, 1.0
+                )
                 bot = y_a - 1
         if block_h > 0.0:
             if k == _K_FURN:
@@ -403,13 +474,47 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 if y_a < top:
                     y_a = top
                 if y_a <= bot:
-                    n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, mb, mg_in, gl_in, 1.0)
+                    n = _emit(
+                        sp,
+                        n,
+                        y_a,
+                        bot,
+                        0.0,
+                        z_split,
+                        z_split,
+                        ip,
+                        kk,
+                        _S_TARGET,
+                        MAT_BODY,
+                        PERSON_C,
+                        mb,
+                        mg_in,
+                        gl_in,
+                        1.0,
+                    )
                     bot = y_a - 1
                 y_a = _row_ceil((PERSON_M - hc) / z_split, cy, fpx, nrows)
                 if y_a < top:
                     y_a = top
                 if y_a <= bot:
-                    n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, mb, mg_in, gl_in, 1.0)
+                    n = _emit(
+                        sp,
+                        n,
+                        y_a,
+                        bot,
+                        0.0,
+                        z_split,
+                        z_split,
+                        ip,
+                        kk,
+                        _S_TARGET,
+                        MAT_HEAD,
+                        PERSON_C,
+                        mb,
+                        mg_in,
+                        gl_in,
+                        1.0,
+                    )
                     bot = y_a - 1
                 y_a = _row_ceil(-hc / z1, cy, fpx, nrows)
                 if y_a < top:
@@ -640,8 +745,35 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
 
 
 @nb.njit(cache=True, nogil=True)
-def _render_columns(mode, b, xa, xb, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
-                    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, sig, out_u8, out_rgb, out_f32):
+def _render_columns(
+    mode,
+    b,
+    xa,
+    xb,
+    kind,
+    burn,
+    temp,
+    smoke,
+    cam,
+    heading,
+    person,
+    u,
+    v,
+    inv_v,
+    inv_v32,
+    s3,
+    p,
+    mtab,
+    emis,
+    mat_rgb,
+    mat_emissive,
+    smoke_rgb,
+    glow_rgb,
+    sig,
+    out_u8,
+    out_rgb,
+    out_f32,
+):
     """Columns [xa, xb) of env b; thermal: returns how many of their pixels read above the high span."""
     nrows = v.shape[0]
     nh = kind.shape[2]
@@ -696,9 +828,39 @@ def _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_fie
 
 
 def _render_batch_py(
-    mode, active, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb,
-    mat_emissive, smoke_rgb, glow_rgb, nblk, sig, out_u8, out_rgb, out_f32, gain, hot_frac, lut, last, noise_field,
-    keys, tick,
+    mode,
+    active,
+    kind,
+    burn,
+    temp,
+    smoke,
+    cam,
+    heading,
+    person,
+    u,
+    v,
+    inv_v,
+    inv_v32,
+    s3,
+    p,
+    mtab,
+    emis,
+    mat_rgb,
+    mat_emissive,
+    smoke_rgb,
+    glow_rgb,
+    nblk,
+    sig,
+    out_u8,
+    out_rgb,
+    out_f32,
+    gain,
+    hot_frac,
+    lut,
+    last,
+    noise_field,
+    keys,
+    tick,
 ):
     """Render `mode` for every env b with active[b].
 
@@ -715,9 +877,35 @@ def _render_batch_py(
         for b in nb.prange(nb_env):
             if not active[b]:
                 continue
-            cnt = _render_columns(mode, b, 0, ncols, kind, burn, temp, smoke, cam, heading, person, u, v, inv_v,
-                                  inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, sig,
-                                  out_u8, out_rgb, out_f32)
+            cnt = _render_columns(
+                mode,
+                b,
+                0,
+                ncols,
+                kind,
+                burn,
+                temp,
+                smoke,
+                cam,
+                heading,
+                person,
+                u,
+                v,
+                inv_v,
+                inv_v32,
+                s3,
+                p,
+                mtab,
+                emis,
+                mat_rgb,
+                mat_emissive,
+                smoke_rgb,
+                glow_rgb,
+                sig,
+                out_u8,
+                out_rgb,
+                out_f32,
+            )
             if mode == MODE_THERMAL:
                 _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
         return
@@ -728,9 +916,35 @@ def _render_batch_py(
         if not active[b]:
             continue
         xa = (task % nblk) * per
-        counts[task] = _render_columns(mode, b, xa, min(ncols, xa + per), kind, burn, temp, smoke, cam, heading,
-                                       person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive,
-                                       smoke_rgb, glow_rgb, sig, out_u8, out_rgb, out_f32)
+        counts[task] = _render_columns(
+            mode,
+            b,
+            xa,
+            min(ncols, xa + per),
+            kind,
+            burn,
+            temp,
+            smoke,
+            cam,
+            heading,
+            person,
+            u,
+            v,
+            inv_v,
+            inv_v32,
+            s3,
+            p,
+            mtab,
+            emis,
+            mat_rgb,
+            mat_emissive,
+            smoke_rgb,
+            glow_rgb,
+            sig,
+            out_u8,
+            out_rgb,
+            out_f32,
+        )
     if mode == MODE_THERMAL:
         for b in nb.prange(nb_env):
             if active[b]:
@@ -748,8 +962,15 @@ render_batch = batch_kernel(_render_batch_py, min_batch=2)
 class Camera:
     """Pinhole camera geometry (resolution, field of view) and the scene constants, ready for `render_batch`."""
 
-    def __init__(self, resolution: object, fov_deg: float, building_shape: tuple[int, int, int], cell_m: float,
-                 fire_params, thermal_model) -> None:
+    def __init__(
+        self,
+        resolution: object,
+        fov_deg: float,
+        building_shape: tuple[int, int, int],
+        cell_m: float,
+        fire_params,
+        thermal_model,
+    ) -> None:
         self.height, self.width = parse_resolution(resolution)
         fov = float(fov_deg)
         if not 1.0 <= fov <= 170.0:
@@ -804,14 +1025,52 @@ class Camera:
             return 1
         return int(max(1, min(self.width // 8, -(-2 * threads // num_envs))))
 
-    def render(self, mode: int, kind, burn, temp, smoke, cam, heading, person, active, *, sig=None, out_u8=None,
-               out_rgb=None, out_f32=None, gain=None, hot_frac=None, keys=None, tick=None) -> None:
+    def render(
+        self,
+        mode: int,
+        kind,
+        burn,
+        temp,
+        smoke,
+        cam,
+        heading,
+        person,
+        active,
+        *,
+        sig=None,
+        out_u8=None,
+        out_rgb=None,
+        out_f32=None,
+        gain=None,
+        hot_frac=None,
+        keys=None,
+        tick=None,
+    ) -> None:
         """Run `render_batch` over the given [B, F, H, W] state arrays (outputs written in place)."""
         nblk = self.blocks(kind.shape[0])
         render_batch(
             kind.shape[0] * nblk,
-            mode, active, kind, burn, temp, smoke, cam, heading, person, self.u, self.v, self.inv_v, self.inv_v32, self.s3,
-            self.params, EXITANCE_TABLE, MAT_EMISSIVITY, MAT_RGB, MAT_EMISSIVE, SMOKE_RGB, GLOW_RGB,
+            mode,
+            active,
+            kind,
+            burn,
+            temp,
+            smoke,
+            cam,
+            heading,
+            person,
+            self.u,
+            self.v,
+            self.inv_v,
+            self.inv_v32,
+            self.s3,
+            self.params,
+            EXITANCE_TABLE,
+            MAT_EMISSIVITY,
+            MAT_RGB,
+            MAT_EMISSIVE,
+            SMOKE_RGB,
+            GLOW_RGB,
             nblk,
             self._dummy_sig if sig is None else sig,
             self._dummy_u8 if out_u8 is None else out_u8,
@@ -819,7 +1078,9 @@ class Camera:
             self._dummy_f32 if out_f32 is None else out_f32,
             self._dummy_i8 if gain is None else gain,
             self._dummy_f64 if hot_frac is None else hot_frac,
-            self.lut, self.last, _noise_field(),
+            self.lut,
+            self.last,
+            _noise_field(),
             self._dummy_u64 if keys is None else keys,
             self._dummy_i64 if tick is None else tick,
         )

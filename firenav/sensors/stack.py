@@ -43,7 +43,9 @@ def _check(space: spaces.Space, num_stack: int, keys: Sequence[str]) -> tuple[st
         raise ValueError(f"FrameStack: the env must have a Dict observation space, got {type(space).__name__}")
     for k in keys:
         if k not in space.spaces:
-            raise ValueError(f"FrameStack: keys names {k!r}, not an observation entry; entries: {', '.join(space.spaces)}")
+            raise ValueError(
+                f"FrameStack: keys names {k!r}, not an observation entry; entries: {', '.join(space.spaces)}"
+            )
     return keys
 
 

@@ -136,7 +136,10 @@ class ThermalModel:
         for name in ("high_span_c", "low_span_c"):
             lo, hi = getattr(self, name)
             if not T_TABLE_MIN_C <= lo < hi <= T_TABLE_MAX_C:
-                raise ValueError(f"ThermalModel.{name} must be (lo, hi) with {T_TABLE_MIN_C} <= lo < hi <= {T_TABLE_MAX_C}, got {(lo, hi)!r}")
+                raise ValueError(
+                    f"ThermalModel.{name} must be (lo, hi) with {T_TABLE_MIN_C} <= lo < hi <= {T_TABLE_MAX_C}, "
+                    f"got {(lo, hi)!r}"
+                )
         if not 0.0 <= self.switch_down_fraction <= self.switch_up_fraction <= 1.0:
             raise ValueError(
                 "ThermalModel: need 0 <= switch_down_fraction <= switch_up_fraction <= 1, got "

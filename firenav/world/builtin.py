@@ -30,7 +30,9 @@ def builtin_building(name: str) -> Building:
     try:
         text = res.read_text(encoding="utf-8")
     except OSError as exc:
-        raise PlanError(f"firenav/world/plans/{_BUILTINS[name]}", None, None, f"cannot read built-in plan: {exc}") from None
+        raise PlanError(
+            f"firenav/world/plans/{_BUILTINS[name]}", None, None, f"cannot read built-in plan: {exc}"
+        ) from None
     return parse_plan(text, source=f"firenav/world/plans/{_BUILTINS[name]}")
 
 
