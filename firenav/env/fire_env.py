@@ -58,7 +58,8 @@ class FireEnv(gym.Env):
     +10 on reaching the target, -10 on touching fire (standing on or jumping over a burning cell, or fire
     spreading onto the agent), `incapacitated_reward` (-10) when the heat dose reaches 1. Optional shaping,
     all 0 by default (the paper's sparse reward): `step_cost`, `bump_cost`, `progress_coef` (potential-based
-    on the geodesic distance to the target), `near_fire_coef` within `near_fire_radius` cells of fire.
+    on the geodesic distance to the target), `near_fire_coef` within `near_fire_radius` cells of fire,
+    `heat_dose_coef` per unit of heat dose (FED) gained. The reward is computed in `firenav.env.reward`.
 
     ## Episode End
     Order inside a step: the agent acts; contact check (burnt) or target check (success, the fire does not
@@ -67,9 +68,13 @@ class FireEnv(gym.Env):
     truncated ("timeout") after `max_steps` steps. `info["outcome"]` names it.
 
     ## Arguments
-    Every field of `firenav.env.config.EnvConfig` is a keyword argument (plan, fire_coverage, flareups,
-    flareup_on_route, fire_steps_per_agent_step, max_steps, sensors, local_map_radius, camera_resolution,
-    camera_fov_deg, reward and shaping terms, render_mode, ...). `reset(options=...)` may fix `start`,
+    Every field of `firenav.env.config.EnvConfig` is a keyword argument (plan, max_steps, sensors,
+    local_map_radius, render_mode, ...), and so are its sections' fields under their flat names
+    (`firenav.env.config.FIRE_KEYS`: fire_coverage, initial_fire_fraction, ignitions, flareups, flareup_on_route,
+    flareup_window, fire_steps_per_agent_step, fire_params; `REWARD_KEYS`: target_reward, fire_reward,
+    incapacitated_reward, step_cost, bump_cost, progress_coef, near_fire_coef, near_fire_radius, heat_dose_coef;
+    `CAMERA_KEYS`: camera_resolution, camera_fov_deg, thermal_netd_k), or whole sections (`fire=`, `reward=`,
+    `camera=`, a dataclass or a dict). `reset(options=...)` may fix `start`,
     `target` ((floor, row, col)), `heading`, `fire_seed`, `coverage` and `building`.
     """
 

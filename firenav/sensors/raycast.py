@@ -178,6 +178,167 @@ def _rad(thermal, eps, mtab, ts, m_refl):
     return eps * exitance_lookup(mtab, ts) + (1.0 - eps) * m_refl
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _clip_top(y: int, top: int) -> int:
+    return y if y >= top else top
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _clip_bot(y: int, bot: int) -> int:
+    return y if y <= bot else bot
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _wall_spans(sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg, gl, shade, hc, cy, fpx, nrows):
+    """A wall fills the rest of the column; a window is lintel wall, then glass down to the sill, then sill wall.
+    Returns n (the ray ends here)."""
+    if k == _K_WALL:
+        return _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg, gl, shade)
+    y_a = _clip_bot(_row_floor((WINDOW_TOP_M - hc) / z0, cy, fpx, nrows), bot)
+    y_b = _clip_bot(_row_floor((SILL_M - hc) / z0, cy, fpx, nrows), bot)
+    if y_a >= top:
+        n = _emit(sp, n, top, y_a, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg, gl, shade)
+        top = y_a + 1
+    if y_b >= top:
+        n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, 0.0, _S_WIN, MAT_GLASS, ts, m_glass, mg, gl, shade)
+        top = y_b + 1
+    if top <= bot:
+        n = _emit(sp, n, top, bot, 0.0, z0, z0, big_i, 0.0, _S_WALL, MAT_WALL, ts, m_wall, mg, gl, shade)
+    return n
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _face_spans(sp, n, top, bot, k, z0, y_flame, burning, big_i, kk, tg, m_gas, m_fl, mg, gl, shade, hc, cy, fpx,
+                nrows, flame_c):
+    """Faces on a cell's entry plane: a doorway's lintel (top down) and flames (bottom up). Returns (n, top, bot)."""
+    if k == _K_DOOR or k == _K_EXIT:
+        y_b = _clip_bot(_row_floor((LINTEL_M - hc) / z0, cy, fpx, nrows), bot)
+        if y_b >= top:
+            mat = MAT_DOOR if k == _K_DOOR else MAT_EXIT_SIGN
+            sem = _S_DOOR if k == _K_DOOR else _S_EXIT
+            n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, kk, sem, mat, tg, m_gas, mg, gl, shade)
+            top = y_b + 1
+    if burning:
+        y_a = _clip_top(_row_ceil((y_flame - hc) / z0, cy, fpx, nrows), top)
+        if y_a <= bot:
+            n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, m_fl, mg, gl, 1.0)
+            bot = y_a - 1
+    return n, top, bot
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _block_spans(sp, n, top, bot, k, bstate, own, z0, z1, big_i, kk, tg, m_gas, mg_front, gl_front, mg_in, gl_in,
+                 shade, block_h, hc, cy, fpx, nrows):
+    """Furniture or an up-stairs block: its front face (unless the camera stands in it) and its top.
+    Returns (n, bot)."""
+    if k == _K_FURN:
+        mat = MAT_CHAR if bstate == _BURNT else MAT_FURN
+        sem = _S_FURN
+    else:
+        mat = MAT_CHAR if bstate == _BURNT else MAT_STAIRS
+        sem = _S_STAIRS
+    if not own:
+        y_a = _clip_top(_row_ceil((block_h - hc) / z0, cy, fpx, nrows), top)
+        if y_a <= bot:
+            n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, sem, mat, tg, m_gas, mg_front, gl_front, shade)
+            bot = y_a - 1
+    y_a = _clip_top(_row_ceil((block_h - hc) / z1, cy, fpx, nrows), top)
+    if y_a <= bot:
+        n = _emit(sp, n, y_a, bot, 1.0, block_h - hc, z0, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, 1.1)
+        bot = y_a - 1
+    return n, bot
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _floor_material(k, bstate):
+    """(material, semantic class) of a cell's floor."""
+    if bstate == _BURNT:
+        return MAT_CHAR, _S_FLOOR
+    if k == _K_EXIT:
+        return MAT_EXIT_FLOOR, _S_EXIT
+    if k == _K_DOWN:
+        return MAT_STAIRS_DOWN, _S_STAIRS
+    return MAT_FLOOR, _S_FLOOR
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf):
+    """Depth (m) at which this column's ray enters the person's box in their cell, else z1 (slab test, in
+    cells along the ray)."""
+    cr = pr - r0
+    cc = pc - c0
+    t_near = -inf
+    t_far = inf
+    hit = True
+    if dr != 0.0:
+        ta = (cr - ph) / dr
+        tb = (cr + ph) / dr
+        if ta > tb:
+            ta, tb = tb, ta
+        t_near = max(t_near, ta)
+        t_far = min(t_far, tb)
+    elif abs(cr) > ph:
+        hit = False
+    if dc != 0.0:
+        ta = (cc - ph) / dc
+        tb = (cc + ph) / dc
+        if ta > tb:
+            ta, tb = tb, ta
+        t_near = max(t_near, ta)
+        t_far = min(t_far, tb)
+    elif abs(cc) > ph:
+        hit = False
+    if hit and t_near <= t_far and t_near > 1e-6:
+        return t_near * cell_m
+    return z1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _floor_spans(sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg, gl, checker, hc,
+                 cy, fpx, nrows):
+    """The floor up to z_split; when the person stands in the cell (z_split < z1) their body, their head and the
+    floor behind them. Returns (n, bot)."""
+    y_a = _clip_top(_row_ceil(-hc / z_split, cy, fpx, nrows), top)
+    if y_a <= bot:
+        n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, m_gas, mg, gl, checker)
+        bot = y_a - 1
+    if z_split < z1:
+        ip = big_i + kk * (z_split - z0)
+        y_a = _clip_top(_row_ceil((PERSON_HEAD_M - hc) / z_split, cy, fpx, nrows), top)
+        if y_a <= bot:
+            n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, m_body, mg, gl,
+                      1.0)
+            bot = y_a - 1
+        y_a = _clip_top(_row_ceil((PERSON_M - hc) / z_split, cy, fpx, nrows), top)
+        if y_a <= bot:
+            n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, m_body, mg, gl,
+                      1.0)
+            bot = y_a - 1
+        y_a = _clip_top(_row_ceil(-hc / z1, cy, fpx, nrows), top)
+        if y_a <= bot:
+            n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, m_gas, mg, gl, checker)
+            bot = y_a - 1
+    return n, bot
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ceiling_span(sp, n, top, bot, k, z0, z1, big_i, kk, tg, m_gas, mg, gl, hc, cy, fpx, nrows):
+    """The ceiling (a doorway's soffit under its lintel). Returns (n, top)."""
+    is_door = k == _K_DOOR or k == _K_EXIT
+    ceil_h = LINTEL_M if is_door else CEILING_M
+    y_b = _clip_bot(_row_floor((ceil_h - hc) / z1, cy, fpx, nrows), bot)
+    if y_b >= top:
+        if is_door:
+            mat = MAT_DOOR
+            sem = _S_DOOR if k == _K_DOOR else _S_EXIT
+        else:
+            mat = MAT_CEILING
+            sem = _S_CEIL
+        n = _emit(sp, n, top, y_b, 1.0, ceil_h - hc, z0, big_i, kk, sem, mat, tg, m_gas, mg, gl, 1.0)
+        top = y_b + 1
+    return n, top
+
+
 @nb.njit(cache=True, nogil=True)
 def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, mtab, emis, sp):
     """Spans of one column: rows [y0, y1] and the surface they see. Returns the number of spans in `sp`.
@@ -185,6 +346,11 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
     kind/burn/temp/smoke are one floor's [H, W] arrays; the camera is at the centre of cell (r0, c0) facing h;
     (pr, pc) is the person's cell on this floor (-1: none). Gas optics are only accumulated for the modes
     that use them (thermal: infrared opacity-weighted gas exitance; rgb: visible opacity-weighted glow).
+
+    The ray walks the grid cell by cell (DDA). Each surface kind emits its spans in a helper of its own, filling
+    the column from the top (`top`) and the bottom (`bot`) towards the horizon: walls and windows
+    (`_wall_spans`, the ray ends), doorway lintels and flames on a cell's entry plane (`_face_spans`), furniture
+    and stairs blocks (`_block_spans`), the floor and the person (`_floor_spans`), the ceiling (`_ceiling_span`).
     """
     nh, nw = kind.shape
     thermal = mode == MODE_THERMAL
@@ -252,95 +418,10 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         if k == _K_WALL or k == _K_WINDOW:
             ts = temp[r, c]
             m_wall = _rad(thermal, emis[MAT_WALL], mtab, ts, m_prev)
-            if k == _K_WALL:
-                n = _emit(
-                    sp,
-                    n,
-                    top,
-                    bot,
-                    0.0,
-                    z0,
-                    z0,
-                    big_i,
-                    0.0,
-                    _S_WALL,
-                    MAT_WALL,
-                    ts,
-                    m_wall,
-                    mg_front,
-                    gl_front,
-                    shade_side,
-                )
-            else:
-                m_glass = _rad(thermal, emis[MAT_GLASS], mtab, ts, m_prev)
-                # rows above the window top: lintel; then glass down to the sill; then the sill wall
-                y_a = _row_floor((WINDOW_TOP_M - hc) / z0, cy, fpx, nrows)
-                y_b = _row_floor((SILL_M - hc) / z0, cy, fpx, nrows)
-                if y_a > bot:
-                    y_a = bot
-                if y_a >= top:
-                    n = _emit(
-                        sp,
-                        n,
-                        top,
-                        y_a,
-                        0.0,
-                        z0,
-                        z0,
-                        big_i,
-                        0.0,
-                        _S_WALL,
-                        MAT_WALL,
-                        ts,
-                        m_wall,
-                        mg_front,
-                        gl_front,
-                        shade_side,
-                    )
-                    top = y_a + 1
-                if y_b > bot:
-                    y_b = bot
-                if y_b >= top:
-                    n = _emit(
-                        sp,
-                        n,
-                        top,
-                        y_b,
-                        0.0,
-                        z0,
-                        z0,
-                        big_i,
-                        0.0,
-                        _S_WIN,
-                        MAT_GLASS,
-                        ts,
-                        m_glass,
-                        mg_front,
-                        gl_front,
-                        shade_side,
-                    )
-                    top = y_b + 1
-                if top <= bot:
-                    n = _emit(
-                        sp,
-                        n,
-                        top,
-                        bot,
-                        0.0,
-                        z0,
-                        z0,
-                        big_i,
-                        0.0,
-                        _S_WALL,
-                        MAT_WALL,
-                        ts,
-                        m_wall,
-                        mg_front,
-                        gl_front,
-                        shade_side,
-                    )
-            return n
-        # --- an open cell -------------------------------------------------------------------------------
+            m_glass = _rad(thermal, emis[MAT_GLASS], mtab, ts, m_prev) if k == _K_WINDOW else 0.0
+            return _wall_spans(sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg_front, gl_front, shade_side,
+                               hc, cy, fpx, nrows)
+        # --- an open cell: its gas optics first ------------------------------------------------------------
         kk = smoke[r, c]
         tg = temp[r, c]
         bstate = burn[r, c]
@@ -370,172 +451,29 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 wv_c = tau_vis * (1.0 - e_vis)
             gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
         own = z0 <= 1e-9
-        is_door = k == _K_DOOR or k == _K_EXIT
-        # 1. faces on the entry plane (z0): lintel (top-down), flames or block fronts (bottom-up)
-        if is_door and not own:
-            y_b = _row_floor((LINTEL_M - hc) / z0, cy, fpx, nrows)
-            if y_b > bot:
-                y_b = bot
-            if y_b >= top:
-                mat = MAT_DOOR if k == _K_DOOR else MAT_EXIT_SIGN
-                sem = _S_DOOR if k == _K_DOOR else _S_EXIT
-                n = _emit(sp, n, top, y_b, 0.0, z0, z0, big_i, kk, sem, mat, tg, m_gas, mg_front, gl_front, shade_side)
-                top = y_b + 1
+        # 1. faces on the entry plane (z0): lintel (top-down), flames (bottom-up)
+        if not own:
+            m_fl = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
+            n, top, bot = _face_spans(sp, n, top, bot, k, z0, FLAME_M, bstate == _BURNING, big_i, kk, tg, m_gas, m_fl,
+                                      mg_front, gl_front, shade_side, hc, cy, fpx, nrows, flame_c)
+        # 2. a block's front and top, or the floor (and the person standing on it)
         block_h = 0.0
         if k == _K_FURN:
             block_h = FURNITURE_M
         elif k == _K_UP:
             block_h = STAIRS_M
-        if bstate == _BURNING and not own:
-            y_a = _row_ceil((FLAME_M - hc) / z0, cy, fpx, nrows)
-            if y_a < top:
-                y_a = top
-            if y_a <= bot:
-                ms = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
-                n = _emit(
-                    sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, ms, mg_front, gl_front, 1.0
-                )
-                bot = y_a - 1
         if block_h > 0.0:
-            if k == _K_FURN:
-                mat = MAT_CHAR if bstate == _BURNT else MAT_FURN
-                sem = _S_FURN
-            else:
-                mat = MAT_CHAR if bstate == _BURNT else MAT_STAIRS
-                sem = _S_STAIRS
-            ms = m_gas
-            if not own:
-                y_a = _row_ceil((block_h - hc) / z0, cy, fpx, nrows)
-                if y_a < top:
-                    y_a = top
-                if y_a <= bot:
-                    n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, sem, mat, tg, ms, mg_front, gl_front, shade_side)
-                    bot = y_a - 1
-            y_a = _row_ceil((block_h - hc) / z1, cy, fpx, nrows)
-            if y_a < top:
-                y_a = top
-            if y_a <= bot:
-                n = _emit(sp, n, y_a, bot, 1.0, block_h - hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, 1.1)
-                bot = y_a - 1
+            n, bot = _block_spans(sp, n, top, bot, k, bstate, own, z0, z1, big_i, kk, tg, m_gas, mg_front, gl_front,
+                                  mg_in, gl_in, shade_side, block_h, hc, cy, fpx, nrows)
         else:
-            # 2. the floor, split around the person when they stand in this cell
-            if bstate == _BURNT:
-                mat = MAT_CHAR
-                sem = _S_FLOOR
-            elif k == _K_EXIT:
-                mat = MAT_EXIT_FLOOR
-                sem = _S_EXIT
-            elif k == _K_DOWN:
-                mat = MAT_STAIRS_DOWN
-                sem = _S_STAIRS
-            else:
-                mat = MAT_FLOOR
-                sem = _S_FLOOR
-            ms = m_gas
+            mat, sem = _floor_material(k, bstate)
             checker = 1.0 if (r + c) % 2 == 0 else 0.9
-            z_split = z1
-            if r == pr and c == pc:
-                # slab test against the person's box (depth in cells along this column's ray)
-                cr = pr - r0
-                cc = pc - c0
-                t_near = -inf
-                t_far = inf
-                hit = True
-                if dr != 0.0:
-                    ta = (cr - ph) / dr
-                    tb = (cr + ph) / dr
-                    if ta > tb:
-                        ta, tb = tb, ta
-                    t_near = max(t_near, ta)
-                    t_far = min(t_far, tb)
-                elif abs(cr) > ph:
-                    hit = False
-                if dc != 0.0:
-                    ta = (cc - ph) / dc
-                    tb = (cc + ph) / dc
-                    if ta > tb:
-                        ta, tb = tb, ta
-                    t_near = max(t_near, ta)
-                    t_far = min(t_far, tb)
-                elif abs(cc) > ph:
-                    hit = False
-                if hit and t_near <= t_far and t_near > 1e-6:
-                    z_split = t_near * cell_m
-            y_a = _row_ceil(-hc / z_split, cy, fpx, nrows)
-            if y_a < top:
-                y_a = top
-            if y_a <= bot:
-                n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, checker)
-                bot = y_a - 1
-            if z_split < z1:
-                ip = big_i + kk * (z_split - z0)
-                mb = m_person + (1.0 - emis[MAT_BODY]) * m_gas
-                y_a = _row_ceil((PERSON_HEAD_M - hc) / z_split, cy, fpx, nrows)
-                if y_a < top:
-                    y_a = top
-                if y_a <= bot:
-                    n = _emit(
-                        sp,
-                        n,
-                        y_a,
-                        bot,
-                        0.0,
-                        z_split,
-                        z_split,
-                        ip,
-                        kk,
-                        _S_TARGET,
-                        MAT_BODY,
-                        PERSON_C,
-                        mb,
-                        mg_in,
-                        gl_in,
-                        1.0,
-                    )
-                    bot = y_a - 1
-                y_a = _row_ceil((PERSON_M - hc) / z_split, cy, fpx, nrows)
-                if y_a < top:
-                    y_a = top
-                if y_a <= bot:
-                    n = _emit(
-                        sp,
-                        n,
-                        y_a,
-                        bot,
-                        0.0,
-                        z_split,
-                        z_split,
-                        ip,
-                        kk,
-                        _S_TARGET,
-                        MAT_HEAD,
-                        PERSON_C,
-                        mb,
-                        mg_in,
-                        gl_in,
-                        1.0,
-                    )
-                    bot = y_a - 1
-                y_a = _row_ceil(-hc / z1, cy, fpx, nrows)
-                if y_a < top:
-                    y_a = top
-                if y_a <= bot:
-                    n = _emit(sp, n, y_a, bot, 1.0, -hc, z0, big_i, kk, sem, mat, tg, ms, mg_in, gl_in, checker)
-                    bot = y_a - 1
+            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf) if (r == pr and c == pc) else z1
+            m_body = m_person + (1.0 - emis[MAT_BODY]) * m_gas
+            n, bot = _floor_spans(sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg_in,
+                                  gl_in, checker, hc, cy, fpx, nrows)
         # 3. the ceiling (the soffit of a doorway)
-        ceil_h = LINTEL_M if is_door else CEILING_M
-        y_b = _row_floor((ceil_h - hc) / z1, cy, fpx, nrows)
-        if y_b > bot:
-            y_b = bot
-        if y_b >= top:
-            if is_door:
-                mat = MAT_DOOR
-                sem = _S_DOOR if k == _K_DOOR else _S_EXIT
-            else:
-                mat = MAT_CEILING
-                sem = _S_CEIL
-            n = _emit(sp, n, top, y_b, 1.0, ceil_h - hc, z0, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, 1.0)
-            top = y_b + 1
+        n, top = _ceiling_span(sp, n, top, bot, k, z0, z1, big_i, kk, tg, m_gas, mg_in, gl_in, hc, cy, fpx, nrows)
         # accumulate the cell's gas and step to the next cell
         a_ir += w_c * m_gas
         w_ir += w_c
