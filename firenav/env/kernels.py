@@ -179,6 +179,14 @@ def _step_batch_py(
     fields (pos, reward, t, ...) share cache lines across threads, and that false sharing made the threaded
     kernel only 1.3x faster than the serial one on 2 cores (2.1x with blocks).
     """
+    # The records cross into numba as plain tuples and get their names back here: numba's dispatcher types a
+    # plain tuple in C but a named tuple in Python, about 4 us more per call (measured), i.e. 7 % of a step.
+    layout = Layout(*layout)
+    fire = FireArrays(*fire)
+    scratch = FireScratch(*scratch)
+    agent = AgentArrays(*agent)
+    params = StepParams(*params)
+    rp = RewardParams(*rp)
     nchunk = scratch.burn.shape[0]
     for w in nb.prange(nchunk):
         for b in range(w * actions.shape[0] // nchunk, (w + 1) * actions.shape[0] // nchunk):
@@ -239,6 +247,7 @@ def _step_one(
     agent.outcome[b] = res
 
 
-#: call as step_batch(B, actions, active, layout, fire, scratch, agent, params, reward_params): threads for
-#: large batches, the calling thread for small ones
+#: call as step_batch(B, actions, active, layout, fire, scratch, agent, params, reward_params), each record as a
+#: plain tuple in its field order (`BatchCore.step` does): threads for large batches, the calling thread for
+#: small ones
 step_batch = batch_kernel(_step_batch_py)
