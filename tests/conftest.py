@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+# certified episode lists computed by tests stay out of the user's cache (shared within one test session)
+os.environ.setdefault("FIRENAV_CERTIFIED_CACHE", tempfile.mkdtemp(prefix="firenav-certified-"))
 
 import firenav  # noqa: E402
 

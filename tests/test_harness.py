@@ -23,8 +23,8 @@ def tiny_protocol(**kw) -> H.Protocol:
     return H.Protocol(**base)
 
 
-def test_episode_specs_follow_the_protocol() -> None:
-    proto, b = H.resolve(H.Protocol(episodes=100))
+def test_raw_episode_specs_follow_the_protocol() -> None:
+    proto, b = H.resolve(H.Protocol(episodes=100, kind="raw"))
     specs = H.episode_specs(b, proto)
     assert len(specs) == 8 and all(len(s) == 100 for s in specs)
     seeds = [s.seed for level in specs for s in level]
@@ -38,8 +38,9 @@ def test_episode_specs_follow_the_protocol() -> None:
     for level in specs[1:]:  # the same placements at every coverage level, only the fire differs
         assert [(s.start, s.target, s.heading) for s in level] == [(s.start, s.target, s.heading) for s in specs[0]]
     # the first N episodes do not depend on N
-    proto10, _ = H.resolve(H.Protocol(episodes=10))
+    proto10, _ = H.resolve(H.Protocol(episodes=10, kind="raw"))
     assert H.episode_specs(b, proto10)[3] == specs[3][:10]
+    assert H.slot_spec(b, proto, 3, 7) == specs[3][7]
 
 
 def test_wilson_interval_known_values() -> None:

@@ -1,15 +1,17 @@
 """One interface for every agent the benchmark harness runs: planners, the oracle and learned policies.
 
 An agent is reset once per episode with an `EpisodeContext` (what the world is and how to look at it) and then
-maps (observation, info) to one of the five actions. What an agent is *allowed* to read from the context is its
-knowledge mode, stated in its name and docstring:
+maps (observation, info) to one of the five actions. Every agent declares its knowledge tier, what it may know
+of the fire, and the harness records it with each episode so that comparisons are like with like:
 
-- ``none``:     nothing but the floor plan and its own pose (random walk);
-- ``initial``:  the fire at agent step 0 only (the paper's one-shot planners);
-- ``observed``: fire it could have seen so far (camera view cone or sensing radius), floor plan known;
-- ``full``:     the whole current fire, every step;
-- ``future``:   the episode's whole future fire, replayed from its seed (the oracle);
-- ``learned``:  only the observation Dict (learned policies).
+- ``plan``:     the floor plan only; fire is known when it is touched (random walk, a plan-only route);
+- ``initial``:  the fire at agent step 0 (the paper's one-shot planners);
+- ``observed``: what the agent's own senses have shown so far (camera cone with line of sight, as D* Lite);
+- ``full``:     the whole current fire at every step (an incident-command view);
+- ``future``:   the episode's whole future fire, replayed from its seed (the oracle).
+
+A learned agent takes the tier of the most knowing input it reads (`tier_of_sensors`): a network reading
+`fire_waypoint` (a search over the whole current fire) or the see-through-walls `local_map` is `full`.
 """
 
 from __future__ import annotations
@@ -23,7 +25,42 @@ import numpy as np
 from firenav.fire.scenario import EpisodeSpec, FireScenario, FireTimeline, fire_rollout
 from firenav.world.building import Building
 
-KNOWLEDGE_MODES = ("none", "initial", "observed", "full", "future", "learned")
+KNOWLEDGE_TIERS = ("plan", "initial", "observed", "full", "future")
+"""From least to most knowing."""
+KNOWLEDGE_MODES = KNOWLEDGE_TIERS  # the name of the first release
+
+#: what each sensor tells of the fire (an observation's tier is that of its most knowing entry)
+SENSOR_TIERS: dict[str, str] = {
+    "pose": "plan",
+    "pointgoal": "plan",  # where the target is: known from the dispatch, not from the fire
+    "waypoint": "plan",  # next move on the fire-ignoring route over the floor plan
+    "thermal": "observed",  # first-person cameras see only what is in view
+    "rgb": "observed",
+    "depth": "observed",
+    "semantic": "observed",
+    "target_view": "observed",  # the paper's target observation (a view of the target, not the fire map)
+    "seen_fire": "observed",  # fire and hot gas the agent's own camera has seen so far
+    "vitals": "observed",  # its own heat dose and the gas temperature where it stands (suit sensors)
+    "local_map": "full",  # fire, temperature and smoke channels see through walls
+    "fire_waypoint": "full",  # a search over the whole building's current fire
+}
+
+
+def tier_rank(tier: str) -> int:
+    """Position of a tier in KNOWLEDGE_TIERS (ValueError naming it if unknown)."""
+    try:
+        return KNOWLEDGE_TIERS.index(tier)
+    except ValueError:
+        raise ValueError(f"unknown knowledge tier {tier!r}; tiers: {', '.join(KNOWLEDGE_TIERS)}") from None
+
+
+def tier_of_sensors(sensors: tuple[str, ...] | list[str]) -> str:
+    """The knowledge tier of an agent that reads these sensors (ValueError for a sensor without a tier)."""
+    missing = [s for s in sensors if s not in SENSOR_TIERS]
+    if missing:
+        raise ValueError(f"sensor(s) {', '.join(missing)} declare no knowledge tier; add them to "
+                         "firenav.agents.base.SENSOR_TIERS")
+    return max((SENSOR_TIERS[s] for s in sensors), key=tier_rank, default="plan")
 
 
 @dataclass
@@ -42,7 +79,8 @@ class EpisodeContext:
 
     # --- live views -------------------------------------------------------------------------------------
     def burning(self) -> np.ndarray:
-        """bool [F, H, W]: cells burning now (knowledge 'full'; 'initial' agents call it only in reset)."""
+        """bool [F, H, W]: cells burning now (tier 'full'; 'initial' agents call it only in reset, 'observed' ones
+        through what their camera sees)."""
         from firenav.fire.kernels import BURNING
 
         return self.core.burn[self.env_index] == BURNING
@@ -63,7 +101,7 @@ class EpisodeContext:
 
     def future_fire(self, agent_steps: int | None = None) -> FireTimeline:
         """The episode's fire for agent steps 0..agent_steps (default max_steps), replayed from the seed
-        (knowledge 'future' only)."""
+        (tier 'future' only)."""
         n = self.max_steps if agent_steps is None else int(agent_steps)
         return fire_rollout(self.building.kind, self.building.cell_m, self.spec, self.scenario, n)
 
@@ -72,7 +110,8 @@ class Agent(ABC):
     """Base class of everything `firenav bench` can run."""
 
     name: str = "agent"
-    knowledge: str = "none"
+    knowledge: str = "plan"
+    """The agent's knowledge tier (one of KNOWLEDGE_TIERS)."""
 
     @abstractmethod
     def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:

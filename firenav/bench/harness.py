@@ -26,12 +26,13 @@ import json
 import multiprocessing as mp
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from firenav.bench.report import write_reports
 from firenav.fire.scenario import EpisodeSpec
 from firenav.world.building import Building
 
@@ -44,7 +45,9 @@ DEFAULT_EPISODES = 100
 DEFAULT_MAX_STEPS = 400
 RUN_FILE = "run.json"
 EPISODES_FILE = "episodes.jsonl"
+CERTIFIED_FILE = "certified.json"
 FORMAT_VERSION = 1
+PROTOCOL_KINDS = ("certified", "raw")
 
 #: env arguments that define the protocol's episodes; an agent's env_kwargs() may not change them
 PROTOCOL_ENV_KEYS = frozenset({
@@ -69,6 +72,13 @@ class Protocol:
     max_steps: int = DEFAULT_MAX_STEPS
     flareups: int | None = None
     """Flare-ups per episode; None: the env's default (EnvConfig.flareups)."""
+    kind: str = "certified"
+    """'certified': every episode is one the oracle solves (see `firenav.bench.certify`); 'raw': one fire seed
+    per slot, solvable or not (the protocol of the first benchmark runs)."""
+    max_draws: int = 64
+    """Certified: fire draws per target before the slot moves on to the next target."""
+    max_replacements: int = 4
+    """Certified: targets a slot may move on to before it stays empty."""
     plan_sha256: str = field(default="", compare=True)
     """sha256 of the building's plan text (filled by `resolve`): a changed plan file is another run."""
     fire_sha256: str = field(default="", compare=True)
@@ -90,6 +100,15 @@ class Protocol:
             raise BenchError(f"max_steps must be an int >= 1, got {self.max_steps!r}")
         if self.flareups is not None and (not isinstance(self.flareups, int) or self.flareups < 0):
             raise BenchError(f"flareups must be None or an int >= 0, got {self.flareups!r}")
+        if self.kind not in PROTOCOL_KINDS:
+            raise BenchError(f"protocol must be one of {', '.join(PROTOCOL_KINDS)}, got {self.kind!r}")
+        from firenav.bench.certify import MAX_DRAWS_LIMIT, MAX_REPLACEMENTS_LIMIT
+
+        if not isinstance(self.max_draws, int) or not 1 <= self.max_draws <= MAX_DRAWS_LIMIT:
+            raise BenchError(f"max_draws must be an int in 1..{MAX_DRAWS_LIMIT}, got {self.max_draws!r}")
+        if not isinstance(self.max_replacements, int) or not 0 <= self.max_replacements <= MAX_REPLACEMENTS_LIMIT:
+            raise BenchError(f"max_replacements must be an int in 0..{MAX_REPLACEMENTS_LIMIT}, got "
+                             f"{self.max_replacements!r}")
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -102,6 +121,13 @@ class Protocol:
         d["coverages"] = tuple(float(c) for c in d["coverages"])
         d.setdefault("flareups", None)
         d.setdefault("fire_sha256", "")
+        d.setdefault("kind", "raw")  # run folders written before certification existed hold raw runs
+        d.setdefault("max_draws", 64)
+        d.setdefault("max_replacements", 4)
+        known = {f.name for f in fields(cls)}
+        bad = sorted(set(d) - known)
+        if bad:
+            raise BenchError(f"protocol: unknown field(s) {', '.join(bad)}")
         return cls(**d)
 
     def env_kwargs(self) -> dict[str, Any]:
@@ -204,32 +230,89 @@ def fire_seed(seed: int, coverage: float, episode: int) -> int:
 
 
 def episode_placements(building: Building, seed: int, episodes: int) -> list[tuple[tuple[int, int, int], tuple[int, int, int], int]]:
-    """(start, target, heading) of episodes 0..episodes-1 (the same at every coverage)."""
-    from firenav.world.geodesic import UNREACHABLE, distance_field
-
+    """(start, target, heading) of the raw protocol's episodes 0..episodes-1 (the same at every coverage)."""
     order = target_order(building)
     out = []
     for i in range(episodes):
         tgt = tuple(int(x) for x in order[i % len(order)])
-        d = distance_field(building.kind, np.array([tgt]))
-        s = building.starts
-        ok = (d[s[:, 0], s[:, 1], s[:, 2]] < UNREACHABLE) & ~np.all(s == np.array(tgt), axis=1)
-        cand = s[ok]
-        rng = np.random.default_rng([int(seed), i, 0x5EC])
-        start = tuple(int(x) for x in cand[int(rng.integers(len(cand)))])
-        heading = int(rng.integers(4))
-        out.append((start, tgt, heading))
+        out.append(placement_for_target(building, tgt, np.random.default_rng([int(seed), i, 0x5EC])))
     return out
 
 
-def episode_specs(building: Building, protocol: Protocol) -> list[list[EpisodeSpec]]:
-    """specs[coverage index][episode]."""
+def placement_for_target(
+    building: Building, target: tuple[int, int, int], rng: np.random.Generator
+) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
+    """(start, target, heading): a start cell that reaches `target` and a heading, drawn from `rng`."""
+    from firenav.world.geodesic import UNREACHABLE, distance_field
+
+    d = distance_field(building.kind, np.array([target]))
+    s = building.starts
+    ok = (d[s[:, 0], s[:, 1], s[:, 2]] < UNREACHABLE) & ~np.all(s == np.array(target), axis=1)
+    cand = s[ok]
+    start = tuple(int(x) for x in cand[int(rng.integers(len(cand)))])
+    heading = int(rng.integers(4))
+    return start, tuple(int(x) for x in target), heading
+
+
+def raw_episode_specs(building: Building, protocol: Protocol) -> list[list[EpisodeSpec]]:
+    """The raw protocol's specs[coverage index][slot]: one fire seed per slot, solvable or not."""
     place = episode_placements(building, protocol.seed, protocol.episodes)
     return [
         [EpisodeSpec(start=s, target=t, heading=h, seed=fire_seed(protocol.seed, c, i), coverage=float(c))
          for i, (s, t, h) in enumerate(place)]
         for c in protocol.coverages
     ]
+
+
+def episode_specs(building: Building, protocol: Protocol, certified: Any = None) -> list[list[EpisodeSpec]]:
+    """specs[coverage index][episode] of a protocol: the raw specs, or the certified ones (every one solvable
+    by the oracle; from `certified`, a `CertifiedSet`, else shipped, cached or computed)."""
+    return [[spec for _, spec, _ in lvl] for lvl in protocol_episodes(building, protocol, certified)]
+
+
+def slot_spec(building: Building, protocol: Protocol, coverage_index: int, slot: int) -> EpisodeSpec:
+    """The spec of one slot of a resolved protocol (certified slots are certified alone, in seconds);
+    BenchError if a certified slot stays empty."""
+    if protocol.kind == "raw":
+        place = placement_for_target(building, tuple(int(x) for x in target_order(building)[
+            slot % len(target_order(building))]), np.random.default_rng([int(protocol.seed), slot, 0x5EC]))
+        c = float(protocol.coverages[coverage_index])
+        return EpisodeSpec(start=place[0], target=place[1], heading=place[2], seed=fire_seed(protocol.seed, c, slot),
+                           coverage=c)
+    from firenav.bench.certify import SlotCertifier
+
+    res = SlotCertifier(protocol, building).certify_slot(coverage_index, slot)
+    if res.episode is None:
+        raise BenchError(f"slot {slot} at coverage {protocol.coverages[coverage_index]:g}: no target of its "
+                         f"sequence has a solvable fire within {protocol.max_draws} draws")
+    return res.episode.spec
+
+
+@dataclass(frozen=True)
+class SlotInfo:
+    """What the protocol knows of an episode before any agent runs it (certified episodes only)."""
+
+    optimal_length: int
+    draws: int
+    replaced: int
+
+
+def protocol_episodes(
+    building: Building, protocol: Protocol, certified: Any = None
+) -> list[list[tuple[int, EpisodeSpec, SlotInfo | None]]]:
+    """Per coverage level: (slot, spec, certification info or None) in slot order."""
+    if protocol.kind == "raw":
+        return [[(i, spec, None) for i, spec in enumerate(lvl)] for lvl in raw_episode_specs(building, protocol)]
+    from firenav.bench.certify import check_matches, load_or_certify
+
+    if certified is None:
+        if not protocol.plan_sha256:
+            protocol, building = resolve(protocol)
+        certified = load_or_certify(protocol, building)
+    else:
+        check_matches(certified, protocol, "the certified episode list")
+    return [[(e.slot, e.spec, SlotInfo(e.optimal_length, e.draws, e.replaced)) for e in lvl]
+            for lvl in certified.levels]
 
 
 # --- running episodes -------------------------------------------------------------------------------------
@@ -323,6 +406,7 @@ class EpisodeRunner:
         success = info["outcome"] == "success"
         return {
             "agent": agent_name,
+            "tier": str(agent.knowledge),
             "coverage": float(spec.coverage),
             "episode": int(episode),
             "seed": int(spec.seed),
@@ -344,11 +428,26 @@ class EpisodeRunner:
             "wall_ms": 1e3 * (time.perf_counter() - t_wall),
         }
 
-    def run_task(self, task: tuple[int, int, EpisodeSpec, tuple[str, ...]]) -> list[dict[str, Any]]:
-        """All requested agents on one episode (the oracle label is computed once)."""
-        _, episode, spec, agents = task
-        label = self.label(spec)
-        return [self.run(a, spec, episode, label) for a in agents]
+    def run_task(self, task: Task) -> list[dict[str, Any]]:
+        """All requested agents on one episode (the oracle label is computed once, or taken from certification)."""
+        _, episode, spec, agents, info = task
+        if info is None:
+            label = self.label(spec)
+        else:  # certified: the oracle solved it when the protocol was certified
+            from firenav.planners.oracle import OracleResult
+
+            label = OracleResult(True, int(info.optimal_length), None, None, None)
+        recs = [self.run(a, spec, episode, label) for a in agents]
+        for r in recs:
+            r["protocol"] = self.protocol.kind
+            if info is not None:
+                r["draws"] = int(info.draws)
+                r["replaced"] = int(info.replaced)
+        return recs
+
+
+Task = tuple[int, int, EpisodeSpec, tuple[str, ...], "SlotInfo | None"]
+"""(coverage index, slot, spec, agent names, certification info)."""
 
 
 _RUNNER: EpisodeRunner | None = None
@@ -359,7 +458,7 @@ def _init_worker(protocol_json: dict[str, Any], building: Building) -> None:
     _RUNNER = EpisodeRunner(Protocol.from_json(protocol_json), building)
 
 
-def _worker_task(task: tuple[int, int, EpisodeSpec, tuple[str, ...]]) -> list[dict[str, Any]]:
+def _worker_task(task: Task) -> list[dict[str, Any]]:
     assert _RUNNER is not None
     return _RUNNER.run_task(task)
 
@@ -457,6 +556,67 @@ def validate_agents(names: Iterable[str], protocol: Protocol, building: Building
     return out
 
 
+def worker_pool(n: int, initializer: Callable[..., None], initargs: tuple, start_method: str = "spawn") -> Any:
+    """A process pool of `n` workers with one thread each (so two workers share two cores fairly)."""
+    # spawned workers inherit these; the parent's own environment is restored at once (numba refuses a changed
+    # NUMBA_NUM_THREADS once its threads are running)
+    saved = {var: os.environ.get(var) for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                                   "NUMBA_NUM_THREADS")}
+    try:
+        for var in saved:
+            os.environ.setdefault(var, "1")
+        return mp.get_context(start_method).Pool(n, initializer=initializer, initargs=initargs)
+    finally:
+        for var, value in saved.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
+
+
+def certified_for_run(
+    out: Path, protocol: Protocol, building: Building, protocol_file: str | os.PathLike[str] | None = None,
+    workers: int = 1, progress: bool = False,
+) -> tuple[Any, float]:
+    """The certified list of a run folder: its certified.json, else `protocol_file`, else shipped / cached /
+    computed; written into the folder. Returns (CertifiedSet, seconds spent certifying now, 0 if reused)."""
+    from firenav.bench.certify import CertifiedSet, CertifyError, check_matches, load_or_certify
+
+    path = out / CERTIFIED_FILE
+    t0 = time.perf_counter()
+    computed = False
+    try:
+        if path.exists():
+            cs = CertifiedSet.load(path)
+            check_matches(cs, protocol, str(path))
+        elif protocol_file is not None:
+            cs = CertifiedSet.load(protocol_file)
+            check_matches(cs, protocol, str(protocol_file))
+        else:
+            from firenav.bench.certify import find_stored
+
+            hit = find_stored(protocol)
+            cs = hit[0] if hit is not None else load_or_certify(protocol, building, workers=workers,
+                                                                 progress=progress)
+            computed = hit is None
+    except CertifyError as exc:
+        raise BenchError(str(exc)) from None
+    if not path.exists():
+        cs.save(path)
+    return cs, (time.perf_counter() - t0 if computed else 0.0)
+
+
+def protocol_from_file(path: str | os.PathLike[str]) -> Protocol:
+    """The protocol a certified episode list (a run's certified.json or a shipped list) was made for."""
+    from firenav.bench.certify import CertifiedSet, CertifyError
+
+    try:
+        cs = CertifiedSet.load(path)
+        return Protocol.from_json(cs.protocol)
+    except (CertifyError, TypeError) as exc:
+        raise BenchError(str(exc)) from None
+
+
 def run_bench(
     protocol: Protocol,
     agents: list[str],
@@ -467,14 +627,13 @@ def run_bench(
     start_method: str = "spawn",
     stop_after: int | None = None,
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    protocol_file: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into `out`; returns the summary (also written as summary.json/.md/.png).
 
+    protocol_file: a certified episode list to use (it must have been certified for this protocol).
     stop_after: stop after writing that many new records (simulates an interruption; for tests).
     """
-    from firenav.bench.metrics import summarize
-    from firenav.bench.report import write_reports
-
     if not isinstance(workers, int) or workers < 1:
         raise BenchError(f"workers must be an int >= 1, got {workers!r}")
     if start_method not in mp.get_all_start_methods():
@@ -483,17 +642,27 @@ def run_bench(
     agents = validate_agents(agents, protocol, building)
     out = Path(out)
     all_agents, done = prepare_out_dir(out, protocol, agents, resume)
+    t_start = time.perf_counter()
+    certified, cert_s = (None, 0.0)
+    if protocol.kind == "certified":
+        certified, cert_s = certified_for_run(out, protocol, building, protocol_file, workers, progress)
+    elif protocol_file is not None:
+        raise BenchError("--protocol-file holds certified episodes; it cannot be used with the raw protocol")
     done_keys = {record_key(r) for r in done}
-    specs = episode_specs(building, protocol)
-    tasks = []
-    for i in range(protocol.episodes):
+    tasks: list[Task] = []
+    levels = protocol_episodes(building, protocol, certified)
+    max_slots = max((len(lvl) for lvl in levels), default=0)
+    for k in range(max_slots):  # slot-major, so a partial run covers every level
         for ci, c in enumerate(protocol.coverages):
-            todo = tuple(a for a in agents if (a, round(float(c), 6), i) not in done_keys)
+            if k >= len(levels[ci]):
+                continue
+            slot, spec, info = levels[ci][k]
+            todo = tuple(a for a in agents if (a, round(float(c), 6), slot) not in done_keys)
             if todo:
-                tasks.append((ci, i, specs[ci][i], todo))
+                tasks.append((ci, slot, spec, todo, info))
     total = sum(len(t[3]) for t in tasks)
     written = 0
-    t_start = time.perf_counter()
+    t_episodes = time.perf_counter()
     bar = None
     if progress and total:
         from tqdm import tqdm
@@ -507,20 +676,7 @@ def run_bench(
             runner = EpisodeRunner(protocol, building)
             results: Iterable[list[dict[str, Any]]] = (runner.run_task(t) for t in tasks)
         else:
-            # one thread per worker process: spawned workers inherit these; the parent's own environment is
-            # restored at once (numba refuses a changed NUMBA_NUM_THREADS once its threads are running)
-            saved = {var: os.environ.get(var) for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")}
-            try:
-                for var in saved:
-                    os.environ.setdefault(var, "1")
-                ctx = mp.get_context(start_method)
-                pool = ctx.Pool(min(workers, len(tasks)), initializer=_init_worker, initargs=(protocol.to_json(), building))
-            finally:
-                for var, value in saved.items():
-                    if value is None:
-                        os.environ.pop(var, None)
-                    else:
-                        os.environ[var] = value
+            pool = worker_pool(min(workers, len(tasks)), _init_worker, (protocol.to_json(), building), start_method)
             results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
         for recs in results:
             for r in recs:
@@ -541,26 +697,42 @@ def run_bench(
         if pool is not None:
             pool.terminate()
             pool.join()
-    records = read_episodes(ep_path)
-    summary = summarize(records, all_agents, list(protocol.coverages))
-    summary["protocol"] = protocol.to_json()
-    summary["building"] = protocol.scenario
-    summary["complete"] = _complete(records, all_agents, protocol)
+    summary = _summarize_run(out, protocol, all_agents, certified)
+    summary["timing"] = {"certification_s": cert_s, "episodes_s": time.perf_counter() - t_episodes,
+                         "episodes_written": written}
     write_reports(out, summary)
     summary["_wall_s"] = time.perf_counter() - t_start
     summary["_written"] = written
     return summary
 
 
-def _complete(records: list[dict[str, Any]], agents: list[str], protocol: Protocol) -> bool:
+def _summarize_run(out: Path, protocol: Protocol, agents: list[str], certified: Any) -> dict[str, Any]:
+    from firenav.bench.metrics import summarize
+
+    records = read_episodes(out / EPISODES_FILE)
+    summary = summarize(records, agents, list(protocol.coverages))
+    summary["protocol"] = protocol.to_json()
+    summary["building"] = protocol.scenario
+    summary["complete"] = _complete(records, agents, protocol, certified)
+    if certified is not None:
+        summary["certification"] = {"fingerprint": certified.fingerprint, "seconds": certified.seconds,
+                                    "levels": certified.level_stats()}
+    return summary
+
+
+def _complete(records: list[dict[str, Any]], agents: list[str], protocol: Protocol, certified: Any = None) -> bool:
     keys = {record_key(r) for r in records}
-    return all((a, round(float(c), 6), i) in keys for a in agents for c in protocol.coverages for i in range(protocol.episodes))
+    if certified is None:
+        slots = [range(protocol.episodes)] * len(protocol.coverages)
+    else:
+        slots = [[e.slot for e in lvl] for lvl in certified.levels]
+    return all((a, round(float(c), 6), i) in keys for a in agents for c, ss in zip(protocol.coverages, slots)
+               for i in ss)
 
 
 def report_only(out: str | os.PathLike[str]) -> dict[str, Any]:
-    """Rebuild summary.json / .md / .png from DIR/run.json and DIR/episodes.jsonl."""
-    from firenav.bench.metrics import summarize
-    from firenav.bench.report import write_reports
+    """Rebuild summary.json / .md / .png from DIR/run.json, DIR/episodes.jsonl and DIR/certified.json."""
+    from firenav.bench.certify import CertifiedSet, CertifyError
 
     out = Path(out)
     run_path = out / RUN_FILE
@@ -568,11 +740,21 @@ def report_only(out: str | os.PathLike[str]) -> dict[str, Any]:
         raise BenchError(f"{out}: no {RUN_FILE}; not a benchmark output folder")
     run = json.loads(run_path.read_text(encoding="utf-8"))
     protocol = Protocol.from_json(run["protocol"])
-    records = read_episodes(out / EPISODES_FILE)
-    summary = summarize(records, list(run.get("agents", [])), list(protocol.coverages))
-    summary["protocol"] = protocol.to_json()
-    summary["building"] = protocol.scenario
-    summary["complete"] = _complete(records, list(run.get("agents", [])), protocol)
+    certified = None
+    if protocol.kind == "certified":
+        try:
+            certified = CertifiedSet.load(out / CERTIFIED_FILE)
+        except CertifyError as exc:
+            raise BenchError(str(exc)) from None
+    summary = _summarize_run(out, protocol, list(run.get("agents", [])), certified)
+    old = out / "summary.json"
+    if old.exists():  # keep the timing of the run that made the records
+        try:
+            t = json.loads(old.read_text(encoding="utf-8")).get("timing")
+            if t is not None:
+                summary["timing"] = t
+        except ValueError:
+            pass
     write_reports(out, summary)
     return summary
 
@@ -590,6 +772,8 @@ def run_benchmark(
     resume: bool = False,
     progress: bool = True,
     flareups: int | None = None,
+    protocol: str = "certified",
+    max_draws: int = 64,
 ) -> dict[str, Any]:
     """Keyword-friendly `run_bench`: agents and coverages may be comma-separated strings."""
     if isinstance(agents, str):
@@ -600,5 +784,5 @@ def run_benchmark(
         except ValueError:
             raise BenchError(f"coverage must be comma-separated numbers in [0, 1], got {coverages!r}") from None
     proto = Protocol(scenario=scenario, coverages=tuple(float(c) for c in coverages), episodes=int(episodes), seed=int(seed),
-                     max_steps=int(max_steps), flareups=flareups)
+                     max_steps=int(max_steps), flareups=flareups, kind=protocol, max_draws=int(max_draws))
     return run_bench(proto, list(agents), out, workers=workers, resume=resume, progress=progress)

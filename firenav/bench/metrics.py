@@ -81,7 +81,8 @@ def summarize_group(recs: list[dict[str, Any]]) -> dict[str, Any]:
 def summarize(records: Iterable[dict[str, Any]], agents: list[str] | None = None, coverages: list[float] | None = None) -> dict[str, Any]:
     """Rows per (agent, coverage) plus per-agent totals over all coverages.
 
-    Returns {"agents": [...], "coverages": [...], "rows": [{agent, coverage, ...stats}], "overall": {agent: stats}}.
+    Returns {"agents": [...], "coverages": [...], "rows": [{agent, coverage, ...stats}], "overall": {agent: stats},
+    "tiers": {agent: knowledge tier recorded with its episodes}}.
     Agents keep the given order (then any others, sorted); coverages are sorted.
     """
     groups: dict[tuple[str, float], list[dict[str, Any]]] = defaultdict(list)
@@ -101,4 +102,16 @@ def summarize(records: Iterable[dict[str, Any]], agents: list[str] | None = None
             if recs:
                 rows.append({"agent": a, "coverage": c, **summarize_group(recs)})
     overall = {a: summarize_group(by_agent[a]) for a in names}
-    return {"agents": names, "coverages": covs, "rows": rows, "overall": overall}
+    tiers = {a: str(by_agent[a][0].get("tier", "?")) for a in names}
+    return {"agents": names, "coverages": covs, "rows": rows, "overall": overall, "tiers": tiers}
+
+
+TIER_ORDER = ("plan", "initial", "observed", "full", "future")
+
+
+def agents_by_tier(summary: dict[str, Any]) -> list[tuple[str, list[str]]]:
+    """(tier, agents in the summary's order) from the least to the most knowing tier; unknown tiers last."""
+    tiers = summary.get("tiers", {})
+    known = [t for t in TIER_ORDER if any(tiers.get(a) == t for a in summary["agents"])]
+    other = sorted({tiers.get(a, "?") for a in summary["agents"]} - set(TIER_ORDER))
+    return [(t, [a for a in summary["agents"] if tiers.get(a, "?") == t]) for t in known + other]

@@ -1,8 +1,8 @@
-"""Planner agents for `firenav bench`, registered by name (see `firenav.agents.base` for knowledge modes).
+"""Planner agents for `firenav bench`, registered by name (see `firenav.agents.base` for knowledge tiers).
 
-| name                    | knowledge | what it does                                                              |
+| name                    | tier      | what it does                                                              |
 |-------------------------|-----------|---------------------------------------------------------------------------|
-| random-walk             | none      | a uniformly random non-bumping action each step (seeded by the episode)   |
+| random-walk             | plan      | a uniformly random non-bumping action each step (seeded by the episode)   |
 | bfs, dfs, dijkstra, astar | initial | plan once on the fire at step 0, then execute (the paper's baselines)     |
 | astar-replan            | full      | A* from the current pose on the whole current fire, every step            |
 | astar-replan-observed   | observed  | the same on the fire it has seen so far                                   |
@@ -92,10 +92,10 @@ class PlannerAgent(Agent):
 
 
 class RandomWalkAgent(PlannerAgent):
-    """Random walk (knowledge 'none'): a uniformly random action among those that do not bump, seeded by the
+    """Random walk (tier 'plan'): a uniformly random action among those that do not bump, seeded by the
     episode's fire seed so every run of an episode is the same walk."""
 
-    knowledge = "none"
+    knowledge = "plan"
 
     def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         super().reset(ctx, obs, info)

@@ -1,4 +1,11 @@
-"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn`, `dqn:generated`, `dqn:PATH`)."""
+"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn-full`, `dqn-full:generated`, `dqn:PATH`).
+
+An agent's knowledge tier is that of the most knowing sensor its network reads (`tier_of_sensors`). The two
+shipped `dqn-full` models read `fire_waypoint` (a search over the whole building's current fire) and the
+see-through-walls `local_map`, so their tier is `full`; they are the checkpoints taken right after
+demonstration pretraining (their metadata records 0 RL frames and 0 RL updates) and act like the
+`fire-waypoint` expert they imitated. The name `dqn` is kept for the camera agent (tier `observed`).
+"""
 
 from __future__ import annotations
 
@@ -8,12 +15,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
 from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
-SHIPPED = {"dqn": "dqn_paper.safetensors", "dqn:generated": "dqn_generated.safetensors"}
+SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
+RESERVED = {"dqn": "the camera agent (issue 12, not shipped yet); the full-knowledge models are 'dqn-full' and "
+                   "'dqn-full:generated'"}
+"""Agent names kept for models that are not shipped yet -> why."""
 
 #: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
 _NOT_AGENT_KWARGS = frozenset({
@@ -27,6 +37,8 @@ _NOT_AGENT_KWARGS = frozenset({
 def resolve_checkpoint(name_or_path: str) -> str:
     """The checkpoint file of an agent name ('dqn', 'dqn:generated') or 'dqn:PATH' / PATH (a .safetensors file or
     a run directory, whose best checkpoint is used, else its last)."""
+    if name_or_path in RESERVED and name_or_path not in SHIPPED:
+        raise CheckpointError(f"agent {name_or_path!r} is reserved for {RESERVED[name_or_path]}")
     if name_or_path in SHIPPED:
         path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
         if not os.path.exists(path):
@@ -46,9 +58,9 @@ def resolve_checkpoint(name_or_path: str) -> str:
 
 class DQNAgent(Agent):
     """Greedy policy of a trained Q-network (epsilon = the run's eval_epsilon, seeded per episode); the frame
-    stack is kept across act() calls and restarts at reset. Knowledge 'learned': it reads only its sensors."""
+    stack is kept across act() calls and restarts at reset. Its tier is that of the sensors it reads."""
 
-    knowledge = "learned"
+    knowledge = "plan"
 
     def __init__(self, checkpoint: str, name: str = "dqn", device: str = "cpu", epsilon: float | None = None) -> None:
         from firenav.agents.dqn.learner import Policy
@@ -61,6 +73,7 @@ class DQNAgent(Agent):
             arch = meta["architecture"]
             specs = {k: (tuple(s), c) for k, (s, c) in meta["specs"].items()}
             self.sensors = tuple(meta["sensors"])
+            self.knowledge = tier_of_sensors(self.sensors)
             self._env_kwargs = {k: v for k, v in (meta.get("env_kwargs") or {}).items() if k not in _NOT_AGENT_KWARGS}
             cfg = meta["config"]
         except (KeyError, TypeError, ValueError) as exc:
@@ -112,3 +125,4 @@ def _factory(name: str) -> DQNAgent:
 
 
 register_agent("dqn", _factory, prefix=True)
+register_agent("dqn-full", _factory, prefix=True)

@@ -1,0 +1,412 @@
+"""Certified episodes: only episodes that some agent can win count.
+
+The raw protocol gives episode slot i at coverage c one fire seed; in the paper building most of those fires
+cut the target off from every start (the oracle solves 55 % at coverage 0.1 and 11 % at 0.8), so most of an
+agent's raw score is the scenario, not the agent. The certified protocol asks the paper's question instead:
+*with fire covering c of the floor, does the agent reach a target that can be reached?*
+
+For every coverage level and slot i (the protocol's i-th target, start and heading):
+
+1. draw fire seeds from a fixed sequence (draw 0 is the raw protocol's seed, so a raw episode the oracle
+   solves is also the certified one) and keep the first draw the oracle solves under the env's own rules
+   (contact, heat dose, stairs, jumps, `max_steps`: `firenav.planners.oracle.solve`);
+2. after `max_draws` unsolvable draws, move to the next target in a fixed order (target
+   `order[(i + j * episodes) % M]` for replacement j, so no slot's primary target is reused first) with a
+   start and heading drawn for it, and count the replacement;
+3. after `max_replacements` replacements the slot stays empty (counted as unfilled).
+
+Every slot is certified independently of the others, so the list is deterministic in (plan, protocol seed,
+levels, episodes, scenario options, caps) however the work is split between processes. Each draw's
+developed coverage (mean burning fraction of the floor area over agent steps 150..200, the window
+`tests/test_fire.py` checks) is kept, so a report can show that certification does not quietly select mild
+fires.
+
+The list is stored as JSON with a fingerprint (`certified.json` in a run folder; `--protocol-file` reuses one
+for other runs); lists for the built-in protocols ship in `firenav/bench/protocols/`, and computed ones are
+cached under `~/.cache/firenav/certified/`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from firenav.fire.kernels import BURNING
+from firenav.fire.scenario import EpisodeSpec, FireScenario, fire_rollout
+from firenav.world.building import Building
+
+if TYPE_CHECKING:
+    from firenav.bench.harness import Protocol
+
+CERTIFY_VERSION = 1
+CERT_SEED_BASE = 1 << 40
+"""Fire seeds of draws after the first: CERT_SEED_BASE + (((seed * 1001 + permille) * 10_000 + slot) * 16 +
+replacement) * 1024 + draw, all >= 1_000_000 (never trained on) and distinct from the raw protocol's."""
+REPLACEMENT_STRIDE = 16
+DRAW_STRIDE = 1024
+MAX_DRAWS_LIMIT = DRAW_STRIDE
+MAX_REPLACEMENTS_LIMIT = REPLACEMENT_STRIDE - 1
+DEFAULT_MAX_DRAWS = 64
+DEFAULT_MAX_REPLACEMENTS = 4
+DEVELOPED_WINDOW = (150, 200)
+"""Agent steps over which an episode's developed coverage is averaged (as in tests/test_fire.py)."""
+FILE_FORMAT = "firenav-certified"
+SHIPPED_DIR = Path(__file__).resolve().parent / "protocols"
+
+
+class CertifyError(ValueError):
+    """A certified episode list that cannot be used (wrong file, other protocol, damaged)."""
+
+
+@dataclass(frozen=True)
+class CertifiedEpisode:
+    """One certified episode of a slot: its spec, the oracle's verdict and what certifying it took."""
+
+    slot: int
+    """The protocol's episode index (the record's `episode`)."""
+    spec: EpisodeSpec
+    optimal_length: int
+    """The oracle's fewest agent steps to the target."""
+    draws: int
+    """Fire draws it took, over all targets tried (1: the first draw was solvable)."""
+    replaced: int
+    """Targets replaced before this one (0: the slot's own target)."""
+    coverage_start: float
+    """Burning fraction of the floor area at agent step 0."""
+    coverage_developed: float
+    """Mean burning fraction of the floor area over agent steps 150..200."""
+
+    def to_json(self) -> dict[str, Any]:
+        s = self.spec
+        return {"slot": self.slot, "start": list(s.start), "target": list(s.target), "heading": s.heading,
+                "seed": s.seed, "coverage": s.coverage, "optimal_length": self.optimal_length, "draws": self.draws,
+                "replaced": self.replaced, "coverage_start": self.coverage_start,
+                "coverage_developed": self.coverage_developed}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> CertifiedEpisode:
+        spec = EpisodeSpec(start=tuple(int(x) for x in d["start"]), target=tuple(int(x) for x in d["target"]),
+                           heading=int(d["heading"]), seed=int(d["seed"]), coverage=float(d["coverage"]))
+        return cls(slot=int(d["slot"]), spec=spec, optimal_length=int(d["optimal_length"]), draws=int(d["draws"]),
+                   replaced=int(d["replaced"]), coverage_start=float(d["coverage_start"]),
+                   coverage_developed=float(d["coverage_developed"]))
+
+
+@dataclass(frozen=True)
+class SlotResult:
+    """What certifying one slot gave: the episode (None when unfilled) and every draw's developed coverage."""
+
+    coverage_index: int
+    slot: int
+    episode: CertifiedEpisode | None
+    draw_coverages: tuple[float, ...]
+    seconds: float
+
+
+@dataclass
+class CertifiedSet:
+    """The certified episodes of a protocol: `levels[coverage index]` lists its episodes in slot order."""
+
+    fingerprint: str
+    protocol: dict[str, Any]
+    coverages: tuple[float, ...]
+    levels: list[list[CertifiedEpisode]]
+    draw_coverages: list[list[float]]
+    """Per level: the developed coverage of every draw made (accepted and rejected)."""
+    unfilled: list[list[int]]
+    """Per level: slots no target could fill."""
+    seconds: float
+    """CPU-side wall time the certification took when it was computed (0 if unknown)."""
+
+    # --- views ------------------------------------------------------------------------------------------
+    def specs(self) -> list[list[EpisodeSpec]]:
+        return [[e.spec for e in lvl] for lvl in self.levels]
+
+    def level_stats(self) -> list[dict[str, Any]]:
+        """Per level: draws, rejection rate, targets replaced, unfilled slots, and mean developed coverage of the
+        certified episodes next to that of all draws."""
+        out = []
+        for ci, c in enumerate(self.coverages):
+            eps = self.levels[ci]
+            n_draws = len(self.draw_coverages[ci])
+            cov_all = self.draw_coverages[ci]
+            out.append({
+                "coverage": float(c),
+                "episodes": len(eps),
+                "unfilled": len(self.unfilled[ci]),
+                "draws": n_draws,
+                "draws_per_episode": _mean([float(e.draws) for e in eps]),
+                "rejection_rate": (1.0 - len(eps) / n_draws) if n_draws else None,
+                "targets_replaced": sum(e.replaced for e in eps) + self._unfilled_replacements(ci),
+                "episodes_on_replaced_target": sum(1 for e in eps if e.replaced),
+                "mean_coverage_developed_certified": _mean([e.coverage_developed for e in eps]),
+                "mean_coverage_developed_all_draws": _mean(cov_all),
+                "mean_coverage_start_certified": _mean([e.coverage_start for e in eps]),
+                "mean_optimal_length": _mean([float(e.optimal_length) for e in eps]),
+            })
+        return out
+
+    def _unfilled_replacements(self, ci: int) -> int:
+        # an unfilled slot gave up its own target and every replacement
+        return len(self.unfilled[ci]) * (int(self.protocol.get("max_replacements", 0)) + 1)
+
+    # --- files ------------------------------------------------------------------------------------------
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": FILE_FORMAT, "version": CERTIFY_VERSION, "fingerprint": self.fingerprint,
+            "protocol": self.protocol, "coverages": [float(c) for c in self.coverages], "seconds": self.seconds,
+            "levels": [[e.to_json() for e in lvl] for lvl in self.levels],
+            "draw_coverages": [[round(float(x), 6) for x in lvl] for lvl in self.draw_coverages],
+            "unfilled": self.unfilled,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any], source: str = "<data>") -> CertifiedSet:
+        if not isinstance(d, dict) or d.get("format") != FILE_FORMAT:
+            raise CertifyError(f"{source}: not a firenav certified episode list (format {FILE_FORMAT!r} expected)")
+        if d.get("version") != CERTIFY_VERSION:
+            raise CertifyError(f"{source}: certified list version {d.get('version')!r}, this firenav reads "
+                               f"{CERTIFY_VERSION}; certify again")
+        try:
+            cov = tuple(float(c) for c in d["coverages"])
+            levels = [[CertifiedEpisode.from_json(e) for e in lvl] for lvl in d["levels"]]
+            draws = [[float(x) for x in lvl] for lvl in d["draw_coverages"]]
+            unfilled = [[int(x) for x in lvl] for lvl in d["unfilled"]]
+            out = cls(fingerprint=str(d["fingerprint"]), protocol=dict(d["protocol"]), coverages=cov, levels=levels,
+                      draw_coverages=draws, unfilled=unfilled, seconds=float(d.get("seconds", 0.0)))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CertifyError(f"{source}: damaged certified episode list ({type(exc).__name__}: {exc})") from None
+        if not (len(out.levels) == len(cov) == len(out.draw_coverages) == len(out.unfilled)):
+            raise CertifyError(f"{source}: damaged certified episode list (level counts disagree)")
+        return out
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        from firenav.io import atomic_write_text
+
+        atomic_write_text(Path(path), json.dumps(self.to_json(), separators=(",", ":")) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> CertifiedSet:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise CertifyError(f"{path}: cannot read the certified episode list ({exc.strerror or exc})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CertifyError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg}); the "
+                               "file is damaged") from None
+        return cls.from_json(data, str(path))
+
+
+def _mean(xs: list[float]) -> float | None:
+    return float(sum(xs) / len(xs)) if xs else None
+
+
+# --- the fixed sequences -----------------------------------------------------------------------------------
+
+
+def draw_seed(seed: int, coverage: float, slot: int, replacement: int, draw: int) -> int:
+    """Fire seed of draw `draw` for target replacement `replacement` of `slot` (draw 0 of the slot's own target
+    is the raw protocol's seed)."""
+    from firenav.bench.harness import fire_seed
+
+    if replacement == 0 and draw == 0:
+        return fire_seed(seed, coverage, slot)
+    permille = int(round(1000 * float(coverage)))
+    return CERT_SEED_BASE + (((int(seed) * 1001 + permille) * 10_000 + int(slot)) * REPLACEMENT_STRIDE
+                             + int(replacement)) * DRAW_STRIDE + int(draw)
+
+
+def slot_placement(building: Building, order: np.ndarray, seed: int, slot: int, episodes: int,
+                   replacement: int) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
+    """(start, target, heading) of `slot` after `replacement` target replacements; replacement 0 is the raw
+    protocol's placement."""
+    from firenav.bench.harness import placement_for_target
+
+    tgt = tuple(int(x) for x in order[(slot + replacement * episodes) % len(order)])
+    key = [int(seed), int(slot), 0x5EC] + ([int(replacement)] if replacement else [])
+    return placement_for_target(building, tgt, np.random.default_rng(key))
+
+
+def protocol_fingerprint(protocol: Protocol) -> str:
+    """sha256 of everything that fixes the certified list: the protocol (plan and fire fingerprints, levels,
+    episodes, seed, caps) and the certification version."""
+    d = protocol.to_json()
+    d.pop("kind", None)
+    blob = json.dumps({"certify_version": CERTIFY_VERSION, "protocol": d}, sort_keys=True)
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+# --- certifying ---------------------------------------------------------------------------------------------
+
+
+class SlotCertifier:
+    """Certifies slots of one protocol (each worker process builds its own)."""
+
+    def __init__(self, protocol: Protocol, building: Building) -> None:
+        from firenav.bench.harness import target_order
+        from firenav.env.fire_env import FireEnv
+        from firenav.planners.graph import state_graph
+
+        self.protocol = protocol
+        self.building = building
+        # the env's own scenario and step length, so certification judges by the rules agents play under
+        core = FireEnv(plan=building, sensors=("pose",), **protocol.env_kwargs()).core
+        self.scenario: FireScenario = core.scenario
+        self.dose_min_per_step = float(core.step_seconds) / 60.0
+        self.graph = state_graph(building)
+        self.order = target_order(building)
+        self.area = building.floor_area
+
+    def coverage_profile(self, burn: np.ndarray) -> np.ndarray:
+        return (burn[:, self.area] == BURNING).mean(axis=1)
+
+    def developed(self, profile: np.ndarray) -> float:
+        lo, hi = DEVELOPED_WINDOW
+        seg = profile[lo: hi + 1] if len(profile) > lo else profile[-1:]
+        return float(seg.mean())
+
+    def certify_slot(self, coverage_index: int, slot: int) -> SlotResult:
+        from firenav.planners.oracle import solve
+
+        t0 = time.perf_counter()
+        p = self.protocol
+        c = float(p.coverages[coverage_index])
+        scen = self.scenario.with_coverage(c)
+        covs: list[float] = []
+        draws = 0
+        for j in range(p.max_replacements + 1):
+            start, target, heading = slot_placement(self.building, self.order, p.seed, slot, p.episodes, j)
+            for k in range(p.max_draws):
+                spec = EpisodeSpec(start=start, target=target, heading=heading,
+                                   seed=draw_seed(p.seed, c, slot, j, k), coverage=c)
+                tl = fire_rollout(self.building.kind, self.building.cell_m, spec, scen, p.max_steps)
+                prof = self.coverage_profile(tl.burn)
+                dev = self.developed(prof)
+                covs.append(dev)
+                draws += 1
+                res = solve(self.graph, spec, tl, p.max_steps, self.dose_min_per_step)
+                if res.solvable:
+                    ep = CertifiedEpisode(slot=slot, spec=spec, optimal_length=int(res.length), draws=draws,
+                                          replaced=j, coverage_start=float(prof[0]), coverage_developed=dev)
+                    return SlotResult(coverage_index, slot, ep, tuple(covs), time.perf_counter() - t0)
+        return SlotResult(coverage_index, slot, None, tuple(covs), time.perf_counter() - t0)
+
+
+_CERTIFIER: SlotCertifier | None = None
+
+
+def _init_worker(protocol_json: dict[str, Any], building: Building) -> None:
+    global _CERTIFIER
+    from firenav.bench.harness import Protocol
+
+    _CERTIFIER = SlotCertifier(Protocol.from_json(protocol_json), building)
+
+
+def _worker(task: tuple[int, int]) -> SlotResult:
+    assert _CERTIFIER is not None
+    return _CERTIFIER.certify_slot(*task)
+
+
+def certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
+            slots: range | None = None) -> CertifiedSet:
+    """Certify every (level, slot) of a resolved protocol; `slots` restricts to some slots (tests)."""
+    from firenav.bench.harness import worker_pool
+
+    t0 = time.perf_counter()
+    slot_ids = range(protocol.episodes) if slots is None else slots
+    tasks = [(ci, i) for i in slot_ids for ci in range(len(protocol.coverages))]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), unit="slot", desc="certify", smoothing=0.05)
+    results: list[SlotResult] = []
+    pool = None
+    try:
+        if workers <= 1 or len(tasks) <= 1:
+            cert = SlotCertifier(protocol, building)
+            it = (cert.certify_slot(*t) for t in tasks)
+        else:
+            pool = worker_pool(min(workers, len(tasks)), _init_worker, (protocol.to_json(), building))
+            it = pool.imap_unordered(_worker, tasks, chunksize=1)
+        for r in it:
+            results.append(r)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+    results.sort(key=lambda r: (r.coverage_index, r.slot))
+    n = len(protocol.coverages)
+    levels: list[list[CertifiedEpisode]] = [[] for _ in range(n)]
+    draw_cov: list[list[float]] = [[] for _ in range(n)]
+    unfilled: list[list[int]] = [[] for _ in range(n)]
+    for r in results:
+        draw_cov[r.coverage_index].extend(r.draw_coverages)
+        if r.episode is None:
+            unfilled[r.coverage_index].append(r.slot)
+        else:
+            levels[r.coverage_index].append(r.episode)
+    return CertifiedSet(fingerprint=protocol_fingerprint(protocol), protocol=protocol.to_json(),
+                        coverages=tuple(float(c) for c in protocol.coverages), levels=levels,
+                        draw_coverages=draw_cov, unfilled=unfilled, seconds=time.perf_counter() - t0)
+
+
+def cache_dir() -> Path:
+    base = os.environ.get("FIRENAV_CERTIFIED_CACHE")
+    return Path(base) if base else Path.home() / ".cache" / "firenav" / "certified"
+
+
+def check_matches(cs: CertifiedSet, protocol: Protocol, source: str) -> None:
+    """CertifyError unless `cs` was certified for exactly this protocol."""
+    want = protocol_fingerprint(protocol)
+    if cs.fingerprint != want:
+        a, b = cs.protocol, protocol.to_json()
+        diff = ", ".join(f"{k}: {a.get(k)!r} there vs {b[k]!r} now" for k in b if k != "kind" and a.get(k) != b[k])
+        raise CertifyError(f"{source} was certified for another protocol ({diff or 'certification version'})")
+
+
+def find_stored(protocol: Protocol) -> tuple[CertifiedSet, str] | None:
+    """A shipped or cached certified list of this protocol, if one exists."""
+    fp = protocol_fingerprint(protocol)
+    for folder in (SHIPPED_DIR, cache_dir()):
+        path = folder / f"{fp[:16]}.json"
+        if path.exists():
+            try:
+                cs = CertifiedSet.load(path)
+            except CertifyError:
+                continue  # a damaged cache entry is recomputed
+            if cs.fingerprint == fp:
+                return cs, str(path)
+    return None
+
+
+def load_or_certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
+                    cache: bool = True) -> CertifiedSet:
+    """The certified list of a resolved protocol: shipped or cached, else computed (and cached)."""
+    hit = find_stored(protocol)
+    if hit is not None:
+        return hit[0]
+    cs = certify(protocol, building, workers=workers, progress=progress)
+    if cache:
+        try:
+            folder = cache_dir()
+            folder.mkdir(parents=True, exist_ok=True)
+            cs.save(folder / f"{cs.fingerprint[:16]}.json")
+        except OSError:
+            pass  # a read-only home: the run folder still keeps its copy
+    return cs
