@@ -234,3 +234,13 @@ def test_cli_protocol_options(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert CertifiedSet.load(lst).to_json()["levels"] == CertifiedSet.load(cert).to_json()["levels"]
     assert np.isfinite(CertifiedSet.load(lst).seconds)
+
+
+def test_a_smaller_protocol_is_a_slice_of_the_shipped_list() -> None:
+    """Fewer levels and episodes reuse the shipped list, and the slice equals certifying them from scratch."""
+    proto, b = H.resolve(H.Protocol(coverages=(0.3, 0.7), episodes=3))
+    hit = find_stored(proto)
+    assert hit is not None and "slice" in hit[1]
+    fresh = certify(proto, b)
+    assert _strip(hit[0]) == _strip(fresh)
+    assert H.episode_specs(b, proto) == fresh.specs()

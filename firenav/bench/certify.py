@@ -11,12 +11,13 @@ For every coverage level and slot i (the protocol's i-th target, start and headi
    solves is also the certified one) and keep the first draw the oracle solves under the env's own rules
    (contact, heat dose, stairs, jumps, `max_steps`: `firenav.planners.oracle.solve`);
 2. after `max_draws` unsolvable draws, move to the next target in a fixed order (target
-   `order[(i + j * episodes) % M]` for replacement j, so no slot's primary target is reused first) with a
-   start and heading drawn for it, and count the replacement;
+   `order[(i + 100 j) % M]` for replacement j, so in protocols of up to 100 episodes no slot takes another
+   slot's own target first) with a start and heading drawn for it, and count the replacement;
 3. after `max_replacements` replacements the slot stays empty (counted as unfilled).
 
-Every slot is certified independently of the others, so the list is deterministic in (plan, protocol seed,
-levels, episodes, scenario options, caps) however the work is split between processes. Each draw's
+Every (level, slot) is certified independently of the others and of how many there are, so the list is
+deterministic in (plan, protocol seed, levels, episodes, scenario options, caps) however the work is split
+between processes, and a protocol with fewer levels or episodes is a slice of a larger one's list. Each draw's
 developed coverage (mean burning fraction of the floor area over agent steps 150..200, the window
 `tests/test_fire.py` checks) is kept, so a report can show that certification does not quietly select mild
 fires.
@@ -46,7 +47,7 @@ from firenav.world.building import Building
 if TYPE_CHECKING:
     from firenav.bench.harness import Protocol
 
-CERTIFY_VERSION = 1
+CERTIFY_VERSION = 2
 CERT_SEED_BASE = 1 << 40
 """Fire seeds of draws after the first: CERT_SEED_BASE + (((seed * 1001 + permille) * 10_000 + slot) * 16 +
 replacement) * 1024 + draw, all >= 1_000_000 (never trained on) and distinct from the raw protocol's."""
@@ -56,6 +57,8 @@ MAX_DRAWS_LIMIT = DRAW_STRIDE
 MAX_REPLACEMENTS_LIMIT = REPLACEMENT_STRIDE - 1
 DEFAULT_MAX_DRAWS = 64
 DEFAULT_MAX_REPLACEMENTS = 4
+REPLACEMENT_SPACING = 100
+"""Replacement j of slot i takes target order[(i + REPLACEMENT_SPACING * j) % M]."""
 DEVELOPED_WINDOW = (150, 200)
 """Agent steps over which an episode's developed coverage is averaged (as in tests/test_fire.py)."""
 FILE_FORMAT = "firenav-certified"
@@ -227,13 +230,13 @@ def draw_seed(seed: int, coverage: float, slot: int, replacement: int, draw: int
                              + int(replacement)) * DRAW_STRIDE + int(draw)
 
 
-def slot_placement(building: Building, order: np.ndarray, seed: int, slot: int, episodes: int,
+def slot_placement(building: Building, order: np.ndarray, seed: int, slot: int,
                    replacement: int) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
     """(start, target, heading) of `slot` after `replacement` target replacements; replacement 0 is the raw
     protocol's placement."""
     from firenav.bench.harness import placement_for_target
 
-    tgt = tuple(int(x) for x in order[(slot + replacement * episodes) % len(order)])
+    tgt = tuple(int(x) for x in order[(slot + replacement * REPLACEMENT_SPACING) % len(order)])
     key = [int(seed), int(slot), 0x5EC] + ([int(replacement)] if replacement else [])
     return placement_for_target(building, tgt, np.random.default_rng(key))
 
@@ -286,7 +289,7 @@ class SlotCertifier:
         covs: list[float] = []
         draws = 0
         for j in range(p.max_replacements + 1):
-            start, target, heading = slot_placement(self.building, self.order, p.seed, slot, p.episodes, j)
+            start, target, heading = slot_placement(self.building, self.order, p.seed, slot, j)
             for k in range(p.max_draws):
                 spec = EpisodeSpec(start=start, target=target, heading=heading,
                                    seed=draw_seed(p.seed, c, slot, j, k), coverage=c)
@@ -380,10 +383,42 @@ def check_matches(cs: CertifiedSet, protocol: Protocol, source: str) -> None:
         raise CertifyError(f"{source} was certified for another protocol ({diff or 'certification version'})")
 
 
+def _slice_key(protocol_json: dict[str, Any]) -> str:
+    d = {k: v for k, v in protocol_json.items() if k not in ("kind", "coverages", "episodes")}
+    return json.dumps(d, sort_keys=True)
+
+
+def slice_for(cs: CertifiedSet, protocol: Protocol) -> CertifiedSet | None:
+    """The part of a larger list that is `protocol`'s list (its levels a subset, its episodes no more), else None:
+    every (level, slot) is certified on its own, so a slice equals certifying the smaller protocol."""
+    want = protocol.to_json()
+    if _slice_key(cs.protocol) != _slice_key(want) or int(cs.protocol["episodes"]) < protocol.episodes:
+        return None
+    index = {round(c, 6): i for i, c in enumerate(cs.coverages)}
+    picks = [index.get(round(float(c), 6)) for c in protocol.coverages]
+    if any(i is None for i in picks):
+        return None
+    n = protocol.episodes
+    return CertifiedSet(
+        fingerprint=protocol_fingerprint(protocol), protocol=want, coverages=tuple(float(c) for c in protocol.coverages),
+        levels=[[e for e in cs.levels[i] if e.slot < n] for i in picks],
+        draw_coverages=[_slot_draws(cs, i, n) for i in picks],
+        unfilled=[[s for s in cs.unfilled[i] if s < n] for i in picks], seconds=0.0)
+
+
+def _slot_draws(cs: CertifiedSet, level: int, n: int) -> list[float]:
+    """Developed coverages of the draws of slots < n at a level (draws are stored in slot order)."""
+    slots = sorted([(e.slot, e.draws) for e in cs.levels[level]] + [
+        (s, int(cs.protocol["max_draws"]) * (int(cs.protocol["max_replacements"]) + 1)) for s in cs.unfilled[level]])
+    k = sum(d for s, d in slots if s < n)
+    return cs.draw_coverages[level][:k]
+
+
 def find_stored(protocol: Protocol) -> tuple[CertifiedSet, str] | None:
-    """A shipped or cached certified list of this protocol, if one exists."""
+    """A shipped or cached certified list of this protocol, or of a larger one it is a slice of."""
     fp = protocol_fingerprint(protocol)
-    for folder in (SHIPPED_DIR, cache_dir()):
+    folders = [f for f in (SHIPPED_DIR, cache_dir()) if f.is_dir()]
+    for folder in folders:
         path = folder / f"{fp[:16]}.json"
         if path.exists():
             try:
@@ -392,6 +427,15 @@ def find_stored(protocol: Protocol) -> tuple[CertifiedSet, str] | None:
                 continue  # a damaged cache entry is recomputed
             if cs.fingerprint == fp:
                 return cs, str(path)
+    for folder in folders:
+        for path in sorted(folder.glob("*.json")):
+            try:
+                cs = CertifiedSet.load(path)
+            except CertifyError:
+                continue
+            part = slice_for(cs, protocol)
+            if part is not None:
+                return part, f"{path} (a slice)"
     return None
 
 

@@ -1,0 +1,153 @@
+"""`firenav demo`, the main job: the paper building, one certified episode that defeats one-shot A*, played
+side by side by one-shot A* and the best shipped agent, then a short certified benchmark grouped by tier.
+
+The episode is picked by a stated rule, never by hand: the first certified episode (in slot order) of the
+default protocol at coverage 0.5 in which one-shot A* does not reach the target. The best shipped agent is
+the shipped learned model (`SHIPPED_LEARNED`, in that order of preference) with the highest success on the
+short benchmark's certified episodes; its tier is printed beside its name.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from firenav.bench import harness as H
+
+DEMO_COVERAGE = 0.5
+BASELINE = "astar"
+SHIPPED_LEARNED = ("dqn-camera", "dqn-full")
+"""Shipped learned agents the demo may show, most preferred first (only those that exist are used)."""
+DEFAULT_AGENTS = ("random-walk", "astar", "dstar-lite", "astar-replan", "oracle")
+
+
+def shipped_learned_agents() -> list[str]:
+    """The shipped learned agents that load on this install."""
+    from firenav.agents.base import make_agent
+
+    out = []
+    for name in SHIPPED_LEARNED:
+        try:
+            make_agent(name)
+        except ValueError:
+            continue
+        out.append(name)
+    return out
+
+
+def pick_episode(building: Any, protocol: H.Protocol, baseline: str = BASELINE) -> tuple[int, Any, dict[str, Any]]:
+    """(slot, spec, baseline's record) of the first certified episode at the protocol's only level in which the
+    baseline fails; BenchError when it wins them all."""
+    runner = H.EpisodeRunner(protocol, building)
+    for slot, spec, info in H.protocol_episodes(building, protocol)[0]:
+        rec = runner.run_task((0, slot, spec, (baseline,), info))[0]
+        if not rec["success"]:
+            return slot, spec, rec
+    raise H.BenchError(f"{baseline} wins every certified episode at coverage {protocol.coverages[0]:g}")
+
+
+def play(protocol: H.Protocol, building: Any, agent: str, slot: int, spec: Any, scale: int = 6
+         ) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """Run one episode with a rendering env through the harness's runner; (record, frames)."""
+    from firenav.env.fire_env import FireEnv
+
+    runner = H.EpisodeRunner(protocol, building)
+    kw = H.agent_env_kwargs(runner.agent(agent), protocol, building)
+    kw.update(render_mode="rgb_array", render_scale=scale)
+    frames: list[np.ndarray] = []
+    label = runner.label(spec)
+    rec = runner.run(agent, spec, slot, label=label, env=FireEnv(**kw), on_frame=frames.append)
+    rec["tier"] = runner.agent(agent).knowledge
+    return rec, frames
+
+
+def _caption(img: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.ndarray:
+    """The frame with a caption bar on top (pygame's font, already a dependency)."""
+    import pygame
+
+    if not pygame.font.get_init():
+        pygame.font.init()
+    font = pygame.font.Font(None, 22)
+    bar_h = 26
+    out = np.zeros((img.shape[0] + bar_h, img.shape[1], 3), np.uint8)
+    out[bar_h:] = img[..., :3]
+    out[:bar_h] = (30, 30, 30)
+    surf = font.render(text, True, colour, (30, 30, 30))
+    arr = pygame.surfarray.array3d(surf).transpose(1, 0, 2)
+    h, w = min(arr.shape[0], bar_h - 4), min(arr.shape[1], out.shape[1] - 8)
+    out[4:4 + h, 6:6 + w] = arr[:h, :w]
+    return out
+
+
+def side_by_side(left: tuple[str, dict[str, Any], list[np.ndarray]],
+                 right: tuple[str, dict[str, Any], list[np.ndarray]]) -> list[np.ndarray]:
+    """Two episodes' frames in two panels (one above the other), step by step; a panel whose episode ended holds its last frame and
+    shows its outcome."""
+    n = max(len(left[2]), len(right[2]))
+    out = []
+    for i in range(n):
+        panels = []
+        for name, rec, frames in (left, right):
+            f = frames[min(i, len(frames) - 1)]
+            done = i >= len(frames) - 1
+            steps = min(i, len(frames) - 1)
+            status = f"{rec['outcome']} after {rec['steps']} steps" if done else f"step {steps}"
+            colour = (120, 230, 120) if done and rec["success"] else (255, 140, 110) if done else (230, 230, 230)
+            panels.append(_caption(f, f"{name} ({rec['tier']}): {status}", colour))
+        w = max(p.shape[1] for p in panels)
+        padded = [np.pad(p, ((0, 0), (0, w - p.shape[1]), (0, 0))) for p in panels]
+        gap = np.full((6, w, 3), 255, np.uint8)  # one panel above the other: the floors already run across
+        out.append(np.concatenate([padded[0], gap, padded[1]], axis=0))
+    return out
+
+
+def run_demo(out: Path, coverages: tuple[float, ...] = (0.3, 0.5, 0.7), episodes: int = 10,
+             agents: tuple[str, ...] | None = None, workers: int = 2,
+             echo: Callable[[str], None] = print, progress: bool = True) -> dict[str, Any]:
+    """The whole main job into `out`; returns what it showed (for tests)."""
+    import imageio.v3 as iio
+
+    from firenav.io import atomic_write_bytes
+    from firenav.world.builtin import paper_building
+    from firenav.world.draw import save_plan_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    b = paper_building()
+    save_plan_png(b, out / "paper_plan.png", title="paper building")
+    echo(f"paper building: {b.num_floors} floors x {b.height} x {b.width}, {len(b.targets)} targets "
+         f"-> {out / 'paper_plan.png'}")
+
+    # the short benchmark first: it names the best shipped agent
+    learned = shipped_learned_agents()
+    names = list(agents) if agents else list(DEFAULT_AGENTS[:-1]) + learned + [DEFAULT_AGENTS[-1]]
+    bench_dir = out / "bench"
+    echo(f"short certified benchmark: {', '.join(names)}; coverage {', '.join(f'{c:g}' for c in coverages)}; "
+         f"{episodes} episodes per level -> {bench_dir}")
+    proto = H.Protocol(coverages=tuple(coverages), episodes=episodes)
+    summary = H.run_bench(proto, names, bench_dir, workers=workers, resume=(bench_dir / H.RUN_FILE).exists(),
+                          progress=progress)
+    text = (bench_dir / "summary.md").read_text(encoding="utf-8")
+    echo("\n\n".join(text.split("\n\n")[:4]))
+    scored = [a for a in learned if a in summary["overall"]]
+    best = max(scored, key=lambda a: (summary["overall"][a]["success_rate"], -scored.index(a)), default=None)
+    best = best or "astar-replan"
+
+    # the story episode: the first certified episode at 0.5 that one-shot A* loses
+    story = H.Protocol(coverages=(DEMO_COVERAGE,), episodes=H.DEFAULT_EPISODES)
+    story, _ = H.resolve(story)
+    slot, spec, _ = pick_episode(b, story)
+    rec_a, frames_a = play(story, b, BASELINE, slot, spec)
+    rec_b, frames_b = play(story, b, best, slot, spec)
+    frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b))
+    atomic_write_bytes(out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif",
+                                                             duration=125, loop=0))
+    pick = min(len(frames_a), len(frames_b)) - 1  # the step the first of the two episodes ends
+    atomic_write_bytes(out / "side_by_side.png", iio.imwrite("<bytes>", frames[pick], extension=".png"))
+    echo(f"episode: certified slot {slot} at coverage {DEMO_COVERAGE:g} (the first in which one-shot A* fails; "
+         f"the oracle needs {rec_a['optimal_length']} steps); {BASELINE}: {rec_a['outcome']} after "
+         f"{rec_a['steps']} steps; {best} ({rec_b['tier']}): {rec_b['outcome']} after {rec_b['steps']} steps "
+         f"-> {out / 'side_by_side.gif'}, {out / 'side_by_side.png'}")
+    return {"slot": slot, "spec": spec, "baseline": rec_a, "best": best, "best_record": rec_b,
+            "frames": len(frames), "summary": summary}
