@@ -94,7 +94,8 @@ def test_margin_loss_hand_computed():
     a = torch.tensor([0, 1, 0, 0, 4])
     je = margin_loss(q, a, 0.8)
     assert torch.allclose(je, torch.tensor([1.8, 0.0, 0.3, 0.0, 1.8]), atol=1e-6)
-    assert float(margin_loss(q, a, 0.0).min()) >= 0.0
+    # without a margin J_E is the gap to the greedy action: zero exactly where the expert's action is greedy
+    assert torch.allclose(margin_loss(q, a, 0.0), torch.tensor([1.0, 0.0, 0.0, 0.0, 1.0]), atol=1e-6)
     # gradient flows to Q(s, a_E) (down) and to the best competitor (up) only
     qq = q[:1].clone().requires_grad_(True)
     margin_loss(qq, a[:1], 0.8).sum().backward()
@@ -175,8 +176,13 @@ def test_resume_with_demonstrations_is_exact(tmp_path):
     cfg = demo_cfg()
     full = Trainer(cfg, str(tmp_path / "a"), progress=False)
     assert full.demo is not None and full.demo.frames == 400 and full.demo_stats["episodes"] > 0
-    # the expert's actions are what the demonstration memory holds
-    assert set(np.unique(full.demo.action[: full.demo.t]).tolist()) <= set(range(5))
+    # the demonstration memory holds the expert's action for every stored observation (the expert is a pure
+    # function of the fire_waypoint vector, so recomputing it checks every row)
+    t = full.demo.t
+    stored = full.demo.action[:t].astype(np.int64)
+    fw = full.demo.obs["fire_waypoint"][:t]  # [T, envs, 8], batch-first per time step
+    assert np.array_equal(stored.reshape(-1), expert_actions(fw.reshape(-1, fw.shape[-1])))
+    assert len(np.unique(stored)) >= 3  # not a constant policy
     assert os.path.isfile(tmp_path / "a" / "state" / "demo.npz")  # snapshot right after collection
     full.run()
     assert full.pretrained == 40 and full.updates > 0
