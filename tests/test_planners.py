@@ -254,6 +254,8 @@ def test_view_cone_and_walls() -> None:
 
 
 def test_every_harness_name_is_registered() -> None:
+    from firenav.agents.base import KNOWLEDGE_TIERS
+
     for name in (
         "random-walk",
         "bfs",
@@ -269,7 +271,7 @@ def test_every_harness_name_is_registered() -> None:
         "risk-astar-oneshot",
     ):
         a = make_agent(name)
-        assert a.name == name and a.knowledge in ("none", "initial", "observed", "full", "future")
+        assert a.name == name and a.knowledge in KNOWLEDGE_TIERS
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("no-such-planner")
 
@@ -279,7 +281,8 @@ def test_oracle_succeeds_when_solvable_and_is_never_beaten() -> None:
     and no other agent wins an episode the oracle lost or needs fewer steps."""
     from firenav.bench.harness import EpisodeRunner, Protocol, episode_specs, resolve
 
-    proto, b = resolve(Protocol(scenario="tiny", coverages=(0.15, 0.3, 0.5), episodes=8, max_steps=120))
+    # raw episodes (one fire seed per slot): certified ones are all solvable, and this needs both verdicts
+    proto, b = resolve(Protocol(scenario="tiny", coverages=(0.15, 0.3, 0.5), episodes=8, max_steps=120, kind="raw"))
     runner = EpisodeRunner(proto, b)
     agents = ("astar", "astar-replan", "dstar-lite", "risk-astar", "random-walk", "bfs")
     n_solvable = n_unsolvable = 0

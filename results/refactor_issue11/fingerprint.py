@@ -1,0 +1,84 @@
+"""sha256 of everything the env emits, for bit-identity checks across a refactor.
+
+Every sensor (cameras included), shaped rewards (every shaping term non-zero), single envs on three plans and
+vector envs of 3 and 9 envs (serial and threaded kernel) in both autoreset modes. Run it from each worktree's
+root with PYTHONPATH set to that root:
+
+    PYTHONPATH=. python results/refactor_issue11/fingerprint.py
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+import firenav
+from firenav.env import FireEnv
+
+SENSORS = ("pose", "pointgoal", "local_map", "waypoint", "fire_waypoint", "thermal", "rgb", "depth", "semantic",
+           "target_view")
+SHAPING = {"step_cost": 0.01, "bump_cost": 0.02, "progress_coef": 0.1, "near_fire_coef": 0.05, "heat_dose_coef": 3.0}
+
+
+class Digest:
+    """A sha256 over nested dicts, arrays and scalars (keys sorted, dtypes included)."""
+
+    def __init__(self) -> None:
+        self.h = hashlib.sha256()
+
+    def feed(self, x: object) -> None:
+        if isinstance(x, dict):
+            for k in sorted(x):
+                self.h.update(k.encode())
+                self.feed(x[k])
+        elif isinstance(x, np.ndarray) and x.dtype != object:
+            self.h.update(str(x.dtype).encode())
+            self.h.update(np.ascontiguousarray(x).tobytes())
+        elif isinstance(x, np.ndarray):
+            self.h.update(repr(x.tolist()).encode())
+        else:
+            self.h.update(repr(x).encode())
+
+
+def main() -> None:
+    d = Digest()
+    n = 0
+    for plan, cov in (("paper", 0.5), ("tiny", 0.3), (None, 0.4)):
+        env = FireEnv(plan=plan, sensors=SENSORS, fire_coverage=cov, camera_resolution=24, max_steps=60, **SHAPING)
+        rng = np.random.default_rng(1)
+        for ep in range(3):
+            obs, info = env.reset(seed=ep)
+            d.feed(obs)
+            d.feed(info)
+            done = False
+            while not done:
+                obs, r, te, tr, info = env.step(int(rng.integers(5)))
+                for x in (obs, r, info):
+                    d.feed(x)
+                n += 1
+                done = te or tr
+    for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        for nenv in (3, 9):
+            v = firenav.make_vec("firenav/PaperBuilding-v0", nenv, autoreset_mode=mode, camera_resolution=16,
+                                 sensors=("pose", "pointgoal", "local_map", "waypoint", "thermal"), max_steps=40,
+                                 fire_coverage=(0.2, 0.7), **SHAPING)
+            obs, info = v.reset(seed=5)
+            d.feed(obs)
+            d.feed(info)
+            rng = np.random.default_rng(2)
+            for _ in range(120):
+                obs, r, te, tr, info = v.step(rng.integers(5, size=nenv))
+                for x in (obs, r, te, tr, {k: x for k, x in info.items() if k not in ("final_obs", "final_info")}):
+                    d.feed(x)
+                if "final_info" in info:
+                    d.feed(info["final_info"])
+                    d.feed(info["final_obs"])
+                n += nenv
+    print(json.dumps({"sha256": d.h.hexdigest(), "steps": n}))
+
+
+if __name__ == "__main__":
+    main()
