@@ -36,7 +36,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -279,7 +279,10 @@ class SlotCertifier:
         seg = profile[lo: hi + 1] if len(profile) > lo else profile[-1:]
         return float(seg.mean())
 
-    def certify_slot(self, coverage_index: int, slot: int) -> SlotResult:
+    def certify_slot(self, coverage_index: int, slot: int,
+                     seed_fn: Callable[[float, int, int, int], int] | None = None) -> SlotResult:
+        """Certify one (level, slot); `seed_fn(coverage, slot, replacement, draw)` overrides the protocol's fire
+        seeds (training evaluation draws its own, below the benchmark's)."""
         from firenav.planners.oracle import solve
 
         t0 = time.perf_counter()
@@ -288,11 +291,14 @@ class SlotCertifier:
         scen = self.scenario.with_coverage(c)
         covs: list[float] = []
         draws = 0
+        if seed_fn is None:
+            def seed_fn(cov: float, i: int, j: int, k: int) -> int:
+                return draw_seed(p.seed, cov, i, j, k)
         for j in range(p.max_replacements + 1):
             start, target, heading = slot_placement(self.building, self.order, p.seed, slot, j)
             for k in range(p.max_draws):
-                spec = EpisodeSpec(start=start, target=target, heading=heading,
-                                   seed=draw_seed(p.seed, c, slot, j, k), coverage=c)
+                spec = EpisodeSpec(start=start, target=target, heading=heading, seed=seed_fn(c, slot, j, k),
+                                   coverage=c)
                 tl = fire_rollout(self.building.kind, self.building.cell_m, spec, scen, p.max_steps)
                 prof = self.coverage_profile(tl.burn)
                 dev = self.developed(prof)
@@ -454,3 +460,33 @@ def load_or_certify(protocol: Protocol, building: Building, workers: int = 1, pr
         except OSError:
             pass  # a read-only home: the run folder still keeps its copy
     return cs
+
+
+EVAL_SEED_BASE = 500_000
+EVAL_SEED_STRIDE = 1_000
+"""Training evaluation: slot i's draws use fire seeds EVAL_SEED_BASE + i * 1000 + 64 j + k, below the
+benchmark's 1_000_000 (so the benchmark's episodes are never selected on)."""
+
+
+def certified_eval_specs(building: Building, coverages: list[float], env_kwargs: dict[str, Any] | None = None,
+                         max_steps: int = 400, max_draws: int = 16) -> list[EpisodeSpec]:
+    """Certified evaluation episodes for training: episode i at coverages[i], slot i of the building's target
+    order, fire seeds from EVAL_SEED_BASE (see above); an episode no draw certifies is left out."""
+    from firenav.bench.harness import Protocol
+
+    if len(coverages) > (1_000_000 - EVAL_SEED_BASE) // EVAL_SEED_STRIDE:
+        raise ValueError(f"at most 500 certified evaluation episodes, got {len(coverages)}")
+    kw = dict(env_kwargs or {})
+    flare = kw.get("flareups")
+    proto = Protocol(scenario="paper", coverages=tuple(sorted(set(float(c) for c in coverages))),
+                     episodes=max(1, len(coverages)), max_steps=int(max_steps), flareups=flare,
+                     max_draws=min(int(max_draws), 64), max_replacements=1)
+    cert = SlotCertifier(proto, building)
+    index = {c: i for i, c in enumerate(proto.coverages)}
+    out = []
+    for i, c in enumerate(coverages):
+        res = cert.certify_slot(index[float(c)], i, lambda cov, slot, j, k: EVAL_SEED_BASE
+                                + slot * EVAL_SEED_STRIDE + 64 * j + k)
+        if res.episode is not None:
+            out.append(res.episode.spec)
+    return out
