@@ -18,6 +18,7 @@ from firenav.fire.params import FireParams
 from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 UNBURNT = np.uint8(0)
 BURNING = np.uint8(1)
@@ -48,8 +49,6 @@ del _P
 
 _K_WALL = np.uint8(CellKind.WALL)
 _K_WINDOW = np.uint8(CellKind.WINDOW)
-_K_UP = np.uint8(CellKind.STAIRS_UP)
-_K_DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _K_EXIT = np.uint8(CellKind.EXIT)
 
 GAS_OPEN = OPEN_TO_GAS.copy()
@@ -173,9 +172,10 @@ def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
                 m |= min(nwin, 3) << M_WINDOWS_SHIFT
                 if circulation[f, r, c]:
                     m |= M_CIRCULATION
-                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN:
+                partner = stairs_partner(kind, f, r, c)  # the stairwell's other end (world/motion.py)
+                if partner == f + 1:
                     m |= M_STAIR_LOW
-                if k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP:
+                elif partner >= 0:
                     m |= M_STAIR_HIGH
                 out[f, r, c] = m
     return out

@@ -17,13 +17,12 @@ import numba as nb
 import numpy as np
 
 from firenav.env.kernels import convective_fed_per_min
-from firenav.world.cells import OPEN_TO_GAS, CellKind
+from firenav.world.cells import OPEN_TO_GAS
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 _OPEN = OPEN_TO_GAS.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -58,12 +57,8 @@ def fire_distance(kind: np.ndarray, burning: np.ndarray, radius: int) -> np.ndar
                 if r1 < 0 or r1 >= nh or c1 < 0 or c1 >= nw:
                     continue
             else:
-                k = kind[f, r, c]
-                if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-                    f1 = f + 1
-                elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-                    f1 = f - 1
-                else:
+                f1 = stairs_partner(kind, f, r, c)
+                if f1 < 0:
                     continue
             if _OPEN[kind[f1, r1, c1]] and out[f1, r1, c1] > d:
                 out[f1, r1, c1] = d

@@ -23,10 +23,9 @@ from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import UNREACHABLE, distance_field
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 _WALK = WALKABLE.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _FURN = np.uint8(CellKind.FURNITURE)
 
 
@@ -238,13 +237,10 @@ def _reachable(kind, blocked, start_cell, goal_cell, mark, stamp, queue):
                         continue
                     nxt = (f * nh + r1) * nw + c1
             else:
-                k = kind[f, r, c]
-                if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-                    nxt = ((f + 1) * nh + r) * nw + c
-                elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-                    nxt = ((f - 1) * nh + r) * nw + c
-                else:
+                f2 = stairs_partner(kind, f, r, c)
+                if f2 < 0:
                     continue
+                nxt = (f2 * nh + r) * nw + c
             if blocked[nxt] or mark[nxt] == stamp:
                 continue
             if nxt == goal_cell:

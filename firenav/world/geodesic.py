@@ -14,6 +14,7 @@ import numpy as np
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.motion import DC as _DC
 from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 UNREACHABLE = np.int32(2**30)
 
@@ -67,12 +68,7 @@ def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.nd
                         out[f, r2, c2] = d
                         qf[tail], qr[tail], qc[tail] = f, r2, c2
                         tail += 1
-        k = kind[f, r, c]
-        f2 = -1
-        if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-            f2 = f + 1
-        elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-            f2 = f - 1
+        f2 = stairs_partner(kind, f, r, c)
         if f2 >= 0 and not blocked[f2, r, c] and out[f2, r, c] == UNREACHABLE:
             out[f2, r, c] = d
             qf[tail], qr[tail], qc[tail] = f2, r, c
