@@ -174,7 +174,7 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
         ax.set_xlabel("fire coverage of the floor area (%)")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="best")
         if k % cols == 0:
             ax.set_ylabel("success rate (%)")
     for k in range(n, nrows * cols):
