@@ -54,7 +54,7 @@ def test_checkpoint_round_trip_gives_identical_q_values(tiny_run):
     tr, out = tiny_run
     tr.save_model(os.path.join(out, "rt.safetensors"))
     agent = make_agent("dqn:" + os.path.join(out, "rt.safetensors"))
-    assert agent.knowledge == "learned"
+    assert agent.knowledge == "full"  # it reads local_map, whose fire channels see through walls
     assert agent.required_sensors() == ("local_map", "pointgoal", "waypoint")
     import firenav
 
