@@ -33,6 +33,9 @@ def _register() -> None:
     from firenav.env import register_envs
 
     register_envs()
+    from firenav.wildfire import register_wildfire  # firenav/Wildfire-v0 (issue 17)
+
+    register_wildfire()
 
 
 _register()

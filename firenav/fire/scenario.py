@@ -338,6 +338,8 @@ class FireTimeline:
 
 def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario, agent_steps: int) -> FireTimeline:
     """Replay an episode's fire for `agent_steps` agent steps, exactly as the env produces it."""
+    if hasattr(scenario, "rollout"):  # a scenario with its own fire (firenav.wildfire.scenario.WildfireScenario)
+        return scenario.rollout(kind, cell_m, spec, agent_steps)
     init = init_fire(kind, cell_m, spec, scenario)
     kind = np.ascontiguousarray(kind, dtype=np.uint8)
     p = scenario.params.as_array()

@@ -1,0 +1,330 @@
+"""Numba kernels of the wildland fire: cellular spread with wind and slope, heat and smoke drifting downwind,
+and the agent's step on terrain.
+
+Spread (after Alexandridis et al. 2008, Applied Mathematics and Computation 204:191): a cellular automaton on
+the Moore neighbourhood (8 neighbours, diagonal centres sqrt(2) cells apart) with the states no fuel /
+unburnt / burning / burnt out, where fire passes from a cell to a neighbour at a rate set by the fuel, the
+wind angle and the slope between the two cells. Instead of a per-step ignition probability the kernel keeps
+continuous arrival times: the fire reaches cell i from its ignited neighbour j at t_ign(j) + tt(j -> i), with
+tt the travel time over the centre distance at the pair's rate of spread (`scenario.travel_times`), and i
+ignites at the first fire step whose end passes its earliest arrival. A straight front therefore advances at
+exactly the model's rate (no discretisation drift: arrival times are carried to sub-step precision) as long
+as no rate exceeds one cell per fire step; the randomness (fuel heterogeneity, ignition points, spot fires)
+comes from the episode seed, so an episode's fire is reproducible and never reads the agent.
+
+A burning cell burns for the time its front takes to cross it plus the fuel's flame residence time, then
+burns out. Heat (an exposure temperature at head height) and smoke (extinction coefficient, 1/m) diffuse,
+drift downwind by first-order upwind advection, and relax to ambient; every update is a convex combination
+(checked in `WildfireParams`), so temperatures stay in [ambient, flame] and smoke in [0, smoke_max].
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from firenav._jit import batch_kernel
+from firenav.env import kernels as AK
+from firenav.fire.kernels import BURNING, BURNT_OUT, UNBURNT
+from firenav.world.cells import WALKABLE, CellKind
+
+#: the 8 spread directions (row, col) from a burning cell to the neighbour it ignites: N, NE, E, SE, S, SW, W, NW
+OFF_R = np.array([-1, -1, 0, 1, 1, 1, 0, -1], dtype=np.int64)
+OFF_C = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+DIST_CELLS = np.sqrt(OFF_R.astype(np.float64) ** 2 + OFF_C.astype(np.float64) ** 2)
+
+# indices into WildfireParams.kernel_array()
+Q_DT_S = 0
+Q_AMBIENT_C = 1
+Q_FLAME_C = 2
+Q_FLAME_HEATING = 3
+Q_HEAT_DIFFUSION = 4
+Q_HEAT_LOSS = 5
+Q_SMOKE_DIFFUSION = 6
+Q_SMOKE_DECAY = 7
+Q_SMOKE_MAX = 8
+Q_ADV_ROW = 9  # signed fraction of a cell the air moves per transport sub-step along rows (+: southwards)
+Q_ADV_COL = 10  # ... along columns (+: eastwards)
+Q_SUBSTEPS = 11
+NUM_Q = 12
+
+SMOKE_FLOOR_PER_M = 1e-6
+_WALK = WALKABLE.copy()
+_FURN = np.uint8(CellKind.FURNITURE)
+_DR = AK.DR
+_DC = AK.DC
+
+
+@nb.njit(cache=True, nogil=True)
+def _ignite(r, c, t_ign_val, cross_s, burn, t_ign, t_out, resid, newbuf, n_new):
+    burn[r, c] = BURNING
+    t_ign[r, c] = t_ign_val
+    t_out[r, c] = t_ign_val + cross_s + resid[r, c]
+    newbuf[n_new] = r * burn.shape[1] + c
+    return n_new + 1
+
+
+@nb.njit(cache=True, nogil=True)
+def push_arrivals(r, c, burn, t_ign, arr, arr_tt, tt, allow):
+    """Offer the fire of ignited cell (r, c) to its 8 neighbours (their earliest arrival time)."""
+    nh, nw = burn.shape
+    t0 = t_ign[r, c]
+    for d in range(8):
+        r1 = r + OFF_R[d]
+        c1 = c + OFF_C[d]
+        if 0 <= r1 < nh and 0 <= c1 < nw and burn[r1, c1] == UNBURNT and allow[r1, c1]:
+            a = t0 + tt[d, r1, c1]
+            if a < arr[r1, c1]:
+                arr[r1, c1] = a
+                arr_tt[r1, c1] = tt[d, r1, c1]
+
+
+@nb.njit(cache=True, nogil=True)
+def spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, spread_ok, spots, n_spots, dt, n_reached):
+    """Spot fires, ignitions and burn-outs of fire step t (2-D arrays of one env). Returns the new n_reached."""
+    nh, nw = burn.shape
+    t_start = t * dt
+    t_end = t_start + dt
+    n_new = 0
+    for j in range(n_spots):
+        if spots[j, 0] == t:
+            rad = spots[j, 4]
+            for r in range(max(spots[j, 2] - rad, 0), min(spots[j, 2] + rad + 1, nh)):
+                for c in range(max(spots[j, 3] - rad, 0), min(spots[j, 3] + rad + 1, nw)):
+                    if burn[r, c] == UNBURNT and allow[r, c]:
+                        cross = np.inf
+                        for d in range(8):
+                            cross = min(cross, tt[d, r, c])
+                        n_new = _ignite(r, c, t_start, cross, burn, t_ign, t_out, resid, newbuf, n_new)
+    for r in range(nh):
+        for c in range(nw):
+            b = burn[r, c]
+            if b == UNBURNT:
+                if spread_ok and arr[r, c] < t_end and allow[r, c]:
+                    n_new = _ignite(r, c, max(arr[r, c], t_start), arr_tt[r, c], burn, t_ign, t_out, resid, newbuf,
+                                    n_new)
+            elif b == BURNING and t_ign[r, c] < t_start and t_out[r, c] <= t_end:
+                burn[r, c] = BURNT_OUT
+    for k in range(n_new):
+        i = newbuf[k]
+        push_arrivals(i // nw, i % nw, burn, t_ign, arr, arr_tt, tt, allow)
+    return n_reached + n_new
+
+
+@nb.njit(cache=True, nogil=True)
+def transport_step(burn, temp, smoke, st, ss, soot, q):
+    """Heat and smoke of one fire step: diffusion, downwind drift, loss to ambient, sources in burning cells."""
+    nh, nw = burn.shape
+    n_sub = int(q[Q_SUBSTEPS])
+    amb = q[Q_AMBIENT_C]
+    flame = q[Q_FLAME_C]
+    dh = q[Q_HEAT_DIFFUSION]
+    lh = q[Q_HEAT_LOSS]
+    hf = q[Q_FLAME_HEATING]
+    ds = q[Q_SMOKE_DIFFUSION]
+    ls = q[Q_SMOKE_DECAY]
+    smax = q[Q_SMOKE_MAX]
+    ar = q[Q_ADV_ROW]
+    ac = q[Q_ADV_COL]
+    sr = 1 if ar >= 0.0 else -1  # upwind neighbour offset is -sr rows
+    sc = 1 if ac >= 0.0 else -1
+    far = abs(ar)
+    fac = abs(ac)
+    dt_sub = q[Q_DT_S] / n_sub
+    for _ in range(n_sub):
+        for r in range(nh):
+            for c in range(nw):
+                st[r, c] = temp[r, c]
+                ss[r, c] = smoke[r, c]
+        for r in range(nh):
+            for c in range(nw):
+                t0 = st[r, c]
+                s0 = ss[r, c]
+                tn = st[r - 1, c] if r > 0 else amb
+                tsd = st[r + 1, c] if r + 1 < nh else amb
+                tw = st[r, c - 1] if c > 0 else amb
+                te = st[r, c + 1] if c + 1 < nw else amb
+                sn = ss[r - 1, c] if r > 0 else 0.0
+                ssd = ss[r + 1, c] if r + 1 < nh else 0.0
+                sw = ss[r, c - 1] if c > 0 else 0.0
+                se = ss[r, c + 1] if c + 1 < nw else 0.0
+                ru = r - sr
+                cu = c - sc
+                tur = st[ru, c] if 0 <= ru < nh else amb
+                tuc = st[r, cu] if 0 <= cu < nw else amb
+                sur = ss[ru, c] if 0 <= ru < nh else 0.0
+                suc = ss[r, cu] if 0 <= cu < nw else 0.0
+                t1 = ((1.0 - 4.0 * dh - far - fac - lh) * t0 + dh * (tn + tsd + tw + te) + far * tur + fac * tuc
+                      + lh * amb)
+                s1 = (1.0 - 4.0 * ds - far - fac - ls) * s0 + ds * (sn + ssd + sw + se) + far * sur + fac * suc
+                if burn[r, c] == BURNING:
+                    t1 = t1 + hf * (flame - t1)
+                    s1 = s1 + soot[r, c] * dt_sub
+                if s1 > smax:
+                    s1 = smax
+                if s1 < SMOKE_FLOOR_PER_M:
+                    s1 = 0.0
+                temp[r, c] = t1
+                smoke[r, c] = s1
+
+
+@nb.njit(cache=True, nogil=True)
+def fire_advance(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow, n_reached,
+                 n_burnable, t0, n_steps, coverage, spots, n_spots, q):
+    """Run n_steps fire steps from fire step t0 (2-D arrays of one env). Spread is allowed while the reached
+    fraction (burning or burnt out) of burnable area is below `coverage`. Returns (t, n_reached)."""
+    t = t0
+    dt = q[Q_DT_S]
+    for _ in range(n_steps):
+        ok = n_reached < coverage * n_burnable
+        n_reached = spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, ok, spots, n_spots, dt,
+                                n_reached)
+        transport_step(burn, temp, smoke, st, ss, soot, q)
+        t += 1
+    return t, n_reached
+
+
+@nb.njit(cache=True, nogil=True)
+def develop(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow, n_reached,
+            n_burnable, coverage, stop_reached, max_steps, q):
+    """Warm-up: step from the ignitions until `stop_reached` cells have been reached (or max_steps, or the fire
+    can spread no further). Returns (steps run, n_reached)."""
+    t = np.int64(0)
+    empty = np.zeros((0, 5), dtype=np.int64)
+    while t < max_steps and n_reached < stop_reached:
+        t, n_reached = fire_advance(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot,
+                                    allow, n_reached, n_burnable, t, 1, coverage, empty, 0, q)
+        alive = False  # burning somewhere, or fire still on its way into a cell
+        for r in range(burn.shape[0]):
+            for c in range(burn.shape[1]):
+                if burn[r, c] == BURNING or (burn[r, c] == UNBURNT and allow[r, c] and arr[r, c] < np.inf):
+                    alive = True
+                    break
+            if alive:
+                break
+        if not alive:
+            break
+    return t, n_reached
+
+
+@nb.njit(cache=True, nogil=True)
+def burning_count(burn):
+    n = 0
+    for r in range(burn.shape[0]):
+        for c in range(burn.shape[1]):
+            if burn[r, c] == BURNING:
+                n += 1
+    return n
+
+
+def _wf_step_batch_py(
+    actions, active, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
+    n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t, heat_dose, outcome, reward,
+    stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp, dose_min_per_step,
+):
+    """One agent step of every active env, in FireEnv's order (see `firenav.env.kernels`): act; contact or
+    target; the fire advances k_fire steps; contact; heat dose; timeout. Scratch per chunk of envs, as there."""
+    nchunk = st.shape[0]
+    for w in nb.prange(nchunk):
+        for b in range(w * actions.shape[0] // nchunk, (w + 1) * actions.shape[0] // nchunk):
+            if not active[b]:
+                continue
+            _wf_step_one(
+                b, w, actions, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid,
+                soot, allow, n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t,
+                heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp,
+                dose_min_per_step,
+            )
+
+
+@nb.njit(cache=True, nogil=True)
+def _wf_step_one(
+    b, w, actions, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
+    n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t, heat_dose, outcome, reward,
+    stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp, dose_min_per_step,
+):
+    # the agent's motion mirrors firenav.env.kernels._step_one (one floor: no stairs); issue 11 moves both
+    # into one shared transition function
+    kb = kind[b]
+    a = actions[b]
+    f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
+    h = heading[b]
+    d_prev = AK._geo(dist[b], f, r, c)
+    rew = 0.0
+    bumped = False
+    jr, jc = -1, -1
+    nh, nw = kb.shape[1], kb.shape[2]
+    if a == AK.FORWARD or a == AK.BACK:
+        s = 1 if a == AK.FORWARD else -1
+        r1 = r + s * _DR[h]
+        c1 = c + s * _DC[h]
+        if 0 <= r1 < nh and 0 <= c1 < nw and _WALK[kb[f, r1, c1]]:
+            r, c = r1, c1
+            stats[b, AK.S_MOVES] += 1
+        else:
+            bumped = True
+    elif a == AK.TURN_LEFT:
+        h = (h + 3) % 4
+    elif a == AK.TURN_RIGHT:
+        h = (h + 1) % 4
+    else:  # JUMP: push through dense vegetation, or cross a fire break / ditch / fence
+        r1 = r + _DR[h]
+        c1 = c + _DC[h]
+        r2 = r1 + _DR[h]
+        c2 = c1 + _DC[h]
+        if 0 <= r2 < nh and 0 <= c2 < nw and kb[f, r1, c1] == _FURN and _WALK[kb[f, r2, c2]]:
+            jr, jc = r1, c1
+            r, c = r2, c2
+            stats[b, AK.S_MOVES] += 1
+        else:
+            bumped = True
+    pos[b, 0], pos[b, 1], pos[b, 2] = f, r, c
+    heading[b] = h
+    trail[b, f, r, c] = True
+    if bumped:
+        stats[b, AK.S_BUMPS] += 1
+        rew -= rp[AK.R_BUMP]
+    rew -= rp[AK.R_STEP]
+    res = AK.RUNNING
+    if burn[b, f, r, c] == BURNING or (jr >= 0 and burn[b, f, jr, jc] == BURNING):
+        res = AK.BURNT
+    elif f == target[b, 0] and r == target[b, 1] and c == target[b, 2]:
+        res = AK.SUCCESS
+    else:
+        fire_t[b], n_reached[b] = fire_advance(
+            burn[b, 0], temp[b, 0], smoke[b, 0], st[w], ss[w], newbuf[w], t_ign[b], arr[b], arr_tt[b], t_out[b],
+            tt[b], resid[b], soot[b], allow[b], n_reached[b], n_burnable[b], fire_t[b], k_fire, coverage[b], spots[b],
+            n_spots[b], q,
+        )
+        coverage_now[b] = n_reached[b] / max(n_burnable[b], 1)
+        if burn[b, f, r, c] == BURNING:
+            res = AK.BURNT
+        else:
+            inc = AK.convective_fed_per_min(temp[b, f, r, c]) * dose_min_per_step
+            heat_dose[b] += inc
+            rew -= rp[AK.R_DOSE] * inc
+            if heat_dose[b] >= 1.0:
+                res = AK.INCAPACITATED
+    if res == AK.BURNT:
+        stats[b, AK.S_CONTACTS] += 1
+        rew += rp[AK.R_FIRE]
+    elif res == AK.SUCCESS:
+        rew += rp[AK.R_TARGET]
+    elif res == AK.INCAPACITATED:
+        rew += rp[AK.R_INCAP]
+    d_new = AK._geo(dist[b], f, r, c)
+    if rp[AK.R_PROGRESS] != 0.0 and d_prev >= 0.0 and d_new >= 0.0:
+        rew += rp[AK.R_PROGRESS] * (d_prev - d_new)
+    fd = AK.nearest_fire_cells(burn[b], f, r, c, AK.FIRE_DISTANCE_CAP_CELLS)
+    fire_dist[b] = fd
+    if rp[AK.R_NEAR_FIRE] != 0.0 and fd < rp[AK.R_NEAR_RADIUS]:
+        rew -= rp[AK.R_NEAR_FIRE] * (rp[AK.R_NEAR_RADIUS] - fd) / rp[AK.R_NEAR_RADIUS]
+    t[b] += 1
+    if res == AK.RUNNING and t[b] >= max_steps:
+        res = AK.TIMEOUT
+    outcome[b] = res
+    reward[b] = rew
+
+
+#: call as wf_step_batch(B, *args)
+wf_step_batch = batch_kernel(_wf_step_batch_py)
