@@ -282,7 +282,7 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
         for code in np.unique(arr):
             if int(code) != code or int(code) not in _CODE_TO_INDEX:
                 r, c = np.argwhere(arr == code)[0]
-                raise PlanError(source, ln, 1, f"{path.name}: fuel model {code!r} at row {r}, column {c} is not one of "
+                raise PlanError(source, ln, 1, f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is not one of "
                                                f"{sorted(_CODE_TO_INDEX)} (Anderson numbers)")
             out[arr == code] = _CODE_TO_INDEX[int(code)]
         return out

@@ -1,0 +1,250 @@
+"""Wildfire scenario: fuel model rates, spread against the model's rate, env semantics, oracle soundness."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import firenav  # noqa: F401  (registers the env ids)
+from firenav.fire.kernels import BURNING
+from firenav.fire.scenario import EpisodeSpec, fire_rollout
+from firenav.wildfire.calibration import measure_front_speed, uniform_terrain
+from firenav.wildfire.env import WildfireEnv
+from firenav.wildfire.fuels import FUEL_MODELS, SHORT_GRASS, rothermel, wind_factor
+from firenav.wildfire.generator import generate_terrain
+from firenav.wildfire.scenario import WildfireParams, WildfireScenario, init_wildfire, wildfire_rollout
+
+CH_PER_H_TO_M_S = 20.1168 / 3600.0
+
+
+def test_rothermel_matches_andersons_published_rates():
+    # Anderson (1982) table 1: rate of spread at 8 % dead fuel moisture and a 5 mi/h midflame wind, chains/h
+    published = {1: 78.0, 3: 104.0, 6: 32.0, 8: 1.6, 9: 7.5}
+    p = rothermel(0.08)
+    u = 5 * 0.44704
+    rate = p.r0_m_s * (1.0 + wind_factor(p, u))
+    for i, m in enumerate(FUEL_MODELS):
+        if m.code in published:
+            got = rate[i] / CH_PER_H_TO_M_S
+            assert got == pytest.approx(published[m.code], rel=0.2), m.name
+    assert p.r0_m_s[0] == 0.0
+    with pytest.raises(ValueError, match="moisture"):
+        rothermel(1.5)
+
+
+def _expected(params: WildfireParams, case: str, slope_deg: float = 0.0) -> float:
+    """The model's rates written out independently of directional_rates (short grass)."""
+    p = rothermel(params.moisture)
+    r0 = p.r0_m_s[SHORT_GRASS]
+    v = params.wind_m_s
+
+    def phi_w(u):
+        return p.wind_c[SHORT_GRASS] * (u / (0.3048 / 60.0)) ** p.wind_b[SHORT_GRASS]
+
+    if case == "head":
+        return r0 * (1 + phi_w(v))
+    if case == "back":
+        return r0
+    if case == "flank":  # the diagonal downwind step projected on the front normal, or straight across
+        return max(r0, r0 * (1 + phi_w(v * math.cos(math.pi / 4))) / math.sqrt(2))
+    if case == "upslope":
+        return r0 * (1 + p.slope_k[SHORT_GRASS] * math.tan(math.radians(slope_deg)) ** 2)
+    return r0  # downslope: no slope gain in Rothermel's model
+
+
+@pytest.mark.parametrize("wind", [0.0, 3.0])
+def test_flat_uniform_fuel_spreads_at_the_models_rate(wind):
+    params = WildfireParams(wind_m_s=wind, wind_from_deg=270.0, heterogeneity=0.0)
+    flat = uniform_terrain(24)
+    wide = uniform_terrain(16, width=48)
+    for direction, case, terrain in (("east", "head", flat), ("west", "back", flat), ("north", "flank", wide)):
+        got = measure_front_speed(terrain, params, direction)["measured_m_s"]
+        want = _expected(params, case)
+        assert got == pytest.approx(want, rel=0.10), (wind, case)
+        assert got == pytest.approx(want, rel=0.01), (wind, case)  # arrival times are exact: far inside 10 %
+    if wind:
+        assert _expected(params, "head") > 10 * _expected(params, "back")
+
+
+def test_fire_runs_faster_upslope_than_downslope():
+    params = WildfireParams(wind_m_s=0.0, heterogeneity=0.0)
+    hill = uniform_terrain(24, slope_deg=20.0, uphill="east")
+    up = measure_front_speed(hill, params, "east")["measured_m_s"]
+    down = measure_front_speed(hill, params, "west")["measured_m_s"]
+    assert up == pytest.approx(_expected(params, "upslope", 20.0), rel=0.01)
+    assert down == pytest.approx(_expected(params, "downslope"), rel=0.01)
+    assert up > 2 * down
+    alex = measure_front_speed(hill, replace(params, spread_model="alexandridis"), "east")["measured_m_s"]
+    alex_down = measure_front_speed(hill, replace(params, spread_model="alexandridis"), "west")["measured_m_s"]
+    assert alex > alex_down  # Alexandridis' exp(a theta_s) slows downhill spread too
+
+
+@pytest.fixture(scope="module")
+def terrain():
+    return generate_terrain(0)
+
+
+def _spec(terrain, seed=5, coverage=0.3, i=0):
+    return EpisodeSpec(start=tuple(int(x) for x in terrain.building.starts[i]),
+                       target=tuple(int(x) for x in terrain.building.targets[i]), heading=1, seed=seed,
+                       coverage=coverage)
+
+
+def test_fire_is_reproducible_bounded_and_reaches_the_coverage(terrain):
+    sc = WildfireScenario(terrain, coverage=0.3)
+    spec = _spec(terrain)
+    a = wildfire_rollout(terrain, spec, sc, 150)
+    b = fire_rollout(terrain.building.kind, terrain.cell_m, spec, sc, 150)  # through the building fire's hook
+    assert np.array_equal(a.burn, b.burn) and np.array_equal(a.temp, b.temp) and np.array_equal(a.smoke, b.smoke)
+    c = wildfire_rollout(terrain, replace(spec, seed=6), sc, 150)
+    assert not np.array_equal(a.burn, c.burn)
+    p = sc.params
+    assert a.temp.min() >= p.ambient_c - 1e-3 and a.temp.max() <= p.flame_c + 1e-3
+    assert a.smoke.min() >= 0.0 and a.smoke.max() <= p.smoke_max
+    burnable = terrain.burnable
+    reached = (a.burn[:, 0] != 0).reshape(a.burn.shape[0], -1)[:, burnable.reshape(-1)].mean(axis=1)
+    assert reached[0] == pytest.approx(0.15, abs=0.02)  # half the request at the start
+    assert 0.29 <= reached[-1] <= 0.32
+    assert np.all(np.diff(reached) >= 0)
+    assert not (a.burn[:, 0][:, ~burnable] == BURNING).any()
+
+
+@pytest.mark.parametrize("wind_from, drow, dcol", [(270.0, 0, 1), (90.0, 0, -1), (0.0, 1, 0), (225.0, -1, 1)])
+def test_smoke_drifts_downwind_at_the_wind_speed(wind_from, drow, dcol):
+    from firenav.wildfire import kernels as WK
+
+    params = WildfireParams(wind_m_s=2.0, wind_from_deg=wind_from)
+    q = params.kernel_array(5.0)
+    h = w = 60
+    burn = np.zeros((h, w), np.uint8)
+    temp = np.full((h, w), params.ambient_c, np.float32)
+    smoke = np.zeros((h, w), np.float32)
+    smoke[28:32, 28:32] = 1.0  # a puff, no source: the scheme moves its centroid with the wind
+    st, ss = np.empty_like(smoke), np.empty_like(smoke)
+    soot = np.zeros((h, w), np.float32)
+    rr, cc = np.mgrid[0:h, 0:w]
+
+    def centroid():
+        m = smoke.astype(np.float64)
+        return (m * rr).sum() / m.sum(), (m * cc).sum() / m.sum()
+
+    r0, c0 = centroid()
+    for _ in range(30):
+        WK.transport_step(burn, temp, smoke, st, ss, soot, q)
+    r1, c1 = centroid()
+    n = np.hypot(drow, dcol)
+    shift = 2.0 * 30 / 5.0  # cells: V t / cell_m
+    assert r1 - r0 == pytest.approx(shift * drow / n, abs=0.05 * shift)
+    assert c1 - c0 == pytest.approx(shift * dcol / n, abs=0.05 * shift)
+    assert smoke.max() < 1.0 and smoke.min() >= 0.0
+
+
+def test_env_matches_rollout_step_for_step(terrain):
+    env = WildfireEnv(plan=terrain, fire_coverage=0.4)
+    obs, info = env.reset(seed=11)
+    spec = env.spec_episode
+    tl = wildfire_rollout(terrain, spec, env.core.scenario.with_coverage(spec.coverage), 400)
+    rng = np.random.default_rng(0)
+    t = 0
+    while True:
+        assert np.array_equal(env.core.burn[0], tl.burn[t]) and np.array_equal(env.core.smoke[0], tl.smoke[t])
+        obs, r, term, trunc, info = env.step(int(rng.integers(5)))
+        t += 1
+        if term or trunc:
+            break
+    keys = {"outcome", "fire_coverage", "heat_dose", "distance_to_target", "position", "target", "steps", "moves",
+            "bumps", "fire_distance", "episode_seed", "requested_coverage"}
+    assert keys <= set(info)
+    assert info["outcome"] in ("success", "burnt", "incapacitated", "timeout")
+    env2 = WildfireEnv(plan=terrain, fire_coverage=0.4)
+    env2.reset(seed=11)
+    assert env2.spec_episode == spec
+
+
+def test_env_checkers_pass():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    check_env(gym.make("firenav/Wildfire-v0", plan="wildfire:1").unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make("firenav/Wildfire-v0", plan="wildfire:1").unwrapped, warn=False)
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(TypeError, match="fire_params"):
+        WildfireEnv(fire_params=None)
+    with pytest.raises(ValueError, match="spread_model"):
+        WildfireEnv(spread_model="huygens")
+    with pytest.raises(ValueError, match="agent_step_s"):
+        WildfireParams(agent_step_s=2.5)
+    with pytest.raises(TypeError, match="unknown environment argument"):
+        WildfireEnv(wind=3)
+
+
+def test_jump_crosses_a_fire_break_and_contact_burns():
+    from firenav.wildfire.terrain import terrain_from_grids
+
+    layout = np.array([list("A.X.P....")], dtype="<U1")
+    t = terrain_from_grids(layout, np.zeros((1, 9), np.float32), None, cell_m=5.0, name="line")
+    env = WildfireEnv(plan=t, fire_coverage=0.0)
+    env.reset(seed=0, options={"start": (0, 0, 0), "target": (0, 0, 4), "heading": 1})
+    env.step(0)
+    _, _, _, _, info = env.step(0)
+    assert info["position"] == (0, 0, 1) and info["bumps"] == 1  # the fire break blocks walking
+    _, reward, term, _, info = env.step(4)
+    assert info["position"] == (0, 0, 3)
+    _, reward, term, _, info = env.step(0)
+    assert term and info["outcome"] == "success" and reward == 10.0
+
+
+def test_oracle_plan_executes_to_success_and_planners_run(terrain):
+    from firenav.bench.harness import Protocol
+    from firenav.planners.oracle import solve_episode
+    from firenav.wildfire.bench import is_wildfire, load_building, make_runner
+
+    assert is_wildfire("wildfire") and is_wildfire("wildfire:3") and not is_wildfire("paper")
+    proto = Protocol(scenario="wildfire", coverages=(0.3,), episodes=2)
+    runner = make_runner(proto, load_building("wildfire"))
+    solved = 0
+    for seed in range(6):
+        spec = _spec(runner.terrain, seed=1000 + seed, coverage=0.3, i=seed % 4)
+        env = runner._label_env
+        env.reset(options={"start": spec.start, "target": spec.target, "heading": spec.heading,
+                           "fire_seed": spec.seed, "coverage": spec.coverage})
+        res = solve_episode(runner.building, spec, env.core.scenario.with_coverage(0.3), 400, env.core.step_seconds / 60)
+        if not res.solvable:
+            continue
+        solved += 1
+        for a in res.actions:
+            _, _, term, trunc, info = env.step(int(a))
+        assert term and info["outcome"] == "success" and info["steps"] == res.length
+        rec = runner.run("oracle", spec, 0)
+        assert rec["success"] and rec["steps"] == res.length
+        assert runner.run("astar", spec, 0)["outcome"] in ("success", "burnt", "incapacitated", "timeout")
+    assert solved >= 3
+
+
+def test_cameras_see_the_terrain(terrain):
+    env = WildfireEnv(plan=terrain, fire_coverage=0.3, sensors=("pose", "thermal", "rgb", "depth"),
+                      camera_resolution=32)
+    obs, _ = env.reset(seed=2)
+    for k in ("thermal", "rgb", "depth"):
+        assert np.isfinite(obs[k].astype(np.float64)).all()
+    assert obs["thermal"].shape[-2:] == (32, 32)
+    frames = [obs["thermal"].copy()]
+    for _ in range(5):
+        obs, *_ = env.step(2)
+        frames.append(obs["thermal"].copy())
+    assert any(not np.array_equal(frames[0], f) for f in frames[1:])  # turning changes the view
+
+
+def test_warmup_protects_start_and_target(terrain):
+    sc = WildfireScenario(terrain, coverage=0.6)
+    for seed in range(4):
+        spec = _spec(terrain, seed=seed, coverage=0.6, i=seed)
+        init = init_wildfire(terrain, spec, sc)
+        for f, r, c in (spec.start, spec.target):
+            assert init.burn[r, c] == 0
