@@ -124,7 +124,7 @@ def test_smoke_drifts_downwind_at_the_wind_speed(wind_from, drow, dcol):
     temp = np.full((h, w), params.ambient_c, np.float32)
     smoke = np.zeros((h, w), np.float32)
     smoke[28:32, 28:32] = 1.0  # a puff, no source: the scheme moves its centroid with the wind
-    st, ss = np.empty_like(smoke), np.empty_like(smoke)
+    st, ss = np.empty((h + 2, w + 2), np.float32), np.empty((h + 2, w + 2), np.float32)
     soot = np.zeros((h, w), np.float32)
     rr, cc = np.mgrid[0:h, 0:w]
 
@@ -214,7 +214,8 @@ def test_oracle_plan_executes_to_success_and_planners_run(terrain):
         env = runner._label_env
         env.reset(options={"start": spec.start, "target": spec.target, "heading": spec.heading,
                            "fire_seed": spec.seed, "coverage": spec.coverage})
-        res = solve_episode(runner.building, spec, env.core.scenario.with_coverage(0.3), 400, env.core.step_seconds / 60)
+        res = solve_episode(runner.building, spec, env.core.scenario.with_coverage(0.3), 400,
+                            env.core.step_seconds / 60)
         if not res.solvable:
             continue
         solved += 1

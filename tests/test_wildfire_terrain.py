@@ -91,7 +91,8 @@ def test_array_files(tmp_path):
     import imageio.v3 as iio
 
     iio.imwrite(tmp_path / "dem.png", (np.arange(21).reshape(3, 7) * 10).astype(np.uint8))
-    png = text.replace("elevation_file: dem.npy", "elevation_file: dem.png\nelevation_scale_m: 0.5\nelevation_offset_m: 100")
+    png = text.replace("elevation_file: dem.npy",
+                       "elevation_file: dem.png\nelevation_scale_m: 0.5\nelevation_offset_m: 100")
     (tmp_path / "b.terrain").write_text(png)
     assert load_terrain(tmp_path / "b.terrain").elevation[2, 6] == pytest.approx(100 + 0.5 * 200)
     bad = fuel_codes.copy()

@@ -84,8 +84,8 @@ def measure_front_speed(terrain: Terrain, params: WildfireParams, direction: str
     for r, c in line:
         WK.push_arrivals(r, c, burn, t_ign, arr, arr_tt, tt, allow)
     q = params.kernel_array(terrain.cell_m)
-    st = np.empty((h, w), np.float32)
-    ss = np.empty((h, w), np.float32)
+    st = np.empty((h + 2, w + 2), np.float32)
+    ss = np.empty((h + 2, w + 2), np.float32)
     spots = np.zeros((0, 5), np.int64)
     t, n = 0, len(line)
     max_steps = int(10 * max(h, w) * float(np.max(np.where(np.isfinite(tt), tt, 0.0))) / params.dt_s) + 10

@@ -96,8 +96,8 @@ class WildfireCore(BatchCore):
         B = self.num_envs
         h, w = terrain.shape
         chunks = self._sb.shape[0]
-        self._wst = np.zeros((chunks, h, w), np.float32)
-        self._wss = np.zeros((chunks, h, w), np.float32)
+        self._wst = np.zeros((chunks, h + 2, w + 2), np.float32)
+        self._wss = np.zeros((chunks, h + 2, w + 2), np.float32)
         self._newbuf = np.zeros((chunks, h * w), np.int64)
         self.t_ign = np.full((B, h, w), np.inf)
         self.arr = np.full((B, h, w), np.inf)

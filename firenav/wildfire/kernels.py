@@ -111,61 +111,62 @@ def spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, sp
     return n_reached + n_new
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy")
 def transport_step(burn, temp, smoke, st, ss, soot, q):
-    """Heat and smoke of one fire step: diffusion, downwind drift, loss to ambient, sources in burning cells."""
+    """Heat and smoke of one fire step: diffusion, downwind drift, loss to ambient, sources in burning cells.
+
+    st / ss are scratch copies with a one-cell ghost border ([H + 2, W + 2]) holding ambient air (ambient
+    temperature, no smoke), so the inner loop reads its neighbours without bounds checks and vectorises."""
     nh, nw = burn.shape
     n_sub = int(q[Q_SUBSTEPS])
-    amb = q[Q_AMBIENT_C]
-    flame = q[Q_FLAME_C]
-    dh = q[Q_HEAT_DIFFUSION]
-    lh = q[Q_HEAT_LOSS]
-    hf = q[Q_FLAME_HEATING]
-    ds = q[Q_SMOKE_DIFFUSION]
-    ls = q[Q_SMOKE_DECAY]
-    smax = q[Q_SMOKE_MAX]
+    amb = np.float32(q[Q_AMBIENT_C])
+    flame = np.float32(q[Q_FLAME_C])
+    dh = np.float32(q[Q_HEAT_DIFFUSION])
+    lh = np.float32(q[Q_HEAT_LOSS])
+    hf = np.float32(q[Q_FLAME_HEATING])
+    ds = np.float32(q[Q_SMOKE_DIFFUSION])
+    ls = np.float32(q[Q_SMOKE_DECAY])
+    smax = np.float32(q[Q_SMOKE_MAX])
     ar = q[Q_ADV_ROW]
     ac = q[Q_ADV_COL]
-    sr = 1 if ar >= 0.0 else -1  # upwind neighbour offset is -sr rows
-    sc = 1 if ac >= 0.0 else -1
-    far = abs(ar)
-    fac = abs(ac)
-    dt_sub = q[Q_DT_S] / n_sub
+    ur = 0 if ar >= 0.0 else 2  # padded row offset of the upwind neighbour (wind towards +row: the row above)
+    uc = 0 if ac >= 0.0 else 2
+    far = np.float32(abs(ar))
+    fac = np.float32(abs(ac))
+    keep_t = np.float32(1.0) - np.float32(4.0) * dh - far - fac - lh
+    keep_s = np.float32(1.0) - np.float32(4.0) * ds - far - fac - ls
+    dt_sub = np.float32(q[Q_DT_S] / n_sub)
+    lhamb = lh * amb
+    floor = np.float32(SMOKE_FLOOR_PER_M)
+    for r in range(nh + 2):  # ghost border: ambient air
+        st[r, 0] = amb
+        st[r, nw + 1] = amb
+        ss[r, 0] = 0.0
+        ss[r, nw + 1] = 0.0
+    for c in range(nw + 2):
+        st[0, c] = amb
+        st[nh + 1, c] = amb
+        ss[0, c] = 0.0
+        ss[nh + 1, c] = 0.0
     for _ in range(n_sub):
         for r in range(nh):
             for c in range(nw):
-                st[r, c] = temp[r, c]
-                ss[r, c] = smoke[r, c]
+                st[r + 1, c + 1] = temp[r, c]
+                ss[r + 1, c + 1] = smoke[r, c]
         for r in range(nh):
             for c in range(nw):
-                t0 = st[r, c]
-                s0 = ss[r, c]
-                tn = st[r - 1, c] if r > 0 else amb
-                tsd = st[r + 1, c] if r + 1 < nh else amb
-                tw = st[r, c - 1] if c > 0 else amb
-                te = st[r, c + 1] if c + 1 < nw else amb
-                sn = ss[r - 1, c] if r > 0 else 0.0
-                ssd = ss[r + 1, c] if r + 1 < nh else 0.0
-                sw = ss[r, c - 1] if c > 0 else 0.0
-                se = ss[r, c + 1] if c + 1 < nw else 0.0
-                ru = r - sr
-                cu = c - sc
-                tur = st[ru, c] if 0 <= ru < nh else amb
-                tuc = st[r, cu] if 0 <= cu < nw else amb
-                sur = ss[ru, c] if 0 <= ru < nh else 0.0
-                suc = ss[r, cu] if 0 <= cu < nw else 0.0
-                t1 = ((1.0 - 4.0 * dh - far - fac - lh) * t0 + dh * (tn + tsd + tw + te) + far * tur + fac * tuc
-                      + lh * amb)
-                s1 = (1.0 - 4.0 * ds - far - fac - ls) * s0 + ds * (sn + ssd + sw + se) + far * sur + fac * suc
-                if burn[r, c] == BURNING:
-                    t1 = t1 + hf * (flame - t1)
-                    s1 = s1 + soot[r, c] * dt_sub
-                if s1 > smax:
-                    s1 = smax
-                if s1 < SMOKE_FLOOR_PER_M:
-                    s1 = 0.0
+                t1 = (keep_t * st[r + 1, c + 1]
+                      + dh * (st[r, c + 1] + st[r + 2, c + 1] + st[r + 1, c] + st[r + 1, c + 2])
+                      + far * st[r + ur, c + 1] + fac * st[r + 1, c + uc] + lhamb)
+                s1 = (keep_s * ss[r + 1, c + 1]
+                      + ds * (ss[r, c + 1] + ss[r + 2, c + 1] + ss[r + 1, c] + ss[r + 1, c + 2])
+                      + far * ss[r + ur, c + 1] + fac * ss[r + 1, c + uc])
+                on = burn[r, c] == BURNING
+                t1 = t1 + hf * (flame - t1) if on else t1
+                s1 = s1 + soot[r, c] * dt_sub if on else s1
+                s1 = smax if s1 > smax else s1
                 temp[r, c] = t1
-                smoke[r, c] = s1
+                smoke[r, c] = np.float32(0.0) if s1 < floor else s1
 
 
 @nb.njit(cache=True, nogil=True)

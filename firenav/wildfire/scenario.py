@@ -9,7 +9,8 @@ kernels the env steps (a test checks them against each other step by step), retu
 Coverage: for a wildfire, `coverage` c is the fraction of burnable area the fire has reached (burning or burnt
 out). Grass fronts flame for seconds, so the fraction *burning* at any moment is a thin band and could never
 reach 0.5; the reached fraction is what the wildland literature calls the burned area. About 3 c ignitions (at
-least 1), at least 6 cells from start and target and, in a wind, in the upwind third of the terrain, develop before the agent starts until initial_fraction * c
+least 1), at least 6 cells from start and target and, in a wind, in the upwind third of the terrain,
+develop before the agent starts until initial_fraction * c
 has been reached; spread then continues while the reached fraction is below c and stops (the fronts burn out)
 once it is at c. Spot fires (the flare-ups: embers thrown ahead of the front) land on the route that was
 shortest at step 0, where a detour remains, like the building's flare-ups.
@@ -25,7 +26,7 @@ import numpy as np
 from firenav.fire.kernels import BURNING, UNBURNT
 from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireTimeline
 from firenav.wildfire import kernels as WK
-from firenav.wildfire.fuels import FUEL_MODELS, HEAT_CONTENT_MJ_KG, RothermelParams, rothermel, wind_factor
+from firenav.wildfire.fuels import HEAT_CONTENT_MJ_KG, RothermelParams, rothermel, wind_factor
 from firenav.wildfire.terrain import Terrain
 
 #: Alexandridis et al. (2008) constants: wind c1, c2 (V in m/s) and slope a (slope angle in degrees)
@@ -239,7 +240,8 @@ class WildfireScenario:
 
     def rollout(self, kind: np.ndarray, cell_m: float, spec: EpisodeSpec, agent_steps: int) -> FireTimeline:
         """The `fire_rollout` hook: this scenario's fire for `agent_steps` agent steps."""
-        if tuple(kind.shape) != tuple(self.terrain.building.kind.shape) or not np.array_equal(kind, self.terrain.building.kind):
+        own = self.terrain.building.kind
+        if tuple(kind.shape) != tuple(own.shape) or not np.array_equal(kind, own):
             raise ValueError("WildfireScenario.rollout: the building is not this scenario's terrain")
         return wildfire_rollout(self.terrain, spec, self, agent_steps)
 
@@ -323,8 +325,8 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
         n_reached += 1
     for r, c in zip(*np.nonzero(burn == BURNING)):
         WK.push_arrivals(int(r), int(c), burn, t_ign, arr, arr_tt, tt, allow)
-    st = np.empty((h, w), np.float32)
-    ss = np.empty((h, w), np.float32)
+    st = np.empty((h + 2, w + 2), np.float32)
+    ss = np.empty((h + 2, w + 2), np.float32)
     stop = int(math.ceil(scenario.initial_fraction * cov * n_burnable))
     t0, n_reached = WK.develop(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
                                n_reached, n_burnable, cov, stop, scenario.max_warmup_steps, q)
@@ -404,8 +406,8 @@ def wildfire_rollout(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScen
     burn = np.empty(shape, np.uint8)
     temp = np.empty(shape, np.float32)
     smoke = np.empty(shape, np.float32)
-    st = np.empty((h, w), np.float32)
-    ss = np.empty((h, w), np.float32)
+    st = np.empty((h + 2, w + 2), np.float32)
+    ss = np.empty((h + 2, w + 2), np.float32)
     newbuf = np.empty(h * w, np.int64)
     b, T, S = init.burn, init.temp, init.smoke
     burn[0, 0], temp[0, 0], smoke[0, 0] = b, T, S

@@ -32,7 +32,8 @@ ditch / fence, `S` safety zone, `P` person to rescue, `A` crew start. Fuel symbo
 timber litter, `h` hardwood litter); fuel files hold Anderson model numbers (0, 1, 3, 6, 8, 9). A PNG
 elevation is grey level x `elevation_scale_m` + `elevation_offset_m`. Fuel is forced to none on roads, water,
 rock, fire breaks and safety zones; a missing fuel section means short grass everywhere else (roads: their
-grass verges; dense vegetation: brush). Every error is a `firenav.world.plan_format.PlanError` naming file, line and column.
+grass verges; dense vegetation: brush). Every error is a `firenav.world.plan_format.PlanError` naming file,
+line and column.
 """
 
 from __future__ import annotations
@@ -169,7 +170,8 @@ def parse_terrain(text: str, source: str = "<string>", base_dir: Path | None = N
             continue
         if current is None:
             if ":" not in line:
-                raise PlanError(source, i, 1, "expected a 'key: value' header or a section line (layout, elevation, fuel)")
+                raise PlanError(source, i, 1,
+                                "expected a 'key: value' header or a section line (layout, elevation, fuel)")
             k, v = line.split(":", 1)
             header[k.strip()] = v.strip()
             continue
@@ -185,13 +187,15 @@ def parse_terrain(text: str, source: str = "<string>", base_dir: Path | None = N
             raise PlanError(source, lay0 + j, min(len(row), w) + 1, f"layout row has {len(row)} cells, expected {w}")
         for col, ch in enumerate(row):
             if ch not in LAYOUT_SYMBOLS:
-                raise PlanError(source, lay0 + j, col + 1, f"unknown layout symbol {ch!r} (known: {''.join(LAYOUT_SYMBOLS)})")
+                raise PlanError(source, lay0 + j, col + 1,
+                                f"unknown layout symbol {ch!r} (known: {''.join(LAYOUT_SYMBOLS)})")
     h = len(lay)
     grid = np.array([list(r) for r in lay], dtype="<U1")
     try:
         cell_m = float(header.get("cell_m", "5.0"))
     except ValueError:
-        raise PlanError(source, _header_line(lines, "cell_m"), 1, f"cell_m must be a number, got {header['cell_m']!r}") from None
+        raise PlanError(source, _header_line(lines, "cell_m"), 1,
+                        f"cell_m must be a number, got {header['cell_m']!r}") from None
     if not cell_m > 0:
         raise PlanError(source, _header_line(lines, "cell_m"), 1, f"cell_m must be > 0, got {cell_m}")
     base = base_dir if base_dir is not None else Path(".")
@@ -211,7 +215,8 @@ def _header_line(lines: list[str], key: str) -> int | None:
 def _read_elevation(source, lines, header, sections, shape, base) -> np.ndarray:
     h, w = shape
     if "elevation" in sections and "elevation_file" in header:
-        raise PlanError(source, _header_line(lines, "elevation_file"), 1, "give elevation as a section or a file, not both")
+        raise PlanError(source, _header_line(lines, "elevation_file"), 1,
+                        "give elevation as a section or a file, not both")
     if "elevation" in sections:
         l0, rows = sections["elevation"]
         if len(rows) != h:
@@ -267,7 +272,8 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
                 raise PlanError(source, l0 + j, min(len(row), w) + 1, f"fuel row has {len(row)} cells, expected {w}")
             for c, ch in enumerate(row):
                 if ch not in FUEL_SYMBOLS:
-                    raise PlanError(source, l0 + j, c + 1, f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)})")
+                    raise PlanError(source, l0 + j, c + 1,
+                                    f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)})")
                 out[j, c] = FUEL_SYMBOLS[ch]
         return out
     if "fuel_file" in header:
@@ -282,8 +288,8 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
         for code in np.unique(arr):
             if int(code) != code or int(code) not in _CODE_TO_INDEX:
                 r, c = np.argwhere(arr == code)[0]
-                raise PlanError(source, ln, 1, f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is not one of "
-                                               f"{sorted(_CODE_TO_INDEX)} (Anderson numbers)")
+                raise PlanError(source, ln, 1, f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is "
+                                               f"not one of {sorted(_CODE_TO_INDEX)} (Anderson numbers)")
             out[arr == code] = _CODE_TO_INDEX[int(code)]
         return out
     return None
