@@ -27,7 +27,7 @@ def _default_agents() -> str:
 
 
 def bench(
-    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path.")] = "paper",
+    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path; terrain: 'wildfire[:SEED|:PATH]'.")] = "paper",
     agents: Annotated[str, typer.Option(help="Comma-separated agent names (see --list-agents).")] = _default_agents(),
     coverage: Annotated[str, typer.Option(help="Comma-separated fire coverage levels in [0, 1].")] = "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8",
     episodes: Annotated[int, typer.Option(help="Episodes per coverage level (one per target).")] = 100,
@@ -95,7 +95,7 @@ def _save_video(frames: list, path: Path, fps: int) -> None:
 
 def episode(
     out: Annotated[Path, typer.Option(help="Video file to write: .gif or .mp4.")],
-    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path.")] = "paper",
+    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path; terrain: 'wildfire[:SEED|:PATH]'.")] = "paper",
     agent: Annotated[str, typer.Option(help="Agent name (see firenav bench --list-agents).")] = "astar",
     coverage: Annotated[float, typer.Option(help="Fire coverage in [0, 1].")] = 0.3,
     seed: Annotated[int, typer.Option(help="Protocol seed, as for firenav bench.")] = 0,
@@ -133,12 +133,12 @@ def episode(
 def _run_recorded(proto, building, agent_name: str, spec, index: int, scale: int, frames: list) -> dict:
     """Run the episode through the harness's runner with a rendering env, collecting frames."""
     from firenav.bench import harness as H
-    from firenav.env.fire_env import FireEnv
+    from firenav.wildfire.bench import make_env, make_runner
 
-    runner = H.EpisodeRunner(proto, building)
+    runner = make_runner(proto, building)
     kw = H.agent_env_kwargs(runner.agent(agent_name), proto, building)
     kw.update(render_mode="rgb_array", render_scale=scale)
-    return runner.run(agent_name, spec, index, env=FireEnv(**kw), on_frame=frames.append)
+    return runner.run(agent_name, spec, index, env=make_env(proto, **kw), on_frame=frames.append)
 
 
 def register(app: typer.Typer) -> None:

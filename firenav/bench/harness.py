@@ -113,12 +113,15 @@ class Protocol:
 
 
 def load_building(scenario: str) -> Building:
-    """The protocol's building ('paper', 'tiny' or a plan path); BenchError with the plan's message if unusable."""
+    """The protocol's building ('paper', 'tiny', a plan path, or a terrain: 'wildfire[:SEED|:PATH]'); BenchError
+    with the plan's message if unusable."""
+    from firenav.wildfire.bench import is_wildfire
+    from firenav.wildfire.bench import load_building as load_terrain_building
     from firenav.world.builtin import resolve_scenario
     from firenav.world.plan_format import PlanError
 
     try:
-        return resolve_scenario(scenario)
+        return load_terrain_building(scenario) if is_wildfire(scenario) else resolve_scenario(scenario)
     except PlanError as exc:
         raise BenchError(f"scenario {scenario!r}: {exc}") from None
     except OSError as exc:
@@ -158,7 +161,10 @@ def resolve(protocol: Protocol) -> tuple[Protocol, Building]:
         fire = fire_fingerprint(protocol)
     except (TypeError, ValueError) as exc:
         raise BenchError(f"protocol env settings: {exc}") from None
-    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_fingerprint(b),
+    from firenav.wildfire.bench import is_wildfire, terrain_fingerprint
+
+    plan_sha = terrain_fingerprint(protocol.scenario) if is_wildfire(protocol.scenario) else plan_fingerprint(b)
+    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_sha,
                    fire_sha256=fire), b
 
 
@@ -356,7 +362,9 @@ _RUNNER: EpisodeRunner | None = None
 
 def _init_worker(protocol_json: dict[str, Any], building: Building) -> None:
     global _RUNNER
-    _RUNNER = EpisodeRunner(Protocol.from_json(protocol_json), building)
+    from firenav.wildfire.bench import make_runner  # a terrain scenario's runner uses Wildfire-v0
+
+    _RUNNER = make_runner(Protocol.from_json(protocol_json), building)
 
 
 def _worker_task(task: tuple[int, int, EpisodeSpec, tuple[str, ...]]) -> list[dict[str, Any]]:
@@ -504,7 +512,9 @@ def run_bench(
     pool = None
     try:
         if workers == 1 or len(tasks) <= 1:
-            runner = EpisodeRunner(protocol, building)
+            from firenav.wildfire.bench import make_runner  # a terrain scenario's runner uses Wildfire-v0
+
+            runner = make_runner(protocol, building)
             results: Iterable[list[dict[str, Any]]] = (runner.run_task(t) for t in tasks)
         else:
             # one thread per worker process: spawned workers inherit these; the parent's own environment is

@@ -70,6 +70,18 @@ class WildfireEpisodeRunner(EpisodeRunner):
         return self._envs[key]
 
 
+def make_env(protocol: Protocol, **kwargs: Any) -> Any:
+    """A FireEnv for a building scenario, a WildfireEnv on the protocol's terrain for a wildfire one (kwargs as
+    `agent_env_kwargs` gives them: plan is the Building)."""
+    if is_wildfire(protocol.scenario):
+        from firenav.wildfire.env import WildfireEnv
+
+        return WildfireEnv(**{**kwargs, "plan": load_scenario(protocol.scenario)})
+    from firenav.env.fire_env import FireEnv
+
+    return FireEnv(**kwargs)
+
+
 def make_runner(protocol: Protocol, building: Building) -> EpisodeRunner:
     """The episode runner for a protocol: wildfire scenarios get `WildfireEpisodeRunner`, others the harness's."""
     if is_wildfire(protocol.scenario):

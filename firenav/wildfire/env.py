@@ -46,6 +46,10 @@ def resolve_terrain(plan: object, generator: dict | None = None) -> Terrain:
             from firenav.wildfire.terrain import load_terrain
 
             return load_terrain(arg)
+        if seed < 0:
+            from firenav.world.plan_format import PlanError
+
+            raise PlanError(plan, None, None, f"terrain seed must be >= 0, got {seed}")
         return generate_terrain(**{**(generator or {}), "seed": seed})
     if isinstance(plan, str) or hasattr(plan, "__fspath__"):
         from firenav.wildfire.terrain import load_terrain
