@@ -8,7 +8,8 @@ episodes run through the harness's EpisodeRunner (`firenav.wildfire.bench.Wildfi
 summary through the harness's metrics and reports. Prints the summary JSON; writes episodes.jsonl,
 certification.json, summary.json/.md/.png under --out.
 
-    .venv/bin/python benchmarks/wildfire_bench.py [--scenario wildfire] [--coverage 0.1,0.3,0.5] [--episodes 25]
+    .venv/bin/python benchmarks/wildfire_bench.py [--scenario wildfire] [--coverage 0.1,0.3,0.5,0.7]
+        [--episodes 25]
         [--agents random-walk,bfs,...] [--out results/wildfire/bench]
 """
 
@@ -64,7 +65,7 @@ def certified_specs(runner, protocol, max_draws: int) -> tuple[list[list], dict]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="wildfire")
-    ap.add_argument("--coverage", default="0.1,0.3,0.5")
+    ap.add_argument("--coverage", default="0.1,0.3,0.5,0.7")
     ap.add_argument("--episodes", type=int, default=25)
     ap.add_argument("--max-draws", type=int, default=16)
     ap.add_argument("--agents", default=DEFAULT_AGENTS)
@@ -104,6 +105,7 @@ def main() -> None:
     summary["protocol"] = {**protocol.to_json(), "certified": True, "max_draws": a.max_draws,
                            "terrain_sha256": terrain_fingerprint(a.scenario)}
     summary["building"] = a.scenario
+    summary["complete"] = all(len(level) == a.episodes for level in specs)
     summary["certification"] = cert
     summary["knowledge"] = {ag: getattr(runner.agent(ag), "knowledge", None) for ag in agents}
     summary["timing_s"] = {"certification": t_cert, "episodes": t_run}

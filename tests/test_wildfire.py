@@ -249,3 +249,24 @@ def test_warmup_protects_start_and_target(terrain):
         init = init_wildfire(terrain, spec, sc)
         for f, r, c in (spec.start, spec.target):
             assert init.burn[r, c] == 0
+
+
+def test_bench_harness_runs_wildfire_scenarios(tmp_path):
+    from firenav.bench.harness import BenchError, Protocol, load_building, resolve, run_bench
+
+    proto = Protocol(scenario="wildfire:2", coverages=(0.3,), episodes=2)
+    summary = run_bench(proto, ["astar", "oracle"], tmp_path / "run", progress=False)
+    assert summary["complete"]
+    lines = (tmp_path / "run" / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 4
+    import json
+
+    for r in map(json.loads, lines):
+        if r["agent"] == "oracle" and r["solvable"]:
+            assert r["success"] and r["steps"] == r["optimal_length"]
+    p1, _ = resolve(proto)
+    p2, _ = resolve(Protocol(scenario="wildfire:3", coverages=(0.3,), episodes=2))
+    assert p1.plan_sha256 != p2.plan_sha256  # the terrain (elevation and fuel included) fingerprints the run
+    assert load_building("wildfire:2").num_floors == 1
+    with pytest.raises(BenchError, match="terrain seed"):
+        load_building("wildfire:-4")
