@@ -238,6 +238,13 @@ class WildfireScenario:
     def with_coverage(self, coverage: float) -> "WildfireScenario":
         return replace(self, coverage=float(coverage))
 
+    def coverage_profile(self, burn: np.ndarray) -> np.ndarray:
+        """float64 [T]: this scenario's coverage (reached fraction of burnable area) of each timeline slice
+        `burn` [T, 1, H, W] (the certifier's hook: buildings count the burning fraction of floor area)."""
+        burnable = self.terrain.burnable.reshape(-1)
+        flat = burn.reshape(burn.shape[0], -1)[:, burnable]
+        return (flat != UNBURNT).mean(axis=1) if flat.shape[1] else np.zeros(burn.shape[0])
+
     def rollout(self, kind: np.ndarray, cell_m: float, spec: EpisodeSpec, agent_steps: int) -> FireTimeline:
         """The `fire_rollout` hook: this scenario's fire for `agent_steps` agent steps."""
         own = self.terrain.building.kind
