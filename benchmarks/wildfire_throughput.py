@@ -2,7 +2,8 @@
 
 Single env, random actions, episodes reset as they end (resets included), default sensors (pose, pointgoal,
 local_map); round-robin repeats, medians reported. Also the cost of one episode's fire replay (what the
-oracle and one-shot planners pay per episode). Prints JSON.
+oracle and one-shot planners pay per episode), and both batched cores stepping --batch envs per kernel call
+(resets excluded). Prints JSON.
 
     .venv/bin/python benchmarks/wildfire_throughput.py [--seconds 2] [--repeats 3]
         [--out results/wildfire/throughput.json]
@@ -33,6 +34,27 @@ def env_rate(env, seconds: float, seed: int = 0) -> dict:
     return {"steps_per_s": n / dt, "steps": n, "resets": resets}
 
 
+def core_rate(core, seconds: float, seed: int = 0) -> float:
+    """Agent steps/s of a batched core (all envs in one kernel call); envs that end wait until all have ended,
+    then all reset (resets excluded from the timing)."""
+    from firenav.env import kernels as AK
+
+    rng = np.random.default_rng(seed)
+    n, busy = 0, 0.0
+    while busy < seconds:
+        for b in range(core.num_envs):
+            core.reset_env(b, core.draw_spec(b, rng))
+        active = np.ones(core.num_envs, bool)
+        while active.any() and busy < seconds:
+            acts = rng.integers(0, 5, core.num_envs)
+            t0 = time.perf_counter()
+            core.step(acts, active)
+            busy += time.perf_counter() - t0
+            n += int(active.sum())
+            active &= core.outcome == AK.RUNNING
+    return n / busy
+
+
 def rollout_ms(kind, cell_m, spec, scenario, steps: int = 400, reps: int = 5) -> float:
     from firenav.fire.scenario import fire_rollout
 
@@ -48,6 +70,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--coverage", type=float, default=0.3)
+    ap.add_argument("--batch", type=int, default=16, help="envs of the batched-core measurement")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     from firenav.env.fire_env import FireEnv
@@ -75,6 +98,22 @@ def main() -> None:
                           "fire_rollout_400_steps_ms": rollout_ms(e.building.kind, e.building.cell_m, spec, sc)}
     b, w = (out["envs"][k]["steps_per_s_median"] for k in envs)
     out["wildfire_over_building"] = w / b
+    from firenav.env.core import BatchCore
+    from firenav.wildfire.env import WildfireCore
+
+    bld, wf = envs.values()
+    cores = {"building": BatchCore(bld.config, a.batch), "wildfire": WildfireCore(wf.config, a.batch, wf.terrain,
+                                                                                   wf.wf_params)}
+    for c in cores.values():
+        core_rate(c, 0.2)
+    batched: dict[str, list] = {k: [] for k in cores}
+    for _ in range(a.repeats):
+        for k, c in cores.items():
+            batched[k].append(core_rate(c, a.seconds))
+    out["batched_core"] = {"envs": a.batch, **{k: {"steps_per_s_median": float(np.median(v)), "runs": v}
+                                             for k, v in batched.items()}}
+    out["batched_core"]["wildfire_over_building"] = (out["batched_core"]["wildfire"]["steps_per_s_median"]
+                                                     / out["batched_core"]["building"]["steps_per_s_median"])
     text = json.dumps(out, indent=1)
     print(text)
     if a.out:

@@ -201,16 +201,17 @@ def test_jump_crosses_a_fire_break_and_contact_burns():
 
 
 def test_oracle_plan_executes_to_success_and_planners_run(terrain):
-    from firenav.bench.harness import Protocol
+    from firenav.bench.harness import EpisodeRunner, Protocol
     from firenav.planners.oracle import solve_episode
-    from firenav.wildfire.bench import is_wildfire, load_building, make_runner
+    from firenav.wildfire.bench import is_wildfire, load_building
 
     assert is_wildfire("wildfire") and is_wildfire("wildfire:3") and not is_wildfire("paper")
     proto = Protocol(scenario="wildfire", coverages=(0.3,), episodes=2)
-    runner = make_runner(proto, load_building("wildfire"))
+    runner = EpisodeRunner(proto, load_building("wildfire"))
+    assert isinstance(runner._label_env, WildfireEnv)
     solved = 0
     for seed in range(6):
-        spec = _spec(runner.terrain, seed=1000 + seed, coverage=0.3, i=seed % 4)
+        spec = _spec(terrain, seed=1000 + seed, coverage=0.3, i=seed % 4)
         env = runner._label_env
         env.reset(options={"start": spec.start, "target": spec.target, "heading": spec.heading,
                            "fire_seed": spec.seed, "coverage": spec.coverage})
@@ -254,7 +255,7 @@ def test_warmup_protects_start_and_target(terrain):
 def test_bench_harness_runs_wildfire_scenarios(tmp_path):
     from firenav.bench.harness import BenchError, Protocol, load_building, resolve, run_bench
 
-    proto = Protocol(scenario="wildfire:2", coverages=(0.3,), episodes=2)
+    proto = Protocol(scenario="wildfire:2", coverages=(0.5,), episodes=2)  # certified (the default protocol)
     summary = run_bench(proto, ["astar", "oracle"], tmp_path / "run", progress=False)
     assert summary["complete"]
     lines = (tmp_path / "run" / "episodes.jsonl").read_text().splitlines()
