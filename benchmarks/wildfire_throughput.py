@@ -3,7 +3,7 @@
 Single env, random actions, episodes reset as they end (resets included), default sensors (pose, pointgoal,
 local_map); round-robin repeats, medians reported. Also the cost of one episode's fire replay (what the
 oracle and one-shot planners pay per episode), and both batched cores stepping --batch envs per kernel call
-(resets excluded). Prints JSON.
+(resets excluded), and both vector envs of --batch envs (autoresets included). Prints JSON.
 
     .venv/bin/python benchmarks/wildfire_throughput.py [--seconds 2] [--repeats 3]
         [--out results/wildfire/throughput.json]
@@ -32,6 +32,19 @@ def env_rate(env, seconds: float, seed: int = 0) -> dict:
                 resets += 1
     dt = time.perf_counter() - t0
     return {"steps_per_s": n / dt, "steps": n, "resets": resets}
+
+
+def vector_rate(vec, seconds: float, seed: int = 0) -> float:
+    """Agent steps/s of a vector env (random actions, NEXT_STEP autoresets included)."""
+    vec.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    n = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(20):
+            vec.step(rng.integers(0, 5, vec.num_envs))
+            n += vec.num_envs
+    return n / (time.perf_counter() - t0)
 
 
 def core_rate(core, seconds: float, seed: int = 0) -> float:
@@ -112,6 +125,23 @@ def main() -> None:
             batched[k].append(core_rate(c, a.seconds))
     out["batched_core"] = {"envs": a.batch, **{k: {"steps_per_s_median": float(np.median(v)), "runs": v}
                                              for k, v in batched.items()}}
+    import gymnasium as gym
+
+    import firenav
+
+    vecs = {"building": firenav.make_vec("firenav/PaperBuilding-v0", a.batch, fire_coverage=a.coverage),
+            "wildfire": gym.make_vec("firenav/Wildfire-v0", a.batch, vectorization_mode="vector_entry_point",
+                                     fire_coverage=a.coverage)}
+    for v in vecs.values():
+        vector_rate(v, 0.2)
+    vr: dict[str, list] = {k: [] for k in vecs}
+    for _ in range(a.repeats):
+        for k, v in vecs.items():
+            vr[k].append(vector_rate(v, a.seconds))
+    out["vector_env"] = {"envs": a.batch, **{k: {"steps_per_s_median": float(np.median(v)), "runs": v}
+                                           for k, v in vr.items()}}
+    out["vector_env"]["wildfire_over_building"] = (out["vector_env"]["wildfire"]["steps_per_s_median"]
+                                                   / out["vector_env"]["building"]["steps_per_s_median"])
     out["batched_core"]["wildfire_over_building"] = (out["batched_core"]["wildfire"]["steps_per_s_median"]
                                                      / out["batched_core"]["building"]["steps_per_s_median"])
     text = json.dumps(out, indent=1)

@@ -271,3 +271,29 @@ def test_bench_harness_runs_wildfire_scenarios(tmp_path):
     assert load_building("wildfire:2").num_floors == 1
     with pytest.raises(BenchError, match="terrain seed"):
         load_building("wildfire:-4")
+
+
+def test_vector_env_equals_single_envs(terrain):
+    n, max_steps = 3, 25
+    vec = gym.make_vec("firenav/Wildfire-v0", num_envs=n, vectorization_mode="vector_entry_point", plan=terrain,
+                       fire_coverage=0.4, max_steps=max_steps)
+    obs, _ = vec.reset(seed=7)
+    singles = [WildfireEnv(plan=terrain, fire_coverage=0.4, max_steps=max_steps) for _ in range(n)]
+    sobs = [e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]
+    done = [False] * n
+    rng = np.random.default_rng(3)
+    for _ in range(2 * max_steps + 5):
+        for i in range(n):
+            assert np.array_equal(obs["pose"][i], sobs[i]["pose"]), i
+            assert np.array_equal(vec.unwrapped.core.burn[i], singles[i].core.burn[0]), i
+        acts = rng.integers(0, 5, n)
+        obs, rew, term, trunc, _ = vec.step(acts)
+        for i, e in enumerate(singles):
+            if done[i]:  # NEXT_STEP autoreset: this step resets the env, its action ignored
+                sobs[i], _ = e.reset()
+                done[i] = False
+                assert rew[i] == 0.0
+            else:
+                sobs[i], r, te, tr, _ = e.step(int(acts[i]))
+                assert rew[i] == r and term[i] == te and trunc[i] == tr
+                done[i] = te or tr

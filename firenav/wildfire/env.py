@@ -13,10 +13,12 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 
 from firenav.env.config import EnvConfig
 from firenav.env.core import BatchCore
 from firenav.env.fire_env import FireEnv, observation_space
+from firenav.env.vector import FireVectorEnv
 from firenav.fire.params import FireParams
 from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
@@ -196,3 +198,29 @@ class WildfireEnv(FireEnv):
         self._done = True
         self._window = None
         self.spec_episode = None
+
+
+class WildfireVectorEnv(FireVectorEnv):
+    """`FireVectorEnv` over a `WildfireCore`: `num_envs` terrains stepped by one kernel call, Gymnasium
+    autoreset (NEXT_STEP or SAME_STEP). Env i seeded `seed + i` equals `WildfireEnv` seeded `seed + i`.
+
+    Unlike the building's, its autoresets develop each next fire on the calling thread when the env gets there
+    (no prefetched, batched warm-ups yet). Arguments as for `WildfireEnv`."""
+
+    def __init__(self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 **kwargs: Any) -> None:
+        env_kw, wf_kw, terrain_kw = split_kwargs(kwargs)
+        terrain = resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator"))
+        params = WildfireParams(**wf_kw)
+        config = make_config(terrain, params, env_kw)
+        kw = {f.name: getattr(config, f.name) for f in fields(EnvConfig)}
+        super().__init__(num_envs, autoreset_mode, **kw)
+        self.terrain = terrain
+        self.wf_params = params
+        self.core = WildfireCore(self.config, self.num_envs, terrain, params)
+        self.building = self.core.building
+        self.sensors = [make_sensor(name, self.config, self.building) for name in self.config.sensors]
+
+    def _autoreset(self, ids: np.ndarray) -> None:
+        for b in ids:
+            self._reset_one(int(b))
