@@ -37,8 +37,18 @@ def load_building(scenario: str) -> Building:
 
 
 def terrain_fingerprint(scenario: str) -> str:
-    """sha256 of the terrain file text (elevation and fuel included): the protocol's plan fingerprint."""
-    return load_scenario(scenario).fingerprint()
+    """The protocol's plan fingerprint for a terrain: sha256 of the terrain file text (elevation and fuel
+    included) and of the wildfire's default physics (`WildfireParams`, which the building fire's fingerprint
+    does not see), so a changed terrain or wildfire default is another run and another certified list."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    from firenav.wildfire.scenario import WildfireParams
+
+    blob = json.dumps({"terrain": load_scenario(scenario).fingerprint(), "params": asdict(WildfireParams())},
+                      sort_keys=True)
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
 def make_env(protocol: Any, **kwargs: Any) -> Any:
