@@ -258,13 +258,13 @@ class SlotCertifier:
 
     def __init__(self, protocol: Protocol, building: Building) -> None:
         from firenav.bench.harness import target_order
-        from firenav.env.fire_env import FireEnv
         from firenav.planners.graph import state_graph
+        from firenav.wildfire.bench import make_env  # FireEnv, or WildfireEnv for a terrain scenario
 
         self.protocol = protocol
         self.building = building
         # the env's own scenario and step length, so certification judges by the rules agents play under
-        core = FireEnv(plan=building, sensors=("pose",), **protocol.env_kwargs()).core
+        core = make_env(protocol, plan=building, sensors=("pose",), **protocol.env_kwargs()).core
         self.scenario: FireScenario = core.scenario
         self.dose_min_per_step = float(core.step_seconds) / 60.0
         self.graph = state_graph(building)
@@ -272,6 +272,8 @@ class SlotCertifier:
         self.area = building.floor_area
 
     def coverage_profile(self, burn: np.ndarray) -> np.ndarray:
+        if hasattr(self.scenario, "coverage_profile"):  # a wildfire counts the reached share of burnable area
+            return self.scenario.coverage_profile(burn)
         return (burn[:, self.area] == BURNING).mean(axis=1)
 
     def developed(self, profile: np.ndarray) -> float:
