@@ -20,6 +20,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("fire",),
     ("sensors",),
     ("env",),
+    ("wildfire",),  # a second environment built on env's core
     ("planners",),
     ("agents",),
     ("bench",),

@@ -60,6 +60,7 @@ class BatchCore:
         self.cell_m = float(self.building.cell_m)
         self.fire_params = config.fire.params
         self._fire_p = self.fire_params.as_array()
+        self._rp = config.reward_array()  # the weights as an array, for kernels indexing them by R_* (wildfire)
         self.k_fire = int(config.fire.fire_steps_per_agent_step)
         self.step_seconds = self.k_fire * self.fire_params.dt_s
         shp = (B, F, H, W)

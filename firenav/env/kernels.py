@@ -42,7 +42,8 @@ from firenav.world.motion import (
 
 __all__ = [
     "ACTION_NAMES", "BACK", "BURNT", "DC", "DR", "FIRE_DISTANCE_CAP_CELLS", "FORWARD", "HEADING_NAMES",
-    "INCAPACITATED", "JUMP", "OUTCOME_NAMES", "RUNNING", "SUCCESS", "S_BUMPS", "S_CONTACTS", "S_MOVES", "TIMEOUT",
+    "INCAPACITATED", "JUMP", "OUTCOME_NAMES", "R_BUMP", "R_DOSE", "R_FIRE", "R_INCAP", "R_NEAR_FIRE", "R_NEAR_RADIUS",
+    "R_PROGRESS", "R_STEP", "R_TARGET", "RUNNING", "SUCCESS", "S_BUMPS", "S_CONTACTS", "S_MOVES", "TIMEOUT",
     "TURN_LEFT", "TURN_RIGHT", "AgentArrays", "FireArrays", "FireScratch", "Layout", "RewardParams", "StepParams",
     "convective_fed_per_min", "nearest_fire_cells", "step_batch",
 ]
@@ -53,6 +54,14 @@ S_BUMPS = 1
 S_CONTACTS = 2
 
 FIRE_DISTANCE_CAP_CELLS = 10
+
+#: slots of `EnvConfig.reward_array()` (the weights in `RewardParams` field order), for kernels that still take
+#: the weights as an array (firenav.wildfire.kernels); new kernels take a `RewardParams`
+R_TARGET, R_FIRE, R_INCAP, R_STEP, R_BUMP, R_PROGRESS, R_NEAR_FIRE, R_NEAR_RADIUS, R_DOSE = (
+    RewardParams._fields.index(name)
+    for name in ("target_reward", "fire_reward", "incapacitated_reward", "step_cost", "bump_cost", "progress_coef",
+                 "near_fire_coef", "near_fire_radius", "heat_dose_coef")
+)
 
 
 class Layout(NamedTuple):
