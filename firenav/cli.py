@@ -25,6 +25,7 @@ def _register() -> None:
                 continue
             raise
         mod.register(app)
+    __import__("firenav.assist.cli", fromlist=["register"]).register(app)  # issue 14: the navigation assistant
 
 
 _register()

@@ -1,0 +1,252 @@
+"""`firenav assist`: guidance over standard input/output, narrated replays, the evaluation, the schemas.
+
+    firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
+    firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
+    firenav assist evaluate --out results/assist/evaluation.json
+    firenav assist schema
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Optional
+
+import typer
+
+assist_app = typer.Typer(add_completion=False, invoke_without_command=True, no_args_is_help=False,
+                         help="The navigation assistant: step-by-step directions for a firefighter.")
+
+
+def _cell(text: Optional[str], what: str) -> Optional[tuple[int, int, int]]:
+    if text is None:
+        return None
+    try:
+        f, r, c = (int(x) for x in text.split(","))
+    except ValueError:
+        raise typer.BadParameter(f"{what} must be FLOOR,ROW,COL (three integers), got {text!r}") from None
+    return f, r, c
+
+
+def _building(plan: str) -> Any:
+    from firenav.assist.evaluate import load_plan
+
+    try:
+        return load_plan(plan)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+@assist_app.callback()
+def assist(
+    ctx: typer.Context,
+    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', generated:SEED or a "
+                                                           "plan file."),
+    policy: str = typer.Option("dstar-lite", "--policy", help="dstar-lite | risk-astar | astar-replan | any "
+                                                             "registered agent (e.g. dqn-camera)."),
+    knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
+    target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit guidance only)."),
+    speak: Optional[Path] = typer.Option(None, "--speak", help="Write each spoken cue as a WAV file in this folder "
+                                                               "(espeak-ng)."),
+    replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
+    episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
+    agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first record's)."),
+    coverage: Optional[float] = typer.Option(None, "--coverage", help="With --replay: the coverage level."),
+    as_json: bool = typer.Option(False, "--json", help="With --replay: guidance JSON lines instead of narration."),
+) -> None:
+    """Read one observation JSON per line on stdin, write one guidance JSON per line on stdout."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from firenav.assist.assistant import KNOWLEDGE
+
+    if knowledge not in KNOWLEDGE:
+        raise typer.BadParameter(f"--knowledge must be one of {', '.join(KNOWLEDGE)}, got {knowledge!r}")
+    if speak is not None:
+        from firenav.assist.speech import espeak_path
+
+        if espeak_path() is None:
+            typer.echo("error: --speak needs espeak-ng, which is not installed (apt-get install espeak-ng)", err=True)
+            raise typer.Exit(2)
+    if replay is not None:
+        _replay(replay, plan, policy, knowledge, episode, agent, coverage, speak, as_json)
+        return
+    if plan is None:
+        raise typer.BadParameter("--plan is required (or use a sub-command: evaluate, schema)")
+    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak)
+
+
+def _make_assistant(building: Any, policy: str, knowledge: str, target: Any) -> Any:
+    from firenav.assist.assistant import Assistant
+
+    try:
+        return Assistant(building, policy=policy, knowledge=knowledge, target=target)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+
+
+def _say(g: Any, speak: Optional[Path], n: int) -> Any:
+    if speak is None or not g.spoken:
+        return g
+    from firenav.assist.speech import SpeechUnavailable, speak_to_wav
+
+    try:
+        g.audio = str(speak_to_wav(g.spoken, speak / f"cue_{n:05d}.wav"))
+    except SpeechUnavailable as exc:
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    return g
+
+
+def _stream(building: Any, policy: str, knowledge: str, target: Any, speak: Optional[Path]) -> None:
+    from firenav.assist.schema import ErrorReport, parse_observation_line
+
+    assistant = _make_assistant(building, policy, knowledge, target)
+    out = sys.stdout
+    for n, line in enumerate(sys.stdin, 1):
+        if not line.strip():
+            continue
+        obs = parse_observation_line(line, n)
+        if isinstance(obs, ErrorReport):
+            out.write(obs.model_dump_json() + "\n")
+        else:
+            try:
+                g = _say(assistant.update(obs), speak, n)
+                out.write(g.model_dump_json() + "\n")
+            except typer.Exit:
+                raise
+            except Exception as exc:  # one bad update must not end a firefighter's guidance
+                out.write(ErrorReport(error="internal", line=n, message=f"{type(exc).__name__}: {exc}").model_dump_json()
+                          + "\n")
+        out.flush()
+
+
+def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episode: int, agent: Optional[str],
+            coverage: Optional[float], speak: Optional[Path], as_json: bool) -> None:
+    import math
+
+    import numpy as np
+
+    from firenav.agents.base import EpisodeContext, make_agent
+    from firenav.assist.assistant import HEADINGS
+    from firenav.assist.evaluate import EvalConfig, _report
+    from firenav.bench.harness import BenchError, read_episodes
+    from firenav.env.fire_env import FireEnv
+    from firenav.fire.kernels import BURNING
+    from firenav.fire.scenario import EpisodeSpec
+
+    try:
+        records = read_episodes(path)
+    except (BenchError, OSError) as exc:
+        raise typer.BadParameter(f"--replay {path}: {exc}") from None
+    pick = [r for r in records if int(r.get("episode", -1)) == episode and (agent is None or r.get("agent") == agent)
+            and (coverage is None or abs(float(r.get("coverage", -1)) - coverage) < 1e-6)]
+    if not pick:
+        raise typer.BadParameter(f"--replay {path}: no record with episode {episode}"
+                                 + (f", agent {agent!r}" if agent else "") + (f", coverage {coverage}" if coverage else ""))
+    rec = pick[0]
+    if plan is None:
+        run = path.parent / "run.json"
+        try:
+            plan = json.loads(run.read_text(encoding="utf-8"))["protocol"]["scenario"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise typer.BadParameter(f"--plan not given and {run} does not name the building ({exc})") from None
+    building = _building(plan)
+    spec = EpisodeSpec(start=tuple(rec["start"]), target=tuple(rec["target"]), heading=int(rec["heading"]),
+                       seed=int(rec["seed"]), coverage=float(rec["coverage"]))
+    try:
+        who = make_agent(rec["agent"])
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    from firenav.bench.harness import Protocol, agent_env_kwargs
+
+    kw = agent_env_kwargs(who, Protocol(max_steps=int(rec.get("steps", 400)) + 1), building)
+    env = FireEnv(**kw)
+    obs, info = env.reset(seed=spec.seed, options={"start": spec.start, "target": spec.target, "heading": spec.heading,
+                                                   "fire_seed": spec.seed, "coverage": spec.coverage})
+    core = env.core
+    ctx = EpisodeContext(building=env.building, spec=env.spec_episode, scenario=core.scenario.with_coverage(spec.coverage),
+                         max_steps=int(env.config.max_steps), core=core, env_index=0,
+                         camera_fov_deg=float(env.config.camera_fov_deg))
+    who.reset(ctx, obs, info)
+    assistant = _make_assistant(building, policy, knowledge, spec.target)
+    cfg = EvalConfig(plans=(plan,))
+    kind = np.ascontiguousarray(building.kind, np.uint8)
+    view = np.zeros(kind.shape, np.bool_)
+    cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
+    if not as_json:
+        typer.echo(f"replay: {rec['agent']} on {building.name}, coverage {spec.coverage}, episode {episode} "
+                   f"(recorded outcome {rec.get('outcome')}); assistant {policy}, knowledge {knowledge}")
+    n = 0
+    while True:
+        f, r, c = (int(x) for x in core.pos[0])
+        h = int(core.heading[0])
+        burning = core.burn[0] == BURNING
+        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, float(building.cell_m))
+        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds, "position": {"floor": f, "row": r, "col": c},
+                              "heading": HEADINGS[h], "fire": fire if knowledge != "plan" else None})
+        n += 1
+        g = _say(g, speak, n)
+        if as_json:
+            typer.echo(g.model_dump_json())
+        elif g.spoken:
+            typer.echo(f"{g.time_s:6.0f} s  floor {f} ({r:2d},{c:2d}) {HEADINGS[h]}  {g.spoken}")
+        obs, _, term, trunc, info = env.step(who.act(obs, info))
+        if term or trunc:
+            break
+    if not as_json:
+        typer.echo(f"outcome: {info['outcome']} after {info['steps']} s, heat dose {info['heat_dose']:.3f}")
+
+
+@assist_app.command("evaluate")
+def evaluate_cmd(
+    plans: str = typer.Option("paper,office,generated:5", "--plans", help="Comma-separated buildings."),
+    coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
+    episodes: int = typer.Option(24, "--episodes", help="Raw protocol episodes per plan and coverage (the "
+                                                        "oracle-solvable ones are kept)."),
+    policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
+    seed: int = typer.Option(0, "--seed", help="Protocol seed."),
+    perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
+    out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
+    progress: bool = typer.Option(True, help="Progress bars."),
+) -> None:
+    """Unaided vs assisted (observed, full) vs the oracle on certified episodes; writes --out."""
+    from firenav.assist.evaluate import EvalConfig, evaluate, strip_private, write_json_atomic
+    from firenav.assist.person import PERFECT, HumanLimits
+    from firenav.assist.policy import check_policy_name
+
+    try:
+        covs = tuple(float(x) for x in coverage.split(",") if x.strip())
+        check_policy_name(policy)
+        cfg = EvalConfig(plans=tuple(p.strip() for p in plans.split(",") if p.strip()), coverages=covs,
+                         episodes=episodes, seed=seed, policy=policy, limits=PERFECT if perfect else HumanLimits())
+        for p in cfg.plans:
+            _building(p)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    res = evaluate(cfg, progress=progress, log=lambda m: typer.echo(m, err=True))
+    res["records"] = strip_private(res["records"])
+    res["command"] = "firenav assist evaluate " + " ".join(sys.argv[3:])
+    write_json_atomic(out, res)
+    s = res["summary"]
+    typer.echo(f"{'condition':<20}{'episodes':>9}{'success %':>10}{'time s':>8}{'dose':>8}{'alarm %':>8}{'cues/min':>9}"
+               f"{'p99 ms':>8}")
+    for c, b in s["overall"].items():
+        typer.echo(f"{c:<20}{b['episodes']:>9}{b['success_pct']!s:>10}{b['time_s_mean_success']!s:>8}"
+                   f"{b['heat_dose_mean']!s:>8}{b['alarm_before_exit_pct']!s:>8}{b.get('cues_per_min_mean', '-')!s:>9}"
+                   f"{b.get('decision_ms_p99', '-')!s:>8}")
+    if "goals" in s:
+        typer.echo(json.dumps(s["goals"]))
+    typer.echo(f"wrote {out} ({s['wall_s']} s)")
+
+
+@assist_app.command("schema")
+def schema_cmd() -> None:
+    """Print the JSON Schema of the observation, guidance and error messages."""
+    from firenav.assist.schema import json_schemas
+
+    typer.echo(json.dumps(json_schemas(), indent=1))
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(assist_app, name="assist")

@@ -1,0 +1,366 @@
+"""Do the directions get a person through? The assistant's measurement on certified episodes.
+
+Conditions, each on the same episodes (same start, target, heading and fire):
+- ``unaided``: the simulated firefighter (`person.UnaidedFirefighter`) knows the plan, feels fire only when
+  adjacent and walks the shortest way around the fire felt so far;
+- ``assisted-observed``: the same person (`person.SimulatedFirefighter`) acting on the assistant's cues, the
+  assistant fed what the person's own thermal camera sees (view cone, line of sight, 20 m; knowledge
+  'observed');
+- ``assisted-full``: the same with an incident-command feed of the whole current fire (knowledge 'full');
+- ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
+
+Episodes: `firenav.bench.harness.episode_specs` for each plan and coverage, kept only where the oracle finds a
+way (the certified protocol: every kept episode is solvable, so 100 % is reachable).
+
+Air (not fed to the assistant here, so every condition is judged on navigation alone): each episode's person
+enters with a cylinder already used for a seeded 0-6 minutes (staging, climbing to the floor; assumption),
+breathes 100 L/min of a 1,700 L cylinder (Bernzweig) and the episode counts as "alarm before exit" when, after
+the episode ends, the walk out to the nearest safe exit at the person's pace would take the cylinder to the
+NFPA 1981 alarm (33 %) before the exit (../shared/reference/firefighter-guidance.md, "Air is a hard clock").
+Burnt or incapacitated people are left out of that share.
+
+`evaluate(...)` returns the summary and `firenav assist evaluate` writes results/assist/evaluation.json.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from firenav.assist.air import AirModel
+from firenav.assist.assistant import HEADINGS, Assistant
+from firenav.assist.lifeline import Lifeline
+from firenav.assist.person import PERFECT, HumanLimits, SimulatedFirefighter, UnaidedFirefighter
+from firenav.assist.schema import Mode
+from firenav.env.kernels import BACK, FORWARD, JUMP
+from firenav.fire.kernels import BURNING
+from firenav.fire.scenario import EpisodeSpec
+from firenav.planners.graph import state_graph
+from firenav.planners.searches import GraphSearch
+from firenav.planners.visibility import FireMemory, mark_visible
+from firenav.world.building import Building
+from firenav.world.cells import CellKind
+
+CONDITIONS = ("unaided", "assisted-observed", "assisted-full", "oracle")
+#: episode outcomes: the env's, plus 'exited' (turned back and reached an exit: safe, target not reached)
+OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "exited")
+EXIT = np.uint8(CellKind.EXIT)
+PLANS_DIR = Path(__file__).resolve().parent / "plans"
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What the evaluation runs."""
+
+    plans: tuple[str, ...] = ("paper", "office", "generated:5")
+    """Buildings: built-in names, 'office' (firenav/assist/plans/office.plan), 'generated:SEED' (2 floors,
+    21 x 41, from the generator) or plan file paths."""
+    coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4)
+    """Fire coverage levels."""
+    episodes: int = 24
+    """Raw protocol episodes per plan and coverage, before keeping the oracle-solvable ones."""
+    seed: int = 0
+    """Protocol seed (fire seeds as in `firenav bench`)."""
+    max_steps: int = 400
+    """Steps (seconds) before an episode times out."""
+    policy: str = "dstar-lite"
+    """The assistant's route policy."""
+    conditions: tuple[str, ...] = CONDITIONS
+    """Which conditions to run."""
+    limits: HumanLimits = field(default_factory=HumanLimits)
+    """The simulated firefighter's limits."""
+    prior_air_min: tuple[float, float] = (0.0, 6.0)
+    """Minutes of air used before entering, drawn uniformly per episode (assumption)."""
+    camera_fov_deg: float = 90.0
+    """The person's thermal camera field of view (the env's default)."""
+    camera_range_m: float = 20.0
+    """How far the camera resolves fire, as `firenav.planners.visibility` (20 cells)."""
+
+    def __post_init__(self) -> None:
+        bad = [c for c in self.conditions if c not in CONDITIONS]
+        if bad:
+            raise ValueError(f"unknown condition(s) {bad}; known: {', '.join(CONDITIONS)}")
+        if not self.plans:
+            raise ValueError("plans: give at least one building")
+        if self.episodes < 1 or self.max_steps < 1:
+            raise ValueError("episodes and max_steps must be >= 1")
+
+
+def load_plan(name: str) -> Building:
+    """A building from an evaluation plan name (see `EvalConfig.plans`); ValueError naming it if unusable."""
+    from firenav.world.builtin import builtin_names, resolve_scenario
+    from firenav.world.plan_format import PlanError
+
+    if name.startswith("generated:"):
+        from firenav.world.generator import generate_building
+
+        try:
+            seed = int(name.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"plan {name!r}: expected generated:SEED with an integer seed") from None
+        return generate_building(seed=seed, floors=2, height=21, width=41)
+    if name not in builtin_names() and (PLANS_DIR / f"{name}.plan").exists():
+        name = str(PLANS_DIR / f"{name}.plan")
+    try:
+        return resolve_scenario(name)
+    except PlanError as exc:
+        raise ValueError(f"plan {name!r}: {exc}") from None
+
+
+def certified_specs(building: Building, coverages: tuple[float, ...], episodes: int, seed: int, max_steps: int,
+                    scenario: Any, step_s: float) -> list[tuple[int, EpisodeSpec, int]]:
+    """(protocol episode index, spec, oracle length) of the oracle-solvable episodes, coverage by coverage.
+
+    Uses the harness's certified protocol where it exists; otherwise filters the raw specs by the oracle's
+    solvable label (the same test the certified protocol applies)."""
+    from firenav.bench import harness as H
+    from firenav.planners.oracle import solve_episode
+
+    proto = H.Protocol(scenario="paper", coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
+                       max_steps=int(max_steps))
+    out = []
+    for row in H.episode_specs(building, proto):
+        for i, spec in enumerate(row):
+            res = solve_episode(building, spec, scenario.with_coverage(spec.coverage), max_steps, step_s / 60.0)
+            if res.solvable:
+                out.append((i, spec, int(res.length)))
+    return out
+
+
+def _report(knowledge: str, burning: np.ndarray, temp: np.ndarray, pose: tuple[int, int, int, int], kind: np.ndarray,
+            view: np.ndarray, cos_half: float, cfg: EvalConfig, cell_m: float) -> dict[str, Any]:
+    """What the feed says this step: the person's camera (observed) or the whole fire (full)."""
+    if knowledge == "full":
+        hot = np.argwhere(temp >= 50.0)
+        return {"burning": np.argwhere(burning).tolist(), "complete": True,
+                "temperatures": [{"cell": c, "celsius": round(float(temp[c[0], c[1], c[2]]), 1)} for c in hot.tolist()]}
+    f, r, c, h = pose
+    view[:] = False
+    mark_visible(kind, f, r, c, h, cos_half, int(cfg.camera_range_m / cell_m), 1, view)
+    seen_hot = np.argwhere(view & (temp >= 50.0))
+    return {"burning": np.argwhere(view & burning).tolist(),
+            "view": {"fov_deg": cfg.camera_fov_deg, "range_m": cfg.camera_range_m, "sense_radius_m": cell_m},
+            "temperatures": [{"cell": x, "celsius": round(float(temp[x[0], x[1], x[2]]), 1)} for x in seen_hot.tolist()]}
+
+
+def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float, cell_m: float) -> float | None:
+    """Seconds to walk from `state` to the nearest exit around the fire burning now (None: no way out)."""
+    blocked = np.ascontiguousarray(burning.reshape(-1))
+    near = lifeline.nearest_exit(state >> 2, blocked)
+    if near is None:
+        return None
+    plan = lifeline.search.astar(state, near, blocked, lifeline._h(near))
+    if plan is None:
+        return None
+    a = plan.actions
+    moves = int(np.count_nonzero((a == FORWARD) | (a == BACK) | (a == JUMP)))
+    return moves * cell_m / min(pace, 1.0) + (len(a) - moves) * 1.0
+
+
+def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str, cfg: EvalConfig,
+                on_guidance: Callable[[Any, int], None] | None = None) -> dict[str, Any]:
+    """One episode of one condition; returns its record."""
+    from firenav.agents.base import EpisodeContext, make_agent
+
+    graph = state_graph(building)
+    kind = np.ascontiguousarray(building.kind, np.uint8)
+    cell_m = float(building.cell_m)
+    options = {"start": spec.start, "target": spec.target, "heading": spec.heading, "fire_seed": spec.seed,
+               "coverage": spec.coverage}
+    obs, info = env.reset(seed=int(spec.seed), options=options)
+    core = env.core
+    step_s = float(core.step_seconds)
+    limits = PERFECT if condition == "oracle" else cfg.limits
+    person_seed = int(spec.seed) * 7 + 11
+    assistant = None
+    person: Any
+    agent = None
+    if condition.startswith("assisted"):
+        knowledge = condition.split("-", 1)[1]
+        assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target)
+        person = SimulatedFirefighter(graph, limits, person_seed, step_s)
+        felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
+    elif condition == "unaided":
+        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s)
+    else:
+        agent = make_agent("oracle")
+        ep = env.spec_episode
+        ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
+                             max_steps=int(env.config.max_steps), core=core, env_index=0,
+                             camera_fov_deg=float(env.config.camera_fov_deg))
+        agent.reset(ctx, obs, info)
+    view = np.zeros(kind.shape, np.bool_)
+    cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
+    cues = utterances = off_route = 0
+    lat: list[float] = []
+    while True:
+        f, r, c = (int(x) for x in core.pos[0])
+        h = int(core.heading[0])
+        state = graph.state(f, r, c, h)
+        now = int(core.t[0]) * step_s
+        burning = core.burn[0] == BURNING
+        if assistant is not None:
+            h = person.body.standing_heading(h)
+            o = {"time_s": now, "position": {"floor": f, "row": r, "col": c}, "heading": HEADINGS[h],
+                 "fire": _report(assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
+                                 cell_m),
+                 "request": None if person.request is None else person.request.value}
+            t0 = time.perf_counter()
+            g = assistant.update(o)
+            lat.append(1e3 * (time.perf_counter() - t0))
+            if on_guidance is not None:
+                on_guidance(g, int(core.t[0]))
+            cues += int(g.new)
+            utterances += int(bool(g.spoken))
+            off_route += int(g.new and g.reason.startswith("off route"))
+            person.hear(g, now)
+            a = person.act(state, felt.observe((f, r, c, int(core.heading[0])), burning).reshape(-1), now)
+        elif agent is not None:
+            a = agent.act(obs, info)
+        else:
+            a = person.act(state, burning, now)
+        obs, _, term, trunc, info = env.step(int(a))
+        if term or trunc:
+            break
+        if assistant is not None and assistant.mode == Mode.EXIT and kind[tuple(int(x) for x in core.pos[0])] == EXIT:
+            info = dict(info, outcome="exited")  # turned back and out: safe, but the target was not reached
+            break
+    steps = int(info["steps"])
+    t_end = steps * step_s
+    rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0xA1F])
+    air_model = AirModel()
+    prior = float(rng.uniform(*cfg.prior_air_min))
+    air0 = 1.0 - prior * air_model.consumption_l_min / air_model.cylinder_l
+    alarm_before_exit = None
+    egress = None
+    if info["outcome"] in ("success", "timeout", "exited"):
+        lifeline = Lifeline(graph, GraphSearch(graph))
+        f, r, c = (int(x) for x in core.pos[0])
+        egress = _egress_s(graph, lifeline, graph.state(f, r, c, int(core.heading[0])), core.burn[0] == BURNING,
+                           limits.pace_m_s, cell_m)
+        total_min = (t_end + (egress if egress is not None else math.inf)) / 60.0
+        air_at_exit = air0 - total_min * air_model.consumption_l_min / air_model.cylinder_l
+        alarm_before_exit = bool(air_at_exit <= air_model.alarm_fraction)
+    minutes = max(t_end / 60.0, 1e-9)
+    rec = {
+        "condition": condition, "building": building.name, "coverage": float(spec.coverage), "seed": int(spec.seed),
+        "start": list(spec.start), "target": list(spec.target), "outcome": info["outcome"],
+        "success": info["outcome"] == "success", "steps": steps, "time_s": t_end, "heat_dose": float(info["heat_dose"]),
+        "air_start": round(air0, 4), "egress_s": None if egress is None else round(egress, 1),
+        "alarm_before_exit": alarm_before_exit,
+    }
+    if assistant is not None:
+        rec.update({"cues": cues, "utterances": utterances, "cues_per_min": cues / minutes,
+                    "utterances_per_min": utterances / minutes, "off_route_corrections": off_route,
+                    "missed": person.missed, "misheard": person.misheard, "final_mode": assistant.mode.value,
+                    "decision_ms_max": max(lat) if lat else None, "_lat": lat})
+    return rec
+
+
+def _pct(x: float) -> float:
+    return round(100.0 * x, 1)
+
+
+def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dict[str, Any]:
+    """Per condition (all buildings, and per building): success with a 95 % Wilson interval, time, heat dose,
+    alarm-before-exit share, cues per minute, decision latency."""
+    from firenav.bench.metrics import wilson_interval
+
+    def block(rs: list[dict[str, Any]]) -> dict[str, Any]:
+        n = len(rs)
+        k = sum(r["success"] for r in rs)
+        lo, hi = wilson_interval(k, n) if n else (0.0, 1.0)
+        succ = [r for r in rs if r["success"]]
+        alive = [r for r in rs if r["alarm_before_exit"] is not None]
+        out: dict[str, Any] = {
+            "episodes": n, "success_pct": _pct(k / n) if n else None, "success_ci95_pct": [_pct(lo), _pct(hi)],
+            "outcomes": {o: sum(r["outcome"] == o for r in rs) for o in OUTCOMES},
+            "time_s_mean_success": round(float(np.mean([r["time_s"] for r in succ])), 1) if succ else None,
+            "heat_dose_mean": round(float(np.mean([r["heat_dose"] for r in rs])), 4) if rs else None,
+            "heat_dose_mean_success": round(float(np.mean([r["heat_dose"] for r in succ])), 4) if succ else None,
+            "alarm_before_exit_pct": _pct(sum(r["alarm_before_exit"] for r in alive) / len(alive)) if alive else None,
+        }
+        lat = [x for r in rs for x in r.get("_lat", [])]
+        if lat:
+            out.update({
+                "cues_per_min_mean": round(float(np.mean([r["cues_per_min"] for r in rs])), 2),
+                "utterances_per_min_mean": round(float(np.mean([r["utterances_per_min"] for r in rs])), 2),
+                "off_route_corrections_mean": round(float(np.mean([r["off_route_corrections"] for r in rs])), 2),
+                "decisions": len(lat),
+                "decision_ms_p50": round(float(np.percentile(lat, 50)), 3),
+                "decision_ms_p99": round(float(np.percentile(lat, 99)), 3),
+            })
+        return out
+
+    buildings = sorted({r["building"] for r in records})
+    summary: dict[str, Any] = {"overall": {}, "by_building": {b: {} for b in buildings}}
+    for c in conditions:
+        rs = [r for r in records if r["condition"] == c]
+        summary["overall"][c] = block(rs)
+        for b in buildings:
+            summary["by_building"][b][c] = block([r for r in rs if r["building"] == b])
+    o = summary["overall"]
+    if all(k in o and o[k]["success_pct"] is not None for k in ("unaided", "assisted-observed", "oracle")):
+        gain = o["assisted-observed"]["success_pct"] - o["unaided"]["success_pct"]
+        gap = o["oracle"]["success_pct"] - o["assisted-observed"]["success_pct"]
+        summary["goals"] = {
+            "assisted_observed_minus_unaided_points": round(gain, 1), "goal_gain_points": 20.0,
+            "gain_met": bool(gain >= 20.0),
+            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0, "gap_met": bool(gap <= 10.0),
+        }
+    return summary
+
+
+def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Run every condition on the certified episodes of every plan; returns {'config', 'summary', 'records'}."""
+    from firenav.env.fire_env import FireEnv
+
+    t_start = time.perf_counter()
+    records: list[dict[str, Any]] = []
+    certified: dict[str, Any] = {}
+    for name in cfg.plans:
+        building = load_plan(name)
+        env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
+        specs = certified_specs(building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps, env.core.scenario,
+                                float(env.core.step_seconds))
+        certified[building.name] = {"raw": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
+        if log is not None:
+            log(f"{building.name}: {len(specs)} of {cfg.episodes * len(cfg.coverages)} episodes certified")
+        it: Any = specs
+        if progress:
+            from tqdm import tqdm
+
+            it = tqdm(specs, desc=building.name, unit="ep")
+        for i, spec, opt in it:
+            for cond in cfg.conditions:
+                rec = run_episode(building, env, spec, cond, cfg)
+                rec["episode"] = i
+                rec["optimal_length"] = opt
+                records.append(rec)
+    summary = summarize(records, cfg.conditions)
+    summary["certified"] = certified
+    summary["wall_s"] = round(time.perf_counter() - t_start, 1)
+    conf = asdict(cfg)
+    return {"config": conf, "summary": summary, "records": records}
+
+
+def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
+    """Write JSON through a temp file and os.replace (never a torn file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(obj, fh, indent=1)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def strip_private(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]

@@ -1,0 +1,120 @@
+"""The lifeline: the way back to a safe exit from wherever the firefighter is, always ready.
+
+Crews navigate by wall contact, landmarks and lifelines, and retrace their way in (Denef et al., DIS 2008;
+turn-by-turn cues made firefighters retrace paths more often, PubMed 40474838;
+../shared/reference/firefighter-guidance.md). So the exit route prefers the way the person came:
+
+- the trail: every cell the person has stood on, in order, loop-erased (walking in a circle and back leaves
+  no loop), so it is a simple path from the entry;
+- `retrace`: A* to the exit nearest the entry, where leaving the trail costs `off_trail_cost` extra per cell,
+  on the believed fire (burning cells blocked) - it follows the trail while the trail is safe and detours
+  only around fire;
+- `nearest_exit`: A* to the nearest exit reachable around believed fire;
+- the retrace is used when its length is at most `retrace_slack` times the nearest exit's plus `retrace_extra`
+  moves, else the nearest exit. No exit reachable: None (the assistant calls a mayday).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from firenav.planners.graph import StateGraph
+from firenav.planners.searches import GraphSearch, Plan, position_heuristic
+from firenav.world.cells import CellKind
+from firenav.world.geodesic import UNREACHABLE, distance_field, shortest_cell_path
+
+
+class Lifeline:
+    """Trail bookkeeping and exit routes over one building's state graph."""
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, off_trail_cost: float = 1.0,
+                 retrace_slack: float = 1.5, retrace_extra: int = 6) -> None:
+        self.graph = graph
+        self.search = search
+        b = graph.building
+        self.kind = np.ascontiguousarray(b.kind, np.uint8)
+        self.exits = np.argwhere(self.kind == CellKind.EXIT).astype(np.int64)
+        self.exit_cells = np.array([graph.cell(*e) for e in self.exits], np.int64)
+        self.off_trail_cost = float(off_trail_cost)
+        self.retrace_slack = float(retrace_slack)
+        self.retrace_extra = int(retrace_extra)
+        self.trail: list[int] = []
+        self._index: dict[int, int] = {}
+        self._cost = np.full(graph.num_cells, self.off_trail_cost, np.float64)
+        self._heur: dict[int, np.ndarray] = {}
+        self.entry_exit: int | None = None
+
+    # --- the trail ----------------------------------------------------------------------------------------
+    def record(self, cell: int) -> None:
+        """The person stands on flat cell `cell` now: extend the trail (gaps filled by the shortest path), erase loops."""
+        cell = int(cell)
+        if self.trail and cell == self.trail[-1]:
+            return
+        if cell in self._index:  # back on the trail: cut the loop
+            k = self._index[cell]
+            for x in self.trail[k + 1:]:
+                del self._index[x]
+                self._cost[x] = self.off_trail_cost
+            del self.trail[k + 1:]
+            return
+        if self.trail and not self._adjacent(self.trail[-1], cell):
+            gap = shortest_cell_path(self.kind, np.array(self._fcr(self.trail[-1])), np.array(self._fcr(cell)))
+            if gap is not None:
+                for fcr in gap[1:-1]:
+                    self.record(self.graph.cell(*fcr))
+                if cell in self._index:
+                    return self.record(cell)
+        self._index[cell] = len(self.trail)
+        self.trail.append(cell)
+        self._cost[cell] = 0.0
+        if self.entry_exit is None and len(self.exit_cells):
+            d = distance_field(self.kind, np.array([self._fcr(cell)]))
+            de = d[self.exits[:, 0], self.exits[:, 1], self.exits[:, 2]]
+            if (de < UNREACHABLE).any():
+                self.entry_exit = int(self.exit_cells[int(np.argmin(de))])
+
+    def _fcr(self, cell: int) -> tuple[int, int, int]:
+        _, nh, nw = self.graph.shape
+        f, rest = divmod(int(cell), nh * nw)
+        r, c = divmod(rest, nw)
+        return f, r, c
+
+    def _adjacent(self, a: int, b: int) -> bool:
+        fa, ra, ca = self._fcr(a)
+        fb, rb, cb = self._fcr(b)
+        if fa != fb:
+            return ra == rb and ca == cb and abs(fa - fb) == 1
+        return abs(ra - rb) + abs(ca - cb) == 1 or (abs(ra - rb) + abs(ca - cb) == 2 and (ra == rb or ca == cb))
+
+    # --- routes --------------------------------------------------------------------------------------------
+    def _h(self, exit_cell: int) -> np.ndarray:
+        h = self._heur.get(exit_cell)
+        if h is None:
+            h = self._heur[exit_cell] = position_heuristic(self.graph, self._fcr(exit_cell))
+        return h
+
+    def nearest_exit(self, cell: int, blocked: np.ndarray) -> int | None:
+        """The exit cell fewest moves away around blocked cells, or None."""
+        if not len(self.exit_cells):
+            return None
+        d = distance_field(self.kind, np.array([self._fcr(cell)]), blocked.reshape(self.kind.shape)).reshape(-1)
+        de = d[self.exit_cells]
+        if not (de < UNREACHABLE).any():
+            return None
+        return int(self.exit_cells[int(np.argmin(de))])
+
+    def route(self, state: int, blocked: np.ndarray, extra_cost: np.ndarray | None = None) -> tuple[Plan | None, str | None]:
+        """(route to an exit, 'retrace' | 'nearest_exit'), or (None, None) when no exit is reachable."""
+        cell = int(state) >> 2
+        near = self.nearest_exit(cell, blocked)
+        if near is None:
+            return None, None
+        direct = self.search.astar(state, near, blocked, self._h(near), extra_cost)
+        if direct is None:
+            return None, None
+        if self.entry_exit is not None and len(self.trail) > 1 and not blocked[self.entry_exit]:
+            cost = self._cost if extra_cost is None else self._cost + extra_cost
+            back = self.search.astar(state, self.entry_exit, blocked, self._h(self.entry_exit), cost)
+            if back is not None and len(back) <= self.retrace_slack * len(direct) + self.retrace_extra:
+                return back, "retrace"
+        return direct, "nearest_exit"

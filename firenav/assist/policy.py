@@ -1,0 +1,189 @@
+"""Route policies: who decides the way, on the assistant's belief of the fire.
+
+The assistant needs a whole route (to say "forward 6 metres" and to see a hazard ahead), not just the next
+action. The planners of `firenav.planners` give one directly; these wrappers run them on the assistant's
+belief (its knowledge tier decides what that belief holds, not the policy):
+
+| name          | search                                                                                   |
+|---------------|------------------------------------------------------------------------------------------|
+| dstar-lite    | `DStarLite`, repaired incrementally as believed-burning cells change (the registry's D* Lite) |
+| risk-astar    | `GraphSearch.astar` with `risk_costs` from believed fire and temperatures                |
+| astar-replan  | `GraphSearch.astar` from scratch on the believed fire                                    |
+
+Any other name is taken from the agent registry (`firenav.agents.base.make_agent`, e.g. ``dqn-camera``): the
+agent is driven on a belief world (a `BatchCore` whose fire arrays hold the assistant's belief, its sensors
+rendered from it), its action is the first step and A* on the belief completes the route from there. Agents
+that need the episode's future fire (the oracle) cannot guide a person and are refused.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any
+
+import numpy as np
+
+from firenav.planners.dstar_lite import DStarLite
+from firenav.planners.graph import StateGraph
+from firenav.planners.risk import RiskWeights, risk_costs
+from firenav.planners.searches import GraphSearch, Plan, position_heuristic
+
+
+class RoutePolicy(ABC):
+    """Plans routes to one goal cell on a changing belief (flat bool [cells] blocked, float32 [F, H, W] temp)."""
+
+    name: str = "policy"
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int]) -> None:
+        self.graph = graph
+        self.search = search
+        self.goal = tuple(int(x) for x in goal)
+        self.goal_cell = graph.cell(*self.goal)
+        self.heuristic = position_heuristic(graph, self.goal)
+
+    @abstractmethod
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        """A route from `state` to the goal cell avoiding blocked cells, or None when there is none."""
+
+
+class AStarRoute(RoutePolicy):
+    """A* from scratch on the believed fire every update (`astar-replan`)."""
+
+    name = "astar-replan"
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
+
+
+class RiskAStarRoute(RoutePolicy):
+    """A* with entry costs from heat dose and nearness to fire (`risk-astar`, `firenav.planners.risk`)."""
+
+    name = "risk-astar"
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int],
+                 weights: RiskWeights = RiskWeights()) -> None:
+        super().__init__(graph, search, goal)
+        self.weights = weights
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        kind = self.graph.building.kind
+        cost = risk_costs(kind, blocked.reshape(kind.shape), temp, dose_min_per_step, self.weights)
+        return self.search.astar(state, self.goal_cell, blocked, self.heuristic, cost)
+
+
+class DStarLiteRoute(RoutePolicy):
+    """D* Lite (Koenig and Likhachev 2002) repaired as the person moves and believed fire changes."""
+
+    name = "dstar-lite"
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int]) -> None:
+        super().__init__(graph, search, goal)
+        self.dsl: DStarLite | None = None
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        if self.dsl is None:
+            self.dsl = DStarLite(self.graph, self.goal, int(state), blocked)
+        else:
+            self.dsl.set_start(int(state))
+            self.dsl.update_blocked(blocked)
+        return self.dsl.path()
+
+
+class AgentRoute(RoutePolicy):
+    """Any registered agent, driven on the assistant's belief; A* on the belief completes its route."""
+
+    sticky = False
+    """The agent decides every step: never keep an old route over its choice."""
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], agent_name: str,
+                 camera_fov_deg: float = 90.0) -> None:
+        from firenav.agents.base import make_agent
+
+        super().__init__(graph, search, goal)
+        self.agent = make_agent(agent_name)
+        self.name = agent_name
+        if self.agent.knowledge == "future":
+            raise ValueError(f"policy {agent_name!r} needs the episode's future fire (knowledge 'future'), which no "
+                             f"assistant has; use a planner (dstar-lite, risk-astar) or a learned agent")
+        self.camera_fov_deg = float(camera_fov_deg)
+        self._core: Any = None
+
+    def _world(self, state: int, blocked: np.ndarray, temp: np.ndarray) -> tuple[Any, dict, dict]:
+        """The belief world: a BatchCore holding the belief, the agent's sensors and an info dict."""
+        from firenav.env.config import EnvConfig
+        from firenav.env.core import BatchCore
+        from firenav.fire.kernels import BURNING
+        from firenav.fire.scenario import EpisodeSpec
+        from firenav.sensors import make_sensor
+
+        f, r, c, h = self.graph.pose(state)
+        building = self.graph.building
+        fresh = self._core is None
+        if fresh:
+            kw: dict[str, Any] = {"plan": building, "fire_coverage": 0.0, "flareups": 0, "max_steps": 10**9,
+                                  "sensors": tuple(self.agent.required_sensors() or ()) or ("pose",),
+                                  "camera_fov_deg": self.camera_fov_deg}
+            kw.update({k: v for k, v in (self.agent.env_kwargs() or {}).items() if k not in kw})
+            self._config = EnvConfig.from_kwargs(**kw)
+            self._core = BatchCore(self._config, 1, building)
+            self._spec = EpisodeSpec(start=(f, r, c), target=self.goal, heading=h, seed=0, coverage=0.0)
+            self._core.reset_env(0, self._spec, dist=self._core.target_distance(building, self.goal))
+            self._sensors = [make_sensor(n, self._config, building) for n in self._config.sensors]
+            for s in self._sensors:
+                s.on_reset(self._core, np.zeros(1, np.int64))
+        core = self._core
+        core.pos[0] = (f, r, c)
+        core.heading[0] = h
+        core.burn[0] = np.where(blocked.reshape(core.shape), BURNING, 0).astype(np.uint8)
+        core.temp[0] = temp
+        obs = {s.name: s.observe(core)[0] for s in self._sensors}
+        d = int(core.dist[0, f, r, c])
+        info = {"outcome": None, "position": (f, r, c), "heading": h, "target": self.goal, "heat_dose": 0.0,
+                "distance_to_target": d if d < 2**30 else -1, "steps": int(core.t[0]), "fire_distance": 0.0}
+        if fresh:
+            from firenav.agents.base import EpisodeContext
+            from firenav.fire.scenario import FireScenario
+
+            ctx = EpisodeContext(building=building, spec=self._spec, scenario=FireScenario(coverage=0.0, flareups=0),
+                                 max_steps=10**9, core=core, env_index=0, camera_fov_deg=self.camera_fov_deg)
+            self.agent.reset(ctx, obs, info)
+        return core, obs, info
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        _, obs, info = self._world(state, blocked, temp)
+        a = int(self.agent.act(obs, info))
+        nxt = self.graph.step(state, a)
+        if (nxt >> 2) == self.goal_cell:
+            return Plan(np.array([state, nxt], np.int64), np.array([a], np.int8), 1.0)
+        rest = self.search.astar(nxt, self.goal_cell, blocked, self.heuristic)
+        if rest is None or bool(blocked[nxt >> 2]):
+            return None
+        return Plan(np.concatenate([[state], rest.states]).astype(np.int64),
+                    np.concatenate([[a], rest.actions]).astype(np.int8), 1.0 + rest.cost)
+
+
+#: policies implemented directly over the planners (any other name goes through the agent registry)
+ROUTE_POLICIES = {"dstar-lite": DStarLiteRoute, "risk-astar": RiskAStarRoute, "astar-replan": AStarRoute}
+
+
+def make_route_policy(name: str, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int],
+                      camera_fov_deg: float = 90.0) -> RoutePolicy:
+    """The route policy `name` for goal cell `goal`; ValueError naming the policy if unknown or unusable."""
+    if name in ROUTE_POLICIES:
+        return ROUTE_POLICIES[name](graph, search, goal)
+    return AgentRoute(graph, search, goal, name, camera_fov_deg)
+
+
+def check_policy_name(name: str) -> None:
+    """ValueError (listing the known names) if `name` is neither a route policy nor a registered agent."""
+    if name in ROUTE_POLICIES:
+        return
+    from firenav.agents.base import agent_names, make_agent
+
+    try:
+        agent = make_agent(name)
+    except ValueError:
+        raise ValueError(f"unknown policy {name!r}; route policies: {', '.join(ROUTE_POLICIES)}; registered agents: "
+                         f"{', '.join(agent_names())}") from None
+    if agent.knowledge == "future":
+        raise ValueError(f"policy {name!r} needs the episode's future fire (knowledge 'future'), which no assistant has")

@@ -1,0 +1,288 @@
+"""The navigation assistant's wire format: what a firefighter's system feeds it and what it says back.
+
+These pydantic models are the one definition of the messages exchanged with `firenav.assist.Assistant` and
+the `firenav assist` command (one JSON object per line each way); the incident commander's dashboard reads
+the same models. Import them as ``from firenav.assist.schema import Observation, Guidance``.
+
+Coordinates
+    A cell is ``[floor, row, col]`` of the building plan (row 0 is the plan's top line). A position may
+    instead be given in metres from the plan's north-west corner of its floor: ``x_m`` grows with the column
+    (east), ``y_m`` with the row (south); cell = floor(metres / cell_m). Headings are compass degrees
+    clockwise from north (up the plan: 0 N, 90 E, 180 S, 270 W) or one of ``"N" "E" "S" "W"``; the assistant
+    rounds them to the four grid headings.
+
+Position uncertainty
+    Localisation inside a building is never exact (under 3 m at 95 % without beacons is the NIST PSCR
+    target; ../shared/reference/firefighter-guidance.md, "Location and accountability"), so a position carries
+    an uncertainty radius and the guidance reports how the fix was used (ok, snapped to the nearest
+    walkable cell within that radius, off the map, inside a wall) and a confidence level.
+
+Validation errors are reported as `ErrorReport` objects naming the field (`error_report`), so a stream can
+carry on after a bad line.
+"""
+
+from __future__ import annotations
+
+import json
+from enum import Enum
+from typing import Any, Literal, Optional, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+SCHEMA_VERSION = 1
+
+#: a cell of the plan: (floor, row, col)
+Cell = tuple[int, int, int]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=False)
+
+
+# --- what comes in ----------------------------------------------------------------------------------------
+
+
+class Position(_Model):
+    """Where the firefighter is: a cell (floor, row, col) or metres (floor, x_m, y_m), with an uncertainty."""
+
+    floor: int = Field(ge=0, description="Floor index (0 = ground floor of the plan).")
+    row: Optional[int] = Field(None, description="Row of the cell (give row and col, or x_m and y_m).")
+    col: Optional[int] = Field(None, description="Column of the cell.")
+    x_m: Optional[float] = Field(None, description="Metres east of the floor's north-west corner.")
+    y_m: Optional[float] = Field(None, description="Metres south of the floor's north-west corner.")
+    uncertainty_m: float = Field(0.0, ge=0.0, description="Radius (m) within which the true position lies.")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> "Position":
+        cell = self.row is not None or self.col is not None
+        metres = self.x_m is not None or self.y_m is not None
+        if cell and metres:
+            raise ValueError("give either row and col, or x_m and y_m, not both")
+        if cell and (self.row is None or self.col is None):
+            raise ValueError("a cell position needs both row and col")
+        if metres and (self.x_m is None or self.y_m is None):
+            raise ValueError("a metric position needs both x_m and y_m")
+        if not cell and not metres:
+            raise ValueError("give row and col, or x_m and y_m")
+        return self
+
+
+class CellTemperature(_Model):
+    """A gas temperature measured or estimated at one cell."""
+
+    cell: Cell = Field(description="[floor, row, col].")
+    celsius: float = Field(ge=-50.0, le=2000.0, description="Gas temperature, deg C.")
+
+
+class ViewCone(_Model):
+    """The camera's footprint: every cell in this cone (line of sight on the plan) not listed as burning was
+    seen not burning. Mirrors `firenav.planners.visibility` (the 'observed' knowledge tier)."""
+
+    fov_deg: float = Field(90.0, gt=0.0, le=360.0, description="Horizontal field of view, degrees.")
+    range_m: float = Field(20.0, ge=0.0, le=200.0, description="How far the camera resolves fire, metres.")
+    sense_radius_m: float = Field(1.0, ge=0.0, le=10.0, description="Radiant heat felt all around, metres.")
+
+
+class FireReport(_Model):
+    """Fire seen or reported this update."""
+
+    burning: list[Cell] = Field(default_factory=list, description="Cells seen burning.")
+    clear: list[Cell] = Field(default_factory=list, description="Cells seen not burning.")
+    view: Optional[ViewCone] = Field(None, description="Cells inside this view cone and not in `burning` are clear.")
+    complete: bool = Field(False, description="An incident-command feed of the whole fire: every cell not in "
+                                              "`burning` is not burning (knowledge 'full').")
+    temperatures: list[CellTemperature] = Field(default_factory=list, description="Measured gas temperatures.")
+    min_reported_c: float = Field(50.0, description="Cells seen (or, when complete, all cells) without a listed "
+                                                    "temperature are below this (taken as ambient).")
+    thermal_frame: Optional[str] = Field(None, description="Path of a .npy thermal frame (deg C per pixel) from the "
+                                                           "firefighter's camera; its centre gives the hot-gas-ahead warning.")
+
+
+class Request(str, Enum):
+    """What the firefighter asks for (a button press or a voice command)."""
+
+    REPEAT = "repeat"
+    """Say the current cue again."""
+    EXIT = "exit"
+    """Switch to the lifeline: the way out to the nearest safe exit (retracing the way in when safe)."""
+    TARGET = "target"
+    """Resume guidance to the target."""
+    STATUS = "status"
+    """Say the time to the exit and the air margin."""
+
+
+class Observation(_Model):
+    """One update from the firefighter's system (one JSON line on `firenav assist`'s standard input)."""
+
+    time_s: float = Field(ge=0.0, description="Seconds since the firefighter entered (non-decreasing).")
+    position: Position
+    heading: Optional[Union[Literal["N", "E", "S", "W"], float]] = Field(
+        None, description="Compass degrees (0 N, 90 E) or N/E/S/W; None: keep the last known heading.")
+    air_remaining: Optional[float] = Field(None, ge=0.0, le=1.0, description="Breathing-apparatus air left, as a "
+                                                                             "fraction of the full cylinder (gauge).")
+    fire: Optional[FireReport] = None
+    request: Optional[Request] = None
+
+    @field_validator("heading")
+    @classmethod
+    def _finite_heading(cls, v: Any) -> Any:
+        if isinstance(v, float) and v != v:
+            raise ValueError("heading must be a number of degrees or N/E/S/W, got NaN")
+        return v
+
+
+# --- what goes out ----------------------------------------------------------------------------------------
+
+
+class CueKind(str, Enum):
+    """The headline of a guidance message: one short instruction."""
+
+    FORWARD = "forward"
+    BACK_OUT = "back out"
+    """Step backwards N metres (the way just come), keeping the heading."""
+    TURN_LEFT = "turn left"
+    TURN_RIGHT = "turn right"
+    TURN_AROUND = "turn around"
+    STAIRS_UP = "stairs up"
+    STAIRS_DOWN = "stairs down"
+    CLIMB_OVER = "climb over"
+    STOP = "stop"
+    ARRIVED = "arrived"
+    TURN_BACK = "turn back"
+    """Abandon the target and head out: air alarm, air short for the way out, or route to the target cut."""
+    MAYDAY = "mayday"
+    """No safe route to the target or to an exit remains."""
+
+
+#: cue kinds that are directions the firefighter executes (the others are alerts carrying a `step`)
+DIRECTIONS = frozenset({CueKind.FORWARD, CueKind.BACK_OUT, CueKind.TURN_LEFT, CueKind.TURN_RIGHT, CueKind.TURN_AROUND,
+                        CueKind.STAIRS_UP, CueKind.STAIRS_DOWN, CueKind.CLIMB_OVER, CueKind.STOP, CueKind.ARRIVED})
+
+
+class Step(_Model):
+    """One executable direction: what to do now."""
+
+    kind: CueKind
+    distance_m: Optional[float] = Field(None, description="Metres to walk (forward, back out), else None.")
+    moves: int = Field(0, description="Grid moves the direction covers (metres / cell size; 0 for turns).")
+
+
+class HazardKind(str, Enum):
+    FIRE_AHEAD = "fire ahead"
+    HOT_GAS = "hot gas"
+    ROUTE_CUT = "route cut"
+    HEAT_DOSE = "heat dose"
+    AIR_LOW = "air low"
+    AIR_ALARM = "air alarm"
+    NO_EXIT = "no exit"
+    POSITION = "position"
+
+
+class Hazard(_Model):
+    """A warning with its reason."""
+
+    kind: HazardKind
+    message: str
+    new: bool = Field(True, description="First report of this hazard (spoken); False: still standing.")
+    distance_m: Optional[float] = None
+    temperature_c: Optional[float] = None
+    cell: Optional[Cell] = None
+
+
+class PositionStatus(str, Enum):
+    OK = "ok"
+    SNAPPED = "snapped"
+    """Reported inside a wall or furniture: moved to the nearest walkable cell within the uncertainty radius."""
+    OFF_MAP = "off_map"
+    IN_WALL = "in_wall"
+    """Inside a wall with no walkable cell within the uncertainty radius: ignored, last fix kept."""
+
+
+class PositionFix(_Model):
+    """How the reported position was used."""
+
+    status: PositionStatus
+    cell: Optional[Cell] = Field(None, description="The cell guidance is computed from (the last good one if "
+                                                   "this report was unusable).")
+    heading: Optional[Literal["N", "E", "S", "W"]] = None
+    uncertainty_m: float = 0.0
+
+
+class Mode(str, Enum):
+    TARGET = "target"
+    EXIT = "exit"
+
+
+class Guidance(_Model):
+    """The assistant's answer to one observation (one JSON line on `firenav assist`'s standard output)."""
+
+    version: int = SCHEMA_VERSION
+    time_s: float
+    cue: CueKind = Field(description="The headline: a direction, or an alert (turn back, mayday).")
+    step: Step = Field(description="The direction to execute now (equals the cue for directions).")
+    then: list[Step] = Field(default_factory=list, description="The look-ahead said with this cue, to do after "
+                             "`step`: 'Turn left, then 6 metres' or 'In 2 metres, turn left, then 6 metres'.")
+    new: bool = Field(description="Speak this now: the next action changed, the route changed, the person went off "
+                                  "route, a new hazard, or a repeat was asked for. False: nothing new to say.")
+    spoken: str = Field(description="What to say (empty when `new` is False and no hazard is new).")
+    reason: str = Field(description="Why this cue, in words.")
+    mode: Mode
+    hazards: list[Hazard] = Field(default_factory=list)
+    route: list[Cell] = Field(default_factory=list, description="Cells from here to the goal of the current mode.")
+    exit_route: list[Cell] = Field(default_factory=list, description="The lifeline: cells from here to the exit.")
+    exit_route_kind: Optional[Literal["retrace", "nearest_exit"]] = Field(
+        None, description="retrace: back along the way in; nearest_exit: the shortest safe way to any exit.")
+    distance_to_goal_m: Optional[float] = None
+    time_to_exit_s: Optional[float] = Field(None, description="At the firefighter's pace along the exit route.")
+    air_remaining: Optional[float] = Field(None, description="Fraction of the cylinder left (last reading).")
+    air_margin_s: Optional[float] = Field(None, description="Seconds of air above the reserve left after walking "
+                                                            "out now; negative: turn back already overdue.")
+    alarm: bool = Field(False, description="NFPA 1981 low-air alarm: air at or below 33 % of the cylinder.")
+    heat_dose: float = Field(0.0, description="Estimated ISO 13571 convective FED so far (1 incapacitates).")
+    position: PositionFix
+    confidence: Literal["good", "low", "lost"] = Field(description="How far to trust this guidance: lost when the "
+                                                                   "position is unusable, low when uncertain > 3 m.")
+    policy: str
+    knowledge: str
+    audio: Optional[str] = Field(None, description="WAV file of `spoken` (firenav assist --speak).")
+
+
+class ErrorReport(_Model):
+    """A line that could not be used; the stream carries on."""
+
+    version: int = SCHEMA_VERSION
+    error: Literal["invalid_json", "invalid_observation", "invalid_request", "internal"]
+    line: Optional[int] = Field(None, description="1-based input line number.")
+    field: Optional[str] = Field(None, description="Dotted path of the offending field, e.g. 'position.row'.")
+    message: str
+
+
+def error_report(exc: ValidationError, line: Optional[int] = None) -> ErrorReport:
+    """An ErrorReport naming the first invalid field of a pydantic ValidationError (all errors in the message)."""
+    errs = exc.errors(include_url=False)
+    first = errs[0] if errs else {"loc": (), "msg": str(exc)}
+    path = ".".join(str(p) for p in first.get("loc", ()))
+    msgs = "; ".join(f"{'.'.join(str(p) for p in e.get('loc', ())) or '(root)'}: {e.get('msg', '')}" for e in errs)
+    return ErrorReport(error="invalid_observation", line=line, field=path or None, message=msgs or str(exc))
+
+
+def parse_observation_line(text: str, line: Optional[int] = None) -> Union[Observation, ErrorReport]:
+    """One JSON line -> Observation, or an ErrorReport (bad JSON, or the invalid field named)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        return ErrorReport(error="invalid_json", line=line, field=None,
+                           message=f"not valid JSON: {exc.msg} at column {exc.colno}")
+    if not isinstance(data, dict):
+        return ErrorReport(error="invalid_observation", line=line, field=None,
+                           message=f"expected a JSON object, got {type(data).__name__}")
+    try:
+        return Observation.model_validate(data)
+    except ValidationError as exc:
+        return error_report(exc, line)
+
+
+def json_schemas() -> dict[str, Any]:
+    """JSON Schema of the input (Observation) and output (Guidance, ErrorReport) messages."""
+    return {"version": SCHEMA_VERSION, "observation": Observation.model_json_schema(),
+            "guidance": Guidance.model_json_schema(), "error": ErrorReport.model_json_schema()}
