@@ -155,6 +155,7 @@ class Assistant:
         self._exit = _RouteState()
         self._last_key: tuple | None = None
         self._announced: set[tuple] = set()
+        self._last_state = -1
         self._last: Guidance | None = None
         self._hazard_seen: dict[tuple, float] = {}
         self._hazard_prev: set[tuple] = set()
@@ -235,7 +236,7 @@ class Assistant:
         if burn is not None:
             self.burning[burn] = True
         if rep.temperatures:
-            a = np.array([(*t.cell, t.celsius) for t in rep.temperatures], np.float64)
+            a = np.asarray(rep.temperatures, np.float64).reshape(-1, 4)
             cells = a[:, :3].astype(np.int64)
             ok = (cells[:, 0] >= 0) & (cells[:, 0] < F) & (cells[:, 1] >= 0) & (cells[:, 1] < H) & (cells[:, 2] >= 0) \
                 & (cells[:, 2] < W)
@@ -407,7 +408,8 @@ class Assistant:
         # is it new?
         key = (self.mode, cue) + seg_key
         new = key != self._last_key and key not in self._announced
-        off_route = moved and self._last is not None and not self._was_on_route(state)
+        off_route = state != self._last_state and self._last is not None and not self._was_on_route(state)
+        self._last_state = state
         if off_route and plan is not None and new:
             reason = reason or "off route: corrected"
         if route_cut is not None and self.mode == Mode.TARGET and plan is not None:
@@ -464,7 +466,8 @@ class Assistant:
         if hit.size == 0:
             return None
         k = int(hit[0])
-        moves = int(np.count_nonzero(np.isin(rem[1][: k + 1], (FORWARD, BACK, JUMP))))
+        head = rem[1][: k + 1]
+        moves = int(np.count_nonzero((head == FORWARD) | (head == BACK) | (head == JUMP)))
         return int(cells[k]), moves
 
     def _sticky(self, st: _RouteState, state: int, new: Plan | None, blocked: np.ndarray,
@@ -509,7 +512,8 @@ class Assistant:
         if plan is None or len(plan) == 0:
             return
         F, H, W = self.building.shape
-        walk = np.isin(plan.actions, (FORWARD, BACK, JUMP))
+        pa = plan.actions
+        walk = (pa == FORWARD) | (pa == BACK) | (pa == JUMP)
         moves = np.concatenate([[0], np.cumsum(walk)])
         metres = moves * self.cell_m
         ahead = metres <= cfg.fire_ahead_m

@@ -134,20 +134,26 @@ def certified_specs(building: Building, coverages: tuple[float, ...], episodes: 
     return out
 
 
+def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
+    """[[floor, row, col, celsius], ...] rows for the listed cells (temperatures to 0.1 deg C)."""
+    t = np.round(temp[cells[:, 0], cells[:, 1], cells[:, 2]].astype(np.float64), 1)
+    return np.concatenate([cells.astype(np.float64), t[:, None]], axis=1).tolist()
+
+
 def _report(knowledge: str, burning: np.ndarray, temp: np.ndarray, pose: tuple[int, int, int, int], kind: np.ndarray,
             view: np.ndarray, cos_half: float, cfg: EvalConfig, cell_m: float) -> dict[str, Any]:
     """What the feed says this step: the person's camera (observed) or the whole fire (full)."""
     if knowledge == "full":
         hot = np.argwhere(temp >= 50.0)
         return {"burning": np.argwhere(burning).tolist(), "complete": True,
-                "temperatures": [{"cell": c, "celsius": round(float(temp[c[0], c[1], c[2]]), 1)} for c in hot.tolist()]}
+                "temperatures": _temps(hot, temp)}
     f, r, c, h = pose
     view[:] = False
     mark_visible(kind, f, r, c, h, cos_half, int(cfg.camera_range_m / cell_m), 1, view)
     seen_hot = np.argwhere(view & (temp >= 50.0))
     return {"burning": np.argwhere(view & burning).tolist(),
             "view": {"fov_deg": cfg.camera_fov_deg, "range_m": cfg.camera_range_m, "sense_radius_m": cell_m},
-            "temperatures": [{"cell": x, "celsius": round(float(temp[x[0], x[1], x[2]]), 1)} for x in seen_hot.tolist()]}
+            "temperatures": _temps(seen_hot, temp)}
 
 
 def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float, cell_m: float) -> float | None:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from enum import Enum
-from typing import Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -67,11 +67,9 @@ class Position(_Model):
         return self
 
 
-class CellTemperature(_Model):
-    """A gas temperature measured or estimated at one cell."""
-
-    cell: Cell = Field(description="[floor, row, col].")
-    celsius: float = Field(ge=-50.0, le=2000.0, description="Gas temperature, deg C.")
+#: a gas temperature measured or estimated at one cell: [floor, row, col, deg C] (a compact row: a command feed
+#: may carry thousands per update)
+CellTemperature = tuple[int, int, int, Annotated[float, Field(ge=-50.0, le=2000.0)]]
 
 
 class ViewCone(_Model):
@@ -91,7 +89,8 @@ class FireReport(_Model):
     view: Optional[ViewCone] = Field(None, description="Cells inside this view cone and not in `burning` are clear.")
     complete: bool = Field(False, description="An incident-command feed of the whole fire: every cell not in "
                                               "`burning` is not burning (knowledge 'full').")
-    temperatures: list[CellTemperature] = Field(default_factory=list, description="Measured gas temperatures.")
+    temperatures: list[CellTemperature] = Field(default_factory=list, description="Measured gas temperatures, "
+                                                "[floor, row, col, celsius] each.")
     min_reported_c: float = Field(50.0, description="Cells seen (or, when complete, all cells) without a listed "
                                                     "temperature are below this (taken as ambient).")
     thermal_frame: Optional[str] = Field(None, description="Path of a .npy thermal frame (deg C per pixel) from the "

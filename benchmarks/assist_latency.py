@@ -1,0 +1,75 @@
+"""Decision latency of the navigation assistant on the paper building (goal: p99 <= 10 ms per decision).
+
+One decision = `Assistant.update(observation_dict)`: validating the observation (pydantic), updating the fire
+belief, repairing the route (D* Lite by default), the lifeline, hazards and the cue. Measured inside the
+evaluation's episodes (the simulated firefighter following the cues, `firenav.assist.evaluate.run_episode`),
+after one warm-up episode (numba compilation), for the 'observed' (the person's camera) and 'full'
+(incident-command feed of the whole fire) knowledge tiers. Prints JSON; --out also writes it.
+
+    .venv/bin/python benchmarks/assist_latency.py --episodes 6 --out results/assist/latency.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+# run from a checkout: its firenav wins over an installed one
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--plan", default="paper")
+    ap.add_argument("--episodes", type=int, default=6, help="episodes per coverage level (certified ones are run)")
+    ap.add_argument("--coverage", default="0.1,0.3")
+    ap.add_argument("--policy", default="dstar-lite")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+
+    from firenav.assist.evaluate import EvalConfig, certified_specs, load_plan, run_episode, write_json_atomic
+    from firenav.env.fire_env import FireEnv
+
+    covs = tuple(float(x) for x in args.coverage.split(","))
+    cfg = EvalConfig(plans=(args.plan,), coverages=covs, episodes=args.episodes, policy=args.policy)
+    building = load_plan(args.plan)
+    env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
+    specs = certified_specs(building, covs, args.episodes, 0, cfg.max_steps, env.core.scenario, 1.0)
+    if not specs:
+        raise SystemExit("no certified episodes: raise --episodes")
+    t0 = time.perf_counter()
+    run_episode(building, env, specs[0][1], "assisted-observed", cfg)  # warm-up: numba compilation
+    run_episode(building, env, specs[0][1], "assisted-full", cfg)
+    out: dict = {"plan": building.name, "policy": args.policy, "episodes": len(specs), "coverages": list(covs),
+                 "machine": f"{platform.machine()} {os.cpu_count()} cpus (shared; timings indicative)",
+                 "warmup_s": round(time.perf_counter() - t0, 2), "goal_p99_ms": 10.0}
+    for cond in ("assisted-observed", "assisted-full"):
+        lat: list[float] = []
+        first: list[float] = []
+        for _, spec, _ in specs:
+            rec = run_episode(building, env, spec, cond, cfg)
+            lat += rec["_lat"]
+            first.append(rec["_lat"][0])
+        a = np.asarray(lat)
+        out[cond.split("-", 1)[1]] = {
+            "decisions": int(a.size), "mean_ms": round(float(a.mean()), 3),
+            "p50_ms": round(float(np.percentile(a, 50)), 3), "p90_ms": round(float(np.percentile(a, 90)), 3),
+            "p99_ms": round(float(np.percentile(a, 99)), 3), "max_ms": round(float(a.max()), 3),
+            "first_decision_p50_ms": round(float(np.median(first)), 3),
+            "goal_met": bool(np.percentile(a, 99) <= 10.0),
+        }
+    out["command"] = "benchmarks/assist_latency.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    if args.out:
+        write_json_atomic(args.out, out)
+    print(json.dumps(out, indent=1))
+    return out
+
+
+if __name__ == "__main__":
+    main()
