@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> dict:
     cfg = EvalConfig(plans=(args.plan,), coverages=covs, episodes=args.episodes, policy=args.policy)
     building = load_plan(args.plan)
     env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
-    specs = certified_specs(building, covs, args.episodes, 0, cfg.max_steps, env.core.scenario, 1.0)
+    specs = certified_specs(args.plan, building, covs, args.episodes, 0, cfg.max_steps)
     if not specs:
         raise SystemExit("no certified episodes: raise --episodes")
     t0 = time.perf_counter()

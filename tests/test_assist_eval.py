@@ -40,8 +40,8 @@ def test_human_limits_are_checked() -> None:
         HumanLimits(p_miss=1.5)
     with pytest.raises(ValueError, match="unknown condition"):
         EvalConfig(conditions=("nobody",))
-    with pytest.raises(ValueError, match="generated:SEED"):
-        load_plan("generated:x")
+    with pytest.raises(ValueError, match="no-such-plan"):
+        load_plan("no-such-plan")
 
 
 def test_latency_benchmark_runs(tmp_path: Path) -> None:

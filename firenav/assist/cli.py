@@ -41,7 +41,7 @@ def _building(plan: str) -> Any:
 @assist_app.callback()
 def assist(
     ctx: typer.Context,
-    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', generated:SEED or a "
+    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a "
                                                            "plan file."),
     policy: str = typer.Option("dstar-lite", "--policy", help="dstar-lite | risk-astar | astar-replan | any "
                                                              "registered agent (e.g. dqn-camera)."),
@@ -200,13 +200,13 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
 
 @assist_app.command("evaluate")
 def evaluate_cmd(
-    plans: str = typer.Option("paper,office,generated:5", "--plans", help="Comma-separated buildings."),
+    plans: str = typer.Option("paper,office,generated-s5", "--plans", help="Comma-separated buildings."),
     coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
-    episodes: int = typer.Option(24, "--episodes", help="Raw protocol episodes per plan and coverage (the "
-                                                        "oracle-solvable ones are kept)."),
+    episodes: int = typer.Option(12, "--episodes", help="Certified protocol slots per plan and coverage."),
     policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
     seed: int = typer.Option(0, "--seed", help="Protocol seed."),
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
+    limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),
     out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
@@ -218,8 +218,21 @@ def evaluate_cmd(
     try:
         covs = tuple(float(x) for x in coverage.split(",") if x.strip())
         check_policy_name(policy)
+        lim = PERFECT if perfect else HumanLimits()
+        if limits.strip():
+            from dataclasses import fields, replace
+
+            names = {f.name for f in fields(HumanLimits)}
+            over = {}
+            for item in limits.split(","):
+                k, sep, v = item.partition("=")
+                if not sep or k.strip() not in names:
+                    raise ValueError(f"--limits: expected NAME=NUMBER with NAME in {', '.join(sorted(names))}, got "
+                                     f"{item!r}")
+                over[k.strip()] = float(v)
+            lim = replace(lim, **over)
         cfg = EvalConfig(plans=tuple(p.strip() for p in plans.split(",") if p.strip()), coverages=covs,
-                         episodes=episodes, seed=seed, policy=policy, limits=PERFECT if perfect else HumanLimits())
+                         episodes=episodes, seed=seed, policy=policy, limits=lim)
         for p in cfg.plans:
             _building(p)
     except ValueError as exc:

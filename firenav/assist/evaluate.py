@@ -9,8 +9,8 @@ Conditions, each on the same episodes (same start, target, heading and fire):
 - ``assisted-full``: the same with an incident-command feed of the whole current fire (knowledge 'full');
 - ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
 
-Episodes: `firenav.bench.harness.episode_specs` for each plan and coverage, kept only where the oracle finds a
-way (the certified protocol: every kept episode is solvable, so 100 % is reachable).
+Episodes: the certified protocol (`firenav.bench.harness.protocol_episodes`): every episode is one the oracle
+solves, so 100 % is reachable; on the paper building the first slots of the shipped default list.
 
 Air (not fed to the assistant here, so every condition is judged on navigation alone): each episode's person
 enters with a cylinder already used for a seeded 0-6 minutes (staging, climbing to the floor; assumption),
@@ -59,13 +59,13 @@ PLANS_DIR = Path(__file__).resolve().parent / "plans"
 class EvalConfig:
     """What the evaluation runs."""
 
-    plans: tuple[str, ...] = ("paper", "office", "generated:5")
-    """Buildings: built-in names, 'office' (firenav/assist/plans/office.plan), 'generated:SEED' (2 floors,
-    21 x 41, from the generator) or plan file paths."""
+    plans: tuple[str, ...] = ("paper", "office", "generated-s5")
+    """Buildings: built-in names, 'office' (hand-drawn) or 'generated-s5' (the generator's seed 5, 2 floors,
+    21 x 41), both in firenav/assist/plans/ or plan file paths."""
     coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4)
     """Fire coverage levels."""
-    episodes: int = 24
-    """Raw protocol episodes per plan and coverage, before keeping the oracle-solvable ones."""
+    episodes: int = 12
+    """Certified protocol slots per plan and coverage (every one an episode the oracle solves)."""
     seed: int = 0
     """Protocol seed (fire seeds as in `firenav bench`)."""
     max_steps: int = 400
@@ -98,14 +98,6 @@ def load_plan(name: str) -> Building:
     from firenav.world.builtin import builtin_names, resolve_scenario
     from firenav.world.plan_format import PlanError
 
-    if name.startswith("generated:"):
-        from firenav.world.generator import generate_building
-
-        try:
-            seed = int(name.split(":", 1)[1])
-        except ValueError:
-            raise ValueError(f"plan {name!r}: expected generated:SEED with an integer seed") from None
-        return generate_building(seed=seed, floors=2, height=21, width=41)
     if name not in builtin_names() and (PLANS_DIR / f"{name}.plan").exists():
         name = str(PLANS_DIR / f"{name}.plan")
     try:
@@ -114,23 +106,35 @@ def load_plan(name: str) -> Building:
         raise ValueError(f"plan {name!r}: {exc}") from None
 
 
-def certified_specs(building: Building, coverages: tuple[float, ...], episodes: int, seed: int, max_steps: int,
-                    scenario: Any, step_s: float) -> list[tuple[int, EpisodeSpec, int]]:
-    """(protocol episode index, spec, oracle length) of the oracle-solvable episodes, coverage by coverage.
+def certified_specs(name: str, building: Building, coverages: tuple[float, ...], episodes: int, seed: int,
+                    max_steps: int) -> list[tuple[int, EpisodeSpec, int]]:
+    """(slot, spec, oracle length) of the certified protocol's first `episodes` slots at each coverage.
 
-    Uses the harness's certified protocol where it exists; otherwise filters the raw specs by the oracle's
-    solvable label (the same test the certified protocol applies)."""
+    The paper building with the default seed and step limit uses the shipped certified default list
+    (`firenav bench`'s protocol: every episode one the oracle solves; its first slots); other plans are
+    certified by `firenav.bench.certify` for these settings (cached under ~/.cache/firenav/certified/)."""
+    from dataclasses import replace
+
     from firenav.bench import harness as H
-    from firenav.planners.oracle import solve_episode
 
-    proto = H.Protocol(scenario="paper", coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
-                       max_steps=int(max_steps))
+    default = H.Protocol()
+    if name == "paper" and seed == default.seed and max_steps == default.max_steps and \
+            set(coverages) <= set(default.coverages) and episodes <= default.episodes:
+        proto = default
+    else:
+        scenario = name if name in ("paper", "tiny") else str(PLANS_DIR / f"{name}.plan") \
+            if (PLANS_DIR / f"{name}.plan").exists() else name
+        proto = H.Protocol(scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
+                           max_steps=int(max_steps))
+    proto, plan_building = H.resolve(proto)
+    if plan_building.to_text() != building.to_text():
+        raise ValueError(f"plan {name!r}: the protocol's building differs from the evaluated one")
+    levels = H.protocol_episodes(plan_building, replace(proto))
     out = []
-    for row in H.episode_specs(building, proto):
-        for i, spec in enumerate(row):
-            res = solve_episode(building, spec, scenario.with_coverage(spec.coverage), max_steps, step_s / 60.0)
-            if res.solvable:
-                out.append((i, spec, int(res.length)))
+    for c, lvl in zip(proto.coverages, levels):
+        if round(float(c), 6) not in {round(float(x), 6) for x in coverages}:
+            continue
+        out += [(slot, spec, int(info.optimal_length)) for slot, spec, info in lvl if slot < episodes]
     return out
 
 
@@ -334,11 +338,10 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
     for name in cfg.plans:
         building = load_plan(name)
         env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
-        specs = certified_specs(building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps, env.core.scenario,
-                                float(env.core.step_seconds))
-        certified[building.name] = {"raw": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
+        specs = certified_specs(name, building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps)
+        certified[building.name] = {"slots": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
         if log is not None:
-            log(f"{building.name}: {len(specs)} of {cfg.episodes * len(cfg.coverages)} episodes certified")
+            log(f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x {len(cfg.coverages)} levels)")
         it: Any = specs
         if progress:
             from tqdm import tqdm

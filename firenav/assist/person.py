@@ -157,14 +157,17 @@ class SimulatedFirefighter:
             self.misheard += 1
             steps[0] = _mishear(steps[0], self.rng)
         self.heard += 1
-        self.last_heard = steps[0].kind        # the latest instruction wins over one heard earlier and not yet started
-        self.pending = [(now + self.limits.reaction_s, steps, self.moves_made)]
+        self.last_heard = steps[0].kind
+        self.pending.append((now + self.limits.reaction_s, steps, self.moves_made))
 
     def act(self, state: int, felt_burning: np.ndarray, now: float) -> int:
         """The action this step (felt_burning: flat bool [cells], fire within the person's sense radius)."""
         self.request = None
-        if self.pending and self.pending[0][0] <= now + 1e-9:
-            _, steps, at = self.pending.pop()
+        ready = [p for p in self.pending if p[0] <= now + 1e-9]
+        if ready:
+            # of the cues understood by now the latest wins; later ones are still being taken in
+            self.pending = [p for p in self.pending if p[0] > now + 1e-9]
+            _, steps, at = ready[-1]
             # distances count from where the cue was heard: walking done since then counts towards the first walk
             done = self.moves_made - at
             if done > 0 and steps[0].kind in (CueKind.FORWARD, CueKind.BACK_OUT):
