@@ -113,8 +113,62 @@ class Lifeline:
         if direct is None:
             return None, None
         if self.entry_exit is not None and len(self.trail) > 1 and not blocked[self.entry_exit]:
-            cost = self._cost if extra_cost is None else self._cost + extra_cost
-            back = self.search.astar(state, self.entry_exit, blocked, self._h(self.entry_exit), cost)
+            back = self._retrace(state, blocked)
+            if back is None:  # the way in is cut somewhere: follow it where safe, detour round the fire
+                cost = self._cost if extra_cost is None else self._cost + extra_cost
+                back = self.search.astar(state, self.entry_exit, blocked, self._h(self.entry_exit), cost)
             if back is not None and len(back) <= self.retrace_slack * len(direct) + self.retrace_extra:
                 return back, "retrace"
         return direct, "nearest_exit"
+
+    def _retrace(self, state: int, blocked: np.ndarray) -> Plan | None:
+        """The trail walked backwards from `state` (on its last cell), then the shortest way from its first
+        cell to the entry's exit; None if a trail cell is blocked or the walk does not chain."""
+        if int(state) >> 2 != self.trail[-1]:
+            return None
+        cells = np.asarray(self.trail[::-1], np.int64)
+        if bool(blocked[cells].any()):
+            return None
+        states, actions = [int(state)], []
+        s = int(state)
+        for nxt in cells[1:]:
+            for a in _moves_to(self.graph, s, int(nxt)):
+                s2 = self.graph.step(s, a)
+                if s2 == s:
+                    return None
+                s = s2
+                states.append(s)
+                actions.append(a)
+            if s >> 2 != int(nxt):
+                return None
+        tail = self.search.astar(s, self.entry_exit, blocked, self._h(self.entry_exit))
+        if tail is None:
+            return None
+        st = np.concatenate([np.asarray(states, np.int64), tail.states[1:]])
+        ac = np.concatenate([np.asarray(actions, np.int8), tail.actions])
+        return Plan(st, ac, float(len(ac)))
+
+
+def _moves_to(graph: StateGraph, state: int, cell: int) -> list[int]:
+    """Actions from `state` to the neighbouring (or jump-away) flat cell `cell`: turn the short way and step,
+    step back when it lies behind (as the planners do), jump over furniture or up/down linked stairs."""
+    from firenav.env.kernels import BACK, FORWARD, JUMP, TURN_LEFT, TURN_RIGHT
+
+    _, nh, nw = graph.shape
+    f0, r0, c0, h = graph.pose(state)
+    f1, rest = divmod(int(cell), nh * nw)
+    r1, c1 = divmod(rest, nw)
+    if f1 != f0:
+        return [JUMP]
+    dr, dc = r1 - r0, c1 - c0
+    far = abs(dr) + abs(dc) == 2
+    if far:
+        dr, dc = dr // 2, dc // 2
+    d = {(-1, 0): 0, (0, 1): 1, (1, 0): 2, (0, -1): 3}.get((dr, dc))
+    if d is None:
+        return []
+    turn = (d - h) % 4
+    if not far and turn == 2:
+        return [BACK]
+    turns = {0: [], 1: [TURN_RIGHT], 2: [TURN_RIGHT, TURN_RIGHT], 3: [TURN_LEFT]}[turn]
+    return turns + [JUMP if far else FORWARD]
