@@ -4,7 +4,9 @@ One decision = `Assistant.update(observation_dict)`: validating the observation 
 belief, repairing the route (D* Lite by default), the lifeline, hazards and the cue. Measured inside the
 evaluation's episodes (the simulated firefighter following the cues, `firenav.assist.evaluate.run_episode`),
 after one warm-up episode (numba compilation), for the 'observed' (the person's camera) and 'full'
-(incident-command feed of the whole fire) knowledge tiers. Prints JSON; --out also writes it.
+(incident-command feed of the whole fire) knowledge tiers. Wall-clock percentiles, and the decision's CPU
+time (`time.thread_time`: what the wall time would be on a core of its own; the shared machine's load
+average is recorded beside them). Prints JSON; --out also writes it.
 
     .venv/bin/python benchmarks/assist_latency.py --episodes 6 --out results/assist/latency.json
 """
@@ -51,19 +53,25 @@ def main(argv: list[str] | None = None) -> dict:
                  "warmup_s": round(time.perf_counter() - t0, 2), "goal_p99_ms": 10.0}
     for cond in ("assisted-observed", "assisted-full"):
         lat: list[float] = []
+        cpu: list[float] = []
         first: list[float] = []
         for _, spec, _ in specs:
             rec = run_episode(building, env, spec, cond, cfg)
             lat += rec["_lat"]
+            cpu += rec["_cpu"]
             first.append(rec["_lat"][0])
         a = np.asarray(lat)
+        c = np.asarray(cpu)
         out[cond.split("-", 1)[1]] = {
             "decisions": int(a.size), "mean_ms": round(float(a.mean()), 3),
             "p50_ms": round(float(np.percentile(a, 50)), 3), "p90_ms": round(float(np.percentile(a, 90)), 3),
             "p99_ms": round(float(np.percentile(a, 99)), 3), "max_ms": round(float(a.max()), 3),
             "first_decision_p50_ms": round(float(np.median(first)), 3),
+            "cpu_p50_ms": round(float(np.percentile(c, 50)), 3), "cpu_p99_ms": round(float(np.percentile(c, 99)), 3),
             "goal_met": bool(np.percentile(a, 99) <= 10.0),
+            "goal_met_cpu": bool(np.percentile(c, 99) <= 10.0),
         }
+    out["load_average"] = list(os.getloadavg())
     out["command"] = "benchmarks/assist_latency.py " + " ".join(sys.argv[1:] if argv is None else argv)
     if args.out:
         write_json_atomic(args.out, out)

@@ -288,7 +288,8 @@ def test_exit_route_is_shortest_against_networkx() -> None:
                 for dr, dc in ((0, 1), (1, 0)):
                     if r + dr < H and c + dc < W and walk[f, r + dr, c + dc]:
                         G.add_edge((f, r, c), (f, r + dr, c + dc))
-                    if r + 2 * dr < H and c + 2 * dc < W and kind[f, r + dr, c + dc] == 3 and walk[f, r + 2 * dr, c + 2 * dc]:
+                    r2, c2 = r + 2 * dr, c + 2 * dc
+                    if r2 < H and c2 < W and kind[f, r + dr, c + dc] == 3 and walk[f, r2, c2]:
                         G.add_edge((f, r, c), (f, r + 2 * dr, c + 2 * dc))
                 if kind[f, r, c] == 4 and f + 1 < F and kind[f + 1, r, c] == 5:
                     G.add_edge((f, r, c), (f + 1, r, c))

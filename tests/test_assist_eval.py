@@ -19,7 +19,7 @@ def test_evaluation_is_deterministic_and_complete() -> None:
     a = evaluate(cfg, progress=False)
     b = evaluate(cfg, progress=False)
     def timeless(recs: list) -> list:
-        return [{k: v for k, v in r.items() if k not in ("_lat", "decision_ms_max")} for r in recs]
+        return [{k: v for k, v in r.items() if k not in ("_lat", "_cpu", "decision_ms_max")} for r in recs]
 
     assert timeless(a["records"]) == timeless(b["records"])
     s = a["summary"]
@@ -53,4 +53,5 @@ def test_latency_benchmark_runs(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["observed"]["decisions"] > 0 and data["observed"]["p99_ms"] >= data["observed"]["p50_ms"] > 0
+    assert data["observed"]["cpu_p99_ms"] >= data["observed"]["cpu_p50_ms"] > 0
     assert json.loads(res.stdout)["full"]["decisions"] > 0

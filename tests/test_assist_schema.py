@@ -27,7 +27,8 @@ def test_good_observation_round_trips() -> None:
                                               "view": {"fov_deg": 90}}, request="repeat"))
     assert o.fire.burning == [(0, 1, 1)] and o.fire.temperatures == [(0, 1, 2, 120.5)]
     assert Observation.model_validate_json(o.model_dump_json()) == o
-    assert Observation.model_validate(good(position={"floor": 1, "x_m": 3.5, "y_m": 2.0, "uncertainty_m": 2})).position.x_m == 3.5
+    metric = Observation.model_validate(good(position={"floor": 1, "x_m": 3.5, "y_m": 2.0, "uncertainty_m": 2}))
+    assert metric.position.x_m == 3.5
 
 
 @pytest.mark.parametrize("data, field", [

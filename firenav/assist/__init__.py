@@ -5,7 +5,7 @@ seen) into one short cue at a time (`Guidance`); the message models live in `fir
 See docs/ASSIST.md.
 """
 
-from firenav.assist.assistant import KNOWLEDGE, AssistConfig, Assistant
+from firenav.assist.assistant import KNOWLEDGE, Assistant, AssistConfig
 from firenav.assist.schema import ErrorReport, Guidance, Observation
 
 __all__ = ["Assistant", "AssistConfig", "KNOWLEDGE", "Guidance", "Observation", "ErrorReport"]

@@ -401,7 +401,8 @@ class Assistant:
             hazards[(HazardKind.AIR_ALARM,)] = Hazard(kind=HazardKind.AIR_ALARM, message="Low-air alarm.")
         elif margin is not None and margin < cfg.air.warn_margin_s:
             hazards[(HazardKind.AIR_LOW,)] = Hazard(
-                kind=HazardKind.AIR_LOW, message=f"Air: {max(margin, 0.0) / 60.0:.1f} minutes to spare for the way out.")
+                kind=HazardKind.AIR_LOW,
+                message=f"Air: {max(margin, 0.0) / 60.0:.1f} minutes to spare for the way out.")
         if exit_plan is None:
             hazards[(HazardKind.NO_EXIT,)] = Hazard(kind=HazardKind.NO_EXIT, message="No safe exit known.")
 
@@ -580,7 +581,8 @@ class Assistant:
             a = plan.actions
             dist = float(np.count_nonzero((a == FORWARD) | (a == BACK) | (a == JUMP))) * self.cell_m
         g = Guidance(
-            time_s=now, cue=cue, step=step, then=list(then or []), new=bool(force), spoken=" ".join(words), reason=reason, mode=self.mode,
+            time_s=now, cue=cue, step=step, then=list(then or []), new=bool(force), spoken=" ".join(words),
+            reason=reason, mode=self.mode,
             hazards=out, route=self._cells(plan), exit_route=self._cells(exit_plan), exit_route_kind=exit_kind,
             distance_to_goal_m=dist, time_to_exit_s=None if tte is None else round(tte, 1),
             air_remaining=self.air.fraction, air_margin_s=None if margin is None else round(margin, 1),

@@ -46,12 +46,12 @@ def assist(
     policy: str = typer.Option("dstar-lite", "--policy", help="dstar-lite | risk-astar | astar-replan | any "
                                                              "registered agent (e.g. dqn-camera)."),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
-    target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit guidance only)."),
+    target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
     speak: Optional[Path] = typer.Option(None, "--speak", help="Write each spoken cue as a WAV file in this folder "
                                                                "(espeak-ng)."),
     replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
     episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
-    agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first record's)."),
+    agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first's)."),
     coverage: Optional[float] = typer.Option(None, "--coverage", help="With --replay: the coverage level."),
     as_json: bool = typer.Option(False, "--json", help="With --replay: guidance JSON lines instead of narration."),
 ) -> None:
@@ -116,8 +116,8 @@ def _stream(building: Any, policy: str, knowledge: str, target: Any, speak: Opti
             except typer.Exit:
                 raise
             except Exception as exc:  # one bad update must not end a firefighter's guidance
-                out.write(ErrorReport(error="internal", line=n, message=f"{type(exc).__name__}: {exc}").model_dump_json()
-                          + "\n")
+                err = ErrorReport(error="internal", line=n, message=f"{type(exc).__name__}: {exc}")
+                out.write(err.model_dump_json() + "\n")
         out.flush()
 
 
@@ -143,7 +143,8 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
             and (coverage is None or abs(float(r.get("coverage", -1)) - coverage) < 1e-6)]
     if not pick:
         raise typer.BadParameter(f"--replay {path}: no record with episode {episode}"
-                                 + (f", agent {agent!r}" if agent else "") + (f", coverage {coverage}" if coverage else ""))
+                                 + (f", agent {agent!r}" if agent else "")
+                                 + (f", coverage {coverage}" if coverage else ""))
     rec = pick[0]
     if plan is None:
         run = path.parent / "run.json"
@@ -165,7 +166,8 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
     obs, info = env.reset(seed=spec.seed, options={"start": spec.start, "target": spec.target, "heading": spec.heading,
                                                    "fire_seed": spec.seed, "coverage": spec.coverage})
     core = env.core
-    ctx = EpisodeContext(building=env.building, spec=env.spec_episode, scenario=core.scenario.with_coverage(spec.coverage),
+    ctx = EpisodeContext(building=env.building, spec=env.spec_episode,
+                         scenario=core.scenario.with_coverage(spec.coverage),
                          max_steps=int(env.config.max_steps), core=core, env_index=0,
                          camera_fov_deg=float(env.config.camera_fov_deg))
     who.reset(ctx, obs, info)
@@ -182,8 +184,10 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
         f, r, c = (int(x) for x in core.pos[0])
         h = int(core.heading[0])
         burning = core.burn[0] == BURNING
-        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, float(building.cell_m))
-        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds, "position": {"floor": f, "row": r, "col": c},
+        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
+                       float(building.cell_m))
+        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds,
+                              "position": {"floor": f, "row": r, "col": c},
                               "heading": HEADINGS[h], "fire": fire if knowledge != "plan" else None})
         n += 1
         g = _say(g, speak, n)

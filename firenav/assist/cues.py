@@ -177,7 +177,8 @@ def compose(graph: StateGraph, segs: list[Segment], cell_m: float, goal_cell: in
             s1 = segs[1]
             then = [s1.step(cell_m)]
             covers = [segment_key(s1)]
-            text = f"In {_metres(s0.moves * cell_m)}, {say_step(then[0], where(s1) if s1.kind == CueKind.ARRIVED else None).lower()}"
+            what = say_step(then[0], where(s1) if s1.kind == CueKind.ARRIVED else None).lower()
+            text = f"In {_metres(s0.moves * cell_m)}, {what}"
             if len(segs) > 2 and segs[2].kind == CueKind.FORWARD and s1.kind != CueKind.ARRIVED:
                 s2 = segs[2]
                 then.append(s2.step(cell_m))

@@ -160,7 +160,8 @@ def _report(knowledge: str, burning: np.ndarray, temp: np.ndarray, pose: tuple[i
             "temperatures": _temps(seen_hot, temp)}
 
 
-def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float, cell_m: float) -> float | None:
+def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float,
+              cell_m: float) -> float | None:
     """Seconds to walk from `state` to the nearest exit around the fire burning now (None: no way out)."""
     blocked = np.ascontiguousarray(burning.reshape(-1))
     near = lifeline.nearest_exit(state >> 2, blocked)
@@ -198,7 +199,8 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         person = SimulatedFirefighter(graph, limits, person_seed, step_s)
         felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
     elif condition == "unaided":
-        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s)
+        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading),
+                                    step_s)
     else:
         agent = make_agent("oracle")
         ep = env.spec_episode
@@ -210,6 +212,7 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
     cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
     cues = utterances = off_route = 0
     lat: list[float] = []
+    cpu: list[float] = []  # CPU time of the decision: what the wall time would be on an idle core
     while True:
         f, r, c = (int(x) for x in core.pos[0])
         h = int(core.heading[0])
@@ -222,9 +225,10 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
                  "fire": _report(assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
                                  cell_m),
                  "request": None if person.request is None else person.request.value}
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             g = assistant.update(o)
             lat.append(1e3 * (time.perf_counter() - t0))
+            cpu.append(1e3 * (time.thread_time() - c0))
             if on_guidance is not None:
                 on_guidance(g, int(core.t[0]))
             cues += int(g.new)
@@ -270,7 +274,7 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         rec.update({"cues": cues, "utterances": utterances, "cues_per_min": cues / minutes,
                     "utterances_per_min": utterances / minutes, "off_route_corrections": off_route,
                     "missed": person.missed, "misheard": person.misheard, "final_mode": assistant.mode.value,
-                    "decision_ms_max": max(lat) if lat else None, "_lat": lat})
+                    "decision_ms_max": max(lat) if lat else None, "_lat": lat, "_cpu": cpu})
     return rec
 
 
@@ -306,6 +310,7 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
                 "decisions": len(lat),
                 "decision_ms_p50": round(float(np.percentile(lat, 50)), 3),
                 "decision_ms_p99": round(float(np.percentile(lat, 99)), 3),
+                "decision_cpu_ms_p99": round(float(np.percentile([x for r in rs for x in r.get("_cpu", [])], 99)), 3),
             })
         return out
 
@@ -323,7 +328,8 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         summary["goals"] = {
             "assisted_observed_minus_unaided_points": round(gain, 1), "goal_gain_points": 20.0,
             "gain_met": bool(gain >= 20.0),
-            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0, "gap_met": bool(gap <= 10.0),
+            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0,
+            "gap_met": bool(gap <= 10.0),
         }
     return summary
 
@@ -341,7 +347,8 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
         specs = certified_specs(name, building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps)
         certified[building.name] = {"slots": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
         if log is not None:
-            log(f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x {len(cfg.coverages)} levels)")
+            log(f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x "
+                f"{len(cfg.coverages)} levels)")
         it: Any = specs
         if progress:
             from tqdm import tqdm
@@ -372,4 +379,5 @@ def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
 
 
 def strip_private(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records without their per-decision lists (keys starting with '_')."""
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]

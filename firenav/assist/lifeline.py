@@ -46,7 +46,8 @@ class Lifeline:
 
     # --- the trail ----------------------------------------------------------------------------------------
     def record(self, cell: int) -> None:
-        """The person stands on flat cell `cell` now: extend the trail (gaps filled by the shortest path), erase loops."""
+        """The person stands on flat cell `cell` now: extend the trail (gaps filled by a shortest path) and erase
+        loops."""
         cell = int(cell)
         if self.trail and cell == self.trail[-1]:
             return
@@ -103,7 +104,8 @@ class Lifeline:
             return None
         return int(self.exit_cells[int(np.argmin(de))])
 
-    def route(self, state: int, blocked: np.ndarray, extra_cost: np.ndarray | None = None) -> tuple[Plan | None, str | None]:
+    def route(self, state: int, blocked: np.ndarray,
+              extra_cost: np.ndarray | None = None) -> tuple[Plan | None, str | None]:
         """(route to an exit, 'retrace' | 'nearest_exit'), or (None, None) when no exit is reachable."""
         cell = int(state) >> 2
         near = self.nearest_exit(cell, blocked)

@@ -186,4 +186,5 @@ def check_policy_name(name: str) -> None:
         raise ValueError(f"unknown policy {name!r}; route policies: {', '.join(ROUTE_POLICIES)}; registered agents: "
                          f"{', '.join(agent_names())}") from None
     if agent.knowledge == "future":
-        raise ValueError(f"policy {name!r} needs the episode's future fire (knowledge 'future'), which no assistant has")
+        raise ValueError(f"policy {name!r} needs the episode's future fire (knowledge 'future'), which no "
+                         f"assistant has")

@@ -93,8 +93,8 @@ class FireReport(_Model):
                                                 "[floor, row, col, celsius] each.")
     min_reported_c: float = Field(50.0, description="Cells seen (or, when complete, all cells) without a listed "
                                                     "temperature are below this (taken as ambient).")
-    thermal_frame: Optional[str] = Field(None, description="Path of a .npy thermal frame (deg C per pixel) from the "
-                                                           "firefighter's camera; its centre gives the hot-gas-ahead warning.")
+    thermal_frame: Optional[str] = Field(None, description="Path of a .npy thermal frame (deg C per pixel) from "
+                                         "the firefighter's camera; its centre gives the hot-gas-ahead warning.")
 
 
 class Request(str, Enum):
