@@ -10,7 +10,7 @@ Conditions, each on the same episodes (same start, target, heading and fire):
 - ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
 
 Episodes: the certified protocol (`firenav.bench.harness.protocol_episodes`): every episode is one the oracle
-solves, so 100 % is reachable; on the paper building the first slots of the shipped default list.
+solves, so 100 % is reachable.
 
 Air (not fed to the assistant here, so every condition is judged on navigation alone): each episode's person
 enters with a cylinder already used for a seeded 0-6 minutes (staging, climbing to the floor; assumption),
@@ -110,32 +110,20 @@ def certified_specs(name: str, building: Building, coverages: tuple[float, ...],
                     max_steps: int) -> list[tuple[int, EpisodeSpec, int]]:
     """(slot, spec, oracle length) of the certified protocol's first `episodes` slots at each coverage.
 
-    The paper building with the default seed and step limit uses the shipped certified default list
-    (`firenav bench`'s protocol: every episode one the oracle solves; its first slots); other plans are
-    certified by `firenav.bench.certify` for these settings (cached under ~/.cache/firenav/certified/)."""
-    from dataclasses import replace
-
+    `firenav.bench`'s certified protocol for this plan and these settings: every episode one the oracle solves;
+    a slice of a shipped or cached larger list when there is one (certified lists are sliceable), else certified
+    now by `firenav.bench.certify` and cached under ~/.cache/firenav/certified/."""
     from firenav.bench import harness as H
 
-    default = H.Protocol()
-    if name == "paper" and seed == default.seed and max_steps == default.max_steps and \
-            set(coverages) <= set(default.coverages) and episodes <= default.episodes:
-        proto = default
-    else:
-        scenario = name if name in ("paper", "tiny") else str(PLANS_DIR / f"{name}.plan") \
-            if (PLANS_DIR / f"{name}.plan").exists() else name
-        proto = H.Protocol(scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
-                           max_steps=int(max_steps))
+    scenario = name if name in ("paper", "tiny") or not (PLANS_DIR / f"{name}.plan").exists() \
+        else str(PLANS_DIR / f"{name}.plan")
+    proto = H.Protocol(scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
+                       max_steps=int(max_steps))
     proto, plan_building = H.resolve(proto)
     if plan_building.to_text() != building.to_text():
         raise ValueError(f"plan {name!r}: the protocol's building differs from the evaluated one")
-    levels = H.protocol_episodes(plan_building, replace(proto))
-    out = []
-    for c, lvl in zip(proto.coverages, levels):
-        if round(float(c), 6) not in {round(float(x), 6) for x in coverages}:
-            continue
-        out += [(slot, spec, int(info.optimal_length)) for slot, spec, info in lvl if slot < episodes]
-    return out
+    return [(slot, spec, int(info.optimal_length)) for lvl in H.protocol_episodes(plan_building, proto)
+            for slot, spec, info in lvl]
 
 
 def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
