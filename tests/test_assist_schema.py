@@ -101,9 +101,15 @@ def test_cli_stream_keeps_going_after_bad_lines() -> None:
 
 
 def test_cli_rejects_bad_arguments() -> None:
-    res = _run_cli(["--plan", "no-such-plan"], "")
-    assert res.returncode != 0 and "no-such-plan" in (res.stderr + res.stdout)
-    res = _run_cli(["--plan", "tiny", "--target", "0,1"], "")
-    assert res.returncode != 0 and "FLOOR,ROW,COL" in (res.stderr + res.stdout)
-    res = _run_cli(["--plan", "tiny", "--policy", "oracle", "--target", "0,1,5"], "")
-    assert res.returncode != 0 and "future" in (res.stderr + res.stdout)
+    from typer.testing import CliRunner
+
+    from firenav.cli import app
+
+    runner = CliRunner()
+    cases = ((["--plan", "no-such-plan"], "no-such-plan"), (["--plan", "tiny", "--target", "0,1"], "FLOOR,ROW,COL"),
+             (["--plan", "tiny", "--policy", "oracle", "--target", "0,1,5"], "future"),
+             (["--plan", "tiny", "--knowledge", "future"], "knowledge"))
+    for args, words in cases:
+        res = runner.invoke(app, ["assist", *args], input="")
+        assert res.exit_code != 0, args
+        assert words in res.output, (args, res.output)
