@@ -26,6 +26,7 @@ def _register() -> None:
             raise
         mod.register(app)
     __import__("firenav.assist.cli", fromlist=["register"]).register(app)  # issue 14: the navigation assistant
+    __import__("firenav.dashboard.cli", fromlist=["register"]).register(app)  # issue 15: the commander's dashboard
 
 
 _register()

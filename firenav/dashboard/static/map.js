@@ -1,0 +1,186 @@
+// Canvas drawing of the building, the fire layers and the firefighters (no library, no build step).
+// Fire layers arrive as base64 bytes, one per cell in (floor, row, col) order: see firenav/dashboard/messages.py.
+
+export const FIRE_RGB = [255, 59, 0];      // burning cells: drawn opaque in exactly this colour
+export const BURNT_RGB = [74, 58, 52];
+export const CELL_RGB = {                   // plan symbols (firenav.world.draw.PALETTE, darkened walls)
+  '#': [46, 49, 56], '.': [236, 234, 224], 'D': [232, 176, 52], 'F': [140, 92, 52], '^': [70, 120, 220],
+  'v': [30, 60, 150], 'E': [40, 185, 70], 'W': [140, 215, 245],
+};
+export const CREW_COLOURS = ['#4aa3ff', '#c678dd', '#2ec4b6', '#ffd166', '#ff8fab', '#8ce99a', '#ffa94d', '#74c0fc',
+  '#e599f7', '#63e6be', '#ffe066', '#ffc9c9', '#a5d8ff', '#d0bfff', '#c3fae8', '#fff3bf'];
+
+export function decodeBytes(b64) {
+  const s = atob(b64);
+  const out = new Uint8Array(s.length);
+  for (let i = 0; i < s.length; i++) out[i] = s.charCodeAt(i);
+  return out;
+}
+
+function rgb(a, alpha = 1) { return `rgba(${a[0]},${a[1]},${a[2]},${alpha})`; }
+
+// heat ramp for gas temperature (byte 0..255 = 20..850 degC): yellow at 100 degC to deep red at 600+
+function heatColour(byte) {
+  const t = 20 + byte * 830 / 255;
+  if (t < 60) return null;
+  const u = Math.min((t - 60) / 540, 1);
+  const r = 255, g = Math.round(210 - 190 * u), b = Math.round(60 - 50 * u);
+  return rgb([r, g, b], 0.25 + 0.35 * u);
+}
+
+export class BuildingMap {
+  constructor(container) {
+    this.container = container;
+    this.layout = null;
+    this.canvases = [];
+    this.cell = 12;
+    this.base = [];
+    this.layers = { fire: true, heat: true, smoke: false, routes: true, tracks: true };
+    this.frame = null;
+    this.flashOn = false;
+  }
+
+  setLayout(layout) {
+    this.layout = layout;
+    this.container.innerHTML = '';
+    this.canvases = [];
+    this.base = [];
+    const F = layout.floors, H = layout.rows, W = layout.cols;
+    const availW = Math.max(this.container.clientWidth || 900, 400) - 8, availH = Math.max(window.innerHeight - 250, 300);
+    let best = 6;
+    for (let n = 1; n <= F; n++) {
+      const rowsOfFloors = Math.ceil(F / n);
+      const s = Math.floor(Math.min((availW - 30 * n) / (n * W), (availH - 40 * rowsOfFloors) / (rowsOfFloors * H)));
+      best = Math.max(best, s);
+    }
+    this.cell = Math.max(6, Math.min(best, 28));
+    const s = this.cell;
+    for (let f = 0; f < F; f++) {
+      const box = document.createElement('div');
+      box.className = 'floor';
+      const h = document.createElement('h3');
+      h.textContent = f === 0 ? 'Floor 0 (ground)' : `Floor ${f}`;
+      const cv = document.createElement('canvas');
+      cv.id = `floor-${f}`;
+      cv.width = W * s; cv.height = H * s;
+      box.append(h, cv);
+      this.container.append(box);
+      this.canvases.push(cv);
+      const off = document.createElement('canvas');
+      off.width = cv.width; off.height = cv.height;
+      const g = off.getContext('2d');
+      for (let r = 0; r < H; r++) {
+        const row = layout.grid[f][r];
+        for (let c = 0; c < W; c++) {
+          g.fillStyle = rgb(CELL_RGB[row[c]] || [255, 0, 255]);
+          g.fillRect(c * s, r * s, s, s);
+        }
+      }
+      g.strokeStyle = 'rgba(0,0,0,0.06)';
+      g.lineWidth = 1;
+      for (let r = 0; r <= H; r++) { g.beginPath(); g.moveTo(0, r * s + 0.5); g.lineTo(W * s, r * s + 0.5); g.stroke(); }
+      for (let c = 0; c <= W; c++) { g.beginPath(); g.moveTo(c * s + 0.5, 0); g.lineTo(c * s + 0.5, H * s); g.stroke(); }
+      g.font = `bold ${Math.max(8, s - 3)}px sans-serif`;
+      g.textAlign = 'center'; g.textBaseline = 'middle';
+      for (let r = 0; r < H; r++) for (let c = 0; c < W; c++) {
+        const k = layout.grid[f][r][c];
+        if (k === '^' || k === 'v' || k === 'E') { g.fillStyle = '#fff'; g.fillText(k === 'E' ? 'X' : (k === '^' ? '▲' : '▼'), c * s + s / 2, r * s + s / 2 + 0.5); }
+      }
+      for (const t of layout.targets) if (t[0] === f) {
+        g.strokeStyle = '#d00000'; g.lineWidth = 2;
+        g.strokeRect(t[2] * s + 2, t[1] * s + 2, s - 4, s - 4);
+      }
+      this.base.push(off);
+    }
+  }
+
+  // centre of cell (f, r, c) in its floor canvas: {canvas, x, y} (CSS pixels = canvas pixels)
+  cellCenter(f, r, c) { return { canvas: this.canvases[f], x: c * this.cell + this.cell / 2, y: r * this.cell + this.cell / 2 }; }
+
+  draw(frame, colours) {
+    if (!this.layout) return;
+    this.frame = frame;
+    const L = this.layout, F = L.floors, H = L.rows, W = L.cols, s = this.cell, per = H * W;
+    const burn = decodeBytes(frame.fire.burn), heat = decodeBytes(frame.fire.heat), smoke = decodeBytes(frame.fire.smoke);
+    for (let f = 0; f < F; f++) {
+      const g = this.canvases[f].getContext('2d');
+      g.drawImage(this.base[f], 0, 0);
+      const o = f * per;
+      for (let i = 0; i < per; i++) {
+        const r = (i / W) | 0, c = i % W, x = c * s, y = r * s, b = burn[o + i];
+        if (this.layers.heat && b !== 1) { const hc = heatColour(heat[o + i]); if (hc) { g.fillStyle = hc; g.fillRect(x, y, s, s); } }
+        if (this.layers.smoke && smoke[o + i] > 3) { g.fillStyle = `rgba(90,90,96,${Math.min(0.15 + smoke[o + i] / 255, 0.75)})`; g.fillRect(x, y, s, s); }
+        if (this.layers.fire && b === 2) { g.fillStyle = rgb(BURNT_RGB); g.fillRect(x, y, s, s); }
+        if (this.layers.fire && b === 1) { g.fillStyle = rgb(FIRE_RGB); g.fillRect(x, y, s, s); }
+      }
+    }
+    frame.firefighters.forEach((ff, k) => this.drawPerson(ff, colours[ff.id] || CREW_COLOURS[k % CREW_COLOURS.length]));
+  }
+
+  path(g, cells, f) {
+    const s = this.cell;
+    let on = false;
+    g.beginPath();
+    for (const [cf, r, c] of cells) {
+      if (cf !== f) { on = false; continue; }
+      const x = c * s + s / 2, y = r * s + s / 2;
+      if (on) g.lineTo(x, y); else { g.moveTo(x, y); on = true; }
+    }
+    g.stroke();
+  }
+
+  drawPerson(ff, colour) {
+    const s = this.cell, gd = ff.guidance, F = this.layout.floors;
+    for (let f = 0; f < F; f++) {
+      const g = this.canvases[f].getContext('2d');
+      g.save();
+      g.lineCap = 'round'; g.lineJoin = 'round';
+      if (this.layers.tracks && ff.track.length > 1) {
+        g.strokeStyle = colour; g.globalAlpha = 0.45; g.lineWidth = Math.max(2, s / 5); g.setLineDash([]);
+        this.path(g, ff.track, f);
+      }
+      if (this.layers.routes && gd && ff.outcome === null) {
+        g.globalAlpha = 0.95; g.lineWidth = Math.max(2, s / 6);
+        if (gd.mode === 'target' && gd.route.length) { g.strokeStyle = colour; g.setLineDash([s / 2, s / 3]); this.path(g, gd.route, f); }
+        if (gd.exit_route.length) { g.strokeStyle = '#1fa84f'; g.setLineDash([s / 4, s / 4]); this.path(g, gd.exit_route, f); }
+      }
+      g.restore();
+    }
+    const p = ff.position, cm = this.layout.cell_m;
+    const g = this.canvases[p.floor].getContext('2d');
+    const x = p.x_m / cm * s, y = p.y_m / cm * s;
+    const alert = ['mayday', 'no route', 'low air'].includes(ff.status);
+    g.save();
+    // uncertainty ring: the tracked position is never exact (firefighter-guidance.md: show an error circle)
+    g.beginPath(); g.arc(x, y, Math.max(p.uncertainty_m / cm * s, s * 0.6), 0, 2 * Math.PI);
+    g.fillStyle = alert ? 'rgba(255,40,40,0.18)' : 'rgba(74,163,255,0.16)'; g.fill();
+    g.lineWidth = 1.5; g.strokeStyle = alert ? '#ff2d2d' : colour; g.setLineDash([3, 2]); g.stroke(); g.setLineDash([]);
+    const d = { N: [0, -1], E: [1, 0], S: [0, 1], W: [-1, 0] }[ff.heading];
+    g.beginPath(); g.moveTo(x, y); g.lineTo(x + d[0] * s * 0.75, y + d[1] * s * 0.75);
+    g.strokeStyle = '#111'; g.lineWidth = 3; g.stroke();
+    g.beginPath(); g.arc(x, y, s * 0.38, 0, 2 * Math.PI);
+    g.fillStyle = ff.outcome === 'burnt' || ff.outcome === 'incapacitated' ? '#222' : colour; g.fill();
+    g.lineWidth = 2; g.strokeStyle = alert ? (this.flashOn ? '#fff' : '#ff2d2d') : '#111'; g.stroke();
+    g.font = `bold ${Math.max(10, Math.round(s * 0.8))}px sans-serif`; g.textBaseline = 'bottom';
+    g.lineWidth = 3; g.strokeStyle = 'rgba(0,0,0,0.85)'; g.strokeText(ff.name, x + s * 0.5, y - s * 0.35);
+    g.fillStyle = '#fff'; g.fillText(ff.name, x + s * 0.5, y - s * 0.35);
+    g.restore();
+  }
+}
+
+export function drawScaleBar(canvas, cellPx, cellM) {
+  const g = canvas.getContext('2d');
+  g.clearRect(0, 0, canvas.width, canvas.height);
+  const metres = [1, 2, 5, 10, 20, 50].find(m => m * cellPx / cellM >= 60) || 50;
+  const w = metres * cellPx / cellM;
+  g.fillStyle = '#e8e6df'; g.strokeStyle = '#e8e6df'; g.lineWidth = 2;
+  g.beginPath(); g.moveTo(8, 22); g.lineTo(8 + w, 22); g.moveTo(8, 16); g.lineTo(8, 28); g.moveTo(8 + w, 16); g.lineTo(8 + w, 28); g.stroke();
+  g.font = '12px sans-serif'; g.fillText(`${metres} m`, 12 + w, 26);
+}
+
+export function legendItems() {
+  return [['wall', CELL_RGB['#']], ['floor', CELL_RGB['.']], ['door', CELL_RGB.D], ['furniture', CELL_RGB.F],
+    ['stairs up ▲', CELL_RGB['^']], ['stairs down ▼', CELL_RGB.v], ['exit X', CELL_RGB.E], ['window', CELL_RGB.W],
+    ['fire', FIRE_RGB], ['burnt out', BURNT_RGB], ['hot gas', [255, 130, 30]], ['smoke', [90, 90, 96]],
+    ['exit route (lifeline)', [31, 168, 79]], ['target', [208, 0, 0]]];
+}
