@@ -140,7 +140,7 @@ export class BuildingMap {
         this.path(g, ff.track, f);
       }
       if (this.layers.routes && gd && ff.outcome === null) {
-        g.globalAlpha = 0.95; g.lineWidth = Math.max(2, s / 6);
+        g.globalAlpha = 0.9; g.lineWidth = Math.max(2, s / 6);
         if (gd.mode === 'target' && gd.route.length) { g.strokeStyle = colour; g.setLineDash([s / 2, s / 3]); this.path(g, gd.route, f); }
         if (gd.exit_route.length) { g.strokeStyle = '#1fa84f'; g.setLineDash([s / 4, s / 4]); this.path(g, gd.exit_route, f); }
       }

@@ -1,0 +1,171 @@
+"""The dashboard page in a real browser: headless Chromium (Debian's `chromium`, which .ci/run installs) driven
+by Playwright for Python through `executable_path` (Playwright's own browser downloads are never used).
+
+One server for the module: a live incident on the paper building stepped by the test (`rate_hz` 0, so the
+page and the simulator can be compared at a known step) plus a folder with one recorded run for the replay."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+playwright_sync = pytest.importorskip("playwright.sync_api", reason="playwright for Python is not installed")
+
+from firenav.dashboard.app import BackgroundServer, ServerConfig, create_app  # noqa: E402
+from firenav.dashboard.incident import IncidentConfig, LiveIncident  # noqa: E402
+from firenav.dashboard.messages import Frame, layout_of  # noqa: E402
+from firenav.dashboard.replay import Recorder  # noqa: E402
+from firenav.fire.kernels import BURNING  # noqa: E402
+
+
+def find_chromium() -> str | None:
+    for cand in (os.environ.get("FIRENAV_CHROMIUM"), "/usr/lib/chromium/chromium", shutil.which("chromium"),
+                 shutil.which("chromium-browser")):
+        if cand and Path(cand).exists():
+            return cand
+    return None
+
+
+CHROMIUM = find_chromium()
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install "
+                                                          "chromium; .ci/run does this)")
+FIRE = (255, 59, 0)
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("replays")
+    rec_inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=2, coverage=0.1, seed=5))
+    rec = Recorder(folder, "drill", layout_of(rec_inc.building), {"title": "drill"})
+    recorded = []
+    for _ in range(20):
+        fr = rec_inc.frame().model_dump_json()
+        rec.write(fr)
+        recorded.append(Frame.model_validate_json(fr))
+        rec_inc.step()
+    rec.close()
+    inc = LiveIncident(IncidentConfig(plan="paper", firefighters=3, coverage=0.2, seed=0))
+    app = create_app(ServerConfig(incident=inc, rate_hz=0, replays=folder))
+    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1500, "height": 950})
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(srv.url + "/")
+        yield {"page": page, "server": app.state.server, "incident": inc, "recorded": recorded, "errors": errors}
+        browser.close()
+
+
+def wait_seq(page, seq: int) -> None:
+    page.wait_for_function("s => document.body.dataset.seq === String(s)", arg=seq, timeout=10_000)
+
+
+def canvas_pixels(page) -> tuple[int, list[np.ndarray], float]:
+    """(seq drawn, RGBA per floor canvas, cell px), read in one synchronous evaluation (no redraw between)."""
+    import base64
+    import io
+
+    import imageio.v3 as iio
+
+    out = page.evaluate("""() => ({ seq: window.firenav.state.frame.seq, cell: window.firenav.map.cell,
+                                     png: window.firenav.map.canvases.map(cv => cv.toDataURL('image/png')) })""")
+    imgs = [iio.imread(io.BytesIO(base64.b64decode(u.split(",", 1)[1]))) for u in out["png"]]
+    return out["seq"], imgs, out["cell"]
+
+
+def test_map_draws_fire_where_the_simulator_says(setup):
+    page, server, inc = setup["page"], setup["server"], setup["incident"]
+    server.advance(3)
+    wait_seq(page, inc.seq)
+    seq, imgs, s = canvas_pixels(page)
+    assert seq == inc.seq
+    burning = inc.burn == BURNING
+    assert burning.sum() > 20
+    F, H, W = burning.shape
+    rows, cols = np.mgrid[0:H, 0:W]
+    hits = misses = false_fire = 0
+    for f in range(F):
+        px = imgs[f][(rows * s + s // 2), (cols * s + s // 2), :3].astype(int)
+        is_fire = np.all(np.abs(px - np.array(FIRE)) <= 6, axis=-1)
+        hits += int((is_fire & burning[f]).sum())
+        misses += int((~is_fire & burning[f]).sum())
+        false_fire += int((is_fire & ~burning[f]).sum())
+    assert hits >= 0.9 * (hits + misses), (hits, misses)  # a marker or route may cover a few burning cells
+    assert false_fire == 0
+    assert not setup["errors"]
+
+
+def test_marker_moves_between_two_updates(setup):
+    page, server, inc = setup["page"], setup["server"], setup["incident"]
+
+    def where() -> dict:
+        return page.evaluate("() => window.firenav.state.frame.firefighters.find(f => f.id === 'FF1').position")
+
+    wait_seq(page, inc.seq)
+    before = where()
+    for _ in range(25):
+        server.advance(1)
+        wait_seq(page, inc.seq)
+        after = where()
+        if after["floor"] == before["floor"] and abs(after["x_m"] - before["x_m"]) + abs(after["y_m"] - before["y_m"]) > 2.5:
+            break
+    else:
+        pytest.fail("FF1 did not move 3 m in 25 updates")
+    p = next(pp for pp in inc.people if pp.id == "FF1")
+    f, r, c, _ = inc.graph.pose(p.state)
+    assert after["floor"] == f and int(after["x_m"]) == c and int(after["y_m"]) == r  # the page shows the server's
+    _, imgs, s = canvas_pixels(page)
+    colour = np.array([74, 163, 255])  # FF1's marker colour (CREW_COLOURS[0])
+
+    def marker_at(pos: dict) -> bool:
+        img = imgs[pos["floor"]]
+        x, y = pos["x_m"] * s, pos["y_m"] * s
+        patch = img[int(y - s * 0.3):int(y + s * 0.3) + 1, int(x - s * 0.3):int(x + s * 0.3) + 1, :3].astype(int)
+        return bool(np.any(np.all(np.abs(patch - colour) <= 8, axis=-1)))
+
+    assert marker_at(after)
+    assert not marker_at(before)
+
+
+def test_roll_call_round_trips(setup):
+    page, server, inc = setup["page"], setup["server"], setup["incident"]
+    page.click("#par")
+    page.wait_for_function("() => document.getElementById('parstatus').dataset.parId === '1'", timeout=10_000)
+    assert inc.par is not None and inc.par.par_id == 1
+    assert page.inner_text("#par-count") == f"0/{len(inc.people)}"
+    for _ in range(20):
+        server.advance(1)
+        if inc.par.complete:
+            break
+    assert inc.par.complete
+    n = len(inc.par.confirmed)
+    assert n >= 1
+    page.wait_for_function("t => document.getElementById('par-count').textContent === t",
+                           arg=f"{n}/{len(inc.people)}", timeout=10_000)
+    cards = page.locator(".parmark.yes").count()
+    assert cards == n
+    for ff in inc.par.missing:
+        assert page.locator(f'.card[data-id="{ff}"] .parmark.no').count() == 1
+
+
+def test_replay_slider_seeks(setup):
+    page, recorded = setup["page"], setup["recorded"]
+    page.select_option("#source", "rec:drill")
+    page.wait_for_function("() => !document.getElementById('replaybar').classList.contains('hidden')", timeout=15_000)
+    wait_seq(page, 0)
+    assert page.get_attribute("#slider", "max") == str(len(recorded) - 1)
+    page.locator("#slider").fill("13")
+    wait_seq(page, 13)
+    shown = page.evaluate("() => window.firenav.state.frame")
+    want = recorded[13]
+    assert shown["step"] == want.step and shown["time_s"] == want.time_s
+    assert [f["position"] for f in shown["firefighters"]] == [f.position.model_dump() for f in want.firefighters]
+    assert page.inner_text("#clock") == f"00:{int(want.time_s):02d}"
+    page.select_option("#source", "live")
+    page.wait_for_function("() => document.getElementById('replaybar').classList.contains('hidden')")
+    assert not setup["errors"]
