@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import time
 from pathlib import Path
 
 import numpy as np
@@ -112,7 +111,8 @@ def test_marker_moves_between_two_updates(setup):
         server.advance(1)
         wait_seq(page, inc.seq)
         after = where()
-        if after["floor"] == before["floor"] and abs(after["x_m"] - before["x_m"]) + abs(after["y_m"] - before["y_m"]) > 2.5:
+        moved = abs(after["x_m"] - before["x_m"]) + abs(after["y_m"] - before["y_m"])
+        if after["floor"] == before["floor"] and moved > 2.5:
             break
     else:
         pytest.fail("FF1 did not move 3 m in 25 updates")

@@ -39,8 +39,8 @@ from firenav.dashboard.messages import (
     Catalog,
     ErrorMessage,
     Hello,
-    Pause,
     ParRequest,
+    Pause,
     Ping,
     Play,
     Pong,
@@ -53,7 +53,7 @@ from firenav.dashboard.messages import (
     layout_of,
     parse_client_message,
 )
-from firenav.dashboard.replay import Replay, ReplayCatalog, ReplayError, Recorder
+from firenav.dashboard.replay import Recorder, Replay, ReplayCatalog, ReplayError
 
 STATIC = Path(__file__).resolve().parent / "static"
 COOKIE = "firenav_token"

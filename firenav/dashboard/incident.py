@@ -256,7 +256,8 @@ class LiveIncident:
         self._view[:] = False
         mark_visible(self.kind, f, r, c, h, self._cos_half, 20, 1, self._view)
         return {"burning": np.argwhere(self._view & burning).tolist(),
-                "view": {"fov_deg": 90.0, "range_m": 20.0 * self.building.cell_m, "sense_radius_m": self.building.cell_m},
+                "view": {"fov_deg": 90.0, "range_m": 20.0 * self.building.cell_m,
+                         "sense_radius_m": self.building.cell_m},
                 "temperatures": _temps(np.argwhere(self._view & (self.temp >= 50.0)), self.temp)}
 
     def _guide(self) -> None:

@@ -193,6 +193,10 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
 
 def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], run_name: str = "") -> Replay:
     """Re-run one benchmark episode exactly and narrate it with the assistant (one frame per step)."""
+    import math
+
+    import numpy as np
+
     from firenav.agents.base import EpisodeContext, make_agent
     from firenav.assist.assistant import HEADINGS, Assistant
     from firenav.assist.schema import Position
@@ -202,10 +206,6 @@ def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], 
     from firenav.fire.kernels import BURNING
     from firenav.fire.scenario import EpisodeSpec
     from firenav.planners.visibility import mark_visible
-
-    import math
-
-    import numpy as np
 
     try:
         proto = Protocol.from_json(protocol)
