@@ -32,8 +32,13 @@ def serve(
                                                               "$FIRENAV_DASHBOARD_TOKEN)."),
 ) -> None:
     """Serve the incident commander's live dashboard (FastAPI + uvicorn, one page, one WebSocket)."""
-    import uvicorn
-
+    try:
+        import fastapi  # noqa: F401
+        import uvicorn
+    except ImportError as exc:
+        typer.echo(f"error: firenav serve needs the dashboard extra ({exc.name} is missing): "
+                   "pip install 'firenav[dashboard]'", err=True)
+        raise typer.Exit(2) from None
     from firenav.dashboard.app import TOKEN_ENV, ServerConfig, check_bind, create_app
     from firenav.dashboard.incident import IncidentConfig, LiveIncident
 
