@@ -22,6 +22,7 @@ import ipaddress
 import json
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,10 @@ from firenav.dashboard.replay import Recorder, Replay, ReplayCatalog, ReplayErro
 
 STATIC = Path(__file__).resolve().parent / "static"
 COOKIE = "firenav_token"
+#: uvicorn's WebSocket settings: a hard 64 KiB frame limit (past it the sender is cut off; the app refuses
+#: anything over 4 KiB politely), no per-message deflate (compressing every frame once per client cost more CPU
+#: than the whole simulation; a frame is ~18 kB, 36 kB/s at the default 2 updates/s)
+UVICORN_WS = {"ws_max_size": 65536, "ws_per_message_deflate": False, "ws_ping_interval": 20.0}
 TOKEN_ENV = "FIRENAV_DASHBOARD_TOKEN"
 
 
@@ -102,6 +107,9 @@ class DashboardServer:
         self.catalog = ReplayCatalog(config.replays)
         self.incident = config.incident
         self._lock = threading.Lock()
+        # the simulation runs on one thread of its own: steps are sequential, and one thread means one malloc
+        # arena (a pool of threads grew the server's memory by an arena per thread it used)
+        self._sim = ThreadPoolExecutor(max_workers=1, thread_name_prefix="firenav-sim")
         self._loop: Optional[asyncio.AbstractEventLoop] = None
         self._task: Optional[asyncio.Task] = None
         self._last_par = ""
@@ -149,7 +157,7 @@ class DashboardServer:
             self.hub.broadcast_control(par, live_only=True)
 
     async def step_once(self) -> None:
-        text, par, new_layout = await asyncio.to_thread(self._step_sync)
+        text, par, new_layout = await asyncio.get_running_loop().run_in_executor(self._sim, self._step_sync)
         self._publish(text, par, new_layout)
 
     async def live_loop(self) -> None:
@@ -190,6 +198,7 @@ class DashboardServer:
         if self._recorder is not None:
             self._recorder.close()
             self._recorder = None
+        self._sim.shutdown(wait=False, cancel_futures=True)
 
     # --- one connection ----------------------------------------------------------------------------------
     async def serve_client(self, ws: WebSocket) -> None:
@@ -253,7 +262,7 @@ class DashboardServer:
         elif isinstance(m, ParRequest):
             if self.incident is None or client.view != "live":
                 return error("a roll call needs the live incident (watch live first)")
-            par = await asyncio.to_thread(self.start_par)
+            par = await asyncio.get_running_loop().run_in_executor(self._sim, self.start_par)
             self._last_par = par
             self.hub.latest_par = par
             self.hub.broadcast_control(par, live_only=True)
@@ -433,8 +442,7 @@ class BackgroundServer:
         if send_buffer:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, int(send_buffer))
         self.sock.bind((host, port))
-        self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", ws_max_size=65536,
-                                     ws_ping_interval=None, lifespan="on")
+        self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", **UVICORN_WS, lifespan="on")
         self.server = uvicorn.Server(self.config)
         self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
                                        name="firenav-dashboard", daemon=True)

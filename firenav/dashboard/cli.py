@@ -39,7 +39,7 @@ def serve(
         typer.echo(f"error: firenav serve needs the dashboard extra ({exc.name} is missing): "
                    "pip install 'firenav[dashboard]'", err=True)
         raise typer.Exit(2) from None
-    from firenav.dashboard.app import TOKEN_ENV, ServerConfig, check_bind, create_app
+    from firenav.dashboard.app import TOKEN_ENV, UVICORN_WS, ServerConfig, check_bind, create_app
     from firenav.dashboard.incident import IncidentConfig, LiveIncident
 
     token = token or os.environ.get(TOKEN_ENV) or None
@@ -63,7 +63,7 @@ def serve(
     app = create_app(ServerConfig(incident=incident, rate_hz=rate, replays=replays, record=record, token=token))
     shown = f"http://{host}:{port}/" + ("?token=…" if token else "")
     typer.echo(f"firenav dashboard on {shown}", err=True)
-    uvicorn.run(app, host=host, port=port, log_level="warning", ws_max_size=65536, ws_ping_interval=20.0)
+    uvicorn.run(app, host=host, port=port, log_level="warning", **UVICORN_WS)
 
 
 def register(app: typer.Typer) -> None:
