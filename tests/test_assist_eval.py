@@ -19,7 +19,7 @@ def test_evaluation_is_deterministic_and_complete() -> None:
     a = evaluate(cfg, progress=False)
     b = evaluate(cfg, progress=False)
     def timeless(recs: list) -> list:
-        return [{k: v for k, v in r.items() if k not in ("_lat", "decision_ms_max")} for r in recs]
+        return [{k: v for k, v in r.items() if k not in ("_lat", "_cpu", "decision_ms_max")} for r in recs]
 
     assert timeless(a["records"]) == timeless(b["records"])
     s = a["summary"]
@@ -40,8 +40,8 @@ def test_human_limits_are_checked() -> None:
         HumanLimits(p_miss=1.5)
     with pytest.raises(ValueError, match="unknown condition"):
         EvalConfig(conditions=("nobody",))
-    with pytest.raises(ValueError, match="generated:SEED"):
-        load_plan("generated:x")
+    with pytest.raises(ValueError, match="no-such-plan"):
+        load_plan("no-such-plan")
 
 
 def test_latency_benchmark_runs(tmp_path: Path) -> None:
@@ -53,4 +53,5 @@ def test_latency_benchmark_runs(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["observed"]["decisions"] > 0 and data["observed"]["p99_ms"] >= data["observed"]["p50_ms"] > 0
+    assert data["observed"]["cpu_p99_ms"] >= data["observed"]["cpu_p50_ms"] > 0
     assert json.loads(res.stdout)["full"]["decisions"] > 0

@@ -41,17 +41,17 @@ def _building(plan: str) -> Any:
 @assist_app.callback()
 def assist(
     ctx: typer.Context,
-    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', generated:SEED or a "
+    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a "
                                                            "plan file."),
     policy: str = typer.Option("dstar-lite", "--policy", help="dstar-lite | risk-astar | astar-replan | any "
                                                              "registered agent (e.g. dqn-camera)."),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
-    target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit guidance only)."),
+    target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
     speak: Optional[Path] = typer.Option(None, "--speak", help="Write each spoken cue as a WAV file in this folder "
                                                                "(espeak-ng)."),
     replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
     episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
-    agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first record's)."),
+    agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first's)."),
     coverage: Optional[float] = typer.Option(None, "--coverage", help="With --replay: the coverage level."),
     as_json: bool = typer.Option(False, "--json", help="With --replay: guidance JSON lines instead of narration."),
 ) -> None:
@@ -116,8 +116,8 @@ def _stream(building: Any, policy: str, knowledge: str, target: Any, speak: Opti
             except typer.Exit:
                 raise
             except Exception as exc:  # one bad update must not end a firefighter's guidance
-                out.write(ErrorReport(error="internal", line=n, message=f"{type(exc).__name__}: {exc}").model_dump_json()
-                          + "\n")
+                err = ErrorReport(error="internal", line=n, message=f"{type(exc).__name__}: {exc}")
+                out.write(err.model_dump_json() + "\n")
         out.flush()
 
 
@@ -143,7 +143,8 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
             and (coverage is None or abs(float(r.get("coverage", -1)) - coverage) < 1e-6)]
     if not pick:
         raise typer.BadParameter(f"--replay {path}: no record with episode {episode}"
-                                 + (f", agent {agent!r}" if agent else "") + (f", coverage {coverage}" if coverage else ""))
+                                 + (f", agent {agent!r}" if agent else "")
+                                 + (f", coverage {coverage}" if coverage else ""))
     rec = pick[0]
     if plan is None:
         run = path.parent / "run.json"
@@ -165,7 +166,8 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
     obs, info = env.reset(seed=spec.seed, options={"start": spec.start, "target": spec.target, "heading": spec.heading,
                                                    "fire_seed": spec.seed, "coverage": spec.coverage})
     core = env.core
-    ctx = EpisodeContext(building=env.building, spec=env.spec_episode, scenario=core.scenario.with_coverage(spec.coverage),
+    ctx = EpisodeContext(building=env.building, spec=env.spec_episode,
+                         scenario=core.scenario.with_coverage(spec.coverage),
                          max_steps=int(env.config.max_steps), core=core, env_index=0,
                          camera_fov_deg=float(env.config.camera_fov_deg))
     who.reset(ctx, obs, info)
@@ -182,8 +184,10 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
         f, r, c = (int(x) for x in core.pos[0])
         h = int(core.heading[0])
         burning = core.burn[0] == BURNING
-        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, float(building.cell_m))
-        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds, "position": {"floor": f, "row": r, "col": c},
+        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
+                       float(building.cell_m))
+        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds,
+                              "position": {"floor": f, "row": r, "col": c},
                               "heading": HEADINGS[h], "fire": fire if knowledge != "plan" else None})
         n += 1
         g = _say(g, speak, n)
@@ -200,13 +204,13 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
 
 @assist_app.command("evaluate")
 def evaluate_cmd(
-    plans: str = typer.Option("paper,office,generated:5", "--plans", help="Comma-separated buildings."),
+    plans: str = typer.Option("paper,office,generated-s5", "--plans", help="Comma-separated buildings."),
     coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
-    episodes: int = typer.Option(24, "--episodes", help="Raw protocol episodes per plan and coverage (the "
-                                                        "oracle-solvable ones are kept)."),
+    episodes: int = typer.Option(12, "--episodes", help="Certified protocol slots per plan and coverage."),
     policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
     seed: int = typer.Option(0, "--seed", help="Protocol seed."),
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
+    limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),
     out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
@@ -218,8 +222,21 @@ def evaluate_cmd(
     try:
         covs = tuple(float(x) for x in coverage.split(",") if x.strip())
         check_policy_name(policy)
+        lim = PERFECT if perfect else HumanLimits()
+        if limits.strip():
+            from dataclasses import fields, replace
+
+            names = {f.name for f in fields(HumanLimits)}
+            over = {}
+            for item in limits.split(","):
+                k, sep, v = item.partition("=")
+                if not sep or k.strip() not in names:
+                    raise ValueError(f"--limits: expected NAME=NUMBER with NAME in {', '.join(sorted(names))}, got "
+                                     f"{item!r}")
+                over[k.strip()] = float(v)
+            lim = replace(lim, **over)
         cfg = EvalConfig(plans=tuple(p.strip() for p in plans.split(",") if p.strip()), coverages=covs,
-                         episodes=episodes, seed=seed, policy=policy, limits=PERFECT if perfect else HumanLimits())
+                         episodes=episodes, seed=seed, policy=policy, limits=lim)
         for p in cfg.plans:
             _building(p)
     except ValueError as exc:

@@ -9,8 +9,8 @@ Conditions, each on the same episodes (same start, target, heading and fire):
 - ``assisted-full``: the same with an incident-command feed of the whole current fire (knowledge 'full');
 - ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
 
-Episodes: `firenav.bench.harness.episode_specs` for each plan and coverage, kept only where the oracle finds a
-way (the certified protocol: every kept episode is solvable, so 100 % is reachable).
+Episodes: the certified protocol (`firenav.bench.harness.protocol_episodes`): every episode is one the oracle
+solves, so 100 % is reachable.
 
 Air (not fed to the assistant here, so every condition is judged on navigation alone): each episode's person
 enters with a cylinder already used for a seeded 0-6 minutes (staging, climbing to the floor; assumption),
@@ -59,13 +59,13 @@ PLANS_DIR = Path(__file__).resolve().parent / "plans"
 class EvalConfig:
     """What the evaluation runs."""
 
-    plans: tuple[str, ...] = ("paper", "office", "generated:5")
-    """Buildings: built-in names, 'office' (firenav/assist/plans/office.plan), 'generated:SEED' (2 floors,
-    21 x 41, from the generator) or plan file paths."""
+    plans: tuple[str, ...] = ("paper", "office", "generated-s5")
+    """Buildings: built-in names, 'office' (hand-drawn) or 'generated-s5' (the generator's seed 5, 2 floors,
+    21 x 41), both in firenav/assist/plans/ or plan file paths."""
     coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4)
     """Fire coverage levels."""
-    episodes: int = 24
-    """Raw protocol episodes per plan and coverage, before keeping the oracle-solvable ones."""
+    episodes: int = 12
+    """Certified protocol slots per plan and coverage (every one an episode the oracle solves)."""
     seed: int = 0
     """Protocol seed (fire seeds as in `firenav bench`)."""
     max_steps: int = 400
@@ -98,14 +98,6 @@ def load_plan(name: str) -> Building:
     from firenav.world.builtin import builtin_names, resolve_scenario
     from firenav.world.plan_format import PlanError
 
-    if name.startswith("generated:"):
-        from firenav.world.generator import generate_building
-
-        try:
-            seed = int(name.split(":", 1)[1])
-        except ValueError:
-            raise ValueError(f"plan {name!r}: expected generated:SEED with an integer seed") from None
-        return generate_building(seed=seed, floors=2, height=21, width=41)
     if name not in builtin_names() and (PLANS_DIR / f"{name}.plan").exists():
         name = str(PLANS_DIR / f"{name}.plan")
     try:
@@ -114,24 +106,24 @@ def load_plan(name: str) -> Building:
         raise ValueError(f"plan {name!r}: {exc}") from None
 
 
-def certified_specs(building: Building, coverages: tuple[float, ...], episodes: int, seed: int, max_steps: int,
-                    scenario: Any, step_s: float) -> list[tuple[int, EpisodeSpec, int]]:
-    """(protocol episode index, spec, oracle length) of the oracle-solvable episodes, coverage by coverage.
+def certified_specs(name: str, building: Building, coverages: tuple[float, ...], episodes: int, seed: int,
+                    max_steps: int) -> list[tuple[int, EpisodeSpec, int]]:
+    """(slot, spec, oracle length) of the certified protocol's first `episodes` slots at each coverage.
 
-    Uses the harness's certified protocol where it exists; otherwise filters the raw specs by the oracle's
-    solvable label (the same test the certified protocol applies)."""
+    `firenav.bench`'s certified protocol for this plan and these settings: every episode one the oracle solves;
+    a slice of a shipped or cached larger list when there is one (certified lists are sliceable), else certified
+    now by `firenav.bench.certify` and cached under ~/.cache/firenav/certified/."""
     from firenav.bench import harness as H
-    from firenav.planners.oracle import solve_episode
 
-    proto = H.Protocol(scenario="paper", coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
+    scenario = name if name in ("paper", "tiny") or not (PLANS_DIR / f"{name}.plan").exists() \
+        else str(PLANS_DIR / f"{name}.plan")
+    proto = H.Protocol(scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
                        max_steps=int(max_steps))
-    out = []
-    for row in H.episode_specs(building, proto):
-        for i, spec in enumerate(row):
-            res = solve_episode(building, spec, scenario.with_coverage(spec.coverage), max_steps, step_s / 60.0)
-            if res.solvable:
-                out.append((i, spec, int(res.length)))
-    return out
+    proto, plan_building = H.resolve(proto)
+    if plan_building.to_text() != building.to_text():
+        raise ValueError(f"plan {name!r}: the protocol's building differs from the evaluated one")
+    return [(slot, spec, int(info.optimal_length)) for lvl in H.protocol_episodes(plan_building, proto)
+            for slot, spec, info in lvl]
 
 
 def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
@@ -156,7 +148,8 @@ def _report(knowledge: str, burning: np.ndarray, temp: np.ndarray, pose: tuple[i
             "temperatures": _temps(seen_hot, temp)}
 
 
-def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float, cell_m: float) -> float | None:
+def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float,
+              cell_m: float) -> float | None:
     """Seconds to walk from `state` to the nearest exit around the fire burning now (None: no way out)."""
     blocked = np.ascontiguousarray(burning.reshape(-1))
     near = lifeline.nearest_exit(state >> 2, blocked)
@@ -194,7 +187,8 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         person = SimulatedFirefighter(graph, limits, person_seed, step_s)
         felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
     elif condition == "unaided":
-        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s)
+        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading),
+                                    step_s)
     else:
         agent = make_agent("oracle")
         ep = env.spec_episode
@@ -206,6 +200,7 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
     cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
     cues = utterances = off_route = 0
     lat: list[float] = []
+    cpu: list[float] = []  # CPU time of the decision: what the wall time would be on an idle core
     while True:
         f, r, c = (int(x) for x in core.pos[0])
         h = int(core.heading[0])
@@ -218,9 +213,10 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
                  "fire": _report(assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
                                  cell_m),
                  "request": None if person.request is None else person.request.value}
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             g = assistant.update(o)
             lat.append(1e3 * (time.perf_counter() - t0))
+            cpu.append(1e3 * (time.thread_time() - c0))
             if on_guidance is not None:
                 on_guidance(g, int(core.t[0]))
             cues += int(g.new)
@@ -266,7 +262,7 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         rec.update({"cues": cues, "utterances": utterances, "cues_per_min": cues / minutes,
                     "utterances_per_min": utterances / minutes, "off_route_corrections": off_route,
                     "missed": person.missed, "misheard": person.misheard, "final_mode": assistant.mode.value,
-                    "decision_ms_max": max(lat) if lat else None, "_lat": lat})
+                    "decision_ms_max": max(lat) if lat else None, "_lat": lat, "_cpu": cpu})
     return rec
 
 
@@ -302,6 +298,7 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
                 "decisions": len(lat),
                 "decision_ms_p50": round(float(np.percentile(lat, 50)), 3),
                 "decision_ms_p99": round(float(np.percentile(lat, 99)), 3),
+                "decision_cpu_ms_p99": round(float(np.percentile([x for r in rs for x in r.get("_cpu", [])], 99)), 3),
             })
         return out
 
@@ -319,7 +316,8 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         summary["goals"] = {
             "assisted_observed_minus_unaided_points": round(gain, 1), "goal_gain_points": 20.0,
             "gain_met": bool(gain >= 20.0),
-            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0, "gap_met": bool(gap <= 10.0),
+            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0,
+            "gap_met": bool(gap <= 10.0),
         }
     return summary
 
@@ -334,11 +332,11 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
     for name in cfg.plans:
         building = load_plan(name)
         env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
-        specs = certified_specs(building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps, env.core.scenario,
-                                float(env.core.step_seconds))
-        certified[building.name] = {"raw": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
+        specs = certified_specs(name, building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps)
+        certified[building.name] = {"slots": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
         if log is not None:
-            log(f"{building.name}: {len(specs)} of {cfg.episodes * len(cfg.coverages)} episodes certified")
+            log(f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x "
+                f"{len(cfg.coverages)} levels)")
         it: Any = specs
         if progress:
             from tqdm import tqdm
@@ -369,4 +367,5 @@ def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
 
 
 def strip_private(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Records without their per-decision lists (keys starting with '_')."""
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in records]
