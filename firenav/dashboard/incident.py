@@ -65,7 +65,7 @@ class IncidentConfig:
     """Building: 'paper', 'tiny', 'office', generated:SEED or a plan file (as `firenav assist --plan`)."""
     firefighters: int = 4
     """How many simulated firefighters enter."""
-    coverage: float = 0.3
+    coverage: float = 0.2
     """Fire coverage the fire develops to (fraction of the floor area burning)."""
     seed: int = 0
     """Seed of the first incident (fire, targets, people); incident k uses seed + k."""

@@ -17,6 +17,7 @@ refused with `ReplayError`.
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import time
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
+import numpy as np
 from pydantic import ValidationError
 
 from firenav.dashboard.messages import (
@@ -149,6 +151,7 @@ class ReplayCatalog:
         if path.stat().st_size > MAX_RECORDING_BYTES:
             raise ReplayError(f"recording {replay_id!r} is over {MAX_RECORDING_BYTES >> 20} MiB")
         lines = path.read_text(encoding="utf-8").splitlines()
+        n = 1
         try:
             head = json.loads(lines[0]) if lines else {}
             if head.get("type") != "recording":
@@ -162,8 +165,7 @@ class ReplayCatalog:
                 fr.source, fr.seq = replay_id, len(frames)
                 frames.append(dumps(fr))
         except (ValueError, KeyError, ValidationError) as exc:
-            where = f" line {n}" if "n" in locals() else ""
-            raise ReplayError(f"recording {path.name}{where} is damaged: {str(exc).splitlines()[0]}") from None
+            raise ReplayError(f"recording {path.name} line {n} is damaged: {str(exc).splitlines()[0]}") from None
         if not frames:
             raise ReplayError(f"recording {path.name} holds no frames")
         return Replay(replay_id, str(head.get("title", path.stem)), layout, frames)
@@ -193,10 +195,6 @@ def _read_jsonl(path: Path) -> list[dict[str, Any]]:
 
 def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], run_name: str = "") -> Replay:
     """Re-run one benchmark episode exactly and narrate it with the assistant (one frame per step)."""
-    import math
-
-    import numpy as np
-
     from firenav.agents.base import EpisodeContext, make_agent
     from firenav.assist.assistant import HEADINGS, Assistant
     from firenav.assist.schema import Position
