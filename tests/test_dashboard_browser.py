@@ -169,3 +169,17 @@ def test_replay_slider_seeks(setup):
     page.select_option("#source", "live")
     page.wait_for_function("() => document.getElementById('replaybar').classList.contains('hidden')")
     assert not setup["errors"]
+
+
+def test_page_with_a_token_loads_and_connects(tmp_path):
+    token = "browser-token-1234"
+    inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
+    app = create_app(ServerConfig(incident=inc, rate_hz=0, token=token))
+    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        page = browser.new_page()
+        assert page.goto(srv.url + "/").status == 401
+        page.goto(srv.url + f"/?token={token}")  # modules and the socket then ride on the HttpOnly cookie
+        page.wait_for_function("() => document.getElementById('conn').textContent === 'connected'", timeout=10_000)
+        wait_seq(page, inc.seq)
+        browser.close()
