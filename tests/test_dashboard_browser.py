@@ -37,7 +37,15 @@ FIRE = (255, 59, 0)
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
+def browser():
+    with playwright_sync.sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory, browser):
     folder = tmp_path_factory.mktemp("replays")
     rec_inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=2, coverage=0.1, seed=5))
     rec = Recorder(folder, "drill", layout_of(rec_inc.building), {"title": "drill"})
@@ -50,14 +58,13 @@ def setup(tmp_path_factory):
     rec.close()
     inc = LiveIncident(IncidentConfig(plan="paper", firefighters=3, coverage=0.2, seed=0))
     app = create_app(ServerConfig(incident=inc, rate_hz=0, replays=folder))
-    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
+    with BackgroundServer(app) as srv:
         page = browser.new_page(viewport={"width": 1500, "height": 950})
         errors: list[str] = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(srv.url + "/")
         yield {"page": page, "server": app.state.server, "incident": inc, "recorded": recorded, "errors": errors}
-        browser.close()
+        page.close()
 
 
 def wait_seq(page, seq: int) -> None:
@@ -171,15 +178,14 @@ def test_replay_slider_seeks(setup):
     assert not setup["errors"]
 
 
-def test_page_with_a_token_loads_and_connects(tmp_path):
+def test_page_with_a_token_loads_and_connects(browser):
     token = "browser-token-1234"
     inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
     app = create_app(ServerConfig(incident=inc, rate_hz=0, token=token))
-    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--no-sandbox"])
-        page = browser.new_page()
+    with BackgroundServer(app) as srv:
+        page = browser.new_context().new_page()  # a fresh context: no cookie from other tests
         assert page.goto(srv.url + "/").status == 401
         page.goto(srv.url + f"/?token={token}")  # modules and the socket then ride on the HttpOnly cookie
         page.wait_for_function("() => document.getElementById('conn').textContent === 'connected'", timeout=10_000)
         wait_seq(page, inc.seq)
-        browser.close()
+        page.context.close()

@@ -174,7 +174,7 @@ function connect() {
     const m = JSON.parse(ev.data);
     switch (m.type) {
       case 'hello': state.hello = m; $('speed').innerHTML = m.speeds.map(s => `<option value="${s}">${s}x</option>`).join(''); break;
-      case 'catalog': onCatalog(m); if (!m.live && m.replays.length && state.view === 'live') choose(m.replays[0].id); break;
+      case 'catalog': onCatalog(m); if (!m.live && m.replays.length && state.view === 'live') choose(m.replays[0].id); liveOnly(); break;
       case 'layout': onLayout(m); break;
       case 'frame': onFrame(m); break;
       case 'par': onPar(m); break;
@@ -185,12 +185,20 @@ function connect() {
   };
 }
 
+function liveOnly() {  // a roll call is for the people inside now, not for a replay
+  const live = state.view === 'live';
+  $('par').disabled = !live;
+  if (!live) $('parstatus').textContent = 'Roll call: live incident only.';
+  else if (!state.par) $('parstatus').textContent = 'No roll call yet.';
+}
+
 function choose(id) {
   state.view = id;
   state.frame = null;
   state.lastStatus = {};
   if (id === 'live') { state.replay = null; $('replaybar').classList.add('hidden'); send({ type: 'watch', source: 'live' }); }
   else send({ type: 'replay', id });
+  liveOnly();
   $('source').value = id;
 }
 
