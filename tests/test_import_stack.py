@@ -24,10 +24,12 @@ LAYERS: list[tuple[str, ...]] = [
     ("planners",),
     ("agents",),
     ("bench",),
+    ("assist",),  # the navigation assistant runs agents and the harness's episodes
+    ("dashboard",),  # the incident commander's dashboard shows the assistant
     ("commands", "cli", "__init__"),  # command-line code and the package's public front door sit on top
 ]
 #: modules that are command-line code wherever they live (they sit on top of everything)
-COMMAND_MODULES = {"firenav.bench.cli", "firenav.agents.cli"}
+COMMAND_MODULES = {"firenav.bench.cli", "firenav.agents.cli", "firenav.assist.cli", "firenav.dashboard.cli"}
 
 #: Edges that still point upwards, owned by other work (each pair is importer module -> imported package).
 #: Shrink this list; the test fails on any edge not in it, and on an entry that no longer occurs.
