@@ -21,11 +21,23 @@ import numpy as np
 
 from firenav.world.building import Building
 from firenav.world.cells import WALKABLE
-from firenav.world.motion import BACK, FORWARD, JUMP, NUM_ACTIONS, TURN_LEFT, TURN_RIGHT, transition
+from firenav.world.motion import BACK, FORWARD, JUMP, NUM_ACTIONS, TURN_LEFT, TURN_RIGHT
+from firenav.world.motion import transition as pose_transition
 
-__all__ = ["BACK", "FORWARD", "JUMP", "NUM_ACTIONS", "TURN_LEFT", "TURN_RIGHT", "StateGraph", "state_graph"]
+__all__ = ["BACK", "FORWARD", "JUMP", "NUM_ACTIONS", "TURN_LEFT", "TURN_RIGHT", "StateGraph", "state_graph",
+           "transition"]
 
 _WALK = WALKABLE.copy()
+
+
+@nb.njit(cache=True, nogil=True)
+def transition(kind: np.ndarray, f: int, r: int, c: int, h: int, a: int) -> tuple[int, int, int, int, int, bool]:
+    """(f2, r2, c2, h2, via_cell, moved_or_turned): `world.motion.transition` with the furniture cell jumped
+    over as a flat cell index (-1: none), as the graph's edges record it. A bump returns the same pose and False."""
+    f2, r2, c2, h2, jr, jc, ok = pose_transition(kind, f, r, c, h, a)
+    nh, nw = kind.shape[1], kind.shape[2]
+    via = (f * nh + jr) * nw + jc if jr >= 0 else -1
+    return f2, r2, c2, h2, via, ok
 
 
 @nb.njit(cache=True, nogil=True)
@@ -47,10 +59,10 @@ def _build(kind: np.ndarray):
                     s = ((f * nh + r) * nw + c) * 4 + h
                     if walk:
                         for a in range(NUM_ACTIONS):
-                            f2, r2, c2, h2, jr, jc, ok = transition(kind, f, r, c, h, a)
+                            f2, r2, c2, h2, v, ok = transition(kind, f, r, c, h, a)
                             if ok:
                                 dst[e] = ((f2 * nh + r2) * nw + c2) * 4 + h2
-                                via[e] = (f * nh + jr) * nw + jc if jr >= 0 else -1
+                                via[e] = v
                                 act[e] = a
                                 src[e] = s
                                 e += 1
@@ -135,7 +147,7 @@ class StateGraph:
     def step(self, s: int, a: int) -> int:
         """The state after action a in state s (the same state for a bump)."""
         f, r, c, h = self.pose(s)
-        f2, r2, c2, h2, _, _, _ = transition(self.building.kind, f, r, c, h, int(a))
+        f2, r2, c2, h2, _, _ = transition(self.building.kind, f, r, c, h, int(a))
         return self.state(f2, r2, c2, h2)
 
     def edge_action(self, s: int, s2: int) -> int:
