@@ -30,6 +30,8 @@ def train_cmd(
     device: Optional[str] = typer.Option(None, "--device", help="cpu | cuda | auto."),
     num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Training envs stepped together."),
     set_: list[str] = typer.Option([], "--set", help="Override any DQNConfig field: NAME=JSON_VALUE (repeatable)."),
+    demos: Optional[str] = typer.Option(None, "--demos", help="DATASET[,DATASET]: fill the demonstration memory "
+                                        "from recorded Minari datasets (firenav play / firenav demos record)."),
     out: Optional[str] = typer.Option(None, "--out", help="Run directory (new)."),
     resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
@@ -74,10 +76,12 @@ def train_cmd(
                 over["device"] = device
             if num_envs is not None:
                 over["num_envs"] = int(num_envs)
+            if demos:
+                over["demo_datasets"] = tuple(d for d in demos.split(",") if d)
             cfg = preset(config, **over)
             trainer = Trainer(cfg, out, resume=False, progress=not no_progress)
             out_dir = out
-    except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:
+    except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     row = trainer.run()

@@ -97,6 +97,9 @@ class DQNConfig:
     """Weight lambda of J_E, applied to demonstration samples only."""
     pretrain_updates: int = 0
     """Gradient updates on demonstration data only (TD + margin loss) before RL starts."""
+    demo_datasets: tuple = ()
+    """Minari demonstration datasets (`firenav play`, `firenav demos record`) that fill the demonstration memory
+    instead of demo_expert's collection (`--demos A,B`; firenav.demos.dataset.demo_memory)."""
     # --- bookkeeping ---------------------------------------------------------------------------------
     eval_every: int = 50_000
     """Frames between evaluations on the fixed evaluation seeds."""
@@ -122,6 +125,7 @@ class DQNConfig:
         self.coverage = tuple(float(x) for x in self.coverage)
         self.sensors = tuple(self.sensors)
         self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
+        self.demo_datasets = tuple(str(x) for x in self.demo_datasets)
         if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
             raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
         if self.network not in ("fast", "paper"):
@@ -146,8 +150,8 @@ class DQNConfig:
             raise ValueError(f"demo_fraction must be in [0, 1), got {self.demo_fraction!r}")
         if self.margin < 0 or self.margin_coef < 0 or int(self.pretrain_updates) < 0:
             raise ValueError("margin, margin_coef and pretrain_updates must be >= 0")
-        if int(self.pretrain_updates) > 0 and not self.demo_expert:
-            raise ValueError("pretrain_updates > 0 needs demonstrations (demo_expert)")
+        if int(self.pretrain_updates) > 0 and not (self.demo_expert or self.demo_datasets):
+            raise ValueError("pretrain_updates > 0 needs demonstrations (demo_expert or demo_datasets)")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
 

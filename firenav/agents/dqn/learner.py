@@ -301,11 +301,15 @@ class Trainer:
         self.replay = ReplayMemory(cfg.buffer_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
                                    cfg.n_step, cfg.gamma)
         self.demo: ReplayMemory | None = None
-        if cfg.demo_expert:
+        self.demo_stats: dict[str, Any] = {}
+        if cfg.demo_datasets:  # recorded demonstrations replace the expert's collection (firenav/demos)
+            from firenav.demos.dataset import demo_memory
+
+            self.demo, self.demo_stats = demo_memory(cfg.demo_datasets, cfg, space, self.specs, self.policy.encode)
+        elif cfg.demo_expert:
             self.demo = ReplayMemory(cfg.demo_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
                                      cfg.n_step, cfg.gamma)
         self.pretrained = 0
-        self.demo_stats: dict[str, Any] = {}
         self.margins: list[float] = []
         self.agree: list[float] = []
         self.frames = 0
@@ -331,7 +335,8 @@ class Trainer:
             with open(os.path.join(out_dir, "metrics.csv"), "w", newline="") as f:
                 csv.writer(f).writerow(METRICS)
             if self.demo is not None:
-                self._collect_demos(obs)
+                if not cfg.demo_datasets:
+                    self._collect_demos(obs)
                 self.save_state()
 
     # --- demonstrations -------------------------------------------------------------------------------
