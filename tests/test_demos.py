@@ -25,7 +25,7 @@ from firenav.demos.dataset import (
     summary,
     validate,
 )
-from firenav.demos.play import KeyLogError, PlaySession, keylog_events, open_display, parse_keylog, run
+from firenav.demos.play import EpisodeSource, KeyLogError, PlaySession, keylog_events, open_display, parse_keylog, run
 from firenav.demos.record import record_agent
 from firenav.env.fire_env import FireEnv
 from firenav.env.kernels import DC, DR
@@ -135,7 +135,8 @@ def _shortest_keys(building, start, heading, target) -> list[str]:
 def _session(tmp_path, name="play-v0", coverage=(0.0, 0.0), seed=0):
     env = FireEnv(plan="tiny", sensors=SENSORS, max_steps=60)
     w = _writer(tmp_path / name, env, producer="human")
-    return PlaySession(env=env, writer=w, sensors=SENSORS, coverage=coverage, seed=seed), w
+    source = EpisodeSource(env.building, coverage, seed, certified=True, max_steps=60)
+    return PlaySession(env=env, writer=w, sensors=SENSORS, episodes=source), w
 
 
 def test_keys_session_gives_the_expected_steps_and_outcome(tmp_path):
@@ -191,14 +192,16 @@ def test_bad_key_log_names_file_line_and_column(tmp_path):
         parse_keylog(log)
 
 
-def test_play_cli_headless_with_screenshot(tmp_path):
+def test_play_cli_headless_with_screenshot(tmp_path, monkeypatch):
     from firenav.cli import app
+
+    monkeypatch.chdir(tmp_path)  # relative dataset paths work
 
     log = tmp_path / "keys.txt"
     log.write_text("left up up right up\nq\n", encoding="utf-8")
     shot = tmp_path / "shot.png"
-    res = CliRunner().invoke(app, ["play", "--scenario", "tiny", "--coverage", "0.2", "--keys", str(log), "--out",
-                                   str(tmp_path / "cli-v0"), "--screenshot", str(shot)])
+    res = CliRunner().invoke(app, ["play", "--scenario", "tiny", "--coverage", "0.2", "--keys", "keys.txt", "--out",
+                                   "cli-v0", "--screenshot", str(shot)])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output.strip().splitlines()[-1])
     assert out["saved"] == 1 and out["outcomes"][0] in ("quit", "burnt", "success")

@@ -59,14 +59,15 @@ def make_play_env(scenario: str, seed: int, config: str, sensors: Optional[tuple
     meta = firenav_metadata(producer="human", scenario=scenario, plan_sha256=plan_fingerprint(building), sensors=keys,
                             env_kwargs=env_kw, cell_m=building.cell_m, max_steps=steps, plan_text=building.to_text(),
                             extra={"knowledge": "full (the play window's floor map shows the whole current fire)"})
-    return env, keys, meta
+    return env, keys, meta, building
 
 
 def play_cmd(
     out: str = typer.Option(..., "--out", help="Dataset directory (NAME-vN) to create or append to."),
     scenario: str = typer.Option("paper", "--scenario", help="paper | generated | tiny | PLAN_PATH."),
     coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or LO:HI drawn per episode."),
-    seed: int = typer.Option(0, "--seed", help="Session seed: episode k has seed 200000 + 1000 * SEED + k."),
+    seed: int = typer.Option(0, "--seed", help="Session seed: the harness's episodes under protocol seed 100 + SEED."),
+    protocol: str = typer.Option("certified", "--protocol", help="certified (only episodes the oracle solves) | raw."),
     config: str = typer.Option("fast", "--config", help="DQN preset whose sensors (the student's) are stored."),
     sensors: Optional[str] = typer.Option(None, "--sensors", help="Comma-separated sensors to store instead."),
     max_steps: Optional[int] = typer.Option(None, "--max-steps", help="Episode step limit (default: the preset's)."),
@@ -82,7 +83,8 @@ def play_cmd(
     quit, restarted or skipped. Key logs (--keys): key names (up down left right w a s d space n r q 1 2 3 m,
     NAME*K repeats), whitespace separated, # comments."""
     from firenav.demos.dataset import DatasetError, DemoWriter
-    from firenav.demos.play import KeyLogError, PlaySession, keylog_events, live_events, open_display, run, save_png
+    from firenav.demos.play import EpisodeSource, KeyLogError, PlaySession, keylog_events, live_events, open_display
+    from firenav.demos.play import run, save_png
     from firenav.demos.play import window_show
 
     try:
@@ -92,7 +94,11 @@ def play_cmd(
             from firenav.demos.play import parse_keylog
 
             key_list = parse_keylog(keys)
-        env, stored, meta = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
+        if protocol not in ("certified", "raw"):
+            raise ValueError(f"--protocol must be certified or raw, got {protocol!r}")
+        env, stored, meta, building = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
+        meta["protocol"] = protocol
+        source = EpisodeSource(building, cov, seed, protocol == "certified", int(env.config.max_steps))
         from gymnasium import spaces
 
         writer = DemoWriter(out, spaces.Dict({k: env.observation_space[k] for k in stored}), meta)
@@ -104,7 +110,7 @@ def play_cmd(
         typer.echo(f"episode {log.index + 1} (seed {log.seed}): {log.outcome} after {log.steps} steps, saved as "
                    f"episode {log.dataset_index} of {writer.root}")
 
-    session = PlaySession(env=env, writer=writer, sensors=stored, coverage=cov, seed=seed, on_saved=saved)
+    session = PlaySession(env=env, writer=writer, sensors=stored, episodes=source, on_saved=saved)
     shots = {"n": 0}
 
     if key_list is not None:
@@ -249,23 +255,32 @@ def keylog_cmd(
     scenario: str = typer.Option("paper", "--scenario", help="paper | generated | tiny | PLAN_PATH."),
     coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or LO:HI drawn per episode."),
     seed: int = typer.Option(0, "--seed", help="Session seed (give the same to firenav play --keys)."),
+    protocol: str = typer.Option("certified", "--protocol", help="certified | raw (as for firenav play)."),
     style_seed: int = typer.Option(0, "--style-seed", help="Seed of the scripted player's mistakes."),
     config: str = typer.Option("fast", "--config", help="DQN preset (as for firenav play)."),
     sensors: Optional[str] = typer.Option(None, "--sensors", help="Comma-separated sensors (as for firenav play)."),
     max_steps: Optional[int] = typer.Option(None, "--max-steps", help="Episode step limit (as for firenav play)."),
+    look_prob: float = typer.Option(0.05, "--look-prob", help="Chance per step of looking around (turn and back)."),
+    wrong_turn_prob: float = typer.Option(0.06, "--wrong-turn-prob", help="Chance per step of a wrong turn."),
 ) -> None:
     """Write a human-style key log (a scripted player with look-arounds and wrong turns) for `firenav play --keys`."""
     from firenav.demos.keylog import human_style_keys
 
     try:
         cov = _coverage_range(coverage)
-        env, stored, _ = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
-        lines, summ = human_style_keys(env, stored, cov, seed, episodes, style_seed)
+        env, stored, _, building = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
+        from firenav.demos.play import EpisodeSource
+
+        source = EpisodeSource(building, cov, seed, protocol == "certified", int(env.config.max_steps))
+        if not (0 <= look_prob <= 1 and 0 <= wrong_turn_prob <= 1):
+            raise ValueError("--look-prob and --wrong-turn-prob must lie in [0, 1]")
+        lines, summ = human_style_keys(env, stored, source, episodes, style_seed, look_prob, wrong_turn_prob)
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
-        head = [f"# firenav play key log: {episodes} episodes, scenario {scenario}, coverage {coverage}, seed {seed}",
+        head = [f"# firenav play key log: {episodes} episodes, scenario {scenario}, coverage {coverage}, seed {seed}, "
+                f"scripted player: look-around {look_prob}, wrong turn {wrong_turn_prob} per step, style seed {style_seed}",
                 f"# replay: firenav play --keys {out} --scenario {scenario} --coverage {coverage} --seed {seed} "
-                f"--config {config}" + (f" --sensors {sensors}" if sensors else "")
+                f"--protocol {protocol} --config {config}" + (f" --sensors {sensors}" if sensors else "")
                 + (f" --max-steps {max_steps}" if max_steps else "") + " --out DATASET"]
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("\n".join(head + lines) + "\n", encoding="utf-8")

@@ -58,7 +58,7 @@ def dataset_root(arg: str | os.PathLike[str]) -> Path:
         return Path(get_dataset_path(s))
     if not _ID_RE.match(p.name):
         raise DatasetError(f"dataset {s!r}: the directory name must be a Minari id NAME-vN (e.g. {p.name or 'demos'}-v0)")
-    return p
+    return p.absolute()  # Minari joins relative data paths onto its root a second time
 
 
 def _data_dir(root: Path) -> Path:
@@ -244,6 +244,10 @@ class DemoWriter:
                     data_format="arrow", jpeg_encoding=False)
             self.storage = ds.storage
             self.storage.update_metadata({"firenav": meta})
+        # Minari recomputes `dataset_size` after every episode by walking every file of the dataset (twice per
+        # episode: 29 of 43 ms per append at 100 episodes, measured); the writer keeps a running total instead
+        self._bytes = sum(f.stat().st_size for f in self.storage.data_path.glob("**/*") if f.is_file())
+        self.storage.get_size = self._size  # type: ignore[method-assign]
 
     @property
     def total_episodes(self) -> int:
@@ -254,9 +258,33 @@ class DemoWriter:
         if ep.steps == 0:
             raise ValueError("an episode needs at least one step")
         idx = self.total_episodes
+        # firenav's episode fields go into the episode's metadata file first (Minari keeps the keys it finds there
+        # and adds its own); through update_episode_metadata they would cost another walk over the whole dataset
+        ep_dir = self.storage.data_path / str(idx)
+        ep_dir.mkdir(parents=True, exist_ok=True)
+        _write_json_atomic(ep_dir / "metadata.json", {"outcome": ep.outcome, "producer": self.meta["producer"]})
+        self._new_dir = ep_dir
         self.storage.update_episodes([_to_buffer(ep)])
-        self.storage.update_episode_metadata([{"outcome": ep.outcome, "producer": self.meta["producer"]}], [idx])
+        self._new_dir = None
+        self._bytes += getattr(self, "_pending", 0)
+        self._pending = 0
         return idx
+
+    def _size(self) -> float:
+        """Dataset size in MB as Minari reports it, from the running total plus the episode being written."""
+        extra = 0
+        d = getattr(self, "_new_dir", None)
+        if d is not None:
+            extra = sum(f.stat().st_size for f in d.iterdir() if f.is_file())
+            self._pending = extra
+        return float(np.round((self._bytes + extra) / 1e6, 1))
+
+
+def _write_json_atomic(path: Path, obj: Any) -> None:
+    tmp = path.with_name("." + path.name + ".tmp")  # a leading dot: Arrow's dataset reader skips it
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(obj, f)
+    os.replace(tmp, path)
 
 
 # --- reading and validation ------------------------------------------------------------------------------------
@@ -314,9 +342,10 @@ def _check_arrow(files: list[Path], rows: int) -> None:
 
     got = 0
     for f in files:
-        try:
+        try:  # memory-mapped: the footer and batch headers are read, the data is not copied
             with pa.memory_map(str(f)) as src:
-                got += pa.ipc.open_file(src).read_all().num_rows
+                reader = pa.ipc.open_file(src)
+                got += sum(reader.get_batch(i).num_rows for i in range(reader.num_record_batches))
         except (OSError, pa.ArrowException) as exc:
             raise DatasetError(f"{f}: truncated or corrupt Arrow file ({exc})") from None
     if got != rows:

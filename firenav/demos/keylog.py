@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from firenav.demos.play import PlaySession
+from firenav.demos.play import EpisodeSource, PlaySession  # noqa: F401 - EpisodeSource: the source type
 
 ARROWS = {0: "up", 1: "down", 2: "left", 3: "right", 4: "space"}
 WASD = {0: "w", 1: "s", 2: "a", 3: "d", 4: "space"}
@@ -37,15 +37,14 @@ class _NullWriter:
         return self.n - 1
 
 
-def human_style_keys(env: Any, sensors: tuple[str, ...], coverage: tuple[float, float], seed: int, episodes: int,
-                     style_seed: int = 0, look_prob: float = 0.05, wrong_turn_prob: float = 0.06) -> tuple[list[str], list[dict]]:
+def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: int, style_seed: int = 0, look_prob: float = 0.05, wrong_turn_prob: float = 0.06) -> tuple[list[str], list[dict]]:
     """(key lines, per-episode summaries) of `episodes` finished episodes played human-style from the play
     session's first episode on (each line: one key, or a '# ...' comment)."""
     from firenav.agents.expert import expert_actions
     from firenav.sensors import make_sensor
 
     waypoint = make_sensor("fire_waypoint", env.config, env.building)
-    session = PlaySession(env=env, writer=_NullWriter(), sensors=sensors, coverage=coverage, seed=seed)
+    session = PlaySession(env=env, writer=_NullWriter(), sensors=sensors, episodes=source)
     rng = np.random.default_rng([int(style_seed), 0x4B3])
     lines: list[str] = []
     summaries: list[dict] = []
@@ -54,7 +53,7 @@ def human_style_keys(env: Any, sensors: tuple[str, ...], coverage: tuple[float, 
         lines.append(f"# episode {k + 1}: seed {session.episode_seed(session.episode)}, keys "
                      f"{'arrows' if keys is ARROWS else 'WASD'}")
         pending: list[int] = []
-        while not session._done:
+        while not session.done:
             if not pending:
                 if rng.random() < look_prob:
                     turn = int(rng.integers(2, 4))

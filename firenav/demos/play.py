@@ -32,8 +32,9 @@ KEY_COMMANDS: dict[str, str] = {
 ACTION_OF = {"forward": 0, "back": 1, "turn_left": 2, "turn_right": 3, "jump": 4}
 KEY_HELP = ("arrows / W A S D: forward, back, turn left, turn right   space: jump",
             "N: new episode   R: restart it   Q / close: save and quit   1 2 3: thermal, RGB, depth   M: map")
-#: play episodes' seeds: PLAY_SEED_BASE + 1000 * seed + episode (below the evaluation seeds, 500,000+)
-PLAY_SEED_BASE = 200_000
+#: play sessions use the harness's episode placements and fire seeds under protocol seed PLAY_PROTOCOL_SEED + seed
+#: (the benchmark's default protocol seed is 0, recorded agents' 1: a session never replays a benchmark episode)
+PLAY_PROTOCOL_SEED = 100
 VIEW_SIDE = 480
 SIDE_W = 300
 STATUS_H = 76
@@ -88,6 +89,54 @@ class EpisodeLog:
     dataset_index: int
 
 
+class EpisodeSource:
+    """The episodes of a play session: the harness's starts (entrances), targets, headings and fire seeds for
+    protocol seed PLAY_PROTOCOL_SEED + seed, with a coverage per episode drawn from [lo, hi]; certified: only the
+    episodes the oracle solves (`firenav.planners.oracle`), so a player is never handed an impossible one."""
+
+    def __init__(self, building: Any, coverage: tuple[float, float], seed: int = 0, certified: bool = True,
+                 max_steps: int = 400) -> None:
+        from firenav.bench.harness import EpisodeRunner, Protocol
+
+        self.building = building
+        self.coverage = (float(coverage[0]), float(coverage[1]))
+        self.seed = int(seed)
+        self.protocol_seed = PLAY_PROTOCOL_SEED + int(seed)
+        self.certified = bool(certified)
+        self._runner = EpisodeRunner(Protocol(scenario="play", max_steps=int(max_steps)), building) if certified else None
+        self._accepted: list[Any] = []
+        self._next_raw = 0
+        self._placements: list[Any] = []
+
+    def raw_coverage(self, j: int) -> float:
+        lo, hi = self.coverage
+        if hi <= lo:
+            return lo
+        return float(np.random.default_rng([self.seed, int(j), 0xC0]).uniform(lo, hi))
+
+    def _raw(self, j: int) -> Any:
+        from firenav.bench.harness import episode_placements, fire_seed
+        from firenav.fire.scenario import EpisodeSpec
+
+        if j >= len(self._placements):
+            self._placements = episode_placements(self.building, self.protocol_seed, max(2 * j + 8, 16))
+        start, target, heading = self._placements[j]
+        c = self.raw_coverage(j)
+        return EpisodeSpec(start=start, target=target, heading=heading, seed=fire_seed(self.protocol_seed, c, j),
+                           coverage=c)
+
+    def spec(self, k: int) -> Any:
+        """The k-th episode of the session."""
+        while len(self._accepted) <= k:
+            if self._next_raw > 10_000:
+                raise ValueError("no solvable episode in 10,000 tries: is the coverage too high for this building?")
+            sp = self._raw(self._next_raw)
+            self._next_raw += 1
+            if self._runner is None or self._runner.label(sp).solvable:
+                self._accepted.append(sp)
+        return self._accepted[k]
+
+
 @dataclass
 class PlaySession:
     """The game state of `firenav play`: the env, the episode being played, the recorder and the dataset.
@@ -97,8 +146,7 @@ class PlaySession:
     env: Any
     writer: Any
     sensors: tuple[str, ...]
-    coverage: tuple[float, float]
-    seed: int = 0
+    episodes: EpisodeSource
     on_saved: Callable[[EpisodeLog], None] | None = None
     view: str = "thermal"
     show_map: bool = True
@@ -116,26 +164,24 @@ class PlaySession:
         self.start_episode(0)
 
     # --- episodes ---------------------------------------------------------------------------------------
-    def episode_seed(self, k: int) -> int:
-        return PLAY_SEED_BASE + 1000 * int(self.seed) + int(k)
+    @property
+    def done(self) -> bool:
+        """The current episode has ended (only N, R and Q do anything now)."""
+        return self._done
 
-    def episode_coverage(self, k: int) -> float:
-        lo, hi = self.coverage
-        if hi <= lo:
-            return float(lo)
-        return float(np.random.default_rng([int(self.seed), int(k), 0xC0]).uniform(lo, hi))
+    def episode_seed(self, k: int) -> int:
+        return int(self.episodes.spec(k).seed)
 
     def start_episode(self, k: int) -> None:
         from firenav.demos.dataset import EpisodeRecorder
 
         self.episode = int(k)
-        seed = self.episode_seed(k)
-        options = {"coverage": self.episode_coverage(k)}
-        obs, info = self.env.reset(seed=seed, options=options)
-        sp = self.env.spec_episode
-        full = {"start": list(sp.start), "target": list(sp.target), "heading": int(sp.heading),
-                "fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
-        self._rec = EpisodeRecorder(self.sensors, obs, info, seed=seed, options=full)
+        sp = self.episodes.spec(k)
+        options = {"start": tuple(sp.start), "target": tuple(sp.target), "heading": int(sp.heading),
+                   "fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
+        obs, info = self.env.reset(seed=int(sp.seed), options=options)
+        full = {k2: list(v) if isinstance(v, tuple) else v for k2, v in options.items()}
+        self._rec = EpisodeRecorder(self.sensors, obs, info, seed=int(sp.seed), options=full)
         self._done = False
         self._gain = None
         self._last_info = info

@@ -44,26 +44,33 @@ def load_scenario(scenario: str, seed: int = 0):
 
 
 def certified_specs(building: Any, protocol: Any, certified: bool) -> list[tuple[int, Any]]:
-    """(episode index, EpisodeSpec) of a protocol, coverage by coverage; certified: only oracle-solvable ones.
+    """(protocol episode index, EpisodeSpec), coverage by coverage: protocol.episodes of them per level.
 
-    Uses the harness's own certification when it has one (Protocol(protocol='certified')), else the oracle's
-    label of each raw episode."""
+    certified: only episodes the oracle solves, walking further down the protocol's episode list (up to
+    MAX_EPISODES) until there are protocol.episodes of them at each level. Uses the harness's own certification
+    when it has one (Protocol(protocol='certified')), else the oracle's label of each raw episode."""
     from dataclasses import fields, replace
 
-    from firenav.bench.harness import EpisodeRunner, episode_specs
+    from firenav.bench.harness import MAX_EPISODES, EpisodeRunner, episode_specs
 
-    names = {f.name for f in fields(protocol)}
-    if "protocol" in names:
-        protocol = replace(protocol, protocol="certified" if certified else "raw")
-        specs = episode_specs(building, protocol)
+    want = int(protocol.episodes)
+    if "protocol" in {f.name for f in fields(protocol)}:
+        specs = episode_specs(building, replace(protocol, protocol="certified" if certified else "raw"))
         return [(i, s) for row in specs for i, s in enumerate(row)]
-    specs = episode_specs(building, protocol)
-    runner = EpisodeRunner(protocol, building) if certified else None
+    if not certified:
+        return [(i, s) for row in episode_specs(building, protocol) for i, s in enumerate(row)]
+    runner = EpisodeRunner(protocol, building)
     out = []
-    for row in specs:
-        for i, s in enumerate(row):
-            if runner is None or runner.label(s).solvable:
-                out.append((i, s))
+    for c in protocol.coverages:
+        n, nxt, got = want, 0, []
+        while len(got) < want and nxt < MAX_EPISODES:
+            row = episode_specs(building, replace(protocol, coverages=(c,), episodes=min(n, MAX_EPISODES)))[0]
+            while nxt < len(row) and len(got) < want:
+                if runner.label(row[nxt]).solvable:
+                    got.append((nxt, row[nxt]))
+                nxt += 1
+            n = min(2 * n + 8, MAX_EPISODES)
+        out.extend(got)
     return out
 
 
