@@ -92,15 +92,16 @@ def test_round_trip_through_minari_load_dataset(tmp_path, tiny_env, monkeypatch)
 
 
 def test_recorded_agent_replays_to_the_same_observations(tmp_path):
-    res = record_agent("fire-waypoint", str(tmp_path / "fw-v0"), scenario="tiny", coverages=(0.1, 0.3), episodes=3,
+    res = record_agent("oracle", str(tmp_path / "or-v0"), scenario="tiny", coverages=(0.1, 0.3), episodes=3,
                        certified=True)
-    assert res["episodes"] >= 2 and res["total_in_dataset"] == res["episodes"]
-    info = validate(tmp_path / "fw-v0")
-    assert info["firenav"]["producer"] == "fire-waypoint" and info["firenav"]["sensors"] == list(SENSORS)
+    assert res["episodes"] == 6 and res["total_in_dataset"] == 6
+    info = validate(tmp_path / "or-v0")
+    assert info["firenav"]["producer"] == "oracle" and info["firenav"]["sensors"] == list(SENSORS)
+    assert info["firenav"]["knowledge"] == "future"
     env = FireEnv(plan="tiny", sensors=SENSORS)
-    for ep in load_episodes(tmp_path / "fw-v0"):
-        assert ep.outcome == "success"  # certified episodes are solvable; the expert solves these
-        opts = {k: tuple(v) if isinstance(v, list) else v for k, v in ep.options.items() if k != "protocol_episode"}
+    for ep in load_episodes(tmp_path / "or-v0"):
+        assert ep.outcome == "success"  # certified episodes are solvable, and the oracle solves them
+        opts = {k: tuple(v) if isinstance(v, list) else v for k, v in ep.options.items() if k != "protocol_slot"}
         obs, _ = env.reset(seed=ep.seed, options=opts)
         for t, a in enumerate(ep.actions):
             for k in SENSORS:
@@ -132,7 +133,7 @@ def _shortest_keys(building, start, heading, target) -> list[str]:
     return [g.edges[a, b]["key"] for a, b in zip(path[:-2], path[1:-1])]
 
 
-def _session(tmp_path, name="play-v0", coverage=(0.0, 0.0), seed=0):
+def _session(tmp_path, name="play-v0", coverage=(0.0,), seed=0):
     env = FireEnv(plan="tiny", sensors=SENSORS, max_steps=60)
     w = _writer(tmp_path / name, env, producer="human")
     source = EpisodeSource(env.building, coverage, seed, certified=True, max_steps=60)
@@ -195,13 +196,13 @@ def test_bad_key_log_names_file_line_and_column(tmp_path):
 def test_play_cli_headless_with_screenshot(tmp_path, monkeypatch):
     from firenav.cli import app
 
-    monkeypatch.chdir(tmp_path)  # relative dataset paths work
+    monkeypatch.chdir(tmp_path)  # relative dataset paths work (a bare NAME-vN would be Minari's own root)
 
     log = tmp_path / "keys.txt"
     log.write_text("left up up right up\nq\n", encoding="utf-8")
     shot = tmp_path / "shot.png"
     res = CliRunner().invoke(app, ["play", "--scenario", "tiny", "--coverage", "0.2", "--keys", "keys.txt", "--out",
-                                   "cli-v0", "--screenshot", str(shot)])
+                                   "./cli-v0", "--screenshot", str(shot)])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output.strip().splitlines()[-1])
     assert out["saved"] == 1 and out["outcomes"][0] in ("quit", "burnt", "success")

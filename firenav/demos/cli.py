@@ -18,19 +18,6 @@ def _fail(exc: Exception) -> None:
     raise typer.Exit(2) from None
 
 
-def _coverage_range(text: str) -> tuple[float, float]:
-    parts = text.split(":")
-    try:
-        vals = [float(p) for p in parts]
-    except ValueError:
-        raise typer.BadParameter(f"--coverage must be C or LO:HI, got {text!r}") from None
-    if len(vals) == 1:
-        vals = vals * 2
-    if len(vals) != 2 or not 0.0 <= vals[0] <= vals[1] <= 1.0:
-        raise typer.BadParameter(f"--coverage must be C or LO:HI with 0 <= LO <= HI <= 1, got {text!r}")
-    return vals[0], vals[1]
-
-
 def _coverage_list(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(x) for x in text.split(",") if x.strip())
@@ -65,7 +52,7 @@ def make_play_env(scenario: str, seed: int, config: str, sensors: Optional[tuple
 def play_cmd(
     out: str = typer.Option(..., "--out", help="Dataset directory (NAME-vN) to create or append to."),
     scenario: str = typer.Option("paper", "--scenario", help="paper | generated | tiny | PLAN_PATH."),
-    coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or LO:HI drawn per episode."),
+    coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or levels C1,C2,... played in turn."),
     seed: int = typer.Option(0, "--seed", help="Session seed: the harness's episodes under protocol seed 100 + SEED."),
     protocol: str = typer.Option("certified", "--protocol", help="certified (only episodes the oracle solves) | raw."),
     config: str = typer.Option("fast", "--config", help="DQN preset whose sensors (the student's) are stored."),
@@ -88,7 +75,7 @@ def play_cmd(
     from firenav.demos.play import window_show
 
     try:
-        cov = _coverage_range(coverage)
+        cov = _coverage_list(coverage)
         key_list = None
         if keys is not None:
             from firenav.demos.play import parse_keylog
@@ -253,7 +240,7 @@ def keylog_cmd(
     out: str = typer.Option(..., "--out", help="Key log file to write."),
     episodes: int = typer.Option(20, "--episodes", help="Finished episodes to play."),
     scenario: str = typer.Option("paper", "--scenario", help="paper | generated | tiny | PLAN_PATH."),
-    coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or LO:HI drawn per episode."),
+    coverage: str = typer.Option("0.3", "--coverage", help="Fire coverage C, or levels C1,C2,... (as for play)."),
     seed: int = typer.Option(0, "--seed", help="Session seed (give the same to firenav play --keys)."),
     protocol: str = typer.Option("certified", "--protocol", help="certified | raw (as for firenav play)."),
     style_seed: int = typer.Option(0, "--style-seed", help="Seed of the scripted player's mistakes."),
@@ -267,7 +254,7 @@ def keylog_cmd(
     from firenav.demos.keylog import human_style_keys
 
     try:
-        cov = _coverage_range(coverage)
+        cov = _coverage_list(coverage)
         env, stored, _, building = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
         from firenav.demos.play import EpisodeSource
 

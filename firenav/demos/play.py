@@ -90,49 +90,50 @@ class EpisodeLog:
 
 
 class EpisodeSource:
-    """The episodes of a play session: the harness's starts (entrances), targets, headings and fire seeds for
-    protocol seed PLAY_PROTOCOL_SEED + seed, with a coverage per episode drawn from [lo, hi]; certified: only the
-    episodes the oracle solves (`firenav.planners.oracle`), so a player is never handed an impossible one."""
+    """The episodes of a play session: the harness's protocol (starts at the entrances, targets spread over all
+    floors) with protocol seed PLAY_PROTOCOL_SEED + seed. Episode k plays coverage level k mod L of `coverages`,
+    slot k div L; certified (default): the harness's certification of that slot (`firenav.bench.certify`: fire
+    draws until the oracle solves one), so a player is never handed an impossible episode; a slot that stays
+    empty is passed over."""
 
-    def __init__(self, building: Any, coverage: tuple[float, float], seed: int = 0, certified: bool = True,
+    def __init__(self, building: Any, coverages: Sequence[float], seed: int = 0, certified: bool = True,
                  max_steps: int = 400) -> None:
-        from firenav.bench.harness import EpisodeRunner, Protocol
+        from firenav.bench.harness import Protocol
 
         self.building = building
-        self.coverage = (float(coverage[0]), float(coverage[1]))
+        self.coverages = tuple(float(c) for c in coverages)
+        if not self.coverages:
+            raise ValueError("give at least one coverage level")
         self.seed = int(seed)
-        self.protocol_seed = PLAY_PROTOCOL_SEED + int(seed)
-        self.certified = bool(certified)
-        self._runner = EpisodeRunner(Protocol(scenario="play", max_steps=int(max_steps)), building) if certified else None
+        self.protocol = Protocol(scenario="play", coverages=self.coverages, episodes=1, seed=PLAY_PROTOCOL_SEED + int(seed),
+                                 max_steps=int(max_steps), kind="certified" if certified else "raw")
+        self.protocol.validate()
+        self._certifier: Any = None
         self._accepted: list[Any] = []
-        self._next_raw = 0
-        self._placements: list[Any] = []
+        self._next = 0
 
-    def raw_coverage(self, j: int) -> float:
-        lo, hi = self.coverage
-        if hi <= lo:
-            return lo
-        return float(np.random.default_rng([self.seed, int(j), 0xC0]).uniform(lo, hi))
+    def _slot(self, j: int) -> Any:
+        from firenav.bench.harness import slot_spec
 
-    def _raw(self, j: int) -> Any:
-        from firenav.bench.harness import episode_placements, fire_seed
-        from firenav.fire.scenario import EpisodeSpec
+        L = len(self.coverages)
+        ci, slot = j % L, j // L
+        if self.protocol.kind == "raw":
+            return slot_spec(self.building, self.protocol, ci, slot)
+        if self._certifier is None:
+            from firenav.bench.certify import SlotCertifier
 
-        if j >= len(self._placements):
-            self._placements = episode_placements(self.building, self.protocol_seed, max(2 * j + 8, 16))
-        start, target, heading = self._placements[j]
-        c = self.raw_coverage(j)
-        return EpisodeSpec(start=start, target=target, heading=heading, seed=fire_seed(self.protocol_seed, c, j),
-                           coverage=c)
+            self._certifier = SlotCertifier(self.protocol, self.building)
+        res = self._certifier.certify_slot(ci, slot)
+        return None if res.episode is None else res.episode.spec
 
     def spec(self, k: int) -> Any:
         """The k-th episode of the session."""
         while len(self._accepted) <= k:
-            if self._next_raw > 10_000:
-                raise ValueError("no solvable episode in 10,000 tries: is the coverage too high for this building?")
-            sp = self._raw(self._next_raw)
-            self._next_raw += 1
-            if self._runner is None or self._runner.label(sp).solvable:
+            if self._next > 10_000:
+                raise ValueError("no solvable episode in 10,000 slots: is the coverage too high for this building?")
+            sp = self._slot(self._next)
+            self._next += 1
+            if sp is not None:
                 self._accepted.append(sp)
         return self._accepted[k]
 

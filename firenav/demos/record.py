@@ -1,7 +1,7 @@
 """Recording any registered agent (`firenav demos record`) into the same dataset format as human play.
 
-Episodes come from the benchmark harness (`firenav.bench.harness.episode_specs`); with the certified protocol
-only episodes the oracle solves are kept. The default protocol seed is 1, not the benchmark's 0, so recorded
+Episodes come from the benchmark harness (`firenav.bench.harness.protocol_episodes`); with the certified protocol
+(the default) every one is an episode the oracle solves. The default protocol seed is 1, not the benchmark's 0, so recorded
 demonstrations never share a start, target or fire with the default benchmark. The env has the student's
 sensors (what the network reads, from a DQN preset or `--sensors`) plus whatever the agent needs; only the
 student's sensors are stored.
@@ -44,34 +44,14 @@ def load_scenario(scenario: str, seed: int = 0):
 
 
 def certified_specs(building: Any, protocol: Any, certified: bool) -> list[tuple[int, Any]]:
-    """(protocol episode index, EpisodeSpec), coverage by coverage: protocol.episodes of them per level.
+    """(slot, EpisodeSpec) of a protocol, coverage by coverage: the harness's certified episodes (every one solved
+    by the oracle; `firenav.bench.certify`) or its raw ones."""
+    from dataclasses import replace
 
-    certified: only episodes the oracle solves, walking further down the protocol's episode list (up to
-    MAX_EPISODES) until there are protocol.episodes of them at each level. Uses the harness's own certification
-    when it has one (Protocol(protocol='certified')), else the oracle's label of each raw episode."""
-    from dataclasses import fields, replace
+    from firenav.bench.harness import protocol_episodes
 
-    from firenav.bench.harness import MAX_EPISODES, EpisodeRunner, episode_specs
-
-    want = int(protocol.episodes)
-    if "protocol" in {f.name for f in fields(protocol)}:
-        specs = episode_specs(building, replace(protocol, protocol="certified" if certified else "raw"))
-        return [(i, s) for row in specs for i, s in enumerate(row)]
-    if not certified:
-        return [(i, s) for row in episode_specs(building, protocol) for i, s in enumerate(row)]
-    runner = EpisodeRunner(protocol, building)
-    out = []
-    for c in protocol.coverages:
-        n, nxt, got = want, 0, []
-        while len(got) < want and nxt < MAX_EPISODES:
-            row = episode_specs(building, replace(protocol, coverages=(c,), episodes=min(n, MAX_EPISODES)))[0]
-            while nxt < len(row) and len(got) < want:
-                if runner.label(row[nxt]).solvable:
-                    got.append((nxt, row[nxt]))
-                nxt += 1
-            n = min(2 * n + 8, MAX_EPISODES)
-        out.extend(got)
-    return out
+    p = replace(protocol, kind="certified" if certified else "raw")
+    return [(slot, spec) for lvl in protocol_episodes(building, p) for slot, spec, _ in lvl]
 
 
 def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverages: Sequence[float] = (0.1, 0.3, 0.5),
@@ -111,7 +91,7 @@ def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverage
         obs, info = env.reset(seed=int(spec.seed), options=options)
         rec = EpisodeRecorder(keys, obs, info, seed=int(spec.seed),
                               options={**{k: list(v) if isinstance(v, tuple) else v for k, v in options.items()},
-                                       "protocol_episode": i})
+                                       "protocol_slot": i})
         core = env.core
         ep = env.spec_episode
         ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
@@ -129,6 +109,6 @@ def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverage
         n += 1
         succ += episode.outcome == "success"
         if on_episode is not None:
-            on_episode({"episode": i, "coverage": spec.coverage, "outcome": episode.outcome, "steps": episode.steps})
+            on_episode({"slot": i, "coverage": spec.coverage, "outcome": episode.outcome, "steps": episode.steps})
     return {"dataset": str(writer.root), "agent": agent_name, "episodes": n, "success_rate": succ / max(n, 1),
             "wall_s": round(time.perf_counter() - t0, 2), "total_in_dataset": writer.total_episodes}
