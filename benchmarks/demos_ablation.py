@@ -108,8 +108,10 @@ def train_run(name: str, seed: int, args: argparse.Namespace, dstar: float, cert
     wall = time.perf_counter() - t0
     with open(out / "metrics.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["eval_success"] != ""]
-    curve = [{"frames": int(r["frames"]), "wall_s": round(marks.get(int(r["frames"]), float("nan")), 1),
-              "eval_success": float(r["eval_success"])} for r in rows]
+    xs = sorted(marks)
+    curve = [{"frames": int(r["frames"]),
+              "wall_s": round(float(np.interp(int(r["frames"]), xs, [marks[x] for x in xs])), 1),
+              "trainer_wall_s": float(r["wall_s"]), "eval_success": float(r["eval_success"])} for r in rows]
     reach = next((p for p in curve if p["eval_success"] >= dstar), None)
     final = evaluate(tr.policy, cfg, [s for s, _ in certified], [c for _, c in certified])
     last = evaluate(tr.policy, cfg, *_plan(cfg))
@@ -121,6 +123,30 @@ def train_run(name: str, seed: int, args: argparse.Namespace, dstar: float, cert
             "final_certified_success": float(final["success"])}
 
 
+def summarise(res: dict[str, Any], work: str) -> dict[str, Any]:
+    """Fill each curve point's trainer wall clock from the run's metrics.csv (runs written before the curve had
+    it) and add per-condition means over seeds."""
+    for run in res["runs"]:
+        path = Path(work) / f"{run['condition']}_s{run['seed']}" / "metrics.csv"
+        if path.exists():
+            with open(path, newline="") as f:
+                walls = {int(r["frames"]): float(r["wall_s"]) for r in csv.DictReader(f) if r["eval_success"] != ""}
+            for p in run["curve"]:
+                p["trainer_wall_s"] = walls.get(p["frames"], p.get("trainer_wall_s"))
+                if p.get("wall_s") != p.get("wall_s"):  # NaN: the chunk marks missed this frame count
+                    p.pop("wall_s")
+    table = {}
+    for name in dict.fromkeys(r["condition"] for r in res["runs"]):
+        rs = [r for r in res["runs"] if r["condition"] == name]
+        table[name] = {k: round(float(np.mean([r[k] for r in rs])), 4) for k in
+                       ("final_eval_success", "final_certified_success", "best_periodic_eval_success", "rl_frames",
+                        "wall_s")}
+        table[name]["seeds"] = len(rs)
+        table[name]["reached_dstar_lite"] = sum(r["reached_dstar_lite"] is not None for r in rs)
+    res["summary"] = table
+    return res
+
+
 def _plan(cfg):
     from firenav.agents.dqn.learner import eval_plan
 
@@ -129,15 +155,22 @@ def _plan(cfg):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--human", required=True)
-    ap.add_argument("--expert", required=True)
+    ap.add_argument("--human", default="")
+    ap.add_argument("--expert", default="")
     ap.add_argument("--budget", type=float, default=240.0, help="wall-clock seconds per run")
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--pretrain", type=int, default=1000, help="pretraining updates of the demo conditions")
     ap.add_argument("--conditions", default="none,human,expert")
     ap.add_argument("--work", default="runs/demos_ablation")
     ap.add_argument("--out", default="")
+    ap.add_argument("--summarise", default="", help="only post-process this result JSON (with --work)")
     args = ap.parse_args()
+    if args.summarise:
+        with open(args.summarise, encoding="utf-8") as f:
+            res0 = json.load(f)
+        _write(args.summarise, summarise(res0, args.work))
+        print(json.dumps(res0["summary"], indent=2))
+        return
     from firenav.demos.dataset import summary
 
     cfg0 = base_cfg(0, pretrain_updates=0)
@@ -163,6 +196,7 @@ def main() -> None:
             print(json.dumps({k: v for k, v in run.items() if k != "curve"}), file=sys.stderr, flush=True)
             if args.out:
                 _write(args.out, res)
+    summarise(res, args.work)
     print(json.dumps(res, indent=2))
     if args.out:
         _write(args.out, res)

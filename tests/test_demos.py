@@ -349,3 +349,21 @@ def test_demo_memory_refuses_before_building_anything(tmp_path, tiny_env):
     cfg = _cfg(demo_datasets=(str(good), str(bad)))
     with pytest.raises(DatasetError, match=str(f)):
         demo_memory(cfg.demo_datasets, cfg, tiny_env.observation_space, {}, lambda o: o)
+
+
+def test_keylog_replays_through_play_to_the_same_outcomes(tmp_path, monkeypatch):
+    from firenav.cli import app
+
+    monkeypatch.chdir(tmp_path)
+    common = ["--scenario", "tiny", "--coverage", "0.1,0.3", "--seed", "3"]
+    res = CliRunner().invoke(app, ["demos", "keylog", "--episodes", "3", "--out", "k.txt", *common])
+    assert res.exit_code == 0, res.output
+    want = [ln.split()[2] for ln in (tmp_path / "k.txt").read_text().splitlines() if ln.startswith("# ->")]
+    res = CliRunner().invoke(app, ["play", "--keys", "k.txt", "--out", "./k-v0", *common])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output.strip().splitlines()[-1])["outcomes"] == want
+    res = CliRunner().invoke(app, ["demos", "list", "."])
+    assert res.exit_code == 0 and "k-v0: 3 episodes" in res.output and "by human on tiny" in res.output
+    # appending a session with other sensors is refused, naming what differs
+    res = CliRunner().invoke(app, ["play", "--keys", "k.txt", "--out", "./k-v0", "--sensors", "pose", *common])
+    assert res.exit_code == 2 and "cannot append, its sensors" in res.output

@@ -70,9 +70,17 @@ def play_cmd(
     quit, restarted or skipped. Key logs (--keys): key names (up down left right w a s d space n r q 1 2 3 m,
     NAME*K repeats), whitespace separated, # comments."""
     from firenav.demos.dataset import DatasetError, DemoWriter
-    from firenav.demos.play import EpisodeSource, KeyLogError, PlaySession, keylog_events, live_events, open_display
-    from firenav.demos.play import run, save_png
-    from firenav.demos.play import window_show
+    from firenav.demos.play import (
+        EpisodeSource,
+        KeyLogError,
+        PlaySession,
+        keylog_events,
+        live_events,
+        open_display,
+        run,
+        save_png,
+        window_show,
+    )
 
     try:
         cov = _coverage_list(coverage)
@@ -174,7 +182,8 @@ def list_cmd(dirs: list[str] = typer.Argument(None, help="Folders to search (def
                 typer.echo(f"{root}: BROKEN: {exc}")
                 continue
             rows.append(s)
-            typer.echo(f"{root}: {s['episodes']} episodes, {s['steps']} steps, success {100 * s['success_rate']:.0f} %, "
+            typer.echo(f"{root}: {s['episodes']} episodes, {s['steps']} steps, "
+                       f"success {100 * s['success_rate']:.0f} %, "
                        f"by {s['producer']} on {s['scenario']}, sensors {','.join(s['sensors'])}")
     if not rows:
         typer.echo("no firenav datasets found")
@@ -265,7 +274,8 @@ def keylog_cmd(
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
         head = [f"# firenav play key log: {episodes} episodes, scenario {scenario}, coverage {coverage}, seed {seed}, "
-                f"scripted player: look-around {look_prob}, wrong turn {wrong_turn_prob} per step, style seed {style_seed}",
+                f"scripted player: look-around {look_prob}, wrong turn {wrong_turn_prob} per step, "
+                f"style seed {style_seed}",
                 f"# replay: firenav play --keys {out} --scenario {scenario} --coverage {coverage} --seed {seed} "
                 f"--protocol {protocol} --config {config}" + (f" --sensors {sensors}" if sensors else "")
                 + (f" --max-steps {max_steps}" if max_steps else "") + " --out DATASET"]

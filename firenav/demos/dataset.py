@@ -57,7 +57,8 @@ def dataset_root(arg: str | os.PathLike[str]) -> Path:
 
         return Path(get_dataset_path(s))
     if not _ID_RE.match(p.name):
-        raise DatasetError(f"dataset {s!r}: the directory name must be a Minari id NAME-vN (e.g. {p.name or 'demos'}-v0)")
+        raise DatasetError(f"dataset {s!r}: the directory name must be a Minari id NAME-vN "
+                           f"(e.g. {p.name or 'demos'}-v0)")
     return p.absolute()  # Minari joins relative data paths onto its root a second time
 
 
@@ -238,8 +239,7 @@ class DemoWriter:
                 warnings.simplefilter("ignore")  # Minari warns about every optional field (eval_env, email, ...)
                 ds = minari.create_dataset_from_buffers(
                     self.root.name, [], env=None, observation_space=observation_space, action_space=spaces.Discrete(5),
-                    algorithm_name=str(meta["producer"]), author="firenav",
-                    code_permalink="https://github.com/firenav/firenav", author_email="firenav@localhost",
+                    algorithm_name=str(meta["producer"]), author=f"firenav {meta['firenav_version']}",
                     description=description or f"firenav demonstrations by {meta['producer']} on {meta['scenario']}",
                     data_format="arrow", jpeg_encoding=False)
             self.storage = ds.storage
@@ -333,7 +333,8 @@ def validate(dataset: str | os.PathLike[str], deep: bool = True) -> dict[str, An
         steps += int(em.get("total_steps", 0))
         eps.append(em)
     if steps != int(meta.get("total_steps", -1)):
-        raise DatasetError(f"{data / 'metadata.json'}: total_steps {meta.get('total_steps')} but the episodes hold {steps}")
+        raise DatasetError(f"{data / 'metadata.json'}: total_steps {meta.get('total_steps')} but the episodes "
+                           f"hold {steps}")
     return {"metadata": meta, "firenav": meta["firenav"], "observation_space": obs_space, "episodes": eps, "root": root}
 
 
@@ -591,5 +592,6 @@ def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs
     mem.ended[pos:, 0] = True
     mem.t = pos + pad
     stats = {"frames": int(total), "episodes": len(episodes), "success": float(np.mean(succ)) if succ else 0.0,
-             "length": float(total / max(len(episodes), 1)), "datasets": [n for n, _, _ in loaded], "source": "datasets"}
+             "length": float(total / max(len(episodes), 1)), "datasets": [n for n, _, _ in loaded],
+             "source": "datasets"}
     return mem, stats

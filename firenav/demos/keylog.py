@@ -37,7 +37,8 @@ class _NullWriter:
         return self.n - 1
 
 
-def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: int, style_seed: int = 0, look_prob: float = 0.05, wrong_turn_prob: float = 0.06) -> tuple[list[str], list[dict]]:
+def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: int, style_seed: int = 0,
+                     look_prob: float = 0.05, wrong_turn_prob: float = 0.06) -> tuple[list[str], list[dict]]:
     """(key lines, per-episode summaries) of `episodes` finished episodes played human-style from the play
     session's first episode on (each line: one key, or a '# ...' comment)."""
     from firenav.agents.expert import expert_actions
@@ -60,7 +61,9 @@ def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: 
                     pending = [turn, 5 - turn]  # look one way, then back
                 elif rng.random() < wrong_turn_prob:
                     turn = int(rng.integers(2, 4))
-                    pending = [turn, 0, 1, 5 - turn][: int(rng.integers(1, 5))] + ([5 - turn] if rng.random() < 0.5 else [])
+                    # a turn the wrong way, maybe a step and back, then (sometimes) the turn back
+                    pending = [turn, 0, 1, 5 - turn][: int(rng.integers(1, 5))]
+                    pending += [5 - turn] if rng.random() < 0.5 else []
                 else:
                     obs = {"fire_waypoint": waypoint.observe(env.core)}
                     pending = [int(expert_actions(obs["fire_waypoint"])[0])]

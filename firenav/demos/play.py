@@ -105,8 +105,9 @@ class EpisodeSource:
         if not self.coverages:
             raise ValueError("give at least one coverage level")
         self.seed = int(seed)
-        self.protocol = Protocol(scenario="play", coverages=self.coverages, episodes=1, seed=PLAY_PROTOCOL_SEED + int(seed),
-                                 max_steps=int(max_steps), kind="certified" if certified else "raw")
+        self.protocol = Protocol(scenario="play", coverages=self.coverages, episodes=1,
+                                 seed=PLAY_PROTOCOL_SEED + int(seed), max_steps=int(max_steps),
+                                 kind="certified" if certified else "raw")
         self.protocol.validate()
         self._certifier: Any = None
         self._accepted: list[Any] = []

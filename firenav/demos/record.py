@@ -1,10 +1,10 @@
 """Recording any registered agent (`firenav demos record`) into the same dataset format as human play.
 
-Episodes come from the benchmark harness (`firenav.bench.harness.protocol_episodes`); with the certified protocol
-(the default) every one is an episode the oracle solves. The default protocol seed is 1, not the benchmark's 0, so recorded
-demonstrations never share a start, target or fire with the default benchmark. The env has the student's
-sensors (what the network reads, from a DQN preset or `--sensors`) plus whatever the agent needs; only the
-student's sensors are stored.
+Episodes come from the benchmark harness (`firenav.bench.harness.protocol_episodes`); with the certified
+protocol (the default) every one is an episode the oracle solves. The default protocol seed is 1, not the
+benchmark's 0, so recorded demonstrations never share a start, target or fire with the default benchmark.
+The env has the student's sensors (what the network reads, from a DQN preset or `--sensors`) plus whatever
+the agent needs; only the student's sensors are stored.
 """
 
 from __future__ import annotations

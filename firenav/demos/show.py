@@ -35,7 +35,8 @@ def episode_frames(dataset: str | os.PathLike[str], index: int) -> list[np.ndarr
     info = validate(dataset, deep=False)
     ep = load_episodes(dataset, [index])[0]
     env = replay_env(info)
-    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in ep.options.items() if k not in ("protocol_slot", "protocol_episode")}
+    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in ep.options.items()
+            if k not in ("protocol_slot", "protocol_episode")}
     env.reset(seed=ep.seed, options=opts)
     frames = [env.render()]
     pos = ep.infos["position"]
