@@ -52,22 +52,25 @@ def episode_frames(dataset: str | os.PathLike[str], index: int) -> list[np.ndarr
 
 
 def write_strip(frames: list[np.ndarray], path: str | os.PathLike[str], n: int = 8) -> None:
-    """n frames evenly spaced from first to last, side by side, downscaled by 2 (PNG, atomic)."""
+    """n frames evenly spaced from first to last, downscaled by 2, in rows (two per row when frames are wide, as
+    the three-floor paper building's are); PNG, atomic."""
     import imageio.v3 as iio
 
     idx = np.unique(np.linspace(0, len(frames) - 1, max(1, min(n, len(frames)))).round().astype(int))
     pics = [frames[i][::2, ::2] for i in idx]
     h = max(p.shape[0] for p in pics)
-    gap = np.full((h, 4, 3), 255, np.uint8)
-    row = []
-    for p in pics:
-        pad = np.full((h, p.shape[1], 3), 255, np.uint8)
-        pad[: p.shape[0]] = p
-        row += [pad, gap]
+    w = max(p.shape[1] for p in pics)
+    cols = 2 if w > 2.5 * h else max(1, min(len(pics), 4))
+    rows = -(-len(pics) // cols)
+    gap = 4
+    canvas = np.full((rows * (h + gap) - gap, cols * (w + gap) - gap, 3), 255, np.uint8)
+    for k, p in enumerate(pics):
+        r, c = divmod(k, cols)
+        canvas[r * (h + gap): r * (h + gap) + p.shape[0], c * (w + gap): c * (w + gap) + p.shape[1]] = p
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp.png")
-    iio.imwrite(tmp, np.concatenate(row[:-1], axis=1))
+    iio.imwrite(tmp, canvas)
     os.replace(tmp, out)
 
 
