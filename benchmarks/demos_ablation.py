@@ -141,6 +141,9 @@ def summarise(res: dict[str, Any], work: str) -> dict[str, Any]:
         table[name] = {k: round(float(np.mean([r[k] for r in rs])), 4) for k in
                        ("final_eval_success", "final_certified_success", "best_periodic_eval_success", "rl_frames",
                         "wall_s")}
+        at = [next((p["eval_success"] for p in r["curve"] if p["frames"] >= 50_000), None) for r in rs]
+        table[name]["eval_success_at_50k_frames"] = (round(float(np.mean(at)), 4) if all(a is not None for a in at)
+                                                     else None)
         table[name]["seeds"] = len(rs)
         table[name]["reached_dstar_lite"] = sum(r["reached_dstar_lite"] is not None for r in rs)
     res["summary"] = table

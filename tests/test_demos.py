@@ -85,8 +85,17 @@ def test_round_trip_through_minari_load_dataset(tmp_path, tiny_env, monkeypatch)
         assert list(got.infos["outcome"]) == list(want.infos["outcome"])
     meta = ds.storage.metadata["firenav"]
     assert meta["producer"] == "test" and meta["sensors"] == list(SENSORS) and meta["firenav_version"]
-    # firenav's own loader agrees, and episode metadata say how each episode ended
+    # firenav's own (columnar) loader gives the same arrays as Minari's decoder, and episode metadata say how each
+    # episode ended
     mine = load_episodes(tmp_path / "rt-v0")
+    for m, got in zip(mine, ds.iterate_episodes()):
+        assert np.array_equal(m.actions, got.actions) and np.array_equal(m.rewards, got.rewards)
+        for k in SENSORS:
+            assert m.observations[k].dtype == got.observations[k].dtype
+            assert np.array_equal(m.observations[k], got.observations[k])
+        for k in ("position", "heading", "heat_dose", "fire_distance", "bumps", "steps", "distance_to_target"):
+            assert np.array_equal(m.infos[k], np.asarray(got.infos[k]).astype(m.infos[k].dtype)), k
+        assert list(m.infos["outcome"]) == list(got.infos["outcome"])
     assert [e.outcome for e in mine] == [e.outcome for e in eps] and mine[-1].outcome == "quit"
     assert mine[-1].truncations[-1] and not mine[-1].terminations.any() and mine[-1].steps == 5
 

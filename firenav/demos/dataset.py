@@ -363,36 +363,85 @@ def open_dataset(dataset: str | os.PathLike[str]):
 
 def load_episodes(dataset: str | os.PathLike[str], indices: Sequence[int] | None = None) -> list[Episode]:
     """Every episode (or those at `indices`) fully in memory, after validating all files; DatasetError names the
-    first bad one (nothing is returned half-loaded)."""
-    from minari import MinariDataset
+    first bad one (nothing is returned half-loaded).
 
+    Episodes are read column by column from their Arrow files (`_read_arrow_episode`), the layout Minari's Arrow
+    storage writes; Minari's own decoder (`MinariDataset.iterate_episodes`) stacks every step's value one by one
+    and took 1.2-2.3 s for 100 400-step episodes on the busy machine, most of it in the per-step infos. Tests
+    check both give the same arrays."""
     info = validate(dataset, deep=True)
     root = info["root"]
-    ds = MinariDataset(_data_dir(root))
     idx = list(range(len(info["episodes"]))) if indices is None else [int(i) for i in indices]
     for i in idx:
         if not 0 <= i < len(info["episodes"]):
             raise DatasetError(f"dataset {root}: no episode {i} (it has {len(info['episodes'])})")
+    space = info["observation_space"]
     out = []
-    try:
-        for i, e in zip(idx, ds.iterate_episodes(idx)):
-            em = info["episodes"][i]
-            infos = {k: np.asarray(e.infos[k], dtype=object if dt is str else dt) for k, dt in INFO_KEYS.items()
-                     if k in e.infos}
-            missing = [k for k in INFO_KEYS if k not in infos]
-            if missing:
-                raise DatasetError(f"{_data_dir(root) / str(i)}: episode infos lack {', '.join(missing)}")
-            obs = {k: np.asarray(v) for k, v in e.observations.items()}
-            ep = Episode(obs, np.asarray(e.actions, np.int64), np.asarray(e.rewards, np.float32),
-                         np.asarray(e.terminations, np.bool_), np.asarray(e.truncations, np.bool_), infos,
-                         em.get("seed"), dict(em.get("options") or {}), str(em.get("outcome", "")))
-            _check_episode(ep, _data_dir(root) / str(i))
-            out.append(ep)
-    except DatasetError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - Arrow / decoding failures of a damaged file
-        raise DatasetError(f"dataset {root}: cannot decode an episode ({type(exc).__name__}: {exc})") from None
+    for i in idx:
+        where = _data_dir(root) / str(i)
+        em = info["episodes"][i]
+        try:
+            obs, actions, rewards, terms, truncs, raw_infos = _read_arrow_episode(sorted(where.glob("*.arrow")), space)
+        except DatasetError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - Arrow / decoding failures of a damaged file
+            raise DatasetError(f"{where}: cannot decode the episode ({type(exc).__name__}: {exc})") from None
+        missing = [k for k in INFO_KEYS if k not in raw_infos]
+        if missing:
+            raise DatasetError(f"{where}: episode infos lack {', '.join(missing)}")
+        infos = {k: np.asarray(raw_infos[k], dtype=object if dt is str else dt) for k, dt in INFO_KEYS.items()}
+        ep = Episode(obs, actions, rewards, terms, truncs, infos, em.get("seed"), dict(em.get("options") or {}),
+                     str(em.get("outcome", "")))
+        _check_episode(ep, where)
+        out.append(ep)
     return out
+
+
+def _fixed_list(arr: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A FixedSizeList Arrow column as one numpy array [rows, *shape] (no per-row Python objects)."""
+    import pyarrow as pa
+
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks()
+    return arr.flatten().to_numpy(zero_copy_only=False).reshape(len(arr), *shape)
+
+
+def _read_arrow_episode(files: list[Path], space: spaces.Dict):
+    """(observations, actions, rewards, terminations, truncations, infos) of one episode's Arrow files, decoded
+    as Minari's Arrow storage encodes them: a struct of fixed-size lists per observation key, actions, rewards and
+    flags padded by one row to the observations' length, infos as a struct of columns (fixed-size lists carry a
+    'shape' field tag)."""
+    import pyarrow as pa
+
+    tables = []
+    for f in files:
+        with pa.memory_map(str(f)) as src:
+            tables.append(pa.ipc.open_file(src).read_all())
+    t = pa.concat_tables(tables) if len(tables) > 1 else tables[0]
+    o = t.column("observations").combine_chunks()
+    obs = {}
+    for k, sub in space.spaces.items():
+        if not isinstance(sub, spaces.Box):
+            raise DatasetError(f"{files[0]}: observation {k!r} is a {type(sub).__name__}; firenav reads Box entries")
+        obs[k] = _fixed_list(o.field(k), sub.shape).astype(sub.dtype, copy=False)
+    actions = t.column("actions").to_numpy()[:-1].astype(np.int64)
+    rewards = t.column("rewards").to_numpy()[:-1].astype(np.float32)
+    terms = t.column("terminations").to_numpy()[:-1].astype(np.bool_)
+    truncs = t.column("truncations").to_numpy()[:-1].astype(np.bool_)
+    infos: dict[str, Any] = {}
+    if "infos" in t.column_names:
+        col = t.column("infos").combine_chunks()
+        for j, fld in enumerate(col.type):
+            v = col.field(j)
+            if pa.types.is_fixed_size_list(fld.type):
+                tag = (fld.metadata or {}).get(b"shape", b"")
+                shape = tuple(int(d) for d in tag.split(b",") if d) or (fld.type.list_size,)
+                infos[fld.name] = _fixed_list(v, shape)
+            elif pa.types.is_string(fld.type) or pa.types.is_large_string(fld.type):
+                infos[fld.name] = v.to_pylist()
+            else:
+                infos[fld.name] = v.to_numpy(zero_copy_only=False)
+    return obs, actions, rewards, terms, truncs, infos
 
 
 def _check_episode(ep: Episode, where: Path) -> None:
