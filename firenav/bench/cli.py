@@ -27,7 +27,7 @@ def _default_agents() -> str:
 
 
 def bench(
-    scenario: Annotated[Optional[str], typer.Option(help="Building: 'paper', 'tiny' or a plan file path. [default: paper]")] = None,
+    scenario: Annotated[Optional[str], typer.Option(help="Building: 'paper', 'tiny' or a plan file path; terrain: 'wildfire[:SEED|:PATH]'. [default: paper]")] = None,
     agents: Annotated[str, typer.Option(help="Comma-separated agent names (see --list-agents).")] = _default_agents(),
     coverage: Annotated[Optional[str], typer.Option(help="Comma-separated fire coverage levels in [0, 1]. [default: 0.1,...,0.8]")] = None,
     episodes: Annotated[Optional[int], typer.Option(help="Episodes per coverage level (one per target). [default: 100]")] = None,
@@ -106,7 +106,7 @@ def _protocol(given: dict, protocol_file: Optional[Path]):
 
 def certify(
     out: Annotated[Path, typer.Option(help="JSON file to write the certified episode list to.")],
-    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path.")] = "paper",
+    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path; terrain: 'wildfire[:SEED|:PATH]'.")] = "paper",
     coverage: Annotated[str, typer.Option(help="Comma-separated fire coverage levels in [0, 1].")] = "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.8",
     episodes: Annotated[int, typer.Option(help="Episodes per coverage level.")] = 100,
     seed: Annotated[int, typer.Option(help="Protocol seed.")] = 0,
@@ -166,7 +166,7 @@ def _save_video(frames: list, path: Path, fps: int) -> None:
 
 def episode(
     out: Annotated[Path, typer.Option(help="Video file to write: .gif or .mp4.")],
-    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path.")] = "paper",
+    scenario: Annotated[str, typer.Option(help="Building: 'paper', 'tiny' or a plan file path; terrain: 'wildfire[:SEED|:PATH]'.")] = "paper",
     agent: Annotated[str, typer.Option(help="Agent name (see firenav bench --list-agents).")] = "astar",
     coverage: Annotated[float, typer.Option(help="Fire coverage in [0, 1].")] = 0.3,
     seed: Annotated[int, typer.Option(help="Protocol seed, as for firenav bench.")] = 0,
@@ -207,12 +207,12 @@ def episode(
 def _run_recorded(proto, building, agent_name: str, spec, index: int, scale: int, frames: list) -> dict:
     """Run the episode through the harness's runner with a rendering env, collecting frames."""
     from firenav.bench import harness as H
-    from firenav.env.fire_env import FireEnv
+    from firenav.wildfire.bench import make_env
 
     runner = H.EpisodeRunner(proto, building)
     kw = H.agent_env_kwargs(runner.agent(agent_name), proto, building)
     kw.update(render_mode="rgb_array", render_scale=scale)
-    return runner.run(agent_name, spec, index, env=FireEnv(**kw), on_frame=frames.append)
+    return runner.run(agent_name, spec, index, env=make_env(proto, **kw), on_frame=frames.append)
 
 
 def register(app: typer.Typer) -> None:

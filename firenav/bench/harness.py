@@ -139,12 +139,14 @@ class Protocol:
 
 
 def load_building(scenario: str) -> Building:
-    """The protocol's building ('paper', 'tiny' or a plan path); BenchError with the plan's message if unusable."""
+    """The protocol's building ('paper', 'tiny', a plan path, or a terrain 'wildfire[:SEED|:PATH]'); BenchError
+    with the plan's message if unusable."""
+    from firenav.wildfire import bench as wildfire  # terrain scenarios (issue 17)
     from firenav.world.builtin import resolve_scenario
     from firenav.world.plan_format import PlanError
 
     try:
-        return resolve_scenario(scenario)
+        return wildfire.load_building(scenario) if wildfire.is_wildfire(scenario) else resolve_scenario(scenario)
     except PlanError as exc:
         raise BenchError(f"scenario {scenario!r}: {exc}") from None
     except OSError as exc:
@@ -184,7 +186,11 @@ def resolve(protocol: Protocol) -> tuple[Protocol, Building]:
         fire = fire_fingerprint(protocol)
     except (TypeError, ValueError) as exc:
         raise BenchError(f"protocol env settings: {exc}") from None
-    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_fingerprint(b),
+    from firenav.wildfire import bench as wildfire  # a terrain's elevation and fuel are not in its plan text
+
+    plan_sha = wildfire.terrain_fingerprint(protocol.scenario) if wildfire.is_wildfire(protocol.scenario) else \
+        plan_fingerprint(b)
+    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_sha,
                    fire_sha256=fire), b
 
 
@@ -334,13 +340,13 @@ class EpisodeRunner:
     """Owns the agents and envs of one process and runs episodes (each worker builds its own)."""
 
     def __init__(self, protocol: Protocol, building: Building) -> None:
-        from firenav.env.fire_env import FireEnv
+        from firenav.wildfire.bench import make_env  # FireEnv, or WildfireEnv for a terrain scenario
 
         self.protocol = protocol
         self.building = building
         self._envs: dict[str, Any] = {}
         self._agents: dict[str, Any] = {}
-        self._label_env = FireEnv(plan=building, sensors=("pose",), **protocol.env_kwargs())
+        self._label_env = make_env(protocol, plan=building, sensors=("pose",), **protocol.env_kwargs())
 
     def agent(self, name: str) -> Any:
         from firenav.agents.base import make_agent
@@ -350,12 +356,12 @@ class EpisodeRunner:
         return self._agents[name]
 
     def env_for(self, agent: Any) -> Any:
-        from firenav.env.fire_env import FireEnv
+        from firenav.wildfire.bench import make_env
 
         kw = agent_env_kwargs(agent, self.protocol, self.building)
         key = json.dumps({k: v for k, v in kw.items() if k != "plan"}, sort_keys=True, default=repr)
         if key not in self._envs:
-            self._envs[key] = FireEnv(**kw)
+            self._envs[key] = make_env(self.protocol, **kw)
         return self._envs[key]
 
     def label(self, spec: EpisodeSpec) -> Any:
