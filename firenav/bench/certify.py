@@ -319,8 +319,9 @@ def _worker(task: tuple[int, int]) -> SlotResult:
 
 
 def certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
-            slots: range | None = None) -> CertifiedSet:
-    """Certify every (level, slot) of a resolved protocol; `slots` restricts to some slots (tests)."""
+            slots: range | None = None, backend: str = "local", address: str | None = None) -> CertifiedSet:
+    """Certify every (level, slot) of a resolved protocol; `slots` restricts to some slots (tests);
+    backend 'ray' runs the slots as Ray tasks at `address` (firenav.bench.ray_backend)."""
     from firenav.bench.harness import worker_pool
 
     t0 = time.perf_counter()
@@ -334,7 +335,13 @@ def certify(protocol: Protocol, building: Building, workers: int = 1, progress: 
     results: list[SlotResult] = []
     pool = None
     try:
-        if workers <= 1 or len(tasks) <= 1:
+        if backend == "ray" and tasks:
+            from firenav.bench.ray_backend import ray_pool
+
+            pool = ray_pool(workers, _init_worker, (protocol.to_json(), building), address,
+                            what="certifies one slot (fire draws until the oracle solves one)")
+            it = pool.imap_unordered(_worker, tasks, chunksize=1)
+        elif workers <= 1 or len(tasks) <= 1:
             cert = SlotCertifier(protocol, building)
             it = (cert.certify_slot(*t) for t in tasks)
         else:
@@ -396,12 +403,12 @@ def find_stored(protocol: Protocol) -> tuple[CertifiedSet, str] | None:
 
 
 def load_or_certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
-                    cache: bool = True) -> CertifiedSet:
+                    cache: bool = True, backend: str = "local", address: str | None = None) -> CertifiedSet:
     """The certified list of a resolved protocol: shipped or cached, else computed (and cached)."""
     hit = find_stored(protocol)
     if hit is not None:
         return hit[0]
-    cs = certify(protocol, building, workers=workers, progress=progress)
+    cs = certify(protocol, building, workers=workers, progress=progress, backend=backend, address=address)
     if cache:
         try:
             folder = cache_dir()

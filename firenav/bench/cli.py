@@ -38,6 +38,8 @@ def bench(
     max_draws: Annotated[Optional[int], typer.Option(help="Certified: fire draws per target before moving to the next target. [default: 64]")] = None,
     protocol_file: Annotated[Optional[Path], typer.Option(help="Use this certified episode list (a run's certified.json or `firenav certify` output); the protocol is the file's, so protocol options may not be given.")] = None,
     workers: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+    backend: Annotated[str, typer.Option(help="'local': this machine's processes; 'ray': Ray tasks (pip install 'firenav[ray]'; see docs/RAY.md).")] = "local",
+    address: Annotated[Optional[str], typer.Option(help="Ray backend: HOST:PORT of a cluster's head, ray://HOST:PORT, 'auto' ($RAY_ADDRESS) or 'local' (a private instance with --workers CPUs). [default: local]")] = None,
     out: Annotated[Path, typer.Option(help="Output folder (episodes.jsonl, run.json, certified.json, summary.*).")] = Path("results/bench"),
     resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted run in --out (or add agents to it).")] = False,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
@@ -64,7 +66,7 @@ def bench(
             names = [a.strip() for a in agents.split(",") if a.strip()]
             t0 = time.perf_counter()
             summary = H.run_bench(proto, names, out, workers=workers, resume=resume, progress=progress,
-                                  protocol_file=protocol_file)
+                                  protocol_file=protocol_file, backend=backend, address=address)
             cert = summary.get("timing", {}).get("certification_s", 0.0)
             typer.echo(f"{summary['_written']} episodes in {time.perf_counter() - t0:.1f} s (certification "
                        f"{cert:.1f} s) -> {out}", err=True)
@@ -114,6 +116,8 @@ def certify(
     flareups: Annotated[Optional[int], typer.Option(help="Flare-ups per episode (default: the env's default).")] = None,
     max_draws: Annotated[int, typer.Option(help="Fire draws per target before moving to the next target.")] = 64,
     workers: Annotated[int, typer.Option(help="Worker processes.")] = 1,
+    backend: Annotated[str, typer.Option(help="'local' or 'ray' (as for firenav bench).")] = "local",
+    address: Annotated[Optional[str], typer.Option(help="Ray backend: the cluster's address (as for firenav bench).")] = None,
 ) -> None:
     """Certify a protocol's episodes (the oracle solves every one) and write the list, for `--protocol-file`."""
     from firenav.bench import harness as H
@@ -123,10 +127,12 @@ def certify(
         proto, building = H.resolve(H.Protocol(scenario=scenario, coverages=_coverages(coverage), episodes=episodes,
                                                seed=seed, max_steps=max_steps, flareups=flareups,
                                                max_draws=max_draws))
+        if backend not in H.BACKENDS:
+            raise H.BenchError(f"backend must be one of {', '.join(H.BACKENDS)}, got {backend!r}")
+        cs = run_certify(proto, building, workers=workers, progress=True, backend=backend, address=address)
     except (H.BenchError, ValueError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
-    cs = run_certify(proto, building, workers=workers, progress=True)
     cs.save(out)
     for st in cs.level_stats():
         typer.echo(f"coverage {st['coverage']:g}: {st['episodes']} episodes, {st['draws']} draws (rejection "

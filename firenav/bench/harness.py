@@ -48,6 +48,8 @@ EPISODES_FILE = "episodes.jsonl"
 CERTIFIED_FILE = "certified.json"
 FORMAT_VERSION = 1
 PROTOCOL_KINDS = ("certified", "raw")
+BACKENDS = ("local", "ray")
+"""Where episodes run: this machine's process pool, or Ray tasks (firenav.bench.ray_backend)."""
 
 #: env arguments that define the protocol's episodes; an agent's env_kwargs() may not change them
 PROTOCOL_ENV_KEYS = frozenset({
@@ -576,7 +578,7 @@ def worker_pool(n: int, initializer: Callable[..., None], initargs: tuple, start
 
 def certified_for_run(
     out: Path, protocol: Protocol, building: Building, protocol_file: str | os.PathLike[str] | None = None,
-    workers: int = 1, progress: bool = False,
+    workers: int = 1, progress: bool = False, backend: str = "local", address: str | None = None,
 ) -> tuple[Any, float]:
     """The certified list of a run folder: its certified.json, else `protocol_file`, else shipped / cached /
     computed; written into the folder. Returns (CertifiedSet, seconds spent certifying now, 0 if reused)."""
@@ -597,7 +599,7 @@ def certified_for_run(
 
             hit = find_stored(protocol)
             cs = hit[0] if hit is not None else load_or_certify(protocol, building, workers=workers,
-                                                                 progress=progress)
+                                                                 progress=progress, backend=backend, address=address)
             computed = hit is None
     except CertifyError as exc:
         raise BenchError(str(exc)) from None
@@ -628,14 +630,19 @@ def run_bench(
     stop_after: int | None = None,
     on_record: Callable[[dict[str, Any]], None] | None = None,
     protocol_file: str | os.PathLike[str] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into `out`; returns the summary (also written as summary.json/.md/.png).
 
     protocol_file: a certified episode list to use (it must have been certified for this protocol).
+    backend: 'local' (this machine's processes) or 'ray' (Ray tasks at `address`; `firenav.bench.ray_backend`).
     stop_after: stop after writing that many new records (simulates an interruption; for tests).
     """
     if not isinstance(workers, int) or workers < 1:
         raise BenchError(f"workers must be an int >= 1, got {workers!r}")
+    if backend not in BACKENDS:
+        raise BenchError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if start_method not in mp.get_all_start_methods():
         raise BenchError(f"start_method must be one of {mp.get_all_start_methods()}, got {start_method!r}")
     protocol, building = resolve(protocol)
@@ -645,7 +652,8 @@ def run_bench(
     t_start = time.perf_counter()
     certified, cert_s = (None, 0.0)
     if protocol.kind == "certified":
-        certified, cert_s = certified_for_run(out, protocol, building, protocol_file, workers, progress)
+        certified, cert_s = certified_for_run(out, protocol, building, protocol_file, workers, progress, backend,
+                                              address)
     elif protocol_file is not None:
         raise BenchError("--protocol-file holds certified episodes; it cannot be used with the raw protocol")
     done_keys = {record_key(r) for r in done}
@@ -672,7 +680,13 @@ def run_bench(
     fh = open(ep_path, "a", encoding="utf-8")
     pool = None
     try:
-        if workers == 1 or len(tasks) <= 1:
+        if backend == "ray" and tasks:
+            from firenav.bench.ray_backend import ray_pool
+
+            pool = ray_pool(workers, _init_worker, (protocol.to_json(), building), address,
+                            what="one episode slot (its agents on one coverage level)")
+            results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
+        elif workers == 1 or len(tasks) <= 1:
             runner = EpisodeRunner(protocol, building)
             results: Iterable[list[dict[str, Any]]] = (runner.run_task(t) for t in tasks)
         else:
