@@ -17,7 +17,7 @@ def _register() -> None:
         register_env = None
     if register_env is not None:
         register_env(app)
-    for module in ("firenav.bench.cli", "firenav.agents.cli"):
+    for module in ("firenav.bench.cli", "firenav.agents.cli", "firenav.sweep.cli"):
         try:
             mod = __import__(module, fromlist=["register"])
         except ImportError as exc:

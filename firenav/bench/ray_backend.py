@@ -129,9 +129,12 @@ def connect(address: str | None = None, workers: int = 1, quiet: bool = False) -
     key = (kind, host, port, workers if kind == "local" else None)
     loopback = kind == "local" or _is_loopback(host or "")
     ray = import_ray(loopback)
+    if ray.is_initialized() and _SESSION.get("key") == key:
+        return ray
+    if kind != "local":
+        assert host is not None and port is not None
+        probe(host, port)  # before leaving a working connection for one that is not there
     if ray.is_initialized():
-        if _SESSION.get("key") == key:
-            return ray
         ray.shutdown()
         _SESSION.clear()
     runtime_env = {"env_vars": dict(THREAD_VARS)}
@@ -143,8 +146,6 @@ def connect(address: str | None = None, workers: int = 1, quiet: bool = False) -
             ray.init(num_cpus=int(workers), include_dashboard=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES,
                      runtime_env=runtime_env, logging_level="warning", configure_logging=True)
         else:
-            assert host is not None and port is not None
-            probe(host, port)
             target = f"ray://{host}:{port}" if kind == "client" else f"{host}:{port}"
             ray.init(address=target, runtime_env=runtime_env, logging_level="warning", configure_logging=True)
     except RayBackendError:
@@ -226,7 +227,9 @@ class RayPool:
         self.local = parse_address(address)[0] == "local"
         cpus = int(self.ray.cluster_resources().get("CPU", 0))
         # a cluster runs as many tasks at once as it has CPUs; --workers > 1 caps that
-        self.concurrency = max(1, min(cpus, workers) if (self.local or workers > 1) else cpus)
+        slots = int(cpus // max(num_cpus, 1e-9))
+        self.concurrency = max(1, min(slots, workers) if (self.local or workers > 1) else slots)
+        self.num_cpus = num_cpus
         self.max_retries = max_retries
         self.what = what
         self.quiet = quiet
@@ -248,8 +251,8 @@ class RayPool:
         # twice the concurrency in flight, so a worker finds its next task waiting (arguments already shipped)
         window = 2 * self.concurrency
         if not self.quiet:
-            log(f"{len(tasks)} tasks, each {self.what}; up to {self.concurrency} at once, 1 CPU each; a task whose "
-                f"worker dies is retried (up to {self.max_retries} times)")
+            log(f"{len(tasks)} tasks, each {self.what}; up to {self.concurrency} at once, {self.num_cpus:g} CPU "
+                f"each; a task whose worker dies is retried (up to {self.max_retries} times)")
         fp = code_fingerprint()
         it = iter(enumerate(tasks))
 

@@ -1,0 +1,1 @@
+"""Sweeps beyond one process: training sweeps over seeds and settings (`firenav sweep train`)."""
