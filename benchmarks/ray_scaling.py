@@ -91,6 +91,7 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=24, help="episode slots of the default protocol to run")
     ap.add_argument("--repeats", type=int, default=1, help="round-robin repeats of every configuration")
     ap.add_argument("--overhead-tasks", type=int, default=400)
+    ap.add_argument("--certify-slots", type=int, default=2, help="slots per level certified to time certification")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
 
@@ -100,7 +101,10 @@ def main() -> None:
     from firenav.bench import ray_backend as RB
 
     load_before = os.getloadavg()
-    proto = H.Protocol()
+    # the default protocol's certified list as committed (results/certified_sweep), so no run certifies
+    plist = Path(__file__).resolve().parents[1] / "results" / "certified_sweep" / "certified.json"
+    proto = H.protocol_from_file(plist)
+    assert proto == H.resolve(H.Protocol())[0], "results/certified_sweep/certified.json is not the default protocol"
     agents = DEFAULT_AGENTS
     configs = [("in-process", "local", 1), ("local pool", "local", 2), ("ray", "ray", 1), ("ray", "ray", 2)]
     runs: list[dict] = []
@@ -110,7 +114,7 @@ def main() -> None:
     startup: dict[int, list[float]] = defaultdict(list)
     cold_start: dict[int, list[float]] = defaultdict(list)
     # warm-up: this process loads every agent's compiled kernels once, outside the timed runs
-    H.run_bench(proto, agents, tmp / "warm-up", progress=False, stop_after=len(agents))
+    H.run_bench(proto, agents, tmp / "warm-up", progress=False, stop_after=len(agents), protocol_file=plist)
     for rep in range(args.repeats):
         for name, backend, workers in configs:
             out = tmp / f"{name.replace(' ', '-')}-{workers}-{rep}"
@@ -125,12 +129,12 @@ def main() -> None:
                 # the time this takes is the workers' cold start, reported beside
                 t0 = time.perf_counter()
                 H.run_bench(proto, agents, tmp / f"warm-{workers}-{rep}", workers=workers, backend="ray",
-                            address="local", progress=False, stop_after=4 * workers * len(agents))
+                            address="local", progress=False, stop_after=4 * workers * len(agents), protocol_file=plist)
                 cold_start[workers].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             c0 = time.process_time()
             s = H.run_bench(proto, agents, out, workers=workers, backend=backend, address="local",
-                            progress=False, stop_after=args.tasks * len(agents))
+                            progress=False, stop_after=args.tasks * len(agents), protocol_file=plist)
             wall = time.perf_counter() - t0
             recs = comparable(out / H.EPISODES_FILE)
             # unordered backends finish other slots first: every record must equal any other run's of its key
@@ -171,9 +175,15 @@ def main() -> None:
     in_proc = [r for r in runs if r["config"] == "in-process"]
     ep_ms = statistics.median(1e3 * r["driver_cpu_s"] / r["episodes"] for r in in_proc)
     ep_wall_ms = statistics.median(r["episode_wall_ms_mean"] for r in in_proc)
-    from firenav.bench.certify import find_stored
+    from firenav.bench.certify import CertifiedSet, certify
 
-    full = find_stored(H.resolve(proto)[0])[0]  # the shipped certified list of the default protocol
+    full = CertifiedSet.load(plist)
+    # certification's own cost (a sweep of a new protocol pays it first): CPU seconds per slot, in-process
+    _, building = H.resolve(proto)
+    c0 = time.process_time()
+    part = certify(proto, building, slots=range(args.certify_slots))
+    cert_slot_cpu_s = (time.process_time() - c0) / (args.certify_slots * len(proto.coverages))
+    cert_draws = sum(len(x) for x in part.draw_coverages) / (args.certify_slots * len(proto.coverages))
     n_tasks = sum(len(lvl) for lvl in full.levels)
     n_eps = n_tasks * len(agents)
     # task durations measured in-process (slot-major, every level), cycled over the full sweep's tasks
@@ -191,6 +201,9 @@ def main() -> None:
                      "ideal_s": ideal, "list_scheduled_s": makespan(durations, w, over["ms_per_task"] / 1e3, 0.0),
                      "plus_ray_start_s": makespan(durations, w, over["ms_per_task"] / 1e3, cold)})
     one_core_s = n_eps * ep_ms / 1e3
+    cert_one_core_s = n_tasks * cert_slot_cpu_s
+    for row in calc:
+        row["certification_ideal_s"] = cert_one_core_s / row["workers"]
     result = {
         "command": "python benchmarks/ray_scaling.py " + " ".join(sys.argv[1:]),
         "notes": "in-process and Ray runs are timed with warm workers (kernels loaded; Ray's warm-up of 4 tasks per "
@@ -205,6 +218,9 @@ def main() -> None:
         "full_sweep": {"tasks": n_tasks, "episodes": n_eps, "episode_cpu_ms": ep_ms, "episode_wall_ms": ep_wall_ms,
                        "mean_task_cpu_s": mean_task, "ray_start_s_used": cold,
                        "one_core_s": one_core_s, "sixteen_nodes": calc,
+                       "certification": {"slot_cpu_s": cert_slot_cpu_s, "draws_per_slot": cert_draws,
+                                         "slots_timed": args.certify_slots * len(proto.coverages),
+                                         "one_core_s": cert_one_core_s},
                        "overhead_share": over["ms_per_task"] / 1e3 / mean_task},
     }
     text = json.dumps(result, indent=2)

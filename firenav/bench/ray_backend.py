@@ -292,11 +292,19 @@ class RayPool:
 
     def terminate(self) -> None:
         """Cancel what is still queued or running (the connection stays for later pools of this process)."""
-        for ref in list(self.pending):
+        refs = list(self.pending)
+        for ref in refs:
             try:
                 self.ray.cancel(ref, force=False)
             except Exception:  # already finished or its worker gone: nothing to cancel
                 pass
+        if refs:  # collect the cancelled results, so Ray does not report them later as unhandled errors
+            ready, _ = self.ray.wait(refs, num_returns=len(refs), timeout=10.0)
+            for ref in ready:
+                try:
+                    self.ray.get(ref)
+                except Exception:  # cancelled (or interrupted mid-kernel): expected
+                    pass
         self.pending.clear()
         if not self.quiet and self.done:
             log(self.report())
