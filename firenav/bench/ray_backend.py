@@ -111,10 +111,11 @@ def import_ray(loopback: bool) -> Any:
         import ray
     except ImportError:
         raise RayBackendError("the Ray backend needs Ray: pip install 'firenav[ray]'") from None
-    if loopback:  # imported earlier with cluster mode on: a loopback-only session needs it off (same switch)
-        from ray._private import ray_constants
+    # Ray reads the switch once, at import: a later session in this process sets it the way that session needs
+    # (off for a loopback-only one, back to Linux's default for a real cluster)
+    from ray._private import ray_constants
 
-        ray_constants.ENABLE_RAY_CLUSTER = False
+    ray_constants.ENABLE_RAY_CLUSTER = not loopback
     return ray
 
 
@@ -143,8 +144,9 @@ def connect(address: str | None = None, workers: int = 1, quiet: bool = False) -
             runtime_env["env_vars"][var] = os.environ[var]
     try:
         if kind == "local":
-            ray.init(num_cpus=int(workers), include_dashboard=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES,
-                     runtime_env=runtime_env, logging_level="warning", configure_logging=True)
+            ray.init(address="local", num_cpus=int(workers), include_dashboard=False,
+                     object_store_memory=LOCAL_OBJECT_STORE_BYTES, runtime_env=runtime_env, logging_level="warning",
+                     configure_logging=True)
         else:
             target = f"ray://{host}:{port}" if kind == "client" else f"{host}:{port}"
             ray.init(address=target, runtime_env=runtime_env, logging_level="warning", configure_logging=True)
