@@ -72,13 +72,14 @@ def parse_seeds(text: str) -> list[int]:
         if ":" in t:
             lo_s, hi_s = t.split(":", 1)
             lo, hi = int(lo_s), int(hi_s)
-            if hi <= lo:
-                raise SweepError(f"--seeds {text!r}: LO:HI needs HI > LO (HI is excluded)")
             seeds = list(range(lo, hi))
         else:
+            lo = hi = 0
             seeds = [int(x) for x in t.split(",") if x.strip()]
     except ValueError:
         raise SweepError(f"--seeds {text!r}: expected LO:HI (HI excluded), N or a comma-separated list") from None
+    if ":" in t and hi <= lo:
+        raise SweepError(f"--seeds {text!r}: LO:HI needs HI > LO (HI is excluded)")
     if not seeds:
         raise SweepError(f"--seeds {text!r}: no seed")
     if any(s < 0 or s >= 1_000_000 for s in seeds):
