@@ -76,7 +76,10 @@ class RayHead:
         # short: Ray's unix socket paths live under it and must stay below 108 characters
         self.temp_dir = tempfile.mkdtemp(prefix="frt", dir="/tmp")
         env = dict(os.environ)
+        # a worker that starts slowly on a loaded machine (Python, Ray, firenav, the kernel cache) is not given up
+        # after Ray's default 60 s; the killed-worker test waits for one replacement
         env.update({MARKER: self.token, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0",
+                    "RAY_worker_register_timeout_seconds": "300",
                     "PYTHONPATH": os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)})
         ray_cli = Path(sys.executable).with_name("ray")
         cmd = [str(ray_cli)] if ray_cli.exists() else [sys.executable, "-c",
