@@ -17,7 +17,7 @@ def _register() -> None:
 
     app.add_typer(plan_app, name="plan", help="Check, generate and draw floor plans.")
     register_demo(app)
-    for module in ("firenav.bench.cli", "firenav.agents.cli", "firenav.demos.cli"):
+    for module in ("firenav.bench.cli", "firenav.agents.cli", "firenav.demos.cli", "firenav.sweep.cli"):
         try:
             mod = __import__(module, fromlist=["register"])
         except ImportError as exc:
