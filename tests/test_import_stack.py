@@ -24,6 +24,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("planners",),
     ("agents",),
     ("bench",),
+    ("sweep",),  # training sweeps (local or on Ray) run the trainer and use the harness's errors
     ("demos",),  # recorded human demonstrations: play through the harness's episodes, datasets for training
     ("assist",),  # the navigation assistant runs agents and the harness's episodes
     ("dashboard",),  # the incident commander's dashboard shows the assistant
@@ -31,7 +32,7 @@ LAYERS: list[tuple[str, ...]] = [
 ]
 #: modules that are command-line code wherever they live (they sit on top of everything)
 COMMAND_MODULES = {"firenav.bench.cli", "firenav.agents.cli", "firenav.assist.cli", "firenav.dashboard.cli",
-                   "firenav.demos.cli"}
+                   "firenav.demos.cli", "firenav.sweep.cli"}
 
 #: Edges that still point upwards, owned by other work (each pair is importer module -> imported package).
 #: Shrink this list; the test fails on any edge not in it, and on an entry that no longer occurs.
