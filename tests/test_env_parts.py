@@ -186,3 +186,17 @@ def test_atomic_writes_keep_the_old_file_on_error(tmp_path):
     atomic_write_text(tmp_path / "t.txt", "a\nb")
     assert sorted(q.name for q in tmp_path.iterdir()) == ["arr.npz", "sub", "t.txt"]  # no temp files left
     assert [q.name for q in (tmp_path / "sub").iterdir()] == ["x.json"]
+
+
+def test_atomic_writes_get_ordinary_file_permissions(tmp_path) -> None:
+    """A result written atomically is readable like one written with open() (mkstemp alone makes it 0600)."""
+    import os
+
+    from firenav.io import atomic_write_text
+
+    mask = os.umask(0o022)
+    try:
+        p = atomic_write_text(tmp_path / "r.json", "{}\n")
+        assert (os.stat(p).st_mode & 0o777) == 0o644
+    finally:
+        os.umask(mask)
