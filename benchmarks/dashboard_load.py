@@ -52,7 +52,7 @@ async def client(url: str, stop_at: list[float], out: dict) -> None:
                 break
             try:
                 msg = await asyncio.wait_for(ws.recv(), timeout=1.0)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             got = time.time()
             m = _HEAD.search(msg[:400]) if isinstance(msg, str) else None

@@ -12,7 +12,6 @@ from firenav.agents.dqn.checkpoint import CheckpointError, read_metadata
 from firenav.agents.dqn.config import fast_config, paper_config
 from firenav.agents.dqn.learner import Trainer, env_kwargs
 
-
 #: the plain DQN (no demonstrations, the floor-plan waypoint) these tests were written for; tests/test_dqfd.py
 #: covers the demonstrations of the `fast` preset
 NO_DEMOS = dict(sensors=("local_map", "pointgoal", "waypoint"), demo_expert="", demo_frames=0, pretrain_updates=0,

@@ -17,8 +17,9 @@ A learned agent takes the tier of the most knowing input it reads (`tier_of_sens
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

@@ -53,7 +53,7 @@ class Position(_Model):
     uncertainty_m: float = Field(0.0, ge=0.0, description="Radius (m) within which the true position lies.")
 
     @model_validator(mode="after")
-    def _one_form(self) -> "Position":
+    def _one_form(self) -> Position:
         cell = self.row is not None or self.col is not None
         metres = self.x_m is not None or self.y_m is not None
         if cell and metres:

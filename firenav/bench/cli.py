@@ -143,31 +143,9 @@ def certify(
 
 
 def _save_video(frames: list, path: Path, fps: int) -> None:
-    try:
-        from firenav.env.video import save_video  # written by another engineer; used when present
-    except ImportError:
-        save_video = None
-    if save_video is not None:
-        save_video(frames, str(path), fps)
-        return
-    import os
+    from firenav.env.video import save_video
 
-    import imageio.v2 as imageio
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    suffix = path.suffix.lower()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}{suffix}")
-    try:
-        if suffix == ".gif":
-            imageio.mimsave(tmp, frames, duration=1000.0 / fps, loop=0)
-        else:
-            with imageio.get_writer(tmp, fps=fps, codec="libx264", macro_block_size=1, quality=7) as w:
-                for f in frames:
-                    w.append_data(f)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    save_video(frames, str(path), fps)
 
 
 def episode(

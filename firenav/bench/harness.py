@@ -26,9 +26,10 @@ import json
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ class Protocol:
         return d
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "Protocol":
+    def from_json(cls, d: dict[str, Any]) -> Protocol:
         d = dict(d)
         d["coverages"] = tuple(float(c) for c in d["coverages"])
         d.setdefault("flareups", None)
@@ -475,11 +476,9 @@ def _worker_task(task: Task) -> list[dict[str, Any]]:
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=False)
-        fh.write("\n")
-    os.replace(tmp, path)
+    from firenav.io import atomic_write_json
+
+    atomic_write_json(path, obj)
 
 
 def read_episodes(path: Path, repair: bool = False) -> list[dict[str, Any]]:

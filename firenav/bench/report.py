@@ -9,14 +9,9 @@ from typing import Any
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    from firenav.io import atomic_write_bytes
+
+    atomic_write_bytes(path, data)
 
 
 def _pct(x: float | None, digits: int = 0) -> str:
@@ -183,14 +178,13 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
     fig.suptitle(f"Success vs fire coverage: {summary.get('building', '')}, {kind} episodes (95 % Wilson intervals)",
                  fontsize=11)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
+    from firenav.io import atomic_path
+
     try:
-        fig.savefig(tmp)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp)
     finally:
         plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_reports(out: str | os.PathLike[str], summary: dict[str, Any]) -> None:

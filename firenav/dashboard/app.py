@@ -448,7 +448,7 @@ class BackgroundServer:
                                        name="firenav-dashboard", daemon=True)
         self.url = ""
 
-    def __enter__(self) -> "BackgroundServer":
+    def __enter__(self) -> BackgroundServer:
         self.thread.start()
         t0 = time.monotonic()
         while not self.server.started:

@@ -23,9 +23,10 @@ import os
 import re
 import shutil
 import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces

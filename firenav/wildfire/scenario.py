@@ -235,7 +235,7 @@ class WildfireScenario:
     def fire_steps_per_agent_step(self) -> int:
         return self.params.fire_steps_per_agent_step
 
-    def with_coverage(self, coverage: float) -> "WildfireScenario":
+    def with_coverage(self, coverage: float) -> WildfireScenario:
         return replace(self, coverage=float(coverage))
 
     def coverage_profile(self, burn: np.ndarray) -> np.ndarray:
