@@ -67,7 +67,7 @@ def _load_builtin() -> None:
 
     import importlib
 
-    for mod in ("firenav.sensors.cameras", "firenav.sensors.route"):
+    for mod in ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire"):
         try:
             importlib.import_module(mod)
         except ImportError as exc:  # optional sensor modules
