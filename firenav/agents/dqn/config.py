@@ -7,6 +7,24 @@ import json
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+#: sensors an agent of knowledge tier 'observed' may read: its own cameras (thermal, depth and a helmet rgb camera;
+#: not `semantic`, which no firefighter's kit provides), the target (pointgoal, target_view), the pre-incident plan
+#: (waypoint), its suit sensors (vitals), its own memory of the fire it has seen (seen_fire, seen_waypoint) and
+#: its pose. Never fire_waypoint (the whole current fire) or local_map (fire, heat and smoke seen through walls).
+OBSERVED_SENSORS = frozenset({"thermal", "depth", "rgb", "target_view", "pointgoal", "waypoint", "vitals",
+                              "seen_fire", "seen_waypoint", "pose"})
+#: the plan tier: no view of the fire at all
+PLAN_SENSORS = frozenset({"pointgoal", "waypoint", "pose"})
+
+
+def sensor_tier(sensors: "tuple[str, ...] | list[str]") -> str:
+    """Knowledge tier of an agent that reads exactly `sensors`: 'plan', 'observed', else 'full'."""
+    s = set(sensors)
+    if s <= PLAN_SENSORS:
+        return "plan"
+    return "observed" if s <= OBSERVED_SENSORS else "full"
+
+
 #: evaluation seeds of training runs start here (the benchmark harness uses 1_000_000+; training envs < 500_000)
 EVAL_SEED_BASE = 500_000
 
@@ -42,7 +60,8 @@ class DQNConfig:
     """Training envs stepped together through `firenav.make_vec`."""
     # --- network -------------------------------------------------------------------------------------
     network: str = "fast"
-    """'fast' (small conv over local_map + MLP over vectors) or 'paper' (frozen VGG-like backbone + Q-head)."""
+    """'fast' (small conv over local_map + MLP over vectors), 'paper' (frozen VGG-like backbone + Q-head) or
+    'camera' (conv tower over stacked thermal frames + conv over seen_fire + MLP over vectors)."""
     hidden: int = 256
     """Width of the fast network's hidden layers."""
     dueling: bool = True
@@ -124,8 +143,8 @@ class DQNConfig:
         self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
         if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
             raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
-        if self.network not in ("fast", "paper"):
-            raise ValueError(f"network must be 'fast' or 'paper', got {self.network!r}")
+        if self.network not in ("fast", "paper", "camera"):
+            raise ValueError(f"network must be 'fast', 'paper' or 'camera', got {self.network!r}")
         if self.loss not in ("huber", "mse"):
             raise ValueError(f"loss must be 'huber' or 'mse', got {self.loss!r}")
         if self.optimizer not in ("adam", "rmsprop"):
@@ -199,11 +218,31 @@ def fast_config(**overrides: Any) -> DQNConfig:
     return cfg.replace(**overrides) if overrides else cfg
 
 
-PRESETS = {"paper": paper_config, "fast": fast_config}
+def camera_config(**overrides: Any) -> DQNConfig:
+    """Tier 'observed' (what a firefighter has: thermal camera, target, pre-incident plan, own memory;
+    ../shared/reference/perceiving-agent.md): 4 stacked 64x64 uint8 thermal frames, pointgoal, the plan's
+    `waypoint`, the suit's `vitals`, the `seen_fire` crop and `seen_waypoint` (the route around the fire seen so far, what D* Lite
+    follows), through the `camera` network. Asymmetric imitation ("learning by cheating", Chen et al. 2019): the
+    `fire_waypoint` expert, which sees the whole current fire, acts in the training envs while the student's own
+    observations are recorded (DQfD demonstration memory, pretraining with the margin loss), then double DQN on
+    the shaped reward with a quarter of each minibatch from the demonstrations. Replay: 60,000 + 30,000 frames,
+    about 0.5 GB (thermal uint8, seen_fire int8)."""
+    cfg = DQNConfig(
+        name="camera", sensors=("thermal", "pointgoal", "waypoint", "vitals", "seen_fire", "seen_waypoint"),
+        frame_key="thermal", frame_stack=4, env_kwargs={"camera_resolution": 64}, num_envs=32, network="camera",
+        hidden=256, total_frames=300_000, buffer_frames=60_000, batch_size=64, learning_starts=2_000,
+        train_every=64, target_update_frames=16_000, demo_expert="fire_waypoint", demo_frames=30_000,
+        demo_fraction=0.25, margin=0.8, margin_coef=1.0, pretrain_updates=2_000, eps_start=0.1, eps_end=0.02,
+        eps_frames=100_000, eval_every=50_000, eval_episodes=48, save_every=50_000, log_every=10_000,
+    )
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+PRESETS = {"paper": paper_config, "fast": fast_config, "camera": camera_config}
 
 
 def preset(name: str, **overrides: Any) -> DQNConfig:
-    """A preset by name ('paper' or 'fast'); ValueError naming it otherwise."""
+    """A preset by name ('paper', 'fast' or 'camera'); ValueError naming it otherwise."""
     if name not in PRESETS:
         raise ValueError(f"unknown config {name!r}; known: {', '.join(PRESETS)}")
     return PRESETS[name](**overrides)

@@ -37,7 +37,7 @@ import torch.nn.functional as F
 
 import firenav
 from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig
+from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig, sensor_tier
 from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, architecture, architecture_hash, build_qnet
 from firenav.agents.dqn.replay import FrameStacker, ReplayMemory, _decode, _encode
 
@@ -130,7 +130,7 @@ def stored_specs(cfg: DQNConfig, obs_space) -> dict[str, tuple[tuple[int, ...], 
             specs[k] = ((FEATURE_DIM,), "float16")
         elif sp.dtype == np.uint8:
             specs[k] = (tuple(sp.shape), "uint8")
-        elif k == "local_map":
+        elif k in ("local_map", "seen_fire"):  # values in [-1, 1]: int8 keeps replay small
             specs[k] = (tuple(sp.shape), "int8")
         else:
             specs[k] = (tuple(sp.shape), "float32")
@@ -264,6 +264,9 @@ class Trainer:
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
+        import sys
+
+        self.command = " ".join(["firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else sys.argv[0]] + sys.argv[1:])
         os.makedirs(os.path.join(out_dir, "checkpoints"), exist_ok=True)
         self.device = resolve_device(cfg.device)
         if self.device.type == "cpu":
@@ -402,6 +405,8 @@ class Trainer:
                 if self.target is not None:
                     self.target.load_state_dict(self.qnet.state_dict())
                 self._evaluate()
+                # the pretrained-only model, to compare with the final one on the same episodes
+                self.save_model(os.path.join(self.out, "checkpoints", "pretrained.safetensors"), self.last_eval)
                 self._log(epsilon_at(0, cfg.eps_start, cfg.eps_end, cfg.eps_frames), 0.0)
                 self.save_state()
             elif self.pretrained % PRETRAIN_SNAPSHOT_EVERY == 0:
@@ -566,7 +571,23 @@ class Trainer:
         self.last_eval = None
         with open(os.path.join(self.out, "metrics.csv"), "a", newline="") as f:
             csv.writer(f).writerow([row[k] for k in METRICS])
+        self._tensorboard(row)
         return row
+
+    def _tensorboard(self, row: dict[str, Any]) -> None:
+        """The same row to TensorBoard (DIR/tb) when torch.utils.tensorboard imports; nothing otherwise."""
+        if getattr(self, "_tb", None) is None:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._tb = SummaryWriter(os.path.join(self.out, "tb"))
+            except ImportError:  # tensorboard is optional
+                self._tb = False
+        if self._tb:
+            for k, v in row.items():
+                if k != "frames" and v not in ("", None):
+                    self._tb.add_scalar(k, float(v), int(row["frames"]))
+            self._tb.flush()
 
     def model_meta(self, eval_result: dict[str, Any] | None = None) -> dict[str, Any]:
         _, kw = env_kwargs(self.cfg, train=False)
@@ -578,6 +599,8 @@ class Trainer:
             "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()}, "frames": self.frames,
             "updates": self.updates, "eval": eval_result, "backbone_source": self.backbone_source,
             "pretrain_updates": self.pretrained, "demonstrations": self.demo_stats or None,
+            "tier": sensor_tier(self.cfg.sensors), "rl_updates": self.updates, "rl_frames": self.frames,
+            "wall_s": round(self.wall, 1), "command": self.command,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:

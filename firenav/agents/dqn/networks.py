@@ -126,6 +126,57 @@ class FastQNet(nn.Module):
         return self.head(h)
 
 
+class CameraQNet(nn.Module):
+    """The `camera` network: a Nature-DQN-style conv tower (Mnih et al. 2015, slimmed for a 2-core CPU) over the
+    stacked uint8 thermal frames [B, K, R, R] (plus any 2-D uint8 entries of the same size as extra channels,
+    e.g. target_view), a small conv over 3-D egocentric maps (seen_fire), an MLP over the vector sensors, all
+    joined by a hidden layer and a dueling head (Wang et al. 2016)."""
+
+    def __init__(self, frame_shape: tuple[int, ...], frame_stack: int, image_keys: tuple[str, ...],
+                 map_keys: tuple[str, ...], map_shapes: list[tuple[int, ...]], vector_keys: tuple[str, ...],
+                 vector_dim: int, hidden: int = 256, dueling: bool = True) -> None:
+        super().__init__()
+        self.image_keys, self.map_keys, self.vector_keys = image_keys, map_keys, vector_keys
+        res = int(frame_shape[-1])
+        cin = frame_stack + len(image_keys)
+        self.conv = nn.Sequential(
+            nn.Conv2d(cin, 16, 8, stride=4), nn.ReLU(inplace=True), nn.Conv2d(16, 32, 4, stride=2),
+            nn.ReLU(inplace=True), nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(inplace=True), nn.Flatten())
+        with torch.no_grad():
+            conv_out = int(self.conv(torch.zeros(1, cin, int(frame_shape[-2]), res)).shape[1])
+        mc = sum(int(s[0]) for s in map_shapes)
+        self.maps = None
+        map_out = 0
+        if map_keys:
+            side = int(map_shapes[0][-1])
+            self.maps = nn.Sequential(nn.Conv2d(mc, 16, 3, padding=1), nn.ReLU(inplace=True),
+                                      nn.Conv2d(16, 16, 3, stride=2, padding=1), nn.ReLU(inplace=True), nn.Flatten())
+            map_out = 16 * ((side + 1) // 2) ** 2
+        self.vec = nn.Sequential(nn.Linear(vector_dim, 64), nn.ReLU(inplace=True)) if vector_dim else None
+        self.trunk = nn.Sequential(nn.Linear(conv_out + map_out + (64 if vector_dim else 0), hidden), nn.ReLU(inplace=True))
+        self.dueling = dueling
+        if dueling:
+            self.value = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, 1))
+            self.adv = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS))
+        else:
+            self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, N_ACTIONS))
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        imgs = [batch["frames"]] + [batch[k][:, None] for k in self.image_keys]
+        x = torch.cat([i.reshape(i.shape[0], -1, *i.shape[-2:]) for i in imgs], dim=1)
+        x = x.float() / 255.0 if x.dtype == torch.uint8 else x.float()
+        parts = [self.conv(x)]
+        if self.maps is not None:
+            parts.append(self.maps(torch.cat([batch[k].float() for k in self.map_keys], dim=1)))
+        if self.vec is not None:
+            parts.append(self.vec(vector_input(batch, self.vector_keys)))
+        h = self.trunk(torch.cat(parts, dim=1))
+        if self.dueling:
+            a = self.adv(h)
+            return self.value(h) + a - a.mean(dim=1, keepdim=True)
+        return self.head(h)
+
+
 def vector_dim(obs_shapes: dict[str, tuple[int, ...]], keys: tuple[str, ...]) -> int:
     n = 0
     for k in keys:
@@ -140,6 +191,14 @@ def vector_dim(obs_shapes: dict[str, tuple[int, ...]], keys: tuple[str, ...]) ->
 def architecture(cfg: Any, obs_shapes: dict[str, tuple[int, ...]]) -> dict[str, Any]:
     """What fixes the Q-network's parameter shapes and meaning (stored in checkpoints and hashed)."""
     vkeys = tuple(k for k in cfg.sensors if k != cfg.frame_key)
+    if cfg.network == "camera":  # 2-D entries join the frames as channels, 3-D ones go through the map conv
+        return {
+            "network": "camera", "frame_key": cfg.frame_key, "frame_stack": int(cfg.frame_stack),
+            "image_keys": [k for k in vkeys if len(obs_shapes[k]) == 2],
+            "map_keys": [k for k in vkeys if len(obs_shapes[k]) == 3],
+            "vector_keys": [k for k in vkeys if len(obs_shapes[k]) == 1], "hidden": int(cfg.hidden),
+            "dueling": bool(cfg.dueling), "obs_shapes": {k: list(map(int, obs_shapes[k])) for k in cfg.sensors},
+        }
     return {
         "network": cfg.network, "frame_key": cfg.frame_key, "frame_stack": int(cfg.frame_stack),
         "vector_keys": list(vkeys), "hidden": int(cfg.hidden), "dueling": bool(cfg.dueling),
@@ -158,4 +217,8 @@ def build_qnet(arch: dict[str, Any]) -> nn.Module:
     vdim = vector_dim(shapes, vkeys)
     if arch["network"] == "paper":
         return PaperQHead(int(arch["frame_stack"]), vkeys, vdim)
+    if arch["network"] == "camera":
+        mkeys = tuple(arch["map_keys"])
+        return CameraQNet(shapes[arch["frame_key"]], int(arch["frame_stack"]), tuple(arch["image_keys"]), mkeys,
+                          [shapes[k] for k in mkeys], vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"]))
     return FastQNet(shapes[arch["frame_key"]], int(arch["frame_stack"]), vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"]))
