@@ -415,8 +415,9 @@ class Trainer:
             bar.close()
 
     # --- the loop -------------------------------------------------------------------------------------
-    def run(self, stop_at: int | None = None) -> dict[str, Any]:
-        """Train until cfg.total_frames (or `stop_at` frames, for tests); returns the last metrics row."""
+    def run(self, stop_at: int | None = None, snapshot: bool = True) -> dict[str, Any]:
+        """Train until cfg.total_frames (or `stop_at` frames, for tests and chunked callers); returns the last
+        metrics row. `snapshot=False` skips the closing snapshot and plot (callers that stop often)."""
         cfg = self.cfg
         end = cfg.total_frames if stop_at is None else min(stop_at, cfg.total_frames)
         N = cfg.num_envs
@@ -479,8 +480,9 @@ class Trainer:
                 self.save_state()
         if bar is not None:
             bar.close()
-        self.save_state()
-        self.plot()
+        if snapshot:
+            self.save_state()
+            self.plot()
         return row
 
     def _batch(self, demo_only: bool) -> tuple[dict[str, np.ndarray], int]:

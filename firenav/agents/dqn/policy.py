@@ -10,10 +10,14 @@ import torch
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent
 from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+from firenav.agents.dqn.config import sensor_tier
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
 SHIPPED = {"dqn": "dqn_paper.safetensors", "dqn:generated": "dqn_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
+SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
+ALIASES = {"dqn": "dqn-camera"}
+"""Agent names that stand for another shipped model."""
 
 #: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
 _NOT_AGENT_KWARGS = frozenset({
@@ -27,6 +31,7 @@ _NOT_AGENT_KWARGS = frozenset({
 def resolve_checkpoint(name_or_path: str) -> str:
     """The checkpoint file of an agent name ('dqn', 'dqn:generated') or 'dqn:PATH' / PATH (a .safetensors file or
     a run directory, whose best checkpoint is used, else its last)."""
+    name_or_path = ALIASES.get(name_or_path, name_or_path)
     if name_or_path in SHIPPED:
         path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
         if not os.path.exists(path):
@@ -57,6 +62,7 @@ class DQNAgent(Agent):
         self.path = checkpoint
         tensors, meta = load_checkpoint(checkpoint)
         self.meta = meta
+        self.knowledge = str(meta.get("tier") or sensor_tier(meta.get("sensors") or ()))
         try:
             arch = meta["architecture"]
             specs = {k: (tuple(s), c) for k, (s, c) in meta["specs"].items()}
@@ -112,3 +118,4 @@ def _factory(name: str) -> DQNAgent:
 
 
 register_agent("dqn", _factory, prefix=True)
+register_agent("dqn-camera", _factory, prefix=True)

@@ -1,0 +1,108 @@
+"""The camera agent (tier 'observed'): the tier rule on shipped models, the camera preset, learning on `tiny`
+from camera inputs, and the shipped `dqn-camera` against the random walk on certified episodes."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from firenav.agents.dqn.checkpoint import read_metadata
+from firenav.agents.dqn.config import OBSERVED_SENSORS, camera_config, preset, sensor_tier
+from firenav.agents.dqn.policy import ALIASES, MODELS_DIR, SHIPPED, resolve_checkpoint
+
+#: inputs that carry fire knowledge beyond what the agent has seen: never allowed in tier 'observed'
+FORBIDDEN_OBSERVED = {"fire_waypoint", "local_map", "semantic"}
+
+
+def test_tier_rule_helper():
+    assert sensor_tier(("pointgoal", "waypoint")) == "plan"
+    assert sensor_tier(("thermal", "pointgoal", "seen_fire", "seen_waypoint", "vitals")) == "observed"
+    assert sensor_tier(("thermal", "fire_waypoint")) == "full"
+    assert sensor_tier(("local_map", "pointgoal")) == "full"
+    assert not FORBIDDEN_OBSERVED & OBSERVED_SENSORS
+    assert sensor_tier(camera_config().sensors) == "observed"
+
+
+def test_every_shipped_observed_model_reads_only_allowed_sensors():
+    observed = []
+    for name, fname in SHIPPED.items():
+        meta = read_metadata(os.path.join(MODELS_DIR, fname))
+        sensors = set(meta["sensors"]) | set(meta["architecture"]["obs_shapes"])
+        tier = meta.get("tier") or sensor_tier(meta["sensors"])
+        assert tier == sensor_tier(sorted(sensors)), f"{name}: declared tier {tier!r} does not match its sensors"
+        if tier == "observed":
+            observed.append(name)
+            assert sensors <= OBSERVED_SENSORS, f"{name} reads {sorted(sensors - OBSERVED_SENSORS)}"
+            assert not sensors & FORBIDDEN_OBSERVED
+            for key in ("frames", "rl_updates", "command", "sensors"):
+                assert meta.get(key) not in (None, ""), f"{name}: metadata lacks {key!r}"
+    assert "dqn-camera" in observed
+    assert resolve_checkpoint("dqn") == resolve_checkpoint(ALIASES["dqn"])
+
+
+def test_camera_preset_replay_under_one_gigabyte():
+    """Replay + demonstration memory at the camera settings, sized from the real observation spaces."""
+    import firenav
+    from firenav.agents.dqn.learner import env_kwargs, stored_specs
+    from firenav.agents.dqn.replay import ReplayMemory
+
+    cfg = preset("camera")
+    env_id, kw = env_kwargs(cfg, train=True)
+    env = firenav.make_vec(env_id, 2, **kw)
+    specs = stored_specs(cfg, env.single_observation_space)
+    assert specs["thermal"][1] == "uint8" and specs["seen_fire"][1] == "int8"
+    per_frame = sum(int(np.prod(s)) * np.dtype(c).itemsize for s, c in specs.values()) + 8
+    total = (cfg.buffer_frames + cfg.demo_frames) * per_frame
+    assert total <= 1e9, total
+    small = ReplayMemory(cfg.num_envs * 8, cfg.num_envs, specs, cfg.frame_key, cfg.frame_stack, cfg.n_step)
+    assert small.nbytes() <= cfg.num_envs * 8 * per_frame
+
+
+def _tiny_camera_cfg(**kw):
+    return camera_config(
+        scenario="tiny", sensors=("thermal", "pointgoal", "waypoint", "seen_fire"), coverage=(0.0, 0.1), max_steps=80,
+        num_envs=8, demo_frames=2400, pretrain_updates=300, total_frames=1600, learning_starts=400, batch_size=32,
+        buffer_frames=3200, train_every=32, target_update_frames=800, eval_every=10**9, eval_episodes=8,
+        eval_coverages=(0.02,), save_every=10**9, hidden=64, eps_frames=1000, **kw)
+
+
+def test_camera_training_on_tiny_beats_random_walk(tmp_path):
+    """DQfD from the fire_waypoint teacher, the student reading thermal + pointgoal + plan waypoint + seen_fire; the harness
+    then plays the same episodes for the student and the random walk."""
+    from firenav.agents.dqn.learner import Trainer
+    from firenav.bench import harness as H
+
+    torch.set_num_threads(1)
+    Trainer(_tiny_camera_cfg(), str(tmp_path / "t"), progress=False).run()
+    proto, building = H.resolve(H.Protocol(scenario="tiny", coverages=(0.02,), episodes=16, seed=0, max_steps=80))
+    runner = H.EpisodeRunner(proto, building)
+    specs = H.episode_specs(building, proto)[0]
+    succ = {}
+    for name in ("random-walk", "dqn:" + str(tmp_path / "t")):
+        succ[name] = float(np.mean([runner.run(name, s, i)["success"] for i, s in enumerate(specs)]))
+    rw, dqn = succ["random-walk"], succ["dqn:" + str(tmp_path / "t")]
+    agent = runner.agent("dqn:" + str(tmp_path / "t"))
+    assert agent.knowledge == "observed" and "fire_waypoint" not in agent.required_sensors()
+    assert dqn >= rw + 0.25, succ
+
+
+@pytest.mark.parametrize("name", ["dqn-camera"])
+def test_shipped_camera_model_beats_random_walk_on_certified_episodes(name):
+    from firenav.bench import harness as H
+
+    proto, building = H.resolve(H.Protocol(scenario="paper", coverages=(0.1,), episodes=6, seed=0))
+    runner = H.EpisodeRunner(proto, building)
+    wins = {name: 0, "random-walk": 0}
+    n = 0
+    for i, spec in enumerate(H.episode_specs(building, proto)[0]):
+        label = runner.label(spec)
+        if not label.solvable:  # certified episodes only
+            continue
+        n += 1
+        for a in wins:
+            wins[a] += int(runner.run(a, spec, i, label=label)["success"])
+    assert n >= 3
+    assert wins[name] > wins["random-walk"], wins
