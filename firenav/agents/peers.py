@@ -56,7 +56,8 @@ def certified_specs(scenario: str = "paper", coverages: tuple[float, ...] = (0.1
     return out
 
 
-def evaluate_specs(policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float = 0.02, seed: int = 0) -> dict[str, Any]:
+def evaluate_specs(policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float = 0.02, seed: int = 0,
+                   per_episode: bool = False) -> dict[str, Any]:
     """Success rate (and by coverage) of `policy` on `specs`, one env per spec, the paper's sparse reward."""
     env_id, kw = env_kwargs(cfg, train=False)
     kw["max_steps"] = int(cfg.max_steps)
@@ -79,8 +80,11 @@ def evaluate_specs(policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float
         succ[new] = info["outcome"][new] == "success"
         done |= term | trunc
     covs = np.array([s.coverage for s in specs])
-    return {"success": float(succ.mean()), "episodes": n,
-            "success_by_coverage": {f"{c:g}": float(succ[covs == c].mean()) for c in sorted(set(covs.tolist()))}}
+    out = {"success": float(succ.mean()), "episodes": n,
+           "success_by_coverage": {f"{c:g}": float(succ[covs == c].mean()) for c in sorted(set(covs.tolist()))}}
+    if per_episode:
+        out["per_episode"] = succ.tolist()
+    return out
 
 
 def dqn_policy_fn(policy: Any) -> PolicyFn:
@@ -185,14 +189,20 @@ def make_sb3_vec_env(cfg: DQNConfig, num_envs: int, seed: int = 0) -> Any:
     return SB3FireVecEnv()
 
 
+SB3_BUFFER = 10_000
+"""SB3 DQN's replay size: its buffer keeps every stacked observation twice (obs and next_obs, 4 x 64 x 64 uint8
+plus float32 seen_fire: about 43 KB a transition, 0.43 GB for 10,000), against 5.5 KB a frame in ours."""
+
+
 def make_sb3_model(algo: str, venv: Any, cfg: DQNConfig, seed: int) -> Any:
     """SB3's DQN (its CNN policy on the stacked thermal frames, via MultiInputPolicy's NatureCNN branch), PPO or
-    A2C with their documented defaults, except DQN's buffer, batch and replay ratio, which match ours."""
+    A2C with their documented defaults, except DQN's batch and replay ratio, which match ours (its buffer is
+    `SB3_BUFFER`)."""
     import stable_baselines3 as sb3
 
     common = {"device": "cpu", "seed": seed, "verbose": 0}
     if algo == "dqn":
-        return sb3.DQN("MultiInputPolicy", venv, learning_rate=1e-4, buffer_size=int(cfg.buffer_frames),
+        return sb3.DQN("MultiInputPolicy", venv, learning_rate=1e-4, buffer_size=min(int(cfg.buffer_frames), SB3_BUFFER),
                        learning_starts=int(cfg.learning_starts), batch_size=int(cfg.batch_size), gamma=cfg.gamma,
                        train_freq=max(1, cfg.train_every // cfg.num_envs), gradient_steps=1,
                        target_update_interval=max(1, cfg.target_update_frames // cfg.num_envs),
