@@ -13,16 +13,13 @@ from typing import Any
 #: its pose. Never fire_waypoint (the whole current fire) or local_map (fire, heat and smoke seen through walls).
 OBSERVED_SENSORS = frozenset({"thermal", "depth", "rgb", "target_view", "pointgoal", "waypoint", "vitals",
                               "seen_fire", "seen_waypoint", "pose"})
-#: the plan tier: no view of the fire at all
-PLAN_SENSORS = frozenset({"pointgoal", "waypoint", "pose"})
 
 
 def sensor_tier(sensors: "tuple[str, ...] | list[str]") -> str:
-    """Knowledge tier of an agent that reads exactly `sensors`: 'plan', 'observed', else 'full'."""
-    s = set(sensors)
-    if s <= PLAN_SENSORS:
-        return "plan"
-    return "observed" if s <= OBSERVED_SENSORS else "full"
+    """Knowledge tier of an agent that reads exactly `sensors` (`firenav.agents.base.tier_of_sensors`)."""
+    from firenav.agents.base import tier_of_sensors
+
+    return tier_of_sensors(tuple(sensors))
 
 
 #: evaluation seeds of training runs start here (the benchmark harness uses 1_000_000+; training envs < 500_000)

@@ -1,4 +1,12 @@
-"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn`, `dqn:generated`, `dqn:PATH`)."""
+"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn-full`, `dqn-full:generated`, `dqn-camera`
+(alias `dqn`), `dqn:PATH`).
+
+An agent's knowledge tier is that of the most knowing sensor its network reads (`tier_of_sensors`). The two
+shipped `dqn-full` models read `fire_waypoint` (a search over the whole building's current fire) and the
+see-through-walls `local_map`, so their tier is `full`; they are the checkpoints taken right after
+demonstration pretraining (their metadata records 0 RL frames and 0 RL updates) and act like the
+`fire-waypoint` expert they imitated. The name `dqn` is kept for the camera agent (tier `observed`).
+"""
 
 from __future__ import annotations
 
@@ -8,12 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
 from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
-from firenav.agents.dqn.config import sensor_tier
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
-SHIPPED = {"dqn": "dqn_paper.safetensors", "dqn:generated": "dqn_generated.safetensors"}
+SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
 SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
 ALIASES = {"dqn": "dqn-camera"}
@@ -51,9 +58,9 @@ def resolve_checkpoint(name_or_path: str) -> str:
 
 class DQNAgent(Agent):
     """Greedy policy of a trained Q-network (epsilon = the run's eval_epsilon, seeded per episode); the frame
-    stack is kept across act() calls and restarts at reset. Knowledge 'learned': it reads only its sensors."""
+    stack is kept across act() calls and restarts at reset. Its tier is that of the sensors it reads."""
 
-    knowledge = "learned"
+    knowledge = "plan"
 
     def __init__(self, checkpoint: str, name: str = "dqn", device: str = "cpu", epsilon: float | None = None) -> None:
         from firenav.agents.dqn.learner import Policy
@@ -62,11 +69,11 @@ class DQNAgent(Agent):
         self.path = checkpoint
         tensors, meta = load_checkpoint(checkpoint)
         self.meta = meta
-        self.knowledge = str(meta.get("tier") or sensor_tier(meta.get("sensors") or ()))
         try:
             arch = meta["architecture"]
             specs = {k: (tuple(s), c) for k, (s, c) in meta["specs"].items()}
             self.sensors = tuple(meta["sensors"])
+            self.knowledge = tier_of_sensors(self.sensors)
             self._env_kwargs = {k: v for k, v in (meta.get("env_kwargs") or {}).items() if k not in _NOT_AGENT_KWARGS}
             cfg = meta["config"]
         except (KeyError, TypeError, ValueError) as exc:
@@ -118,4 +125,5 @@ def _factory(name: str) -> DQNAgent:
 
 
 register_agent("dqn", _factory, prefix=True)
+register_agent("dqn-full", _factory, prefix=True)
 register_agent("dqn-camera", _factory, prefix=True)
