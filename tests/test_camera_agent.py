@@ -106,3 +106,30 @@ def test_shipped_camera_model_beats_random_walk_on_certified_episodes(name):
             wins[a] += int(runner.run(a, spec, i, label=label)["success"])
     assert n >= 3
     assert wins[name] > wins["random-walk"], wins
+
+
+def test_sb3_peer_env_and_certified_evaluation():
+    """SB3 trains through the ordinary API on the native vector env; terminal observations carry the stack."""
+    pytest.importorskip("stable_baselines3")
+    from firenav.agents import peers as P
+
+    cfg = camera_config(scenario="tiny", sensors=("thermal", "pointgoal", "seen_fire"), max_steps=30, num_envs=2,
+                        learning_starts=32, batch_size=8, buffer_frames=256, train_every=2)
+    venv = P.make_sb3_vec_env(cfg, 2, seed=3)
+    obs = venv.reset()
+    assert obs["thermal"].shape == (2, 4, 64, 64) and obs["thermal"].dtype == np.uint8
+    ended = 0
+    for _ in range(40):
+        venv.step_async(np.array([2, 3]))  # turning in place: every episode times out at 30 steps
+        obs, rew, done, infos = venv.step_wait()
+        for i in np.flatnonzero(done):
+            ended += 1
+            term = infos[i]["terminal_observation"]
+            assert term["thermal"].shape == (4, 64, 64) and infos[i]["TimeLimit.truncated"]
+            assert np.all(obs["thermal"][i] == obs["thermal"][i][-1])  # the new episode's stack restarts
+    assert ended == 2
+    model = P.make_sb3_model("dqn", venv, cfg, seed=0)
+    model.learn(total_timesteps=64)
+    specs = P.certified_specs("tiny", coverages=(0.05,), per_level=2)
+    res = P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs)
+    assert res["episodes"] == 2 and 0.0 <= res["success"] <= 1.0

@@ -4,7 +4,7 @@ evaluation that measures every learner (ours included) against wall-clock time.
 - `SB3FireVecEnv`: an SB3 `VecEnv` over `firenav.make_vec` (SAME_STEP autoreset, so SB3 gets the next
   episode's first observation and `terminal_observation` in the infos), with the frame entry stacked as
   [K, H, W] uint8 (the layout SB3's image policies expect) and the other entries as they are.
-- `certified_specs`: harness episodes (seeds >= 1,000,000, never trained on) that the oracle labels solvable.
+- `certified_specs`: the harness's certified episodes (seeds >= 1,000,000, never trained on; all solvable).
 - `evaluate_specs`: success of any batched policy on those episodes, all at once in one vector env.
 - `train_sb3` / `train_ours`: a training run of a given wall-clock length, evaluated every `eval_every_s`
   seconds on the certified episodes (evaluation time is not counted as training time), returning the curve.
@@ -32,22 +32,19 @@ PolicyFn = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
 
 def certified_specs(scenario: str = "paper", coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8),
                     per_level: int = 4, seed: int = 1, max_steps: int = 400, cache: str | None = None) -> list:
-    """The first `per_level` oracle-solvable episodes of each coverage level of the harness protocol `seed`
-    (protocol seed 1 by default: the final benchmark uses seed 0, so selection and reporting never share
-    episodes). Cached as JSON in `cache` when given (the oracle is the expensive part)."""
+    """`per_level` episodes per coverage level of the harness's certified protocol `seed` (every one solvable by
+    the oracle; `firenav.bench.certify`). Protocol seed 1 by default: the final benchmark uses seed 0, so
+    selection and reporting never share episodes. Cached as JSON in `cache` when given."""
     from firenav.bench import harness as H
     from firenav.fire.scenario import EpisodeSpec
 
     if cache and os.path.exists(cache):
         with open(cache, encoding="utf-8") as f:
-            return [EpisodeSpec(**d) for d in json.load(f)]
-    proto, building = H.resolve(H.Protocol(scenario=scenario, coverages=coverages, episodes=min(100, 12 * per_level),
-                                           seed=seed, max_steps=max_steps))
-    runner = H.EpisodeRunner(proto, building)
-    out = []
-    for level in H.episode_specs(building, proto):
-        got = [s for s in level if runner.label(s).solvable][:per_level]
-        out.extend(got)
+            return [EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+                    for d in json.load(f)]
+    proto, building = H.resolve(H.Protocol(scenario=scenario, coverages=coverages, episodes=per_level, seed=seed,
+                                           max_steps=max_steps))
+    out = [s for level in H.episode_specs(building, proto) for s in level if s is not None]
     if cache:
         tmp = cache + ".tmp"
         with open(tmp, "w", encoding="utf-8") as f:
