@@ -6,6 +6,13 @@ same episodes, and prints JSON: success by coverage level and overall, with 95 %
 
     .venv/bin/python benchmarks/camera_eval.py --bench results/camera/bench_paper_raw100 \\
         --agents dqn:firenav/agents/models/dqn_camera.safetensors --out results/camera/certified_eval.json
+
+With --certified SWEEP (a certified `firenav bench` folder holding certified.json and summary.json, e.g.
+results/certified_sweep): the --batched checkpoints on every episode of its certified list, side by side with
+the sweep's own per-level results for the agents in --reuse.
+
+    .venv/bin/python benchmarks/camera_eval.py --certified results/certified_sweep \\
+        --batched firenav/agents/models/dqn_camera.safetensors --out results/camera/certified_dqn_camera.json
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ def wilson(k: int, n: int, z: float = 1.96) -> list[float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--bench", required=True, help="a finished `firenav bench` output folder")
+    ap.add_argument("--bench", default="", help="a finished raw `firenav bench` output folder")
+    ap.add_argument("--certified", default="", help="a finished certified `firenav bench` folder (see above)")
     ap.add_argument("--agents", default="", help="comma-separated agents to run on its solvable episodes")
     ap.add_argument("--reuse", default="dstar-lite,astar-replan,random-walk", help="agents whose records to reuse")
     ap.add_argument("--limit", type=int, default=0, help="at most this many solvable episodes per level (0: all)")
@@ -44,6 +52,9 @@ def main() -> None:
     from firenav.bench import harness as H
 
     torch.set_num_threads(1)
+    if args.certified:
+        certified_main(args)
+        return
     with open(os.path.join(args.bench, "run.json"), encoding="utf-8") as f:
         run = json.load(f)
     proto, building = H.resolve(H.Protocol.from_json(run["protocol"]))
@@ -97,6 +108,72 @@ def main() -> None:
     with open(tmp, "w", encoding="utf-8") as f:
         json.dump(out, f, indent=2)
     os.replace(tmp, args.out)
+    print(json.dumps({k: v["all"] for k, v in out["agents"].items()}, indent=1))
+
+
+def certified_main(args) -> None:
+    from firenav.agents.dqn.config import DQNConfig
+    from firenav.agents.dqn.policy import DQNAgent
+    from firenav.agents.peers import dqn_policy_fn, evaluate_specs
+    from firenav.bench.certify import CertifiedSet
+
+    cs = CertifiedSet.load(os.path.join(args.certified, "certified.json"))
+    with open(os.path.join(args.certified, "summary.json"), encoding="utf-8") as f:
+        summary = json.load(f)
+    levels = [f"{c:g}" for c in cs.coverages]
+    out: dict = {"certified": os.path.join(args.certified, "certified.json"), "fingerprint": cs.fingerprint,
+                 "protocol": cs.protocol, "agents": {}, "agent_seconds": {}}
+    n_slots = args.limit or max(len(lvl) for lvl in cs.levels)
+    ep_path = os.path.join(args.certified, "episodes.jsonl")
+    if os.path.exists(ep_path):  # per-episode records: the same slice as ours
+        summary = {"rows": []}
+        recs = [json.loads(line) for line in open(ep_path, encoding="utf-8")]
+        for name in args.reuse.split(","):
+            for c in cs.coverages:
+                v = [bool(r["success"]) for r in recs
+                     if r["agent"] == name and r["coverage"] == float(c) and r["episode"] < n_slots]
+                if v:
+                    summary["rows"].append({"agent": name, "coverage": float(c), "episodes": len(v),
+                                            "successes": int(sum(v)), "success_rate": round(float(np.mean(v)), 3)})
+    elif args.limit:
+        raise SystemExit("--limit with --certified needs the sweep's episodes.jsonl (per-episode records)")
+    for row in summary["rows"]:
+        if row["agent"] in args.reuse.split(","):
+            a = out["agents"].setdefault(row["agent"], {"by_coverage": {}, "source": "the sweep's summary.json"})
+            a["by_coverage"][f"{row['coverage']:g}"] = {"n": row["episodes"], "success": row["success_rate"],
+                                                        "wilson95": wilson(row["successes"], row["episodes"])}
+    for name, a in out["agents"].items():
+        k = sum(round(v["success"] * v["n"]) for v in a["by_coverage"].values())
+        n = sum(v["n"] for v in a["by_coverage"].values())
+        a["all"] = {"n": n, "success": round(k / n, 3), "wilson95": wilson(k, n)}
+    slice_specs = [lvl[:n_slots] for lvl in cs.specs()]
+    out["slots_per_level"] = n_slots
+    specs = [s for lvl in slice_specs for s in lvl]
+    for path in [p for p in args.batched.split(",") if p]:
+        t0 = time.perf_counter()
+        agent = DQNAgent(path)
+        cfg = DQNConfig.from_dict(agent.meta["config"])
+        ok: list[bool] = []
+        for i in range(0, len(specs), 200):  # 200 envs at a time keeps memory modest
+            res = evaluate_specs(dqn_policy_fn(agent.policy), cfg, specs[i:i + 200], epsilon=agent.epsilon, seed=i,
+                                 per_episode=True)
+            ok += res["per_episode"]
+            print(f"{path}: {len(ok)}/{len(specs)} episodes, success so far {np.mean(ok):.3f}", flush=True)
+        by, j = {}, 0
+        for lvl, c in zip(slice_specs, levels):
+            v = ok[j:j + len(lvl)]
+            j += len(lvl)
+            by[c] = {"n": len(v), "success": round(float(np.mean(v)), 3), "wilson95": wilson(int(sum(v)), len(v))}
+        out["agents"][path] = {"by_coverage": by, "all": {"n": len(ok), "success": round(float(np.mean(ok)), 3),
+                                                          "wilson95": wilson(int(sum(ok)), len(ok))},
+                               "source": "firenav.agents.peers.evaluate_specs (batched, eval_epsilon)",
+                               "meta": {k: agent.meta.get(k) for k in ("tier", "frames", "rl_updates",
+                                                                       "pretrain_updates", "wall_s", "command")}}
+        out["agent_seconds"][path] = round(time.perf_counter() - t0, 1)
+        tmp = args.out + ".tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump(out, f, indent=2)
+        os.replace(tmp, args.out)
     print(json.dumps({k: v["all"] for k, v in out["agents"].items()}, indent=1))
 
 

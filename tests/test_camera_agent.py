@@ -133,3 +133,28 @@ def test_sb3_peer_env_and_certified_evaluation():
     specs = P.certified_specs("tiny", coverages=(0.05,), per_level=2)
     res = P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs)
     assert res["episodes"] == 2 and 0.0 <= res["success"] <= 1.0
+
+
+PLANS = os.path.join(os.path.dirname(__file__), "plans")
+
+
+@pytest.mark.parametrize("plan", ["office.plan", "warehouse.plan", "apartments.plan"])
+def test_hand_drawn_plans_load_and_the_camera_agent_runs_on_them(plan):
+    """Test plans unlike the generator's (an office floor, a warehouse, a four-storey block): they validate, and
+    the camera agent's inputs do not depend on the building, so the shipped model acts on them."""
+    from firenav import load_plan
+    from firenav.agents.dqn.policy import DQNAgent
+    from firenav.env.fire_env import FireEnv
+
+    b = load_plan(os.path.join(PLANS, plan))
+    assert len(b.targets) >= 4 and len(b.starts) >= 1
+    if plan == "apartments.plan":
+        assert b.shape[0] == 4
+    agent = DQNAgent(resolve_checkpoint("dqn-camera"))
+    env = FireEnv(plan=os.path.join(PLANS, plan), sensors=agent.required_sensors(), fire_coverage=0.1,
+                  **agent.env_kwargs())
+    obs, _ = env.reset(seed=1)
+    for _ in range(5):
+        q = agent.q_values(obs)
+        assert q.shape == (5,) and np.isfinite(q).all()
+        obs, *_ = env.step(int(np.argmax(q)))
