@@ -83,7 +83,8 @@ def plot(out: dict, path: str) -> None:
     for r in out["runs"]:
         c = colors.get(r["algo"], "C4")
         lab = f"{r['algo']} seed {r['seed']}"
-        ax[0].plot([p["frames"] for p in r["curve"]], [p["success"] for p in r["curve"]], marker="o", color=c, label=lab)
+        succ = [p["success"] for p in r["curve"]]
+        ax[0].plot([p["frames"] for p in r["curve"]], succ, marker="o", color=c, label=lab)
         ax[1].plot([p["train_s"] / 60 for p in r["curve"]], [p["success"] for p in r["curve"]], marker="o", color=c)
     for a in ax:
         for name, ls in (("dstar-lite", "--"), ("astar-replan", ":")):

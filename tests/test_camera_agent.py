@@ -70,8 +70,8 @@ def _tiny_camera_cfg(**kw):
 
 
 def test_camera_training_on_tiny_beats_random_walk(tmp_path):
-    """DQfD from the fire_waypoint teacher, the student reading thermal + pointgoal + plan waypoint + seen_fire; the harness
-    then plays the same episodes for the student and the random walk."""
+    """DQfD from the fire_waypoint teacher, the student reading thermal + pointgoal + plan waypoint + seen_fire; the
+    harness then plays the same episodes for the student and the random walk."""
     from firenav.agents.dqn.learner import Trainer
     from firenav.bench import harness as H
 

@@ -70,7 +70,8 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
 
 
 def test_seen_fire_plan_channels_and_reset() -> None:
-    env = FireEnv(plan="paper", sensors=("seen_fire", "local_map"), fire_coverage=0.3, local_map_radius=SEEN_FIRE_RADIUS)
+    env = FireEnv(plan="paper", sensors=("seen_fire", "local_map"), fire_coverage=0.3,
+                  local_map_radius=SEEN_FIRE_RADIUS)
     obs, _ = env.reset(seed=5)
     # plan channels equal local_map's wall and stairs channels (same crop and rotation)
     np.testing.assert_array_equal(obs["seen_fire"][0], obs["local_map"][0])

@@ -199,7 +199,8 @@ def make_sb3_model(algo: str, venv: Any, cfg: DQNConfig, seed: int) -> Any:
 
     common = {"device": "cpu", "seed": seed, "verbose": 0}
     if algo == "dqn":
-        return sb3.DQN("MultiInputPolicy", venv, learning_rate=1e-4, buffer_size=min(int(cfg.buffer_frames), SB3_BUFFER),
+        return sb3.DQN("MultiInputPolicy", venv, learning_rate=1e-4,
+                       buffer_size=min(int(cfg.buffer_frames), SB3_BUFFER),
                        learning_starts=int(cfg.learning_starts), batch_size=int(cfg.batch_size), gamma=cfg.gamma,
                        train_freq=max(1, cfg.train_every // cfg.num_envs), gradient_steps=1,
                        target_update_interval=max(1, cfg.target_update_frames // cfg.num_envs),

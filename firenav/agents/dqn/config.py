@@ -218,8 +218,8 @@ def fast_config(**overrides: Any) -> DQNConfig:
 def camera_config(**overrides: Any) -> DQNConfig:
     """Tier 'observed' (what a firefighter has: thermal camera, target, pre-incident plan, own memory;
     ../shared/reference/perceiving-agent.md): 4 stacked 64x64 uint8 thermal frames, pointgoal, the plan's
-    `waypoint`, the suit's `vitals`, the `seen_fire` crop and `seen_waypoint` (the route around the fire seen so far, what D* Lite
-    follows), through the `camera` network. Asymmetric imitation ("learning by cheating", Chen et al. 2019): the
+    `waypoint`, the suit's `vitals`, the `seen_fire` crop and `seen_waypoint` (the route around the fire seen so
+    far, what D* Lite follows), through the `camera` network. Asymmetric imitation ("learning by cheating", Chen et al. 2019): the
     `fire_waypoint` expert, which sees the whole current fire, acts in the training envs while the student's own
     observations are recorded (DQfD demonstration memory, pretraining with the margin loss), then double DQN on
     the shaped reward with a quarter of each minibatch from the demonstrations. Replay: 60,000 + 30,000 frames,

@@ -266,7 +266,8 @@ class Trainer:
         self.progress = progress
         import sys
 
-        self.command = " ".join(["firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else sys.argv[0]] + sys.argv[1:])
+        prog = "firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else sys.argv[0]
+        self.command = " ".join([prog] + sys.argv[1:])
         os.makedirs(os.path.join(out_dir, "checkpoints"), exist_ok=True)
         self.device = resolve_device(cfg.device)
         if self.device.type == "cpu":

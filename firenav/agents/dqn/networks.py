@@ -153,7 +153,8 @@ class CameraQNet(nn.Module):
                                       nn.Conv2d(16, 16, 3, stride=2, padding=1), nn.ReLU(inplace=True), nn.Flatten())
             map_out = 16 * ((side + 1) // 2) ** 2
         self.vec = nn.Sequential(nn.Linear(vector_dim, 64), nn.ReLU(inplace=True)) if vector_dim else None
-        self.trunk = nn.Sequential(nn.Linear(conv_out + map_out + (64 if vector_dim else 0), hidden), nn.ReLU(inplace=True))
+        joined = conv_out + map_out + (64 if vector_dim else 0)
+        self.trunk = nn.Sequential(nn.Linear(joined, hidden), nn.ReLU(inplace=True))
         self.dueling = dueling
         if dueling:
             self.value = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, 1))
