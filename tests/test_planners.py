@@ -106,7 +106,7 @@ def test_searches_match_networkx(building: Building) -> None:
     gr = state_graph(building)
     S = GraphSearch(gr)
     walk = np.argwhere(building.walkable)
-    for trial in range(4):
+    for _ in range(4):
         burning = (rng.random(building.shape) < 0.12) & building.floor_area
         cost = rng.random(building.shape) * 3.0
         G = reference_graph(building.kind, burning)
@@ -125,15 +125,23 @@ def test_searches_match_networkx(building: Building) -> None:
                 assert got == ref, (name, building.name, (f, r, c, h), goal)
                 if plan is not None:
                     assert plan.cost == ref
-                    assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(plan.states[:-1], plan.states[1:]))
+                    assert all(
+                        G.has_edge(gr.pose(a), gr.pose(b))
+                        for a, b in zip(plan.states[:-1], plan.states[1:], strict=True)
+                    )
             dfs = S.dfs(s0, gc, blocked)
             assert (dfs is None) == (ref == math.inf), ("dfs", building.name)
             if dfs is not None:
                 assert gr.pose(dfs.states[-1])[:3] == goal
-                assert all(G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:]))
+                assert all(
+                    G.has_edge(gr.pose(a), gr.pose(b)) for a, b in zip(dfs.states[:-1], dfs.states[1:], strict=True)
+                )
             # weighted (risk-style) costs: A* and Dijkstra equal networkx's weighted shortest path
             refw = nx_length(Gw, (f, r, c, h), goal)
-            for plan in (S.dijkstra(s0, gc, blocked, cost.reshape(-1)), S.astar(s0, gc, blocked, heur, cost.reshape(-1))):
+            for plan in (
+                S.dijkstra(s0, gc, blocked, cost.reshape(-1)),
+                S.astar(s0, gc, blocked, heur, cost.reshape(-1)),
+            ):
                 got = math.inf if plan is None else plan.cost
                 assert got == pytest.approx(refw, abs=1e-9)
 
@@ -246,10 +254,24 @@ def test_view_cone_and_walls() -> None:
 
 
 def test_every_harness_name_is_registered() -> None:
-    for name in ("random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite", "risk-astar", "oracle",
-                 "astar-replan-observed", "dstar-lite-full", "risk-astar-oneshot"):
+    from firenav.agents.base import KNOWLEDGE_TIERS
+
+    for name in (
+        "random-walk",
+        "bfs",
+        "dfs",
+        "dijkstra",
+        "astar",
+        "astar-replan",
+        "dstar-lite",
+        "risk-astar",
+        "oracle",
+        "astar-replan-observed",
+        "dstar-lite-full",
+        "risk-astar-oneshot",
+    ):
         a = make_agent(name)
-        assert a.name == name and a.knowledge in ("none", "initial", "observed", "full", "future")
+        assert a.name == name and a.knowledge in KNOWLEDGE_TIERS
     with pytest.raises(ValueError, match="unknown agent"):
         make_agent("no-such-planner")
 
@@ -259,7 +281,8 @@ def test_oracle_succeeds_when_solvable_and_is_never_beaten() -> None:
     and no other agent wins an episode the oracle lost or needs fewer steps."""
     from firenav.bench.harness import EpisodeRunner, Protocol, episode_specs, resolve
 
-    proto, b = resolve(Protocol(scenario="tiny", coverages=(0.15, 0.3, 0.5), episodes=8, max_steps=120))
+    # raw episodes (one fire seed per slot): certified ones are all solvable, and this needs both verdicts
+    proto, b = resolve(Protocol(scenario="tiny", coverages=(0.15, 0.3, 0.5), episodes=8, max_steps=120, kind="raw"))
     runner = EpisodeRunner(proto, b)
     agents = ("astar", "astar-replan", "dstar-lite", "risk-astar", "random-walk", "bfs")
     n_solvable = n_unsolvable = 0

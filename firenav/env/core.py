@@ -13,7 +13,7 @@ import numpy as np
 from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.fire.kernels import neighbour_masks
-from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireInit, FireScenario, init_fire
+from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireInit, init_fire
 from firenav.world.building import Building
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
@@ -58,11 +58,11 @@ class BatchCore:
         F, H, W = self.building.shape
         self.shape = (F, H, W)
         self.cell_m = float(self.building.cell_m)
-        self.fire_params = config.fire_params
-        self._fire_p = config.fire_params.as_array()
-        self._rp = config.reward_array()
-        self.k_fire = int(config.fire_steps_per_agent_step)
-        self.step_seconds = self.k_fire * config.fire_params.dt_s
+        self.fire_params = config.fire.params
+        self._fire_p = self.fire_params.as_array()
+        self._rp = config.reward_array()  # the weights as an array, for kernels indexing them by R_* (wildfire)
+        self.k_fire = int(config.fire.fire_steps_per_agent_step)
+        self.step_seconds = self.k_fire * self.fire_params.dt_s
         shp = (B, F, H, W)
         self.kind = np.empty(shp, np.uint8)
         self.kind[:] = self.building.kind
@@ -71,7 +71,7 @@ class BatchCore:
         self.dist = np.zeros(shp, np.int32)
         self.fuel = np.zeros(shp, np.float32)
         self.burn = np.zeros(shp, np.uint8)
-        self.temp = np.full(shp, config.fire_params.ambient_c, np.float32)
+        self.temp = np.full(shp, self.fire_params.ambient_c, np.float32)
         self.smoke = np.zeros(shp, np.float32)
         # fire-step scratch, one per chunk of envs a kernel thread steps (not per env): it stays hot in cache
         import numba
@@ -98,19 +98,11 @@ class BatchCore:
         self.fire_dist = np.zeros(B, np.float64)
         self.coverage_now = np.zeros(B, np.float64)
         self.episode_seed = np.zeros(B, np.int64)
-        self.scenario = FireScenario(
-            coverage=config.coverage_range[0],
-            initial_fraction=config.initial_fire_fraction,
-            ignitions=config.ignitions,
-            flareups=config.flareups,
-            flareup_on_route=config.flareup_on_route,
-            flareup_window=tuple(config.flareup_window),
-            fire_steps_per_agent_step=self.k_fire,
-            params=config.fire_params,
-        )
+        self.scenario = config.fire.scenario()
         self._dose_min_per_step = self.step_seconds / 60.0
         self._all = np.ones(B, np.bool_)
         self._dist_memo: dict = {}
+        self._records()
 
     # --- reset ---------------------------------------------------------------------------------------
     def draw_spec(self, b: int, rng: np.random.Generator, options: dict | None = None) -> EpisodeSpec:
@@ -133,13 +125,18 @@ class BatchCore:
                 self._dist_memo.pop(next(iter(self._dist_memo)))
         return hit
 
-    def draw_episode(self, b: int, rng: np.random.Generator, options: dict | None = None) -> tuple[EpisodeSpec, Building, np.ndarray]:
+    def draw_episode(
+        self, b: int, rng: np.random.Generator, options: dict | None = None
+    ) -> tuple[EpisodeSpec, Building, np.ndarray]:
         """`draw_spec` without side effects: (spec, the episode's building, distance field to its target).
         Draws from `rng` exactly as draw_spec does."""
         options = dict(options or {})
         unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: start, target, heading, fire_seed, coverage, building")
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; "
+                "known: start, target, heading, fire_seed, coverage, building"
+            )
         if "building" in options:
             bld = options["building"]
             if not isinstance(bld, Building) or bld.shape != self.shape:
@@ -193,8 +190,15 @@ class BatchCore:
         """The `init_fire` arguments of an episode (for `fire.scenario.init_fires`)."""
         return bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage)
 
-    def reset_env(self, b: int, spec: EpisodeSpec, *, building: Building | None = None, dist: np.ndarray | None = None,
-                  fire: FireInit | None = None) -> None:
+    def reset_env(
+        self,
+        b: int,
+        spec: EpisodeSpec,
+        *,
+        building: Building | None = None,
+        dist: np.ndarray | None = None,
+        fire: FireInit | None = None,
+    ) -> None:
         """Lay out env b for the episode `spec` (fire developed to its starting state). A prefetched episode
         brings its own `building`, target distance field `dist` and `fire` (made by
         `init_fire(*fire_job(spec, building))`); otherwise they come from the last `draw_spec`."""
@@ -205,7 +209,11 @@ class BatchCore:
             self.kind[b] = bld.kind
             self.nbr[b] = neighbour_masks(bld.kind)
         if dist is None:
-            dist = self._last_dist if getattr(self, "_last_dist", None) is not None else self.target_distance(bld, spec.target)
+            dist = (
+                self._last_dist
+                if getattr(self, "_last_dist", None) is not None
+                else self.target_distance(bld, spec.target)
+            )
         self._last_dist = None
         self.dist[b] = dist
         init = fire if fire is not None else init_fire(*self.fire_job(spec, bld))
@@ -227,24 +235,35 @@ class BatchCore:
         self.trail[b] = False
         self.trail[b, spec.start[0], spec.start[1], spec.start[2]] = True
         self.episode_seed[b] = spec.seed
-        self.fire_dist[b] = AK.nearest_fire_cells(self.burn[b], spec.start[0], spec.start[1], spec.start[2], AK.FIRE_DISTANCE_CAP_CELLS)
+        self.fire_dist[b] = AK.nearest_fire_cells(
+            self.burn[b], spec.start[0], spec.start[1], spec.start[2], AK.FIRE_DISTANCE_CAP_CELLS
+        )
         from firenav.fire.kernels import burning_fraction
 
         self.coverage_now[b] = burning_fraction(self.kind[b], self.burn[b])
         if self.burn[b, spec.start[0], spec.start[1], spec.start[2]] == 1:
             self.outcome[b] = AK.BURNT  # cannot happen with the ignition margin, kept as a guard
 
-    # --- step ----------------------------------------------------------------------------------------
+    # --- step ---------------------------------------------------------------------------------------
+    def _records(self) -> None:
+        """The kernel's named records over this core's arrays. They hold the arrays themselves, so every state
+        change goes in place (`arr[...] = ...`, as `reset_env` and `load_state_dict` do), never by rebinding."""
+        self._layout = AK.Layout(self.kind, self.nbr, self.dist)
+        self._fire = AK.FireArrays(self.fuel, self.burn, self.temp, self.smoke, self.keys, self.fire_t, self.coverage,
+                                   self.flareups, self.n_flareups, self.coverage_now)
+        self._scratch = AK.FireScratch(self._sb, self._st, self._ss)
+        self._agent = AK.AgentArrays(self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome,
+                                     self.reward, self.stats, self.fire_dist, self.trail)
+        self._params = AK.StepParams(self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step,
+                                     self._fire_p)
+        self._reward_params = self.config.reward.params()
+        # what the kernel receives: the same records as plain tuples (see `env.kernels._step_batch_py`)
+        self._kernel_records = tuple(tuple(r) for r in (self._layout, self._fire, self._scratch, self._agent,
+                                                          self._params, self._reward_params))
+
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         """One agent step for every env with active[b] (all by default); results land in the state arrays."""
-        AK.step_batch(
-            self.num_envs,
-            actions, self._all if active is None else active, self.kind, self.nbr, self.dist, self.fuel, self.burn, self.temp,
-            self.smoke, self._sb, self._st, self._ss, self.keys, self.fire_t, self.coverage, self.flareups,
-            self.n_flareups, self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome, self.reward,
-            self.stats, self.fire_dist, self.coverage_now, self.trail, self.k_fire, int(self.config.max_steps),
-            self.cell_m**2, self._fire_p, self._rp, self._dose_min_per_step,
-        )
+        AK.step_batch(self.num_envs, actions, self._all if active is None else active, *self._kernel_records)
 
     # --- views ----------------------------------------------------------------------------------------
     def distance_to_target(self) -> np.ndarray:

@@ -19,8 +19,14 @@ from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
 from firenav.world.building import Building
 
-
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
+
+#: the `BatchCore` arrays that make up an env's state between steps (static per building ones excluded)
+CORE_STATE_ARRAYS = (
+    "dist", "fuel", "burn", "temp", "smoke", "trail", "keys", "fire_t", "coverage", "flareups", "n_flareups", "pos",
+    "start", "heading", "target", "t", "heat_dose", "outcome", "reward", "stats", "fire_dist", "coverage_now",
+    "episode_seed",
+)
 
 
 @dataclass
@@ -47,7 +53,9 @@ class FireVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any
+    ) -> None:
         self.config = EnvConfig.from_kwargs(**kwargs)
         if self.config.render_mode == "human":
             raise ValueError("render_mode='human' is not supported by the vector env; use 'rgb_array'")
@@ -73,7 +81,11 @@ class FireVectorEnv(VectorEnv):
     def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
         self._drop_prefetch()
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else [int(seed) + i for i in range(self.num_envs)]
+            seeds = (
+                list(seed)
+                if isinstance(seed, (list, tuple, np.ndarray))
+                else [int(seed) + i for i in range(self.num_envs)]
+            )
             if len(seeds) != self.num_envs:
                 raise ValueError(f"reset(seed=...) needs {self.num_envs} seeds, got {len(seeds)}")
             self._rngs = [seeding.np_random(None if s is None else int(s))[0] for s in seeds]
@@ -120,7 +132,7 @@ class FireVectorEnv(VectorEnv):
             spec, bld, dist = core.draw_episode(b, rng)
             drawn.append((b, before, spec, bld, dist))
         fires = init_fires([core.fire_job(spec, bld) for _, _, spec, bld, _ in drawn])
-        for (b, before, spec, bld, dist), fire in zip(drawn, fires):
+        for (b, before, spec, bld, dist), fire in zip(drawn, fires, strict=True):
             self._next[b] = _NextEpisode(before, spec, bld, dist, fire)
 
     def _drop_prefetch(self) -> None:
@@ -133,15 +145,62 @@ class FireVectorEnv(VectorEnv):
 
     def rng_states(self) -> list[dict]:
         """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""
-        return [nxt.rng_state if nxt is not None else r.bit_generator.state for r, nxt in zip(self._rngs, self._next)]
+        return [
+            nxt.rng_state if nxt is not None else r.bit_generator.state
+            for r, nxt in zip(self._rngs, self._next, strict=True)
+        ]
 
     def set_rng_states(self, states: list[dict]) -> None:
         """Restore generator states saved by `rng_states` (drops prefetched episodes)."""
         if len(states) != self.num_envs:
             raise ValueError(f"set_rng_states needs {self.num_envs} states, got {len(states)}")
         self._next = [None] * self.num_envs
-        for r, st in zip(self._rngs, states):
+        for r, st in zip(self._rngs, states, strict=True):
             r.bit_generator.state = st
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly from here: the core's per-env arrays, each env's generator state
+        (as if nothing had been prefetched, see `rng_states`) and which envs reset on their next step. Not
+        included: the thermal camera's gain state, which `load_state_dict` restarts.
+
+        Arrays are copies; the dict holds only arrays, lists, dicts and bools (JSON for the generator states,
+        `np.savez` for the arrays), so a checkpoint never needs pickle."""
+        core = self.core
+        return {
+            "kind": core.kind.copy(),
+            "core": {name: getattr(core, name).copy() for name in CORE_STATE_ARRAYS},
+            "rng_states": self.rng_states(),
+            "needs_reset": self._needs_reset.copy(),
+            "was_reset": bool(self._was_reset),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore a `state_dict()` of a vector env with the same settings (arrays are copied in place, so the
+        step kernel's records keep pointing at them). Prefetched episodes are dropped."""
+        core = self.core
+        arrays = state["core"]
+        kind = np.asarray(state.get("kind", core.kind))
+        if kind.shape != core.kind.shape or not np.array_equal(kind, core.kind):
+            raise ValueError(
+                "load_state_dict: the saved envs stand in other buildings than this env's (a state of "
+                "buildings regenerated per episode cannot be restored from arrays alone)"
+            )
+        missing = [n for n in CORE_STATE_ARRAYS if n not in arrays]
+        if missing:
+            raise ValueError(f"load_state_dict: the state has no core array(s) {', '.join(missing)}")
+        for name in CORE_STATE_ARRAYS:
+            dst = getattr(core, name)
+            src = np.asarray(arrays[name])
+            if src.shape != dst.shape:
+                raise ValueError(
+                    f"load_state_dict: core array {name!r} has shape {src.shape}, this env's is {dst.shape}"
+                )
+            dst[...] = src
+        self.set_rng_states(state["rng_states"])
+        self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)
+        self._was_reset = bool(state["was_reset"])
+        for s in self.sensors:  # stateful sensors restart (the thermal camera's gain control and noise tick)
+            s.on_reset(core, np.arange(self.num_envs))
 
     def step(self, actions):
         if not self._was_reset:
@@ -151,7 +210,9 @@ class FireVectorEnv(VectorEnv):
             raise ValueError(f"actions must be an int array of shape ({self.num_envs},), got {acts.dtype} {acts.shape}")
         if acts.min() < 0 or acts.max() > 4:
             bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
-            raise ValueError(f"actions[{bad}] = {int(acts[bad])} is outside 0..4 (forward, back, turn_left, turn_right, jump)")
+            raise ValueError(
+                f"actions[{bad}] = {int(acts[bad])} is outside 0..4 (forward, back, turn_left, turn_right, jump)"
+            )
         acts = acts.astype(np.int64, copy=False)
         core = self.core
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:

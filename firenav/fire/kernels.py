@@ -8,42 +8,47 @@ episode with key s is `uniform(s, t, i)`, so any step can be recomputed on its o
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel as _batch_kernel
-
+from firenav.fire.params import FireParams
 from firenav.world.cells import CIRCULATION_IGNITABILITY, FLOOR_AREA, FUEL_MJ_PER_M2, OPEN_TO_GAS, SMOKE_VENT, CellKind
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 UNBURNT = np.uint8(0)
 BURNING = np.uint8(1)
 BURNT_OUT = np.uint8(2)
 
-# indices into FireParams.as_array()
-P_DT_S = 0
-P_AMBIENT_C = 1
-P_FLAME_C = 2
-P_HRR_MW_PER_M2 = 3
-P_IGNITION_C = 4
-P_FLAME_HEATING = 5
-P_HEAT_DIFFUSION = 6
-P_HEAT_LOSS = 7
-P_WALL_HEATING = 8
-P_BUOYANCY = 9
-P_SPREAD_PROB = 10
-P_SPREAD_UP_PROB = 11
-P_SPREAD_DOWN_PROB = 12
-P_HEAT_IGNITION_PROB = 13
-P_SOOT_K_PER_S = 14
-P_SMOKE_DIFFUSION = 15
-P_SMOKE_LEAK = 16
-P_EXIT_VENT = 17
-P_SMOKE_MAX = 18
+# indices into FireParams.as_array(), by field name (the order is the dataclass's: it cannot drift)
+_P = {f.name: i for i, f in enumerate(fields(FireParams))}
+P_DT_S = _P["dt_s"]
+P_AMBIENT_C = _P["ambient_c"]
+P_FLAME_C = _P["flame_c"]
+P_HRR_MW_PER_M2 = _P["hrr_mw_per_m2"]
+P_IGNITION_C = _P["ignition_c"]
+P_FLAME_HEATING = _P["flame_heating"]
+P_HEAT_DIFFUSION = _P["heat_diffusion"]
+P_HEAT_LOSS = _P["heat_loss"]
+P_WALL_HEATING = _P["wall_heating"]
+P_BUOYANCY = _P["buoyancy"]
+P_SPREAD_PROB = _P["spread_prob"]
+P_SPREAD_UP_PROB = _P["spread_up_prob"]
+P_SPREAD_DOWN_PROB = _P["spread_down_prob"]
+P_HEAT_IGNITION_PROB = _P["heat_ignition_prob"]
+P_SOOT_K_PER_S = _P["soot_k_per_s"]
+P_SMOKE_DIFFUSION = _P["smoke_diffusion"]
+P_SMOKE_LEAK = _P["smoke_leak"]
+P_EXIT_VENT = _P["exit_vent"]
+P_SMOKE_MAX = _P["smoke_max"]
+del _P
 
 _K_WALL = np.uint8(CellKind.WALL)
 _K_WINDOW = np.uint8(CellKind.WINDOW)
-_K_UP = np.uint8(CellKind.STAIRS_UP)
-_K_DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _K_EXIT = np.uint8(CellKind.EXIT)
 
 GAS_OPEN = OPEN_TO_GAS.copy()
@@ -62,8 +67,6 @@ IGNITABILITY[CellKind.EXIT] = 0.3
 #: fire-and-safety.md) is then 3,000 km, so nothing that reads smoke can tell; the fire and heat never read it.
 SMOKE_FLOOR_PER_M = 1e-6
 
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(inline="always")
@@ -169,9 +172,10 @@ def _neighbour_masks(kind: np.ndarray, circulation: np.ndarray) -> np.ndarray:
                 m |= min(nwin, 3) << M_WINDOWS_SHIFT
                 if circulation[f, r, c]:
                     m |= M_CIRCULATION
-                if k == _K_UP and f + 1 < nf and kind[f + 1, r, c] == _K_DOWN:
+                partner = stairs_partner(kind, f, r, c)  # the stairwell's other end (world/motion.py)
+                if partner == f + 1:
                     m |= M_STAIR_LOW
-                if k == _K_DOWN and f >= 1 and kind[f - 1, r, c] == _K_UP:
+                elif partner >= 0:
                     m |= M_STAIR_HIGH
                 out[f, r, c] = m
     return out
@@ -218,8 +222,15 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     t_new = t_open if (m & M_SELF_OPEN) else t_wall
     t_new = t_new - heat_loss * (t_new - amb)
     t_o[i] = min(max(t_new, amb), flame)
-    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (n_open + nwin) * S  # windows: K = 0
-    s_new = (S + d_s * s_exchange + (soot if burning else zero)) * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0)) * leak_keep
+    # windows count as neighbours with K = 0 (smoke vents through them)
+    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (
+        n_open + nwin
+    ) * S
+    s_new = (
+        (S + d_s * s_exchange + (soot if burning else zero))
+        * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0))
+        * leak_keep
+    )
     s_new = min(max(s_new, zero), smax)
     # flush traces below SMOKE_FLOOR_PER_M to 0: the diffusion front otherwise leaves float32 denormals
     # (K ~ 1e-38), which cost CPUs ~100x per operation and made this pass 1.5x slower while smoke spreads
@@ -507,7 +518,23 @@ def ignite_cluster(kind: np.ndarray, fuel: np.ndarray, burn: np.ndarray, f: int,
 
 @nb.njit(cache=True, nogil=True)
 def advance_one(
-    kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t0, n_steps, coverage_target, cell_area_m2, p, flareups, n_flareups,
+    kind,
+    nbr,
+    fuel,
+    burn,
+    temp,
+    smoke,
+    sb,
+    st,
+    ss,
+    key,
+    t0,
+    n_steps,
+    coverage_target,
+    cell_area_m2,
+    p,
+    flareups,
+    n_flareups,
     coverage_before,
 ):
     """Run `n_steps` fire steps from fire step t0, applying flare-ups scheduled for those steps.
@@ -522,26 +549,36 @@ def advance_one(
         flared = False
         for j in range(n_flareups):
             if flareups[j, 0] == t:
-                flared |= ignite_cluster(kind, fuel, burn, flareups[j, 1], flareups[j, 2], flareups[j, 3], flareups[j, 4]) > 0
+                flared |= (
+                    ignite_cluster(kind, fuel, burn, flareups[j, 1], flareups[j, 2], flareups[j, 3], flareups[j, 4]) > 0
+                )
         if flared:
             cov = burning_fraction(kind, burn)
-        cov = fire_step_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov)
+        cov = fire_step_one(
+            kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, coverage_target, cell_area_m2, p, cov
+        )
         t += 1
     return t, cov
 
 
 @nb.njit(cache=True, nogil=True)
-def develop_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p) -> np.int64:
+def develop_one(
+    kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, coverage_target, stop_fraction, max_steps, cell_area_m2, p
+) -> np.int64:
     """Warm-up: step the fire from its ignitions until coverage >= stop_fraction (or max_steps). Returns steps run."""
     t = np.int64(0)
     empty = np.zeros((0, 5), dtype=np.int64)
     cov = burning_fraction(kind, burn)
     while t < max_steps and cov < stop_fraction:
-        t, cov = advance_one(kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov)
+        t, cov = advance_one(
+            kind, nbr, fuel, burn, temp, smoke, sb, st, ss, key, t, 1, coverage_target, cell_area_m2, p, empty, 0, cov
+        )
     return t
 
 
-def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out):
+def _develop_batch_py(
+    order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_target, stop_fraction, max_steps, area, p, t0_out
+):
     """`develop_one` for every job e = order[j] (arrays [K, F, H, W]), writing its warm-up steps to t0_out[e].
     Warm-ups differ in length, so the caller hands jobs out one at a time (`numba.parallel_chunksize(1)`:
     dynamic scheduling); each job allocates its own scratch (10 KB against milliseconds of work)."""
@@ -550,8 +587,23 @@ def _develop_batch_py(order, kind, nbr, fuel, burn, temp, smoke, keys, coverage_
         sb = np.empty(kind.shape[1:], np.uint8)
         st = np.empty(kind.shape[1:], np.float32)
         ss = np.empty(kind.shape[1:], np.float32)
-        t0_out[e] = develop_one(kind[e], nbr[e], fuel[e], burn[e], temp[e], smoke[e], sb, st, ss, keys[e],
-                                coverage_target[e], stop_fraction[e], max_steps, area[e], p)
+        t0_out[e] = develop_one(
+            kind[e],
+            nbr[e],
+            fuel[e],
+            burn[e],
+            temp[e],
+            smoke[e],
+            sb,
+            st,
+            ss,
+            keys[e],
+            coverage_target[e],
+            stop_fraction[e],
+            max_steps,
+            area[e],
+            p,
+        )
 
 
 #: call as develop_batch(K, *args): a warm-up is milliseconds of work, so two jobs already pay for threads

@@ -65,7 +65,7 @@ class FireScenario:
         if not 0 <= lo <= hi:
             raise ValueError(f"flareup_window must be (lo, hi) with 0 <= lo <= hi, got {self.flareup_window!r}")
 
-    def with_coverage(self, coverage: float) -> "FireScenario":
+    def with_coverage(self, coverage: float) -> FireScenario:
         from dataclasses import replace
 
         return replace(self, coverage=float(coverage))
@@ -336,7 +336,9 @@ class FireTimeline:
     """float32 [T + 1, F, H, W]."""
 
 
-def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario, agent_steps: int) -> FireTimeline:
+def fire_rollout(
+    kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: FireScenario, agent_steps: int
+) -> FireTimeline:
     """Replay an episode's fire for `agent_steps` agent steps, exactly as the env produces it."""
     if hasattr(scenario, "rollout"):  # a scenario with its own fire (firenav.wildfire.scenario.WildfireScenario)
         return scenario.rollout(kind, cell_m, spec, agent_steps)
@@ -356,8 +358,24 @@ def fire_rollout(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: F
     burn[0], temp[0], smoke[0] = b, T, S
     for i in range(1, agent_steps + 1):
         t, cov = K.advance_one(
-            kind, nbr, fuel, b, T, S, sb, st, ss, init.key, t, k, spec.coverage, float(cell_m) ** 2, p, init.flareups,
-            init.n_flareups, cov,
+            kind,
+            nbr,
+            fuel,
+            b,
+            T,
+            S,
+            sb,
+            st,
+            ss,
+            init.key,
+            t,
+            k,
+            spec.coverage,
+            float(cell_m) ** 2,
+            p,
+            init.flareups,
+            init.n_flareups,
+            cov,
         )
         burn[i], temp[i], smoke[i] = b, T, S
     return FireTimeline(burn, temp, smoke)

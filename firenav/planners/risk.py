@@ -17,13 +17,12 @@ import numba as nb
 import numpy as np
 
 from firenav.env.kernels import convective_fed_per_min
-from firenav.world.cells import OPEN_TO_GAS, CellKind
+from firenav.world.cells import OPEN_TO_GAS
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 _OPEN = OPEN_TO_GAS.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
-_DR = np.array([-1, 0, 1, 0], dtype=np.int64)
-_DC = np.array([0, 1, 0, -1], dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -58,12 +57,8 @@ def fire_distance(kind: np.ndarray, burning: np.ndarray, radius: int) -> np.ndar
                 if r1 < 0 or r1 >= nh or c1 < 0 or c1 >= nw:
                     continue
             else:
-                k = kind[f, r, c]
-                if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-                    f1 = f + 1
-                elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-                    f1 = f - 1
-                else:
+                f1 = stairs_partner(kind, f, r, c)
+                if f1 < 0:
                     continue
             if _OPEN[kind[f1, r1, c1]] and out[f1, r1, c1] > d:
                 out[f1, r1, c1] = d
@@ -73,7 +68,15 @@ def fire_distance(kind: np.ndarray, burning: np.ndarray, radius: int) -> np.ndar
 
 
 @nb.njit(cache=True, nogil=True)
-def _risk(temp: np.ndarray, fdist: np.ndarray, dose_w: float, dose_min_per_step: float, near_w: float, radius: int, out: np.ndarray) -> None:
+def _risk(
+    temp: np.ndarray,
+    fdist: np.ndarray,
+    dose_w: float,
+    dose_min_per_step: float,
+    near_w: float,
+    radius: int,
+    out: np.ndarray,
+) -> None:
     t = temp.reshape(-1)
     d = fdist.reshape(-1)
     for i in range(out.shape[0]):
@@ -97,11 +100,24 @@ class RiskWeights:
 
 
 def risk_costs(
-    kind: np.ndarray, burning: np.ndarray, temp: np.ndarray, dose_min_per_step: float, weights: RiskWeights = RiskWeights()
+    kind: np.ndarray,
+    burning: np.ndarray,
+    temp: np.ndarray,
+    dose_min_per_step: float,
+    weights: RiskWeights = RiskWeights(),
 ) -> np.ndarray:
     """float64 [cells]: extra entry cost per cell (>= 0) from temperature and nearness to fire."""
-    fd = fire_distance(np.ascontiguousarray(kind, np.uint8), np.ascontiguousarray(burning, np.bool_), int(weights.radius))
+    fd = fire_distance(
+        np.ascontiguousarray(kind, np.uint8), np.ascontiguousarray(burning, np.bool_), int(weights.radius)
+    )
     out = np.empty(kind.size, np.float64)
-    _risk(np.ascontiguousarray(temp), fd, float(weights.dose_weight), float(dose_min_per_step), float(weights.near_weight),
-          int(weights.radius), out)
+    _risk(
+        np.ascontiguousarray(temp),
+        fd,
+        float(weights.dose_weight),
+        float(dose_min_per_step),
+        float(weights.near_weight),
+        int(weights.radius),
+        out,
+    )
     return out

@@ -19,14 +19,13 @@ import numba as nb
 import numpy as np
 
 from firenav.planners.graph import StateGraph
-from firenav.env.kernels import DC as _DC
-from firenav.env.kernels import DR as _DR
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import UNREACHABLE, distance_field
+from firenav.world.motion import DC as _DC
+from firenav.world.motion import DR as _DR
+from firenav.world.motion import stairs_partner
 
 _WALK = WALKABLE.copy()
-_UP = np.uint8(CellKind.STAIRS_UP)
-_DOWN = np.uint8(CellKind.STAIRS_DOWN)
 _FURN = np.uint8(CellKind.FURNITURE)
 
 
@@ -79,12 +78,12 @@ def heap_pop(hk1: np.ndarray, hk2: np.ndarray, hv: np.ndarray, size: int) -> tup
         x1, x2, xv = hk1[size], hk2[size], hv[size]
         i = 0
         while True:
-            l = 2 * i + 1
-            if l >= size:
+            lc = 2 * i + 1
+            if lc >= size:
                 break
-            m = l
-            rr = l + 1
-            if rr < size and _less(hk1[rr], hk2[rr], hk1[l], hk2[l]):
+            m = lc
+            rr = lc + 1
+            if rr < size and _less(hk1[rr], hk2[rr], hk1[lc], hk2[lc]):
                 m = rr
             if _less(hk1[m], hk2[m], x1, x2):
                 hk1[i], hk2[i], hv[i] = hk1[m], hk2[m], hv[m]
@@ -163,7 +162,9 @@ def _dfs(indptr, dst, via, blocked, start, goal_cell, mark, stamp, parent, stack
 
 
 @nb.njit(cache=True, nogil=True)
-def _astar(indptr, dst, via, blocked, cost, use_cost, hcell, start, goal_cell, mark, closed, stamp, g, parent, hk1, hk2, hv):
+def _astar(
+    indptr, dst, via, blocked, cost, use_cost, hcell, start, goal_cell, mark, closed, stamp, g, parent, hk1, hk2, hv
+):
     """A* (Dijkstra with hcell = 0). Ties on f go to the larger g. Returns (goal state or -1, expansions)."""
     mark[start] = stamp
     g[start] = 0.0
@@ -236,13 +237,10 @@ def _reachable(kind, blocked, start_cell, goal_cell, mark, stamp, queue):
                         continue
                     nxt = (f * nh + r1) * nw + c1
             else:
-                k = kind[f, r, c]
-                if k == _UP and f + 1 < nf and kind[f + 1, r, c] == _DOWN:
-                    nxt = ((f + 1) * nh + r) * nw + c
-                elif k == _DOWN and f >= 1 and kind[f - 1, r, c] == _UP:
-                    nxt = ((f - 1) * nh + r) * nw + c
-                else:
+                f2 = stairs_partner(kind, f, r, c)
+                if f2 < 0:
                     continue
+                nxt = (f2 * nh + r) * nw + c
             if blocked[nxt] or mark[nxt] == stamp:
                 continue
             if nxt == goal_cell:
@@ -337,21 +335,51 @@ class GraphSearch:
         if self._cstamp >= 2**31 - 1:
             self._cmark[:] = 0
             self._cstamp = 1
-        return bool(_reachable(self._kind, self._blocked(blocked), int(start) >> 2, int(goal_cell), self._cmark,
-                               self._cstamp, self._queue))
+        return bool(
+            _reachable(
+                self._kind,
+                self._blocked(blocked),
+                int(start) >> 2,
+                int(goal_cell),
+                self._cmark,
+                self._cstamp,
+                self._queue,
+            )
+        )
 
     def bfs(self, start: int, goal_cell: int, blocked: np.ndarray | None = None) -> Plan | None:
         """Breadth-first search: a fewest-steps path, or None."""
         g = self.graph
-        goal, n = _bfs(g.indptr, g.dst, g.via, self._blocked(blocked), int(start), int(goal_cell), self._mark,
-                       self._next_stamp(), self._parent, self._queue)
+        goal, n = _bfs(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._next_stamp(),
+            self._parent,
+            self._queue,
+        )
         return self._plan(goal, None, n)
 
     def dfs(self, start: int, goal_cell: int, blocked: np.ndarray | None = None) -> Plan | None:
         """Depth-first search (edges tried in action order): some path if one exists (not a shortest one)."""
         g = self.graph
-        goal, n = _dfs(g.indptr, g.dst, g.via, self._blocked(blocked), int(start), int(goal_cell), self._mark,
-                       self._next_stamp(), self._parent, self._queue, self._stack_e)
+        goal, n = _dfs(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._next_stamp(),
+            self._parent,
+            self._queue,
+            self._stack_e,
+        )
         return self._plan(goal, None, n)
 
     def astar(
@@ -368,10 +396,29 @@ class GraphSearch:
         use_cost = cost is not None
         c = np.ascontiguousarray(cost, dtype=np.float64) if use_cost else self._no_cost
         stamp = self._next_stamp()
-        goal, n = _astar(g.indptr, g.dst, g.via, self._blocked(blocked), c, use_cost, h, int(start), int(goal_cell),
-                         self._mark, self._closed, stamp, self._g, self._parent, self._hk1, self._hk2, self._hv)
+        goal, n = _astar(
+            g.indptr,
+            g.dst,
+            g.via,
+            self._blocked(blocked),
+            c,
+            use_cost,
+            h,
+            int(start),
+            int(goal_cell),
+            self._mark,
+            self._closed,
+            stamp,
+            self._g,
+            self._parent,
+            self._hk1,
+            self._hk2,
+            self._hv,
+        )
         return self._plan(goal, float(self._g[goal]) if goal >= 0 else None, n)
 
-    def dijkstra(self, start: int, goal_cell: int, blocked: np.ndarray | None = None, cost: np.ndarray | None = None) -> Plan | None:
+    def dijkstra(
+        self, start: int, goal_cell: int, blocked: np.ndarray | None = None, cost: np.ndarray | None = None
+    ) -> Plan | None:
         """Dijkstra's shortest path (the paper's 'shortest path' planner)."""
         return self.astar(start, goal_cell, blocked, None, cost)

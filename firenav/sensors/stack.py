@@ -13,7 +13,8 @@ observation: the previous history plus the final frame).
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -42,7 +43,9 @@ def _check(space: spaces.Space, num_stack: int, keys: Sequence[str]) -> tuple[st
         raise ValueError(f"FrameStack: the env must have a Dict observation space, got {type(space).__name__}")
     for k in keys:
         if k not in space.spaces:
-            raise ValueError(f"FrameStack: keys names {k!r}, not an observation entry; entries: {', '.join(space.spaces)}")
+            raise ValueError(
+                f"FrameStack: keys names {k!r}, not an observation entry; entries: {', '.join(space.spaces)}"
+            )
     return keys
 
 
