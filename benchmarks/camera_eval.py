@@ -44,7 +44,7 @@ def main() -> None:
     ap.add_argument("--reuse", default="dstar-lite,astar-replan,random-walk", help="agents whose records to reuse")
     ap.add_argument("--limit", type=int, default=0, help="at most this many solvable episodes per level (0: all)")
     ap.add_argument("--batched", default="", help="comma-separated DQN checkpoints to evaluate all at once in one "
-                    "vector env (firenav.agents.peers.evaluate_specs: same episodes, much faster than the harness)")
+                    "vector env (firenav.bench.peers.evaluate_specs: same episodes, much faster than the harness)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     import torch
@@ -82,7 +82,7 @@ def main() -> None:
     for path in [p for p in args.batched.split(",") if p]:
         from firenav.agents.dqn.config import DQNConfig
         from firenav.agents.dqn.policy import DQNAgent
-        from firenav.agents.peers import dqn_policy_fn, evaluate_specs
+        from firenav.bench.peers import dqn_policy_fn, evaluate_specs
 
         t0 = time.perf_counter()
         agent = DQNAgent(path)
@@ -114,8 +114,8 @@ def main() -> None:
 def certified_main(args) -> None:
     from firenav.agents.dqn.config import DQNConfig
     from firenav.agents.dqn.policy import DQNAgent
-    from firenav.agents.peers import dqn_policy_fn, evaluate_specs
     from firenav.bench.certify import CertifiedSet
+    from firenav.bench.peers import dqn_policy_fn, evaluate_specs
 
     cs = CertifiedSet.load(os.path.join(args.certified, "certified.json"))
     with open(os.path.join(args.certified, "summary.json"), encoding="utf-8") as f:
@@ -166,7 +166,7 @@ def certified_main(args) -> None:
             by[c] = {"n": len(v), "success": round(float(np.mean(v)), 3), "wilson95": wilson(int(sum(v)), len(v))}
         out["agents"][path] = {"by_coverage": by, "all": {"n": len(ok), "success": round(float(np.mean(ok)), 3),
                                                           "wilson95": wilson(int(sum(ok)), len(ok))},
-                               "source": "firenav.agents.peers.evaluate_specs (batched, eval_epsilon)",
+                               "source": "firenav.bench.peers.evaluate_specs (batched, eval_epsilon)",
                                "meta": {k: agent.meta.get(k) for k in ("tier", "frames", "rl_updates",
                                                                        "pretrain_updates", "wall_s", "command")}}
         out["agent_seconds"][path] = round(time.perf_counter() - t0, 1)

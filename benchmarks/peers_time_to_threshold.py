@@ -28,9 +28,9 @@ def main() -> None:
     args = ap.parse_args()
     import torch
 
-    from firenav.agents import peers as P
     from firenav.agents.dqn.config import camera_config
     from firenav.bench import harness as H
+    from firenav.bench import peers as P
 
     torch.set_num_threads(1)
     cache = os.path.splitext(args.out)[0] + "_specs.json"

@@ -85,7 +85,7 @@ def bench_sb3(cfg, frames: int) -> dict:
 
 def bench_sb3_camera(cfg, frames: int) -> dict:
     """SB3 DQN (CNN policy on the stacked thermal frames) on the camera observations, same replay ratio."""
-    from firenav.agents.peers import make_sb3_model, make_sb3_vec_env
+    from firenav.bench.peers import make_sb3_model, make_sb3_vec_env
 
     venv = make_sb3_vec_env(cfg, cfg.num_envs, seed=0)
     model = make_sb3_model("dqn", venv, cfg, seed=0)

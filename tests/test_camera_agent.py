@@ -111,7 +111,7 @@ def test_shipped_camera_model_beats_random_walk_on_certified_episodes(name):
 def test_sb3_peer_env_and_certified_evaluation():
     """SB3 trains through the ordinary API on the native vector env; terminal observations carry the stack."""
     pytest.importorskip("stable_baselines3")
-    from firenav.agents import peers as P
+    from firenav.bench import peers as P
 
     cfg = camera_config(scenario="tiny", sensors=("thermal", "pointgoal", "seen_fire"), max_steps=30, num_envs=2,
                         learning_starts=32, batch_size=8, buffer_frames=256, train_every=2)

@@ -4,9 +4,8 @@ What a firefighter knows of the fire is what they have seen of it: tier 'observe
 (../shared/reference/perceiving-agent.md: D*-Lite-style replanning on one's own observations is the bar for a
 learned agent with a floor plan). Both sensors keep, per env, the fire as last seen in every cell, with exactly
 the visibility rule of D* Lite's `firenav.planners.visibility.FireMemory` (camera cone of `camera_fov_deg` up to
-20 cells with line of sight through no wall or window, plus every cell within 1; the same `mark_visible`
-kernel), updated each time the sensor observes (after every reset and every step; observing twice in one state
-changes nothing). The memory restarts at each episode start.
+20 cells with line of sight through no wall or window, plus every cell within 1), updated each time the
+sensor observes (after every reset and every step; observing twice in one state changes nothing). The memory restarts at each episode start.
 
 - `seen_fire` float32 [6, S, S], S = 2 * SEEN_FIRE_RADIUS + 1, centred on the agent, row 0 ahead of it (the
   rotation of `local_map`). Channels: wall (walls, windows, outside = 1), door, stairs (+1 up, -1 down) — the
@@ -27,13 +26,12 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
-from firenav.env.kernels import DC, DR
 from firenav.fire.kernels import BURNING
-from firenav.planners.visibility import mark_visible
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.sensors.route import _UNREACHABLE, _WALK, WAYPOINT_FIELDS, _waypoint
 from firenav.world.cells import CellKind
 from firenav.world.geodesic import _bfs
+from firenav.world.motion import DC, DR
 
 SEEN_FIRE_CHANNELS = ("wall", "door", "stairs", "seen_burning", "seen_heat", "seen")
 SEEN_FIRE_RADIUS = 7
@@ -42,11 +40,59 @@ VIEW_RANGE = 20
 SENSE_RADIUS = 1
 """FireMemory's defaults, which D* Lite uses."""
 
+_OPAQUE = np.zeros(len(CellKind), np.bool_)
+_OPAQUE[[CellKind.WALL, CellKind.WINDOW]] = True
 _WALL = np.uint8(CellKind.WALL)
 _WINDOW = np.uint8(CellKind.WINDOW)
 _DOOR = np.uint8(CellKind.DOOR)
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
+
+
+# The visibility rule of firenav.planners.visibility (FireMemory), restated here because sensors sit below
+# planners in the import layers; tests/test_camera_agent_sensors.py checks the two agree cell by cell.
+@nb.njit(cache=True, nogil=True)
+def _clear(kind, f, r0, c0, r1, c1):
+    """Bresenham from (r0, c0) to (r1, c1): no wall or window strictly between them."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    sr = 1 if r1 > r0 else -1
+    sc = 1 if c1 > c0 else -1
+    err = dc - dr
+    r, c = r0, c0
+    while True:
+        e2 = 2 * err
+        if e2 > -dr:
+            err -= dr
+            c += sc
+        if e2 < dc:
+            err += dc
+            r += sr
+        if r == r1 and c == c1:
+            return True
+        if _OPAQUE[kind[f, r, c]]:
+            return False
+
+
+@nb.njit(cache=True, nogil=True)
+def mark_visible(kind, f, r, c, h, cos_half, view_range, sense_radius, out):
+    """Set out[f, r1, c1] = True for every cell seen from pose (f, r, c, h): within `sense_radius` (Chebyshev),
+    or within `view_range` and half the field of view of the heading with a clear line of sight."""
+    nh, nw = kind.shape[1], kind.shape[2]
+    R = max(view_range, sense_radius)
+    hr = DR[h]
+    hc = DC[h]
+    for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
+        for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
+            dr = r1 - r
+            dc = c1 - c
+            ok = max(abs(dr), abs(dc)) <= sense_radius
+            if not ok:
+                d2 = dr * dr + dc * dc
+                if d2 <= view_range * view_range and (dr * hr + dc * hc) >= cos_half * math.sqrt(d2):
+                    ok = _clear(kind, f, r, c, r1, c1)
+            if ok:
+                out[f, r1, c1] = True
 
 
 @nb.njit(cache=True, nogil=True)
