@@ -5,7 +5,8 @@ What a firefighter knows of the fire is what they have seen of it: tier 'observe
 learned agent with a floor plan). Both sensors keep, per env, the fire as last seen in every cell, with exactly
 the visibility rule of D* Lite's `firenav.planners.visibility.FireMemory` (camera cone of `camera_fov_deg` up to
 20 cells with line of sight through no wall or window, plus every cell within 1), updated each time the
-sensor observes (after every reset and every step; observing twice in one state changes nothing). The memory restarts at each episode start.
+sensor observes (after every reset and every step; observing twice in one state changes nothing). The memory
+restarts at each episode start.
 
 - `seen_fire` float32 [6, S, S], S = 2 * SEEN_FIRE_RADIUS + 1, centred on the agent, row 0 ahead of it (the
   rotation of `local_map`). Channels: wall (walls, windows, outside = 1), door, stairs (+1 up, -1 down) — the
