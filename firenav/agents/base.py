@@ -41,6 +41,7 @@ SENSOR_TIERS: dict[str, str] = {
     "semantic": "observed",
     "target_view": "observed",  # the paper's target observation (a view of the target, not the fire map)
     "seen_fire": "observed",  # fire and hot gas the agent's own camera has seen so far
+    "seen_waypoint": "observed",  # next move around the fire seen so far (what D* Lite follows)
     "vitals": "observed",  # its own heat dose and the gas temperature where it stands (suit sensors)
     "local_map": "full",  # fire, temperature and smoke channels see through walls
     "fire_waypoint": "full",  # a search over the whole building's current fire

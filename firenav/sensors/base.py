@@ -68,7 +68,7 @@ def _load_builtin() -> None:
     import firenav.sensors.goal  # noqa: F401
     import firenav.sensors.local_map  # noqa: F401
 
-    for mod in ("firenav.sensors.cameras", "firenav.sensors.route"):
+    for mod in ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire"):
         try:
             importlib.import_module(mod)
         except ImportError as exc:  # optional sensor modules
