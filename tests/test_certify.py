@@ -244,3 +244,17 @@ def test_a_smaller_protocol_is_a_slice_of_the_shipped_list() -> None:
     fresh = certify(proto, b)
     assert _strip(hit[0]) == _strip(fresh)
     assert H.episode_specs(b, proto) == fresh.specs()
+
+
+def test_certified_evaluation_episodes_stay_below_the_benchmark_seeds() -> None:
+    from firenav.bench.certify import EVAL_SEED_BASE, certified_eval_specs
+    from firenav.world.builtin import resolve_scenario
+
+    b = resolve_scenario("tiny")
+    covs = [0.1, 0.3, 0.5]
+    specs = certified_eval_specs(b, covs, max_steps=60)
+    assert specs and all(EVAL_SEED_BASE <= s.seed < H.HARNESS_SEED_BASE for s in specs)
+    env = FireEnv(plan=b, sensors=("pose",), max_steps=60, fire_coverage=0.0)
+    for s in specs:
+        assert solve_episode(b, s, env.core.scenario.with_coverage(s.coverage), 60, env.core.step_seconds / 60).solvable
+    assert certified_eval_specs(b, covs, max_steps=60) == specs  # deterministic
