@@ -14,6 +14,7 @@ camera's share of a step is visible on its own.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -39,9 +40,9 @@ def _frames(res: int, envs: int, repeats: int, budget_px: float) -> dict[str, di
         n = max(2, int(budget_px / (res * res * envs)))
         if s.name == "target_view":
             ids = np.arange(envs)
-            call = lambda: s.on_reset(core, ids)  # noqa: E731  (its cost is the render at reset)
+            call = functools.partial(s.on_reset, core, ids)  # its cost is the render at reset
         else:
-            call = lambda: s.observe(core)  # noqa: E731
+            call = functools.partial(s.observe, core)
         call()
         best_wall, best_cpu = np.inf, np.inf
         for _ in range(repeats):

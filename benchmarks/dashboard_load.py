@@ -52,7 +52,7 @@ async def client(url: str, stop_at: list[float], out: dict) -> None:
                 break
             try:
                 msg = await asyncio.wait_for(ws.recv(), timeout=1.0)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             got = time.time()
             m = _HEAD.search(msg[:400]) if isinstance(msg, str) else None
@@ -86,7 +86,7 @@ async def run(args: argparse.Namespace) -> dict:
                     break
             except OSError:
                 if proc.poll() is not None or time.time() - t0 > 120:
-                    raise RuntimeError("server did not start: " + proc.stderr.read().decode()[-2000:])
+                    raise RuntimeError("server did not start: " + proc.stderr.read().decode()[-2000:]) from None
                 await asyncio.sleep(0.2)
         url = f"ws://127.0.0.1:{port}/ws"
         stop: list[float] = []

@@ -72,7 +72,7 @@ def reference(cfg, agent_name: str) -> dict[str, Any]:
     env = FireEnv(**kw)
     runner = EpisodeRunner(protocol, building)
     out = []
-    for s, c in zip(seeds, covs):
+    for s, c in zip(seeds, covs, strict=True):
         obs, info = env.reset(seed=int(s), options={"coverage": float(c)})
         sp = env.spec_episode
         ctx = EpisodeContext(building=env.building, spec=sp, scenario=env.core.scenario.with_coverage(sp.coverage),

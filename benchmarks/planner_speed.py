@@ -111,8 +111,8 @@ def networkx_ratio(gr, S, cases, n: int = 20) -> dict:
 
 
 def _ratio(a_ms: list, d_ms: list, mask: list, want: bool) -> float | None:
-    a = [x for x, m in zip(a_ms, mask) if m == want]
-    d = [x for x, m in zip(d_ms, mask) if m == want]
+    a = [x for x, m in zip(a_ms, mask, strict=True) if m == want]
+    d = [x for x, m in zip(d_ms, mask, strict=True) if m == want]
     return float(np.mean(a) / max(np.mean(d), 1e-12)) if a else None
 
 

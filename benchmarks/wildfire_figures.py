@@ -30,7 +30,7 @@ def main() -> None:
     walk = env.building.walkable[0]
     h = burn.shape[0]
     spot = None
-    for r, c in zip(*np.nonzero(burn == BURNING)):
+    for r, c in zip(*np.nonzero(burn == BURNING), strict=True):
         r2 = r + 4
         if r2 < h and walk[r2, c] and (burn[r + 1 : r2 + 1, c] == 0).all():
             spot = (int(r), int(c), int(r2))

@@ -3,6 +3,8 @@ corrections, low air, trapped, lifeline, suppression of repeats."""
 
 from __future__ import annotations
 
+import itertools
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -330,5 +332,5 @@ def test_state_graph_matches_route_cells() -> None:
     g = a.update(obs(0, 0, 1, 1, "E"))
     graph = state_graph(CLIMB)
     assert graph is a.graph
-    for (f0, r0, c0), (f1, r1, c1) in zip(g.route, g.route[1:]):
+    for (f0, r0, c0), (f1, r1, c1) in itertools.pairwise(g.route):
         assert f0 == f1 and (abs(r1 - r0) + abs(c1 - c0)) in (1, 2)

@@ -17,6 +17,7 @@ websockets_sync = pytest.importorskip("websockets.sync.client")
 
 from fastapi.testclient import TestClient  # noqa: E402
 from starlette.websockets import WebSocketDisconnect  # noqa: E402
+from websockets.exceptions import ConnectionClosed  # noqa: E402
 
 from firenav.assist.schema import CueKind, ErrorReport  # noqa: E402
 from firenav.dashboard.app import BackgroundServer, ServerConfig, check_bind, create_app  # noqa: E402
@@ -341,7 +342,7 @@ def test_bad_and_oversized_messages_rejected_without_dropping_others(tmp_path):
             assert _until(bad, lambda m: m["type"] == "pong")["id"] == 42  # still served
             seqs = [m["seq"] for m in _drain(good, 1.0) if m["type"] == "frame"]
             assert len(seqs) >= 8  # ~20 a second kept coming to the other client
-            with pytest.raises(Exception):  # past the transport limit (64 KiB) the offender is cut off ...
+            with pytest.raises(ConnectionClosed):  # past the transport limit (64 KiB) the offender is cut off ...
                 bad.send("x" * 70_000)
                 _drain(bad, 1.0)
                 bad.send('{"type": "ping", "id": 1}')

@@ -75,7 +75,7 @@ def test_round_trip_through_minari_load_dataset(tmp_path, tiny_env, monkeypatch)
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
     ds = minari.load_dataset("rt-v0")
     assert ds.total_episodes == 4 and ds.total_steps == sum(e.steps for e in eps)
-    for want, got in zip(eps, ds.iterate_episodes()):
+    for want, got in zip(eps, ds.iterate_episodes(), strict=True):
         assert np.array_equal(got.actions, want.actions)
         for k in SENSORS:  # bit for bit: no JPEG, no float conversion
             assert got.observations[k].dtype == want.observations[k].dtype
@@ -88,7 +88,7 @@ def test_round_trip_through_minari_load_dataset(tmp_path, tiny_env, monkeypatch)
     # firenav's own (columnar) loader gives the same arrays as Minari's decoder, and episode metadata say how each
     # episode ended
     mine = load_episodes(tmp_path / "rt-v0")
-    for m, got in zip(mine, ds.iterate_episodes()):
+    for m, got in zip(mine, ds.iterate_episodes(), strict=True):
         assert np.array_equal(m.actions, got.actions) and np.array_equal(m.rewards, got.rewards)
         for k in SENSORS:
             assert m.observations[k].dtype == got.observations[k].dtype
@@ -139,7 +139,7 @@ def _shortest_keys(building, start, heading, target) -> list[str]:
     for h in range(4):
         g.add_edge((target[1], target[2], h), "goal", key=None)
     path = nx.shortest_path(g, (start[1], start[2], heading), "goal")
-    return [g.edges[a, b]["key"] for a, b in zip(path[:-2], path[1:-1])]
+    return [g.edges[a, b]["key"] for a, b in zip(path[:-2], path[1:-1], strict=True)]
 
 
 def _session(tmp_path, name="play-v0", coverage=(0.0,), seed=0):
@@ -287,7 +287,7 @@ def test_merge_and_split(tmp_path, tiny_env):
     m = merge([a, b], tmp_path / "m-v0")
     assert m["episodes"] == 5 and m["steps"] == summary(a)["steps"] + summary(b)["steps"]
     ea, eb, em = load_episodes(a), load_episodes(b), load_episodes(tmp_path / "m-v0")
-    assert all(np.array_equal(x.actions, y.actions) for x, y in zip(ea + eb, em))
+    assert all(np.array_equal(x.actions, y.actions) for x, y in zip(ea + eb, em, strict=True))
     parts = split(tmp_path / "m-v0", [tmp_path / "tr-v0", tmp_path / "va-v0"], [0.6, 0.4], seed=3)
     assert [p["episodes"] for p in parts] == [3, 2]
     got = sorted(tuple(e.actions) for p in ("tr-v0", "va-v0") for e in load_episodes(tmp_path / p))

@@ -248,7 +248,7 @@ def test_warmup_protects_start_and_target(terrain):
     for seed in range(4):
         spec = _spec(terrain, seed=seed, coverage=0.6, i=seed)
         init = init_wildfire(terrain, spec, sc)
-        for f, r, c in (spec.start, spec.target):
+        for _f, r, c in (spec.start, spec.target):
             assert init.burn[r, c] == 0
 
 

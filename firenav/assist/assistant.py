@@ -557,7 +557,7 @@ class Assistant:
         _, H, W = self.building.shape
         f, rest = np.divmod(cells, H * W)
         r, c = np.divmod(rest, W)
-        return list(zip(f.tolist(), r.tolist(), c.tolist()))
+        return list(zip(f.tolist(), r.tolist(), c.tolist(), strict=True))
 
     def _emit(self, obs: Observation, fix: PositionFix, confidence: str, cue: CueKind, step: Step, plan: Plan | None,
               exit_plan: Plan | None, spoken: str, reason: str, hazards: dict[tuple, Hazard], exit_kind: str | None,

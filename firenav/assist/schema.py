@@ -53,7 +53,7 @@ class Position(_Model):
     uncertainty_m: float = Field(0.0, ge=0.0, description="Radius (m) within which the true position lies.")
 
     @model_validator(mode="after")
-    def _one_form(self) -> "Position":
+    def _one_form(self) -> Position:
         cell = self.row is not None or self.col is not None
         metres = self.x_m is not None or self.y_m is not None
         if cell and metres:
@@ -97,7 +97,7 @@ class FireReport(_Model):
                                          "the firefighter's camera; its centre gives the hot-gas-ahead warning.")
 
 
-class Request(str, Enum):
+class Request(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     """What the firefighter asks for (a button press or a voice command)."""
 
     REPEAT = "repeat"
@@ -133,7 +133,7 @@ class Observation(_Model):
 # --- what goes out ----------------------------------------------------------------------------------------
 
 
-class CueKind(str, Enum):
+class CueKind(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     """The headline of a guidance message: one short instruction."""
 
     FORWARD = "forward"
@@ -166,7 +166,7 @@ class Step(_Model):
     moves: int = Field(0, description="Grid moves the direction covers (metres / cell size; 0 for turns).")
 
 
-class HazardKind(str, Enum):
+class HazardKind(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     FIRE_AHEAD = "fire ahead"
     HOT_GAS = "hot gas"
     ROUTE_CUT = "route cut"
@@ -188,7 +188,7 @@ class Hazard(_Model):
     cell: Optional[Cell] = None
 
 
-class PositionStatus(str, Enum):
+class PositionStatus(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     OK = "ok"
     SNAPPED = "snapped"
     """Reported inside a wall or furniture: moved to the nearest walkable cell within the uncertainty radius."""
@@ -207,7 +207,7 @@ class PositionFix(_Model):
     uncertainty_m: float = 0.0
 
 
-class Mode(str, Enum):
+class Mode(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     TARGET = "target"
     EXIT = "exit"
 

@@ -9,8 +9,9 @@ short benchmark's certified episodes; its tier is printed beside its name.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 

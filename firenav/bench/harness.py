@@ -26,9 +26,10 @@ import json
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import numpy as np
 
@@ -118,7 +119,7 @@ class Protocol:
         return d
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> "Protocol":
+    def from_json(cls, d: dict[str, Any]) -> Protocol:
         d = dict(d)
         d["coverages"] = tuple(float(c) for c in d["coverages"])
         d.setdefault("flareups", None)
@@ -746,7 +747,7 @@ def _complete(records: list[dict[str, Any]], agents: list[str], protocol: Protoc
         slots = [range(protocol.episodes)] * len(protocol.coverages)
     else:
         slots = [[e.slot for e in lvl] for lvl in certified.levels]
-    return all((a, round(float(c), 6), i) in keys for a in agents for c, ss in zip(protocol.coverages, slots)
+    return all((a, round(float(c), 6), i) in keys for a in agents for c, ss in zip(protocol.coverages, slots, strict=True)
                for i in ss)
 
 

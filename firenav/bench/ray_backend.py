@@ -29,8 +29,9 @@ import socket
 import sys
 import uuid
 from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator
+from typing import Any
 
 from firenav.bench.harness import BenchError
 

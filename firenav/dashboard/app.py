@@ -401,7 +401,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     async def state() -> Response:
         live = server.hub.latest_live
         par = server.hub.latest_par
-        body = '{"frame": %s, "par": %s, "hub": %s}' % (live or "null", par or "null", json.dumps(server.hub.stats()))
+        body = f'{{"frame": {live or "null"}, "par": {par or "null"}, "hub": {json.dumps(server.hub.stats())}}}'
         return Response(body, media_type="application/json")
 
     @app.get("/api/schema")
@@ -448,7 +448,7 @@ class BackgroundServer:
                                        name="firenav-dashboard", daemon=True)
         self.url = ""
 
-    def __enter__(self) -> "BackgroundServer":
+    def __enter__(self) -> BackgroundServer:
         self.thread.start()
         t0 = time.monotonic()
         while not self.server.started:

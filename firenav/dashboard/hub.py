@@ -14,8 +14,9 @@ from __future__ import annotations
 import asyncio
 import itertools
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
 CONTROL_QUEUE = 64
 SEND_TIMEOUT_S = 10.0
@@ -83,7 +84,7 @@ class Client:
                     await asyncio.wait_for(self.send(text), SEND_TIMEOUT_S)
                     self.stats.frames_sent += 1
             await self._close(1013, "client too slow")
-        except (asyncio.TimeoutError, TimeoutError):
+        except TimeoutError:
             self.closed = True
             await self._close(1013, "send timed out")
         except Exception:  # the socket went away: the receive side ends the connection

@@ -67,7 +67,7 @@ class FireLayers(_Model):
     coverage: float = Field(description="Burning fraction of the floor area.")
 
 
-class Status(str, Enum):
+class Status(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     """A firefighter's accountability status, most urgent last."""
 
     OK = "ok"

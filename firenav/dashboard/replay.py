@@ -158,7 +158,8 @@ class ReplayCatalog:
                 raise ValueError("the first line is not a recording header")
             layout = Layout.model_validate(head["layout"])
             frames = []
-            for n, line in enumerate(lines[1:MAX_FRAMES + 1], 2):
+            for line_no, line in enumerate(lines[1:MAX_FRAMES + 1], 2):
+                n = line_no  # the line the except clause below names
                 if not line.strip():
                     continue
                 fr = Frame.model_validate_json(line)

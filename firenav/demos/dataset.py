@@ -23,9 +23,10 @@ import os
 import re
 import shutil
 import warnings
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -488,7 +489,7 @@ def merge(sources: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]
         raise DatasetError("merge: give at least one dataset")
     infos = [validate(s, deep=True) for s in sources]
     first = infos[0]
-    for s, inf in zip(sources[1:], infos[1:]):
+    for s, inf in zip(sources[1:], infos[1:], strict=True):
         for key in ("plan_sha256", "sensors", "env_kwargs", "max_steps"):
             if inf["firenav"].get(key) != first["firenav"].get(key):
                 raise DatasetError(f"merge: {s} has {key} {inf['firenav'].get(key)!r}, {sources[0]} has "
@@ -517,7 +518,7 @@ def split(source: str | os.PathLike[str], outs: Sequence[str | os.PathLike[str]]
     parts = np.split(order, cuts[:-1])
     episodes = load_episodes(source)
     res = []
-    for out, part in zip(outs, parts):
+    for out, part in zip(outs, parts, strict=True):
         if len(part) == 0:
             raise DatasetError(f"split: {out} would get no episode ({n} episodes, fractions {list(fractions)})")
         meta = dict(info["firenav"], split_from=str(info["root"]), split_seed=int(seed),

@@ -10,7 +10,8 @@ the agent needs; only the student's sensors are stored.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from gymnasium import spaces
 

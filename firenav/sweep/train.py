@@ -185,7 +185,7 @@ def make_config(config: str, overrides: dict[str, Any]) -> Any:
 def plan_trials(config: str, seeds: list[int], fixed: dict[str, Any],
                 axes: list[tuple[str, list[Any]]]) -> list[Trial]:
     """Every (setting, seed), each config built once here so a bad field fails before any training."""
-    settings = [tuple(zip([k for k, _ in axes], combo)) for combo in itertools.product(*[v for _, v in axes])]
+    settings = [tuple(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])]
     if len(settings) * len(seeds) > MAX_TRIALS:
         raise SweepError(f"{len(settings) * len(seeds)} trials: more than {MAX_TRIALS}")
     trials, slugs = [], set()

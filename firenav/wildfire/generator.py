@@ -115,7 +115,7 @@ def generate_terrain(seed: int = 0, height: int = 48, width: int = 64, cell_m: f
     # safety zones: 3 x 3 cleared areas beside the roads, spread over the map
     road_cells = np.argwhere(layout == "=")
     zones = []
-    for k in range(3):
+    for _zone in range(3):
         for _ in range(50):
             r, c = road_cells[int(rng.integers(len(road_cells)))]
             r0, c0 = int(r) + int(rng.choice([-3, 1])), int(c) - 1

@@ -235,7 +235,7 @@ class WildfireScenario:
     def fire_steps_per_agent_step(self) -> int:
         return self.params.fire_steps_per_agent_step
 
-    def with_coverage(self, coverage: float) -> "WildfireScenario":
+    def with_coverage(self, coverage: float) -> WildfireScenario:
         return replace(self, coverage=float(coverage))
 
     def coverage_profile(self, burn: np.ndarray) -> np.ndarray:
@@ -330,7 +330,7 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
         cross = float(tt[:, r, c].min())
         WK._ignite(r, c, 0.0, cross, burn, t_ign, t_out, resid, newbuf, 0)
         n_reached += 1
-    for r, c in zip(*np.nonzero(burn == BURNING)):
+    for r, c in zip(*np.nonzero(burn == BURNING), strict=True):
         WK.push_arrivals(int(r), int(c), burn, t_ign, arr, arr_tt, tt, allow)
     st = np.empty((h + 2, w + 2), np.float32)
     ss = np.empty((h + 2, w + 2), np.float32)
@@ -340,7 +340,7 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
     t0 = int(t0)
     # the protected cells become burnable again; fire that reached their edge arrives from now on
     now = t0 * p.dt_s
-    for r, c in zip(*np.nonzero(protected & burnable)):
+    for r, c in zip(*np.nonzero(protected & burnable), strict=True):
         best, best_tt = np.inf, 0.0
         for d in range(8):
             r1, c1 = r - WK.OFF_R[d], c - WK.OFF_C[d]
