@@ -48,9 +48,15 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.perf_counter()
     run_episode(building, env, specs[0][1], "assisted-observed", cfg)  # warm-up: numba compilation
     run_episode(building, env, specs[0][1], "assisted-full", cfg)
-    out: dict = {"plan": building.name, "policy": args.policy, "episodes": len(specs), "coverages": list(covs),
-                 "machine": f"{platform.machine()} {os.cpu_count()} cpus (shared; timings indicative)",
-                 "warmup_s": round(time.perf_counter() - t0, 2), "goal_p99_ms": 10.0}
+    out: dict = {
+        "plan": building.name,
+        "policy": args.policy,
+        "episodes": len(specs),
+        "coverages": list(covs),
+        "machine": f"{platform.machine()} {os.cpu_count()} cpus (shared; timings indicative)",
+        "warmup_s": round(time.perf_counter() - t0, 2),
+        "goal_p99_ms": 10.0,
+    }
     for cond in ("assisted-observed", "assisted-full"):
         lat: list[float] = []
         cpu: list[float] = []
@@ -63,11 +69,15 @@ def main(argv: list[str] | None = None) -> dict:
         a = np.asarray(lat)
         c = np.asarray(cpu)
         out[cond.split("-", 1)[1]] = {
-            "decisions": int(a.size), "mean_ms": round(float(a.mean()), 3),
-            "p50_ms": round(float(np.percentile(a, 50)), 3), "p90_ms": round(float(np.percentile(a, 90)), 3),
-            "p99_ms": round(float(np.percentile(a, 99)), 3), "max_ms": round(float(a.max()), 3),
+            "decisions": int(a.size),
+            "mean_ms": round(float(a.mean()), 3),
+            "p50_ms": round(float(np.percentile(a, 50)), 3),
+            "p90_ms": round(float(np.percentile(a, 90)), 3),
+            "p99_ms": round(float(np.percentile(a, 99)), 3),
+            "max_ms": round(float(a.max()), 3),
             "first_decision_p50_ms": round(float(np.median(first)), 3),
-            "cpu_p50_ms": round(float(np.percentile(c, 50)), 3), "cpu_p99_ms": round(float(np.percentile(c, 99)), 3),
+            "cpu_p50_ms": round(float(np.percentile(c, 50)), 3),
+            "cpu_p99_ms": round(float(np.percentile(c, 99)), 3),
             "goal_met": bool(np.percentile(a, 99) <= 10.0),
             "goal_met_cpu": bool(np.percentile(c, 99) <= 10.0),
         }

@@ -97,8 +97,11 @@ def main() -> None:
     ap.add_argument("--envs", type=int, default=64, help="batch size (default 64)")
     ap.add_argument("--steps", type=int, default=200, help="vector steps per steps/s run (default 200)")
     ap.add_argument("--repeats", type=int, default=5, help="timed runs; the best is reported (default 5)")
-    ap.add_argument("--threads", default=None,
-                    help="comma-separated numba thread counts to run, e.g. 1,2 (default: 1 and numba's default)")
+    ap.add_argument(
+        "--threads",
+        default=None,
+        help="comma-separated numba thread counts to run, e.g. 1,2 (default: 1 and numba's default)",
+    )
     ap.add_argument("--quick", action="store_true", help="fewer frames and steps (a smoke test)")
     args = ap.parse_args()
     if args.envs < 1 or args.steps < 1 or args.repeats < 1:
@@ -115,8 +118,11 @@ def main() -> None:
     repeats = 2 if args.quick else args.repeats
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     result: dict[str, object] = {
-        "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
-                    "loadavg_at_start": [round(x, 2) for x in load] if load else None},
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "python": platform.python_version(),
+            "loadavg_at_start": [round(x, 2) for x in load] if load else None,
+        },
         "envs": args.envs,
         "goals": {"thermal_64_us": 20, "thermal_224_us": 150, "vec_thermal_steps_per_s": 50000},
     }

@@ -74,9 +74,24 @@ async def run(args: argparse.Namespace) -> dict:
     port = free_port()
     env = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy")
     env.setdefault("NUMBA_CACHE_DIR", str(Path.home() / ".cache" / "firenav-dashboard"))
-    cmd = [sys.executable, "-m", "firenav.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
-           "--plan", args.plan, "--live", str(args.firefighters), "--rate", str(args.rate),
-           "--coverage", str(args.coverage)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "firenav.cli",
+        "serve",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--plan",
+        args.plan,
+        "--live",
+        str(args.firefighters),
+        "--rate",
+        str(args.rate),
+        "--coverage",
+        str(args.coverage),
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         t0 = time.time()
@@ -126,14 +141,27 @@ async def run(args: argparse.Namespace) -> dict:
     return {
         "command": "python benchmarks/dashboard_load.py " + " ".join(sys.argv[1:]),
         "machine": f"{platform.node()} ({os.cpu_count()} CPUs, shared with other work: timings are noisy)",
-        "config": {"clients": args.clients, "rate_hz": args.rate, "seconds": args.seconds, "plan": args.plan,
-                   "firefighters": args.firefighters, "coverage": args.coverage, "host": "127.0.0.1"},
-        "updates_made": produced, "updates_per_s": round(produced / args.seconds, 2),
+        "config": {
+            "clients": args.clients,
+            "rate_hz": args.rate,
+            "seconds": args.seconds,
+            "plan": args.plan,
+            "firefighters": args.firefighters,
+            "coverage": args.coverage,
+            "host": "127.0.0.1",
+        },
+        "updates_made": produced,
+        "updates_per_s": round(produced / args.seconds, 2),
         "updates_expected_at_rate": int(args.rate * args.seconds),
-        "frames_received": received, "frames_expected": expected,
+        "frames_received": received,
+        "frames_expected": expected,
         "dropped_pct": round(100.0 * dropped / max(expected, 1), 3),
-        "latency_ms": {"p50": round(float(np.percentile(lat, 50)), 2), "p90": round(float(np.percentile(lat, 90)), 2),
-                       "p99": round(float(np.percentile(lat, 99)), 2), "max": round(float(lat.max()), 2)},
+        "latency_ms": {
+            "p50": round(float(np.percentile(lat, 50)), 2),
+            "p90": round(float(np.percentile(lat, 90)), 2),
+            "p99": round(float(np.percentile(lat, 99)), 2),
+            "max": round(float(lat.max()), 2),
+        },
         "frame_bytes": int(np.median([o["bytes"] for o in outs])),
         "server_rss_mb": {"start": mem_mb[0][1], "end": mem_mb[-1][1], "samples": mem_mb},
         "goals": {"dropped_pct_under": 1.0, "p99_ms_under": 100.0},

@@ -44,8 +44,17 @@ CHUNK = 10_000
 def base_cfg(seed: int, **kw: Any):
     from firenav.agents.dqn.config import fast_config
 
-    base = dict(scenario="paper", sensors=SENSORS, seed=seed, total_frames=10**9, eval_every=50_000,
-                log_every=10_000, save_every=10**12, demo_expert="", demo_frames=0)
+    base = dict(
+        scenario="paper",
+        sensors=SENSORS,
+        seed=seed,
+        total_frames=10**9,
+        eval_every=50_000,
+        log_every=10_000,
+        save_every=10**12,
+        demo_expert="",
+        demo_frames=0,
+    )
     base.update(kw)
     return fast_config(**base)
 
@@ -75,20 +84,37 @@ def reference(cfg, agent_name: str) -> dict[str, Any]:
     for s, c in zip(seeds, covs, strict=True):
         obs, info = env.reset(seed=int(s), options={"coverage": float(c)})
         sp = env.spec_episode
-        ctx = EpisodeContext(building=env.building, spec=sp, scenario=env.core.scenario.with_coverage(sp.coverage),
-                             max_steps=int(env.config.max_steps), core=env.core, env_index=0,
-                             camera_fov_deg=float(env.config.camera_fov_deg))
+        ctx = EpisodeContext(
+            building=env.building,
+            spec=sp,
+            scenario=env.core.scenario.with_coverage(sp.coverage),
+            max_steps=int(env.config.max_steps),
+            core=env.core,
+            env_index=0,
+            camera_fov_deg=float(env.config.camera_fov_deg),
+        )
         agent.reset(ctx, obs, info)
         while True:
             obs, _, term, trunc, info = env.step(int(agent.act(obs, info)))
             if term or trunc:
                 break
-        out.append({"seed": int(s), "coverage": float(c), "outcome": info["outcome"],
-                    "solvable": bool(runner.label(sp).solvable)})
+        out.append(
+            {
+                "seed": int(s),
+                "coverage": float(c),
+                "outcome": info["outcome"],
+                "solvable": bool(runner.label(sp).solvable),
+            }
+        )
     succ = np.array([o["outcome"] == "success" for o in out])
     solv = np.array([o["solvable"] for o in out])
-    return {"agent": agent_name, "success": float(succ.mean()), "solvable": int(solv.sum()),
-            "success_certified": float(succ[solv].mean()) if solv.any() else 0.0, "episodes": out}
+    return {
+        "agent": agent_name,
+        "success": float(succ.mean()),
+        "solvable": int(solv.sum()),
+        "success_certified": float(succ[solv].mean()) if solv.any() else 0.0,
+        "episodes": out,
+    }
 
 
 def train_run(name: str, seed: int, args: argparse.Namespace, dstar: float, certified: list[tuple[int, float]]) -> dict:
@@ -109,18 +135,32 @@ def train_run(name: str, seed: int, args: argparse.Namespace, dstar: float, cert
     with open(out / "metrics.csv", newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["eval_success"] != ""]
     xs = sorted(marks)
-    curve = [{"frames": int(r["frames"]),
-              "wall_s": round(float(np.interp(int(r["frames"]), xs, [marks[x] for x in xs])), 1),
-              "trainer_wall_s": float(r["wall_s"]), "eval_success": float(r["eval_success"])} for r in rows]
+    curve = [
+        {
+            "frames": int(r["frames"]),
+            "wall_s": round(float(np.interp(int(r["frames"]), xs, [marks[x] for x in xs])), 1),
+            "trainer_wall_s": float(r["wall_s"]),
+            "eval_success": float(r["eval_success"]),
+        }
+        for r in rows
+    ]
     reach = next((p for p in curve if p["eval_success"] >= dstar), None)
     final = evaluate(tr.policy, cfg, [s for s, _ in certified], [c for _, c in certified])
     last = evaluate(tr.policy, cfg, *_plan(cfg))
-    return {"condition": name, "seed": seed, "wall_s": round(wall, 1), "rl_frames": int(tr.frames),
-            "pretrain_updates": int(tr.pretrained), "updates": int(tr.updates),
-            "demo_frames": int((tr.demo_stats or {}).get("frames", 0)), "curve": curve,
-            "reached_dstar_lite": reach, "final_eval_success": float(last["success"]),
-            "best_periodic_eval_success": max([p["eval_success"] for p in curve] + [0.0]),
-            "final_certified_success": float(final["success"])}
+    return {
+        "condition": name,
+        "seed": seed,
+        "wall_s": round(wall, 1),
+        "rl_frames": int(tr.frames),
+        "pretrain_updates": int(tr.pretrained),
+        "updates": int(tr.updates),
+        "demo_frames": int((tr.demo_stats or {}).get("frames", 0)),
+        "curve": curve,
+        "reached_dstar_lite": reach,
+        "final_eval_success": float(last["success"]),
+        "best_periodic_eval_success": max([p["eval_success"] for p in curve] + [0.0]),
+        "final_certified_success": float(final["success"]),
+    }
 
 
 def summarise(res: dict[str, Any], work: str) -> dict[str, Any]:
@@ -138,12 +178,20 @@ def summarise(res: dict[str, Any], work: str) -> dict[str, Any]:
     table = {}
     for name in dict.fromkeys(r["condition"] for r in res["runs"]):
         rs = [r for r in res["runs"] if r["condition"] == name]
-        table[name] = {k: round(float(np.mean([r[k] for r in rs])), 4) for k in
-                       ("final_eval_success", "final_certified_success", "best_periodic_eval_success", "rl_frames",
-                        "wall_s")}
+        table[name] = {
+            k: round(float(np.mean([r[k] for r in rs])), 4)
+            for k in (
+                "final_eval_success",
+                "final_certified_success",
+                "best_periodic_eval_success",
+                "rl_frames",
+                "wall_s",
+            )
+        }
         at = [next((p["eval_success"] for p in r["curve"] if p["frames"] >= 50_000), None) for r in rs]
-        table[name]["eval_success_at_50k_frames"] = (round(float(np.mean(at)), 4) if all(a is not None for a in at)
-                                                     else None)
+        table[name]["eval_success_at_50k_frames"] = (
+            round(float(np.mean(at)), 4) if all(a is not None for a in at) else None
+        )
         table[name]["seeds"] = len(rs)
         table[name]["reached_dstar_lite"] = sum(r["reached_dstar_lite"] is not None for r in rs)
     res["summary"] = table
@@ -183,14 +231,21 @@ def main() -> None:
     ref_s = round(time.perf_counter() - t0, 1)
     certified = [(e["seed"], e["coverage"]) for e in dstar["episodes"] if e["solvable"]]
     res: dict[str, Any] = {
-        "benchmark": "demos_ablation", "budget_s": args.budget, "pretrain_updates": args.pretrain,
-        "command": " ".join(sys.argv), "sensors": list(SENSORS), "scenario": "paper",
+        "benchmark": "demos_ablation",
+        "budget_s": args.budget,
+        "pretrain_updates": args.pretrain,
+        "command": " ".join(sys.argv),
+        "sensors": list(SENSORS),
+        "scenario": "paper",
         "datasets": {"human": summary(args.human), "expert": summary(args.expert)},
-        "reference": {"dstar-lite": {k: v for k, v in dstar.items() if k != "episodes"},
-                      "fire-waypoint": {k: v for k, v in fw.items() if k != "episodes"}, "wall_s": ref_s},
+        "reference": {
+            "dstar-lite": {k: v for k, v in dstar.items() if k != "episodes"},
+            "fire-waypoint": {k: v for k, v in fw.items() if k != "episodes"},
+            "wall_s": ref_s,
+        },
         "runs": [],
         "note": "one run at a time on the shared 2-core machine (other engineers' jobs ran too): wall-clock "
-                "figures are indicative",
+        "figures are indicative",
     }
     for seed in [int(s) for s in args.seeds.split(",")]:
         for name in args.conditions.split(","):

@@ -51,8 +51,9 @@ def measure(keys: tuple[str, ...], episodes: int, tmp: Path) -> dict:
 
     env = FireEnv(plan="paper", sensors=keys, max_steps=400)
     ep = _episode(env, keys, 7)
-    meta = firenav_metadata(producer="benchmark", scenario="paper", plan_sha256="", sensors=keys, env_kwargs={},
-                            cell_m=1.0, max_steps=400)
+    meta = firenav_metadata(
+        producer="benchmark", scenario="paper", plan_sha256="", sensors=keys, env_kwargs={}, cell_m=1.0, max_steps=400
+    )
     root = tmp / f"io-{'-'.join(keys)}-v0"
     shutil.rmtree(root, ignore_errors=True)
     w = DemoWriter(root, spaces.Dict({k: env.observation_space[k] for k in keys}), meta)
@@ -73,13 +74,18 @@ def measure(keys: tuple[str, ...], episodes: int, tmp: Path) -> dict:
         raws.append(time.perf_counter() - t0)
         assert n == episodes
     obs_bytes = sum(v[0].nbytes for v in ep.observations.values())
-    return {"sensors": list(keys), "observation_bytes_per_step": int(obs_bytes), "episodes": episodes,
-            "write_ms_median": round(1e3 * float(np.median(times)), 2),
-            "write_ms_p90": round(1e3 * float(np.percentile(times, 90)), 2),
-            "write_ms_max": round(1e3 * float(np.max(times)), 2),
-            "load_s": round(float(np.median(loads)), 3), "load_s_each": [round(x, 3) for x in loads],
-            "minari_iterate_s": round(float(np.median(raws)), 3),
-            "dataset_mb": round(size / 2**20, 2)}
+    return {
+        "sensors": list(keys),
+        "observation_bytes_per_step": int(obs_bytes),
+        "episodes": episodes,
+        "write_ms_median": round(1e3 * float(np.median(times)), 2),
+        "write_ms_p90": round(1e3 * float(np.percentile(times, 90)), 2),
+        "write_ms_max": round(1e3 * float(np.max(times)), 2),
+        "load_s": round(float(np.median(loads)), 3),
+        "load_s_each": [round(x, 3) for x in loads],
+        "minari_iterate_s": round(float(np.median(raws)), 3),
+        "dataset_mb": round(size / 2**20, 2),
+    }
 
 
 def main() -> None:
@@ -89,14 +95,20 @@ def main() -> None:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="firenav-demos-io-"))
     try:
-        rows = [measure(("local_map", "pointgoal", "fire_waypoint"), args.episodes, tmp),
-                measure(("thermal", "pointgoal"), args.episodes, tmp)]
+        rows = [
+            measure(("local_map", "pointgoal", "fire_waypoint"), args.episodes, tmp),
+            measure(("thermal", "pointgoal"), args.episodes, tmp),
+        ]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    res = {"benchmark": "demos_io", "goals": {"write_ms_400_steps": 50, "load_s_100_episodes": 2.0}, "runs": rows,
-           "met": all(r["write_ms_median"] < 50 and r["load_s"] < 2.0 for r in rows),
-           "note": "2-core machine shared with other engineers' jobs: timings are indicative; load_s is the median of "
-                   "3 loads (load_s_each, the first one cold), write_ms over every append of the 100"}
+    res = {
+        "benchmark": "demos_io",
+        "goals": {"write_ms_400_steps": 50, "load_s_100_episodes": 2.0},
+        "runs": rows,
+        "met": all(r["write_ms_median"] < 50 and r["load_s"] < 2.0 for r in rows),
+        "note": "2-core machine shared with other engineers' jobs: timings are indicative; load_s is the median of "
+        "3 loads (load_s_each, the first one cold), write_ms over every append of the 100",
+    }
     text = json.dumps(res, indent=2)
     print(text)
     if args.out:

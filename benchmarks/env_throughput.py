@@ -65,8 +65,12 @@ def main() -> None:
     v = firenav.make_vec("firenav/PaperBuilding-v0", args.num_envs, **kw)
     vector_rate(v, 0.3)
 
-    out: dict[str, object] = {"coverage": args.coverage, "building": "paper (3 x 21 x 41)", "repeats": args.repeats,
-                              "sensors": list(kw.get("sensors", ("pose", "pointgoal", "local_map")))}
+    out: dict[str, object] = {
+        "coverage": args.coverage,
+        "building": "paper (3 x 21 x 41)",
+        "repeats": args.repeats,
+        "sensors": list(kw.get("sensors", ("pose", "pointgoal", "local_map"))),
+    }
     env = gym.make("firenav/PaperBuilding-v0", **kw)
     vec = firenav.make_vec("firenav/PaperBuilding-v0", args.num_envs, **kw)
     cases: dict[str, tuple] = {
@@ -94,7 +98,9 @@ def main() -> None:
     if "minigrid_dynamic_obstacles_16x16" in rates:
         mg_rate = float(np.median(rates["minigrid_dynamic_obstacles_16x16"]))
         out["ratio_single_vs_minigrid"] = round(out["single_env_steps_per_s"] / mg_rate, 2)
-        out[f"ratio_vector_{args.num_envs}_vs_minigrid"] = round(out[f"vector_{args.num_envs}_envs_steps_per_s"] / mg_rate, 2)
+        out[f"ratio_vector_{args.num_envs}_vs_minigrid"] = round(
+            out[f"vector_{args.num_envs}_envs_steps_per_s"] / mg_rate, 2
+        )
     out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     print(json.dumps(out, indent=2))
 

@@ -33,13 +33,25 @@ def agreement(agent_name: str, protocol: H.Protocol, building) -> dict:
     for lvl in H.protocol_episodes(building, protocol):
         s_lvl = t_lvl = 0
         for _, spec, _ in lvl:
-            obs, info = env.reset(seed=int(spec.seed), options={"start": spec.start, "target": spec.target,
-                                                                "heading": spec.heading, "fire_seed": spec.seed,
-                                                                "coverage": spec.coverage})
+            obs, info = env.reset(
+                seed=int(spec.seed),
+                options={
+                    "start": spec.start,
+                    "target": spec.target,
+                    "heading": spec.heading,
+                    "fire_seed": spec.seed,
+                    "coverage": spec.coverage,
+                },
+            )
             core = env.core
-            ctx = EpisodeContext(building=env.building, spec=env.spec_episode,
-                                 scenario=core.scenario.with_coverage(spec.coverage), max_steps=protocol.max_steps,
-                                 core=core, camera_fov_deg=float(env.config.camera_fov_deg))
+            ctx = EpisodeContext(
+                building=env.building,
+                spec=env.spec_episode,
+                scenario=core.scenario.with_coverage(spec.coverage),
+                max_steps=protocol.max_steps,
+                core=core,
+                camera_fov_deg=float(env.config.camera_fov_deg),
+            )
             agent.reset(ctx, obs, info)
             done = False
             while not done:
@@ -48,12 +60,22 @@ def agreement(agent_name: str, protocol: H.Protocol, building) -> dict:
                 t_lvl += 1
                 obs, _, term, trunc, info = env.step(a)
                 done = term or trunc
-        per_level.append({"coverage": lvl[0][1].coverage if lvl else None, "steps": t_lvl,
-                          "agreement": s_lvl / t_lvl if t_lvl else None})
+        per_level.append(
+            {
+                "coverage": lvl[0][1].coverage if lvl else None,
+                "steps": t_lvl,
+                "agreement": s_lvl / t_lvl if t_lvl else None,
+            }
+        )
         same += s_lvl
         total += t_lvl
-    return {"agent": agent_name, "tier": agent.knowledge, "steps": total, "agreement": same / total,
-            "levels": per_level}
+    return {
+        "agent": agent_name,
+        "tier": agent.knowledge,
+        "steps": total,
+        "agreement": same / total,
+        "levels": per_level,
+    }
 
 
 def main() -> None:
@@ -64,8 +86,11 @@ def main() -> None:
     args = ap.parse_args()
     protocol, building = H.resolve(H.Protocol(episodes=args.episodes))
     t0 = time.perf_counter()
-    out = {"protocol": "certified", "episodes_per_level": args.episodes,
-           "agents": [agreement(a.strip(), protocol, building) for a in args.agents.split(",") if a.strip()]}
+    out = {
+        "protocol": "certified",
+        "episodes_per_level": args.episodes,
+        "agents": [agreement(a.strip(), protocol, building) for a in args.agents.split(",") if a.strip()],
+    }
     out["seconds"] = time.perf_counter() - t0
     atomic_write_json(args.out, out)
     print(json.dumps(out, indent=2))

@@ -34,7 +34,9 @@ def main() -> None:
                 spec = EpisodeSpec(
                     start=tuple(int(x) for x in b.starts[seed % len(b.starts)]),
                     target=tuple(int(x) for x in b.targets[(seed * 37) % len(b.targets)]),
-                    heading=0, seed=seed, coverage=cov,
+                    heading=0,
+                    seed=seed,
+                    coverage=cov,
                 )
                 tl = fire_rollout(b.kind, b.cell_m, spec, FireScenario(coverage=cov, flareups=flareups), max(STEPS))
                 curves.append((tl.burn[list(STEPS)][:, area] == BURNING).mean(axis=1))

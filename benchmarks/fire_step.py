@@ -28,12 +28,34 @@ def main() -> None:
     p = sc.params.as_array()
     young, developed, warmup_ms, warmup_steps = [], [], [], []
     for seed in range(args.episodes):
-        spec = EpisodeSpec(start=tuple(b.starts[0]), target=tuple(b.targets[(37 * seed) % len(b.targets)]), heading=0,
-                           seed=seed, coverage=args.coverage)
+        spec = EpisodeSpec(
+            start=tuple(b.starts[0]),
+            target=tuple(b.targets[(37 * seed) % len(b.targets)]),
+            heading=0,
+            seed=seed,
+            coverage=args.coverage,
+        )
         warm = init_fire(b.kind, b.cell_m, spec, sc)  # compile / load both kernels outside the timing
-        K.advance_one(b.kind, nbr, warm.fuel, warm.burn, warm.temp, warm.smoke, np.empty_like(warm.burn),
-                      np.empty_like(warm.temp), np.empty_like(warm.smoke), warm.key, warm.t0, 1, args.coverage,
-                      b.cell_m**2, p, warm.flareups, warm.n_flareups, 0.0)
+        K.advance_one(
+            b.kind,
+            nbr,
+            warm.fuel,
+            warm.burn,
+            warm.temp,
+            warm.smoke,
+            np.empty_like(warm.burn),
+            np.empty_like(warm.temp),
+            np.empty_like(warm.smoke),
+            warm.key,
+            warm.t0,
+            1,
+            args.coverage,
+            b.cell_m**2,
+            p,
+            warm.flareups,
+            warm.n_flareups,
+            0.0,
+        )
         t0 = time.perf_counter()
         init = init_fire(b.kind, b.cell_m, spec, sc)
         warmup_ms.append((time.perf_counter() - t0) * 1e3)
@@ -43,17 +65,43 @@ def main() -> None:
         t, cov = init.t0, K.burning_fraction(b.kind, burn)
         for n_steps, out in ((100, young), (200, None), (100, developed)):
             t_start = time.perf_counter()
-            t, cov = K.advance_one(b.kind, nbr, fuel, burn, temp, smoke, sb, st, ss, init.key, t, n_steps, args.coverage,
-                                   b.cell_m**2, p, init.flareups, init.n_flareups, cov)
+            t, cov = K.advance_one(
+                b.kind,
+                nbr,
+                fuel,
+                burn,
+                temp,
+                smoke,
+                sb,
+                st,
+                ss,
+                init.key,
+                t,
+                n_steps,
+                args.coverage,
+                b.cell_m**2,
+                p,
+                init.flareups,
+                init.n_flareups,
+                cov,
+            )
             if out is not None:
                 out.append((time.perf_counter() - t_start) / n_steps * 1e6)
-    print(json.dumps({
-        "building": "paper (3 x 21 x 41)", "cells": int(b.kind.size), "coverage": args.coverage, "episodes": args.episodes,
-        "us_per_fire_step_young": round(float(np.mean(young)), 2),
-        "us_per_fire_step_developed": round(float(np.mean(developed)), 2),
-        "reset_fire_ms": round(float(np.mean(warmup_ms)), 2),
-        "reset_warmup_fire_steps": round(float(np.mean(warmup_steps)), 1),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "building": "paper (3 x 21 x 41)",
+                "cells": int(b.kind.size),
+                "coverage": args.coverage,
+                "episodes": args.episodes,
+                "us_per_fire_step_young": round(float(np.mean(young)), 2),
+                "us_per_fire_step_developed": round(float(np.mean(developed)), 2),
+                "reset_fire_ms": round(float(np.mean(warmup_ms)), 2),
+                "reset_warmup_fire_steps": round(float(np.mean(warmup_steps)), 1),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -43,8 +43,13 @@ def plan_times(building, pairs: int, seed: int = 0) -> dict:
     walk = np.argwhere(building.walkable)
     cases = []
     heur = {}
-    spec = EpisodeSpec(start=tuple(int(x) for x in building.starts[0]), target=tuple(int(x) for x in building.targets[0]),
-                       heading=0, seed=seed, coverage=0.3)
+    spec = EpisodeSpec(
+        start=tuple(int(x) for x in building.starts[0]),
+        target=tuple(int(x) for x in building.targets[0]),
+        heading=0,
+        seed=seed,
+        coverage=0.3,
+    )
     fire = init_fire(building.kind, building.cell_m, spec, FireScenario(coverage=0.3, flareups=0))
     blocked = (fire.burn == BURNING).reshape(-1)  # one fire at step 0 for every pair
     for _ in range(pairs):
@@ -116,7 +121,9 @@ def _ratio(a_ms: list, d_ms: list, mask: list, want: bool) -> float | None:
     return float(np.mean(a) / max(np.mean(d), 1e-12)) if a else None
 
 
-def dstar_vs_astar(building, steps: int, seed: int = 3, repeats: int = 3, coverage: float = 0.3, on_route: bool = False) -> dict:
+def dstar_vs_astar(
+    building, steps: int, seed: int = 3, repeats: int = 3, coverage: float = 0.3, on_route: bool = False
+) -> dict:
     from firenav.fire.kernels import BURNING
     from firenav.fire.scenario import EpisodeSpec, FireScenario, fire_rollout, init_fire
     from firenav.planners.dstar_lite import DStarLite

@@ -26,8 +26,17 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-DEFAULT_AGENTS = ["random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite", "risk-astar",
-                  "oracle"]
+DEFAULT_AGENTS = [
+    "random-walk",
+    "bfs",
+    "dfs",
+    "dijkstra",
+    "astar",
+    "astar-replan",
+    "dstar-lite",
+    "risk-astar",
+    "oracle",
+]
 TIMING = ("agent_ms", "wall_ms")
 
 
@@ -128,13 +137,31 @@ def main() -> None:
                 # warm workers (firenav imported, kernels loaded), as the in-process run is after its warm-up;
                 # the time this takes is the workers' cold start, reported beside
                 t0 = time.perf_counter()
-                H.run_bench(proto, agents, tmp / f"warm-{workers}-{rep}", workers=workers, backend="ray",
-                            address="local", progress=False, stop_after=4 * workers * len(agents), protocol_file=plist)
+                H.run_bench(
+                    proto,
+                    agents,
+                    tmp / f"warm-{workers}-{rep}",
+                    workers=workers,
+                    backend="ray",
+                    address="local",
+                    progress=False,
+                    stop_after=4 * workers * len(agents),
+                    protocol_file=plist,
+                )
                 cold_start[workers].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             c0 = time.process_time()
-            s = H.run_bench(proto, agents, out, workers=workers, backend=backend, address="local",
-                            progress=False, stop_after=args.tasks * len(agents), protocol_file=plist)
+            s = H.run_bench(
+                proto,
+                agents,
+                out,
+                workers=workers,
+                backend=backend,
+                address="local",
+                progress=False,
+                stop_after=args.tasks * len(agents),
+                protocol_file=plist,
+            )
             wall = time.perf_counter() - t0
             recs = comparable(out / H.EPISODES_FILE)
             # unordered backends finish other slots first: every record must equal any other run's of its key
@@ -144,12 +171,22 @@ def main() -> None:
                 if reference.setdefault(key, line) != line:
                     identical = False
             tasks = task_seconds(out / H.EPISODES_FILE)
-            runs.append({"config": name, "backend": backend, "workers": workers, "repeat": rep,
-                         "episodes": len(recs), "tasks": len(tasks), "episodes_s": s["timing"]["episodes_s"],
-                         "wall_s": wall, "ray_start_s": t_conn,
-                         "episode_wall_ms_mean": 1e3 * sum(tasks) / len(recs),
-                         "driver_cpu_s": time.process_time() - c0,
-                         "episodes_per_s": len(recs) / s["timing"]["episodes_s"]})
+            runs.append(
+                {
+                    "config": name,
+                    "backend": backend,
+                    "workers": workers,
+                    "repeat": rep,
+                    "episodes": len(recs),
+                    "tasks": len(tasks),
+                    "episodes_s": s["timing"]["episodes_s"],
+                    "wall_s": wall,
+                    "ray_start_s": t_conn,
+                    "episode_wall_ms_mean": 1e3 * sum(tasks) / len(recs),
+                    "driver_cpu_s": time.process_time() - c0,
+                    "episodes_per_s": len(recs) / s["timing"]["episodes_s"],
+                }
+            )
             print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
             if backend == "ray":
                 RB.shutdown()
@@ -163,9 +200,13 @@ def main() -> None:
     by_cfg: dict[str, list[dict]] = defaultdict(list)
     for r in runs:
         by_cfg[f"{r['config']} x{r['workers']}"].append(r)
-    med = {k: {"episodes_per_s": statistics.median(r["episodes_per_s"] for r in v),
-               "episode_wall_ms_mean": statistics.median(r["episode_wall_ms_mean"] for r in v)}
-           for k, v in by_cfg.items()}
+    med = {
+        k: {
+            "episodes_per_s": statistics.median(r["episodes_per_s"] for r in v),
+            "episode_wall_ms_mean": statistics.median(r["episode_wall_ms_mean"] for r in v),
+        }
+        for k, v in by_cfg.items()
+    }
     base = med["in-process x1"]["episodes_per_s"]
     ratios = {k: v["episodes_per_s"] / base for k, v in med.items()}
 
@@ -197,9 +238,16 @@ def main() -> None:
     for cores in (2, 16):
         w = 16 * cores
         ideal = n_eps * ep_ms / 1e3 / w + n_tasks * over["ms_per_task"] / 1e3 / w
-        calc.append({"nodes": 16, "cores_per_node": cores, "workers": w,
-                     "ideal_s": ideal, "list_scheduled_s": makespan(durations, w, over["ms_per_task"] / 1e3, 0.0),
-                     "plus_ray_start_s": makespan(durations, w, over["ms_per_task"] / 1e3, cold)})
+        calc.append(
+            {
+                "nodes": 16,
+                "cores_per_node": cores,
+                "workers": w,
+                "ideal_s": ideal,
+                "list_scheduled_s": makespan(durations, w, over["ms_per_task"] / 1e3, 0.0),
+                "plus_ray_start_s": makespan(durations, w, over["ms_per_task"] / 1e3, cold),
+            }
+        )
     one_core_s = n_eps * ep_ms / 1e3
     cert_one_core_s = n_tasks * cert_slot_cpu_s
     for row in calc:
@@ -207,21 +255,35 @@ def main() -> None:
     result = {
         "command": "python benchmarks/ray_scaling.py " + " ".join(sys.argv[1:]),
         "notes": "in-process and Ray runs are timed with warm workers (kernels loaded; Ray's warm-up of 4 tasks per "
-                 "worker is reported as ray_worker_warm_up_s); the local pool starts its processes inside the run",
+        "worker is reported as ray_worker_warm_up_s); the local pool starts its processes inside the run",
         "machine": "2 cores shared with other engineers (load average well above 2 during the run): noisy",
         "protocol": "default (paper, certified, shipped list, 8 levels x 100 slots), first --tasks slots",
         "load_average_1_5_15_min": {"before": load_before, "after": os.getloadavg()},
-        "agents": agents, "runs": runs, "median": med, "episodes_per_s_ratio_vs_in_process": ratios,
-        "identical_records": identical, "ray_start_s": {str(k): v for k, v in startup.items()},
+        "agents": agents,
+        "runs": runs,
+        "median": med,
+        "episodes_per_s_ratio_vs_in_process": ratios,
+        "identical_records": identical,
+        "ray_start_s": {str(k): v for k, v in startup.items()},
         "ray_worker_warm_up_s": {str(k): v for k, v in cold_start.items()},
         "overhead": over,
-        "full_sweep": {"tasks": n_tasks, "episodes": n_eps, "episode_cpu_ms": ep_ms, "episode_wall_ms": ep_wall_ms,
-                       "mean_task_cpu_s": mean_task, "ray_start_s_used": cold,
-                       "one_core_s": one_core_s, "sixteen_nodes": calc,
-                       "certification": {"slot_cpu_s": cert_slot_cpu_s, "draws_per_slot": cert_draws,
-                                         "slots_timed": args.certify_slots * len(proto.coverages),
-                                         "one_core_s": cert_one_core_s},
-                       "overhead_share": over["ms_per_task"] / 1e3 / mean_task},
+        "full_sweep": {
+            "tasks": n_tasks,
+            "episodes": n_eps,
+            "episode_cpu_ms": ep_ms,
+            "episode_wall_ms": ep_wall_ms,
+            "mean_task_cpu_s": mean_task,
+            "ray_start_s_used": cold,
+            "one_core_s": one_core_s,
+            "sixteen_nodes": calc,
+            "certification": {
+                "slot_cpu_s": cert_slot_cpu_s,
+                "draws_per_slot": cert_draws,
+                "slots_timed": args.certify_slots * len(proto.coverages),
+                "one_core_s": cert_one_core_s,
+            },
+            "overhead_share": over["ms_per_task"] / 1e3 / mean_task,
+        },
     }
     text = json.dumps(result, indent=2)
     print(text)

@@ -43,8 +43,9 @@ def headline(cert_dir: str, raw_dir: str | None) -> str:
         for a in names:
             o = cert["overall"][a]
             lo, hi = o["success_ci95"]
-            line = f"| {tier} | {a} | " + " | ".join(_pct(rows[(a, c)]["success_rate"]) if (a, c) in rows else "-"
-                                                  for c in covs)
+            line = f"| {tier} | {a} | " + " | ".join(
+                _pct(rows[(a, c)]["success_rate"]) if (a, c) in rows else "-" for c in covs
+            )
             line += f" | **{_pct(o['success_rate'])}** [{_pct(lo)}, {_pct(hi)}] |"
             if raw is not None:
                 ro = raw["overall"].get(a)
@@ -57,8 +58,10 @@ def levels(folder: str) -> str:
     s = _load(folder)
     rows = _rows(s)
     covs = s["coverages"]
-    out = ["| tier | agent | " + " | ".join(f"{c:g}" for c in covs) + " | all |",
-           "|---|---|" + "---:|" * (len(covs) + 1)]
+    out = [
+        "| tier | agent | " + " | ".join(f"{c:g}" for c in covs) + " | all |",
+        "|---|---|" + "---:|" * (len(covs) + 1),
+    ]
     for tier, names in agents_by_tier(s):
         for a in names:
             cells = []

@@ -62,9 +62,14 @@ def main() -> None:
                 counts["routes_cut"] += 1
         n = len(lvl)
         levels.append({"coverage": covs[ci], "episodes": n, **{k: v / n for k, v in counts.items()}})
-    out = {"protocol": "raw", "scenario": "paper", "episodes_per_level": args.episodes, "levels": levels,
-           "seconds": time.perf_counter() - t0,
-           "command": f"benchmarks/unsolvable_split.py --episodes {args.episodes:d}"}
+    out = {
+        "protocol": "raw",
+        "scenario": "paper",
+        "episodes_per_level": args.episodes,
+        "levels": levels,
+        "seconds": time.perf_counter() - t0,
+        "command": f"benchmarks/unsolvable_split.py --episodes {args.episodes:d}",
+    }
     atomic_write_json(args.out, out)
     print(json.dumps(out, indent=2))
 

@@ -23,8 +23,13 @@ def main() -> None:
     from firenav.fire.kernels import BURNING
     from firenav.wildfire.env import WildfireEnv
 
-    env = WildfireEnv(plan="wildfire", fire_coverage=0.5, render_mode="rgb_array", camera_resolution=96,
-                      sensors=("pose", "thermal", "rgb"))
+    env = WildfireEnv(
+        plan="wildfire",
+        fire_coverage=0.5,
+        render_mode="rgb_array",
+        camera_resolution=96,
+        sensors=("pose", "thermal", "rgb"),
+    )
     env.reset(seed=a.seed)
     burn = env.core.burn[0, 0]
     walk = env.building.walkable[0]
@@ -47,8 +52,16 @@ def main() -> None:
     iio.imwrite(out / "frame.png", env.render())
     th = np.repeat(obs["thermal"][..., None], 3, axis=2)
     iio.imwrite(out / "camera.png", np.kron(np.concatenate([th, obs["rgb"]], axis=1), np.ones((3, 3, 1), np.uint8)))
-    print(json.dumps({"viewpoint": [0, r2, c], "fire_cell": [0, r, c], "thermal_max": int(obs["thermal"].max()),
-                      "smoke_on_the_line_of_sight_per_m": env.core.smoke[0, 0, r : r2 + 1, c].round(3).tolist()}))
+    print(
+        json.dumps(
+            {
+                "viewpoint": [0, r2, c],
+                "fire_cell": [0, r, c],
+                "thermal_max": int(obs["thermal"].max()),
+                "smoke_on_the_line_of_sight_per_m": env.core.smoke[0, 0, r : r2 + 1, c].round(3).tolist(),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

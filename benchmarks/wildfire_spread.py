@@ -25,8 +25,9 @@ def main() -> None:
     out = {"wind_m_s": a.wind, "slope_deg": a.slope, "size_cells": a.size, "cell_m": 5.0, "rows": []}
     for model in ("rothermel", "alexandridis"):
         out["rows"] += spread_table(a.wind, a.slope, spread_model=model, size=a.size)
-    out["rows"] += [dict(r, heterogeneity=0.3) for r in spread_table(a.wind, a.slope, heterogeneity_seed=1,
-                                                                         size=a.size)]
+    out["rows"] += [
+        dict(r, heterogeneity=0.3) for r in spread_table(a.wind, a.slope, heterogeneity_seed=1, size=a.size)
+    ]
     uniform = [r for r in out["rows"] if "heterogeneity" not in r]
     out["max_abs_error_uniform"] = max(abs(r["error"]) for r in uniform)
     text = json.dumps(out, indent=1)

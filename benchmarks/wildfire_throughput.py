@@ -89,61 +89,81 @@ def main() -> None:
     from firenav.env.fire_env import FireEnv
     from firenav.wildfire.env import WildfireEnv
 
-    envs = {"building (paper, 3 x 21 x 41 cells)": FireEnv(plan="paper", fire_coverage=a.coverage),
-            "wildfire (generated, 48 x 64 cells)": WildfireEnv(plan="wildfire", fire_coverage=a.coverage)}
+    envs = {
+        "building (paper, 3 x 21 x 41 cells)": FireEnv(plan="paper", fire_coverage=a.coverage),
+        "wildfire (generated, 48 x 64 cells)": WildfireEnv(plan="wildfire", fire_coverage=a.coverage),
+    }
     for e in envs.values():
         env_rate(e, 0.3)  # compile / load kernels
     runs: dict[str, list] = {k: [] for k in envs}
     for _ in range(a.repeats):
         for k, e in envs.items():
             runs[k].append(env_rate(e, a.seconds))
-    out = {"coverage": a.coverage, "seconds": a.seconds, "repeats": a.repeats,
-           "note": "2-core machine shared with other engineers' jobs: compare the rows, not absolute numbers",
-           "envs": {}}
+    out = {
+        "coverage": a.coverage,
+        "seconds": a.seconds,
+        "repeats": a.repeats,
+        "note": "2-core machine shared with other engineers' jobs: compare the rows, not absolute numbers",
+        "envs": {},
+    }
     for k, e in envs.items():
         e.reset(seed=1)
         spec = e.spec_episode
         sc = e.core.scenario.with_coverage(spec.coverage)
         rates = [r["steps_per_s"] for r in runs[k]]
-        out["envs"][k] = {"steps_per_s_median": float(np.median(rates)), "steps_per_s_runs": rates,
-                          "cells": int(np.prod(e.building.shape)),
-                          "fire_steps_per_agent_step": int(e.core.k_fire),
-                          "fire_rollout_400_steps_ms": rollout_ms(e.building.kind, e.building.cell_m, spec, sc)}
+        out["envs"][k] = {
+            "steps_per_s_median": float(np.median(rates)),
+            "steps_per_s_runs": rates,
+            "cells": int(np.prod(e.building.shape)),
+            "fire_steps_per_agent_step": int(e.core.k_fire),
+            "fire_rollout_400_steps_ms": rollout_ms(e.building.kind, e.building.cell_m, spec, sc),
+        }
     b, w = (out["envs"][k]["steps_per_s_median"] for k in envs)
     out["wildfire_over_building"] = w / b
     from firenav.env.core import BatchCore
     from firenav.wildfire.env import WildfireCore
 
     bld, wf = envs.values()
-    cores = {"building": BatchCore(bld.config, a.batch), "wildfire": WildfireCore(wf.config, a.batch, wf.terrain,
-                                                                                   wf.wf_params)}
+    cores = {
+        "building": BatchCore(bld.config, a.batch),
+        "wildfire": WildfireCore(wf.config, a.batch, wf.terrain, wf.wf_params),
+    }
     for c in cores.values():
         core_rate(c, 0.2)
     batched: dict[str, list] = {k: [] for k in cores}
     for _ in range(a.repeats):
         for k, c in cores.items():
             batched[k].append(core_rate(c, a.seconds))
-    out["batched_core"] = {"envs": a.batch, **{k: {"steps_per_s_median": float(np.median(v)), "runs": v}
-                                             for k, v in batched.items()}}
+    out["batched_core"] = {
+        "envs": a.batch,
+        **{k: {"steps_per_s_median": float(np.median(v)), "runs": v} for k, v in batched.items()},
+    }
     import gymnasium as gym
 
     import firenav
 
-    vecs = {"building": firenav.make_vec("firenav/PaperBuilding-v0", a.batch, fire_coverage=a.coverage),
-            "wildfire": gym.make_vec("firenav/Wildfire-v0", a.batch, vectorization_mode="vector_entry_point",
-                                     fire_coverage=a.coverage)}
+    vecs = {
+        "building": firenav.make_vec("firenav/PaperBuilding-v0", a.batch, fire_coverage=a.coverage),
+        "wildfire": gym.make_vec(
+            "firenav/Wildfire-v0", a.batch, vectorization_mode="vector_entry_point", fire_coverage=a.coverage
+        ),
+    }
     for v in vecs.values():
         vector_rate(v, 0.2)
     vr: dict[str, list] = {k: [] for k in vecs}
     for _ in range(a.repeats):
         for k, v in vecs.items():
             vr[k].append(vector_rate(v, a.seconds))
-    out["vector_env"] = {"envs": a.batch, **{k: {"steps_per_s_median": float(np.median(v)), "runs": v}
-                                           for k, v in vr.items()}}
-    out["vector_env"]["wildfire_over_building"] = (out["vector_env"]["wildfire"]["steps_per_s_median"]
-                                                   / out["vector_env"]["building"]["steps_per_s_median"])
-    out["batched_core"]["wildfire_over_building"] = (out["batched_core"]["wildfire"]["steps_per_s_median"]
-                                                     / out["batched_core"]["building"]["steps_per_s_median"])
+    out["vector_env"] = {
+        "envs": a.batch,
+        **{k: {"steps_per_s_median": float(np.median(v)), "runs": v} for k, v in vr.items()},
+    }
+    out["vector_env"]["wildfire_over_building"] = (
+        out["vector_env"]["wildfire"]["steps_per_s_median"] / out["vector_env"]["building"]["steps_per_s_median"]
+    )
+    out["batched_core"]["wildfire_over_building"] = (
+        out["batched_core"]["wildfire"]["steps_per_s_median"] / out["batched_core"]["building"]["steps_per_s_median"]
+    )
     text = json.dumps(out, indent=1)
     print(text)
     if a.out:

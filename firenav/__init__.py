@@ -41,5 +41,12 @@ def _register() -> None:
 _register()
 
 __all__ = [
-    "Building", "CellKind", "PlanError", "SEMANTIC_CLASSES", "__version__", "load_plan", "make_vec", "parse_plan",
+    "Building",
+    "CellKind",
+    "PlanError",
+    "SEMANTIC_CLASSES",
+    "__version__",
+    "load_plan",
+    "make_vec",
+    "parse_plan",
 ]

@@ -18,8 +18,9 @@ def _renamed(py_func: Callable, suffix: str) -> Callable:
     them by signature, not by compile flags, so without this the serial and the threaded build of one
     function share cache entries: each loaded the other's machine code (the threaded one then ran serially,
     or threaded code ran before numba had started its threads, which crashed)."""
-    f = types.FunctionType(py_func.__code__, py_func.__globals__, py_func.__name__ + suffix, py_func.__defaults__,
-                           py_func.__closure__)
+    f = types.FunctionType(
+        py_func.__code__, py_func.__globals__, py_func.__name__ + suffix, py_func.__defaults__, py_func.__closure__
+    )
     f.__qualname__ = py_func.__qualname__ + suffix
     f.__module__ = py_func.__module__
     f.__doc__ = py_func.__doc__

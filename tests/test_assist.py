@@ -17,38 +17,70 @@ from firenav.world.plan_format import parse_plan
 
 HEAD = "firenav-plan 1\nname: {name}\ncell_m: 1.0\nfloor 0\n"
 
-ELL = parse_plan(HEAD.format(name="ell") + "\n".join([
-    "#########",
-    "#######T#",
-    "#######.#",
-    "#######.#",
-    "EA......#",
-    "#########",
-]) + "\n", source="ell")
+ELL = parse_plan(
+    HEAD.format(name="ell")
+    + "\n".join(
+        [
+            "#########",
+            "#######T#",
+            "#######.#",
+            "#######.#",
+            "EA......#",
+            "#########",
+        ]
+    )
+    + "\n",
+    source="ell",
+)
 
-LOOP = parse_plan(HEAD.format(name="loop") + "\n".join([
-    "##########",
-    "EA......T#",
-    "#.######.#",
-    "#........#",
-    "##########",
-]) + "\n", source="loop")
+LOOP = parse_plan(
+    HEAD.format(name="loop")
+    + "\n".join(
+        [
+            "##########",
+            "EA......T#",
+            "#.######.#",
+            "#........#",
+            "##########",
+        ]
+    )
+    + "\n",
+    source="loop",
+)
 
-CLIMB = parse_plan(HEAD.format(name="climb") + "\n".join([
-    "#########",
-    "EA..F..T#",
-    "#########",
-]) + "\n", source="climb")
+CLIMB = parse_plan(
+    HEAD.format(name="climb")
+    + "\n".join(
+        [
+            "#########",
+            "EA..F..T#",
+            "#########",
+        ]
+    )
+    + "\n",
+    source="climb",
+)
 
-STAIRS = parse_plan("firenav-plan 1\nname: stairs\ncell_m: 1.0\nfloor 0\n" + "\n".join([
-    "#######",
-    "EA...^#",
-    "#######",
-]) + "\nfloor 1\n" + "\n".join([
-    "#######",
-    "#T...v#",
-    "#######",
-]) + "\n", source="stairs")
+STAIRS = parse_plan(
+    "firenav-plan 1\nname: stairs\ncell_m: 1.0\nfloor 0\n"
+    + "\n".join(
+        [
+            "#######",
+            "EA...^#",
+            "#######",
+        ]
+    )
+    + "\nfloor 1\n"
+    + "\n".join(
+        [
+            "#######",
+            "#T...v#",
+            "#######",
+        ]
+    )
+    + "\n",
+    source="stairs",
+)
 
 HEADINGS = "NESW"
 
@@ -263,8 +295,23 @@ def test_lifeline_retraces_then_detours() -> None:
     g = a.update(obs(len(path), 0, 3, 4, "E", fire={"burning": [[0, 3, 2]]}))
     # the way in is cut: still to the entry's exit (the only one), detouring round the fire
     assert (0, 3, 2) not in g.exit_route and g.exit_route[-1] == (0, 1, 0)
-    assert g.exit_route == [(0, 3, 4), (0, 3, 5), (0, 3, 6), (0, 3, 7), (0, 3, 8), (0, 2, 8), (0, 1, 8), (0, 1, 7),
-                            (0, 1, 6), (0, 1, 5), (0, 1, 4), (0, 1, 3), (0, 1, 2), (0, 1, 1), (0, 1, 0)]
+    assert g.exit_route == [
+        (0, 3, 4),
+        (0, 3, 5),
+        (0, 3, 6),
+        (0, 3, 7),
+        (0, 3, 8),
+        (0, 2, 8),
+        (0, 1, 8),
+        (0, 1, 7),
+        (0, 1, 6),
+        (0, 1, 5),
+        (0, 1, 4),
+        (0, 1, 3),
+        (0, 1, 2),
+        (0, 1, 1),
+        (0, 1, 0),
+    ]
     # loops are erased from the trail
     a.lifeline.record(a.graph.cell(0, 3, 3))
     assert a.lifeline.trail[-1] == a.graph.cell(0, 3, 3)

@@ -18,6 +18,7 @@ def test_evaluation_is_deterministic_and_complete() -> None:
     cfg = EvalConfig(plans=("office",), coverages=(0.1,), episodes=3, max_steps=150)
     a = evaluate(cfg, progress=False)
     b = evaluate(cfg, progress=False)
+
     def timeless(recs: list) -> list:
         return [{k: v for k, v in r.items() if k not in ("_lat", "_cpu", "decision_ms_max")} for r in recs]
 
@@ -47,9 +48,25 @@ def test_human_limits_are_checked() -> None:
 def test_latency_benchmark_runs(tmp_path: Path) -> None:
     env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR", str(Path.home() / ".cache/firenav-tests")))
     out = tmp_path / "lat.json"
-    res = subprocess.run([sys.executable, "benchmarks/assist_latency.py", "--plan", "office", "--episodes", "2",
-                          "--coverage", "0.1", "--out", str(out)], capture_output=True, text=True, cwd=ROOT, env=env,
-                         timeout=300)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "benchmarks/assist_latency.py",
+            "--plan",
+            "office",
+            "--episodes",
+            "2",
+            "--coverage",
+            "0.1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["observed"]["decisions"] > 0 and data["observed"]["p99_ms"] >= data["observed"]["p50_ms"] > 0

@@ -23,29 +23,35 @@ def good(**over):
 
 
 def test_good_observation_round_trips() -> None:
-    o = Observation.model_validate(good(fire={"burning": [[0, 1, 1]], "temperatures": [[0, 1, 2, 120.5]],
-                                              "view": {"fov_deg": 90}}, request="repeat"))
+    o = Observation.model_validate(
+        good(
+            fire={"burning": [[0, 1, 1]], "temperatures": [[0, 1, 2, 120.5]], "view": {"fov_deg": 90}}, request="repeat"
+        )
+    )
     assert o.fire.burning == [(0, 1, 1)] and o.fire.temperatures == [(0, 1, 2, 120.5)]
     assert Observation.model_validate_json(o.model_dump_json()) == o
     metric = Observation.model_validate(good(position={"floor": 1, "x_m": 3.5, "y_m": 2.0, "uncertainty_m": 2}))
     assert metric.position.x_m == 3.5
 
 
-@pytest.mark.parametrize("data, field", [
-    (good(position={"floor": 0, "row": 1}), "position"),
-    (good(position={"floor": 0, "row": 1, "col": 1, "x_m": 1.0, "y_m": 1.0}), "position"),
-    (good(position={"floor": 0, "row": "one", "col": 1}), "position.row"),
-    (good(position={"floor": -1, "row": 1, "col": 1}), "position.floor"),
-    (good(position={"floor": 0, "row": 1, "col": 1, "uncertainty_m": -2}), "position.uncertainty_m"),
-    (good(air_remaining=1.5), "air_remaining"),
-    (good(time_s=-1), "time_s"),
-    (good(heading="up"), "heading"),
-    (good(request="sing"), "request"),
-    (good(fire={"burning": [[0, 1]]}), "fire.burning.0"),
-    (good(fire={"temperatures": [[0, 1, 1, 5000]]}), "fire.temperatures.0.3"),
-    (good(extra_field=1), "extra_field"),
-    ({"position": {"floor": 0, "row": 1, "col": 1}}, "time_s"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        (good(position={"floor": 0, "row": 1}), "position"),
+        (good(position={"floor": 0, "row": 1, "col": 1, "x_m": 1.0, "y_m": 1.0}), "position"),
+        (good(position={"floor": 0, "row": "one", "col": 1}), "position.row"),
+        (good(position={"floor": -1, "row": 1, "col": 1}), "position.floor"),
+        (good(position={"floor": 0, "row": 1, "col": 1, "uncertainty_m": -2}), "position.uncertainty_m"),
+        (good(air_remaining=1.5), "air_remaining"),
+        (good(time_s=-1), "time_s"),
+        (good(heading="up"), "heading"),
+        (good(request="sing"), "request"),
+        (good(fire={"burning": [[0, 1]]}), "fire.burning.0"),
+        (good(fire={"temperatures": [[0, 1, 1, 5000]]}), "fire.temperatures.0.3"),
+        (good(extra_field=1), "extra_field"),
+        ({"position": {"floor": 0, "row": 1, "col": 1}}, "time_s"),
+    ],
+)
 def test_bad_observations_name_the_field(data: dict, field: str) -> None:
     with pytest.raises(ValidationError):
         Observation.model_validate(data)
@@ -75,8 +81,15 @@ def test_json_schemas_document_every_message() -> None:
 
 def _run_cli(args: list[str], stdin: str, timeout: float = 120) -> subprocess.CompletedProcess:
     env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR", str(Path.home() / ".cache/firenav-tests")))
-    return subprocess.run([sys.executable, "-m", "firenav.cli", "assist", *args], input=stdin, capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "firenav.cli", "assist", *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=timeout,
+    )
 
 
 def test_cli_stream_keeps_going_after_bad_lines() -> None:
@@ -106,9 +119,12 @@ def test_cli_rejects_bad_arguments() -> None:
     from firenav.cli import app
 
     runner = CliRunner()
-    cases = ((["--plan", "no-such-plan"], "no-such-plan"), (["--plan", "tiny", "--target", "0,1"], "FLOOR,ROW,COL"),
-             (["--plan", "tiny", "--policy", "oracle", "--target", "0,1,5"], "future"),
-             (["--plan", "tiny", "--knowledge", "future"], "knowledge"))
+    cases = (
+        (["--plan", "no-such-plan"], "no-such-plan"),
+        (["--plan", "tiny", "--target", "0,1"], "FLOOR,ROW,COL"),
+        (["--plan", "tiny", "--policy", "oracle", "--target", "0,1,5"], "future"),
+        (["--plan", "tiny", "--knowledge", "future"], "knowledge"),
+    )
     for args, words in cases:
         res = runner.invoke(app, ["assist", *args], input="")
         assert res.exit_code != 0, args

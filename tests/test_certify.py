@@ -39,8 +39,9 @@ def test_certification_is_deterministic_and_independent_of_workers() -> None:
     assert _strip(one) == _strip(two)
     # every slot is certified on its own: a subset of slots gives the same episodes
     part = certify(proto, b, slots=range(1, 2))
-    assert [e.to_json() for lvl in part.levels for e in lvl] == \
-        [e.to_json() for lvl in one.levels for e in lvl if e.slot == 1]
+    assert [e.to_json() for lvl in part.levels for e in lvl] == [
+        e.to_json() for lvl in one.levels for e in lvl if e.slot == 1
+    ]
     for lvl in one.levels:
         assert [e.slot for e in lvl] == sorted(e.slot for e in lvl)
         for e in lvl:
@@ -113,8 +114,10 @@ def test_brute_force_agrees_with_the_oracle_verdict_at_a_short_horizon() -> None
     for start, target, heading in cases:
         for seed in range(40, 50):
             spec = EpisodeSpec(start=start, target=target, heading=heading, seed=seed, coverage=0.6)
-            env.reset(seed=seed, options={"start": start, "target": target, "heading": heading, "fire_seed": seed,
-                                          "coverage": 0.6})
+            env.reset(
+                seed=seed,
+                options={"start": start, "target": target, "heading": heading, "fire_seed": seed, "coverage": 0.6},
+            )
             brute = _brute_force_solvable(env, horizon)
             oracle = solve_episode(b, spec, scen.with_coverage(0.6), horizon, dose).solvable
             assert brute == oracle, (start, target, heading, seed)
@@ -130,8 +133,9 @@ def test_shipped_default_list_matches_certification_and_tracks_coverage() -> Non
     assert [len(lvl) for lvl in cs.levels] == [100] * 8
     # recompute two slots at every level: the same episodes as shipped
     part = certify(proto, b, slots=range(2))
-    assert [e.to_json() for lvl in part.levels for e in lvl] == \
-        [e.to_json() for lvl in cs.levels for e in lvl if e.slot < 2]
+    assert [e.to_json() for lvl in part.levels for e in lvl] == [
+        e.to_json() for lvl in cs.levels for e in lvl if e.slot < 2
+    ]
     for st in cs.level_stats():
         c = st["coverage"]
         cert, raw = st["mean_coverage_developed_certified"], st["mean_coverage_developed_all_draws"]
@@ -153,8 +157,14 @@ def test_runs_reuse_the_certified_list_and_added_agents_meet_the_same_episodes(t
     s2 = H.run_bench(proto, ["dstar-lite"], first, progress=False, resume=True)
     assert s2["complete"] and s2["timing"]["certification_s"] == 0.0
     recs = H.read_episodes(first / H.EPISODES_FILE)
-    by_agent = {a: sorted((r["coverage"], r["episode"], r["seed"], tuple(r["start"]), tuple(r["target"]))
-                          for r in recs if r["agent"] == a) for a in ("bfs", "dstar-lite")}
+    by_agent = {
+        a: sorted(
+            (r["coverage"], r["episode"], r["seed"], tuple(r["start"]), tuple(r["target"]))
+            for r in recs
+            if r["agent"] == a
+        )
+        for a in ("bfs", "dstar-lite")
+    }
     assert by_agent["bfs"] == by_agent["dstar-lite"] and len(by_agent["bfs"]) == 6
     assert all(r["protocol"] == "certified" and r["solvable"] and r["draws"] >= 1 for r in recs)
     # another run takes the list from --protocol-file and meets the same episodes
@@ -167,8 +177,9 @@ def test_runs_reuse_the_certified_list_and_added_agents_meet_the_same_episodes(t
     assert sorted(strip, key=H.record_key) == sorted(again, key=H.record_key)
     # a list certified for another protocol is refused, naming the difference
     with pytest.raises(H.BenchError, match="another protocol.*episodes"):
-        H.run_bench(tiny_certified(episodes=2), ["bfs"], tmp_path / "x", progress=False,
-                    protocol_file=first / H.CERTIFIED_FILE)
+        H.run_bench(
+            tiny_certified(episodes=2), ["bfs"], tmp_path / "x", progress=False, protocol_file=first / H.CERTIFIED_FILE
+        )
     damaged = tmp_path / "damaged.json"
     damaged.write_text((first / H.CERTIFIED_FILE).read_text()[:100])
     with pytest.raises(H.BenchError, match="damaged.json.*not valid JSON"):
@@ -179,8 +190,13 @@ def test_summaries_group_agents_by_tier(tmp_path: Path) -> None:
     out = tmp_path / "run"
     agents = ["random-walk", "astar", "dstar-lite", "astar-replan", "oracle"]
     s = H.run_bench(tiny_certified(coverages=(0.2,), episodes=2), agents, out, progress=False)
-    want = {"random-walk": "plan", "astar": "initial", "dstar-lite": "observed", "astar-replan": "full",
-            "oracle": "future"}
+    want = {
+        "random-walk": "plan",
+        "astar": "initial",
+        "dstar-lite": "observed",
+        "astar-replan": "full",
+        "oracle": "future",
+    }
     assert s["tiers"] == want
     saved = json.loads((out / "summary.json").read_text())
     assert saved["tiers"] == want and saved["certification"]["levels"][0]["episodes"] == 2
@@ -191,8 +207,9 @@ def test_summaries_group_agents_by_tier(tmp_path: Path) -> None:
     assert md.index("| plan | random-walk |") < md.index("| initial | astar |") < md.index("| future | oracle |")
     assert "## Certification" in md and "Success among solvable" not in md
     # the raw protocol keeps its solvable table
-    raw = H.run_bench(tiny_certified(coverages=(0.2,), episodes=2, kind="raw"), ["bfs"], tmp_path / "raw",
-                      progress=False)
+    raw = H.run_bench(
+        tiny_certified(coverages=(0.2,), episodes=2, kind="raw"), ["bfs"], tmp_path / "raw", progress=False
+    )
     assert "Success among solvable" in (tmp_path / "raw" / "summary.md").read_text() and "certification" not in raw
 
 
@@ -216,21 +233,53 @@ def test_learned_agents_take_the_tier_of_their_sensors() -> None:
 def test_cli_protocol_options(tmp_path: Path) -> None:
     runner = CliRunner()
     out = tmp_path / "b"
-    res = runner.invoke(app, ["bench", "--scenario", "tiny", "--agents", "bfs", "--coverage", "0.2", "--episodes", "2",
-                              "--max-steps", "60", "--out", str(out), "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "bench",
+            "--scenario",
+            "tiny",
+            "--agents",
+            "bfs",
+            "--coverage",
+            "0.2",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "60",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "certified" in res.output and "| initial | bfs |" in res.output
     cert = out / H.CERTIFIED_FILE
-    res = runner.invoke(app, ["bench", "--protocol-file", str(cert), "--agents", "astar", "--out", str(tmp_path / "c"),
-                              "--no-progress"])
+    res = runner.invoke(
+        app, ["bench", "--protocol-file", str(cert), "--agents", "astar", "--out", str(tmp_path / "c"), "--no-progress"]
+    )
     assert res.exit_code == 0, res.output
     res = runner.invoke(app, ["bench", "--protocol-file", str(cert), "--episodes", "3", "--out", str(tmp_path / "d")])
     assert res.exit_code == 2 and "drop --episodes" in res.output
     res = runner.invoke(app, ["bench", "--protocol", "bogus", "--scenario", "tiny", "--out", str(tmp_path / "e")])
     assert res.exit_code == 2 and "protocol must be one of certified, raw" in res.output
     lst = tmp_path / "list.json"
-    res = runner.invoke(app, ["certify", "--scenario", "tiny", "--coverage", "0.2", "--episodes", "2", "--max-steps",
-                              "60", "--out", str(lst)])
+    res = runner.invoke(
+        app,
+        [
+            "certify",
+            "--scenario",
+            "tiny",
+            "--coverage",
+            "0.2",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "60",
+            "--out",
+            str(lst),
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert CertifiedSet.load(lst).to_json()["levels"] == CertifiedSet.load(cert).to_json()["levels"]
     assert np.isfinite(CertifiedSet.load(lst).seconds)

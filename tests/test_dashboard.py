@@ -59,16 +59,19 @@ def record_incident(folder: Path, name: str = "drill", steps: int = 12, seed: in
 # --- messages ----------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, error, field", [
-    ("{not json", "invalid_json", None),
-    ("[1, 2]", "invalid_request", None),
-    ('{"type": "launch"}', "invalid_request", None),
-    ('{"type": "seek", "step": -4}', "invalid_request", "seek.step"),
-    ('{"type": "speed", "value": 64}', "invalid_request", "speed.value"),
-    ('{"type": "par", "extra": 1}', "invalid_request", "par.extra"),
-    ('{"type": "replay", "id": "../../etc/passwd"}', "invalid_request", "replay.id"),
-    (b"\x00\x01", "invalid_request", None),
-])
+@pytest.mark.parametrize(
+    "text, error, field",
+    [
+        ("{not json", "invalid_json", None),
+        ("[1, 2]", "invalid_request", None),
+        ('{"type": "launch"}', "invalid_request", None),
+        ('{"type": "seek", "step": -4}', "invalid_request", "seek.step"),
+        ('{"type": "speed", "value": 64}', "invalid_request", "speed.value"),
+        ('{"type": "par", "extra": 1}', "invalid_request", "par.extra"),
+        ('{"type": "replay", "id": "../../etc/passwd"}', "invalid_request", "replay.id"),
+        (b"\x00\x01", "invalid_request", None),
+    ],
+)
 def test_bad_client_messages_name_what_is_wrong(text, error, field):
     rep = parse_client_message(text)
     assert isinstance(rep, ErrorReport)
@@ -148,8 +151,9 @@ def test_people_reach_targets_then_leave_and_incident_restarts():
 def test_roll_call_counts_who_answered_and_never_the_down():
     from firenav.assist.person import HumanLimits
 
-    inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=3, coverage=0.1, seed=4,
-                                      limits=HumanLimits(p_miss=0.0)))
+    inc = LiveIncident(
+        IncidentConfig(plan="tiny", firefighters=3, coverage=0.1, seed=4, limits=HumanLimits(p_miss=0.0))
+    )
     inc.step()
     inc.people[2].outcome = "incapacitated"  # down: cannot answer
     par = inc.start_par()
@@ -219,8 +223,17 @@ def test_replays_refuse_paths_outside_the_folder(tmp_path):
     record_incident(tmp_path, name="secret", steps=1)  # next to the folder, not in it
     (inside / "link.jsonl").symlink_to(tmp_path / "secret.jsonl")
     cat = ReplayCatalog(inside)
-    for bad in ["../secret", "rec:../secret", "rec:..%2Fsecret", "/etc/passwd", "rec:/etc/passwd", "bench:..:0",
-                "rec:link", "bench:x/../..:0", ""]:
+    for bad in [
+        "../secret",
+        "rec:../secret",
+        "rec:..%2Fsecret",
+        "/etc/passwd",
+        "rec:/etc/passwd",
+        "bench:..:0",
+        "rec:link",
+        "bench:x/../..:0",
+        "",
+    ]:
         with pytest.raises(ReplayError):
             cat.load(bad)
     with pytest.raises(ReplayError, match="outside"):
@@ -332,9 +345,14 @@ def test_bad_and_oversized_messages_rejected_without_dropping_others(tmp_path):
         url = srv.url.replace("http", "ws") + "/ws"
         with websockets_sync.connect(url) as bad, websockets_sync.connect(url) as good:
             _until(good, lambda m: m["type"] == "frame")
-            for msg in ["{oops", '{"type": "seek", "step": "far"}', json.dumps({"type": "ping", "id": 1,
-                        "pad": "x" * 10_000}), b"\x00binary", '{"type": "replay", "id": "rec:../../etc/passwd"}',
-                        '{"type": "replay", "id": "rec:nothere"}']:
+            for msg in [
+                "{oops",
+                '{"type": "seek", "step": "far"}',
+                json.dumps({"type": "ping", "id": 1, "pad": "x" * 10_000}),
+                b"\x00binary",
+                '{"type": "replay", "id": "rec:../../etc/passwd"}',
+                '{"type": "replay", "id": "rec:nothere"}',
+            ]:
                 bad.send(msg)
                 err = _until(bad, lambda m: m["type"] == "error")
                 assert err["report"]["error"] in ("invalid_json", "invalid_request")
@@ -363,8 +381,10 @@ def test_slow_client_does_not_stall_the_others():
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a tiny window: the server's sends back up
         sock.connect((host, int(port)))
         server = app.state.server
-        with websockets_sync.connect(url, sock=sock, max_queue=1, close_timeout=0.5) as slow, \
-                websockets_sync.connect(url, close_timeout=0.5) as fast:
+        with (
+            websockets_sync.connect(url, sock=sock, max_queue=1, close_timeout=0.5) as slow,
+            websockets_sync.connect(url, close_timeout=0.5) as fast,
+        ):
             slow.recv(timeout=5)  # then never read again
             _until(fast, lambda m: m["type"] == "frame")
             t0 = time.monotonic()

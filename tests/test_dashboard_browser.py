@@ -23,16 +23,21 @@ from firenav.fire.kernels import BURNING  # noqa: E402
 
 
 def find_chromium() -> str | None:
-    for cand in (os.environ.get("FIRENAV_CHROMIUM"), "/usr/lib/chromium/chromium", shutil.which("chromium"),
-                 shutil.which("chromium-browser")):
+    for cand in (
+        os.environ.get("FIRENAV_CHROMIUM"),
+        "/usr/lib/chromium/chromium",
+        shutil.which("chromium"),
+        shutil.which("chromium-browser"),
+    ):
         if cand and Path(cand).exists():
             return cand
     return None
 
 
 CHROMIUM = find_chromium()
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install "
-                                                          "chromium; .ci/run does this)")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium; .ci/run does this)"
+)
 FIRE = (255, 59, 0)
 
 
@@ -132,7 +137,7 @@ def test_marker_moves_between_two_updates(setup):
     def marker_at(pos: dict) -> bool:
         img = imgs[pos["floor"]]
         x, y = pos["x_m"] * s, pos["y_m"] * s
-        patch = img[int(y - s * 0.3):int(y + s * 0.3) + 1, int(x - s * 0.3):int(x + s * 0.3) + 1, :3].astype(int)
+        patch = img[int(y - s * 0.3) : int(y + s * 0.3) + 1, int(x - s * 0.3) : int(x + s * 0.3) + 1, :3].astype(int)
         return bool(np.any(np.all(np.abs(patch - colour) <= 8, axis=-1)))
 
     assert marker_at(after)
@@ -152,8 +157,9 @@ def test_roll_call_round_trips(setup):
     assert inc.par.complete
     n = len(inc.par.confirmed)
     assert n >= 1
-    page.wait_for_function("t => document.getElementById('par-count').textContent === t",
-                           arg=f"{n}/{len(inc.people)}", timeout=10_000)
+    page.wait_for_function(
+        "t => document.getElementById('par-count').textContent === t", arg=f"{n}/{len(inc.people)}", timeout=10_000
+    )
     cards = page.locator(".parmark.yes").count()
     assert cards == n
     for ff in inc.par.missing:

@@ -37,17 +37,35 @@ SENSORS = ("local_map", "pointgoal", "fire_waypoint")
 
 def _writer(path, env, keys=SENSORS, producer="test"):
     b = env.building
-    meta = firenav_metadata(producer=producer, scenario="tiny", plan_sha256="x", sensors=keys, env_kwargs={},
-                            cell_m=b.cell_m, max_steps=int(env.config.max_steps), plan_text=b.to_text())
+    meta = firenav_metadata(
+        producer=producer,
+        scenario="tiny",
+        plan_sha256="x",
+        sensors=keys,
+        env_kwargs={},
+        cell_m=b.cell_m,
+        max_steps=int(env.config.max_steps),
+        plan_text=b.to_text(),
+    )
     return DemoWriter(path, spaces.Dict({k: env.observation_space[k] for k in keys}), meta)
 
 
 def _random_episode(env, seed, rng, keys=SENSORS, max_len=None):
     obs, info = env.reset(seed=seed, options={"coverage": 0.3})
     sp = env.spec_episode
-    rec = EpisodeRecorder(keys, obs, info, seed=seed, options={"start": list(sp.start), "target": list(sp.target),
-                                                               "heading": sp.heading, "fire_seed": sp.seed,
-                                                               "coverage": sp.coverage})
+    rec = EpisodeRecorder(
+        keys,
+        obs,
+        info,
+        seed=seed,
+        options={
+            "start": list(sp.start),
+            "target": list(sp.target),
+            "heading": sp.heading,
+            "fire_seed": sp.seed,
+            "coverage": sp.coverage,
+        },
+    )
     while True:
         a = int(rng.integers(5))
         obs, r, term, trunc, info = env.step(a)
@@ -101,8 +119,9 @@ def test_round_trip_through_minari_load_dataset(tmp_path, tiny_env, monkeypatch)
 
 
 def test_recorded_agent_replays_to_the_same_observations(tmp_path):
-    res = record_agent("oracle", str(tmp_path / "or-v0"), scenario="tiny", coverages=(0.1, 0.3), episodes=3,
-                       certified=True)
+    res = record_agent(
+        "oracle", str(tmp_path / "or-v0"), scenario="tiny", coverages=(0.1, 0.3), episodes=3, certified=True
+    )
     assert res["episodes"] == 6 and res["total_in_dataset"] == 6
     info = validate(tmp_path / "or-v0")
     assert info["firenav"]["producer"] == "oracle" and info["firenav"]["sensors"] == list(SENSORS)
@@ -159,8 +178,10 @@ def test_keys_session_gives_the_expected_steps_and_outcome(tmp_path):
     # WASD for the first half, arrows after; movement keys after the end are ignored; then a new episode, quit
     wasd = {"up": "w", "down": "s", "left": "a", "right": "d"}
     half = len(keys) // 2
-    log.write_text("# shortest walk\n" + " ".join(wasd[k] for k in keys[:half]) + "\n" + "\n".join(keys[half:])
-                   + "\nup*3\nn\nq\n", encoding="utf-8")
+    log.write_text(
+        "# shortest walk\n" + " ".join(wasd[k] for k in keys[:half]) + "\n" + "\n".join(keys[half:]) + "\nup*3\nn\nq\n",
+        encoding="utf-8",
+    )
     run(session, keylog_events(parse_keylog(log)))
     assert not session.running
     eps = load_episodes(tmp_path / "play-v0")
@@ -210,8 +231,22 @@ def test_play_cli_headless_with_screenshot(tmp_path, monkeypatch):
     log = tmp_path / "keys.txt"
     log.write_text("left up up right up\nq\n", encoding="utf-8")
     shot = tmp_path / "shot.png"
-    res = CliRunner().invoke(app, ["play", "--scenario", "tiny", "--coverage", "0.2", "--keys", "keys.txt", "--out",
-                                   "./cli-v0", "--screenshot", str(shot)])
+    res = CliRunner().invoke(
+        app,
+        [
+            "play",
+            "--scenario",
+            "tiny",
+            "--coverage",
+            "0.2",
+            "--keys",
+            "keys.txt",
+            "--out",
+            "./cli-v0",
+            "--screenshot",
+            str(shot),
+        ],
+    )
     assert res.exit_code == 0, res.output
     out = json.loads(res.output.strip().splitlines()[-1])
     assert out["saved"] == 1 and out["outcomes"][0] in ("quit", "burnt", "success")
@@ -259,10 +294,30 @@ def test_truncated_and_corrupt_files_are_refused_by_name(tmp_path, tiny_env):
 def _cfg(**kw):
     from firenav.agents.dqn.config import fast_config
 
-    base = dict(scenario="tiny", coverage=(0.1, 0.3), max_steps=60, num_envs=4, total_frames=320, learning_starts=160,
-                train_every=8, batch_size=16, buffer_frames=2000, eps_start=0.1, eps_frames=400,
-                target_update_frames=160, eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9,
-                log_every=200, hidden=32, sensors=SENSORS, demo_expert="", demo_frames=0, pretrain_updates=30)
+    base = dict(
+        scenario="tiny",
+        coverage=(0.1, 0.3),
+        max_steps=60,
+        num_envs=4,
+        total_frames=320,
+        learning_starts=160,
+        train_every=8,
+        batch_size=16,
+        buffer_frames=2000,
+        eps_start=0.1,
+        eps_frames=400,
+        target_update_frames=160,
+        eval_every=10**9,
+        eval_episodes=4,
+        eval_coverages=(0.1,),
+        save_every=10**9,
+        log_every=200,
+        hidden=32,
+        sensors=SENSORS,
+        demo_expert="",
+        demo_frames=0,
+        pretrain_updates=30,
+    )
     base.update(kw)
     return fast_config(**base)
 
@@ -270,8 +325,9 @@ def _cfg(**kw):
 def test_mismatched_observation_spaces_get_one_clear_error(tmp_path, tiny_env):
     from firenav.agents.dqn.learner import Trainer
 
-    short = _small_dataset(tmp_path, FireEnv(plan="tiny", sensors=("local_map", "pointgoal")), "short-v0",
-                           keys=("local_map", "pointgoal"))
+    short = _small_dataset(
+        tmp_path, FireEnv(plan="tiny", sensors=("local_map", "pointgoal")), "short-v0", keys=("local_map", "pointgoal")
+    )
     with pytest.raises(DatasetError, match=r"missing fire_waypoint"):
         Trainer(_cfg(demo_datasets=(str(short),)), str(tmp_path / "run"), progress=False)
     assert not os.path.exists(tmp_path / "run" / "state")  # nothing was half-built
@@ -292,8 +348,9 @@ def test_merge_and_split(tmp_path, tiny_env):
     assert [p["episodes"] for p in parts] == [3, 2]
     got = sorted(tuple(e.actions) for p in ("tr-v0", "va-v0") for e in load_episodes(tmp_path / p))
     assert got == sorted(tuple(e.actions) for e in em)  # a partition of the episodes
-    other = _small_dataset(tmp_path, FireEnv(plan="tiny", sensors=("local_map", "pointgoal")), "o-v0",
-                           keys=("local_map", "pointgoal"))
+    other = _small_dataset(
+        tmp_path, FireEnv(plan="tiny", sensors=("local_map", "pointgoal")), "o-v0", keys=("local_map", "pointgoal")
+    )
     with pytest.raises(DatasetError, match="sensors"):
         merge([a, other], tmp_path / "bad-v0")
     assert not (tmp_path / "bad-v0").exists()
@@ -337,16 +394,53 @@ def test_training_fills_the_demonstration_memory_from_datasets(tmp_path):
     # the CLI path: --demos A,B
     from firenav.cli import app
 
-    res = CliRunner().invoke(app, ["train", "--scenario", "tiny", "--frames", "160", "--demos", f"{ds},{ds}",
-                                   "--set", "num_envs=4", "--set", "pretrain_updates=5", "--set", "learning_starts=80",
-                                   "--set", "eval_episodes=2", "--set", "eval_coverages=[0.1]", "--set", "hidden=16",
-                                   "--set", "batch_size=8", "--set", "buffer_frames=800",
-                                   "--no-progress", "--out", str(tmp_path / "cli")])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--scenario",
+            "tiny",
+            "--frames",
+            "160",
+            "--demos",
+            f"{ds},{ds}",
+            "--set",
+            "num_envs=4",
+            "--set",
+            "pretrain_updates=5",
+            "--set",
+            "learning_starts=80",
+            "--set",
+            "eval_episodes=2",
+            "--set",
+            "eval_coverages=[0.1]",
+            "--set",
+            "hidden=16",
+            "--set",
+            "batch_size=8",
+            "--set",
+            "buffer_frames=800",
+            "--no-progress",
+            "--out",
+            str(tmp_path / "cli"),
+        ],
+    )
     assert res.exit_code == 0, res.output
     meta = json.loads((tmp_path / "cli" / "config.json").read_text())
     assert meta["demo_datasets"] == [str(ds), str(ds)]
-    res = CliRunner().invoke(app, ["train", "--scenario", "tiny", "--demos", str(tmp_path / "nope-v0"),
-                                   "--out", str(tmp_path / "cli2"), "--no-progress"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "train",
+            "--scenario",
+            "tiny",
+            "--demos",
+            str(tmp_path / "nope-v0"),
+            "--out",
+            str(tmp_path / "cli2"),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 2 and "nope-v0" in res.output
 
 

@@ -228,8 +228,13 @@ def test_vector_env_equals_single_envs_across_autoresets(n):
 def test_vector_env_with_buildings_regenerated_per_episode_equals_single_envs():
     """Prefetched episodes carry their own (regenerated) building: the vector env still matches single envs."""
     n = 3
-    kw = dict(plan=None, regenerate_each_episode=True, generator={"seed": 0, "floors": 2, "height": 15, "width": 25},
-              fire_coverage=0.4, max_steps=15)
+    kw = dict(
+        plan=None,
+        regenerate_each_episode=True,
+        generator={"seed": 0, "floors": 2, "height": 15, "width": 25},
+        fire_coverage=0.4,
+        max_steps=15,
+    )
     vec = make_vec("firenav/Building-v0", n, **kw)
     singles = [FireEnv(**kw) for _ in range(n)]
     vobs, _ = vec.reset(seed=11)

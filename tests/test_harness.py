@@ -99,8 +99,20 @@ def test_summary_recomputed_independently_from_episodes_jsonl(tmp_path: Path) ->
         assert row["mean_steps"] == pytest.approx(np.mean([r["steps"] for r in rs]))
         assert row["mean_heat_dose"] == pytest.approx(np.mean([r["heat_dose"] for r in rs]))
     for r in recs:
-        assert set(r) >= {"agent", "coverage", "seed", "target", "outcome", "steps", "path_length", "optimal_length",
-                          "fire_contacts", "min_fire_distance_m", "heat_dose", "solvable"}
+        assert set(r) >= {
+            "agent",
+            "coverage",
+            "seed",
+            "target",
+            "outcome",
+            "steps",
+            "path_length",
+            "optimal_length",
+            "fire_contacts",
+            "min_fire_distance_m",
+            "heat_dose",
+            "solvable",
+        }
         if r["agent"] == "oracle":
             assert r["success"] == r["solvable"]
     md = (out / "summary.md").read_text()
@@ -153,18 +165,54 @@ def test_unreadable_plan_and_foreign_out_dir(tmp_path: Path) -> None:
 
 def test_cli_bench_and_episode_video(tmp_path: Path) -> None:
     runner = CliRunner()
-    res = runner.invoke(app, ["bench", "--scenario", "tiny", "--agents", "bfs,oracle", "--coverage", "0.3",
-                              "--episodes", "2", "--max-steps", "60", "--out", str(tmp_path / "b"), "--no-progress"])
+    res = runner.invoke(
+        app,
+        [
+            "bench",
+            "--scenario",
+            "tiny",
+            "--agents",
+            "bfs,oracle",
+            "--coverage",
+            "0.3",
+            "--episodes",
+            "2",
+            "--max-steps",
+            "60",
+            "--out",
+            str(tmp_path / "b"),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "| oracle |" in res.output
-    res = runner.invoke(app, ["bench", "--scenario", "tiny", "--agents", "bfs", "--coverage", "0.3,2",
-                              "--out", str(tmp_path / "c")])
+    res = runner.invoke(
+        app, ["bench", "--scenario", "tiny", "--agents", "bfs", "--coverage", "0.3,2", "--out", str(tmp_path / "c")]
+    )
     assert res.exit_code != 0 and "coverage must be in [0, 1]" in res.output
     res = runner.invoke(app, ["bench", "--agents", "bogus", "--out", str(tmp_path / "d")])
     assert res.exit_code == 2 and "unknown agent 'bogus'" in res.output
     gif = tmp_path / "ep.gif"
-    res = runner.invoke(app, ["episode", "--scenario", "tiny", "--agent", "astar-replan", "--coverage", "0.2",
-                              "--seed", "0", "--episode", "1", "--max-steps", "40", "--out", str(gif)])
+    res = runner.invoke(
+        app,
+        [
+            "episode",
+            "--scenario",
+            "tiny",
+            "--agent",
+            "astar-replan",
+            "--coverage",
+            "0.2",
+            "--seed",
+            "0",
+            "--episode",
+            "1",
+            "--max-steps",
+            "40",
+            "--out",
+            str(gif),
+        ],
+    )
     assert res.exit_code == 0, res.output
     import imageio.v3 as iio
 
@@ -209,6 +257,8 @@ def test_agent_env_settings_are_checked_up_front(tmp_path: Path) -> None:
         H.run_bench(tiny_protocol(), ["test-bad-sensor"], tmp_path / "a", progress=False)
     with pytest.raises(H.BenchError, match="may not change protocol argument.*flareups"):
         H.run_bench(tiny_protocol(), ["test-sets-fire"], tmp_path / "b", progress=False)
-    s = H.run_bench(tiny_protocol(episodes=2, coverages=(0.2,)), ["test-local-map", "astar"], tmp_path / "c", progress=False)
+    s = H.run_bench(
+        tiny_protocol(episodes=2, coverages=(0.2,)), ["test-local-map", "astar"], tmp_path / "c", progress=False
+    )
     rows = {r["agent"]: r for r in s["rows"]}
     assert rows["test-local-map"]["successes"] == rows["astar"]["successes"]  # same episodes, same fires

@@ -31,8 +31,14 @@ LAYERS: list[tuple[str, ...]] = [
     ("commands", "cli", "__init__"),  # command-line code and the package's public front door sit on top
 ]
 #: modules that are command-line code wherever they live (they sit on top of everything)
-COMMAND_MODULES = {"firenav.bench.cli", "firenav.agents.cli", "firenav.assist.cli", "firenav.dashboard.cli",
-                   "firenav.demos.cli", "firenav.sweep.cli"}
+COMMAND_MODULES = {
+    "firenav.bench.cli",
+    "firenav.agents.cli",
+    "firenav.assist.cli",
+    "firenav.dashboard.cli",
+    "firenav.demos.cli",
+    "firenav.sweep.cli",
+}
 
 #: Edges that still point upwards, owned by other work (each pair is importer module -> imported package).
 #: Shrink this list; the test fails on any edge not in it, and on an entry that no longer occurs.
@@ -86,8 +92,11 @@ def _imports(tree: ast.AST, module: str, is_pkg: bool) -> list[tuple[str, int]]:
                 target = node.module or ""
             out.append((target, node.lineno))
             # `from firenav import x` may name a sub-package
-            out.extend((f"{target}.{a.name}", node.lineno) for a in node.names if target == "firenav"
-                       and ((ROOT / a.name).is_dir() or (ROOT / f"{a.name}.py").exists()))
+            out.extend(
+                (f"{target}.{a.name}", node.lineno)
+                for a in node.names
+                if target == "firenav" and ((ROOT / a.name).is_dir() or (ROOT / f"{a.name}.py").exists())
+            )
         elif isinstance(node, ast.Call) and getattr(node.func, "id", None) == "__import__" and node.args:
             arg = node.args[0]
             if isinstance(arg, ast.Constant) and isinstance(arg.value, str):

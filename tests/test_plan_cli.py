@@ -65,8 +65,22 @@ def test_generate_writes_a_plan_that_checks(tmp_path) -> None:
     out = tmp_path / "sub" / "gen.plan"
     res = runner.invoke(
         app,
-        ["plan", "generate", "--seed", "5", "--floors", "2", "--height", "15", "--width", "27",
-         "--furniture-density", "0.1", "--out", str(out)],
+        [
+            "plan",
+            "generate",
+            "--seed",
+            "5",
+            "--floors",
+            "2",
+            "--height",
+            "15",
+            "--width",
+            "27",
+            "--furniture-density",
+            "0.1",
+            "--out",
+            str(out),
+        ],
     )
     assert res.exit_code == 0, res.output
     assert out.exists() and not list(out.parent.glob(".*tmp*"))

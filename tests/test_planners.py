@@ -119,8 +119,11 @@ def test_searches_match_networkx(building: Building) -> None:
             blocked = burning.reshape(-1)
             ref = nx_length(G, (f, r, c, h), goal)
             heur = position_heuristic(gr, goal)
-            for name, plan in (("bfs", S.bfs(s0, gc, blocked)), ("dijkstra", S.dijkstra(s0, gc, blocked)),
-                               ("astar", S.astar(s0, gc, blocked, heur))):
+            for name, plan in (
+                ("bfs", S.bfs(s0, gc, blocked)),
+                ("dijkstra", S.dijkstra(s0, gc, blocked)),
+                ("astar", S.astar(s0, gc, blocked, heur)),
+            ):
                 got = math.inf if plan is None else len(plan)
                 assert got == ref, (name, building.name, (f, r, c, h), goal)
                 if plan is not None:

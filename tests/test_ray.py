@@ -78,15 +78,32 @@ class RayHead:
         env = dict(os.environ)
         # a worker that starts slowly on a loaded machine (Python, Ray, firenav, the kernel cache) is not given up
         # after Ray's default 60 s; the killed-worker test waits for one replacement
-        env.update({MARKER: self.token, "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0",
-                    "RAY_worker_register_timeout_seconds": "300",
-                    "PYTHONPATH": os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)})
+        env.update(
+            {
+                MARKER: self.token,
+                "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
+                "RAY_USAGE_STATS_ENABLED": "0",
+                "RAY_worker_register_timeout_seconds": "300",
+                "PYTHONPATH": os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+            }
+        )
         ray_cli = Path(sys.executable).with_name("ray")
-        cmd = [str(ray_cli)] if ray_cli.exists() else [sys.executable, "-c",
-                                                       "from ray.scripts.scripts import main; main()"]
-        cmd += ["start", "--head", "--node-ip-address=127.0.0.1", f"--port={self.port}", f"--num-cpus={cpus}",
-                "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={self.temp_dir}",
-                f"--object-store-memory={200 * 2**20}"]
+        cmd = (
+            [str(ray_cli)]
+            if ray_cli.exists()
+            else [sys.executable, "-c", "from ray.scripts.scripts import main; main()"]
+        )
+        cmd += [
+            "start",
+            "--head",
+            "--node-ip-address=127.0.0.1",
+            f"--port={self.port}",
+            f"--num-cpus={cpus}",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+            f"--temp-dir={self.temp_dir}",
+            f"--object-store-memory={200 * 2**20}",
+        ]
         res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=180)
         if res.returncode != 0:
             self.stop()
@@ -177,13 +194,11 @@ def test_ray_gives_the_local_pools_episodes(head, reference, tmp_path: Path, cap
 
 def test_resume_on_ray(head, reference, tmp_path: Path) -> None:
     out = tmp_path / "ray"
-    first = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address,
-                        stop_after=5)
+    first = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address, stop_after=5)
     assert not first["complete"] and 5 <= first["_written"] < len(reference)
     with pytest.raises(H.BenchError, match="--resume"):
         H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address)
-    second = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address,
-                         resume=True)
+    second = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address, resume=True)
     assert second["complete"] and first["_written"] + second["_written"] == len(reference)
     assert comparable(out / H.EPISODES_FILE) == reference
 
@@ -204,8 +219,9 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(head, reference,
             time.sleep(0.02)
 
     out = tmp_path / "ray"
-    s = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address,
-                    on_record=kill_one)
+    s = H.run_bench(
+        tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address, on_record=kill_one
+    )
     assert killed, "no busy Ray worker was found to kill"
     assert not Path(f"/proc/{killed[0]}").exists() or not _alive(killed[0])
     lines = (out / H.EPISODES_FILE).read_text(encoding="utf-8").splitlines()
@@ -226,19 +242,46 @@ def test_certification_on_ray_equals_local(head) -> None:
 def test_workers_with_other_code_are_refused(head, tmp_path: Path, monkeypatch) -> None:
     monkeypatch.setattr(RB, "_CODE_FP", "0" * 64)  # the driver now claims other code than the workers run
     with pytest.raises(RB.RayBackendError, match="runs another firenav than the driver"):
-        H.run_bench(tiny_protocol(episodes=1, coverages=(0.2,)), ["bfs"], tmp_path / "o", progress=False,
-                    backend="ray", address=head.address)
+        H.run_bench(
+            tiny_protocol(episodes=1, coverages=(0.2,)),
+            ["bfs"],
+            tmp_path / "o",
+            progress=False,
+            backend="ray",
+            address=head.address,
+        )
 
 
-@pytest.mark.parametrize("address, match", [
-    ("127.0.0.1:{closed}", r"^error: no Ray cluster reachable at 127\.0\.0\.1:\d+ \(Connection refused\)"),
-    ("nonsense", r"^error: --address 'nonsense': expected HOST:PORT"),
-])
+@pytest.mark.parametrize(
+    "address, match",
+    [
+        ("127.0.0.1:{closed}", r"^error: no Ray cluster reachable at 127\.0\.0\.1:\d+ \(Connection refused\)"),
+        ("nonsense", r"^error: --address 'nonsense': expected HOST:PORT"),
+    ],
+)
 def test_no_reachable_cluster_is_one_clear_line(tmp_path: Path, address: str, match: str) -> None:
     address = address.format(closed=free_port())
-    res = CliRunner().invoke(app, ["bench", "--scenario", "tiny", "--agents", "bfs", "--coverage", "0.2",
-                                   "--episodes", "1", "--backend", "ray", "--address", address, "--out",
-                                   str(tmp_path / "o"), "--no-progress"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "bench",
+            "--scenario",
+            "tiny",
+            "--agents",
+            "bfs",
+            "--coverage",
+            "0.2",
+            "--episodes",
+            "1",
+            "--backend",
+            "ray",
+            "--address",
+            address,
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+        ],
+    )
     assert res.exit_code == 2
     err = res.stderr.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in res.output, res.output
@@ -255,11 +298,29 @@ def test_unknown_backend_is_refused(tmp_path: Path) -> None:
 # --- training sweeps ----------------------------------------------------------------------------------------
 
 #: a DQN small enough to train in seconds on the tiny plan (as tests/test_dqn_train.py)
-TINY_TRAIN = ["scenario=tiny", "coverage=[0.1,0.1]", "max_steps=60", "num_envs=4", "total_frames=400",
-              "learning_starts=200", "train_every=8", "batch_size=16", "buffer_frames=1000", "eps_frames=200",
-              "target_update_frames=160", "eval_every=1000000000", "eval_episodes=4", "eval_coverages=[0.1]",
-              "save_every=1000000000", "log_every=200", "hidden=32",
-              'sensors=["local_map","pointgoal","waypoint"]', 'demo_expert=""', "demo_frames=0", "pretrain_updates=0"]
+TINY_TRAIN = [
+    "scenario=tiny",
+    "coverage=[0.1,0.1]",
+    "max_steps=60",
+    "num_envs=4",
+    "total_frames=400",
+    "learning_starts=200",
+    "train_every=8",
+    "batch_size=16",
+    "buffer_frames=1000",
+    "eps_frames=200",
+    "target_update_frames=160",
+    "eval_every=1000000000",
+    "eval_episodes=4",
+    "eval_coverages=[0.1]",
+    "save_every=1000000000",
+    "log_every=200",
+    "hidden=32",
+    'sensors=["local_map","pointgoal","waypoint"]',
+    'demo_expert=""',
+    "demo_frames=0",
+    "pretrain_updates=0",
+]
 TRAIN_TIMING = ("wall_s", "fps")
 
 
@@ -272,8 +333,11 @@ def run_folder_content(run_dir: Path) -> dict:
     with open(run_dir / "metrics.csv", newline="") as fh:
         rows = [{k: v for k, v in r.items() if k not in TRAIN_TIMING} for r in csv.DictReader(fh)]
     weights = load_file(str(run_dir / "checkpoints" / "last.safetensors"))
-    return {"metrics": rows, "config": json.loads((run_dir / "config.json").read_text()),
-            "weights": {k: v.tobytes() for k, v in weights.items()}}
+    return {
+        "metrics": rows,
+        "config": json.loads((run_dir / "config.json").read_text()),
+        "weights": {k: v.tobytes() for k, v in weights.items()},
+    }
 
 
 @pytest.fixture(scope="module")
@@ -321,18 +385,29 @@ def test_training_sweep_resume_on_ray_continues_interrupted_trials(head, local_s
     trial = plan_trials("fast", [0, 1], fixed, axes)[1]
     from firenav.sweep import train as S
 
-    S.prepare_out(out, {"format": S.SWEEP_FORMAT, "version": S.SWEEP_VERSION, "config": "fast", "seeds": [0, 1],
-                        "fixed": fixed, "axes": [[k, v] for k, v in axes],
-                        "trials": [t.path for t in plan_trials("fast", [0, 1], fixed, axes)]}, resume=False)
+    S.prepare_out(
+        out,
+        {
+            "format": S.SWEEP_FORMAT,
+            "version": S.SWEEP_VERSION,
+            "config": "fast",
+            "seeds": [0, 1],
+            "fixed": fixed,
+            "axes": [[k, v] for k, v in axes],
+            "trials": [t.path for t in plan_trials("fast", [0, 1], fixed, axes)],
+        },
+        resume=False,
+    )
     cfg = make_config("fast", S._config_overrides(fixed, trial.setting, trial.seed))
     # half-trained by a process with one numba thread, as sweep workers are: the trainer's snapshot holds
     # per-thread scratch arrays, so a snapshot taken under another thread count does not resume
-    code = ("import sys; from firenav.agents.dqn.config import DQNConfig; from firenav.agents.dqn.learner import "
-            "Trainer; cfg = DQNConfig.from_dict(__import__('json').loads(sys.argv[1])); "
-            "Trainer(cfg, sys.argv[2], progress=False).run(stop_at=200)")
+    code = (
+        "import sys; from firenav.agents.dqn.config import DQNConfig; from firenav.agents.dqn.learner import "
+        "Trainer; cfg = DQNConfig.from_dict(__import__('json').loads(sys.argv[1])); "
+        "Trainer(cfg, sys.argv[2], progress=False).run(stop_at=200)"
+    )
     env = {**os.environ, **RB.THREAD_VARS, "PYTHONPATH": str(REPO)}
-    subprocess.run([sys.executable, "-c", code, cfg.to_json(), str(out / trial.path)], env=env, check=True,
-                   timeout=300)
+    subprocess.run([sys.executable, "-c", code, cfg.to_json(), str(out / trial.path)], env=env, check=True, timeout=300)
     assert (out / trial.path / "state").exists() and not (out / trial.path / "trial.json").exists()
     s = run_sweep(out, [0, 1], sets, backend="ray", address=head.address, resume=True)
     assert s["complete"]
@@ -342,11 +417,14 @@ def test_training_sweep_resume_on_ray_continues_interrupted_trials(head, local_s
         assert run_folder_content(out / t) == run_folder_content(local_sweep / t), t
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--set", "no_such_field=1,2"], r"^error: --set no_such_field: not a DQNConfig field$"),
-    (["--seeds", "5:5"], r"^error: --seeds '5:5': LO:HI needs HI > LO"),
-    (["--backend", "ray", "--address", "127.0.0.1:{closed}"], r"^error: no Ray cluster reachable at 127\.0\.0\.1"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--set", "no_such_field=1,2"], r"^error: --set no_such_field: not a DQNConfig field$"),
+        (["--seeds", "5:5"], r"^error: --seeds '5:5': LO:HI needs HI > LO"),
+        (["--backend", "ray", "--address", "127.0.0.1:{closed}"], r"^error: no Ray cluster reachable at 127\.0\.0\.1"),
+    ],
+)
 def test_sweep_bad_input_is_one_clear_line(tmp_path: Path, args: list[str], match: str) -> None:
     import re
 

@@ -89,9 +89,13 @@ def terrain():
 
 
 def _spec(terrain, seed=5, coverage=0.3, i=0):
-    return EpisodeSpec(start=tuple(int(x) for x in terrain.building.starts[i]),
-                       target=tuple(int(x) for x in terrain.building.targets[i]), heading=1, seed=seed,
-                       coverage=coverage)
+    return EpisodeSpec(
+        start=tuple(int(x) for x in terrain.building.starts[i]),
+        target=tuple(int(x) for x in terrain.building.targets[i]),
+        heading=1,
+        seed=seed,
+        coverage=coverage,
+    )
 
 
 def test_fire_is_reproducible_bounded_and_reaches_the_coverage(terrain):
@@ -156,8 +160,20 @@ def test_env_matches_rollout_step_for_step(terrain):
         t += 1
         if term or trunc:
             break
-    keys = {"outcome", "fire_coverage", "heat_dose", "distance_to_target", "position", "target", "steps", "moves",
-            "bumps", "fire_distance", "episode_seed", "requested_coverage"}
+    keys = {
+        "outcome",
+        "fire_coverage",
+        "heat_dose",
+        "distance_to_target",
+        "position",
+        "target",
+        "steps",
+        "moves",
+        "bumps",
+        "fire_distance",
+        "episode_seed",
+        "requested_coverage",
+    }
     assert keys <= set(info)
     assert info["outcome"] in ("success", "burnt", "incapacitated", "timeout")
     env2 = WildfireEnv(plan=terrain, fire_coverage=0.4)
@@ -213,10 +229,18 @@ def test_oracle_plan_executes_to_success_and_planners_run(terrain):
     for seed in range(6):
         spec = _spec(terrain, seed=1000 + seed, coverage=0.3, i=seed % 4)
         env = runner._label_env
-        env.reset(options={"start": spec.start, "target": spec.target, "heading": spec.heading,
-                           "fire_seed": spec.seed, "coverage": spec.coverage})
-        res = solve_episode(runner.building, spec, env.core.scenario.with_coverage(0.3), 400,
-                            env.core.step_seconds / 60)
+        env.reset(
+            options={
+                "start": spec.start,
+                "target": spec.target,
+                "heading": spec.heading,
+                "fire_seed": spec.seed,
+                "coverage": spec.coverage,
+            }
+        )
+        res = solve_episode(
+            runner.building, spec, env.core.scenario.with_coverage(0.3), 400, env.core.step_seconds / 60
+        )
         if not res.solvable:
             continue
         solved += 1
@@ -230,8 +254,9 @@ def test_oracle_plan_executes_to_success_and_planners_run(terrain):
 
 
 def test_cameras_see_the_terrain(terrain):
-    env = WildfireEnv(plan=terrain, fire_coverage=0.3, sensors=("pose", "thermal", "rgb", "depth"),
-                      camera_resolution=32)
+    env = WildfireEnv(
+        plan=terrain, fire_coverage=0.3, sensors=("pose", "thermal", "rgb", "depth"), camera_resolution=32
+    )
     obs, _ = env.reset(seed=2)
     for k in ("thermal", "rgb", "depth"):
         assert np.isfinite(obs[k].astype(np.float64)).all()
@@ -275,8 +300,14 @@ def test_bench_harness_runs_wildfire_scenarios(tmp_path):
 
 def test_vector_env_equals_single_envs(terrain):
     n, max_steps = 3, 25
-    vec = gym.make_vec("firenav/Wildfire-v0", num_envs=n, vectorization_mode="vector_entry_point", plan=terrain,
-                       fire_coverage=0.4, max_steps=max_steps)
+    vec = gym.make_vec(
+        "firenav/Wildfire-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        plan=terrain,
+        fire_coverage=0.4,
+        max_steps=max_steps,
+    )
     obs, _ = vec.reset(seed=7)
     singles = [WildfireEnv(plan=terrain, fire_coverage=0.4, max_steps=max_steps) for _ in range(n)]
     sobs = [e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]

@@ -47,16 +47,19 @@ def test_text_round_trip_and_mapping():
     assert np.array_equal(again.fuel, t.fuel) and np.array_equal(again.water, t.water)
 
 
-@pytest.mark.parametrize("text, line, col, words", [
-    ("firenav-plan 1\n", 1, 1, "first line"),
-    (SMALL.replace("A..V.==", "A..Q.=="), 5, 4, "unknown layout symbol 'Q'"),
-    (SMALL.replace("~~~.X.S", "~~~.X."), 6, 7, "6 cells, expected 7"),
-    (SMALL.replace("0 0 0 1 2 3 4", "0 0 x 1 2 3 4"), 10, 5, "'x' is not a number"),
-    (SMALL.replace("0 0 0 1 2 3 4", "0 0 0 1 2 3"), 10, 1, "6 values, expected 7"),
-    (SMALL.replace("---ggg-", "---gZg-"), 14, 5, "unknown fuel symbol 'Z'"),
-    (SMALL.replace("cell_m: 4.0", "cell_m: -1"), 3, 1, "cell_m must be > 0"),
-    (SMALL.replace("S\nR..P", ".\nR...").replace("A..V", "A..V"), None, None, "no safety zone"),
-])
+@pytest.mark.parametrize(
+    "text, line, col, words",
+    [
+        ("firenav-plan 1\n", 1, 1, "first line"),
+        (SMALL.replace("A..V.==", "A..Q.=="), 5, 4, "unknown layout symbol 'Q'"),
+        (SMALL.replace("~~~.X.S", "~~~.X."), 6, 7, "6 cells, expected 7"),
+        (SMALL.replace("0 0 0 1 2 3 4", "0 0 x 1 2 3 4"), 10, 5, "'x' is not a number"),
+        (SMALL.replace("0 0 0 1 2 3 4", "0 0 0 1 2 3"), 10, 1, "6 values, expected 7"),
+        (SMALL.replace("---ggg-", "---gZg-"), 14, 5, "unknown fuel symbol 'Z'"),
+        (SMALL.replace("cell_m: 4.0", "cell_m: -1"), 3, 1, "cell_m must be > 0"),
+        (SMALL.replace("S\nR..P", ".\nR...").replace("A..V", "A..V"), None, None, "no safety zone"),
+    ],
+)
 def test_errors_name_line_and_column(text, line, col, words):
     with pytest.raises(PlanError) as e:
         parse_terrain(text, "bad.terrain")
@@ -91,8 +94,9 @@ def test_array_files(tmp_path):
     import imageio.v3 as iio
 
     iio.imwrite(tmp_path / "dem.png", (np.arange(21).reshape(3, 7) * 10).astype(np.uint8))
-    png = text.replace("elevation_file: dem.npy",
-                       "elevation_file: dem.png\nelevation_scale_m: 0.5\nelevation_offset_m: 100")
+    png = text.replace(
+        "elevation_file: dem.npy", "elevation_file: dem.png\nelevation_scale_m: 0.5\nelevation_offset_m: 100"
+    )
     (tmp_path / "b.terrain").write_text(png)
     assert load_terrain(tmp_path / "b.terrain").elevation[2, 6] == pytest.approx(100 + 0.5 * 200)
     bad = fuel_codes.copy()

@@ -23,15 +23,21 @@ def _parse_coverage(text: str) -> tuple[float, float]:
 
 def train_cmd(
     config: str = typer.Option("fast", "--config", help="Preset: 'fast' (default) or 'paper'."),
-    scenario: Optional[str] = typer.Option(None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."),
+    scenario: Optional[str] = typer.Option(
+        None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."
+    ),
     coverage: Optional[str] = typer.Option(None, "--coverage", help="Training fire coverage LO:HI (default 0.1:0.8)."),
     frames: Optional[int] = typer.Option(None, "--frames", help="Total env frames (default: the preset's)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of init, exploration, replay and envs."),
     device: Optional[str] = typer.Option(None, "--device", help="cpu | cuda | auto."),
     num_envs: Optional[int] = typer.Option(None, "--num-envs", help="Training envs stepped together."),
     set_: list[str] = typer.Option([], "--set", help="Override any DQNConfig field: NAME=JSON_VALUE (repeatable)."),
-    demos: Optional[str] = typer.Option(None, "--demos", help="DATASET[,DATASET]: fill the demonstration memory "
-                                        "from recorded Minari datasets (firenav play / firenav demos record)."),
+    demos: Optional[str] = typer.Option(
+        None,
+        "--demos",
+        help="DATASET[,DATASET]: fill the demonstration memory "
+        "from recorded Minari datasets (firenav play / firenav demos record).",
+    ),
     out: Optional[str] = typer.Option(None, "--out", help="Run directory (new)."),
     resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
@@ -105,8 +111,9 @@ def backbone_train_cmd(
     from firenav.agents.dqn.backbone import train_backbone
 
     try:
-        res = train_backbone(out=out, frames=frames, epochs=epochs, resolution=resolution, scenario=scenario,
-                             seed=seed, device=device)
+        res = train_backbone(
+            out=out, frames=frames, epochs=epochs, resolution=resolution, scenario=scenario, seed=seed, device=device
+        )
     except ValueError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None

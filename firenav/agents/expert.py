@@ -37,8 +37,9 @@ from firenav.sensors.route import WAYPOINT_FIELDS
 IDLE = TURN_LEFT
 """Action when the vector names no move (on the target, or no route even ignoring fire)."""
 
-_AHEAD, _RIGHT, _BEHIND, _LEFT, _STAIRS, _FURN = (WAYPOINT_FIELDS.index(k) for k in
-                                                  ("ahead", "right", "behind", "left", "stairs", "furniture_jump"))
+_AHEAD, _RIGHT, _BEHIND, _LEFT, _STAIRS, _FURN = (
+    WAYPOINT_FIELDS.index(k) for k in ("ahead", "right", "behind", "left", "stairs", "furniture_jump")
+)
 _CUT = len(WAYPOINT_FIELDS)  # fire_waypoint's last entry
 
 EXPERTS = ("fire_waypoint",)

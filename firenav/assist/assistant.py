@@ -110,8 +110,14 @@ class Assistant:
         config: thresholds (`AssistConfig`).
     """
 
-    def __init__(self, building: Building, policy: str = "dstar-lite", knowledge: str = "observed",
-                 target: tuple[int, int, int] | None = None, config: AssistConfig | None = None) -> None:
+    def __init__(
+        self,
+        building: Building,
+        policy: str = "dstar-lite",
+        knowledge: str = "observed",
+        target: tuple[int, int, int] | None = None,
+        config: AssistConfig | None = None,
+    ) -> None:
         if knowledge not in KNOWLEDGE:
             raise ValueError(f"knowledge must be one of {', '.join(KNOWLEDGE)}, got {knowledge!r}")
         self.building = building
@@ -183,8 +189,12 @@ class Assistant:
                 d2 = (ys + r0 - r) ** 2 + (xs + c0 - c) ** 2
                 k = int(np.argmin(d2))
                 if d2[k] <= rad * rad:
-                    return PositionFix(status=PositionStatus.SNAPPED, cell=(f, int(ys[k] + r0), int(xs[k] + c0)),
-                                       heading=None, uncertainty_m=unc)
+                    return PositionFix(
+                        status=PositionStatus.SNAPPED,
+                        cell=(f, int(ys[k] + r0), int(xs[k] + c0)),
+                        heading=None,
+                        uncertainty_m=unc,
+                    )
         return PositionFix(status=PositionStatus.IN_WALL, cell=self.cell, heading=self._hname(), uncertainty_m=unc)
 
     def _hname(self) -> str | None:
@@ -224,8 +234,17 @@ class Assistant:
             v = rep.view
             self._view[:] = False
             f, r, c = self.cell
-            mark_visible(self.kind, f, r, c, self.heading, math.cos(math.radians(min(v.fov_deg, 359.999) / 2.0)),
-                         int(v.range_m / self.cell_m), int(v.sense_radius_m / self.cell_m), self._view)
+            mark_visible(
+                self.kind,
+                f,
+                r,
+                c,
+                self.heading,
+                math.cos(math.radians(min(v.fov_deg, 359.999) / 2.0)),
+                int(v.range_m / self.cell_m),
+                int(v.sense_radius_m / self.cell_m),
+                self._view,
+            )
             seen = self._view
             self.burning[seen] = False
             self.temp[seen] = 20.0
@@ -238,8 +257,14 @@ class Assistant:
         if rep.temperatures:
             a = np.asarray(rep.temperatures, np.float64).reshape(-1, 4)
             cells = a[:, :3].astype(np.int64)
-            ok = (cells[:, 0] >= 0) & (cells[:, 0] < F) & (cells[:, 1] >= 0) & (cells[:, 1] < H) & (cells[:, 2] >= 0) \
+            ok = (
+                (cells[:, 0] >= 0)
+                & (cells[:, 0] < F)
+                & (cells[:, 1] >= 0)
+                & (cells[:, 1] < H)
+                & (cells[:, 2] >= 0)
                 & (cells[:, 2] < W)
+            )
             self.temp[cells[ok, 0], cells[ok, 1], cells[ok, 2]] = a[ok, 3]
         self._frame_hot_c = None
         if rep.thermal_frame:
@@ -281,17 +306,33 @@ class Assistant:
             self._moves.popleft()
         self.air.read(now, obs.air_remaining)
         if fix.status != PositionStatus.OK or fix.uncertainty_m > cfg.low_confidence_m:
-            msg = {PositionStatus.OFF_MAP: "Position is off the map: hold until the fix recovers",
-                   PositionStatus.IN_WALL: "Position is inside a wall: hold until the fix recovers",
-                   PositionStatus.SNAPPED: "Position snapped to the nearest walkable cell",
-                   PositionStatus.OK: f"Position uncertain to {fix.uncertainty_m:.0f} metres"}[fix.status]
+            msg = {
+                PositionStatus.OFF_MAP: "Position is off the map: hold until the fix recovers",
+                PositionStatus.IN_WALL: "Position is inside a wall: hold until the fix recovers",
+                PositionStatus.SNAPPED: "Position snapped to the nearest walkable cell",
+                PositionStatus.OK: f"Position uncertain to {fix.uncertainty_m:.0f} metres",
+            }[fix.status]
             hazards[(HazardKind.POSITION, fix.status.value)] = Hazard(kind=HazardKind.POSITION, message=msg + ".")
         if self.cell is None or self.heading is None:
             if self.cell is not None:
                 self._update_fire(obs)
             why = "no usable position yet" if self.cell is None else "no heading yet"
-            return self._emit(obs, fix, "lost", CueKind.STOP, Step(kind=CueKind.STOP), None, None, f"Stop: {why}.",
-                              why, hazards, None, None, None, force=True)
+            return self._emit(
+                obs,
+                fix,
+                "lost",
+                CueKind.STOP,
+                Step(kind=CueKind.STOP),
+                None,
+                None,
+                f"Stop: {why}.",
+                why,
+                hazards,
+                None,
+                None,
+                None,
+                force=True,
+            )
         self._update_fire(obs)
         lost = fix.status in (PositionStatus.OFF_MAP, PositionStatus.IN_WALL)
         f, r, c = self.cell
@@ -322,8 +363,11 @@ class Assistant:
         if self.mode == Mode.TARGET and air_short:
             self.mode, self._exit_reason = Mode.EXIT, "air"
             alert = CueKind.TURN_BACK
-            reason = ("low-air alarm: air at 33 percent" if self.air.alarm
-                      else "air above the reserve will not cover the way out")
+            reason = (
+                "low-air alarm: air at 33 percent"
+                if self.air.alarm
+                else "air above the reserve will not cover the way out"
+            )
 
         target_plan: Plan | None = None
         route_cut: tuple[int, int] | None = None
@@ -354,13 +398,16 @@ class Assistant:
                 reason = "no safe route to the target or to an exit"
         if self.mode == Mode.EXIT and exit_plan is None:
             alert = CueKind.MAYDAY
-            reason = "no safe route to an exit" if not reason or reason.startswith("route") else reason + \
-                "; no safe route to an exit"
+            reason = (
+                "no safe route to an exit"
+                if not reason or reason.startswith("route")
+                else reason + "; no safe route to an exit"
+            )
         if self.mode != prev_mode and not reason:
             reason = f"mode {self.mode.value}"
 
         plan = target_plan if self.mode == Mode.TARGET else exit_plan
-        goal_cell = (self.graph.cell(*self.target) if self.mode == Mode.TARGET and self.target else None)
+        goal_cell = self.graph.cell(*self.target) if self.mode == Mode.TARGET and self.target else None
         goal_name = "the target" if self.mode == Mode.TARGET else "the exit"
         then: list[Step] = []
         covers: tuple[tuple, ...] = ()
@@ -389,20 +436,26 @@ class Assistant:
         # hazards along the route ahead
         self._route_hazards(plan, hazards, route_cut)
         if obs.fire is not None and self._frame_hot_c is not None and self._frame_hot_c >= cfg.hot_gas_c:
-            hazards.setdefault((HazardKind.HOT_GAS,), Hazard(
-                kind=HazardKind.HOT_GAS, temperature_c=round(self._frame_hot_c),
-                message=f"Hot gas ahead at {self._frame_hot_c:.0f} degrees (thermal camera)."))
+            hazards.setdefault(
+                (HazardKind.HOT_GAS,),
+                Hazard(
+                    kind=HazardKind.HOT_GAS,
+                    temperature_c=round(self._frame_hot_c),
+                    message=f"Hot gas ahead at {self._frame_hot_c:.0f} degrees (thermal camera).",
+                ),
+            )
         for lvl in cfg.dose_warnings:
             if self.heat_dose >= lvl:
                 hazards[(HazardKind.HEAT_DOSE, lvl)] = Hazard(
-                    kind=HazardKind.HEAT_DOSE, message=f"Heat dose rising: {100 * self.heat_dose:.0f} percent of "
-                                                       f"incapacitation.")
+                    kind=HazardKind.HEAT_DOSE,
+                    message=f"Heat dose rising: {100 * self.heat_dose:.0f} percent of incapacitation.",
+                )
         if self.air.alarm:
             hazards[(HazardKind.AIR_ALARM,)] = Hazard(kind=HazardKind.AIR_ALARM, message="Low-air alarm.")
         elif margin is not None and margin < cfg.air.warn_margin_s:
             hazards[(HazardKind.AIR_LOW,)] = Hazard(
-                kind=HazardKind.AIR_LOW,
-                message=f"Air: {max(margin, 0.0) / 60.0:.1f} minutes to spare for the way out.")
+                kind=HazardKind.AIR_LOW, message=f"Air: {max(margin, 0.0) / 60.0:.1f} minutes to spare for the way out."
+            )
         if exit_plan is None:
             hazards[(HazardKind.NO_EXIT,)] = Hazard(kind=HazardKind.NO_EXIT, message="No safe exit known.")
 
@@ -436,10 +489,28 @@ class Assistant:
         if obs.request == Request.STATUS:
             new = True
             extra = self._status_text(tte, margin)
-        return self._emit(obs, fix, "lost" if lost else ("low" if fix.uncertainty_m > cfg.low_confidence_m or
-                                                          fix.status == PositionStatus.SNAPPED else "good"),
-                          cue, first, plan, exit_plan, spoken, reason, hazards, exit_kind, tte, margin, force=new,
-                          extra=extra, then=then)
+        return self._emit(
+            obs,
+            fix,
+            "lost"
+            if lost
+            else (
+                "low" if fix.uncertainty_m > cfg.low_confidence_m or fix.status == PositionStatus.SNAPPED else "good"
+            ),
+            cue,
+            first,
+            plan,
+            exit_plan,
+            spoken,
+            reason,
+            hazards,
+            exit_kind,
+            tte,
+            margin,
+            force=new,
+            extra=extra,
+            then=then,
+        )
 
     # --- helpers ------------------------------------------------------------------------------------------
     def _was_on_route(self, state: int) -> bool:
@@ -471,8 +542,9 @@ class Assistant:
         moves = int(np.count_nonzero((head == FORWARD) | (head == BACK) | (head == JUMP)))
         return int(cells[k]), moves
 
-    def _sticky(self, st: _RouteState, state: int, new: Plan | None, blocked: np.ndarray,
-                sticky: bool | None) -> tuple[Plan | None, bool]:
+    def _sticky(
+        self, st: _RouteState, state: int, new: Plan | None, blocked: np.ndarray, sticky: bool | None
+    ) -> tuple[Plan | None, bool]:
         """Keep the previous route's remainder while it is safe and no longer than the new one (ties between
         equally short routes would otherwise flip the cue)."""
         if new is None or sticky is False:
@@ -508,8 +580,11 @@ class Assistant:
         if cut is not None:
             f, r, c = self.lifeline._fcr(cut[0])
             hazards[(HazardKind.ROUTE_CUT, cut[0])] = Hazard(
-                kind=HazardKind.ROUTE_CUT, distance_m=cut[1] * self.cell_m, cell=(f, r, c),
-                message=f"Route cut by fire {cut[1] * self.cell_m:.0f} metres ahead: replanned.")
+                kind=HazardKind.ROUTE_CUT,
+                distance_m=cut[1] * self.cell_m,
+                cell=(f, r, c),
+                message=f"Route cut by fire {cut[1] * self.cell_m:.0f} metres ahead: replanned.",
+            )
         if plan is None or len(plan) == 0:
             return
         F, H, W = self.building.shape
@@ -530,13 +605,19 @@ class Assistant:
         hit = np.flatnonzero(near)
         if hit.size:
             d = float(metres[ahead][hit[0]])
-            hazards[(HazardKind.FIRE_AHEAD,)] = Hazard(kind=HazardKind.FIRE_AHEAD, distance_m=d, message=(
-                f"Fire ahead at {d:.0f} metres." if d >= 1 else "Fire beside the route."))
+            hazards[(HazardKind.FIRE_AHEAD,)] = Hazard(
+                kind=HazardKind.FIRE_AHEAD,
+                distance_m=d,
+                message=(f"Fire ahead at {d:.0f} metres." if d >= 1 else "Fire beside the route."),
+            )
         hot_mask = metres[ahead] <= cfg.hot_ahead_m
         temps = self.temp[fl[hot_mask], rr[hot_mask], cc[hot_mask]]
         if temps.size and float(temps.max()) >= cfg.hot_gas_c:
-            hazards[(HazardKind.HOT_GAS,)] = Hazard(kind=HazardKind.HOT_GAS, temperature_c=round(float(temps.max())),
-                                                    message=f"Hot gas ahead at {float(temps.max()):.0f} degrees.")
+            hazards[(HazardKind.HOT_GAS,)] = Hazard(
+                kind=HazardKind.HOT_GAS,
+                temperature_c=round(float(temps.max())),
+                message=f"Hot gas ahead at {float(temps.max()):.0f} degrees.",
+            )
 
     def _status_text(self, tte: float | None, margin: float | None) -> str:
         parts = []
@@ -559,10 +640,25 @@ class Assistant:
         r, c = np.divmod(rest, W)
         return list(zip(f.tolist(), r.tolist(), c.tolist(), strict=True))
 
-    def _emit(self, obs: Observation, fix: PositionFix, confidence: str, cue: CueKind, step: Step, plan: Plan | None,
-              exit_plan: Plan | None, spoken: str, reason: str, hazards: dict[tuple, Hazard], exit_kind: str | None,
-              tte: float | None, margin: float | None, force: bool, extra: str = "",
-              then: list[Step] | None = None) -> Guidance:
+    def _emit(
+        self,
+        obs: Observation,
+        fix: PositionFix,
+        confidence: str,
+        cue: CueKind,
+        step: Step,
+        plan: Plan | None,
+        exit_plan: Plan | None,
+        spoken: str,
+        reason: str,
+        hazards: dict[tuple, Hazard],
+        exit_kind: str | None,
+        tte: float | None,
+        margin: float | None,
+        force: bool,
+        extra: str = "",
+        then: list[Step] | None = None,
+    ) -> Guidance:
         now = float(obs.time_s)
         out: list[Hazard] = []
         said: list[str] = []
@@ -581,13 +677,29 @@ class Assistant:
             a = plan.actions
             dist = float(np.count_nonzero((a == FORWARD) | (a == BACK) | (a == JUMP))) * self.cell_m
         g = Guidance(
-            time_s=now, cue=cue, step=step, then=list(then or []), new=bool(force), spoken=" ".join(words),
-            reason=reason, mode=self.mode,
-            hazards=out, route=self._cells(plan), exit_route=self._cells(exit_plan), exit_route_kind=exit_kind,
-            distance_to_goal_m=dist, time_to_exit_s=None if tte is None else round(tte, 1),
-            air_remaining=self.air.fraction, air_margin_s=None if margin is None else round(margin, 1),
-            alarm=self.air.alarm, heat_dose=round(self.heat_dose, 4), position=fix, confidence=confidence,
-            policy=self.policy_name, knowledge=self.knowledge)
+            time_s=now,
+            cue=cue,
+            step=step,
+            then=list(then or []),
+            new=bool(force),
+            spoken=" ".join(words),
+            reason=reason,
+            mode=self.mode,
+            hazards=out,
+            route=self._cells(plan),
+            exit_route=self._cells(exit_plan),
+            exit_route_kind=exit_kind,
+            distance_to_goal_m=dist,
+            time_to_exit_s=None if tte is None else round(tte, 1),
+            air_remaining=self.air.fraction,
+            air_margin_s=None if margin is None else round(margin, 1),
+            alarm=self.air.alarm,
+            heat_dose=round(self.heat_dose, 4),
+            position=fix,
+            confidence=confidence,
+            policy=self.policy_name,
+            knowledge=self.knowledge,
+        )
         self._last = g
         return g
 
@@ -613,7 +725,7 @@ def _thermal_frame_centre_max(path: str) -> float | None:
     if frame.ndim < 2 or frame.size == 0:
         return None
     w = frame.shape[1]
-    centre = frame[:, w // 3: max(w - w // 3, w // 3 + 1)]
+    centre = frame[:, w // 3 : max(w - w // 3, w // 3 + 1)]
     val = float(np.nanmax(centre)) if np.isfinite(centre).any() else None
     return val
 

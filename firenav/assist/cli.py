@@ -1,9 +1,9 @@
 """`firenav assist`: guidance over standard input/output, narrated replays, the evaluation, the schemas.
 
-    firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
-    firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
-    firenav assist evaluate --out results/assist/evaluation.json
-    firenav assist schema
+firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
+firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
+firenav assist evaluate --out results/assist/evaluation.json
+firenav assist schema
 """
 
 from __future__ import annotations
@@ -15,8 +15,12 @@ from typing import Any, Optional
 
 import typer
 
-assist_app = typer.Typer(add_completion=False, invoke_without_command=True, no_args_is_help=False,
-                         help="The navigation assistant: step-by-step directions for a firefighter.")
+assist_app = typer.Typer(
+    add_completion=False,
+    invoke_without_command=True,
+    no_args_is_help=False,
+    help="The navigation assistant: step-by-step directions for a firefighter.",
+)
 
 
 def _cell(text: Optional[str], what: str) -> Optional[tuple[int, int, int]]:
@@ -41,14 +45,19 @@ def _building(plan: str) -> Any:
 @assist_app.callback()
 def assist(
     ctx: typer.Context,
-    plan: Optional[str] = typer.Option(None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a "
-                                                           "plan file."),
-    policy: str = typer.Option("dstar-lite", "--policy", help="dstar-lite | risk-astar | astar-replan | any "
-                                                             "registered agent (e.g. dqn-camera)."),
+    plan: Optional[str] = typer.Option(
+        None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a plan file."
+    ),
+    policy: str = typer.Option(
+        "dstar-lite",
+        "--policy",
+        help="dstar-lite | risk-astar | astar-replan | any registered agent (e.g. dqn-camera).",
+    ),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
-    speak: Optional[Path] = typer.Option(None, "--speak", help="Write each spoken cue as a WAV file in this folder "
-                                                               "(espeak-ng)."),
+    speak: Optional[Path] = typer.Option(
+        None, "--speak", help="Write each spoken cue as a WAV file in this folder (espeak-ng)."
+    ),
     replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
     episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
     agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first's)."),
@@ -121,8 +130,17 @@ def _stream(building: Any, policy: str, knowledge: str, target: Any, speak: Opti
         out.flush()
 
 
-def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episode: int, agent: Optional[str],
-            coverage: Optional[float], speak: Optional[Path], as_json: bool) -> None:
+def _replay(
+    path: Path,
+    plan: Optional[str],
+    policy: str,
+    knowledge: str,
+    episode: int,
+    agent: Optional[str],
+    coverage: Optional[float],
+    speak: Optional[Path],
+    as_json: bool,
+) -> None:
     import math
 
     import numpy as np
@@ -139,12 +157,19 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
         records = read_episodes(path)
     except (BenchError, OSError) as exc:
         raise typer.BadParameter(f"--replay {path}: {exc}") from None
-    pick = [r for r in records if int(r.get("episode", -1)) == episode and (agent is None or r.get("agent") == agent)
-            and (coverage is None or abs(float(r.get("coverage", -1)) - coverage) < 1e-6)]
+    pick = [
+        r
+        for r in records
+        if int(r.get("episode", -1)) == episode
+        and (agent is None or r.get("agent") == agent)
+        and (coverage is None or abs(float(r.get("coverage", -1)) - coverage) < 1e-6)
+    ]
     if not pick:
-        raise typer.BadParameter(f"--replay {path}: no record with episode {episode}"
-                                 + (f", agent {agent!r}" if agent else "")
-                                 + (f", coverage {coverage}" if coverage else ""))
+        raise typer.BadParameter(
+            f"--replay {path}: no record with episode {episode}"
+            + (f", agent {agent!r}" if agent else "")
+            + (f", coverage {coverage}" if coverage else "")
+        )
     rec = pick[0]
     if plan is None:
         run = path.parent / "run.json"
@@ -153,8 +178,13 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
         except (OSError, ValueError, KeyError) as exc:
             raise typer.BadParameter(f"--plan not given and {run} does not name the building ({exc})") from None
     building = _building(plan)
-    spec = EpisodeSpec(start=tuple(rec["start"]), target=tuple(rec["target"]), heading=int(rec["heading"]),
-                       seed=int(rec["seed"]), coverage=float(rec["coverage"]))
+    spec = EpisodeSpec(
+        start=tuple(rec["start"]),
+        target=tuple(rec["target"]),
+        heading=int(rec["heading"]),
+        seed=int(rec["seed"]),
+        coverage=float(rec["coverage"]),
+    )
     try:
         who = make_agent(rec["agent"])
     except ValueError as exc:
@@ -163,13 +193,26 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
 
     kw = agent_env_kwargs(who, Protocol(max_steps=int(rec.get("steps", 400)) + 1), building)
     env = FireEnv(**kw)
-    obs, info = env.reset(seed=spec.seed, options={"start": spec.start, "target": spec.target, "heading": spec.heading,
-                                                   "fire_seed": spec.seed, "coverage": spec.coverage})
+    obs, info = env.reset(
+        seed=spec.seed,
+        options={
+            "start": spec.start,
+            "target": spec.target,
+            "heading": spec.heading,
+            "fire_seed": spec.seed,
+            "coverage": spec.coverage,
+        },
+    )
     core = env.core
-    ctx = EpisodeContext(building=env.building, spec=env.spec_episode,
-                         scenario=core.scenario.with_coverage(spec.coverage),
-                         max_steps=int(env.config.max_steps), core=core, env_index=0,
-                         camera_fov_deg=float(env.config.camera_fov_deg))
+    ctx = EpisodeContext(
+        building=env.building,
+        spec=env.spec_episode,
+        scenario=core.scenario.with_coverage(spec.coverage),
+        max_steps=int(env.config.max_steps),
+        core=core,
+        env_index=0,
+        camera_fov_deg=float(env.config.camera_fov_deg),
+    )
     who.reset(ctx, obs, info)
     assistant = _make_assistant(building, policy, knowledge, spec.target)
     cfg = EvalConfig(plans=(plan,))
@@ -177,18 +220,26 @@ def _replay(path: Path, plan: Optional[str], policy: str, knowledge: str, episod
     view = np.zeros(kind.shape, np.bool_)
     cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
     if not as_json:
-        typer.echo(f"replay: {rec['agent']} on {building.name}, coverage {spec.coverage}, episode {episode} "
-                   f"(recorded outcome {rec.get('outcome')}); assistant {policy}, knowledge {knowledge}")
+        typer.echo(
+            f"replay: {rec['agent']} on {building.name}, coverage {spec.coverage}, episode {episode} "
+            f"(recorded outcome {rec.get('outcome')}); assistant {policy}, knowledge {knowledge}"
+        )
     n = 0
     while True:
         f, r, c = (int(x) for x in core.pos[0])
         h = int(core.heading[0])
         burning = core.burn[0] == BURNING
-        fire = _report(knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
-                       float(building.cell_m))
-        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds,
-                              "position": {"floor": f, "row": r, "col": c},
-                              "heading": HEADINGS[h], "fire": fire if knowledge != "plan" else None})
+        fire = _report(
+            knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, float(building.cell_m)
+        )
+        g = assistant.update(
+            {
+                "time_s": float(core.t[0]) * core.step_seconds,
+                "position": {"floor": f, "row": r, "col": c},
+                "heading": HEADINGS[h],
+                "fire": fire if knowledge != "plan" else None,
+            }
+        )
         n += 1
         g = _say(g, speak, n)
         if as_json:
@@ -231,12 +282,19 @@ def evaluate_cmd(
             for item in limits.split(","):
                 k, sep, v = item.partition("=")
                 if not sep or k.strip() not in names:
-                    raise ValueError(f"--limits: expected NAME=NUMBER with NAME in {', '.join(sorted(names))}, got "
-                                     f"{item!r}")
+                    raise ValueError(
+                        f"--limits: expected NAME=NUMBER with NAME in {', '.join(sorted(names))}, got {item!r}"
+                    )
                 over[k.strip()] = float(v)
             lim = replace(lim, **over)
-        cfg = EvalConfig(plans=tuple(p.strip() for p in plans.split(",") if p.strip()), coverages=covs,
-                         episodes=episodes, seed=seed, policy=policy, limits=lim)
+        cfg = EvalConfig(
+            plans=tuple(p.strip() for p in plans.split(",") if p.strip()),
+            coverages=covs,
+            episodes=episodes,
+            seed=seed,
+            policy=policy,
+            limits=lim,
+        )
         for p in cfg.plans:
             _building(p)
     except ValueError as exc:
@@ -246,12 +304,16 @@ def evaluate_cmd(
     res["command"] = "firenav assist evaluate " + " ".join(sys.argv[3:])
     write_json_atomic(out, res)
     s = res["summary"]
-    typer.echo(f"{'condition':<20}{'episodes':>9}{'success %':>10}{'time s':>8}{'dose':>8}{'alarm %':>8}{'cues/min':>9}"
-               f"{'p99 ms':>8}")
+    typer.echo(
+        f"{'condition':<20}{'episodes':>9}{'success %':>10}{'time s':>8}{'dose':>8}{'alarm %':>8}{'cues/min':>9}"
+        f"{'p99 ms':>8}"
+    )
     for c, b in s["overall"].items():
-        typer.echo(f"{c:<20}{b['episodes']:>9}{b['success_pct']!s:>10}{b['time_s_mean_success']!s:>8}"
-                   f"{b['heat_dose_mean']!s:>8}{b['alarm_before_exit_pct']!s:>8}{b.get('cues_per_min_mean', '-')!s:>9}"
-                   f"{b.get('decision_ms_p99', '-')!s:>8}")
+        typer.echo(
+            f"{c:<20}{b['episodes']:>9}{b['success_pct']!s:>10}{b['time_s_mean_success']!s:>8}"
+            f"{b['heat_dose_mean']!s:>8}{b['alarm_before_exit_pct']!s:>8}{b.get('cues_per_min_mean', '-')!s:>9}"
+            f"{b.get('decision_ms_p99', '-')!s:>8}"
+        )
     if "goals" in s:
         typer.echo(json.dumps(s["goals"]))
     typer.echo(f"wrote {out} ({s['wall_s']} s)")

@@ -155,8 +155,14 @@ def segment_key(seg: Segment, approach: bool = False) -> tuple:
     return (seg.kind, seg.end_state, approach)
 
 
-def compose(graph: StateGraph, segs: list[Segment], cell_m: float, goal_cell: int | None, goal_name: str,
-            anticipate_moves: int = 2) -> Composed:
+def compose(
+    graph: StateGraph,
+    segs: list[Segment],
+    cell_m: float,
+    goal_cell: int | None,
+    goal_name: str,
+    anticipate_moves: int = 2,
+) -> Composed:
     """The cue for the first segment, with at most one manoeuvre of look-ahead:
 
     - a long walk: "Forward 7 metres to the door";

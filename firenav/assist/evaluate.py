@@ -107,8 +107,9 @@ def load_plan(name: str) -> Building:
         raise ValueError(f"plan {name!r}: {exc}") from None
 
 
-def certified_specs(name: str, building: Building, coverages: tuple[float, ...], episodes: int, seed: int,
-                    max_steps: int) -> list[tuple[int, EpisodeSpec, int]]:
+def certified_specs(
+    name: str, building: Building, coverages: tuple[float, ...], episodes: int, seed: int, max_steps: int
+) -> list[tuple[int, EpisodeSpec, int]]:
     """(slot, spec, oracle length) of the certified protocol's first `episodes` slots at each coverage.
 
     `firenav.bench`'s certified protocol for this plan and these settings: every episode one the oracle solves;
@@ -116,15 +117,22 @@ def certified_specs(name: str, building: Building, coverages: tuple[float, ...],
     now by `firenav.bench.certify` and cached under ~/.cache/firenav/certified/."""
     from firenav.bench import harness as H
 
-    scenario = name if name in ("paper", "tiny") or not (PLANS_DIR / f"{name}.plan").exists() \
+    scenario = (
+        name
+        if name in ("paper", "tiny") or not (PLANS_DIR / f"{name}.plan").exists()
         else str(PLANS_DIR / f"{name}.plan")
-    proto = H.Protocol(scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed),
-                       max_steps=int(max_steps))
+    )
+    proto = H.Protocol(
+        scenario=scenario, coverages=tuple(coverages), episodes=int(episodes), seed=int(seed), max_steps=int(max_steps)
+    )
     proto, plan_building = H.resolve(proto)
     if plan_building.to_text() != building.to_text():
         raise ValueError(f"plan {name!r}: the protocol's building differs from the evaluated one")
-    return [(slot, spec, int(info.optimal_length)) for lvl in H.protocol_episodes(plan_building, proto)
-            for slot, spec, info in lvl]
+    return [
+        (slot, spec, int(info.optimal_length))
+        for lvl in H.protocol_episodes(plan_building, proto)
+        for slot, spec, info in lvl
+    ]
 
 
 def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
@@ -133,24 +141,35 @@ def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
     return np.concatenate([cells.astype(np.float64), t[:, None]], axis=1).tolist()
 
 
-def _report(knowledge: str, burning: np.ndarray, temp: np.ndarray, pose: tuple[int, int, int, int], kind: np.ndarray,
-            view: np.ndarray, cos_half: float, cfg: EvalConfig, cell_m: float) -> dict[str, Any]:
+def _report(
+    knowledge: str,
+    burning: np.ndarray,
+    temp: np.ndarray,
+    pose: tuple[int, int, int, int],
+    kind: np.ndarray,
+    view: np.ndarray,
+    cos_half: float,
+    cfg: EvalConfig,
+    cell_m: float,
+) -> dict[str, Any]:
     """What the feed says this step: the person's camera (observed) or the whole fire (full)."""
     if knowledge == "full":
         hot = np.argwhere(temp >= 50.0)
-        return {"burning": np.argwhere(burning).tolist(), "complete": True,
-                "temperatures": _temps(hot, temp)}
+        return {"burning": np.argwhere(burning).tolist(), "complete": True, "temperatures": _temps(hot, temp)}
     f, r, c, h = pose
     view[:] = False
     mark_visible(kind, f, r, c, h, cos_half, int(cfg.camera_range_m / cell_m), 1, view)
     seen_hot = np.argwhere(view & (temp >= 50.0))
-    return {"burning": np.argwhere(view & burning).tolist(),
-            "view": {"fov_deg": cfg.camera_fov_deg, "range_m": cfg.camera_range_m, "sense_radius_m": cell_m},
-            "temperatures": _temps(seen_hot, temp)}
+    return {
+        "burning": np.argwhere(view & burning).tolist(),
+        "view": {"fov_deg": cfg.camera_fov_deg, "range_m": cfg.camera_range_m, "sense_radius_m": cell_m},
+        "temperatures": _temps(seen_hot, temp),
+    }
 
 
-def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float,
-              cell_m: float) -> float | None:
+def _egress_s(
+    graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, pace: float, cell_m: float
+) -> float | None:
     """Seconds to walk from `state` to the nearest exit around the fire burning now (None: no way out)."""
     blocked = np.ascontiguousarray(burning.reshape(-1))
     near = lifeline.nearest_exit(state >> 2, blocked)
@@ -164,16 +183,27 @@ def _egress_s(graph: Any, lifeline: Lifeline, state: int, burning: np.ndarray, p
     return moves * cell_m / min(pace, 1.0) + (len(a) - moves) * 1.0
 
 
-def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str, cfg: EvalConfig,
-                on_guidance: Callable[[Any, int], None] | None = None) -> dict[str, Any]:
+def run_episode(
+    building: Building,
+    env: Any,
+    spec: EpisodeSpec,
+    condition: str,
+    cfg: EvalConfig,
+    on_guidance: Callable[[Any, int], None] | None = None,
+) -> dict[str, Any]:
     """One episode of one condition; returns its record."""
     from firenav.agents.base import EpisodeContext, make_agent
 
     graph = state_graph(building)
     kind = np.ascontiguousarray(building.kind, np.uint8)
     cell_m = float(building.cell_m)
-    options = {"start": spec.start, "target": spec.target, "heading": spec.heading, "fire_seed": spec.seed,
-               "coverage": spec.coverage}
+    options = {
+        "start": spec.start,
+        "target": spec.target,
+        "heading": spec.heading,
+        "fire_seed": spec.seed,
+        "coverage": spec.coverage,
+    }
     obs, info = env.reset(seed=int(spec.seed), options=options)
     core = env.core
     step_s = float(core.step_seconds)
@@ -188,14 +218,21 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         person = SimulatedFirefighter(graph, limits, person_seed, step_s)
         felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
     elif condition == "unaided":
-        person = UnaidedFirefighter(graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading),
-                                    step_s)
+        person = UnaidedFirefighter(
+            graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s
+        )
     else:
         agent = make_agent("oracle")
         ep = env.spec_episode
-        ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
-                             max_steps=int(env.config.max_steps), core=core, env_index=0,
-                             camera_fov_deg=float(env.config.camera_fov_deg))
+        ctx = EpisodeContext(
+            building=env.building,
+            spec=ep,
+            scenario=core.scenario.with_coverage(ep.coverage),
+            max_steps=int(env.config.max_steps),
+            core=core,
+            env_index=0,
+            camera_fov_deg=float(env.config.camera_fov_deg),
+        )
         agent.reset(ctx, obs, info)
     view = np.zeros(kind.shape, np.bool_)
     cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
@@ -210,10 +247,15 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
         burning = core.burn[0] == BURNING
         if assistant is not None:
             h = person.body.standing_heading(h)
-            o = {"time_s": now, "position": {"floor": f, "row": r, "col": c}, "heading": HEADINGS[h],
-                 "fire": _report(assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg,
-                                 cell_m),
-                 "request": None if person.request is None else person.request.value}
+            o = {
+                "time_s": now,
+                "position": {"floor": f, "row": r, "col": c},
+                "heading": HEADINGS[h],
+                "fire": _report(
+                    assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, cell_m
+                ),
+                "request": None if person.request is None else person.request.value,
+            }
             t0, c0 = time.perf_counter(), time.thread_time()
             g = assistant.update(o)
             lat.append(1e3 * (time.perf_counter() - t0))
@@ -246,24 +288,50 @@ def run_episode(building: Building, env: Any, spec: EpisodeSpec, condition: str,
     if info["outcome"] in ("success", "timeout", "exited"):
         lifeline = Lifeline(graph, GraphSearch(graph))
         f, r, c = (int(x) for x in core.pos[0])
-        egress = _egress_s(graph, lifeline, graph.state(f, r, c, int(core.heading[0])), core.burn[0] == BURNING,
-                           limits.pace_m_s, cell_m)
+        egress = _egress_s(
+            graph,
+            lifeline,
+            graph.state(f, r, c, int(core.heading[0])),
+            core.burn[0] == BURNING,
+            limits.pace_m_s,
+            cell_m,
+        )
         total_min = (t_end + (egress if egress is not None else math.inf)) / 60.0
         air_at_exit = air0 - total_min * air_model.consumption_l_min / air_model.cylinder_l
         alarm_before_exit = bool(air_at_exit <= air_model.alarm_fraction)
     minutes = max(t_end / 60.0, 1e-9)
     rec = {
-        "condition": condition, "building": building.name, "coverage": float(spec.coverage), "seed": int(spec.seed),
-        "start": list(spec.start), "target": list(spec.target), "outcome": info["outcome"],
-        "success": info["outcome"] == "success", "steps": steps, "time_s": t_end, "heat_dose": float(info["heat_dose"]),
-        "air_start": round(air0, 4), "egress_s": None if egress is None else round(egress, 1),
+        "condition": condition,
+        "building": building.name,
+        "coverage": float(spec.coverage),
+        "seed": int(spec.seed),
+        "start": list(spec.start),
+        "target": list(spec.target),
+        "outcome": info["outcome"],
+        "success": info["outcome"] == "success",
+        "steps": steps,
+        "time_s": t_end,
+        "heat_dose": float(info["heat_dose"]),
+        "air_start": round(air0, 4),
+        "egress_s": None if egress is None else round(egress, 1),
         "alarm_before_exit": alarm_before_exit,
     }
     if assistant is not None:
-        rec.update({"cues": cues, "utterances": utterances, "cues_per_min": cues / minutes,
-                    "utterances_per_min": utterances / minutes, "off_route_corrections": off_route,
-                    "missed": person.missed, "misheard": person.misheard, "final_mode": assistant.mode.value,
-                    "decision_ms_max": max(lat) if lat else None, "_lat": lat, "_cpu": cpu})
+        rec.update(
+            {
+                "cues": cues,
+                "utterances": utterances,
+                "cues_per_min": cues / minutes,
+                "utterances_per_min": utterances / minutes,
+                "off_route_corrections": off_route,
+                "missed": person.missed,
+                "misheard": person.misheard,
+                "final_mode": assistant.mode.value,
+                "decision_ms_max": max(lat) if lat else None,
+                "_lat": lat,
+                "_cpu": cpu,
+            }
+        )
     return rec
 
 
@@ -283,7 +351,9 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         succ = [r for r in rs if r["success"]]
         alive = [r for r in rs if r["alarm_before_exit"] is not None]
         out: dict[str, Any] = {
-            "episodes": n, "success_pct": _pct(k / n) if n else None, "success_ci95_pct": [_pct(lo), _pct(hi)],
+            "episodes": n,
+            "success_pct": _pct(k / n) if n else None,
+            "success_ci95_pct": [_pct(lo), _pct(hi)],
             "outcomes": {o: sum(r["outcome"] == o for r in rs) for o in OUTCOMES},
             "time_s_mean_success": round(float(np.mean([r["time_s"] for r in succ])), 1) if succ else None,
             "heat_dose_mean": round(float(np.mean([r["heat_dose"] for r in rs])), 4) if rs else None,
@@ -292,15 +362,19 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         }
         lat = [x for r in rs for x in r.get("_lat", [])]
         if lat:
-            out.update({
-                "cues_per_min_mean": round(float(np.mean([r["cues_per_min"] for r in rs])), 2),
-                "utterances_per_min_mean": round(float(np.mean([r["utterances_per_min"] for r in rs])), 2),
-                "off_route_corrections_mean": round(float(np.mean([r["off_route_corrections"] for r in rs])), 2),
-                "decisions": len(lat),
-                "decision_ms_p50": round(float(np.percentile(lat, 50)), 3),
-                "decision_ms_p99": round(float(np.percentile(lat, 99)), 3),
-                "decision_cpu_ms_p99": round(float(np.percentile([x for r in rs for x in r.get("_cpu", [])], 99)), 3),
-            })
+            out.update(
+                {
+                    "cues_per_min_mean": round(float(np.mean([r["cues_per_min"] for r in rs])), 2),
+                    "utterances_per_min_mean": round(float(np.mean([r["utterances_per_min"] for r in rs])), 2),
+                    "off_route_corrections_mean": round(float(np.mean([r["off_route_corrections"] for r in rs])), 2),
+                    "decisions": len(lat),
+                    "decision_ms_p50": round(float(np.percentile(lat, 50)), 3),
+                    "decision_ms_p99": round(float(np.percentile(lat, 99)), 3),
+                    "decision_cpu_ms_p99": round(
+                        float(np.percentile([x for r in rs for x in r.get("_cpu", [])], 99)), 3
+                    ),
+                }
+            )
         return out
 
     buildings = sorted({r["building"] for r in records})
@@ -315,9 +389,11 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         gain = o["assisted-observed"]["success_pct"] - o["unaided"]["success_pct"]
         gap = o["oracle"]["success_pct"] - o["assisted-observed"]["success_pct"]
         summary["goals"] = {
-            "assisted_observed_minus_unaided_points": round(gain, 1), "goal_gain_points": 20.0,
+            "assisted_observed_minus_unaided_points": round(gain, 1),
+            "goal_gain_points": 20.0,
             "gain_met": bool(gain >= 20.0),
-            "oracle_minus_assisted_observed_points": round(gap, 1), "goal_gap_points": 10.0,
+            "oracle_minus_assisted_observed_points": round(gap, 1),
+            "goal_gap_points": 10.0,
             "gap_met": bool(gap <= 10.0),
         }
     return summary
@@ -336,8 +412,9 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
         specs = certified_specs(name, building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps)
         certified[building.name] = {"slots": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
         if log is not None:
-            log(f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x "
-                f"{len(cfg.coverages)} levels)")
+            log(
+                f"{building.name}: {len(specs)} certified episodes ({cfg.episodes} slots x {len(cfg.coverages)} levels)"
+            )
         it: Any = specs
         if progress:
             from tqdm import tqdm

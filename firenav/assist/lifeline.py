@@ -27,8 +27,14 @@ from firenav.world.geodesic import UNREACHABLE, distance_field, shortest_cell_pa
 class Lifeline:
     """Trail bookkeeping and exit routes over one building's state graph."""
 
-    def __init__(self, graph: StateGraph, search: GraphSearch, off_trail_cost: float = 1.0,
-                 retrace_slack: float = 1.5, retrace_extra: int = 6) -> None:
+    def __init__(
+        self,
+        graph: StateGraph,
+        search: GraphSearch,
+        off_trail_cost: float = 1.0,
+        retrace_slack: float = 1.5,
+        retrace_extra: int = 6,
+    ) -> None:
         self.graph = graph
         self.search = search
         b = graph.building
@@ -53,10 +59,10 @@ class Lifeline:
             return
         if cell in self._index:  # back on the trail: cut the loop
             k = self._index[cell]
-            for x in self.trail[k + 1:]:
+            for x in self.trail[k + 1 :]:
                 del self._index[x]
                 self._cost[x] = self.off_trail_cost
-            del self.trail[k + 1:]
+            del self.trail[k + 1 :]
             return
         if self.trail and not self._adjacent(self.trail[-1], cell):
             gap = shortest_cell_path(self.kind, np.array(self._fcr(self.trail[-1])), np.array(self._fcr(cell)))
@@ -104,8 +110,9 @@ class Lifeline:
             return None
         return int(self.exit_cells[int(np.argmin(de))])
 
-    def route(self, state: int, blocked: np.ndarray,
-              extra_cost: np.ndarray | None = None) -> tuple[Plan | None, str | None]:
+    def route(
+        self, state: int, blocked: np.ndarray, extra_cost: np.ndarray | None = None
+    ) -> tuple[Plan | None, str | None]:
         """(route to an exit, 'retrace' | 'nearest_exit'), or (None, None) when no exit is reachable."""
         cell = int(state) >> 2
         near = self.nearest_exit(cell, blocked)

@@ -172,8 +172,9 @@ class SimulatedFirefighter:
             done = self.moves_made - at
             if done > 0 and steps[0].kind in (CueKind.FORWARD, CueKind.BACK_OUT):
                 left = int(steps[0].moves) - done
-                steps = ([Step(kind=steps[0].kind, distance_m=left * self.body.cell_m, moves=left)] if left > 0
-                         else []) + steps[1:]
+                steps = (
+                    [Step(kind=steps[0].kind, distance_m=left * self.body.cell_m, moves=left)] if left > 0 else []
+                ) + steps[1:]
             if steps:
                 self.queue = steps[1:]
                 self._start(steps[0])
@@ -215,9 +216,16 @@ class SimulatedFirefighter:
     def _next_action(self) -> int | None:
         if self.task is None or self.left <= 0:
             return None
-        return {CueKind.FORWARD: FORWARD, CueKind.BACK_OUT: BACK, CueKind.TURN_LEFT: TURN_LEFT,
-                CueKind.TURN_RIGHT: TURN_RIGHT, CueKind.TURN_AROUND: TURN_LEFT, CueKind.STAIRS_UP: JUMP,
-                CueKind.STAIRS_DOWN: JUMP, CueKind.CLIMB_OVER: JUMP}.get(self.task.kind)
+        return {
+            CueKind.FORWARD: FORWARD,
+            CueKind.BACK_OUT: BACK,
+            CueKind.TURN_LEFT: TURN_LEFT,
+            CueKind.TURN_RIGHT: TURN_RIGHT,
+            CueKind.TURN_AROUND: TURN_LEFT,
+            CueKind.STAIRS_UP: JUMP,
+            CueKind.STAIRS_DOWN: JUMP,
+            CueKind.CLIMB_OVER: JUMP,
+        }.get(self.task.kind)
 
     def _advance(self) -> None:
         self.left -= 1
@@ -242,8 +250,15 @@ def _mishear(step: Step, rng: np.random.Generator) -> Step:
 class UnaidedFirefighter:
     """No assistant: knows the plan, feels fire only when adjacent, walks the shortest way around felt fire."""
 
-    def __init__(self, graph: StateGraph, limits: HumanLimits, seed: int, target: tuple[int, int, int],
-                 start_state: int, step_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        graph: StateGraph,
+        limits: HumanLimits,
+        seed: int,
+        target: tuple[int, int, int],
+        start_state: int,
+        step_s: float = 1.0,
+    ) -> None:
         self.rng = np.random.default_rng([int(seed) & (2**63 - 1), 0xF1E])
         self.body = _Body(graph, limits, self.rng, step_s)
         self.memory = FireMemory(graph.building.kind, 90.0, view_range=0, sense_radius=1)

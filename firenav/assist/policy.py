@@ -60,8 +60,9 @@ class RiskAStarRoute(RoutePolicy):
 
     name = "risk-astar"
 
-    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int],
-                 weights: RiskWeights = RiskWeights()) -> None:
+    def __init__(
+        self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], weights: RiskWeights = RiskWeights()
+    ) -> None:
         super().__init__(graph, search, goal)
         self.weights = weights
 
@@ -95,16 +96,24 @@ class AgentRoute(RoutePolicy):
     sticky = False
     """The agent decides every step: never keep an old route over its choice."""
 
-    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], agent_name: str,
-                 camera_fov_deg: float = 90.0) -> None:
+    def __init__(
+        self,
+        graph: StateGraph,
+        search: GraphSearch,
+        goal: tuple[int, int, int],
+        agent_name: str,
+        camera_fov_deg: float = 90.0,
+    ) -> None:
         from firenav.agents.base import make_agent
 
         super().__init__(graph, search, goal)
         self.agent = make_agent(agent_name)
         self.name = agent_name
         if self.agent.knowledge == "future":
-            raise ValueError(f"policy {agent_name!r} needs the episode's future fire (knowledge 'future'), which no "
-                             f"assistant has; use a planner (dstar-lite, risk-astar) or a learned agent")
+            raise ValueError(
+                f"policy {agent_name!r} needs the episode's future fire (knowledge 'future'), which no "
+                f"assistant has; use a planner (dstar-lite, risk-astar) or a learned agent"
+            )
         self.camera_fov_deg = float(camera_fov_deg)
         self._core: Any = None
 
@@ -120,9 +129,14 @@ class AgentRoute(RoutePolicy):
         building = self.graph.building
         fresh = self._core is None
         if fresh:
-            kw: dict[str, Any] = {"plan": building, "fire_coverage": 0.0, "flareups": 0, "max_steps": 10**9,
-                                  "sensors": tuple(self.agent.required_sensors() or ()) or ("pose",),
-                                  "camera_fov_deg": self.camera_fov_deg}
+            kw: dict[str, Any] = {
+                "plan": building,
+                "fire_coverage": 0.0,
+                "flareups": 0,
+                "max_steps": 10**9,
+                "sensors": tuple(self.agent.required_sensors() or ()) or ("pose",),
+                "camera_fov_deg": self.camera_fov_deg,
+            }
             kw.update({k: v for k, v in (self.agent.env_kwargs() or {}).items() if k not in kw})
             self._config = EnvConfig.from_kwargs(**kw)
             self._core = BatchCore(self._config, 1, building)
@@ -138,14 +152,29 @@ class AgentRoute(RoutePolicy):
         core.temp[0] = temp
         obs = {s.name: s.observe(core)[0] for s in self._sensors}
         d = int(core.dist[0, f, r, c])
-        info = {"outcome": None, "position": (f, r, c), "heading": h, "target": self.goal, "heat_dose": 0.0,
-                "distance_to_target": d if d < 2**30 else -1, "steps": int(core.t[0]), "fire_distance": 0.0}
+        info = {
+            "outcome": None,
+            "position": (f, r, c),
+            "heading": h,
+            "target": self.goal,
+            "heat_dose": 0.0,
+            "distance_to_target": d if d < 2**30 else -1,
+            "steps": int(core.t[0]),
+            "fire_distance": 0.0,
+        }
         if fresh:
             from firenav.agents.base import EpisodeContext
             from firenav.fire.scenario import FireScenario
 
-            ctx = EpisodeContext(building=building, spec=self._spec, scenario=FireScenario(coverage=0.0, flareups=0),
-                                 max_steps=10**9, core=core, env_index=0, camera_fov_deg=self.camera_fov_deg)
+            ctx = EpisodeContext(
+                building=building,
+                spec=self._spec,
+                scenario=FireScenario(coverage=0.0, flareups=0),
+                max_steps=10**9,
+                core=core,
+                env_index=0,
+                camera_fov_deg=self.camera_fov_deg,
+            )
             self.agent.reset(ctx, obs, info)
         return core, obs, info
 
@@ -158,16 +187,20 @@ class AgentRoute(RoutePolicy):
         rest = self.search.astar(nxt, self.goal_cell, blocked, self.heuristic)
         if rest is None or bool(blocked[nxt >> 2]):
             return None
-        return Plan(np.concatenate([[state], rest.states]).astype(np.int64),
-                    np.concatenate([[a], rest.actions]).astype(np.int8), 1.0 + rest.cost)
+        return Plan(
+            np.concatenate([[state], rest.states]).astype(np.int64),
+            np.concatenate([[a], rest.actions]).astype(np.int8),
+            1.0 + rest.cost,
+        )
 
 
 #: policies implemented directly over the planners (any other name goes through the agent registry)
 ROUTE_POLICIES = {"dstar-lite": DStarLiteRoute, "risk-astar": RiskAStarRoute, "astar-replan": AStarRoute}
 
 
-def make_route_policy(name: str, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int],
-                      camera_fov_deg: float = 90.0) -> RoutePolicy:
+def make_route_policy(
+    name: str, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], camera_fov_deg: float = 90.0
+) -> RoutePolicy:
     """The route policy `name` for goal cell `goal`; ValueError naming the policy if unknown or unusable."""
     if name in ROUTE_POLICIES:
         return ROUTE_POLICIES[name](graph, search, goal)
@@ -183,8 +216,11 @@ def check_policy_name(name: str) -> None:
     try:
         agent = make_agent(name)
     except ValueError:
-        raise ValueError(f"unknown policy {name!r}; route policies: {', '.join(ROUTE_POLICIES)}; registered agents: "
-                         f"{', '.join(agent_names())}") from None
+        raise ValueError(
+            f"unknown policy {name!r}; route policies: {', '.join(ROUTE_POLICIES)}; registered agents: "
+            f"{', '.join(agent_names())}"
+        ) from None
     if agent.knowledge == "future":
-        raise ValueError(f"policy {name!r} needs the episode's future fire (knowledge 'future'), which no "
-                         f"assistant has")
+        raise ValueError(
+            f"policy {name!r} needs the episode's future fire (knowledge 'future'), which no assistant has"
+        )

@@ -87,14 +87,24 @@ class FireReport(_Model):
     burning: list[Cell] = Field(default_factory=list, description="Cells seen burning.")
     clear: list[Cell] = Field(default_factory=list, description="Cells seen not burning.")
     view: Optional[ViewCone] = Field(None, description="Cells inside this view cone and not in `burning` are clear.")
-    complete: bool = Field(False, description="An incident-command feed of the whole fire: every cell not in "
-                                              "`burning` is not burning (knowledge 'full').")
-    temperatures: list[CellTemperature] = Field(default_factory=list, description="Measured gas temperatures, "
-                                                "[floor, row, col, celsius] each.")
-    min_reported_c: float = Field(50.0, description="Cells seen (or, when complete, all cells) without a listed "
-                                                    "temperature are below this (taken as ambient).")
-    thermal_frame: Optional[str] = Field(None, description="Path of a .npy thermal frame (deg C per pixel) from "
-                                         "the firefighter's camera; its centre gives the hot-gas-ahead warning.")
+    complete: bool = Field(
+        False,
+        description="An incident-command feed of the whole fire: every cell not in "
+        "`burning` is not burning (knowledge 'full').",
+    )
+    temperatures: list[CellTemperature] = Field(
+        default_factory=list, description="Measured gas temperatures, [floor, row, col, celsius] each."
+    )
+    min_reported_c: float = Field(
+        50.0,
+        description="Cells seen (or, when complete, all cells) without a listed "
+        "temperature are below this (taken as ambient).",
+    )
+    thermal_frame: Optional[str] = Field(
+        None,
+        description="Path of a .npy thermal frame (deg C per pixel) from "
+        "the firefighter's camera; its centre gives the hot-gas-ahead warning.",
+    )
 
 
 class Request(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
@@ -116,9 +126,11 @@ class Observation(_Model):
     time_s: float = Field(ge=0.0, description="Seconds since the firefighter entered (non-decreasing).")
     position: Position
     heading: Optional[Union[Literal["N", "E", "S", "W"], float]] = Field(
-        None, description="Compass degrees (0 N, 90 E) or N/E/S/W; None: keep the last known heading.")
-    air_remaining: Optional[float] = Field(None, ge=0.0, le=1.0, description="Breathing-apparatus air left, as a "
-                                                                             "fraction of the full cylinder (gauge).")
+        None, description="Compass degrees (0 N, 90 E) or N/E/S/W; None: keep the last known heading."
+    )
+    air_remaining: Optional[float] = Field(
+        None, ge=0.0, le=1.0, description="Breathing-apparatus air left, as a fraction of the full cylinder (gauge)."
+    )
     fire: Optional[FireReport] = None
     request: Optional[Request] = None
 
@@ -154,8 +166,20 @@ class CueKind(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string o
 
 
 #: cue kinds that are directions the firefighter executes (the others are alerts carrying a `step`)
-DIRECTIONS = frozenset({CueKind.FORWARD, CueKind.BACK_OUT, CueKind.TURN_LEFT, CueKind.TURN_RIGHT, CueKind.TURN_AROUND,
-                        CueKind.STAIRS_UP, CueKind.STAIRS_DOWN, CueKind.CLIMB_OVER, CueKind.STOP, CueKind.ARRIVED})
+DIRECTIONS = frozenset(
+    {
+        CueKind.FORWARD,
+        CueKind.BACK_OUT,
+        CueKind.TURN_LEFT,
+        CueKind.TURN_RIGHT,
+        CueKind.TURN_AROUND,
+        CueKind.STAIRS_UP,
+        CueKind.STAIRS_DOWN,
+        CueKind.CLIMB_OVER,
+        CueKind.STOP,
+        CueKind.ARRIVED,
+    }
+)
 
 
 class Step(_Model):
@@ -201,8 +225,9 @@ class PositionFix(_Model):
     """How the reported position was used."""
 
     status: PositionStatus
-    cell: Optional[Cell] = Field(None, description="The cell guidance is computed from (the last good one if "
-                                                   "this report was unusable).")
+    cell: Optional[Cell] = Field(
+        None, description="The cell guidance is computed from (the last good one if this report was unusable)."
+    )
     heading: Optional[Literal["N", "E", "S", "W"]] = None
     uncertainty_m: float = 0.0
 
@@ -219,10 +244,15 @@ class Guidance(_Model):
     time_s: float
     cue: CueKind = Field(description="The headline: a direction, or an alert (turn back, mayday).")
     step: Step = Field(description="The direction to execute now (equals the cue for directions).")
-    then: list[Step] = Field(default_factory=list, description="The look-ahead said with this cue, to do after "
-                             "`step`: 'Turn left, then 6 metres' or 'In 2 metres, turn left, then 6 metres'.")
-    new: bool = Field(description="Speak this now: the next action changed, the route changed, the person went off "
-                                  "route, a new hazard, or a repeat was asked for. False: nothing new to say.")
+    then: list[Step] = Field(
+        default_factory=list,
+        description="The look-ahead said with this cue, to do after "
+        "`step`: 'Turn left, then 6 metres' or 'In 2 metres, turn left, then 6 metres'.",
+    )
+    new: bool = Field(
+        description="Speak this now: the next action changed, the route changed, the person went off "
+        "route, a new hazard, or a repeat was asked for. False: nothing new to say."
+    )
     spoken: str = Field(description="What to say (empty when `new` is False and no hazard is new).")
     reason: str = Field(description="Why this cue, in words.")
     mode: Mode
@@ -230,17 +260,21 @@ class Guidance(_Model):
     route: list[Cell] = Field(default_factory=list, description="Cells from here to the goal of the current mode.")
     exit_route: list[Cell] = Field(default_factory=list, description="The lifeline: cells from here to the exit.")
     exit_route_kind: Optional[Literal["retrace", "nearest_exit"]] = Field(
-        None, description="retrace: back along the way in; nearest_exit: the shortest safe way to any exit.")
+        None, description="retrace: back along the way in; nearest_exit: the shortest safe way to any exit."
+    )
     distance_to_goal_m: Optional[float] = None
     time_to_exit_s: Optional[float] = Field(None, description="At the firefighter's pace along the exit route.")
     air_remaining: Optional[float] = Field(None, description="Fraction of the cylinder left (last reading).")
-    air_margin_s: Optional[float] = Field(None, description="Seconds of air above the reserve left after walking "
-                                                            "out now; negative: turn back already overdue.")
+    air_margin_s: Optional[float] = Field(
+        None,
+        description="Seconds of air above the reserve left after walking out now; negative: turn back already overdue.",
+    )
     alarm: bool = Field(False, description="NFPA 1981 low-air alarm: air at or below 33 % of the cylinder.")
     heat_dose: float = Field(0.0, description="Estimated ISO 13571 convective FED so far (1 incapacitates).")
     position: PositionFix
-    confidence: Literal["good", "low", "lost"] = Field(description="How far to trust this guidance: lost when the "
-                                                                   "position is unusable, low when uncertain > 3 m.")
+    confidence: Literal["good", "low", "lost"] = Field(
+        description="How far to trust this guidance: lost when the position is unusable, low when uncertain > 3 m."
+    )
     policy: str
     knowledge: str
     audio: Optional[str] = Field(None, description="WAV file of `spoken` (firenav assist --speak).")
@@ -270,11 +304,16 @@ def parse_observation_line(text: str, line: Optional[int] = None) -> Union[Obser
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        return ErrorReport(error="invalid_json", line=line, field=None,
-                           message=f"not valid JSON: {exc.msg} at column {exc.colno}")
+        return ErrorReport(
+            error="invalid_json", line=line, field=None, message=f"not valid JSON: {exc.msg} at column {exc.colno}"
+        )
     if not isinstance(data, dict):
-        return ErrorReport(error="invalid_observation", line=line, field=None,
-                           message=f"expected a JSON object, got {type(data).__name__}")
+        return ErrorReport(
+            error="invalid_observation",
+            line=line,
+            field=None,
+            message=f"expected a JSON object, got {type(data).__name__}",
+        )
     try:
         return Observation.model_validate(data)
     except ValidationError as exc:
@@ -283,5 +322,9 @@ def parse_observation_line(text: str, line: Optional[int] = None) -> Union[Obser
 
 def json_schemas() -> dict[str, Any]:
     """JSON Schema of the input (Observation) and output (Guidance, ErrorReport) messages."""
-    return {"version": SCHEMA_VERSION, "observation": Observation.model_json_schema(),
-            "guidance": Guidance.model_json_schema(), "error": ErrorReport.model_json_schema()}
+    return {
+        "version": SCHEMA_VERSION,
+        "observation": Observation.model_json_schema(),
+        "guidance": Guidance.model_json_schema(),
+        "error": ErrorReport.model_json_schema(),
+    }

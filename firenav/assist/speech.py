@@ -30,14 +30,19 @@ def speak_to_wav(text: str, path: str | os.PathLike[str], voice: str = "en", wor
         raise ValueError("speak_to_wav: nothing to say (empty text)")
     exe = espeak_path()
     if exe is None:
-        raise SpeechUnavailable("espeak-ng is not installed: `apt-get install espeak-ng` (Debian/Ubuntu) to get "
-                                "spoken cues as WAV files")
+        raise SpeechUnavailable(
+            "espeak-ng is not installed: `apt-get install espeak-ng` (Debian/Ubuntu) to get spoken cues as WAV files"
+        )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.wav")
     try:
-        res = subprocess.run([exe, "-v", voice, "-s", str(int(words_per_minute)), "-w", str(tmp), "--", text],
-                             capture_output=True, text=True, timeout=30)
+        res = subprocess.run(
+            [exe, "-v", voice, "-s", str(int(words_per_minute)), "-w", str(tmp), "--", text],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise SpeechUnavailable(f"espeak-ng failed: {exc}") from None
     if res.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:

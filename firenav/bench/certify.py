@@ -89,18 +89,38 @@ class CertifiedEpisode:
 
     def to_json(self) -> dict[str, Any]:
         s = self.spec
-        return {"slot": self.slot, "start": list(s.start), "target": list(s.target), "heading": s.heading,
-                "seed": s.seed, "coverage": s.coverage, "optimal_length": self.optimal_length, "draws": self.draws,
-                "replaced": self.replaced, "coverage_start": self.coverage_start,
-                "coverage_developed": self.coverage_developed}
+        return {
+            "slot": self.slot,
+            "start": list(s.start),
+            "target": list(s.target),
+            "heading": s.heading,
+            "seed": s.seed,
+            "coverage": s.coverage,
+            "optimal_length": self.optimal_length,
+            "draws": self.draws,
+            "replaced": self.replaced,
+            "coverage_start": self.coverage_start,
+            "coverage_developed": self.coverage_developed,
+        }
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> CertifiedEpisode:
-        spec = EpisodeSpec(start=tuple(int(x) for x in d["start"]), target=tuple(int(x) for x in d["target"]),
-                           heading=int(d["heading"]), seed=int(d["seed"]), coverage=float(d["coverage"]))
-        return cls(slot=int(d["slot"]), spec=spec, optimal_length=int(d["optimal_length"]), draws=int(d["draws"]),
-                   replaced=int(d["replaced"]), coverage_start=float(d["coverage_start"]),
-                   coverage_developed=float(d["coverage_developed"]))
+        spec = EpisodeSpec(
+            start=tuple(int(x) for x in d["start"]),
+            target=tuple(int(x) for x in d["target"]),
+            heading=int(d["heading"]),
+            seed=int(d["seed"]),
+            coverage=float(d["coverage"]),
+        )
+        return cls(
+            slot=int(d["slot"]),
+            spec=spec,
+            optimal_length=int(d["optimal_length"]),
+            draws=int(d["draws"]),
+            replaced=int(d["replaced"]),
+            coverage_start=float(d["coverage_start"]),
+            coverage_developed=float(d["coverage_developed"]),
+        )
 
 
 @dataclass(frozen=True)
@@ -141,20 +161,22 @@ class CertifiedSet:
             eps = self.levels[ci]
             n_draws = len(self.draw_coverages[ci])
             cov_all = self.draw_coverages[ci]
-            out.append({
-                "coverage": float(c),
-                "episodes": len(eps),
-                "unfilled": len(self.unfilled[ci]),
-                "draws": n_draws,
-                "draws_per_episode": _mean([float(e.draws) for e in eps]),
-                "rejection_rate": (1.0 - len(eps) / n_draws) if n_draws else None,
-                "targets_replaced": sum(e.replaced for e in eps) + self._unfilled_replacements(ci),
-                "episodes_on_replaced_target": sum(1 for e in eps if e.replaced),
-                "mean_coverage_developed_certified": _mean([e.coverage_developed for e in eps]),
-                "mean_coverage_developed_all_draws": _mean(cov_all),
-                "mean_coverage_start_certified": _mean([e.coverage_start for e in eps]),
-                "mean_optimal_length": _mean([float(e.optimal_length) for e in eps]),
-            })
+            out.append(
+                {
+                    "coverage": float(c),
+                    "episodes": len(eps),
+                    "unfilled": len(self.unfilled[ci]),
+                    "draws": n_draws,
+                    "draws_per_episode": _mean([float(e.draws) for e in eps]),
+                    "rejection_rate": (1.0 - len(eps) / n_draws) if n_draws else None,
+                    "targets_replaced": sum(e.replaced for e in eps) + self._unfilled_replacements(ci),
+                    "episodes_on_replaced_target": sum(1 for e in eps if e.replaced),
+                    "mean_coverage_developed_certified": _mean([e.coverage_developed for e in eps]),
+                    "mean_coverage_developed_all_draws": _mean(cov_all),
+                    "mean_coverage_start_certified": _mean([e.coverage_start for e in eps]),
+                    "mean_optimal_length": _mean([float(e.optimal_length) for e in eps]),
+                }
+            )
         return out
 
     def _unfilled_replacements(self, ci: int) -> int:
@@ -164,8 +186,12 @@ class CertifiedSet:
     # --- files ------------------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
         return {
-            "format": FILE_FORMAT, "version": CERTIFY_VERSION, "fingerprint": self.fingerprint,
-            "protocol": self.protocol, "coverages": [float(c) for c in self.coverages], "seconds": self.seconds,
+            "format": FILE_FORMAT,
+            "version": CERTIFY_VERSION,
+            "fingerprint": self.fingerprint,
+            "protocol": self.protocol,
+            "coverages": [float(c) for c in self.coverages],
+            "seconds": self.seconds,
             "levels": [[e.to_json() for e in lvl] for lvl in self.levels],
             "draw_coverages": [[round(float(x), 6) for x in lvl] for lvl in self.draw_coverages],
             "unfilled": self.unfilled,
@@ -176,15 +202,24 @@ class CertifiedSet:
         if not isinstance(d, dict) or d.get("format") != FILE_FORMAT:
             raise CertifyError(f"{source}: not a firenav certified episode list (format {FILE_FORMAT!r} expected)")
         if d.get("version") != CERTIFY_VERSION:
-            raise CertifyError(f"{source}: certified list version {d.get('version')!r}, this firenav reads "
-                               f"{CERTIFY_VERSION}; certify again")
+            raise CertifyError(
+                f"{source}: certified list version {d.get('version')!r}, this firenav reads "
+                f"{CERTIFY_VERSION}; certify again"
+            )
         try:
             cov = tuple(float(c) for c in d["coverages"])
             levels = [[CertifiedEpisode.from_json(e) for e in lvl] for lvl in d["levels"]]
             draws = [[float(x) for x in lvl] for lvl in d["draw_coverages"]]
             unfilled = [[int(x) for x in lvl] for lvl in d["unfilled"]]
-            out = cls(fingerprint=str(d["fingerprint"]), protocol=dict(d["protocol"]), coverages=cov, levels=levels,
-                      draw_coverages=draws, unfilled=unfilled, seconds=float(d.get("seconds", 0.0)))
+            out = cls(
+                fingerprint=str(d["fingerprint"]),
+                protocol=dict(d["protocol"]),
+                coverages=cov,
+                levels=levels,
+                draw_coverages=draws,
+                unfilled=unfilled,
+                seconds=float(d.get("seconds", 0.0)),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise CertifyError(f"{source}: damaged certified episode list ({type(exc).__name__}: {exc})") from None
         if not (len(out.levels) == len(cov) == len(out.draw_coverages) == len(out.unfilled)):
@@ -206,8 +241,9 @@ class CertifiedSet:
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise CertifyError(f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg}); the "
-                               "file is damaged") from None
+            raise CertifyError(
+                f"{path}: line {exc.lineno}, column {exc.colno}: not valid JSON ({exc.msg}); the file is damaged"
+            ) from None
         return cls.from_json(data, str(path))
 
 
@@ -226,12 +262,16 @@ def draw_seed(seed: int, coverage: float, slot: int, replacement: int, draw: int
     if replacement == 0 and draw == 0:
         return fire_seed(seed, coverage, slot)
     permille = int(round(1000 * float(coverage)))
-    return CERT_SEED_BASE + (((int(seed) * 1001 + permille) * 10_000 + int(slot)) * REPLACEMENT_STRIDE
-                             + int(replacement)) * DRAW_STRIDE + int(draw)
+    return (
+        CERT_SEED_BASE
+        + (((int(seed) * 1001 + permille) * 10_000 + int(slot)) * REPLACEMENT_STRIDE + int(replacement)) * DRAW_STRIDE
+        + int(draw)
+    )
 
 
-def slot_placement(building: Building, order: np.ndarray, seed: int, slot: int,
-                   replacement: int) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
+def slot_placement(
+    building: Building, order: np.ndarray, seed: int, slot: int, replacement: int
+) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
     """(start, target, heading) of `slot` after `replacement` target replacements; replacement 0 is the raw
     protocol's placement."""
     from firenav.bench.harness import placement_for_target
@@ -278,11 +318,12 @@ class SlotCertifier:
 
     def developed(self, profile: np.ndarray) -> float:
         lo, hi = DEVELOPED_WINDOW
-        seg = profile[lo: hi + 1] if len(profile) > lo else profile[-1:]
+        seg = profile[lo : hi + 1] if len(profile) > lo else profile[-1:]
         return float(seg.mean())
 
-    def certify_slot(self, coverage_index: int, slot: int,
-                     seed_fn: Callable[[float, int, int, int], int] | None = None) -> SlotResult:
+    def certify_slot(
+        self, coverage_index: int, slot: int, seed_fn: Callable[[float, int, int, int], int] | None = None
+    ) -> SlotResult:
         """Certify one (level, slot); `seed_fn(coverage, slot, replacement, draw)` overrides the protocol's fire
         seeds (training evaluation draws its own, below the benchmark's)."""
         from firenav.planners.oracle import solve
@@ -294,13 +335,14 @@ class SlotCertifier:
         covs: list[float] = []
         draws = 0
         if seed_fn is None:
+
             def seed_fn(cov: float, i: int, j: int, k: int) -> int:
                 return draw_seed(p.seed, cov, i, j, k)
+
         for j in range(p.max_replacements + 1):
             start, target, heading = slot_placement(self.building, self.order, p.seed, slot, j)
             for k in range(p.max_draws):
-                spec = EpisodeSpec(start=start, target=target, heading=heading, seed=seed_fn(c, slot, j, k),
-                                   coverage=c)
+                spec = EpisodeSpec(start=start, target=target, heading=heading, seed=seed_fn(c, slot, j, k), coverage=c)
                 tl = fire_rollout(self.building.kind, self.building.cell_m, spec, scen, p.max_steps)
                 prof = self.coverage_profile(tl.burn)
                 dev = self.developed(prof)
@@ -308,8 +350,15 @@ class SlotCertifier:
                 draws += 1
                 res = solve(self.graph, spec, tl, p.max_steps, self.dose_min_per_step)
                 if res.solvable:
-                    ep = CertifiedEpisode(slot=slot, spec=spec, optimal_length=int(res.length), draws=draws,
-                                          replaced=j, coverage_start=float(prof[0]), coverage_developed=dev)
+                    ep = CertifiedEpisode(
+                        slot=slot,
+                        spec=spec,
+                        optimal_length=int(res.length),
+                        draws=draws,
+                        replaced=j,
+                        coverage_start=float(prof[0]),
+                        coverage_developed=dev,
+                    )
                     return SlotResult(coverage_index, slot, ep, tuple(covs), time.perf_counter() - t0)
         return SlotResult(coverage_index, slot, None, tuple(covs), time.perf_counter() - t0)
 
@@ -329,8 +378,15 @@ def _worker(task: tuple[int, int]) -> SlotResult:
     return _CERTIFIER.certify_slot(*task)
 
 
-def certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
-            slots: range | None = None, backend: str = "local", address: str | None = None) -> CertifiedSet:
+def certify(
+    protocol: Protocol,
+    building: Building,
+    workers: int = 1,
+    progress: bool = False,
+    slots: range | None = None,
+    backend: str = "local",
+    address: str | None = None,
+) -> CertifiedSet:
     """Certify every (level, slot) of a resolved protocol; `slots` restricts to some slots (tests);
     backend 'ray' runs the slots as Ray tasks at `address` (firenav.bench.ray_backend)."""
     from firenav.bench.harness import worker_pool
@@ -349,8 +405,13 @@ def certify(protocol: Protocol, building: Building, workers: int = 1, progress: 
         if backend == "ray" and tasks:
             from firenav.bench.ray_backend import ray_pool
 
-            pool = ray_pool(workers, _init_worker, (protocol.to_json(), building), address,
-                            what="certifies one slot (fire draws until the oracle solves one)")
+            pool = ray_pool(
+                workers,
+                _init_worker,
+                (protocol.to_json(), building),
+                address,
+                what="certifies one slot (fire draws until the oracle solves one)",
+            )
             it = pool.imap_unordered(_worker, tasks, chunksize=1)
         elif workers <= 1 or len(tasks) <= 1:
             cert = SlotCertifier(protocol, building)
@@ -379,9 +440,15 @@ def certify(protocol: Protocol, building: Building, workers: int = 1, progress: 
             unfilled[r.coverage_index].append(r.slot)
         else:
             levels[r.coverage_index].append(r.episode)
-    return CertifiedSet(fingerprint=protocol_fingerprint(protocol), protocol=protocol.to_json(),
-                        coverages=tuple(float(c) for c in protocol.coverages), levels=levels,
-                        draw_coverages=draw_cov, unfilled=unfilled, seconds=time.perf_counter() - t0)
+    return CertifiedSet(
+        fingerprint=protocol_fingerprint(protocol),
+        protocol=protocol.to_json(),
+        coverages=tuple(float(c) for c in protocol.coverages),
+        levels=levels,
+        draw_coverages=draw_cov,
+        unfilled=unfilled,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def cache_dir() -> Path:
@@ -415,16 +482,22 @@ def slice_for(cs: CertifiedSet, protocol: Protocol) -> CertifiedSet | None:
         return None
     n = protocol.episodes
     return CertifiedSet(
-        fingerprint=protocol_fingerprint(protocol), protocol=want, coverages=tuple(float(c) for c in protocol.coverages),
+        fingerprint=protocol_fingerprint(protocol),
+        protocol=want,
+        coverages=tuple(float(c) for c in protocol.coverages),
         levels=[[e for e in cs.levels[i] if e.slot < n] for i in picks],
         draw_coverages=[_slot_draws(cs, i, n) for i in picks],
-        unfilled=[[s for s in cs.unfilled[i] if s < n] for i in picks], seconds=0.0)
+        unfilled=[[s for s in cs.unfilled[i] if s < n] for i in picks],
+        seconds=0.0,
+    )
 
 
 def _slot_draws(cs: CertifiedSet, level: int, n: int) -> list[float]:
     """Developed coverages of the draws of slots < n at a level (draws are stored in slot order)."""
-    slots = sorted([(e.slot, e.draws) for e in cs.levels[level]] + [
-        (s, int(cs.protocol["max_draws"]) * (int(cs.protocol["max_replacements"]) + 1)) for s in cs.unfilled[level]])
+    slots = sorted(
+        [(e.slot, e.draws) for e in cs.levels[level]]
+        + [(s, int(cs.protocol["max_draws"]) * (int(cs.protocol["max_replacements"]) + 1)) for s in cs.unfilled[level]]
+    )
     k = sum(d for s, d in slots if s < n)
     return cs.draw_coverages[level][:k]
 
@@ -454,8 +527,15 @@ def find_stored(protocol: Protocol) -> tuple[CertifiedSet, str] | None:
     return None
 
 
-def load_or_certify(protocol: Protocol, building: Building, workers: int = 1, progress: bool = False,
-                    cache: bool = True, backend: str = "local", address: str | None = None) -> CertifiedSet:
+def load_or_certify(
+    protocol: Protocol,
+    building: Building,
+    workers: int = 1,
+    progress: bool = False,
+    cache: bool = True,
+    backend: str = "local",
+    address: str | None = None,
+) -> CertifiedSet:
     """The certified list of a resolved protocol: shipped or cached, else computed (and cached)."""
     hit = find_stored(protocol)
     if hit is not None:
@@ -477,8 +557,13 @@ EVAL_SEED_STRIDE = 1_000
 benchmark's 1_000_000 (so the benchmark's episodes are never selected on)."""
 
 
-def certified_eval_specs(building: Building, coverages: list[float], env_kwargs: dict[str, Any] | None = None,
-                         max_steps: int = 400, max_draws: int = 16) -> list[EpisodeSpec]:
+def certified_eval_specs(
+    building: Building,
+    coverages: list[float],
+    env_kwargs: dict[str, Any] | None = None,
+    max_steps: int = 400,
+    max_draws: int = 16,
+) -> list[EpisodeSpec]:
     """Certified evaluation episodes for training: episode i at coverages[i], slot i of the building's target
     order, fire seeds from EVAL_SEED_BASE (see above); an episode no draw certifies is left out."""
     from firenav.bench.harness import Protocol
@@ -487,15 +572,22 @@ def certified_eval_specs(building: Building, coverages: list[float], env_kwargs:
         raise ValueError(f"at most 500 certified evaluation episodes, got {len(coverages)}")
     kw = dict(env_kwargs or {})
     flare = kw.get("flareups")
-    proto = Protocol(scenario="paper", coverages=tuple(sorted(set(float(c) for c in coverages))),
-                     episodes=max(1, len(coverages)), max_steps=int(max_steps), flareups=flare,
-                     max_draws=min(int(max_draws), 64), max_replacements=1)
+    proto = Protocol(
+        scenario="paper",
+        coverages=tuple(sorted(set(float(c) for c in coverages))),
+        episodes=max(1, len(coverages)),
+        max_steps=int(max_steps),
+        flareups=flare,
+        max_draws=min(int(max_draws), 64),
+        max_replacements=1,
+    )
     cert = SlotCertifier(proto, building)
     index = {c: i for i, c in enumerate(proto.coverages)}
     out = []
     for i, c in enumerate(coverages):
-        res = cert.certify_slot(index[float(c)], i, lambda cov, slot, j, k: EVAL_SEED_BASE
-                                + slot * EVAL_SEED_STRIDE + 64 * j + k)
+        res = cert.certify_slot(
+            index[float(c)], i, lambda cov, slot, j, k: EVAL_SEED_BASE + slot * EVAL_SEED_STRIDE + 64 * j + k
+        )
         if res.episode is not None:
             out.append(res.episode.spec)
     return out

@@ -49,8 +49,9 @@ def pick_episode(building: Any, protocol: H.Protocol, baseline: str = BASELINE) 
     raise H.BenchError(f"{baseline} wins every certified episode at coverage {protocol.coverages[0]:g}")
 
 
-def play(protocol: H.Protocol, building: Any, agent: str, slot: int, spec: Any, scale: int = 6
-         ) -> tuple[dict[str, Any], list[np.ndarray]]:
+def play(
+    protocol: H.Protocol, building: Any, agent: str, slot: int, spec: Any, scale: int = 6
+) -> tuple[dict[str, Any], list[np.ndarray]]:
     """Run one episode with a rendering env through the harness's runner; (record, frames)."""
     from firenav.env.fire_env import FireEnv
 
@@ -78,12 +79,13 @@ def _caption(img: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.nda
     surf = font.render(text, True, colour, (30, 30, 30))
     arr = pygame.surfarray.array3d(surf).transpose(1, 0, 2)
     h, w = min(arr.shape[0], bar_h - 4), min(arr.shape[1], out.shape[1] - 8)
-    out[4:4 + h, 6:6 + w] = arr[:h, :w]
+    out[4 : 4 + h, 6 : 6 + w] = arr[:h, :w]
     return out
 
 
-def side_by_side(left: tuple[str, dict[str, Any], list[np.ndarray]],
-                 right: tuple[str, dict[str, Any], list[np.ndarray]]) -> list[np.ndarray]:
+def side_by_side(
+    left: tuple[str, dict[str, Any], list[np.ndarray]], right: tuple[str, dict[str, Any], list[np.ndarray]]
+) -> list[np.ndarray]:
     """Two episodes' frames in two panels (one above the other), step by step; a panel whose episode ended holds its last frame and
     shows its outcome."""
     n = max(len(left[2]), len(right[2]))
@@ -104,9 +106,15 @@ def side_by_side(left: tuple[str, dict[str, Any], list[np.ndarray]],
     return out
 
 
-def run_demo(out: Path, coverages: tuple[float, ...] = (0.3, 0.5, 0.7), episodes: int = 10,
-             agents: tuple[str, ...] | None = None, workers: int = 2,
-             echo: Callable[[str], None] = print, progress: bool = True) -> dict[str, Any]:
+def run_demo(
+    out: Path,
+    coverages: tuple[float, ...] = (0.3, 0.5, 0.7),
+    episodes: int = 10,
+    agents: tuple[str, ...] | None = None,
+    workers: int = 2,
+    echo: Callable[[str], None] = print,
+    progress: bool = True,
+) -> dict[str, Any]:
     """The whole main job into `out`; returns what it showed (for tests)."""
     import imageio.v3 as iio
 
@@ -117,18 +125,23 @@ def run_demo(out: Path, coverages: tuple[float, ...] = (0.3, 0.5, 0.7), episodes
     out.mkdir(parents=True, exist_ok=True)
     b = paper_building()
     save_plan_png(b, out / "paper_plan.png", title="paper building")
-    echo(f"paper building: {b.num_floors} floors x {b.height} x {b.width}, {len(b.targets)} targets "
-         f"-> {out / 'paper_plan.png'}")
+    echo(
+        f"paper building: {b.num_floors} floors x {b.height} x {b.width}, {len(b.targets)} targets "
+        f"-> {out / 'paper_plan.png'}"
+    )
 
     # the short benchmark first: it names the best shipped agent
     learned = shipped_learned_agents()
     names = list(agents) if agents else list(DEFAULT_AGENTS[:-1]) + learned + [DEFAULT_AGENTS[-1]]
     bench_dir = out / "bench"
-    echo(f"short certified benchmark: {', '.join(names)}; coverage {', '.join(f'{c:g}' for c in coverages)}; "
-         f"{episodes} episodes per level -> {bench_dir}")
+    echo(
+        f"short certified benchmark: {', '.join(names)}; coverage {', '.join(f'{c:g}' for c in coverages)}; "
+        f"{episodes} episodes per level -> {bench_dir}"
+    )
     proto = H.Protocol(coverages=tuple(coverages), episodes=episodes)
-    summary = H.run_bench(proto, names, bench_dir, workers=workers, resume=(bench_dir / H.RUN_FILE).exists(),
-                          progress=progress)
+    summary = H.run_bench(
+        proto, names, bench_dir, workers=workers, resume=(bench_dir / H.RUN_FILE).exists(), progress=progress
+    )
     text = (bench_dir / "summary.md").read_text(encoding="utf-8")
     echo("\n\n".join(text.split("\n\n")[:4]))
     scored = [a for a in learned if a in summary["overall"]]
@@ -142,13 +155,23 @@ def run_demo(out: Path, coverages: tuple[float, ...] = (0.3, 0.5, 0.7), episodes
     rec_a, frames_a = play(story, b, BASELINE, slot, spec)
     rec_b, frames_b = play(story, b, best, slot, spec)
     frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b))
-    atomic_write_bytes(out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif",
-                                                             duration=125, loop=0))
+    atomic_write_bytes(
+        out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=125, loop=0)
+    )
     pick = min(len(frames_a), len(frames_b)) - 1  # the step the first of the two episodes ends
     atomic_write_bytes(out / "side_by_side.png", iio.imwrite("<bytes>", frames[pick], extension=".png"))
-    echo(f"episode: certified slot {slot} at coverage {DEMO_COVERAGE:g} (the first in which one-shot A* fails; "
-         f"the oracle needs {rec_a['optimal_length']} steps); {BASELINE}: {rec_a['outcome']} after "
-         f"{rec_a['steps']} steps; {best} ({rec_b['tier']}): {rec_b['outcome']} after {rec_b['steps']} steps "
-         f"-> {out / 'side_by_side.gif'}, {out / 'side_by_side.png'}")
-    return {"slot": slot, "spec": spec, "baseline": rec_a, "best": best, "best_record": rec_b,
-            "frames": len(frames), "summary": summary}
+    echo(
+        f"episode: certified slot {slot} at coverage {DEMO_COVERAGE:g} (the first in which one-shot A* fails; "
+        f"the oracle needs {rec_a['optimal_length']} steps); {BASELINE}: {rec_a['outcome']} after "
+        f"{rec_a['steps']} steps; {best} ({rec_b['tier']}): {rec_b['outcome']} after {rec_b['steps']} steps "
+        f"-> {out / 'side_by_side.gif'}, {out / 'side_by_side.png'}"
+    )
+    return {
+        "slot": slot,
+        "spec": spec,
+        "baseline": rec_a,
+        "best": best,
+        "best_record": rec_b,
+        "frames": len(frames),
+        "summary": summary,
+    }

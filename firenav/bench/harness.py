@@ -53,11 +53,24 @@ BACKENDS = ("local", "ray")
 """Where episodes run: this machine's process pool, or Ray tasks (firenav.bench.ray_backend)."""
 
 #: env arguments that define the protocol's episodes; an agent's env_kwargs() may not change them
-PROTOCOL_ENV_KEYS = frozenset({
-    "plan", "generator", "regenerate_each_episode", "fire_coverage", "initial_fire_fraction", "ignitions", "flareups",
-    "flareup_on_route", "flareup_window", "fire_steps_per_agent_step", "fire_params", "max_steps", "sensors",
-    "render_mode",
-})
+PROTOCOL_ENV_KEYS = frozenset(
+    {
+        "plan",
+        "generator",
+        "regenerate_each_episode",
+        "fire_coverage",
+        "initial_fire_fraction",
+        "ignitions",
+        "flareups",
+        "flareup_on_route",
+        "flareup_window",
+        "fire_steps_per_agent_step",
+        "fire_params",
+        "max_steps",
+        "sensors",
+        "render_mode",
+    }
+)
 
 
 class BenchError(ValueError):
@@ -110,8 +123,9 @@ class Protocol:
         if not isinstance(self.max_draws, int) or not 1 <= self.max_draws <= MAX_DRAWS_LIMIT:
             raise BenchError(f"max_draws must be an int in 1..{MAX_DRAWS_LIMIT}, got {self.max_draws!r}")
         if not isinstance(self.max_replacements, int) or not 0 <= self.max_replacements <= MAX_REPLACEMENTS_LIMIT:
-            raise BenchError(f"max_replacements must be an int in 0..{MAX_REPLACEMENTS_LIMIT}, got "
-                             f"{self.max_replacements!r}")
+            raise BenchError(
+                f"max_replacements must be an int in 0..{MAX_REPLACEMENTS_LIMIT}, got {self.max_replacements!r}"
+            )
 
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
@@ -161,8 +175,16 @@ def plan_fingerprint(building: Building) -> str:
 
 
 #: EnvConfig fields that shape an episode's fire
-FIRE_FIELDS = ("initial_fire_fraction", "ignitions", "flareups", "flareup_on_route", "flareup_window",
-               "fire_steps_per_agent_step", "fire_params", "max_steps")
+FIRE_FIELDS = (
+    "initial_fire_fraction",
+    "ignitions",
+    "flareups",
+    "flareup_on_route",
+    "flareup_window",
+    "fire_steps_per_agent_step",
+    "fire_params",
+    "max_steps",
+)
 
 
 def fire_fingerprint(protocol: Protocol) -> str:
@@ -191,10 +213,14 @@ def resolve(protocol: Protocol) -> tuple[Protocol, Building]:
         raise BenchError(f"protocol env settings: {exc}") from None
     from firenav.wildfire import bench as wildfire  # a terrain's elevation and fuel are not in its plan text
 
-    plan_sha = wildfire.terrain_fingerprint(protocol.scenario) if wildfire.is_wildfire(protocol.scenario) else \
-        plan_fingerprint(b)
-    return replace(protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_sha,
-                   fire_sha256=fire), b
+    plan_sha = (
+        wildfire.terrain_fingerprint(protocol.scenario)
+        if wildfire.is_wildfire(protocol.scenario)
+        else plan_fingerprint(b)
+    )
+    return replace(
+        protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_sha, fire_sha256=fire
+    ), b
 
 
 # --- episode specs ----------------------------------------------------------------------------------------
@@ -235,10 +261,17 @@ def target_order(building: Building) -> np.ndarray:
 
 def fire_seed(seed: int, coverage: float, episode: int) -> int:
     """The fire seed of episode `episode` at `coverage` under protocol seed `seed` (>= HARNESS_SEED_BASE)."""
-    return HARNESS_SEED_BASE + int(seed) * SEED_STRIDE + int(round(1000 * float(coverage))) * COVERAGE_STRIDE + int(episode)
+    return (
+        HARNESS_SEED_BASE
+        + int(seed) * SEED_STRIDE
+        + int(round(1000 * float(coverage))) * COVERAGE_STRIDE
+        + int(episode)
+    )
 
 
-def episode_placements(building: Building, seed: int, episodes: int) -> list[tuple[tuple[int, int, int], tuple[int, int, int], int]]:
+def episode_placements(
+    building: Building, seed: int, episodes: int
+) -> list[tuple[tuple[int, int, int], tuple[int, int, int], int]]:
     """(start, target, heading) of the raw protocol's episodes 0..episodes-1 (the same at every coverage)."""
     order = target_order(building)
     out = []
@@ -267,8 +300,10 @@ def raw_episode_specs(building: Building, protocol: Protocol) -> list[list[Episo
     """The raw protocol's specs[coverage index][slot]: one fire seed per slot, solvable or not."""
     place = episode_placements(building, protocol.seed, protocol.episodes)
     return [
-        [EpisodeSpec(start=s, target=t, heading=h, seed=fire_seed(protocol.seed, c, i), coverage=float(c))
-         for i, (s, t, h) in enumerate(place)]
+        [
+            EpisodeSpec(start=s, target=t, heading=h, seed=fire_seed(protocol.seed, c, i), coverage=float(c))
+            for i, (s, t, h) in enumerate(place)
+        ]
         for c in protocol.coverages
     ]
 
@@ -283,17 +318,23 @@ def slot_spec(building: Building, protocol: Protocol, coverage_index: int, slot:
     """The spec of one slot of a resolved protocol (certified slots are certified alone, in seconds);
     BenchError if a certified slot stays empty."""
     if protocol.kind == "raw":
-        place = placement_for_target(building, tuple(int(x) for x in target_order(building)[
-            slot % len(target_order(building))]), np.random.default_rng([int(protocol.seed), slot, 0x5EC]))
+        place = placement_for_target(
+            building,
+            tuple(int(x) for x in target_order(building)[slot % len(target_order(building))]),
+            np.random.default_rng([int(protocol.seed), slot, 0x5EC]),
+        )
         c = float(protocol.coverages[coverage_index])
-        return EpisodeSpec(start=place[0], target=place[1], heading=place[2], seed=fire_seed(protocol.seed, c, slot),
-                           coverage=c)
+        return EpisodeSpec(
+            start=place[0], target=place[1], heading=place[2], seed=fire_seed(protocol.seed, c, slot), coverage=c
+        )
     from firenav.bench.certify import SlotCertifier
 
     res = SlotCertifier(protocol, building).certify_slot(coverage_index, slot)
     if res.episode is None:
-        raise BenchError(f"slot {slot} at coverage {protocol.coverages[coverage_index]:g}: no target of its "
-                         f"sequence has a solvable fire within {protocol.max_draws} draws")
+        raise BenchError(
+            f"slot {slot} at coverage {protocol.coverages[coverage_index]:g}: no target of its "
+            f"sequence has a solvable fire within {protocol.max_draws} draws"
+        )
     return res.episode.spec
 
 
@@ -320,8 +361,9 @@ def protocol_episodes(
         certified = load_or_certify(protocol, building)
     else:
         check_matches(certified, protocol, "the certified episode list")
-    return [[(e.slot, e.spec, SlotInfo(e.optimal_length, e.draws, e.replaced)) for e in lvl]
-            for lvl in certified.levels]
+    return [
+        [(e.slot, e.spec, SlotInfo(e.optimal_length, e.draws, e.replaced)) for e in lvl] for lvl in certified.levels
+    ]
 
 
 # --- running episodes -------------------------------------------------------------------------------------
@@ -372,11 +414,21 @@ class EpisodeRunner:
         from firenav.planners.oracle import solve_episode
 
         core = self._label_env.core
-        return solve_episode(self.building, spec, core.scenario.with_coverage(spec.coverage), self.protocol.max_steps,
-                             core.step_seconds / 60.0)
+        return solve_episode(
+            self.building,
+            spec,
+            core.scenario.with_coverage(spec.coverage),
+            self.protocol.max_steps,
+            core.step_seconds / 60.0,
+        )
 
     def run(
-        self, agent_name: str, spec: EpisodeSpec, episode: int, label: Any = None, env: Any = None,
+        self,
+        agent_name: str,
+        spec: EpisodeSpec,
+        episode: int,
+        label: Any = None,
+        env: Any = None,
         on_frame: Callable[[Any], None] | None = None,
     ) -> dict[str, Any]:
         """Run one episode; returns its record. `env` overrides the agent's env (e.g. one that renders);
@@ -388,16 +440,27 @@ class EpisodeRunner:
         label = self.label(spec) if label is None else label
         agent = self.agent(agent_name)
         env = self.env_for(agent) if env is None else env
-        options = {"start": spec.start, "target": spec.target, "heading": spec.heading, "fire_seed": spec.seed,
-                   "coverage": spec.coverage}
+        options = {
+            "start": spec.start,
+            "target": spec.target,
+            "heading": spec.heading,
+            "fire_seed": spec.seed,
+            "coverage": spec.coverage,
+        }
         obs, info = env.reset(seed=int(spec.seed), options=options)
         if on_frame is not None:
             on_frame(env.render())
         core = env.core
         ep = env.spec_episode
-        ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
-                             max_steps=int(env.config.max_steps), core=core, env_index=0,
-                             camera_fov_deg=float(env.config.camera_fov_deg))
+        ctx = EpisodeContext(
+            building=env.building,
+            spec=ep,
+            scenario=core.scenario.with_coverage(ep.coverage),
+            max_steps=int(env.config.max_steps),
+            core=core,
+            env_index=0,
+            camera_fov_deg=float(env.config.camera_fov_deg),
+        )
         t0 = time.perf_counter()
         agent.reset(ctx, obs, info)
         think = time.perf_counter() - t0
@@ -507,7 +570,9 @@ def record_key(r: dict[str, Any]) -> tuple[str, float, int]:
     return str(r["agent"]), round(float(r["coverage"]), 6), int(r["episode"])
 
 
-def prepare_out_dir(out: Path, protocol: Protocol, agents: list[str], resume: bool) -> tuple[list[str], list[dict[str, Any]]]:
+def prepare_out_dir(
+    out: Path, protocol: Protocol, agents: list[str], resume: bool
+) -> tuple[list[str], list[dict[str, Any]]]:
     """Check `out` against this run (BenchError if it holds another run), write run.json; returns
     (all agents of the run, records already done)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -528,7 +593,9 @@ def prepare_out_dir(out: Path, protocol: Protocol, agents: list[str], resume: bo
             raise BenchError(f"out dir {out} already holds results of this run; pass --resume to continue it")
         all_agents = list(old.get("agents", [])) + [a for a in agents if a not in old.get("agents", [])]
     elif ep_path.exists() and ep_path.stat().st_size > 0:
-        raise BenchError(f"out dir {out} holds {EPISODES_FILE} but no {RUN_FILE}: results of an unknown run; use another --out")
+        raise BenchError(
+            f"out dir {out} holds {EPISODES_FILE} but no {RUN_FILE}: results of an unknown run; use another --out"
+        )
     done = read_episodes(ep_path, repair=True) if resume else []
     _write_json_atomic(run_path, {"format": FORMAT_VERSION, "protocol": protocol.to_json(), "agents": all_agents})
     return all_agents, done
@@ -569,8 +636,10 @@ def worker_pool(n: int, initializer: Callable[..., None], initargs: tuple, start
     """A process pool of `n` workers with one thread each (so two workers share two cores fairly)."""
     # spawned workers inherit these; the parent's own environment is restored at once (numba refuses a changed
     # NUMBA_NUM_THREADS once its threads are running)
-    saved = {var: os.environ.get(var) for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
-                                                   "NUMBA_NUM_THREADS")}
+    saved = {
+        var: os.environ.get(var)
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+    }
     try:
         for var in saved:
             os.environ.setdefault(var, "1")
@@ -584,8 +653,14 @@ def worker_pool(n: int, initializer: Callable[..., None], initargs: tuple, start
 
 
 def certified_for_run(
-    out: Path, protocol: Protocol, building: Building, protocol_file: str | os.PathLike[str] | None = None,
-    workers: int = 1, progress: bool = False, backend: str = "local", address: str | None = None,
+    out: Path,
+    protocol: Protocol,
+    building: Building,
+    protocol_file: str | os.PathLike[str] | None = None,
+    workers: int = 1,
+    progress: bool = False,
+    backend: str = "local",
+    address: str | None = None,
 ) -> tuple[Any, float]:
     """The certified list of a run folder: its certified.json, else `protocol_file`, else shipped / cached /
     computed; written into the folder. Returns (CertifiedSet, seconds spent certifying now, 0 if reused)."""
@@ -605,8 +680,13 @@ def certified_for_run(
             from firenav.bench.certify import find_stored
 
             hit = find_stored(protocol)
-            cs = hit[0] if hit is not None else load_or_certify(protocol, building, workers=workers,
-                                                                 progress=progress, backend=backend, address=address)
+            cs = (
+                hit[0]
+                if hit is not None
+                else load_or_certify(
+                    protocol, building, workers=workers, progress=progress, backend=backend, address=address
+                )
+            )
             computed = hit is None
     except CertifyError as exc:
         raise BenchError(str(exc)) from None
@@ -659,8 +739,9 @@ def run_bench(
     t_start = time.perf_counter()
     certified, cert_s = (None, 0.0)
     if protocol.kind == "certified":
-        certified, cert_s = certified_for_run(out, protocol, building, protocol_file, workers, progress, backend,
-                                              address)
+        certified, cert_s = certified_for_run(
+            out, protocol, building, protocol_file, workers, progress, backend, address
+        )
     elif protocol_file is not None:
         raise BenchError("--protocol-file holds certified episodes; it cannot be used with the raw protocol")
     done_keys = {record_key(r) for r in done}
@@ -690,8 +771,13 @@ def run_bench(
         if backend == "ray" and tasks:
             from firenav.bench.ray_backend import ray_pool
 
-            pool = ray_pool(workers, _init_worker, (protocol.to_json(), building), address,
-                            what="one episode slot (its agents on one coverage level)")
+            pool = ray_pool(
+                workers,
+                _init_worker,
+                (protocol.to_json(), building),
+                address,
+                what="one episode slot (its agents on one coverage level)",
+            )
             results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
         elif workers == 1 or len(tasks) <= 1:
             runner = EpisodeRunner(protocol, building)
@@ -719,8 +805,11 @@ def run_bench(
             pool.terminate()
             pool.join()
     summary = _summarize_run(out, protocol, all_agents, certified)
-    summary["timing"] = {"certification_s": cert_s, "episodes_s": time.perf_counter() - t_episodes,
-                         "episodes_written": written}
+    summary["timing"] = {
+        "certification_s": cert_s,
+        "episodes_s": time.perf_counter() - t_episodes,
+        "episodes_written": written,
+    }
     write_reports(out, summary)
     summary["_wall_s"] = time.perf_counter() - t_start
     summary["_written"] = written
@@ -736,8 +825,11 @@ def _summarize_run(out: Path, protocol: Protocol, agents: list[str], certified: 
     summary["building"] = protocol.scenario
     summary["complete"] = _complete(records, agents, protocol, certified)
     if certified is not None:
-        summary["certification"] = {"fingerprint": certified.fingerprint, "seconds": certified.seconds,
-                                    "levels": certified.level_stats()}
+        summary["certification"] = {
+            "fingerprint": certified.fingerprint,
+            "seconds": certified.seconds,
+            "levels": certified.level_stats(),
+        }
     return summary
 
 
@@ -747,8 +839,12 @@ def _complete(records: list[dict[str, Any]], agents: list[str], protocol: Protoc
         slots = [range(protocol.episodes)] * len(protocol.coverages)
     else:
         slots = [[e.slot for e in lvl] for lvl in certified.levels]
-    return all((a, round(float(c), 6), i) in keys for a in agents for c, ss in zip(protocol.coverages, slots, strict=True)
-               for i in ss)
+    return all(
+        (a, round(float(c), 6), i) in keys
+        for a in agents
+        for c, ss in zip(protocol.coverages, slots, strict=True)
+        for i in ss
+    )
 
 
 def report_only(out: str | os.PathLike[str]) -> dict[str, Any]:
@@ -782,8 +878,17 @@ def report_only(out: str | os.PathLike[str]) -> dict[str, Any]:
 
 def run_benchmark(
     out: str | os.PathLike[str],
-    agents: Iterable[str] | str = ("random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite",
-                                   "risk-astar", "oracle"),
+    agents: Iterable[str] | str = (
+        "random-walk",
+        "bfs",
+        "dfs",
+        "dijkstra",
+        "astar",
+        "astar-replan",
+        "dstar-lite",
+        "risk-astar",
+        "oracle",
+    ),
     scenario: str = "paper",
     coverages: Iterable[float] | str = DEFAULT_COVERAGES,
     episodes: int = DEFAULT_EPISODES,
@@ -804,6 +909,14 @@ def run_benchmark(
             coverages = [float(c) for c in coverages.split(",") if c.strip()]
         except ValueError:
             raise BenchError(f"coverage must be comma-separated numbers in [0, 1], got {coverages!r}") from None
-    proto = Protocol(scenario=scenario, coverages=tuple(float(c) for c in coverages), episodes=int(episodes), seed=int(seed),
-                     max_steps=int(max_steps), flareups=flareups, kind=protocol, max_draws=int(max_draws))
+    proto = Protocol(
+        scenario=scenario,
+        coverages=tuple(float(c) for c in coverages),
+        episodes=int(episodes),
+        seed=int(seed),
+        max_steps=int(max_steps),
+        flareups=flareups,
+        kind=protocol,
+        max_draws=int(max_draws),
+    )
     return run_bench(proto, list(agents), out, workers=workers, resume=resume, progress=progress)

@@ -79,7 +79,9 @@ def summarize_group(recs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def summarize(records: Iterable[dict[str, Any]], agents: list[str] | None = None, coverages: list[float] | None = None) -> dict[str, Any]:
+def summarize(
+    records: Iterable[dict[str, Any]], agents: list[str] | None = None, coverages: list[float] | None = None
+) -> dict[str, Any]:
     """Rows per (agent, coverage) plus per-agent totals over all coverages.
 
     Returns {"agents": [...], "coverages": [...], "rows": [{agent, coverage, ...stats}], "overall": {agent: stats},

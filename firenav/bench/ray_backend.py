@@ -67,13 +67,14 @@ def parse_address(address: str | None) -> tuple[str, str | None, int | None]:
     if a == "auto":
         env = os.environ.get("RAY_ADDRESS", "").strip()
         if not env or env == "auto":
-            raise RayBackendError("--address auto: $RAY_ADDRESS is not set; give the head's HOST:PORT "
-                                  "(printed by `ray start --head`)")
+            raise RayBackendError(
+                "--address auto: $RAY_ADDRESS is not set; give the head's HOST:PORT (printed by `ray start --head`)"
+            )
         a = env
     kind = "gcs"
     rest = a
     if a.startswith("ray://"):
-        kind, rest = "client", a[len("ray://"):]
+        kind, rest = "client", a[len("ray://") :]
     host, sep, port_s = rest.rpartition(":")
     host = host.strip("[]")
     if not sep or not host or not port_s.isdigit() or not 0 < int(port_s) < 65536:
@@ -99,8 +100,10 @@ def probe(host: str, port: int, timeout: float = CONNECT_TIMEOUT_S) -> None:
         why = exc.strerror or type(exc).__name__
         if isinstance(exc, socket.timeout):
             why = f"no answer within {timeout:g} s"
-        raise RayBackendError(f"no Ray cluster reachable at {host}:{port} ({why}); start one with `ray start "
-                              f"--head` or use --address local") from None
+        raise RayBackendError(
+            f"no Ray cluster reachable at {host}:{port} ({why}); start one with `ray start "
+            f"--head` or use --address local"
+        ) from None
 
 
 def import_ray(loopback: bool) -> Any:
@@ -145,9 +148,15 @@ def connect(address: str | None = None, workers: int = 1, quiet: bool = False) -
             runtime_env["env_vars"][var] = os.environ[var]
     try:
         if kind == "local":
-            ray.init(address="local", num_cpus=int(workers), include_dashboard=False,
-                     object_store_memory=LOCAL_OBJECT_STORE_BYTES, runtime_env=runtime_env, logging_level="warning",
-                     configure_logging=True)
+            ray.init(
+                address="local",
+                num_cpus=int(workers),
+                include_dashboard=False,
+                object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+                runtime_env=runtime_env,
+                logging_level="warning",
+                configure_logging=True,
+            )
         else:
             target = f"ray://{host}:{port}" if kind == "client" else f"{host}:{port}"
             ray.init(address=target, runtime_env=runtime_env, logging_level="warning", configure_logging=True)
@@ -205,13 +214,21 @@ _INITIALIZED: dict[Any, str] = {}
 """initializer -> key of the pool it last ran for, in this worker process."""
 
 
-def _run_in_worker(pool_key: str, code_fp: str, initializer: Callable[..., None] | None, initargs: tuple,
-                   func: Callable[[Any], Any], task: Any) -> tuple[Any, tuple[str, int]]:
+def _run_in_worker(
+    pool_key: str,
+    code_fp: str,
+    initializer: Callable[..., None] | None,
+    initargs: tuple,
+    func: Callable[[Any], Any],
+    task: Any,
+) -> tuple[Any, tuple[str, int]]:
     """One task in a Ray worker: check the code, run the pool's initializer once, then func(task)."""
     if code_fingerprint() != code_fp:
-        raise RayBackendError(f"worker pid {os.getpid()} on {socket.gethostname()} runs another firenav than the "
-                              f"driver (code {code_fingerprint()[:12]} vs {code_fp[:12]}); install the same version "
-                              "on every node")
+        raise RayBackendError(
+            f"worker pid {os.getpid()} on {socket.gethostname()} runs another firenav than the "
+            f"driver (code {code_fingerprint()[:12]} vs {code_fp[:12]}); install the same version "
+            "on every node"
+        )
     if initializer is not None and _INITIALIZED.get(initializer) != pool_key:
         initializer(*initargs)
         _INITIALIZED[initializer] = pool_key
@@ -221,9 +238,17 @@ def _run_in_worker(pool_key: str, code_fp: str, initializer: Callable[..., None]
 class RayPool:
     """A `multiprocessing.Pool`-like view of a Ray cluster: imap_unordered(func, tasks), terminate(), join()."""
 
-    def __init__(self, workers: int, initializer: Callable[..., None] | None = None, initargs: tuple = (),
-                 address: str | None = None, max_retries: int = DEFAULT_MAX_RETRIES, what: str = "one task",
-                 quiet: bool = False, num_cpus: float = 1.0) -> None:
+    def __init__(
+        self,
+        workers: int,
+        initializer: Callable[..., None] | None = None,
+        initargs: tuple = (),
+        address: str | None = None,
+        max_retries: int = DEFAULT_MAX_RETRIES,
+        what: str = "one task",
+        quiet: bool = False,
+        num_cpus: float = 1.0,
+    ) -> None:
         if not isinstance(max_retries, int) or max_retries < 0:
             raise RayBackendError(f"max_retries must be an int >= 0, got {max_retries!r}")
         self.ray = connect(address, workers, quiet=quiet)
@@ -239,8 +264,9 @@ class RayPool:
         self.key = uuid.uuid4().hex
         self.initializer = initializer
         self.initargs_ref = self.ray.put(tuple(initargs))
-        self.remote = self.ray.remote(_run_in_worker).options(num_cpus=num_cpus, max_retries=max_retries,
-                                                             retry_exceptions=False)
+        self.remote = self.ray.remote(_run_in_worker).options(
+            num_cpus=num_cpus, max_retries=max_retries, retry_exceptions=False
+        )
         self.pending: dict[Any, int] = {}
         self.per_worker: Counter[tuple[str, int]] = Counter()
         self.done = 0
@@ -254,8 +280,10 @@ class RayPool:
         # twice the concurrency in flight, so a worker finds its next task waiting (arguments already shipped)
         window = 2 * self.concurrency
         if not self.quiet:
-            log(f"{len(tasks)} tasks, each {self.what}; up to {self.concurrency} at once, {self.num_cpus:g} CPU "
-                f"each; a task whose worker dies is retried (up to {self.max_retries} times)")
+            log(
+                f"{len(tasks)} tasks, each {self.what}; up to {self.concurrency} at once, {self.num_cpus:g} CPU "
+                f"each; a task whose worker dies is retried (up to {self.max_retries} times)"
+            )
         fp = code_fingerprint()
         it = iter(enumerate(tasks))
 
@@ -290,8 +318,9 @@ class RayPool:
         hosts = {h for h, _ in self.per_worker}
         top = ", ".join(f"pid {p}@{h}: {n}" for (h, p), n in self.per_worker.most_common(8))
         more = "" if len(self.per_worker) <= 8 else f", ... ({len(self.per_worker) - 8} more)"
-        return (f"{self.done} tasks ran on {len(self.per_worker)} worker process(es) on {len(hosts)} node(s)"
-                + (f" ({top}{more})" if top else ""))
+        return f"{self.done} tasks ran on {len(self.per_worker)} worker process(es) on {len(hosts)} node(s)" + (
+            f" ({top}{more})" if top else ""
+        )
 
     def terminate(self) -> None:
         """Cancel what is still queued or running (the connection stays for later pools of this process)."""
@@ -316,7 +345,13 @@ class RayPool:
         pass
 
 
-def ray_pool(workers: int, initializer: Callable[..., None] | None, initargs: tuple, address: str | None = None,
-             what: str = "one task", quiet: bool = False) -> RayPool:
+def ray_pool(
+    workers: int,
+    initializer: Callable[..., None] | None,
+    initargs: tuple,
+    address: str | None = None,
+    what: str = "one task",
+    quiet: bool = False,
+) -> RayPool:
     """The Ray counterpart of `harness.worker_pool`."""
     return RayPool(workers, initializer, initargs, address=address, what=what, quiet=quiet)

@@ -54,9 +54,14 @@ def markdown_table(summary: dict[str, Any]) -> str:
     certified = proto.get("kind", "raw") == "certified"
     lines = [f"# firenav benchmark: {summary.get('building', proto.get('scenario', '?'))}", ""]
     if proto:
-        kind = ("certified (every episode is one the oracle solves; "
-                f"up to {proto.get('max_draws')} fire draws per target)") if certified else \
-            "raw (one fire seed per slot, solvable or not)"
+        kind = (
+            (
+                "certified (every episode is one the oracle solves; "
+                f"up to {proto.get('max_draws')} fire draws per target)"
+            )
+            if certified
+            else "raw (one fire seed per slot, solvable or not)"
+        )
         lines.append(
             f"Protocol: {kind}; {proto.get('episodes')} episodes per coverage level, seed {proto.get('seed')}, "
             f"max {proto.get('max_steps')} steps, flare-ups "
@@ -80,43 +85,61 @@ def markdown_table(summary: dict[str, Any]) -> str:
 
     table("Success rate, % [95 % Wilson interval], by fire coverage, agents grouped by knowledge tier", succ, succ)
     present = [t for t, _ in groups]
-    lines.append("Tiers: " + "; ".join(f"**{t}**: {TIER_NOTES.get(t, '?')}" for t in present) + ". Compare agents "
-                 "within a tier, or say which tier each side has.")
+    lines.append(
+        "Tiers: " + "; ".join(f"**{t}**: {TIER_NOTES.get(t, '?')}" for t in present) + ". Compare agents "
+        "within a tier, or say which tier each side has."
+    )
     lines.append("")
     cert = summary.get("certification")
     if cert:
-        lines.extend([
-            "## Certification", "",
-            "| coverage | episodes | draws | rejected % | targets replaced | unfilled | developed coverage, certified "
-            "| developed coverage, all draws | mean optimal length |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-        ])
+        lines.extend(
+            [
+                "## Certification",
+                "",
+                "| coverage | episodes | draws | rejected % | targets replaced | unfilled | developed coverage, certified "
+                "| developed coverage, all draws | mean optimal length |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            ]
+        )
         for st in cert["levels"]:
             lines.append(
                 f"| {_cov(st['coverage'])} | {st['episodes']} | {st['draws']} | {_pct(st['rejection_rate'], 1)} | "
                 f"{st['targets_replaced']} | {st['unfilled']} | {_num(st['mean_coverage_developed_certified'], '.3f')}"
-                f" | {_num(st['mean_coverage_developed_all_draws'], '.3f')} | {_num(st['mean_optimal_length'], '.1f')} |")
+                f" | {_num(st['mean_coverage_developed_all_draws'], '.3f')} | {_num(st['mean_optimal_length'], '.1f')} |"
+            )
         lines.append("")
         lines.append("Developed coverage: mean burning fraction of the floor area over agent steps 150-200.")
         lines.append("")
     else:
         # the oracle's verdict is shared by all agents: show it once, from any agent's rows
-        lines.extend(["Solvable episodes (oracle: some action sequence reaches the target), %:", "",
-                      "| | " + " | ".join(_cov(c) for c in covs) + " | all |", "|---|" + "---:|" * (len(covs) + 1)])
+        lines.extend(
+            [
+                "Solvable episodes (oracle: some action sequence reaches the target), %:",
+                "",
+                "| | " + " | ".join(_cov(c) for c in covs) + " | all |",
+                "|---|" + "---:|" * (len(covs) + 1),
+            ]
+        )
         ref = ordered[0] if ordered else None
         if ref is not None:
             vals = [_pct(rows[(ref, c)]["solvable_rate"]) if (ref, c) in rows else "-" for c in covs]
             lines.append("| solvable | " + " | ".join(vals) + f" | {_pct(overall[ref]['solvable_rate'])} |")
         lines.append("")
-        table("Success among solvable episodes, %", lambda r: _pct(r["success_rate_solvable"]),
-              lambda r: _pct(r["success_rate_solvable"]))
+        table(
+            "Success among solvable episodes, %",
+            lambda r: _pct(r["success_rate_solvable"]),
+            lambda r: _pct(r["success_rate_solvable"]),
+        )
     table("SPL (success weighted by oracle length / steps taken)", lambda r: _num(r["spl"]), lambda r: _num(r["spl"]))
-    lines.extend([
-        "## Details", "",
-        "| agent | tier | coverage | n | success % | burnt % | incapacitated % | timeout % | solvable % "
-        "| success / solvable % | SPL | mean steps | mean heat dose (FED) | mean min fire distance (m) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-    ])
+    lines.extend(
+        [
+            "## Details",
+            "",
+            "| agent | tier | coverage | n | success % | burnt % | incapacitated % | timeout % | solvable % "
+            "| success / solvable % | SPL | mean steps | mean heat dose (FED) | mean min fire distance (m) |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+    )
     for a in ordered:
         for c in covs:
             r = rows.get((a, c))
@@ -160,8 +183,18 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
         y = [100 * r["success_rate"] for r in rs]
         lo = [max(0.0, 100 * (r["success_rate"] - r["success_ci95"][0])) for r in rs]
         hi = [max(0.0, 100 * (r["success_ci95"][1] - r["success_rate"])) for r in rs]
-        ax.errorbar(x, y, yerr=[lo, hi], marker=markers[i % len(markers)], ms=4, capsize=2, lw=1.2, label=a,
-                    ls="--" if dashed else "-", color="0.35" if dashed else None)
+        ax.errorbar(
+            x,
+            y,
+            yerr=[lo, hi],
+            marker=markers[i % len(markers)],
+            ms=4,
+            capsize=2,
+            lw=1.2,
+            label=a,
+            ls="--" if dashed else "-",
+            color="0.35" if dashed else None,
+        )
 
     for k, (tier, names) in enumerate(panels):
         ax = axes[k // cols][k % cols]
@@ -180,8 +213,9 @@ def plot_success(summary: dict[str, Any], path: Path) -> None:
     for k in range(n, nrows * cols):
         axes[k // cols][k % cols].axis("off")
     kind = summary.get("protocol", {}).get("kind", "raw")
-    fig.suptitle(f"Success vs fire coverage: {summary.get('building', '')}, {kind} episodes (95 % Wilson intervals)",
-                 fontsize=11)
+    fig.suptitle(
+        f"Success vs fire coverage: {summary.get('building', '')}, {kind} episodes (95 % Wilson intervals)", fontsize=11
+    )
     fig.tight_layout()
     tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
     try:

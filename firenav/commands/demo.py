@@ -14,9 +14,16 @@ def register(app: typer.Typer) -> None:
 
 def demo(
     out: Annotated[Path, typer.Option(help="Folder for the pictures, video and benchmark results.")] = Path("out/demo"),
-    coverage: Annotated[str, typer.Option(help="Fire coverage levels of the short benchmark, comma separated.")] = "0.3,0.5,0.7",
+    coverage: Annotated[
+        str, typer.Option(help="Fire coverage levels of the short benchmark, comma separated.")
+    ] = "0.3,0.5,0.7",
     episodes: Annotated[int, typer.Option(help="Certified episodes per coverage level in the short benchmark.")] = 10,
-    agents: Annotated[str, typer.Option(help="Agents of the short benchmark (default: the planners by tier, the shipped learned agents and the oracle).")] = "",
+    agents: Annotated[
+        str,
+        typer.Option(
+            help="Agents of the short benchmark (default: the planners by tier, the shipped learned agents and the oracle)."
+        ),
+    ] = "",
     workers: Annotated[int, typer.Option(help="Worker processes for the benchmark.")] = 2,
 ) -> None:
     """Draw the paper building, run a short certified benchmark grouped by knowledge tier, then play the first

@@ -115,8 +115,11 @@ class DashboardServer:
         self._last_par = ""
         self._recorder: Optional[Recorder] = None
         self._rec_incident = -1
-        self.layout_text = None if self.incident is None else dumps(layout_of(
-            self.incident.building, [p.target for p in self.incident.people]))
+        self.layout_text = (
+            None
+            if self.incident is None
+            else dumps(layout_of(self.incident.building, [p.target for p in self.incident.people]))
+        )
         if self.incident is not None:
             self._publish(self._frame_text())
 
@@ -129,9 +132,17 @@ class DashboardServer:
                 if self._recorder is not None:
                     self._recorder.close()
                 name = time.strftime("live-%Y%m%d-%H%M%S") + f"-{inc.incident}"
-                self._recorder = Recorder(Path(self.config.record), name, layout_of(inc.building), {
-                    "title": f"live incident {inc.incident} on {inc.building.name}", "plan": inc.config.plan,
-                    "seed": inc.config.seed + inc.incident, "firefighters": inc.config.firefighters})
+                self._recorder = Recorder(
+                    Path(self.config.record),
+                    name,
+                    layout_of(inc.building),
+                    {
+                        "title": f"live incident {inc.incident} on {inc.building.name}",
+                        "plan": inc.config.plan,
+                        "seed": inc.config.seed + inc.incident,
+                        "firefighters": inc.config.firefighters,
+                    },
+                )
                 self._rec_incident = inc.incident
             self._recorder.write(text)
         return text
@@ -221,8 +232,15 @@ class DashboardServer:
                     client.stats.bad_messages += 1
                     client.push_control(dumps(ErrorMessage(report=parsed)))
                     if client.stats.bad_messages >= MAX_BAD_MESSAGES:
-                        client.push_control(dumps(ErrorMessage(report=ErrorReport(
-                            error="invalid_request", message="too many invalid messages: closing"))))
+                        client.push_control(
+                            dumps(
+                                ErrorMessage(
+                                    report=ErrorReport(
+                                        error="invalid_request", message="too many invalid messages: closing"
+                                    )
+                                )
+                            )
+                        )
                         await asyncio.sleep(0.05)
                         client.closed = True
                         await ws.close(1008, "too many invalid messages")
@@ -254,8 +272,9 @@ class DashboardServer:
 
     async def _handle(self, client: Client, m: Any) -> None:
         def error(message: str, field: Optional[str] = None) -> None:
-            client.push_control(dumps(ErrorMessage(report=ErrorReport(error="invalid_request", field=field,
-                                                                      message=message))))
+            client.push_control(
+                dumps(ErrorMessage(report=ErrorReport(error="invalid_request", field=field, message=message)))
+            )
 
         if isinstance(m, Ping):
             client.push_control(dumps(Pong(id=m.id, server_time=time.time())))
@@ -299,8 +318,15 @@ class Player:
         self._task: Optional[asyncio.Task] = None
 
     def state(self) -> ReplayState:
-        return ReplayState(id=self.replay.id, title=self.replay.title, steps=len(self.replay.frames), step=self.step,
-                           speed=self.speed, playing=self.playing, note=self.replay.note)
+        return ReplayState(
+            id=self.replay.id,
+            title=self.replay.title,
+            steps=len(self.replay.frames),
+            step=self.step,
+            speed=self.speed,
+            playing=self.playing,
+            note=self.replay.note,
+        )
 
     def show(self) -> None:
         self.client.push_control(dumps(self.state()))
@@ -354,8 +380,13 @@ def create_app(config: ServerConfig) -> FastAPI:
         finally:
             await server.shutdown()
 
-    app = FastAPI(title="firenav incident commander's dashboard", lifespan=lifespan, docs_url=None, redoc_url=None,
-                  openapi_url=None)
+    app = FastAPI(
+        title="firenav incident commander's dashboard",
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+        openapi_url=None,
+    )
     app.state.server = server
 
     def presented(headers: Any, query: Any, cookies: Any) -> Optional[str]:
@@ -394,8 +425,14 @@ def create_app(config: ServerConfig) -> FastAPI:
             rep = await asyncio.to_thread(server.catalog.load, replay_id)
         except ReplayError as exc:
             raise HTTPException(404, str(exc)) from None
-        return Response(dumps(ReplayState(id=rep.id, title=rep.title, steps=len(rep.frames), step=0, speed=1.0,
-                                          playing=False, note=rep.note)), media_type="application/json")
+        return Response(
+            dumps(
+                ReplayState(
+                    id=rep.id, title=rep.title, steps=len(rep.frames), step=0, speed=1.0, playing=False, note=rep.note
+                )
+            ),
+            media_type="application/json",
+        )
 
     @app.get("/api/state")
     async def state() -> Response:
@@ -408,8 +445,12 @@ def create_app(config: ServerConfig) -> FastAPI:
     async def schema() -> JSONResponse:
         from firenav.dashboard import messages as M
 
-        return JSONResponse({name: getattr(M, name).model_json_schema() for name in (
-            "Layout", "Frame", "ParStatus", "ReplayState", "Catalog", "Hello", "Pong", "ErrorMessage")})
+        return JSONResponse(
+            {
+                name: getattr(M, name).model_json_schema()
+                for name in ("Layout", "Frame", "ParStatus", "ReplayState", "Catalog", "Hello", "Pong", "ErrorMessage")
+            }
+        )
 
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket) -> None:
@@ -444,8 +485,9 @@ class BackgroundServer:
         self.sock.bind((host, port))
         self.config = uvicorn.Config(app, host=host, port=port, log_level="warning", **UVICORN_WS, lifespan="on")
         self.server = uvicorn.Server(self.config)
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]},
-                                       name="firenav-dashboard", daemon=True)
+        self.thread = threading.Thread(
+            target=self.server.run, kwargs={"sockets": [self.sock]}, name="firenav-dashboard", daemon=True
+        )
         self.url = ""
 
     def __enter__(self) -> BackgroundServer:

@@ -1,9 +1,9 @@
 """`firenav serve`: the incident commander's dashboard in a browser.
 
-    firenav serve --plan paper --live 4                      # live simulated incident on http://127.0.0.1:8765
-    firenav serve --replays results/dashboard/replays        # replays only (recordings, benchmark runs)
-    firenav serve --live 4 --record results/dashboard/replays --replays results/dashboard/replays
-    firenav serve --host 0.0.0.0 --token "$(openssl rand -hex 16)" --live 4   # off loopback: token required
+firenav serve --plan paper --live 4                      # live simulated incident on http://127.0.0.1:8765
+firenav serve --replays results/dashboard/replays        # replays only (recordings, benchmark runs)
+firenav serve --live 4 --record results/dashboard/replays --replays results/dashboard/replays
+firenav serve --host 0.0.0.0 --token "$(openssl rand -hex 16)" --live 4   # off loopback: token required
 """
 
 from __future__ import annotations
@@ -16,8 +16,12 @@ import typer
 
 
 def serve(
-    plan: str = typer.Option("paper", "--plan", "--scenario", help="Building of the live incident: 'paper', "
-                                                                   "'tiny', 'office', generated:SEED or a plan file."),
+    plan: str = typer.Option(
+        "paper",
+        "--plan",
+        "--scenario",
+        help="Building of the live incident: 'paper', 'tiny', 'office', generated:SEED or a plan file.",
+    ),
     live: int = typer.Option(0, "--live", help="Simulated firefighters in a live incident (0: replays only)."),
     coverage: float = typer.Option(0.2, "--coverage", help="Fire coverage of the live incident."),
     seed: int = typer.Option(0, "--seed", help="Seed of the first live incident."),
@@ -28,16 +32,19 @@ def serve(
     record: Optional[Path] = typer.Option(None, "--record", help="Record each live incident into this folder."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (anything but loopback needs a token)."),
     port: int = typer.Option(8765, "--port", help="TCP port."),
-    token: Optional[str] = typer.Option(None, "--token", help="Shared secret for every request (default: "
-                                                              "$FIRENAV_DASHBOARD_TOKEN)."),
+    token: Optional[str] = typer.Option(
+        None, "--token", help="Shared secret for every request (default: $FIRENAV_DASHBOARD_TOKEN)."
+    ),
 ) -> None:
     """Serve the incident commander's live dashboard (FastAPI + uvicorn, one page, one WebSocket)."""
     try:
         import fastapi  # noqa: F401
         import uvicorn
     except ImportError as exc:
-        typer.echo(f"error: firenav serve needs the dashboard extra ({exc.name} is missing): "
-                   "pip install 'firenav[dashboard]'", err=True)
+        typer.echo(
+            f"error: firenav serve needs the dashboard extra ({exc.name} is missing): pip install 'firenav[dashboard]'",
+            err=True,
+        )
         raise typer.Exit(2) from None
     from firenav.dashboard.app import TOKEN_ENV, UVICORN_WS, ServerConfig, check_bind, create_app
     from firenav.dashboard.incident import IncidentConfig, LiveIncident
@@ -56,8 +63,11 @@ def serve(
             from firenav.assist.policy import check_policy_name
 
             check_policy_name(policy)
-            incident = LiveIncident(IncidentConfig(plan=plan, firefighters=live, coverage=coverage, seed=seed,
-                                                   policy=policy, knowledge=knowledge))
+            incident = LiveIncident(
+                IncidentConfig(
+                    plan=plan, firefighters=live, coverage=coverage, seed=seed, policy=policy, knowledge=knowledge
+                )
+            )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
     app = create_app(ServerConfig(incident=incident, rate_hz=rate, replays=replays, record=record, token=token))

@@ -126,6 +126,9 @@ class Hub:
 
     def stats(self) -> dict[str, Any]:
         cs = list(self.clients.values())
-        return {"clients": len(cs), "frames_sent": sum(c.stats.frames_sent for c in cs),
-                "frames_superseded": sum(c.stats.frames_superseded for c in cs),
-                "bad_messages": sum(c.stats.bad_messages for c in cs)}
+        return {
+            "clients": len(cs),
+            "frames_sent": sum(c.stats.frames_sent for c in cs),
+            "frames_superseded": sum(c.stats.frames_superseded for c in cs),
+            "bad_messages": sum(c.stats.bad_messages for c in cs),
+        }

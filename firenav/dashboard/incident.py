@@ -52,8 +52,24 @@ from firenav.world.building import Building
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import UNREACHABLE, distance_field
 
-NAMES = ("Adams", "Baker", "Chen", "Diaz", "Evans", "Fox", "Gray", "Hill", "Ibsen", "Jones", "Khan", "Lopez",
-         "Moore", "Novak", "Owens", "Patel")
+NAMES = (
+    "Adams",
+    "Baker",
+    "Chen",
+    "Diaz",
+    "Evans",
+    "Fox",
+    "Gray",
+    "Hill",
+    "Ibsen",
+    "Jones",
+    "Khan",
+    "Lopez",
+    "Moore",
+    "Novak",
+    "Owens",
+    "Patel",
+)
 DOWN = ("burnt", "incapacitated")
 
 
@@ -170,8 +186,13 @@ class LiveIncident:
             entry0 = starts[int(rng.integers(len(starts)))]
             fl0 = floors[0]
             cand0 = [t for t in targets if t[0] == fl0]
-            lead = EpisodeSpec(start=entry0, target=cand0[int(rng.integers(len(cand0)))], heading=self._inward(entry0),
-                               seed=1_500_000 + 1000 * seed + attempt, coverage=float(cfg.coverage))
+            lead = EpisodeSpec(
+                start=entry0,
+                target=cand0[int(rng.integers(len(cand0)))],
+                heading=self._inward(entry0),
+                seed=1_500_000 + 1000 * seed + attempt,
+                coverage=float(cfg.coverage),
+            )
             init = init_fire(self.kind, float(b.cell_m), lead, self.scenario)
             burning = init.burn == FK.BURNING
             if self._reach(entry0, burning)[lead.target] < UNREACHABLE:
@@ -202,11 +223,17 @@ class LiveIncident:
             assistant = Assistant(b, policy=cfg.policy, knowledge=cfg.knowledge, target=picks[i])
             used = float(rng.uniform(*cfg.air_used_min))
             p = _Person(
-                id=f"FF{i + 1}", name=NAMES[i], target=picks[i], assistant=assistant,
+                id=f"FF{i + 1}",
+                name=NAMES[i],
+                target=picks[i],
+                assistant=assistant,
                 person=SimulatedFirefighter(self.graph, cfg.limits, seed * 131 + i, self.step_s),
-                felt=FireMemory(self.kind, 90.0, view_range=0, sense_radius=1), state=self.graph.state(*st, h),
+                felt=FireMemory(self.kind, 90.0, view_range=0, sense_radius=1),
+                state=self.graph.state(*st, h),
                 air=1.0 - used * self._air.consumption_l_min / self._air.cylinder_l,
-                offset=np.zeros(2), track=deque(maxlen=int(cfg.track_len)))
+                offset=np.zeros(2),
+                track=deque(maxlen=int(cfg.track_len)),
+            )
             p.track.append(st)
             self.people.append(p)
         self._rng = rng
@@ -255,10 +282,11 @@ class LiveIncident:
         f, r, c, h = pose
         self._view[:] = False
         mark_visible(self.kind, f, r, c, h, self._cos_half, 20, 1, self._view)
-        return {"burning": np.argwhere(self._view & burning).tolist(),
-                "view": {"fov_deg": 90.0, "range_m": 20.0 * self.building.cell_m,
-                         "sense_radius_m": self.building.cell_m},
-                "temperatures": _temps(np.argwhere(self._view & (self.temp >= 50.0)), self.temp)}
+        return {
+            "burning": np.argwhere(self._view & burning).tolist(),
+            "view": {"fov_deg": 90.0, "range_m": 20.0 * self.building.cell_m, "sense_radius_m": self.building.cell_m},
+            "temperatures": _temps(np.argwhere(self._view & (self.temp >= 50.0)), self.temp),
+        }
 
     def _guide(self) -> None:
         """Every person still inside reports to their assistant and hears its guidance."""
@@ -273,11 +301,19 @@ class LiveIncident:
             p.offset = np.clip(0.8 * p.offset + self._rng.normal(0.0, 0.12, 2), -0.4, 0.4)
             req = p.request or p.person.request
             p.request = None
-            obs = {"time_s": now,
-                   "position": {"floor": f, "x_m": (c + 0.5 + p.offset[0]) * cm, "y_m": (r + 0.5 + p.offset[1]) * cm,
-                                "uncertainty_m": self.config.uncertainty_m},
-                   "heading": HEADINGS[h], "air_remaining": round(max(p.air, 0.0), 4),
-                   "fire": self._report(p, (f, r, c, h)), "request": None if req is None else req.value}
+            obs = {
+                "time_s": now,
+                "position": {
+                    "floor": f,
+                    "x_m": (c + 0.5 + p.offset[0]) * cm,
+                    "y_m": (r + 0.5 + p.offset[1]) * cm,
+                    "uncertainty_m": self.config.uncertainty_m,
+                },
+                "heading": HEADINGS[h],
+                "air_remaining": round(max(p.air, 0.0), 4),
+                "fire": self._report(p, (f, r, c, h)),
+                "request": None if req is None else req.value,
+            }
             p.guidance = p.assistant.update(obs)
             p.person.hear(p.guidance, now)
 
@@ -309,9 +345,25 @@ class LiveIncident:
             elif self.kind[f2, r2, c2] == exit_kind and p.assistant.mode == Mode.EXIT:
                 p.outcome = "out"
         self.fire_t, self.coverage_now = FK.advance_one(
-            self.kind, self.nbr, self.fuel, self.burn, self.temp, self.smoke, self._sb, self._st, self._ss, self.key,
-            self.fire_t, int(self.scenario.fire_steps_per_agent_step), float(self.scenario.coverage),
-            float(self.building.cell_m) ** 2, self._p, self.flareups, self.n_flareups, self.coverage_now)
+            self.kind,
+            self.nbr,
+            self.fuel,
+            self.burn,
+            self.temp,
+            self.smoke,
+            self._sb,
+            self._st,
+            self._ss,
+            self.key,
+            self.fire_t,
+            int(self.scenario.fire_steps_per_agent_step),
+            float(self.scenario.coverage),
+            float(self.building.cell_m) ** 2,
+            self._p,
+            self.flareups,
+            self.n_flareups,
+            self.coverage_now,
+        )
         self.t += 1
         dt_min = self.step_s / 60.0
         burning = self.burn == FK.BURNING
@@ -355,8 +407,9 @@ class LiveIncident:
             if self._rng.random() < self.config.limits.p_miss:
                 continue  # did not hear the call (radio traffic, SCBA noise): shows as missing
             p.par_due = now + self.config.limits.reaction_s + float(self._rng.uniform(lo, hi))
-        self.par = ParStatus(par_id=self._par_seq, started_s=now, asked=[p.id for p in self.people],
-                             missing=[p.id for p in self.people])
+        self.par = ParStatus(
+            par_id=self._par_seq, started_s=now, asked=[p.id for p in self.people], missing=[p.id for p in self.people]
+        )
         self._last_par_s = now
         self._mayday_since_par = None
         return self.par
@@ -384,8 +437,7 @@ class LiveIncident:
         elif self.t * self.step_s - self._last_par_s >= self.config.par_interval_s:
             rec = "15 minutes since the last roll call (NFPA 1561)"
         if self.par is None:
-            return None if rec is None else ParStatus(par_id=0, started_s=0.0, asked=[], complete=True,
-                                                        recommended=rec)
+            return None if rec is None else ParStatus(par_id=0, started_s=0.0, asked=[], complete=True, recommended=rec)
         out = self.par.model_copy()
         out.recommended = rec
         return out
@@ -400,14 +452,35 @@ class LiveIncident:
         people = []
         for p in self.people:
             f, r, c, h = self.graph.pose(p.state)
-            people.append(FirefighterState(
-                id=p.id, name=p.name, status=self.status_of(p), heading=HEADINGS[h], track=list(p.track),
-                position=Position(floor=f, x_m=round((c + 0.5 + p.offset[0]) * cm, 2),
-                                  y_m=round((r + 0.5 + p.offset[1]) * cm, 2), uncertainty_m=self.config.uncertainty_m),
-                guidance=p.guidance, outcome=p.outcome, target=p.target))
-        return Frame(source=source, seq=self.seq, step=self.t, time_s=self.t * self.step_s, made_at=time.time(),
-                     incident=self.incident, fire=encode_layers(self.burn, self.temp, self.smoke, self.coverage_now),
-                     firefighters=people, alerts=[s.id for s in people if s.status in ALERT_STATUSES])
+            people.append(
+                FirefighterState(
+                    id=p.id,
+                    name=p.name,
+                    status=self.status_of(p),
+                    heading=HEADINGS[h],
+                    track=list(p.track),
+                    position=Position(
+                        floor=f,
+                        x_m=round((c + 0.5 + p.offset[0]) * cm, 2),
+                        y_m=round((r + 0.5 + p.offset[1]) * cm, 2),
+                        uncertainty_m=self.config.uncertainty_m,
+                    ),
+                    guidance=p.guidance,
+                    outcome=p.outcome,
+                    target=p.target,
+                )
+            )
+        return Frame(
+            source=source,
+            seq=self.seq,
+            step=self.t,
+            time_s=self.t * self.step_s,
+            made_at=time.time(),
+            incident=self.incident,
+            fire=encode_layers(self.burn, self.temp, self.smoke, self.coverage_now),
+            firefighters=people,
+            alerts=[s.id for s in people if s.status in ALERT_STATUSES],
+        )
 
 
 def person_status(outcome: Optional[str], g: Optional[Guidance], at_target: bool) -> Status:

@@ -92,14 +92,18 @@ class FirefighterState(_Model):
     id: str
     name: str
     status: Status
-    position: Position = Field(description="The tracked position in metres with its uncertainty radius (the "
-                                           "assistant's schema); a ring, never an exact dot.")
+    position: Position = Field(
+        description="The tracked position in metres with its uncertainty radius (the "
+        "assistant's schema); a ring, never an exact dot."
+    )
     heading: Literal["N", "E", "S", "W"]
     track: list[Cell] = Field(default_factory=list, description="Recent cells, oldest first.")
-    guidance: Optional[Guidance] = Field(None, description="The assistant's latest guidance (route, exit route, "
-                                                           "cue, air, heat dose).")
-    outcome: Optional[str] = Field(None, description="Set when the person is out of play: out, burnt, "
-                                                     "incapacitated, success (replays), timeout.")
+    guidance: Optional[Guidance] = Field(
+        None, description="The assistant's latest guidance (route, exit route, cue, air, heat dose)."
+    )
+    outcome: Optional[str] = Field(
+        None, description="Set when the person is out of play: out, burnt, incapacitated, success (replays), timeout."
+    )
     target: Optional[Cell] = None
 
 
@@ -125,8 +129,9 @@ class ParStatus(_Model):
     par_id: int
     started_s: float = Field(description="Incident time when the roll call began.")
     asked: list[str]
-    confirmed: dict[str, float] = Field(default_factory=dict, description="Firefighter id -> incident time of the "
-                                                                            "confirmation.")
+    confirmed: dict[str, float] = Field(
+        default_factory=dict, description="Firefighter id -> incident time of the confirmation."
+    )
     missing: list[str] = Field(default_factory=list)
     complete: bool = False
     recommended: Optional[str] = Field(None, description="Why a new roll call is due (mayday, 15 minutes), if so.")
@@ -214,8 +219,9 @@ class Ping(_Model):
     id: int = Field(ge=0, le=2**53)
 
 
-ClientMessage = Annotated[Union[ParRequest, Watch, ReplayRequest, Seek, Speed, Play, Pause, Ping],
-                          Field(discriminator="type")]
+ClientMessage = Annotated[
+    Union[ParRequest, Watch, ReplayRequest, Seek, Speed, Play, Pause, Ping], Field(discriminator="type")
+]
 _CLIENT = TypeAdapter(ClientMessage)
 
 
@@ -225,8 +231,11 @@ def parse_client_message(text: Any) -> Union[BaseModel, ErrorReport]:
         return ErrorReport(error="invalid_request", message="binary frames are not accepted; send JSON text")
     size = len(text.encode("utf-8", "surrogatepass"))
     if size > MAX_CLIENT_MESSAGE_BYTES:
-        return ErrorReport(error="invalid_request", field=None,
-                           message=f"message of {size} bytes is over the limit of {MAX_CLIENT_MESSAGE_BYTES}")
+        return ErrorReport(
+            error="invalid_request",
+            field=None,
+            message=f"message of {size} bytes is over the limit of {MAX_CLIENT_MESSAGE_BYTES}",
+        )
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -245,9 +254,12 @@ def encode_layers(burn: np.ndarray, temp: np.ndarray, smoke: np.ndarray, coverag
     heat = np.clip(np.rint((temp - HEAT_MIN_C) * (255.0 / (HEAT_MAX_C - HEAT_MIN_C))), 0, 255).astype(np.uint8)
     sm = np.clip(np.rint(smoke * (255.0 / SMOKE_MAX)), 0, 255).astype(np.uint8)
     b64 = base64.b64encode
-    return FireLayers(burn=b64(np.ascontiguousarray(burn, np.uint8).tobytes()).decode("ascii"),
-                      heat=b64(heat.tobytes()).decode("ascii"), smoke=b64(sm.tobytes()).decode("ascii"),
-                      coverage=round(float(coverage), 4))
+    return FireLayers(
+        burn=b64(np.ascontiguousarray(burn, np.uint8).tobytes()).decode("ascii"),
+        heat=b64(heat.tobytes()).decode("ascii"),
+        smoke=b64(sm.tobytes()).decode("ascii"),
+        coverage=round(float(coverage), 4),
+    )
 
 
 def decode_burn(layers: FireLayers, shape: tuple[int, int, int]) -> np.ndarray:
@@ -263,8 +275,16 @@ def layout_of(building: Any, targets: list[Cell] | None = None) -> Layout:
     grid = [["".join(row) for row in sym[building.kind[f]]] for f in range(building.num_floors)]
     exits = [tuple(int(x) for x in e) for e in np.argwhere(building.kind == CellKind.EXIT)]
     F, H, W = building.shape
-    return Layout(name=building.name, floors=F, rows=H, cols=W, cell_m=float(building.cell_m), grid=grid,
-                  exits=exits, targets=list(targets or []))
+    return Layout(
+        name=building.name,
+        floors=F,
+        rows=H,
+        cols=W,
+        cell_m=float(building.cell_m),
+        grid=grid,
+        exits=exits,
+        targets=list(targets or []),
+    )
 
 
 def dumps(msg: BaseModel) -> str:

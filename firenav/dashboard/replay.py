@@ -71,8 +71,13 @@ class Recorder:
         self.path = folder / f"{name}.jsonl"
         self._part = folder / f"{name}.jsonl.part"
         self._fh = open(self._part, "w", encoding="utf-8")
-        header = {"type": "recording", "version": 1, "title": meta.get("title", name), "meta": meta,
-                  "layout": json.loads(dumps(layout))}
+        header = {
+            "type": "recording",
+            "version": 1,
+            "title": meta.get("title", name),
+            "meta": meta,
+            "layout": json.loads(dumps(layout)),
+        }
         self._fh.write(json.dumps(header) + "\n")
         self.frames = 0
 
@@ -110,9 +115,16 @@ class ReplayCatalog:
             for i, rec in enumerate(_read_jsonl(eps)):
                 if i >= 2000:
                     break
-                out.append(CatalogEntry(id=f"bench:{run.name}:{i}", kind="benchmark", title=(
-                    f"{run.name}: {rec.get('agent')} coverage {rec.get('coverage')} episode {rec.get('episode')} "
-                    f"({rec.get('outcome')})")))
+                out.append(
+                    CatalogEntry(
+                        id=f"bench:{run.name}:{i}",
+                        kind="benchmark",
+                        title=(
+                            f"{run.name}: {rec.get('agent')} coverage {rec.get('coverage')} episode {rec.get('episode')} "
+                            f"({rec.get('outcome')})"
+                        ),
+                    )
+                )
         return out
 
     def _inside(self, path: Path) -> Path:
@@ -158,7 +170,7 @@ class ReplayCatalog:
                 raise ValueError("the first line is not a recording header")
             layout = Layout.model_validate(head["layout"])
             frames = []
-            for line_no, line in enumerate(lines[1:MAX_FRAMES + 1], 2):
+            for line_no, line in enumerate(lines[1 : MAX_FRAMES + 1], 2):
                 n = line_no  # the line the except clause below names
                 if not line.strip():
                     continue
@@ -209,19 +221,37 @@ def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], 
     try:
         proto = Protocol.from_json(protocol)
         building = load_building(proto.scenario)
-        spec = EpisodeSpec(start=tuple(rec["start"]), target=tuple(rec["target"]), heading=int(rec["heading"]),
-                           seed=int(rec["seed"]), coverage=float(rec["coverage"]))
+        spec = EpisodeSpec(
+            start=tuple(rec["start"]),
+            target=tuple(rec["target"]),
+            heading=int(rec["heading"]),
+            seed=int(rec["seed"]),
+            coverage=float(rec["coverage"]),
+        )
         agent = make_agent(str(rec["agent"]))
         env = FireEnv(**agent_env_kwargs(agent, proto, building))
     except (BenchError, KeyError, TypeError, ValueError) as exc:
         raise ReplayError(f"benchmark episode {replay_id!r} cannot be rebuilt: {exc}") from None
-    obs, info = env.reset(seed=spec.seed, options={"start": spec.start, "target": spec.target,
-                                                   "heading": spec.heading, "fire_seed": spec.seed,
-                                                   "coverage": spec.coverage})
+    obs, info = env.reset(
+        seed=spec.seed,
+        options={
+            "start": spec.start,
+            "target": spec.target,
+            "heading": spec.heading,
+            "fire_seed": spec.seed,
+            "coverage": spec.coverage,
+        },
+    )
     core = env.core
-    ctx = EpisodeContext(building=env.building, spec=env.spec_episode,
-                         scenario=core.scenario.with_coverage(spec.coverage), max_steps=int(env.config.max_steps),
-                         core=core, env_index=0, camera_fov_deg=float(env.config.camera_fov_deg))
+    ctx = EpisodeContext(
+        building=env.building,
+        spec=env.spec_episode,
+        scenario=core.scenario.with_coverage(spec.coverage),
+        max_steps=int(env.config.max_steps),
+        core=core,
+        env_index=0,
+        camera_fov_deg=float(env.config.camera_fov_deg),
+    )
     agent.reset(ctx, obs, info)
     assistant = Assistant(building, policy="dstar-lite", knowledge="observed", target=spec.target)
     kind = np.ascontiguousarray(building.kind, np.uint8)
@@ -240,26 +270,53 @@ def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], 
         burning = core.burn[0] == BURNING
         view[:] = False
         mark_visible(kind, f, r, c, h, cos_half, 20, 1, view)
-        g = assistant.update({"time_s": float(core.t[0]) * core.step_seconds,
-                              "position": {"floor": f, "row": r, "col": c}, "heading": HEADINGS[h],
-                              "fire": {"burning": np.argwhere(view & burning).tolist(),
-                                       "view": {"fov_deg": 90.0, "range_m": 20.0 * cm, "sense_radius_m": cm}}})
+        g = assistant.update(
+            {
+                "time_s": float(core.t[0]) * core.step_seconds,
+                "position": {"floor": f, "row": r, "col": c},
+                "heading": HEADINGS[h],
+                "fire": {
+                    "burning": np.argwhere(view & burning).tolist(),
+                    "view": {"fov_deg": 90.0, "range_m": 20.0 * cm, "sense_radius_m": cm},
+                },
+            }
+        )
         ff = FirefighterState(
-            id="A1", name=str(rec["agent"]), status=person_status(outcome, g, (f, r, c) == spec.target),
-            heading=HEADINGS[h], track=track[-60:], outcome=outcome, target=spec.target, guidance=g,
-            position=Position(floor=f, x_m=(c + 0.5) * cm, y_m=(r + 0.5) * cm, uncertainty_m=0.5 * cm))
-        frames.append(dumps(Frame(
-            source=replay_id, seq=len(frames), step=int(core.t[0]), time_s=float(core.t[0]) * core.step_seconds,
-            made_at=made, fire=encode_layers(core.burn[0], core.temp[0], core.smoke[0], float(core.coverage_now[0])),
-            firefighters=[ff], alerts=["A1"] if ff.status.value in ("mayday", "no route", "low air") else [])))
+            id="A1",
+            name=str(rec["agent"]),
+            status=person_status(outcome, g, (f, r, c) == spec.target),
+            heading=HEADINGS[h],
+            track=track[-60:],
+            outcome=outcome,
+            target=spec.target,
+            guidance=g,
+            position=Position(floor=f, x_m=(c + 0.5) * cm, y_m=(r + 0.5) * cm, uncertainty_m=0.5 * cm),
+        )
+        frames.append(
+            dumps(
+                Frame(
+                    source=replay_id,
+                    seq=len(frames),
+                    step=int(core.t[0]),
+                    time_s=float(core.t[0]) * core.step_seconds,
+                    made_at=made,
+                    fire=encode_layers(core.burn[0], core.temp[0], core.smoke[0], float(core.coverage_now[0])),
+                    firefighters=[ff],
+                    alerts=["A1"] if ff.status.value in ("mayday", "no route", "low air") else [],
+                )
+            )
+        )
         if outcome is not None:
             break
         obs, _, term, trunc, info = env.step(agent.act(obs, info))
         if term or trunc:
             outcome = str(info["outcome"])
     same = outcome == rec.get("outcome") and int(info["steps"]) == int(rec.get("steps", -1))
-    note = (f"re-run reproduced the recorded outcome ({outcome} after {info['steps']} steps)" if same else
-            f"re-run differs from the record: {outcome} after {info['steps']} steps, recorded {rec.get('outcome')} "
-            f"after {rec.get('steps')}")
+    note = (
+        f"re-run reproduced the recorded outcome ({outcome} after {info['steps']} steps)"
+        if same
+        else f"re-run differs from the record: {outcome} after {info['steps']} steps, recorded {rec.get('outcome')} "
+        f"after {rec.get('steps')}"
+    )
     title = f"{run_name}: {rec['agent']} on {building.name}, coverage {spec.coverage}, episode {rec.get('episode')}"
     return Replay(replay_id, title, layout_of(building, [spec.target]), frames, note)

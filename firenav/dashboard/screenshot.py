@@ -30,8 +30,9 @@ def main() -> None:
     ap.add_argument("--par-at", type=int, default=32)
     ap.add_argument("--chromium", default=shutil.which("chromium") or "/usr/lib/chromium/chromium")
     args = ap.parse_args()
-    inc = LiveIncident(IncidentConfig(plan=args.plan, firefighters=args.firefighters, coverage=args.coverage,
-                                      seed=args.seed))
+    inc = LiveIncident(
+        IncidentConfig(plan=args.plan, firefighters=args.firefighters, coverage=args.coverage, seed=args.seed)
+    )
     app = create_app(ServerConfig(incident=inc, rate_hz=0))
     server = app.state.server
     with BackgroundServer(app) as srv, sync_playwright() as pw:

@@ -9,8 +9,11 @@ from typing import Optional
 
 import typer
 
-demos_app = typer.Typer(no_args_is_help=True, add_completion=False,
-                        help="Demonstration datasets (Minari): record agents, list, show, merge, split, key logs.")
+demos_app = typer.Typer(
+    no_args_is_help=True,
+    add_completion=False,
+    help="Demonstration datasets (Minari): record agents, list, show, merge, split, key logs.",
+)
 
 
 def _fail(exc: Exception) -> None:
@@ -43,9 +46,17 @@ def make_play_env(scenario: str, seed: int, config: str, sensors: Optional[tuple
     steps = int(max_steps or steps)
     building = load_scenario(scenario, seed)
     env = FireEnv(plan=building, sensors=keys, max_steps=steps, **env_kw)
-    meta = firenav_metadata(producer="human", scenario=scenario, plan_sha256=plan_fingerprint(building), sensors=keys,
-                            env_kwargs=env_kw, cell_m=building.cell_m, max_steps=steps, plan_text=building.to_text(),
-                            extra={"knowledge": "full (the play window's floor map shows the whole current fire)"})
+    meta = firenav_metadata(
+        producer="human",
+        scenario=scenario,
+        plan_sha256=plan_fingerprint(building),
+        sensors=keys,
+        env_kwargs=env_kw,
+        cell_m=building.cell_m,
+        max_steps=steps,
+        plan_text=building.to_text(),
+        extra={"knowledge": "full (the play window's floor map shows the whole current fire)"},
+    )
     return env, keys, meta, building
 
 
@@ -102,8 +113,10 @@ def play_cmd(
     open_display(headless=key_list is not None)
 
     def saved(log) -> None:
-        typer.echo(f"episode {log.index + 1} (seed {log.seed}): {log.outcome} after {log.steps} steps, saved as "
-                   f"episode {log.dataset_index} of {writer.root}")
+        typer.echo(
+            f"episode {log.index + 1} (seed {log.seed}): {log.outcome} after {log.steps} steps, saved as "
+            f"episode {log.dataset_index} of {writer.root}"
+        )
 
     session = PlaySession(env=env, writer=writer, sensors=stored, episodes=source, on_saved=saved)
     shots = {"n": 0}
@@ -132,9 +145,16 @@ def play_cmd(
             run(session, live_events(), show_live)
         except KeyboardInterrupt:
             session.handle_command("quit")
-    typer.echo(json.dumps({"dataset": str(writer.root), "saved": len(session.saved),
-                           "total_in_dataset": writer.total_episodes,
-                           "outcomes": [s.outcome for s in session.saved]}))
+    typer.echo(
+        json.dumps(
+            {
+                "dataset": str(writer.root),
+                "saved": len(session.saved),
+                "total_in_dataset": writer.total_episodes,
+                "outcomes": [s.outcome for s in session.saved],
+            }
+        )
+    )
 
 
 @demos_app.command("record")
@@ -155,9 +175,18 @@ def record_cmd(
     if protocol not in ("certified", "raw"):
         _fail(ValueError(f"--protocol must be certified or raw, got {protocol!r}"))
     try:
-        res = record_agent(agent, out, scenario=scenario, coverages=_coverage_list(coverage), episodes=episodes,
-                           seed=seed, certified=protocol == "certified", config=config, sensors=_sensors(sensors),
-                           on_episode=lambda e: typer.echo(json.dumps(e), err=True))
+        res = record_agent(
+            agent,
+            out,
+            scenario=scenario,
+            coverages=_coverage_list(coverage),
+            episodes=episodes,
+            seed=seed,
+            certified=protocol == "certified",
+            config=config,
+            sensors=_sensors(sensors),
+            on_episode=lambda e: typer.echo(json.dumps(e), err=True),
+        )
     except (ValueError, OSError) as exc:
         _fail(exc)
     typer.echo(json.dumps(res))
@@ -168,8 +197,11 @@ def list_cmd(dirs: list[str] = typer.Argument(None, help="Folders to search (def
     """Every firenav dataset under the folders: episodes, steps, success rate, producer."""
     from firenav.demos.dataset import DatasetError, summary
 
-    roots = [Path(d) for d in dirs] if dirs else [Path("."), Path(os.environ.get("MINARI_DATASETS_PATH")
-                                                                 or Path.home() / ".minari" / "datasets")]
+    roots = (
+        [Path(d) for d in dirs]
+        if dirs
+        else [Path("."), Path(os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets")]
+    )
     rows = []
     for r in roots:
         if not r.is_dir():
@@ -182,9 +214,11 @@ def list_cmd(dirs: list[str] = typer.Argument(None, help="Folders to search (def
                 typer.echo(f"{root}: BROKEN: {exc}")
                 continue
             rows.append(s)
-            typer.echo(f"{root}: {s['episodes']} episodes, {s['steps']} steps, "
-                       f"success {100 * s['success_rate']:.0f} %, "
-                       f"by {s['producer']} on {s['scenario']}, sensors {','.join(s['sensors'])}")
+            typer.echo(
+                f"{root}: {s['episodes']} episodes, {s['steps']} steps, "
+                f"success {100 * s['success_rate']:.0f} %, "
+                f"by {s['producer']} on {s['scenario']}, sensors {','.join(s['sensors'])}"
+            )
     if not rows:
         typer.echo("no firenav datasets found")
 
@@ -217,8 +251,10 @@ def show_cmd(
 
 
 @demos_app.command("merge")
-def merge_cmd(sources: list[str] = typer.Argument(..., help="Datasets to concatenate."),
-              out: str = typer.Option(..., "--out", help="New dataset directory (NAME-vN).")) -> None:
+def merge_cmd(
+    sources: list[str] = typer.Argument(..., help="Datasets to concatenate."),
+    out: str = typer.Option(..., "--out", help="New dataset directory (NAME-vN)."),
+) -> None:
     """Concatenate datasets recorded with the same plan, sensors and env settings."""
     from firenav.demos.dataset import DatasetError, merge
 
@@ -229,10 +265,12 @@ def merge_cmd(sources: list[str] = typer.Argument(..., help="Datasets to concate
 
 
 @demos_app.command("split")
-def split_cmd(source: str = typer.Argument(..., help="Dataset to split."),
-              out: str = typer.Option(..., "--out", help="Comma-separated new datasets, e.g. train-v0,val-v0."),
-              fractions: str = typer.Option("0.8,0.2", "--fractions", help="Share of the episodes each gets."),
-              seed: int = typer.Option(0, "--seed", help="Shuffle seed.")) -> None:
+def split_cmd(
+    source: str = typer.Argument(..., help="Dataset to split."),
+    out: str = typer.Option(..., "--out", help="Comma-separated new datasets, e.g. train-v0,val-v0."),
+    fractions: str = typer.Option("0.8,0.2", "--fractions", help="Share of the episodes each gets."),
+    seed: int = typer.Option(0, "--seed", help="Shuffle seed."),
+) -> None:
     """Shuffle a dataset's episodes and cut them into new datasets (e.g. train / validation)."""
     from firenav.demos.dataset import DatasetError, split
 
@@ -273,20 +311,32 @@ def keylog_cmd(
         lines, summ = human_style_keys(env, stored, source, episodes, style_seed, look_prob, wrong_turn_prob)
         path = Path(out)
         path.parent.mkdir(parents=True, exist_ok=True)
-        head = [f"# firenav play key log: {episodes} episodes, scenario {scenario}, coverage {coverage}, seed {seed}, "
-                f"scripted player: look-around {look_prob}, wrong turn {wrong_turn_prob} per step, "
-                f"style seed {style_seed}",
-                f"# replay: firenav play --keys {out} --scenario {scenario} --coverage {coverage} --seed {seed} "
-                f"--protocol {protocol} --config {config}" + (f" --sensors {sensors}" if sensors else "")
-                + (f" --max-steps {max_steps}" if max_steps else "") + " --out DATASET"]
+        head = [
+            f"# firenav play key log: {episodes} episodes, scenario {scenario}, coverage {coverage}, seed {seed}, "
+            f"scripted player: look-around {look_prob}, wrong turn {wrong_turn_prob} per step, "
+            f"style seed {style_seed}",
+            f"# replay: firenav play --keys {out} --scenario {scenario} --coverage {coverage} --seed {seed} "
+            f"--protocol {protocol} --config {config}"
+            + (f" --sensors {sensors}" if sensors else "")
+            + (f" --max-steps {max_steps}" if max_steps else "")
+            + " --out DATASET",
+        ]
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("\n".join(head + lines) + "\n", encoding="utf-8")
         os.replace(tmp, path)
     except (ValueError, OSError) as exc:
         _fail(exc)
     succ = sum(s["outcome"] == "success" for s in summ)
-    typer.echo(json.dumps({"keylog": out, "episodes": len(summ), "success": succ,
-                           "keys": sum(1 for ln in lines if not ln.startswith("#"))}))
+    typer.echo(
+        json.dumps(
+            {
+                "keylog": out,
+                "episodes": len(summ),
+                "success": succ,
+                "keys": sum(1 for ln in lines if not ln.startswith("#")),
+            }
+        )
+    )
 
 
 def register(app: typer.Typer) -> None:

@@ -33,8 +33,15 @@ from gymnasium import spaces
 
 #: per-step info entries stored with every episode (name -> dtype; outcome is a string)
 INFO_KEYS: dict[str, Any] = {
-    "outcome": str, "position": np.int32, "heading": np.int32, "heat_dose": np.float32, "fire_coverage": np.float32,
-    "distance_to_target": np.int32, "fire_distance": np.float32, "bumps": np.int32, "steps": np.int32,
+    "outcome": str,
+    "position": np.int32,
+    "heading": np.int32,
+    "heat_dose": np.float32,
+    "fire_coverage": np.float32,
+    "distance_to_target": np.int32,
+    "fire_distance": np.float32,
+    "bumps": np.int32,
+    "steps": np.int32,
 }
 #: episode-level outcomes: the env's, plus how a player can leave an episode before it ends
 OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "quit", "restarted", "skipped")
@@ -58,8 +65,9 @@ def dataset_root(arg: str | os.PathLike[str]) -> Path:
 
         return Path(get_dataset_path(s))
     if not _ID_RE.match(p.name):
-        raise DatasetError(f"dataset {s!r}: the directory name must be a Minari id NAME-vN "
-                           f"(e.g. {p.name or 'demos'}-v0)")
+        raise DatasetError(
+            f"dataset {s!r}: the directory name must be a Minari id NAME-vN (e.g. {p.name or 'demos'}-v0)"
+        )
     return p.absolute()  # Minari joins relative data paths onto its root a second time
 
 
@@ -112,8 +120,14 @@ def _info_row(info: dict[str, Any]) -> dict[str, Any]:
 class EpisodeRecorder:
     """Collects one episode step by step (observations restricted to `keys`), then `finish` gives an `Episode`."""
 
-    def __init__(self, keys: Sequence[str], obs: dict[str, np.ndarray], info: dict[str, Any], seed: int | None = None,
-                 options: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        keys: Sequence[str],
+        obs: dict[str, np.ndarray],
+        info: dict[str, Any],
+        seed: int | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
         self.keys = tuple(keys)
         self.seed = seed
         self.options = dict(options or {})
@@ -128,8 +142,15 @@ class EpisodeRecorder:
     def steps(self) -> int:
         return len(self.actions)
 
-    def add(self, action: int, obs: dict[str, np.ndarray], reward: float, terminated: bool, truncated: bool,
-            info: dict[str, Any]) -> None:
+    def add(
+        self,
+        action: int,
+        obs: dict[str, np.ndarray],
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: dict[str, Any],
+    ) -> None:
         self.actions.append(int(action))
         self.obs.append({k: np.array(obs[k]) for k in self.keys})
         self.rewards.append(float(reward))
@@ -156,9 +177,17 @@ class EpisodeRecorder:
         for k, dt in INFO_KEYS.items():
             col = [row[k] for row in self.infos]
             infos[k] = np.array(col, dtype=object if dt is str else dt)
-        return Episode(obs, np.array(self.actions, np.int64), np.array(self.rewards, np.float32),
-                       np.array(self.terms, np.bool_), np.array(truncs, np.bool_), infos, self.seed, dict(self.options),
-                       str(outcome))
+        return Episode(
+            obs,
+            np.array(self.actions, np.int64),
+            np.array(self.rewards, np.float32),
+            np.array(self.terms, np.bool_),
+            np.array(truncs, np.bool_),
+            infos,
+            self.seed,
+            dict(self.options),
+            str(outcome),
+        )
 
 
 def _to_buffer(ep: Episode):
@@ -171,10 +200,16 @@ def _to_buffer(ep: Episode):
         else:  # Minari's Arrow decoder cannot read back 1-D numpy columns (empty shape tag): scalars go as lists
             v = np.asarray(ep.infos[k], dtype=dt)
             infos[k] = v if v.ndim > 1 else v.tolist()
-    return EpisodeBuffer(seed=ep.seed, options=_jsonable(ep.options), observations=ep.observations,
-                         actions=np.asarray(ep.actions, np.int64), rewards=list(map(float, ep.rewards)),
-                         terminations=list(map(bool, ep.terminations)), truncations=list(map(bool, ep.truncations)),
-                         infos=infos)
+    return EpisodeBuffer(
+        seed=ep.seed,
+        options=_jsonable(ep.options),
+        observations=ep.observations,
+        actions=np.asarray(ep.actions, np.int64),
+        rewards=list(map(float, ep.rewards)),
+        terminations=list(map(bool, ep.terminations)),
+        truncations=list(map(bool, ep.truncations)),
+        infos=infos,
+    )
 
 
 def _jsonable(x: Any) -> Any:
@@ -190,16 +225,34 @@ def _jsonable(x: Any) -> Any:
 
 
 # --- writing -----------------------------------------------------------------------------------------------------
-def firenav_metadata(*, producer: str, scenario: str, plan_sha256: str, sensors: Sequence[str],
-                     env_kwargs: dict[str, Any], cell_m: float, max_steps: int, plan_text: str = "",
-                     extra: dict[str, Any] | None = None) -> dict[str, Any]:
+def firenav_metadata(
+    *,
+    producer: str,
+    scenario: str,
+    plan_sha256: str,
+    sensors: Sequence[str],
+    env_kwargs: dict[str, Any],
+    cell_m: float,
+    max_steps: int,
+    plan_text: str = "",
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """The `firenav` block of a dataset's metadata (the plan's text too, so episodes can be replayed anywhere)."""
     import firenav
 
-    meta = {"format": FORMAT, "firenav_version": firenav.__version__, "producer": str(producer),
-            "scenario": str(scenario), "plan_sha256": str(plan_sha256), "sensors": list(sensors),
-            "env_kwargs": _jsonable(dict(env_kwargs)), "cell_m": float(cell_m), "max_steps": int(max_steps),
-            "plan_text": str(plan_text), "reward": "env default (the paper's sparse reward, no shaping)"}
+    meta = {
+        "format": FORMAT,
+        "firenav_version": firenav.__version__,
+        "producer": str(producer),
+        "scenario": str(scenario),
+        "plan_sha256": str(plan_sha256),
+        "sensors": list(sensors),
+        "env_kwargs": _jsonable(dict(env_kwargs)),
+        "cell_m": float(cell_m),
+        "max_steps": int(max_steps),
+        "plan_text": str(plan_text),
+        "reward": "env default (the paper's sparse reward, no shaping)",
+    }
     if extra:
         meta.update(_jsonable(extra))
     return meta
@@ -212,8 +265,13 @@ class DemoWriter:
     observation space and its `firenav` metadata (plan, sensors, env arguments) match, else DatasetError.
     """
 
-    def __init__(self, dataset: str | os.PathLike[str], observation_space: spaces.Dict, meta: dict[str, Any],
-                 description: str = "") -> None:
+    def __init__(
+        self,
+        dataset: str | os.PathLike[str],
+        observation_space: spaces.Dict,
+        meta: dict[str, Any],
+        description: str = "",
+    ) -> None:
         import minari
         from minari.dataset.minari_storage import MinariStorage
 
@@ -225,8 +283,10 @@ class DemoWriter:
             have = info["firenav"]
             for key in ("plan_sha256", "sensors", "env_kwargs", "max_steps"):
                 if have.get(key) != meta.get(key):
-                    raise DatasetError(f"{data / 'metadata.json'}: cannot append, its {key} is {have.get(key)!r}, "
-                                       f"this session's is {meta.get(key)!r}")
+                    raise DatasetError(
+                        f"{data / 'metadata.json'}: cannot append, its {key} is {have.get(key)!r}, "
+                        f"this session's is {meta.get(key)!r}"
+                    )
             if info["observation_space"] != observation_space:
                 raise DatasetError(f"{data / 'metadata.json'}: cannot append, observation spaces differ")
             self.storage = MinariStorage.read(data)
@@ -239,10 +299,17 @@ class DemoWriter:
             with _minari_root(self.root.parent), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # Minari warns about every optional field (eval_env, email, ...)
                 ds = minari.create_dataset_from_buffers(
-                    self.root.name, [], env=None, observation_space=observation_space, action_space=spaces.Discrete(5),
-                    algorithm_name=str(meta["producer"]), author=f"firenav {meta['firenav_version']}",
+                    self.root.name,
+                    [],
+                    env=None,
+                    observation_space=observation_space,
+                    action_space=spaces.Discrete(5),
+                    algorithm_name=str(meta["producer"]),
+                    author=f"firenav {meta['firenav_version']}",
                     description=description or f"firenav demonstrations by {meta['producer']} on {meta['scenario']}",
-                    data_format="arrow", jpeg_encoding=False)
+                    data_format="arrow",
+                    jpeg_encoding=False,
+                )
             self.storage = ds.storage
             self.storage.update_metadata({"firenav": meta})
         # Minari recomputes `dataset_size` after every episode by walking every file of the dataset (twice per
@@ -334,8 +401,9 @@ def validate(dataset: str | os.PathLike[str], deep: bool = True) -> dict[str, An
         steps += int(em.get("total_steps", 0))
         eps.append(em)
     if steps != int(meta.get("total_steps", -1)):
-        raise DatasetError(f"{data / 'metadata.json'}: total_steps {meta.get('total_steps')} but the episodes "
-                           f"hold {steps}")
+        raise DatasetError(
+            f"{data / 'metadata.json'}: total_steps {meta.get('total_steps')} but the episodes hold {steps}"
+        )
     return {"metadata": meta, "firenav": meta["firenav"], "observation_space": obs_space, "episodes": eps, "root": root}
 
 
@@ -391,8 +459,17 @@ def load_episodes(dataset: str | os.PathLike[str], indices: Sequence[int] | None
         if missing:
             raise DatasetError(f"{where}: episode infos lack {', '.join(missing)}")
         infos = {k: np.asarray(raw_infos[k], dtype=object if dt is str else dt) for k, dt in INFO_KEYS.items()}
-        ep = Episode(obs, actions, rewards, terms, truncs, infos, em.get("seed"), dict(em.get("options") or {}),
-                     str(em.get("outcome", "")))
+        ep = Episode(
+            obs,
+            actions,
+            rewards,
+            terms,
+            truncs,
+            infos,
+            em.get("seed"),
+            dict(em.get("options") or {}),
+            str(em.get("outcome", "")),
+        )
         _check_episode(ep, where)
         out.append(ep)
     return out
@@ -468,12 +545,20 @@ def summary(dataset: str | os.PathLike[str]) -> dict[str, Any]:
         outcomes[str(e.get("outcome"))] = outcomes.get(str(e.get("outcome")), 0) + 1
     steps = [int(e["total_steps"]) for e in eps]
     fm = info["firenav"]
-    return {"dataset": str(info["root"]), "dataset_id": info["metadata"].get("dataset_id"),
-            "producer": fm.get("producer"), "scenario": fm.get("scenario"), "sensors": fm.get("sensors"),
-            "episodes": len(eps), "steps": int(sum(steps)),
-            "success_rate": (outcomes.get("success", 0) / len(eps)) if eps else 0.0,
-            "mean_steps": float(np.mean(steps)) if steps else 0.0, "outcomes": outcomes,
-            "plan_sha256": fm.get("plan_sha256"), "firenav_version": fm.get("firenav_version")}
+    return {
+        "dataset": str(info["root"]),
+        "dataset_id": info["metadata"].get("dataset_id"),
+        "producer": fm.get("producer"),
+        "scenario": fm.get("scenario"),
+        "sensors": fm.get("sensors"),
+        "episodes": len(eps),
+        "steps": int(sum(steps)),
+        "success_rate": (outcomes.get("success", 0) / len(eps)) if eps else 0.0,
+        "mean_steps": float(np.mean(steps)) if steps else 0.0,
+        "outcomes": outcomes,
+        "plan_sha256": fm.get("plan_sha256"),
+        "firenav_version": fm.get("firenav_version"),
+    }
 
 
 def _space_diff(want: spaces.Dict, have: spaces.Dict) -> tuple[list[str], list[str]]:
@@ -492,19 +577,20 @@ def merge(sources: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str]
     for s, inf in zip(sources[1:], infos[1:], strict=True):
         for key in ("plan_sha256", "sensors", "env_kwargs", "max_steps"):
             if inf["firenav"].get(key) != first["firenav"].get(key):
-                raise DatasetError(f"merge: {s} has {key} {inf['firenav'].get(key)!r}, {sources[0]} has "
-                                   f"{first['firenav'].get(key)!r}")
+                raise DatasetError(
+                    f"merge: {s} has {key} {inf['firenav'].get(key)!r}, {sources[0]} has {first['firenav'].get(key)!r}"
+                )
         if inf["observation_space"] != first["observation_space"]:
             missing, diff = _space_diff(first["observation_space"], inf["observation_space"])
             raise DatasetError(f"merge: {s}'s observation space differs (missing {missing}, different {diff})")
     producers = sorted({str(i["firenav"].get("producer")) for i in infos})
     meta = dict(first["firenav"], producer="+".join(producers), merged_from=[str(i["root"]) for i in infos])
-    return _write_new(out, first["observation_space"], meta,
-                      ((ep, s) for s in sources for ep in load_episodes(s)))
+    return _write_new(out, first["observation_space"], meta, ((ep, s) for s in sources for ep in load_episodes(s)))
 
 
-def split(source: str | os.PathLike[str], outs: Sequence[str | os.PathLike[str]], fractions: Sequence[float],
-          seed: int = 0) -> list[dict[str, Any]]:
+def split(
+    source: str | os.PathLike[str], outs: Sequence[str | os.PathLike[str]], fractions: Sequence[float], seed: int = 0
+) -> list[dict[str, Any]]:
     """Shuffle a dataset's episodes with `seed` and cut them into len(outs) new datasets by `fractions`."""
     if len(outs) != len(fractions) or len(outs) < 2:
         raise DatasetError("split: give as many fractions as outputs (at least two)")
@@ -521,8 +607,12 @@ def split(source: str | os.PathLike[str], outs: Sequence[str | os.PathLike[str]]
     for out, part in zip(outs, parts, strict=True):
         if len(part) == 0:
             raise DatasetError(f"split: {out} would get no episode ({n} episodes, fractions {list(fractions)})")
-        meta = dict(info["firenav"], split_from=str(info["root"]), split_seed=int(seed),
-                    split_episodes=[int(i) for i in sorted(part)])
+        meta = dict(
+            info["firenav"],
+            split_from=str(info["root"]),
+            split_seed=int(seed),
+            split_episodes=[int(i) for i in sorted(part)],
+        )
         res.append(_write_new(out, info["observation_space"], meta, ((episodes[i], source) for i in sorted(part))))
     return res
 
@@ -571,8 +661,10 @@ def check_spaces(dataset: str, have: spaces.Dict, want: spaces.Dict, keys: Seque
             parts.append(f"missing {', '.join(missing)}")
         if different:
             parts.append("different " + ", ".join(f"{k} (dataset {have[k]}, training {want[k]})" for k in different))
-        raise DatasetError(f"dataset {dataset}: observation space does not match the training config: "
-                           f"{'; '.join(parts)} (the dataset holds {', '.join(sorted(have.spaces))})")
+        raise DatasetError(
+            f"dataset {dataset}: observation space does not match the training config: "
+            f"{'; '.join(parts)} (the dataset holds {', '.join(sorted(have.spaces))})"
+        )
 
 
 def shaped_rewards(ep: Episode, shaping: dict[str, float], cell_m: float) -> np.ndarray:
@@ -610,6 +702,7 @@ def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs
     `ReplayMemory` (N = 1) with `specs`' storage codecs (`encode`: the policy's observation encoder), followed by
     n_step empty slots so every recorded transition can be sampled. Returns (memory, stats)."""
     from firenav.agents.dqn.replay import ReplayMemory
+
     if not datasets:
         raise DatasetError("no demonstration datasets given")
     keys = list(cfg.sensors)
@@ -621,8 +714,15 @@ def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs
     episodes = [(ep, cell) for _, eps, cell in loaded for ep in eps]
     total = sum(ep.steps for ep, _ in episodes)
     pad = int(cfg.n_step)
-    mem = ReplayMemory(max(total + pad, cfg.frame_stack + cfg.n_step + 1), 1, specs, cfg.frame_key, cfg.frame_stack,
-                       cfg.n_step, cfg.gamma)
+    mem = ReplayMemory(
+        max(total + pad, cfg.frame_stack + cfg.n_step + 1),
+        1,
+        specs,
+        cfg.frame_key,
+        cfg.frame_stack,
+        cfg.n_step,
+        cfg.gamma,
+    )
     shaping = dict(cfg.train_shaping)
     pos = 0
     succ = []
@@ -630,18 +730,23 @@ def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs
         L = ep.steps
         enc = encode({k: ep.observations[k][:L] for k in keys})
         for k in specs:
-            mem.obs[k][pos:pos + L, 0] = enc[k]
-        mem.action[pos:pos + L, 0] = ep.actions
-        mem.reward[pos:pos + L, 0] = shaped_rewards(ep, shaping, cell)
-        mem.terminal[pos:pos + L, 0] = ep.terminations
-        mem.ended[pos:pos + L, 0] = ep.terminations | ep.truncations
+            mem.obs[k][pos : pos + L, 0] = enc[k]
+        mem.action[pos : pos + L, 0] = ep.actions
+        mem.reward[pos : pos + L, 0] = shaped_rewards(ep, shaping, cell)
+        mem.terminal[pos : pos + L, 0] = ep.terminations
+        mem.ended[pos : pos + L, 0] = ep.terminations | ep.truncations
         mem.first[pos, 0] = True
         pos += L
         succ.append(ep.outcome == "success")
     mem.first[pos:, 0] = True  # the padding: empty one-slot "episodes", never sampled as transitions
     mem.ended[pos:, 0] = True
     mem.t = pos + pad
-    stats = {"frames": int(total), "episodes": len(episodes), "success": float(np.mean(succ)) if succ else 0.0,
-             "length": float(total / max(len(episodes), 1)), "datasets": [n for n, _, _ in loaded],
-             "source": "datasets"}
+    stats = {
+        "frames": int(total),
+        "episodes": len(episodes),
+        "success": float(np.mean(succ)) if succ else 0.0,
+        "length": float(total / max(len(episodes), 1)),
+        "datasets": [n for n, _, _ in loaded],
+        "source": "datasets",
+    }
     return mem, stats

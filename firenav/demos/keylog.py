@@ -37,8 +37,15 @@ class _NullWriter:
         return self.n - 1
 
 
-def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: int, style_seed: int = 0,
-                     look_prob: float = 0.05, wrong_turn_prob: float = 0.06) -> tuple[list[str], list[dict]]:
+def human_style_keys(
+    env: Any,
+    sensors: tuple[str, ...],
+    source: Any,
+    episodes: int,
+    style_seed: int = 0,
+    look_prob: float = 0.05,
+    wrong_turn_prob: float = 0.06,
+) -> tuple[list[str], list[dict]]:
     """(key lines, per-episode summaries) of `episodes` finished episodes played human-style from the play
     session's first episode on (each line: one key, or a '# ...' comment)."""
     from firenav.agents.expert import expert_actions
@@ -51,8 +58,10 @@ def human_style_keys(env: Any, sensors: tuple[str, ...], source: Any, episodes: 
     summaries: list[dict] = []
     for k in range(episodes):
         keys = ARROWS if rng.random() < 0.5 else WASD
-        lines.append(f"# episode {k + 1}: seed {session.episode_seed(session.episode)}, keys "
-                     f"{'arrows' if keys is ARROWS else 'WASD'}")
+        lines.append(
+            f"# episode {k + 1}: seed {session.episode_seed(session.episode)}, keys "
+            f"{'arrows' if keys is ARROWS else 'WASD'}"
+        )
         pending: list[int] = []
         while not session.done:
             if not pending:

@@ -26,13 +26,29 @@ import numpy as np
 
 #: key-log names -> commands (the same keys as live play); the name is what `--keys` files contain
 KEY_COMMANDS: dict[str, str] = {
-    "up": "forward", "w": "forward", "down": "back", "s": "back", "left": "turn_left", "a": "turn_left",
-    "right": "turn_right", "d": "turn_right", "space": "jump", "n": "new", "r": "restart", "q": "quit",
-    "escape": "quit", "1": "view_thermal", "2": "view_rgb", "3": "view_depth", "m": "toggle_map",
+    "up": "forward",
+    "w": "forward",
+    "down": "back",
+    "s": "back",
+    "left": "turn_left",
+    "a": "turn_left",
+    "right": "turn_right",
+    "d": "turn_right",
+    "space": "jump",
+    "n": "new",
+    "r": "restart",
+    "q": "quit",
+    "escape": "quit",
+    "1": "view_thermal",
+    "2": "view_rgb",
+    "3": "view_depth",
+    "m": "toggle_map",
 }
 ACTION_OF = {"forward": 0, "back": 1, "turn_left": 2, "turn_right": 3, "jump": 4}
-KEY_HELP = ("arrows / W A S D: forward, back, turn left, turn right   space: jump",
-            "N: new episode   R: restart it   Q / close: save and quit   1 2 3: thermal, RGB, depth   M: map")
+KEY_HELP = (
+    "arrows / W A S D: forward, back, turn left, turn right   space: jump",
+    "N: new episode   R: restart it   Q / close: save and quit   1 2 3: thermal, RGB, depth   M: map",
+)
 #: play sessions use the harness's episode placements and fire seeds under protocol seed PLAY_PROTOCOL_SEED + seed
 #: (the benchmark's default protocol seed is 0, recorded agents' 1: a session never replays a benchmark episode)
 PLAY_PROTOCOL_SEED = 100
@@ -60,8 +76,10 @@ def parse_keylog(path: str | os.PathLike[str]) -> list[str]:
             tok = m.group(0).lower()
             mm = _TOKEN.match(tok)
             if mm is None or mm.group(1) not in KEY_COMMANDS:
-                raise KeyLogError(f"{path}:{ln}:{m.start() + 1}: unknown key {m.group(0)!r}; known: "
-                                  f"{', '.join(sorted(KEY_COMMANDS))} (NAME*K repeats)")
+                raise KeyLogError(
+                    f"{path}:{ln}:{m.start() + 1}: unknown key {m.group(0)!r}; known: "
+                    f"{', '.join(sorted(KEY_COMMANDS))} (NAME*K repeats)"
+                )
             out.extend([mm.group(1)] * int(mm.group(2) or 1))
     return out
 
@@ -97,8 +115,9 @@ class EpisodeSource:
     draws until the oracle solves one), so a player is never handed an impossible episode; a slot that stays
     empty is passed over."""
 
-    def __init__(self, building: Any, coverages: Sequence[float], seed: int = 0, certified: bool = True,
-                 max_steps: int = 400) -> None:
+    def __init__(
+        self, building: Any, coverages: Sequence[float], seed: int = 0, certified: bool = True, max_steps: int = 400
+    ) -> None:
         from firenav.bench.harness import Protocol
 
         self.building = building
@@ -106,9 +125,14 @@ class EpisodeSource:
         if not self.coverages:
             raise ValueError("give at least one coverage level")
         self.seed = int(seed)
-        self.protocol = Protocol(scenario="play", coverages=self.coverages, episodes=1,
-                                 seed=PLAY_PROTOCOL_SEED + int(seed), max_steps=int(max_steps),
-                                 kind="certified" if certified else "raw")
+        self.protocol = Protocol(
+            scenario="play",
+            coverages=self.coverages,
+            episodes=1,
+            seed=PLAY_PROTOCOL_SEED + int(seed),
+            max_steps=int(max_steps),
+            kind="certified" if certified else "raw",
+        )
         self.protocol.validate()
         self._certifier: Any = None
         self._accepted: list[Any] = []
@@ -180,8 +204,13 @@ class PlaySession:
 
         self.episode = int(k)
         sp = self.episodes.spec(k)
-        options = {"start": tuple(sp.start), "target": tuple(sp.target), "heading": int(sp.heading),
-                   "fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
+        options = {
+            "start": tuple(sp.start),
+            "target": tuple(sp.target),
+            "heading": int(sp.heading),
+            "fire_seed": int(sp.seed),
+            "coverage": float(sp.coverage),
+        }
         obs, info = self.env.reset(seed=int(sp.seed), options=options)
         full = {k2: list(v) if isinstance(v, tuple) else v for k2, v in options.items()}
         self._rec = EpisodeRecorder(self.sensors, obs, info, seed=int(sp.seed), options=full)
@@ -260,9 +289,11 @@ class PlaySession:
         outcome = info["outcome"] or "running"
         if self._done:
             outcome = f"{outcome.upper()} (saved)  N: new  R: retry  Q: quit"
-        return (f"episode {self.episode + 1}  target {side}, {straight:.0f} m ({route}){floor}   "
-                f"heat dose {100 * float(info['heat_dose']):.0f}%   step {int(info['steps'])}/"
-                f"{int(self.env.config.max_steps)}   {outcome}")
+        return (
+            f"episode {self.episode + 1}  target {side}, {straight:.0f} m ({route}){floor}   "
+            f"heat dose {100 * float(info['heat_dose']):.0f}%   step {int(info['steps'])}/"
+            f"{int(self.env.config.max_steps)}   {outcome}"
+        )
 
     def _views(self) -> np.ndarray:
         from firenav.sensors.cameras import colourise_thermal, render_thermal_view, render_views
@@ -281,7 +312,7 @@ class PlaySession:
         scale = max(2, min(SIDE_W // W, 240 // H))
         top = core_topdown(core, 0, scale)
         f = int(core.pos[0, 0])
-        return top[:, f * (W + 1) * scale:(f * (W + 1) + W) * scale]
+        return top[:, f * (W + 1) * scale : (f * (W + 1) + W) * scale]
 
     def frame(self) -> np.ndarray:
         """uint8 [H, W, 3]: the window's picture."""
@@ -304,13 +335,26 @@ class PlaySession:
             m = self._floor_map()
             surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(m.swapaxes(0, 1))), (x0, y))
             f = int(self.env.core.pos[0, 0])
-            surf.blit(small.render(f"floor {f} (you: yellow, target: green, fire: orange)", True, (220, 220, 220)),
-                      (x0, y + m.shape[0] + 4))
+            surf.blit(
+                small.render(f"floor {f} (you: yellow, target: green, fire: orange)", True, (220, 220, 220)),
+                (x0, y + m.shape[0] + 4),
+            )
             y += m.shape[0] + 26
-        lines = ["keys:", "up / W  forward", "down / S  back", "left / A  turn left", "right / D  turn right",
-                 "space  jump (stairs, furniture)", "N  new episode", "R  restart episode", "Q  save and quit",
-                 "1 2 3  thermal / RGB / depth", "M  floor map on/off", "",
-                 f"saved episodes: {len(self.saved)}"]
+        lines = [
+            "keys:",
+            "up / W  forward",
+            "down / S  back",
+            "left / A  turn left",
+            "right / D  turn right",
+            "space  jump (stairs, furniture)",
+            "N  new episode",
+            "R  restart episode",
+            "Q  save and quit",
+            "1 2 3  thermal / RGB / depth",
+            "M  floor map on/off",
+            "",
+            f"saved episodes: {len(self.saved)}",
+        ]
         for ln in lines:
             surf.blit(small.render(ln, True, (200, 200, 200)), (x0, y))
             y += 18

@@ -55,10 +55,19 @@ def certified_specs(building: Any, protocol: Any, certified: bool) -> list[tuple
     return [(slot, spec) for lvl in protocol_episodes(building, p) for slot, spec, _ in lvl]
 
 
-def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverages: Sequence[float] = (0.1, 0.3, 0.5),
-                 episodes: int = 10, seed: int = RECORD_SEED, certified: bool = True, config: str = "fast",
-                 sensors: Sequence[str] | None = None,
-                 on_episode: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+def record_agent(
+    agent_name: str,
+    out: str,
+    *,
+    scenario: str = "paper",
+    coverages: Sequence[float] = (0.1, 0.3, 0.5),
+    episodes: int = 10,
+    seed: int = RECORD_SEED,
+    certified: bool = True,
+    config: str = "fast",
+    sensors: Sequence[str] | None = None,
+    on_episode: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
     """Record `agent_name` on the protocol's episodes into dataset `out` (appending if it exists and matches)."""
     from firenav.agents.base import EpisodeContext, make_agent
     from firenav.bench.harness import Protocol, agent_env_kwargs, plan_fingerprint, resolve
@@ -66,8 +75,15 @@ def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverage
     from firenav.env.fire_env import FireEnv
 
     keys, student_kw, max_steps = student_setup(config, sensors)
-    protocol, building = resolve(Protocol(scenario=scenario, coverages=tuple(float(c) for c in coverages),
-                                          episodes=int(episodes), seed=int(seed), max_steps=max_steps))
+    protocol, building = resolve(
+        Protocol(
+            scenario=scenario,
+            coverages=tuple(float(c) for c in coverages),
+            episodes=int(episodes),
+            seed=int(seed),
+            max_steps=max_steps,
+        )
+    )
     agent = make_agent(agent_name)
     kw = agent_env_kwargs(agent, protocol, building)
     for k, v in student_kw.items():
@@ -77,27 +93,52 @@ def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverage
     kw["sensors"] = tuple(dict.fromkeys(tuple(keys) + tuple(kw["sensors"])))
     env = FireEnv(**kw)
     obs_space = spaces.Dict({k: env.observation_space[k] for k in keys})
-    meta = firenav_metadata(producer=agent_name, scenario=scenario, plan_sha256=plan_fingerprint(building),
-                            sensors=keys, env_kwargs=student_kw, cell_m=building.cell_m, max_steps=max_steps,
-                            plan_text=building.to_text(),
-                            extra={"knowledge": getattr(agent, "knowledge", ""), "protocol": protocol.to_json(),
-                                   "certified": bool(certified)})
+    meta = firenav_metadata(
+        producer=agent_name,
+        scenario=scenario,
+        plan_sha256=plan_fingerprint(building),
+        sensors=keys,
+        env_kwargs=student_kw,
+        cell_m=building.cell_m,
+        max_steps=max_steps,
+        plan_text=building.to_text(),
+        extra={
+            "knowledge": getattr(agent, "knowledge", ""),
+            "protocol": protocol.to_json(),
+            "certified": bool(certified),
+        },
+    )
     writer = DemoWriter(out, obs_space, meta)
     t0 = time.perf_counter()
     n = 0
     succ = 0
     for i, spec in certified_specs(building, protocol, certified):
-        options = {"start": spec.start, "target": spec.target, "heading": spec.heading, "fire_seed": spec.seed,
-                   "coverage": spec.coverage}
+        options = {
+            "start": spec.start,
+            "target": spec.target,
+            "heading": spec.heading,
+            "fire_seed": spec.seed,
+            "coverage": spec.coverage,
+        }
         obs, info = env.reset(seed=int(spec.seed), options=options)
-        rec = EpisodeRecorder(keys, obs, info, seed=int(spec.seed),
-                              options={**{k: list(v) if isinstance(v, tuple) else v for k, v in options.items()},
-                                       "protocol_slot": i})
+        rec = EpisodeRecorder(
+            keys,
+            obs,
+            info,
+            seed=int(spec.seed),
+            options={**{k: list(v) if isinstance(v, tuple) else v for k, v in options.items()}, "protocol_slot": i},
+        )
         core = env.core
         ep = env.spec_episode
-        ctx = EpisodeContext(building=env.building, spec=ep, scenario=core.scenario.with_coverage(ep.coverage),
-                             max_steps=int(env.config.max_steps), core=core, env_index=0,
-                             camera_fov_deg=float(env.config.camera_fov_deg))
+        ctx = EpisodeContext(
+            building=env.building,
+            spec=ep,
+            scenario=core.scenario.with_coverage(ep.coverage),
+            max_steps=int(env.config.max_steps),
+            core=core,
+            env_index=0,
+            camera_fov_deg=float(env.config.camera_fov_deg),
+        )
         agent.reset(ctx, obs, info)
         while True:
             a = int(agent.act(obs, info))
@@ -111,5 +152,11 @@ def record_agent(agent_name: str, out: str, *, scenario: str = "paper", coverage
         succ += episode.outcome == "success"
         if on_episode is not None:
             on_episode({"slot": i, "coverage": spec.coverage, "outcome": episode.outcome, "steps": episode.steps})
-    return {"dataset": str(writer.root), "agent": agent_name, "episodes": n, "success_rate": succ / max(n, 1),
-            "wall_s": round(time.perf_counter() - t0, 2), "total_in_dataset": writer.total_episodes}
+    return {
+        "dataset": str(writer.root),
+        "agent": agent_name,
+        "episodes": n,
+        "success_rate": succ / max(n, 1),
+        "wall_s": round(time.perf_counter() - t0, 2),
+        "total_in_dataset": writer.total_episodes,
+    }

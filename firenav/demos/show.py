@@ -24,8 +24,13 @@ def replay_env(info: dict[str, Any]):
     if not text:
         raise DatasetError(f"dataset {info['root']}: no plan text in its metadata, cannot replay")
     building = parse_plan(text, source=f"{info['root']} (plan_text)")
-    return FireEnv(plan=building, sensors=("pose",), render_mode="rgb_array", max_steps=int(fm["max_steps"]),
-                   **dict(fm.get("env_kwargs") or {}))
+    return FireEnv(
+        plan=building,
+        sensors=("pose",),
+        render_mode="rgb_array",
+        max_steps=int(fm["max_steps"]),
+        **dict(fm.get("env_kwargs") or {}),
+    )
 
 
 def episode_frames(dataset: str | os.PathLike[str], index: int) -> list[np.ndarray]:
@@ -35,16 +40,21 @@ def episode_frames(dataset: str | os.PathLike[str], index: int) -> list[np.ndarr
     info = validate(dataset, deep=False)
     ep = load_episodes(dataset, [index])[0]
     env = replay_env(info)
-    opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in ep.options.items()
-            if k not in ("protocol_slot", "protocol_episode")}
+    opts = {
+        k: (tuple(v) if isinstance(v, list) else v)
+        for k, v in ep.options.items()
+        if k not in ("protocol_slot", "protocol_episode")
+    }
     env.reset(seed=ep.seed, options=opts)
     frames = [env.render()]
     pos = ep.infos["position"]
     for t, a in enumerate(ep.actions):
         _, _, term, trunc, inf = env.step(int(a))
         if tuple(inf["position"]) != tuple(int(x) for x in pos[t + 1]):
-            raise DatasetError(f"dataset {info['root']}, episode {index}: the replay left the recording at step "
-                               f"{t + 1} (position {inf['position']} against {tuple(pos[t + 1])})")
+            raise DatasetError(
+                f"dataset {info['root']}, episode {index}: the replay left the recording at step "
+                f"{t + 1} (position {inf['position']} against {tuple(pos[t + 1])})"
+            )
         frames.append(env.render())
         if term or trunc:
             break
@@ -66,7 +76,7 @@ def write_strip(frames: list[np.ndarray], path: str | os.PathLike[str], n: int =
     canvas = np.full((rows * (h + gap) - gap, cols * (w + gap) - gap, 3), 255, np.uint8)
     for k, p in enumerate(pics):
         r, c = divmod(k, cols)
-        canvas[r * (h + gap): r * (h + gap) + p.shape[0], c * (w + gap): c * (w + gap) + p.shape[1]] = p
+        canvas[r * (h + gap) : r * (h + gap) + p.shape[0], c * (w + gap) : c * (w + gap) + p.shape[1]] = p
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".tmp.png")

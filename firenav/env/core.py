@@ -249,17 +249,39 @@ class BatchCore:
         """The kernel's named records over this core's arrays. They hold the arrays themselves, so every state
         change goes in place (`arr[...] = ...`, as `reset_env` and `load_state_dict` do), never by rebinding."""
         self._layout = AK.Layout(self.kind, self.nbr, self.dist)
-        self._fire = AK.FireArrays(self.fuel, self.burn, self.temp, self.smoke, self.keys, self.fire_t, self.coverage,
-                                   self.flareups, self.n_flareups, self.coverage_now)
+        self._fire = AK.FireArrays(
+            self.fuel,
+            self.burn,
+            self.temp,
+            self.smoke,
+            self.keys,
+            self.fire_t,
+            self.coverage,
+            self.flareups,
+            self.n_flareups,
+            self.coverage_now,
+        )
         self._scratch = AK.FireScratch(self._sb, self._st, self._ss)
-        self._agent = AK.AgentArrays(self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome,
-                                     self.reward, self.stats, self.fire_dist, self.trail)
-        self._params = AK.StepParams(self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step,
-                                     self._fire_p)
+        self._agent = AK.AgentArrays(
+            self.pos,
+            self.heading,
+            self.target,
+            self.t,
+            self.heat_dose,
+            self.outcome,
+            self.reward,
+            self.stats,
+            self.fire_dist,
+            self.trail,
+        )
+        self._params = AK.StepParams(
+            self.k_fire, int(self.config.max_steps), self.cell_m**2, self._dose_min_per_step, self._fire_p
+        )
         self._reward_params = self.config.reward.params()
         # what the kernel receives: the same records as plain tuples (see `env.kernels._step_batch_py`)
-        self._kernel_records = tuple(tuple(r) for r in (self._layout, self._fire, self._scratch, self._agent,
-                                                          self._params, self._reward_params))
+        self._kernel_records = tuple(
+            tuple(r) for r in (self._layout, self._fire, self._scratch, self._agent, self._params, self._reward_params)
+        )
 
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         """One agent step for every env with active[b] (all by default); results land in the state arrays."""

@@ -41,11 +41,43 @@ from firenav.world.motion import (
 )
 
 __all__ = [
-    "ACTION_NAMES", "BACK", "BURNT", "DC", "DR", "FIRE_DISTANCE_CAP_CELLS", "FORWARD", "HEADING_NAMES",
-    "INCAPACITATED", "JUMP", "OUTCOME_NAMES", "R_BUMP", "R_DOSE", "R_FIRE", "R_INCAP", "R_NEAR_FIRE", "R_NEAR_RADIUS",
-    "R_PROGRESS", "R_STEP", "R_TARGET", "RUNNING", "SUCCESS", "S_BUMPS", "S_CONTACTS", "S_MOVES", "TIMEOUT",
-    "TURN_LEFT", "TURN_RIGHT", "AgentArrays", "FireArrays", "FireScratch", "Layout", "RewardParams", "StepParams",
-    "convective_fed_per_min", "nearest_fire_cells", "step_batch",
+    "ACTION_NAMES",
+    "BACK",
+    "BURNT",
+    "DC",
+    "DR",
+    "FIRE_DISTANCE_CAP_CELLS",
+    "FORWARD",
+    "HEADING_NAMES",
+    "INCAPACITATED",
+    "JUMP",
+    "OUTCOME_NAMES",
+    "R_BUMP",
+    "R_DOSE",
+    "R_FIRE",
+    "R_INCAP",
+    "R_NEAR_FIRE",
+    "R_NEAR_RADIUS",
+    "R_PROGRESS",
+    "R_STEP",
+    "R_TARGET",
+    "RUNNING",
+    "SUCCESS",
+    "S_BUMPS",
+    "S_CONTACTS",
+    "S_MOVES",
+    "TIMEOUT",
+    "TURN_LEFT",
+    "TURN_RIGHT",
+    "AgentArrays",
+    "FireArrays",
+    "FireScratch",
+    "Layout",
+    "RewardParams",
+    "StepParams",
+    "convective_fed_per_min",
+    "nearest_fire_cells",
+    "step_batch",
 ]
 
 # stats columns (AgentArrays.stats)
@@ -59,8 +91,17 @@ FIRE_DISTANCE_CAP_CELLS = 10
 #: the weights as an array (firenav.wildfire.kernels); new kernels take a `RewardParams`
 R_TARGET, R_FIRE, R_INCAP, R_STEP, R_BUMP, R_PROGRESS, R_NEAR_FIRE, R_NEAR_RADIUS, R_DOSE = (
     RewardParams._fields.index(name)
-    for name in ("target_reward", "fire_reward", "incapacitated_reward", "step_cost", "bump_cost", "progress_coef",
-                 "near_fire_coef", "near_fire_radius", "heat_dose_coef")
+    for name in (
+        "target_reward",
+        "fire_reward",
+        "incapacitated_reward",
+        "step_cost",
+        "bump_cost",
+        "progress_coef",
+        "near_fire_coef",
+        "near_fire_radius",
+        "heat_dose_coef",
+    )
 )
 
 
@@ -177,8 +218,14 @@ def _geo(dist: np.ndarray, f: int, r: int, c: int) -> float:
 
 
 def _step_batch_py(
-    actions: np.ndarray, active: np.ndarray, layout: Layout, fire: FireArrays, scratch: FireScratch,
-    agent: AgentArrays, params: StepParams, rp: RewardParams,
+    actions: np.ndarray,
+    active: np.ndarray,
+    layout: Layout,
+    fire: FireArrays,
+    scratch: FireScratch,
+    agent: AgentArrays,
+    params: StepParams,
+    rp: RewardParams,
 ) -> None:
     """Advance every env with active[b] by one agent step (see the module docstring for the order).
 
@@ -205,8 +252,15 @@ def _step_batch_py(
 
 @nb.njit(cache=True, nogil=True)
 def _step_one(
-    b: int, w: int, a: int, layout: Layout, fire: FireArrays, scratch: FireScratch, agent: AgentArrays,
-    params: StepParams, rp: RewardParams,
+    b: int,
+    w: int,
+    a: int,
+    layout: Layout,
+    fire: FireArrays,
+    scratch: FireScratch,
+    agent: AgentArrays,
+    params: StepParams,
+    rp: RewardParams,
 ) -> None:
     """One agent step of env b (with thread chunk w's scratch)."""
     kb = layout.kind[b]
@@ -233,9 +287,24 @@ def _step_one(
         res = SUCCESS
     else:
         fire.fire_t[b], fire.coverage_now[b] = FK.advance_one(
-            kb, layout.nbr[b], fire.fuel[b], burn[b], fire.temp[b], fire.smoke[b], scratch.burn[w], scratch.temp[w],
-            scratch.smoke[w], fire.keys[b], fire.fire_t[b], params.fire_steps, fire.coverage[b], params.cell_area_m2,
-            params.fire, fire.flareups[b], fire.n_flareups[b], fire.coverage_now[b],
+            kb,
+            layout.nbr[b],
+            fire.fuel[b],
+            burn[b],
+            fire.temp[b],
+            fire.smoke[b],
+            scratch.burn[w],
+            scratch.temp[w],
+            scratch.smoke[w],
+            fire.keys[b],
+            fire.fire_t[b],
+            params.fire_steps,
+            fire.coverage[b],
+            params.cell_area_m2,
+            params.fire,
+            fire.flareups[b],
+            fire.n_flareups[b],
+            fire.coverage_now[b],
         )
         if burn[b, f, r, c] == FK.BURNING:
             res = BURNT

@@ -74,8 +74,17 @@ def core_topdown(core, b: int = 0, scale: int = 8) -> np.ndarray:
     """Top-down picture of env b of a BatchCore."""
     fp = core.fire_params
     return topdown_rgb(
-        core.kind[b], core.burn[b], core.temp[b], core.smoke[b], core.pos[b], int(core.heading[b]), core.target[b],
-        core.trail[b], scale, fp.ambient_c, fp.flame_c,
+        core.kind[b],
+        core.burn[b],
+        core.temp[b],
+        core.smoke[b],
+        core.pos[b],
+        int(core.heading[b]),
+        core.target[b],
+        core.trail[b],
+        scale,
+        fp.ambient_c,
+        fp.flame_c,
     )
 
 

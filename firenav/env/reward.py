@@ -38,7 +38,12 @@ class RewardParams(NamedTuple):
 
 @nb.njit(cache=True, nogil=True)
 def step_reward(
-    rp: RewardParams, outcome: int, bumped: bool, dose_gain: float, dist_before: float, dist_after: float,
+    rp: RewardParams,
+    outcome: int,
+    bumped: bool,
+    dose_gain: float,
+    dist_before: float,
+    dist_after: float,
     fire_cells: float,
 ) -> float:
     """The reward of one agent step.

@@ -23,8 +23,28 @@ _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
 
 #: the `BatchCore` arrays that make up an env's state between steps (static per building ones excluded)
 CORE_STATE_ARRAYS = (
-    "dist", "fuel", "burn", "temp", "smoke", "trail", "keys", "fire_t", "coverage", "flareups", "n_flareups", "pos",
-    "start", "heading", "target", "t", "heat_dose", "outcome", "reward", "stats", "fire_dist", "coverage_now",
+    "dist",
+    "fuel",
+    "burn",
+    "temp",
+    "smoke",
+    "trail",
+    "keys",
+    "fire_t",
+    "coverage",
+    "flareups",
+    "n_flareups",
+    "pos",
+    "start",
+    "heading",
+    "target",
+    "t",
+    "heat_dose",
+    "outcome",
+    "reward",
+    "stats",
+    "fire_dist",
+    "coverage_now",
     "episode_seed",
 )
 

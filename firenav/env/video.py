@@ -1,8 +1,8 @@
 """Write an episode's frames to a GIF or MP4 (imageio; MP4 through imageio-ffmpeg / libx264).
 
-    frames = record_episode(FireEnv(render_mode="rgb_array", sensors=("thermal", "pointgoal")), policy, seed=0)
-    save_video(frames, "episode.mp4", fps=8)
-    save_video(frames, "episode.gif", fps=8)
+frames = record_episode(FireEnv(render_mode="rgb_array", sensors=("thermal", "pointgoal")), policy, seed=0)
+save_video(frames, "episode.mp4", fps=8)
+save_video(frames, "episode.gif", fps=8)
 """
 
 from __future__ import annotations
@@ -64,13 +64,25 @@ def save_video(frames: Iterable[np.ndarray], path: str | os.PathLike[str], fps: 
         if suffix == ".gif":
             iio.imwrite(tmp, arr, extension=".gif", duration=1000.0 / fps, loop=0)
         else:
-            iio.imwrite(tmp, arr, extension=".mp4", plugin="FFMPEG", fps=fps, codec="libx264", macro_block_size=2,
-                        pixelformat="yuv420p")
+            iio.imwrite(
+                tmp,
+                arr,
+                extension=".mp4",
+                plugin="FFMPEG",
+                fps=fps,
+                codec="libx264",
+                macro_block_size=2,
+                pixelformat="yuv420p",
+            )
     return p
 
 
 def record_episode(
-    env, policy: Callable[[dict, dict], int] | None = None, *, seed: int | None = None, options: dict | None = None,
+    env,
+    policy: Callable[[dict, dict], int] | None = None,
+    *,
+    seed: int | None = None,
+    options: dict | None = None,
     max_steps: int | None = None,
 ) -> list[np.ndarray]:
     """Run one episode of a single env with render_mode='rgb_array' and return its rendered frames.

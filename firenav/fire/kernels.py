@@ -68,7 +68,6 @@ IGNITABILITY[CellKind.EXIT] = 0.3
 SMOKE_FLOOR_PER_M = 1e-6
 
 
-
 @nb.njit(inline="always")
 def _mix64(z: np.uint64) -> np.uint64:
     # splitmix64 finaliser: a fast, well-tested 64-bit hash
@@ -223,9 +222,9 @@ def _gas_cell(i, iu, ie, isd, iw, m_f, b_f, t_f, s_f, t_o, s_o, consts):
     t_new = t_new - heat_loss * (t_new - amb)
     t_o[i] = min(max(t_new, amb), flame)
     # windows count as neighbours with K = 0 (smoke vents through them)
-    s_exchange = (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (
-        n_open + nwin
-    ) * S
+    s_exchange = (
+        (su if on else zero) + (se if oe else zero) + (ss if os_ else zero) + (sw if ow else zero) - (n_open + nwin) * S
+    )
     s_new = (
         (S + d_s * s_exchange + (soot if burning else zero))
         * (exit_keep if (m & M_SELF_EXIT) else np.float32(1.0))

@@ -61,8 +61,17 @@ _NEIGHBOURS = ((-1, 0), (0, 1), (1, 0), (0, -1))
 
 
 def reference_step(
-    kind: np.ndarray, nbr: np.ndarray, fuel: np.ndarray, burn: np.ndarray, temp: np.ndarray, smoke: np.ndarray,
-    key: np.uint64, t: int, coverage_target: float, cell_area_m2: float, params: FireParams | np.ndarray,
+    kind: np.ndarray,
+    nbr: np.ndarray,
+    fuel: np.ndarray,
+    burn: np.ndarray,
+    temp: np.ndarray,
+    smoke: np.ndarray,
+    key: np.uint64,
+    t: int,
+    coverage_target: float,
+    cell_area_m2: float,
+    params: FireParams | np.ndarray,
     coverage_before: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """One fire step of one env: (fuel, burn, temp, smoke, burning fraction) after it; inputs are unchanged.

@@ -134,9 +134,21 @@ def init_fire(kind: np.ndarray, cell_m: float, spec: EpisodeSpec, scenario: Fire
     sb, st, ss = np.empty_like(prep.burn), np.empty_like(prep.temp), np.empty_like(prep.smoke)
     t0 = int(
         K.develop_one(
-            prep.kind, K.neighbour_masks(prep.kind), prep.fuel, prep.burn, prep.temp, prep.smoke, sb, st, ss, prep.key,
-            float(spec.coverage), scenario.initial_fraction * float(spec.coverage), scenario.max_warmup_steps,
-            float(cell_m) ** 2, scenario.params.as_array(),
+            prep.kind,
+            K.neighbour_masks(prep.kind),
+            prep.fuel,
+            prep.burn,
+            prep.temp,
+            prep.smoke,
+            sb,
+            st,
+            ss,
+            prep.key,
+            float(spec.coverage),
+            scenario.initial_fraction * float(spec.coverage),
+            scenario.max_warmup_steps,
+            float(cell_m) ** 2,
+            scenario.params.as_array(),
         )
     )
     return finish_fire(prep, t0)
@@ -165,8 +177,11 @@ def init_fires(jobs: list[tuple[np.ndarray, float, EpisodeSpec, FireScenario]]) 
         area = np.empty(len(todo))
         for j, i in enumerate(todo):
             pr = preps[i]
-            if pr.kind.shape != first.kind.shape or pr.scenario.params != first.scenario.params or \
-                    pr.scenario.max_warmup_steps != first.scenario.max_warmup_steps:
+            if (
+                pr.kind.shape != first.kind.shape
+                or pr.scenario.params != first.scenario.params
+                or pr.scenario.max_warmup_steps != first.scenario.max_warmup_steps
+            ):
                 raise ValueError("init_fires: every job needs the same building shape, FireParams and max_warmup_steps")
             kind[j], nbr[j] = pr.kind, K.neighbour_masks(pr.kind)
             fuel[j], burn[j], temp[j], smoke[j] = pr.fuel, pr.burn, pr.temp, pr.smoke
@@ -178,8 +193,23 @@ def init_fires(jobs: list[tuple[np.ndarray, float, EpisodeSpec, FireScenario]]) 
         order = np.argsort(-stop, kind="stable").astype(np.int64)
         out = np.zeros(len(todo), np.int64)
         with numba.parallel_chunksize(1):
-            K.develop_batch(len(todo), order, kind, nbr, fuel, burn, temp, smoke, keys, cov, stop,
-                            int(first.scenario.max_warmup_steps), area, first.scenario.params.as_array(), out)
+            K.develop_batch(
+                len(todo),
+                order,
+                kind,
+                nbr,
+                fuel,
+                burn,
+                temp,
+                smoke,
+                keys,
+                cov,
+                stop,
+                int(first.scenario.max_warmup_steps),
+                area,
+                first.scenario.params.as_array(),
+                out,
+            )
         for j, i in enumerate(todo):
             pr = preps[i]
             pr.fuel, pr.burn, pr.temp, pr.smoke = fuel[j], burn[j], temp[j], smoke[j]

@@ -183,8 +183,13 @@ class ReplanAStarAgent(PlannerAgent):
         cost = None
         if self.risk:
             ctx = self.ctx
-            cost = risk_costs(self.kind, blocked.reshape(self.kind.shape), ctx.temperature(), ctx.core.step_seconds / 60.0,
-                              self.weights)
+            cost = risk_costs(
+                self.kind,
+                blocked.reshape(self.kind.shape),
+                ctx.temperature(),
+                ctx.core.step_seconds / 60.0,
+                self.weights,
+            )
         plan = self.search.astar(s, self.goal_cell, blocked, self.heuristic, cost)
         self._no_path = plan is None
         if plan is None or len(plan) == 0:
@@ -226,8 +231,14 @@ class OracleAgent(PlannerAgent):
 
     def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         super().reset(ctx, obs, info)
-        self.result = solve_episode(ctx.building, ctx.spec, ctx.scenario, ctx.max_steps, ctx.core.step_seconds / 60.0,
-                                    timeline_fn=ctx.future_fire)
+        self.result = solve_episode(
+            ctx.building,
+            ctx.spec,
+            ctx.scenario,
+            ctx.max_steps,
+            ctx.core.step_seconds / 60.0,
+            timeline_fn=ctx.future_fire,
+        )
         self.i = 0
         self.fallback: ReplanAStarAgent | None = None
         if not self.result.solvable:
@@ -245,7 +256,13 @@ class OracleAgent(PlannerAgent):
 
 
 def _register() -> None:
-    one_shot = {"bfs": "bfs", "dfs": "dfs", "dijkstra": "dijkstra", "astar": "astar", "risk-astar-oneshot": "risk-astar"}
+    one_shot = {
+        "bfs": "bfs",
+        "dfs": "dfs",
+        "dijkstra": "dijkstra",
+        "astar": "astar",
+        "risk-astar-oneshot": "risk-astar",
+    }
     register_agent("random-walk", RandomWalkAgent)
     for name, method in one_shot.items():
         register_agent(name, lambda n, m=method: OneShotAgent(n, m))
@@ -260,4 +277,14 @@ def _register() -> None:
 _register()
 
 #: the nine planners of the default sweep, in table order
-DEFAULT_PLANNERS = ("random-walk", "bfs", "dfs", "dijkstra", "astar", "astar-replan", "dstar-lite", "risk-astar", "oracle")
+DEFAULT_PLANNERS = (
+    "random-walk",
+    "bfs",
+    "dfs",
+    "dijkstra",
+    "astar",
+    "astar-replan",
+    "dstar-lite",
+    "risk-astar",
+    "oracle",
+)

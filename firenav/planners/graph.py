@@ -24,8 +24,17 @@ from firenav.world.cells import WALKABLE
 from firenav.world.motion import BACK, FORWARD, JUMP, NUM_ACTIONS, TURN_LEFT, TURN_RIGHT
 from firenav.world.motion import transition as pose_transition
 
-__all__ = ["BACK", "FORWARD", "JUMP", "NUM_ACTIONS", "TURN_LEFT", "TURN_RIGHT", "StateGraph", "state_graph",
-           "transition"]
+__all__ = [
+    "BACK",
+    "FORWARD",
+    "JUMP",
+    "NUM_ACTIONS",
+    "TURN_LEFT",
+    "TURN_RIGHT",
+    "StateGraph",
+    "state_graph",
+    "transition",
+]
 
 _WALK = WALKABLE.copy()
 

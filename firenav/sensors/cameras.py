@@ -56,8 +56,12 @@ class CameraSensor(Sensor):
         super().__init__(config, building)
         self.model = thermal_model_from_config(config)
         self.camera = RC.Camera(
-            config.camera_resolution, config.camera_fov_deg, building.shape, float(building.cell_m),
-            config.fire_params, self.model,
+            config.camera_resolution,
+            config.camera_fov_deg,
+            building.shape,
+            float(building.cell_m),
+            config.fire_params,
+            self.model,
         )
         self.height, self.width = self.camera.shape
         self._ones: np.ndarray | None = None
@@ -68,8 +72,12 @@ class CameraSensor(Sensor):
             raise TypeError(f"configure: model must be a ThermalModel, got {type(model).__name__}")
         self.model = model
         self.camera = RC.Camera(
-            self.config.camera_resolution, self.config.camera_fov_deg, self.building.shape,
-            float(self.building.cell_m), self.config.fire_params, model,
+            self.config.camera_resolution,
+            self.config.camera_fov_deg,
+            self.building.shape,
+            float(self.building.cell_m),
+            self.config.fire_params,
+            model,
         )
 
     def _all(self, core: BatchCore) -> np.ndarray:
@@ -123,8 +131,21 @@ class ThermalSensor(CameraSensor):
         st = self._state(core)
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
         self.camera.render(
-            RC.MODE_THERMAL, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading, core.target,
-            self._all(core), sig=st.sig, out_u8=out, gain=st.gain, hot_frac=st.hot_fraction, keys=st.keys, tick=core.t,
+            RC.MODE_THERMAL,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            self._all(core),
+            sig=st.sig,
+            out_u8=out,
+            gain=st.gain,
+            hot_frac=st.hot_fraction,
+            keys=st.keys,
+            tick=core.t,
         )
         return out
 
@@ -153,8 +174,18 @@ class RgbSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width, 3), np.uint8)
-        self.camera.render(RC.MODE_RGB, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
-                           core.target, self._all(core), out_rgb=out)
+        self.camera.render(
+            RC.MODE_RGB,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            self._all(core),
+            out_rgb=out,
+        )
         return out
 
 
@@ -167,8 +198,18 @@ class DepthSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.float32)
-        self.camera.render(RC.MODE_DEPTH, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
-                           core.target, self._all(core), out_f32=out)
+        self.camera.render(
+            RC.MODE_DEPTH,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            self._all(core),
+            out_f32=out,
+        )
         return out
 
 
@@ -181,8 +222,18 @@ class SemanticSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
-        self.camera.render(RC.MODE_SEMANTIC, core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading,
-                           core.target, self._all(core), out_u8=out)
+        self.camera.render(
+            RC.MODE_SEMANTIC,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            self._all(core),
+            out_u8=out,
+        )
         return out
 
 
@@ -254,9 +305,20 @@ class TargetViewSensor(CameraSensor):
             keys[b] = noise_key(int(core.episode_seed[b]), self.VIEW)
         nobody = np.full((B, 3), -1, np.int64)
         self.camera.render(
-            RC.MODE_THERMAL, core.kind, core.burn, core.temp, core.smoke, np.ascontiguousarray(core.target),
-            self._heading, nobody, active, sig=np.zeros((B, self.width, self.height), np.float32),
-            out_u8=self._frames, gain=np.full(B, GAIN_HIGH, np.int8), hot_frac=np.zeros(B), keys=keys,
+            RC.MODE_THERMAL,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            np.ascontiguousarray(core.target),
+            self._heading,
+            nobody,
+            active,
+            sig=np.zeros((B, self.width, self.height), np.float32),
+            out_u8=self._frames,
+            gain=np.full(B, GAIN_HIGH, np.int8),
+            hot_frac=np.zeros(B),
+            keys=keys,
             tick=np.zeros(B, np.int64),
         )
 

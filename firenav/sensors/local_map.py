@@ -88,7 +88,17 @@ class LocalMapSensor(Sensor):
         fp = core.fire_params
         _local_map(
             core.num_envs,
-            core.kind, core.burn, core.temp, core.smoke, core.pos, core.heading, core.target, r,
-            fp.ambient_c, fp.flame_c - fp.ambient_c, core.cell_m, out,
+            core.kind,
+            core.burn,
+            core.temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            r,
+            fp.ambient_c,
+            fp.flame_c - fp.ambient_c,
+            core.cell_m,
+            out,
         )
         return out

@@ -67,8 +67,23 @@ NUM_MATS = 15
 
 _EM = MATERIAL_EMISSIVITY
 MAT_EMISSIVITY = np.array(
-    [_EM["outside"], _EM["wall"], _EM["floor"], _EM["ceiling"], _EM["door"], _EM["window"], _EM["furniture"],
-     _EM["stairs"], _EM["flame"], _EM["person"], _EM["person"], _EM["exit"], _EM["exit"], _EM["floor"], _EM["stairs"]],
+    [
+        _EM["outside"],
+        _EM["wall"],
+        _EM["floor"],
+        _EM["ceiling"],
+        _EM["door"],
+        _EM["window"],
+        _EM["furniture"],
+        _EM["stairs"],
+        _EM["flame"],
+        _EM["person"],
+        _EM["person"],
+        _EM["exit"],
+        _EM["exit"],
+        _EM["floor"],
+        _EM["stairs"],
+    ],
     np.float64,
 )
 #: linear RGB in [0, 1]: diffuse colour (lit by a headlamp) or, for emissive materials, emitted colour
@@ -208,8 +223,9 @@ def _wall_spans(sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg, gl, shad
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _face_spans(sp, n, top, bot, k, z0, y_flame, burning, big_i, kk, tg, m_gas, m_fl, mg, gl, shade, hc, cy, fpx,
-                nrows, flame_c):
+def _face_spans(
+    sp, n, top, bot, k, z0, y_flame, burning, big_i, kk, tg, m_gas, m_fl, mg, gl, shade, hc, cy, fpx, nrows, flame_c
+):
     """Faces on a cell's entry plane: a doorway's lintel (top down) and flames (bottom up). Returns (n, top, bot)."""
     if k == _K_DOOR or k == _K_EXIT:
         y_b = _clip_bot(_row_floor((LINTEL_M - hc) / z0, cy, fpx, nrows), bot)
@@ -227,8 +243,31 @@ def _face_spans(sp, n, top, bot, k, z0, y_flame, burning, big_i, kk, tg, m_gas, 
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _block_spans(sp, n, top, bot, k, bstate, own, z0, z1, big_i, kk, tg, m_gas, mg_front, gl_front, mg_in, gl_in,
-                 shade, block_h, hc, cy, fpx, nrows):
+def _block_spans(
+    sp,
+    n,
+    top,
+    bot,
+    k,
+    bstate,
+    own,
+    z0,
+    z1,
+    big_i,
+    kk,
+    tg,
+    m_gas,
+    mg_front,
+    gl_front,
+    mg_in,
+    gl_in,
+    shade,
+    block_h,
+    hc,
+    cy,
+    fpx,
+    nrows,
+):
     """Furniture or an up-stairs block: its front face (unless the camera stands in it) and its top.
     Returns (n, bot)."""
     if k == _K_FURN:
@@ -294,8 +333,9 @@ def _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _floor_spans(sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg, gl, checker, hc,
-                 cy, fpx, nrows):
+def _floor_spans(
+    sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg, gl, checker, hc, cy, fpx, nrows
+):
     """The floor up to z_split; when the person stands in the cell (z_split < z1) their body, their head and the
     floor behind them. Returns (n, bot)."""
     y_a = _clip_top(_row_ceil(-hc / z_split, cy, fpx, nrows), top)
@@ -306,13 +346,15 @@ def _floor_spans(sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_ga
         ip = big_i + kk * (z_split - z0)
         y_a = _clip_top(_row_ceil((PERSON_HEAD_M - hc) / z_split, cy, fpx, nrows), top)
         if y_a <= bot:
-            n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, m_body, mg, gl,
-                      1.0)
+            n = _emit(
+                sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, m_body, mg, gl, 1.0
+            )
             bot = y_a - 1
         y_a = _clip_top(_row_ceil((PERSON_M - hc) / z_split, cy, fpx, nrows), top)
         if y_a <= bot:
-            n = _emit(sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, m_body, mg, gl,
-                      1.0)
+            n = _emit(
+                sp, n, y_a, bot, 0.0, z_split, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, m_body, mg, gl, 1.0
+            )
             bot = y_a - 1
         y_a = _clip_top(_row_ceil(-hc / z1, cy, fpx, nrows), top)
         if y_a <= bot:
@@ -419,8 +461,9 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
             ts = temp[r, c]
             m_wall = _rad(thermal, emis[MAT_WALL], mtab, ts, m_prev)
             m_glass = _rad(thermal, emis[MAT_GLASS], mtab, ts, m_prev) if k == _K_WINDOW else 0.0
-            return _wall_spans(sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg_front, gl_front, shade_side,
-                               hc, cy, fpx, nrows)
+            return _wall_spans(
+                sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg_front, gl_front, shade_side, hc, cy, fpx, nrows
+            )
         # --- an open cell: its gas optics first ------------------------------------------------------------
         kk = smoke[r, c]
         tg = temp[r, c]
@@ -454,8 +497,29 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         # 1. faces on the entry plane (z0): lintel (top-down), flames (bottom-up)
         if not own:
             m_fl = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
-            n, top, bot = _face_spans(sp, n, top, bot, k, z0, FLAME_M, bstate == _BURNING, big_i, kk, tg, m_gas, m_fl,
-                                      mg_front, gl_front, shade_side, hc, cy, fpx, nrows, flame_c)
+            n, top, bot = _face_spans(
+                sp,
+                n,
+                top,
+                bot,
+                k,
+                z0,
+                FLAME_M,
+                bstate == _BURNING,
+                big_i,
+                kk,
+                tg,
+                m_gas,
+                m_fl,
+                mg_front,
+                gl_front,
+                shade_side,
+                hc,
+                cy,
+                fpx,
+                nrows,
+                flame_c,
+            )
         # 2. a block's front and top, or the floor (and the person standing on it)
         block_h = 0.0
         if k == _K_FURN:
@@ -463,15 +527,59 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         elif k == _K_UP:
             block_h = STAIRS_M
         if block_h > 0.0:
-            n, bot = _block_spans(sp, n, top, bot, k, bstate, own, z0, z1, big_i, kk, tg, m_gas, mg_front, gl_front,
-                                  mg_in, gl_in, shade_side, block_h, hc, cy, fpx, nrows)
+            n, bot = _block_spans(
+                sp,
+                n,
+                top,
+                bot,
+                k,
+                bstate,
+                own,
+                z0,
+                z1,
+                big_i,
+                kk,
+                tg,
+                m_gas,
+                mg_front,
+                gl_front,
+                mg_in,
+                gl_in,
+                shade_side,
+                block_h,
+                hc,
+                cy,
+                fpx,
+                nrows,
+            )
         else:
             mat, sem = _floor_material(k, bstate)
             checker = 1.0 if (r + c) % 2 == 0 else 0.9
             z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf) if (r == pr and c == pc) else z1
             m_body = m_person + (1.0 - emis[MAT_BODY]) * m_gas
-            n, bot = _floor_spans(sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg_in,
-                                  gl_in, checker, hc, cy, fpx, nrows)
+            n, bot = _floor_spans(
+                sp,
+                n,
+                top,
+                bot,
+                mat,
+                sem,
+                z0,
+                z1,
+                z_split,
+                big_i,
+                kk,
+                tg,
+                m_gas,
+                m_body,
+                mg_in,
+                gl_in,
+                checker,
+                hc,
+                cy,
+                fpx,
+                nrows,
+            )
         # 3. the ceiling (the soffit of a doorway)
         n, top = _ceiling_span(sp, n, top, bot, k, z0, z1, big_i, kk, tg, m_gas, mg_in, gl_in, hc, cy, fpx, nrows)
         # accumulate the cell's gas and step to the next cell

@@ -7,14 +7,19 @@ from typing import Annotated, Optional
 
 import typer
 
-sweep_app = typer.Typer(no_args_is_help=True, add_completion=False,
-                        help="Sweeps: many training runs over seeds and settings, locally or on Ray.")
+sweep_app = typer.Typer(
+    no_args_is_help=True,
+    add_completion=False,
+    help="Sweeps: many training runs over seeds and settings, locally or on Ray.",
+)
 
 
 _SET_HELP = "KEY=V1,V2,... sweeps a DQNConfig field (JSON values; one value fixes it). Repeatable: a grid."
 _BACKEND_HELP = "'local' (this machine's processes) or 'ray' (Ray tasks; see docs/RAY.md)."
-_ADDRESS_HELP = ("Ray backend: HOST:PORT of a cluster's head, ray://HOST:PORT, 'auto' ($RAY_ADDRESS) or 'local' "
-                 "(a private instance with --workers CPUs). [default: local]")
+_ADDRESS_HELP = (
+    "Ray backend: HOST:PORT of a cluster's head, ray://HOST:PORT, 'auto' ($RAY_ADDRESS) or 'local' "
+    "(a private instance with --workers CPUs). [default: local]"
+)
 _WORKERS_HELP = "Trials at once (local processes; Ray: the private instance's CPUs, or a cap on a cluster)."
 _RESUME_HELP = "Continue the sweep in --out: skip complete trials, resume interrupted ones."
 
@@ -35,8 +40,16 @@ def train_sweep(
     from firenav.sweep.train import SweepError, parse_seeds, run_sweep
 
     try:
-        summary = run_sweep(out, parse_seeds(seeds), list(set_ or []), config=config, backend=backend, workers=workers,
-                            address=address, resume=resume)
+        summary = run_sweep(
+            out,
+            parse_seeds(seeds),
+            list(set_ or []),
+            config=config,
+            backend=backend,
+            workers=workers,
+            address=address,
+            resume=resume,
+        )
     except (SweepError, BenchError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None

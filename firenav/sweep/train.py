@@ -134,7 +134,7 @@ def parse_sets(items: list[str]) -> tuple[dict[str, Any], list[tuple[str, list[A
         seen.add(key)
         raw = [v.strip() for v in _split_top_level(text)]
         if any(v == "" for v in raw):
-            raise SweepError(f"--set {item!r}: an empty value (write \"\" for an empty string)")
+            raise SweepError(f'--set {item!r}: an empty value (write "" for an empty string)')
         vals = [_value(v) for v in raw]
         if len({json.dumps(v, sort_keys=True) for v in vals}) != len(vals):
             raise SweepError(f"--set {item!r}: a value is listed twice")
@@ -182,18 +182,20 @@ def make_config(config: str, overrides: dict[str, Any]) -> Any:
         raise SweepError(f"config: {exc}") from None
 
 
-def plan_trials(config: str, seeds: list[int], fixed: dict[str, Any],
-                axes: list[tuple[str, list[Any]]]) -> list[Trial]:
+def plan_trials(config: str, seeds: list[int], fixed: dict[str, Any], axes: list[tuple[str, list[Any]]]) -> list[Trial]:
     """Every (setting, seed), each config built once here so a bad field fails before any training."""
-    settings = [tuple(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])]
+    settings = [
+        tuple(zip([k for k, _ in axes], combo, strict=True)) for combo in itertools.product(*[v for _, v in axes])
+    ]
     if len(settings) * len(seeds) > MAX_TRIALS:
         raise SweepError(f"{len(settings) * len(seeds)} trials: more than {MAX_TRIALS}")
     trials, slugs = [], set()
     for setting in settings:
         slug = _slug(setting)
         if slug in slugs:
-            raise SweepError(f"two settings share the folder name {slug!r}; use values that differ in letters or "
-                             "digits")
+            raise SweepError(
+                f"two settings share the folder name {slug!r}; use values that differ in letters or digits"
+            )
         slugs.add(slug)
         for s in seeds:
             make_config(config, _config_overrides(fixed, setting, s))
@@ -240,10 +242,18 @@ def run_trial(job: dict[str, Any]) -> dict[str, Any]:
         learner.train(make_config(job["config"], job["overrides"]), str(run_dir), progress=False)
         how = "trained"
     final = final_metrics(run_dir)
-    rec = {"path": job["path"], "setting": job["setting"], "seed": job["seed"], "how": how,
-           "eval_success": final["eval_success"], "best_eval_success": final.get("best_eval_success"),
-           "frames": final.get("frames"), "final": final, "seconds": time.perf_counter() - t0,
-           "worker": {"host": os.uname().nodename, "pid": os.getpid()}}
+    rec = {
+        "path": job["path"],
+        "setting": job["setting"],
+        "seed": job["seed"],
+        "how": how,
+        "eval_success": final["eval_success"],
+        "best_eval_success": final.get("best_eval_success"),
+        "frames": final.get("frames"),
+        "final": final,
+        "seconds": time.perf_counter() - t0,
+        "worker": {"host": os.uname().nodename, "pid": os.getpid()},
+    }
     atomic_write_json(done, rec)
     return rec
 
@@ -275,9 +285,16 @@ def prepare_out(out: Path, spec: dict[str, Any], resume: bool) -> None:
     atomic_write_json(path, spec)
 
 
-def run_sweep(out: str | os.PathLike[str], seeds: list[int], sets: list[str] | None = None, config: str = "fast",
-              backend: str = "local", workers: int = 1, address: str | None = None,
-              resume: bool = False) -> dict[str, Any]:
+def run_sweep(
+    out: str | os.PathLike[str],
+    seeds: list[int],
+    sets: list[str] | None = None,
+    config: str = "fast",
+    backend: str = "local",
+    workers: int = 1,
+    address: str | None = None,
+    resume: bool = False,
+) -> dict[str, Any]:
     """Run (or resume) a training sweep into `out`; returns the summary (also summary.json/.md/.png)."""
     if backend not in BACKENDS:
         raise SweepError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -286,12 +303,28 @@ def run_sweep(out: str | os.PathLike[str], seeds: list[int], sets: list[str] | N
     fixed, axes = parse_sets(list(sets or []))
     trials = plan_trials(config, seeds, fixed, axes)
     out = Path(out)
-    spec = {"format": SWEEP_FORMAT, "version": SWEEP_VERSION, "config": config, "seeds": list(seeds),
-            "fixed": fixed, "axes": [[k, v] for k, v in axes], "trials": [t.path for t in trials]}
+    spec = {
+        "format": SWEEP_FORMAT,
+        "version": SWEEP_VERSION,
+        "config": config,
+        "seeds": list(seeds),
+        "fixed": fixed,
+        "axes": [[k, v] for k, v in axes],
+        "trials": [t.path for t in trials],
+    }
     prepare_out(out, spec, resume)
-    jobs = [{"dir": str(out / t.path), "path": t.path, "config": config, "setting": [[k, v] for k, v in t.setting],
-             "seed": t.seed, "overrides": _config_overrides(fixed, t.setting, t.seed)}
-            for t in trials if not (out / t.path / TRIAL_FILE).exists()]
+    jobs = [
+        {
+            "dir": str(out / t.path),
+            "path": t.path,
+            "config": config,
+            "setting": [[k, v] for k, v in t.setting],
+            "seed": t.seed,
+            "overrides": _config_overrides(fixed, t.setting, t.seed),
+        }
+        for t in trials
+        if not (out / t.path / TRIAL_FILE).exists()
+    ]
     threads = max(int(make_config(config, j["overrides"]).threads) for j in jobs) if jobs else 1
     if len(jobs) < len(trials):
         _log(f"sweep: {len(trials) - len(jobs)} of {len(trials)} trials already complete")
@@ -301,8 +334,14 @@ def run_sweep(out: str | os.PathLike[str], seeds: list[int], sets: list[str] | N
         if backend == "ray" and jobs:
             from firenav.bench.ray_backend import RayPool
 
-            pool = RayPool(workers, None, (), address=address, num_cpus=float(threads),
-                           what=f"trains one trial into its run folder ({config} config, {threads} torch thread(s))")
+            pool = RayPool(
+                workers,
+                None,
+                (),
+                address=address,
+                num_cpus=float(threads),
+                what=f"trains one trial into its run folder ({config} config, {threads} torch thread(s))",
+            )
             results = pool.imap_unordered(run_trial, jobs)
         elif workers == 1 or len(jobs) <= 1:
             _log(f"sweep: {len(jobs)} trials, one after another in this process")
@@ -315,8 +354,10 @@ def run_sweep(out: str | os.PathLike[str], seeds: list[int], sets: list[str] | N
             pool = worker_pool(n, _noop, ())
             results = pool.imap_unordered(run_trial, jobs, chunksize=1)
         for rec in results:
-            _log(f"sweep: {rec['path']}: final eval success {rec['eval_success']:.3f} ({rec['how']} in "
-                 f"{rec['seconds']:.0f} s, pid {rec['worker']['pid']}@{rec['worker']['host']})")
+            _log(
+                f"sweep: {rec['path']}: final eval success {rec['eval_success']:.3f} ({rec['how']} in "
+                f"{rec['seconds']:.0f} s, pid {rec['worker']['pid']}@{rec['worker']['host']})"
+            )
     finally:
         if pool is not None:
             pool.terminate()
@@ -345,8 +386,17 @@ def summarize(out: Path, trials: list[Trial]) -> dict[str, Any]:
     """Per setting: final eval success over its seeds (mean, sample std, min, max) from the trials' trial.json."""
     rows: dict[tuple, dict[str, Any]] = {}
     for t in trials:
-        row = rows.setdefault(t.setting, {"setting": [[k, v] for k, v in t.setting], "label": t.label, "seeds": [],
-                                          "success": [], "best": [], "missing": []})
+        row = rows.setdefault(
+            t.setting,
+            {
+                "setting": [[k, v] for k, v in t.setting],
+                "label": t.label,
+                "seeds": [],
+                "success": [],
+                "best": [],
+                "missing": [],
+            },
+        )
         path = out / t.path / TRIAL_FILE
         if not path.exists():
             row["missing"].append(t.seed)
@@ -358,8 +408,9 @@ def summarize(out: Path, trials: list[Trial]) -> dict[str, Any]:
     settings = []
     for row in rows.values():
         st = _stats(row["success"])
-        settings.append({**row, "final_success": st,
-                         "best_success_mean": _stats([b for b in row["best"] if b is not None])["mean"]})
+        settings.append(
+            {**row, "final_success": st, "best_success_mean": _stats([b for b in row["best"] if b is not None])["mean"]}
+        )
     return {"complete": all(not r["missing"] for r in settings), "trials": len(trials), "settings": settings}
 
 
@@ -368,13 +419,17 @@ def _fmt(x: float | None, nd: int = 3) -> str:
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
-    lines = ["| setting | seeds | final success mean | std | min | max | best-checkpoint success mean |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| setting | seeds | final success mean | std | min | max | best-checkpoint success mean |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for s in summary["settings"]:
         f = s["final_success"]
         miss = f" ({len(s['missing'])} missing)" if s["missing"] else ""
-        lines.append(f"| {s['label']} | {f['n']}{miss} | {_fmt(f['mean'])} | {_fmt(f['std'])} | {_fmt(f['min'])} | "
-                     f"{_fmt(f['max'])} | {_fmt(s['best_success_mean'])} |")
+        lines.append(
+            f"| {s['label']} | {f['n']}{miss} | {_fmt(f['mean'])} | {_fmt(f['std'])} | {_fmt(f['min'])} | "
+            f"{_fmt(f['max'])} | {_fmt(s['best_success_mean'])} |"
+        )
     note = "" if summary["complete"] else "\n\nIncomplete: some trials have not finished (`--resume` continues).\n"
     return "\n".join(lines) + "\n" + note
 
@@ -400,8 +455,16 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
         if ys:
             ax.scatter([i] * len(ys), ys, s=14, color="0.55", zorder=2, label="one seed" if i == 0 else None)
             f = s["final_success"]
-            ax.errorbar([i], [f["mean"]], yerr=[[f["std"]], [f["std"]]], fmt="o", color="C3", capsize=5, zorder=3,
-                        label="mean ± std over seeds" if i == 0 else None)
+            ax.errorbar(
+                [i],
+                [f["mean"]],
+                yerr=[[f["std"]], [f["std"]]],
+                fmt="o",
+                color="C3",
+                capsize=5,
+                zorder=3,
+                label="mean ± std over seeds" if i == 0 else None,
+            )
     ax.set_xticks(range(len(sets)), [s["label"] for s in sets], rotation=20, ha="right", fontsize=8)
     ax.set_ylim(-0.05, 1.05)
     ax.set_ylabel("final evaluation success")

@@ -14,9 +14,13 @@ def register_wildfire() -> None:
     import gymnasium as gym
 
     if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="firenav.wildfire.env:WildfireEnv",
-                     vector_entry_point="firenav.wildfire.env:WildfireVectorEnv", kwargs={"plan": "wildfire"},
-                     max_episode_steps=None)
+        gym.register(
+            id=ENV_ID,
+            entry_point="firenav.wildfire.env:WildfireEnv",
+            vector_entry_point="firenav.wildfire.env:WildfireVectorEnv",
+            kwargs={"plan": "wildfire"},
+            max_episode_steps=None,
+        )
 
 
 __all__ = ["ENV_ID", "register_wildfire"]

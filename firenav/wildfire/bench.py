@@ -46,8 +46,9 @@ def terrain_fingerprint(scenario: str) -> str:
 
     from firenav.wildfire.scenario import WildfireParams
 
-    blob = json.dumps({"terrain": load_scenario(scenario).fingerprint(), "params": asdict(WildfireParams())},
-                      sort_keys=True)
+    blob = json.dumps(
+        {"terrain": load_scenario(scenario).fingerprint(), "params": asdict(WildfireParams())}, sort_keys=True
+    )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 

@@ -27,8 +27,14 @@ from firenav.wildfire.terrain import Terrain, terrain_from_grids
 DIRECTIONS = {"east": (0, 1), "west": (0, -1), "north": (-1, 0), "south": (1, 0)}
 
 
-def uniform_terrain(size: int = 60, fuel: int = SHORT_GRASS, cell_m: float = 5.0, slope_deg: float = 0.0,
-                    uphill: str = "east", width: int | None = None) -> Terrain:
+def uniform_terrain(
+    size: int = 60,
+    fuel: int = SHORT_GRASS,
+    cell_m: float = 5.0,
+    slope_deg: float = 0.0,
+    uphill: str = "east",
+    width: int | None = None,
+) -> Terrain:
     """A size x width (default square) field of one fuel model, flat or on a uniform incline rising towards
     `uphill`."""
     width = size if width is None else width
@@ -38,8 +44,9 @@ def uniform_terrain(size: int = 60, fuel: int = SHORT_GRASS, cell_m: float = 5.0
     rr, cc = np.mgrid[0:size, 0:width].astype(np.float64)
     nr, nc = DIRECTIONS[uphill]
     elev = math.tan(math.radians(slope_deg)) * cell_m * (rr * nr + cc * nc)
-    return terrain_from_grids(layout, elev.astype(np.float32), np.full((size, width), fuel, np.uint8), cell_m=cell_m,
-                              name="uniform")
+    return terrain_from_grids(
+        layout, elev.astype(np.float32), np.full((size, width), fuel, np.uint8), cell_m=cell_m, name="uniform"
+    )
 
 
 def model_rate(terrain: Terrain, params: WildfireParams, direction: str) -> float:
@@ -90,8 +97,30 @@ def measure_front_speed(terrain: Terrain, params: WildfireParams, direction: str
     t, n = 0, len(line)
     max_steps = int(10 * max(h, w) * float(np.max(np.where(np.isfinite(tt), tt, 0.0))) / params.dt_s) + 10
     while t < max_steps:
-        t, n = WK.fire_advance(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
-                               n, int(allow.sum()), t, 20, 1.0, spots, 0, q)
+        t, n = WK.fire_advance(
+            burn,
+            temp,
+            smoke,
+            st,
+            ss,
+            newbuf,
+            t_ign,
+            arr,
+            arr_tt,
+            t_out,
+            tt,
+            resid,
+            soot,
+            allow,
+            n,
+            int(allow.sum()),
+            t,
+            20,
+            1.0,
+            spots,
+            0,
+            q,
+        )
         mid = burn[h // 2] if nc else burn[:, w // 2]
         if (mid != UNBURNT).all():
             break
@@ -105,19 +134,31 @@ def measure_front_speed(terrain: Terrain, params: WildfireParams, direction: str
     # skip the cells next to the ignition line and the far edge
     keep = (dist > 3 * terrain.cell_m) & (dist < dist.max() - 3 * terrain.cell_m) & np.isfinite(times)
     slope = np.polyfit(times[keep], dist[keep], 1)[0]
-    return {"direction": direction, "measured_m_s": float(slope), "model_m_s": model_rate(terrain, params, direction),
-            "fire_steps": int(t)}
+    return {
+        "direction": direction,
+        "measured_m_s": float(slope),
+        "model_m_s": model_rate(terrain, params, direction),
+        "fire_steps": int(t),
+    }
 
 
-def spread_table(wind_m_s: float = 3.0, slope_deg: float = 15.0, fuel: int = SHORT_GRASS,
-                 spread_model: str = "rothermel", heterogeneity_seed: int | None = None, size: int = 60) -> list[dict]:
+def spread_table(
+    wind_m_s: float = 3.0,
+    slope_deg: float = 15.0,
+    fuel: int = SHORT_GRASS,
+    spread_model: str = "rothermel",
+    heterogeneity_seed: int | None = None,
+    size: int = 60,
+) -> list[dict]:
     """The rows the benchmark and the tests check: flat calm, flat with a west wind, a calm incline."""
     base = WildfireParams(spread_model=spread_model, heterogeneity=0.0 if heterogeneity_seed is None else 0.3)
     rows = []
     flat = uniform_terrain(size, fuel)
     wide = uniform_terrain(size, fuel, width=3 * size)
-    for label, params in (("calm", replace(base, wind_m_s=0.0)), ("wind", replace(base, wind_m_s=wind_m_s,
-                                                                                 wind_from_deg=270.0))):
+    for label, params in (
+        ("calm", replace(base, wind_m_s=0.0)),
+        ("wind", replace(base, wind_m_s=wind_m_s, wind_from_deg=270.0)),
+    ):
         for d, role in (("east", "head"), ("west", "back"), ("north", "flank")):
             m = measure_front_speed(wide if d == "north" else flat, params, d, heterogeneity_seed)
             rows.append({"case": f"flat, {label}", "front": role, **m, "wind_m_s": params.wind_m_s, "slope_deg": 0.0})
@@ -125,8 +166,9 @@ def spread_table(wind_m_s: float = 3.0, slope_deg: float = 15.0, fuel: int = SHO
     calm = replace(base, wind_m_s=0.0)
     for d, role in (("east", "upslope"), ("west", "downslope")):
         m = measure_front_speed(hill, calm, d, heterogeneity_seed)
-        rows.append({"case": f"incline {slope_deg:g} deg, calm", "front": role, **m, "wind_m_s": 0.0,
-                     "slope_deg": slope_deg})
+        rows.append(
+            {"case": f"incline {slope_deg:g} deg, calm", "front": role, **m, "wind_m_s": 0.0, "slope_deg": slope_deg}
+        )
     for r in rows:
         r["fuel"] = FUEL_MODELS[fuel].name
         r["spread_model"] = spread_model

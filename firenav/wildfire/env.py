@@ -57,8 +57,9 @@ def resolve_terrain(plan: object, generator: dict | None = None) -> Terrain:
         from firenav.wildfire.terrain import load_terrain
 
         return load_terrain(plan)
-    raise TypeError(f"plan must be a Terrain, 'wildfire[:SEED|:PATH]', a terrain file path or None, got "
-                    f"{type(plan).__name__}")
+    raise TypeError(
+        f"plan must be a Terrain, 'wildfire[:SEED|:PATH]', a terrain file path or None, got {type(plan).__name__}"
+    )
 
 
 def split_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
@@ -73,8 +74,10 @@ def split_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]
             env_kw[k] = v
     bad = sorted(set(env_kw) & {"fire_params", "fire_steps_per_agent_step", "generator", "regenerate_each_episode"})
     if bad:
-        raise TypeError(f"Wildfire-v0 does not take {', '.join(bad)} (the building fire's settings); use "
-                        f"{', '.join(WILDFIRE_PARAM_NAMES)}")
+        raise TypeError(
+            f"Wildfire-v0 does not take {', '.join(bad)} (the building fire's settings); use "
+            f"{', '.join(WILDFIRE_PARAM_NAMES)}"
+        )
     return env_kw, wf_kw, terrain_kw
 
 
@@ -82,8 +85,9 @@ def make_config(terrain: Terrain, params: WildfireParams, env_kw: dict[str, Any]
     """The EnvConfig the core, the sensors and the harness read (building fire fields set to match)."""
     fp = FireParams(dt_s=params.dt_s, ambient_c=params.ambient_c, flame_c=params.flame_c)
     env_kw = {"fire_coverage": 0.3, **env_kw}
-    return EnvConfig.from_kwargs(plan=terrain.building, fire_params=fp,
-                                 fire_steps_per_agent_step=params.fire_steps_per_agent_step, **env_kw)
+    return EnvConfig.from_kwargs(
+        plan=terrain.building, fire_params=fp, fire_steps_per_agent_step=params.fire_steps_per_agent_step, **env_kw
+    )
 
 
 class WildfireCore(BatchCore):
@@ -94,8 +98,13 @@ class WildfireCore(BatchCore):
         self.terrain = terrain
         self.wf_params = params
         self.scenario = WildfireScenario(
-            terrain, coverage=config.coverage_range[0], params=params, initial_fraction=config.initial_fire_fraction,
-            ignitions=config.ignitions, flareups=config.flareups, flareup_on_route=config.flareup_on_route,
+            terrain,
+            coverage=config.coverage_range[0],
+            params=params,
+            initial_fraction=config.initial_fire_fraction,
+            ignitions=config.ignitions,
+            flareups=config.flareups,
+            flareup_on_route=config.flareup_on_route,
             flareup_window=tuple(config.flareup_window),
         )
         self._q = params.kernel_array(terrain.cell_m)
@@ -130,8 +139,16 @@ class WildfireCore(BatchCore):
         init = init_wildfire(self.terrain, spec, self.scenario.with_coverage(spec.coverage))
         h, w = self.terrain.shape
         # the agent's part of the reset is the building core's, handed this fire state
-        shell = FireInit(np.zeros((1, h, w), np.float32), init.burn[None], init.temp[None], init.smoke[None],
-                         np.uint64(0), init.t0, init.spots, init.n_spots)
+        shell = FireInit(
+            np.zeros((1, h, w), np.float32),
+            init.burn[None],
+            init.temp[None],
+            init.smoke[None],
+            np.uint64(0),
+            init.t0,
+            init.spots,
+            init.n_spots,
+        )
         super().reset_env(b, spec, building=building, dist=dist, fire=shell)
         self.t_ign[b], self.arr[b], self.arr_tt[b], self.t_out[b] = init.t_ign, init.arr, init.arr_tt, init.t_out
         self.tt[b], self.resid[b], self.soot[b], self.allow[b] = init.tt, init.resid, init.soot, init.allow
@@ -142,12 +159,46 @@ class WildfireCore(BatchCore):
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
         WK.wf_step_batch(
             self.num_envs,
-            actions, self._all if active is None else active, self.kind, self.dist, self.burn, self.temp, self.smoke,
-            self._wst, self._wss, self._newbuf, self.t_ign, self.arr, self.arr_tt, self.t_out, self.tt, self.resid,
-            self.soot, self.allow, self.n_reached, self.n_burnable, self.fire_t, self.coverage, self.flareups,
-            self.n_flareups, self.pos, self.heading, self.target, self.t, self.heat_dose, self.outcome, self.reward,
-            self.stats, self.fire_dist, self.coverage_now, self.trail, self.k_fire, int(self.config.max_steps),
-            self._q, self._rp, self._dose_min_per_step,
+            actions,
+            self._all if active is None else active,
+            self.kind,
+            self.dist,
+            self.burn,
+            self.temp,
+            self.smoke,
+            self._wst,
+            self._wss,
+            self._newbuf,
+            self.t_ign,
+            self.arr,
+            self.arr_tt,
+            self.t_out,
+            self.tt,
+            self.resid,
+            self.soot,
+            self.allow,
+            self.n_reached,
+            self.n_burnable,
+            self.fire_t,
+            self.coverage,
+            self.flareups,
+            self.n_flareups,
+            self.pos,
+            self.heading,
+            self.target,
+            self.t,
+            self.heat_dose,
+            self.outcome,
+            self.reward,
+            self.stats,
+            self.fire_dist,
+            self.coverage_now,
+            self.trail,
+            self.k_fire,
+            int(self.config.max_steps),
+            self._q,
+            self._rp,
+            self._dose_min_per_step,
         )
 
 
@@ -207,8 +258,9 @@ class WildfireVectorEnv(FireVectorEnv):
     Unlike the building's, its autoresets develop each next fire on the calling thread when the env gets there
     (no prefetched, batched warm-ups yet). Arguments as for `WildfireEnv`."""
 
-    def __init__(self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 **kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any
+    ) -> None:
         env_kw, wf_kw, terrain_kw = split_kwargs(kwargs)
         terrain = resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator"))
         params = WildfireParams(**wf_kw)

@@ -24,8 +24,10 @@ def _blur(a: np.ndarray, radius: int, passes: int = 3) -> np.ndarray:
             pad[axis] = (radius + 1, radius)
             p = np.pad(out, pad, mode="edge")
             cs = np.cumsum(p, axis=axis)
-            out = (np.take(cs, np.arange(k, k + a.shape[axis]), axis=axis)
-                   - np.take(cs, np.arange(0, a.shape[axis]), axis=axis)) / k
+            out = (
+                np.take(cs, np.arange(k, k + a.shape[axis]), axis=axis)
+                - np.take(cs, np.arange(0, a.shape[axis]), axis=axis)
+            ) / k
     return out
 
 
@@ -56,8 +58,9 @@ def _line(grid: np.ndarray, r0: float, c0: float, r1: float, c1: float, value: s
 
 
 @functools.lru_cache(maxsize=16)
-def generate_terrain(seed: int = 0, height: int = 48, width: int = 64, cell_m: float = 5.0,
-                     relief_m: float = 40.0) -> Terrain:
+def generate_terrain(
+    seed: int = 0, height: int = 48, width: int = 64, cell_m: float = 5.0, relief_m: float = 40.0
+) -> Terrain:
     """A procedural terrain (cached per arguments; the arrays are read-only)."""
     if height < 16 or width < 16:
         raise ValueError(f"terrain must be at least 16 x 16 cells, got {height} x {width}")
@@ -138,5 +141,11 @@ def generate_terrain(seed: int = 0, height: int = 48, width: int = 64, cell_m: f
     for i in rng.choice(len(starts), size=min(8, len(starts)), replace=False):
         layout[starts[i]] = "A"
     fuel[layout == "="] = SHORT_GRASS  # road verges: light fuel a running fire crosses
-    return terrain_from_grids(layout, elev.astype(np.float32), fuel, cell_m=cell_m, name=f"wildfire-{seed}",
-                              header={"generator": f"seed={seed} height={h} width={w} relief_m={relief_m!r}"})
+    return terrain_from_grids(
+        layout,
+        elev.astype(np.float32),
+        fuel,
+        cell_m=cell_m,
+        name=f"wildfire-{seed}",
+        header={"generator": f"seed={seed} height={h} width={w} relief_m={relief_m!r}"},
+    )

@@ -101,8 +101,9 @@ def spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, sp
             b = burn[r, c]
             if b == UNBURNT:
                 if spread_ok and arr[r, c] < t_end and allow[r, c]:
-                    n_new = _ignite(r, c, max(arr[r, c], t_start), arr_tt[r, c], burn, t_ign, t_out, resid, newbuf,
-                                    n_new)
+                    n_new = _ignite(
+                        r, c, max(arr[r, c], t_start), arr_tt[r, c], burn, t_ign, t_out, resid, newbuf, n_new
+                    )
             elif b == BURNING and t_ign[r, c] < t_start and t_out[r, c] <= t_end:
                 burn[r, c] = BURNT_OUT
     for k in range(n_new):
@@ -155,12 +156,19 @@ def transport_step(burn, temp, smoke, st, ss, soot, q):
                 ss[r + 1, c + 1] = smoke[r, c]
         for r in range(nh):
             for c in range(nw):
-                t1 = (keep_t * st[r + 1, c + 1]
-                      + dh * (st[r, c + 1] + st[r + 2, c + 1] + st[r + 1, c] + st[r + 1, c + 2])
-                      + far * st[r + ur, c + 1] + fac * st[r + 1, c + uc] + lhamb)
-                s1 = (keep_s * ss[r + 1, c + 1]
-                      + ds * (ss[r, c + 1] + ss[r + 2, c + 1] + ss[r + 1, c] + ss[r + 1, c + 2])
-                      + far * ss[r + ur, c + 1] + fac * ss[r + 1, c + uc])
+                t1 = (
+                    keep_t * st[r + 1, c + 1]
+                    + dh * (st[r, c + 1] + st[r + 2, c + 1] + st[r + 1, c] + st[r + 1, c + 2])
+                    + far * st[r + ur, c + 1]
+                    + fac * st[r + 1, c + uc]
+                    + lhamb
+                )
+                s1 = (
+                    keep_s * ss[r + 1, c + 1]
+                    + ds * (ss[r, c + 1] + ss[r + 2, c + 1] + ss[r + 1, c] + ss[r + 1, c + 2])
+                    + far * ss[r + ur, c + 1]
+                    + fac * ss[r + 1, c + uc]
+                )
                 on = burn[r, c] == BURNING
                 t1 = t1 + hf * (flame - t1) if on else t1
                 s1 = s1 + soot[r, c] * dt_sub if on else s1
@@ -170,31 +178,96 @@ def transport_step(burn, temp, smoke, st, ss, soot, q):
 
 
 @nb.njit(cache=True, nogil=True)
-def fire_advance(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow, n_reached,
-                 n_burnable, t0, n_steps, coverage, spots, n_spots, q):
+def fire_advance(
+    burn,
+    temp,
+    smoke,
+    st,
+    ss,
+    newbuf,
+    t_ign,
+    arr,
+    arr_tt,
+    t_out,
+    tt,
+    resid,
+    soot,
+    allow,
+    n_reached,
+    n_burnable,
+    t0,
+    n_steps,
+    coverage,
+    spots,
+    n_spots,
+    q,
+):
     """Run n_steps fire steps from fire step t0 (2-D arrays of one env). Spread is allowed while the reached
     fraction (burning or burnt out) of burnable area is below `coverage`. Returns (t, n_reached)."""
     t = t0
     dt = q[Q_DT_S]
     for _ in range(n_steps):
         ok = n_reached < coverage * n_burnable
-        n_reached = spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, ok, spots, n_spots, dt,
-                                n_reached)
+        n_reached = spread_step(
+            burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, ok, spots, n_spots, dt, n_reached
+        )
         transport_step(burn, temp, smoke, st, ss, soot, q)
         t += 1
     return t, n_reached
 
 
 @nb.njit(cache=True, nogil=True)
-def develop(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow, n_reached,
-            n_burnable, coverage, stop_reached, max_steps, q):
+def develop(
+    burn,
+    temp,
+    smoke,
+    st,
+    ss,
+    newbuf,
+    t_ign,
+    arr,
+    arr_tt,
+    t_out,
+    tt,
+    resid,
+    soot,
+    allow,
+    n_reached,
+    n_burnable,
+    coverage,
+    stop_reached,
+    max_steps,
+    q,
+):
     """Warm-up: step from the ignitions until `stop_reached` cells have been reached (or max_steps, or the fire
     can spread no further). Returns (steps run, n_reached)."""
     t = np.int64(0)
     empty = np.zeros((0, 5), dtype=np.int64)
     while t < max_steps and n_reached < stop_reached:
-        t, n_reached = fire_advance(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot,
-                                    allow, n_reached, n_burnable, t, 1, coverage, empty, 0, q)
+        t, n_reached = fire_advance(
+            burn,
+            temp,
+            smoke,
+            st,
+            ss,
+            newbuf,
+            t_ign,
+            arr,
+            arr_tt,
+            t_out,
+            tt,
+            resid,
+            soot,
+            allow,
+            n_reached,
+            n_burnable,
+            t,
+            1,
+            coverage,
+            empty,
+            0,
+            q,
+        )
         alive = False  # burning somewhere, or fire still on its way into a cell
         for r in range(burn.shape[0]):
             for c in range(burn.shape[1]):
@@ -219,9 +292,46 @@ def burning_count(burn):
 
 
 def _wf_step_batch_py(
-    actions, active, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
-    n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t, heat_dose, outcome, reward,
-    stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp, dose_min_per_step,
+    actions,
+    active,
+    kind,
+    dist,
+    burn,
+    temp,
+    smoke,
+    st,
+    ss,
+    newbuf,
+    t_ign,
+    arr,
+    arr_tt,
+    t_out,
+    tt,
+    resid,
+    soot,
+    allow,
+    n_reached,
+    n_burnable,
+    fire_t,
+    coverage,
+    spots,
+    n_spots,
+    pos,
+    heading,
+    target,
+    t,
+    heat_dose,
+    outcome,
+    reward,
+    stats,
+    fire_dist,
+    coverage_now,
+    trail,
+    k_fire,
+    max_steps,
+    q,
+    rp,
+    dose_min_per_step,
 ):
     """One agent step of every active env, in FireEnv's order (see `firenav.env.kernels`): act; contact or
     target; the fire advances k_fire steps; contact; heat dose; timeout. Scratch per chunk of envs, as there."""
@@ -231,18 +341,93 @@ def _wf_step_batch_py(
             if not active[b]:
                 continue
             _wf_step_one(
-                b, w, actions, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid,
-                soot, allow, n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t,
-                heat_dose, outcome, reward, stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp,
+                b,
+                w,
+                actions,
+                kind,
+                dist,
+                burn,
+                temp,
+                smoke,
+                st,
+                ss,
+                newbuf,
+                t_ign,
+                arr,
+                arr_tt,
+                t_out,
+                tt,
+                resid,
+                soot,
+                allow,
+                n_reached,
+                n_burnable,
+                fire_t,
+                coverage,
+                spots,
+                n_spots,
+                pos,
+                heading,
+                target,
+                t,
+                heat_dose,
+                outcome,
+                reward,
+                stats,
+                fire_dist,
+                coverage_now,
+                trail,
+                k_fire,
+                max_steps,
+                q,
+                rp,
                 dose_min_per_step,
             )
 
 
 @nb.njit(cache=True, nogil=True)
 def _wf_step_one(
-    b, w, actions, kind, dist, burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
-    n_reached, n_burnable, fire_t, coverage, spots, n_spots, pos, heading, target, t, heat_dose, outcome, reward,
-    stats, fire_dist, coverage_now, trail, k_fire, max_steps, q, rp, dose_min_per_step,
+    b,
+    w,
+    actions,
+    kind,
+    dist,
+    burn,
+    temp,
+    smoke,
+    st,
+    ss,
+    newbuf,
+    t_ign,
+    arr,
+    arr_tt,
+    t_out,
+    tt,
+    resid,
+    soot,
+    allow,
+    n_reached,
+    n_burnable,
+    fire_t,
+    coverage,
+    spots,
+    n_spots,
+    pos,
+    heading,
+    target,
+    t,
+    heat_dose,
+    outcome,
+    reward,
+    stats,
+    fire_dist,
+    coverage_now,
+    trail,
+    k_fire,
+    max_steps,
+    q,
+    rp,
+    dose_min_per_step,
 ):
     # the agent's motion mirrors firenav.env.kernels._step_one (one floor: no stairs); issue 11 moves both
     # into one shared transition function
@@ -293,9 +478,28 @@ def _wf_step_one(
         res = AK.SUCCESS
     else:
         fire_t[b], n_reached[b] = fire_advance(
-            burn[b, 0], temp[b, 0], smoke[b, 0], st[w], ss[w], newbuf[w], t_ign[b], arr[b], arr_tt[b], t_out[b],
-            tt[b], resid[b], soot[b], allow[b], n_reached[b], n_burnable[b], fire_t[b], k_fire, coverage[b], spots[b],
-            n_spots[b], q,
+            burn[b, 0],
+            temp[b, 0],
+            smoke[b, 0],
+            st[w],
+            ss[w],
+            newbuf[w],
+            t_ign[b],
+            arr[b],
+            arr_tt[b],
+            t_out[b],
+            tt[b],
+            resid[b],
+            soot[b],
+            allow[b],
+            n_reached[b],
+            n_burnable[b],
+            fire_t[b],
+            k_fire,
+            coverage[b],
+            spots[b],
+            n_spots[b],
+            q,
         )
         coverage_now[b] = n_reached[b] / max(n_burnable[b], 1)
         if burn[b, f, r, c] == BURNING:

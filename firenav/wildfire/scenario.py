@@ -97,8 +97,9 @@ class WildfireParams:
                 raise ValueError(f"WildfireParams.{name} must be >= 0, got {getattr(self, name)}")
         k = self.agent_step_s / self.dt_s
         if k < 1 or abs(k - round(k)) > 1e-9:
-            raise ValueError(f"WildfireParams.agent_step_s ({self.agent_step_s}) must be a whole number (>= 1) of "
-                             f"dt_s ({self.dt_s})")
+            raise ValueError(
+                f"WildfireParams.agent_step_s ({self.agent_step_s}) must be a whole number (>= 1) of dt_s ({self.dt_s})"
+            )
 
     @property
     def fire_steps_per_agent_step(self) -> int:
@@ -295,8 +296,9 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
     t_out = np.full((h, w), np.inf)
     spots = np.full((MAX_FLAREUPS, 5), -1, np.int64)
     n_burnable = int(burnable.sum())
-    init = WildfireInit(burn, temp, smoke, t_ign, arr, arr_tt, t_out, tt, resid, soot, burnable, 0, n_burnable, 0,
-                        spots, 0)
+    init = WildfireInit(
+        burn, temp, smoke, t_ign, arr, arr_tt, t_out, tt, resid, soot, burnable, 0, n_burnable, 0, spots, 0
+    )
     cov = float(spec.coverage)
     if cov <= 0.0 or n_burnable == 0:
         return init
@@ -335,8 +337,28 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
     st = np.empty((h + 2, w + 2), np.float32)
     ss = np.empty((h + 2, w + 2), np.float32)
     stop = int(math.ceil(scenario.initial_fraction * cov * n_burnable))
-    t0, n_reached = WK.develop(burn, temp, smoke, st, ss, newbuf, t_ign, arr, arr_tt, t_out, tt, resid, soot, allow,
-                               n_reached, n_burnable, cov, stop, scenario.max_warmup_steps, q)
+    t0, n_reached = WK.develop(
+        burn,
+        temp,
+        smoke,
+        st,
+        ss,
+        newbuf,
+        t_ign,
+        arr,
+        arr_tt,
+        t_out,
+        tt,
+        resid,
+        soot,
+        allow,
+        n_reached,
+        n_burnable,
+        cov,
+        stop,
+        scenario.max_warmup_steps,
+        q,
+    )
     t0 = int(t0)
     # the protected cells become burnable again; fire that reached their edge arrives from now on
     now = t0 * p.dt_s
@@ -420,8 +442,29 @@ def wildfire_rollout(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScen
     burn[0, 0], temp[0, 0], smoke[0, 0] = b, T, S
     t, n_reached = init.t0, init.n_reached
     for i in range(1, agent_steps + 1):
-        t, n_reached = WK.fire_advance(b, T, S, st, ss, newbuf, init.t_ign, init.arr, init.arr_tt, init.t_out, init.tt,
-                                       init.resid, init.soot, init.allow, n_reached, init.n_burnable, t, k,
-                                       float(spec.coverage), init.spots, init.n_spots, q)
+        t, n_reached = WK.fire_advance(
+            b,
+            T,
+            S,
+            st,
+            ss,
+            newbuf,
+            init.t_ign,
+            init.arr,
+            init.arr_tt,
+            init.t_out,
+            init.tt,
+            init.resid,
+            init.soot,
+            init.allow,
+            n_reached,
+            init.n_burnable,
+            t,
+            k,
+            float(spec.coverage),
+            init.spots,
+            init.n_spots,
+            q,
+        )
         burn[i, 0], temp[i, 0], smoke[i, 0] = b, T, S
     return FireTimeline(burn, temp, smoke)

@@ -52,8 +52,15 @@ from firenav.world.plan_format import PlanError
 
 MAGIC = "firenav-terrain 1"
 LAYOUT_SYMBOLS = {
-    ".": "ground", "=": "road", "~": "water", "R": "rock", "V": "vegetation", "X": "break", "S": "safety",
-    "P": "person", "A": "start",
+    ".": "ground",
+    "=": "road",
+    "~": "water",
+    "R": "rock",
+    "V": "vegetation",
+    "X": "break",
+    "S": "safety",
+    "P": "person",
+    "A": "start",
 }
 _CODE_TO_INDEX = {m.code: i for i, m in enumerate(FUEL_MODELS)}
 _INDEX_TO_CODE = np.array([m.code for m in FUEL_MODELS], dtype=np.int64)
@@ -81,8 +88,13 @@ class Terrain:
         h, w = self.building.height, self.building.width
         if self.building.num_floors != 1:
             raise ValueError(f"a terrain is one floor, got {self.building.num_floors}")
-        for name, dtype in (("elevation", np.float32), ("fuel", np.uint8), ("road", np.bool_), ("safety", np.bool_),
-                            ("water", np.bool_)):
+        for name, dtype in (
+            ("elevation", np.float32),
+            ("fuel", np.uint8),
+            ("road", np.bool_),
+            ("safety", np.bool_),
+            ("water", np.bool_),
+        ):
             arr = np.array(getattr(self, name), dtype=dtype, copy=True, order="C")
             if arr.shape != (h, w):
                 raise ValueError(f"Terrain.{name} must have shape {(h, w)}, got {arr.shape}")
@@ -170,8 +182,9 @@ def parse_terrain(text: str, source: str = "<string>", base_dir: Path | None = N
             continue
         if current is None:
             if ":" not in line:
-                raise PlanError(source, i, 1,
-                                "expected a 'key: value' header or a section line (layout, elevation, fuel)")
+                raise PlanError(
+                    source, i, 1, "expected a 'key: value' header or a section line (layout, elevation, fuel)"
+                )
             k, v = line.split(":", 1)
             header[k.strip()] = v.strip()
             continue
@@ -187,22 +200,32 @@ def parse_terrain(text: str, source: str = "<string>", base_dir: Path | None = N
             raise PlanError(source, lay0 + j, min(len(row), w) + 1, f"layout row has {len(row)} cells, expected {w}")
         for col, ch in enumerate(row):
             if ch not in LAYOUT_SYMBOLS:
-                raise PlanError(source, lay0 + j, col + 1,
-                                f"unknown layout symbol {ch!r} (known: {''.join(LAYOUT_SYMBOLS)})")
+                raise PlanError(
+                    source, lay0 + j, col + 1, f"unknown layout symbol {ch!r} (known: {''.join(LAYOUT_SYMBOLS)})"
+                )
     h = len(lay)
     grid = np.array([list(r) for r in lay], dtype="<U1")
     try:
         cell_m = float(header.get("cell_m", "5.0"))
     except ValueError:
-        raise PlanError(source, _header_line(lines, "cell_m"), 1,
-                        f"cell_m must be a number, got {header['cell_m']!r}") from None
+        raise PlanError(
+            source, _header_line(lines, "cell_m"), 1, f"cell_m must be a number, got {header['cell_m']!r}"
+        ) from None
     if not cell_m > 0:
         raise PlanError(source, _header_line(lines, "cell_m"), 1, f"cell_m must be > 0, got {cell_m}")
     base = base_dir if base_dir is not None else Path(".")
     elevation = _read_elevation(source, lines, header, sections, (h, w), base)
     fuel = _read_fuel(source, lines, header, sections, (h, w), base)
-    return terrain_from_grids(grid, elevation, fuel, cell_m=cell_m, name=header.get("name", Path(source).stem),
-                              header=header, source=source, first_line=lay0)
+    return terrain_from_grids(
+        grid,
+        elevation,
+        fuel,
+        cell_m=cell_m,
+        name=header.get("name", Path(source).stem),
+        header=header,
+        source=source,
+        first_line=lay0,
+    )
 
 
 def _header_line(lines: list[str], key: str) -> int | None:
@@ -215,8 +238,9 @@ def _header_line(lines: list[str], key: str) -> int | None:
 def _read_elevation(source, lines, header, sections, shape, base) -> np.ndarray:
     h, w = shape
     if "elevation" in sections and "elevation_file" in header:
-        raise PlanError(source, _header_line(lines, "elevation_file"), 1,
-                        "give elevation as a section or a file, not both")
+        raise PlanError(
+            source, _header_line(lines, "elevation_file"), 1, "give elevation as a section or a file, not both"
+        )
     if "elevation" in sections:
         l0, rows = sections["elevation"]
         if len(rows) != h:
@@ -272,8 +296,9 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
                 raise PlanError(source, l0 + j, min(len(row), w) + 1, f"fuel row has {len(row)} cells, expected {w}")
             for c, ch in enumerate(row):
                 if ch not in FUEL_SYMBOLS:
-                    raise PlanError(source, l0 + j, c + 1,
-                                    f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)})")
+                    raise PlanError(
+                        source, l0 + j, c + 1, f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)})"
+                    )
                 out[j, c] = FUEL_SYMBOLS[ch]
         return out
     if "fuel_file" in header:
@@ -288,8 +313,13 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
         for code in np.unique(arr):
             if int(code) != code or int(code) not in _CODE_TO_INDEX:
                 r, c = np.argwhere(arr == code)[0]
-                raise PlanError(source, ln, 1, f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is "
-                                               f"not one of {sorted(_CODE_TO_INDEX)} (Anderson numbers)")
+                raise PlanError(
+                    source,
+                    ln,
+                    1,
+                    f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is "
+                    f"not one of {sorted(_CODE_TO_INDEX)} (Anderson numbers)",
+                )
             out[arr == code] = _CODE_TO_INDEX[int(code)]
         return out
     return None
@@ -312,8 +342,15 @@ def _load_array(source: str, line: int | None, path: Path) -> np.ndarray:
 
 
 def terrain_from_grids(
-    layout: np.ndarray, elevation: np.ndarray, fuel: np.ndarray | None, *, cell_m: float, name: str,
-    header: dict[str, str] | None = None, source: str = "<grids>", first_line: int | None = None,
+    layout: np.ndarray,
+    elevation: np.ndarray,
+    fuel: np.ndarray | None,
+    *,
+    cell_m: float,
+    name: str,
+    header: dict[str, str] | None = None,
+    source: str = "<grids>",
+    first_line: int | None = None,
 ) -> Terrain:
     """A Terrain from a layout symbol grid [H, W], elevation [H, W] and fuel indices [H, W] (None: defaults)."""
     layout = np.asarray(layout, dtype="<U1")
@@ -330,8 +367,12 @@ def terrain_from_grids(
         bad = (layout == "V") & (fuel == NON_BURNABLE)
         if bad.any():
             r, c = np.argwhere(bad)[0]
-            raise PlanError(source, None if first_line is None else first_line + int(r), int(c) + 1,
-                            "dense vegetation 'V' needs a fuel model (the fuel grid says non-burnable)")
+            raise PlanError(
+                source,
+                None if first_line is None else first_line + int(r),
+                int(c) + 1,
+                "dense vegetation 'V' needs a fuel model (the fuel grid says non-burnable)",
+            )
     road = layout == "="
     if default_fuel:
         fuel[road] = SHORT_GRASS  # verges and the grass strip: light fuel that a running fire crosses
@@ -344,8 +385,14 @@ def terrain_from_grids(
     hdr.pop("cell_m", None)
     for k in ("elevation_file", "fuel_file", "elevation_scale_m", "elevation_offset_m"):
         hdr.pop(k, None)
-    bld = Building(kind=kind[None], targets=np.c_[np.zeros(len(targets), int), targets],
-                   starts=np.c_[np.zeros(len(starts), int), starts], cell_m=float(cell_m), name=name, header=hdr)
+    bld = Building(
+        kind=kind[None],
+        targets=np.c_[np.zeros(len(targets), int), targets],
+        starts=np.c_[np.zeros(len(starts), int), starts],
+        cell_m=float(cell_m),
+        name=name,
+        header=hdr,
+    )
     if len(bld.targets) == 0:
         raise PlanError(source, first_line, None, "terrain has no safety zone 'S' or person 'P' (the target)")
     if len(bld.starts) == 0:
@@ -356,8 +403,9 @@ def terrain_from_grids(
     unreachable = [tuple(int(x) for x in t) for t in bld.targets if d[tuple(t)] >= UNREACHABLE]
     if len(unreachable) == len(bld.targets):
         _, r, c = unreachable[0]
-        raise PlanError(source, None if first_line is None else first_line + r, c + 1,
-                        "no target is reachable from any crew start")
+        raise PlanError(
+            source, None if first_line is None else first_line + r, c + 1, "no target is reachable from any crew start"
+        )
     return Terrain(bld, elevation, fuel, road, safety, layout == "~")
 
 

@@ -127,8 +127,11 @@ def validate_building(
         if off.any():
             f, r, c = (int(x) for x in arr[off][0])
             raise cell_error(
-                f, r, c, f"{what} candidate on floor {f} is on a {CellKind(int(kind[f, r, c])).name} cell, "
-                "not a walkable floor cell"
+                f,
+                r,
+                c,
+                f"{what} candidate on floor {f} is on a {CellKind(int(kind[f, r, c])).name} cell, "
+                "not a walkable floor cell",
             )
         flat = (arr[:, 0].astype(np.int64) * nh + arr[:, 1]) * nw + arr[:, 2]
         uniq, counts = np.unique(flat, return_counts=True)

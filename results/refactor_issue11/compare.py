@@ -1,6 +1,6 @@
 """Compare two benchmark runs' episodes.jsonl record by record, timing fields (agent_ms, wall_ms) left out.
 
-    python results/refactor_issue11/compare.py BEFORE/episodes.jsonl AFTER/episodes.jsonl
+python results/refactor_issue11/compare.py BEFORE/episodes.jsonl AFTER/episodes.jsonl
 """
 
 from __future__ import annotations
@@ -26,8 +26,17 @@ def load(path: str) -> list[dict]:
 def main() -> None:
     a, b = load(sys.argv[1]), load(sys.argv[2])
     differing = sum(x != y for x, y in zip(a, b, strict=False)) + abs(len(a) - len(b))
-    print(json.dumps({"records_before": len(a), "records_after": len(b), "fields": sorted(a[0]) if a else [],
-                      "identical": a == b, "differing": differing}))
+    print(
+        json.dumps(
+            {
+                "records_before": len(a),
+                "records_after": len(b),
+                "fields": sorted(a[0]) if a else [],
+                "identical": a == b,
+                "differing": differing,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -18,8 +18,18 @@ from gymnasium.vector import AutoresetMode
 import firenav
 from firenav.env import FireEnv
 
-SENSORS = ("pose", "pointgoal", "local_map", "waypoint", "fire_waypoint", "thermal", "rgb", "depth", "semantic",
-           "target_view")
+SENSORS = (
+    "pose",
+    "pointgoal",
+    "local_map",
+    "waypoint",
+    "fire_waypoint",
+    "thermal",
+    "rgb",
+    "depth",
+    "semantic",
+    "target_view",
+)
 SHAPING = {"step_cost": 0.01, "bump_cost": 0.02, "progress_coef": 0.1, "near_fire_coef": 0.05, "heat_dose_coef": 3.0}
 
 
@@ -62,9 +72,16 @@ def main() -> None:
                 done = te or tr
     for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
         for nenv in (3, 9):
-            v = firenav.make_vec("firenav/PaperBuilding-v0", nenv, autoreset_mode=mode, camera_resolution=16,
-                                 sensors=("pose", "pointgoal", "local_map", "waypoint", "thermal"), max_steps=40,
-                                 fire_coverage=(0.2, 0.7), **SHAPING)
+            v = firenav.make_vec(
+                "firenav/PaperBuilding-v0",
+                nenv,
+                autoreset_mode=mode,
+                camera_resolution=16,
+                sensors=("pose", "pointgoal", "local_map", "waypoint", "thermal"),
+                max_steps=40,
+                fire_coverage=(0.2, 0.7),
+                **SHAPING,
+            )
             obs, info = v.reset(seed=5)
             d.feed(obs)
             d.feed(info)
