@@ -5,7 +5,8 @@
 - D* Lite's mean ms per replanning step against A* from scratch over a burning episode on the 128 x 128 floor
   (the agent walks the D* Lite path while the fire grows; both costs are checked equal at every step). "A* from
   scratch" reuses nothing between steps except its fire-free geodesic heuristic field (built once per target,
-  as the agents do); `astar_with_heuristic_rebuilt` rebuilds that field every step too. Each method's best of 3 passes over the same episode (other processes share the 2 cores);
+  as the agents do); `astar_with_heuristic_rebuilt` rebuilds that field every step too. Each method's best of 3
+  passes over the same episode (other processes share the 2 cores);
   `_route_cut`: the same with coverage 0.4 and flare-ups on the route (the env default), which cut it, so A*
   searches the whole reachable part every step while D* Lite only repairs;
 - networkx's A* (same state graph, same heuristic) on the paper building as a reference ratio.

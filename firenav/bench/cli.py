@@ -49,7 +49,10 @@ def bench(
     protocol: Annotated[
         Optional[str],
         typer.Option(
-            help="'certified': only episodes the oracle solves (draws fire seeds per target until one is); 'raw': one fire seed per slot, solvable or not. [default: certified]"
+            help=(
+                "'certified': only episodes the oracle solves (draws fire seeds per target until one is); "
+                "'raw': one fire seed per slot, solvable or not. [default: certified]"
+            )
         ),
     ] = None,
     max_draws: Annotated[
@@ -59,7 +62,10 @@ def bench(
     protocol_file: Annotated[
         Optional[Path],
         typer.Option(
-            help="Use this certified episode list (a run's certified.json or `firenav certify` output); the protocol is the file's, so protocol options may not be given."
+            help=(
+                "Use this certified episode list (a run's certified.json or `firenav certify` output); "
+                "the protocol is the file's, so protocol options may not be given."
+            )
         ),
     ] = None,
     workers: Annotated[int, typer.Option(help="Worker processes.")] = 1,
@@ -72,7 +78,10 @@ def bench(
     address: Annotated[
         Optional[str],
         typer.Option(
-            help="Ray backend: HOST:PORT of a cluster's head, ray://HOST:PORT, 'auto' ($RAY_ADDRESS) or 'local' (a private instance with --workers CPUs). [default: local]"
+            help=(
+                "Ray backend: HOST:PORT of a cluster's head, ray://HOST:PORT, 'auto' ($RAY_ADDRESS) "
+                "or 'local' (a private instance with --workers CPUs). [default: local]"
+            )
         ),
     ] = None,
     out: Annotated[

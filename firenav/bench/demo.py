@@ -86,8 +86,8 @@ def _caption(img: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.nda
 def side_by_side(
     left: tuple[str, dict[str, Any], list[np.ndarray]], right: tuple[str, dict[str, Any], list[np.ndarray]]
 ) -> list[np.ndarray]:
-    """Two episodes' frames in two panels (one above the other), step by step; a panel whose episode ended holds its last frame and
-    shows its outcome."""
+    """Two episodes' frames in two panels (one above the other), step by step; a panel whose episode ended holds its
+    last frame and shows its outcome."""
     n = max(len(left[2]), len(right[2]))
     out = []
     for i in range(n):

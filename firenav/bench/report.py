@@ -96,16 +96,17 @@ def markdown_table(summary: dict[str, Any]) -> str:
             [
                 "## Certification",
                 "",
-                "| coverage | episodes | draws | rejected % | targets replaced | unfilled | developed coverage, certified "
-                "| developed coverage, all draws | mean optimal length |",
+                "| coverage | episodes | draws | rejected % | targets replaced | unfilled "
+                "| developed coverage, certified | developed coverage, all draws | mean optimal length |",
                 "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
             ]
         )
         for st in cert["levels"]:
             lines.append(
                 f"| {_cov(st['coverage'])} | {st['episodes']} | {st['draws']} | {_pct(st['rejection_rate'], 1)} | "
-                f"{st['targets_replaced']} | {st['unfilled']} | {_num(st['mean_coverage_developed_certified'], '.3f')}"
-                f" | {_num(st['mean_coverage_developed_all_draws'], '.3f')} | {_num(st['mean_optimal_length'], '.1f')} |"
+                f"{st['targets_replaced']} | {st['unfilled']} "
+                f"| {_num(st['mean_coverage_developed_certified'], '.3f')} "
+                f"| {_num(st['mean_coverage_developed_all_draws'], '.3f')} | {_num(st['mean_optimal_length'], '.1f')} |"
             )
         lines.append("")
         lines.append("Developed coverage: mean burning fraction of the floor area over agent steps 150-200.")

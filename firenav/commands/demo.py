@@ -21,7 +21,10 @@ def demo(
     agents: Annotated[
         str,
         typer.Option(
-            help="Agents of the short benchmark (default: the planners by tier, the shipped learned agents and the oracle)."
+            help=(
+                "Agents of the short benchmark "
+                "(default: the planners by tier, the shipped learned agents and the oracle)."
+            )
         ),
     ] = "",
     workers: Annotated[int, typer.Option(help="Worker processes for the benchmark.")] = 2,

@@ -120,8 +120,8 @@ class ReplayCatalog:
                         id=f"bench:{run.name}:{i}",
                         kind="benchmark",
                         title=(
-                            f"{run.name}: {rec.get('agent')} coverage {rec.get('coverage')} episode {rec.get('episode')} "
-                            f"({rec.get('outcome')})"
+                            f"{run.name}: {rec.get('agent')} coverage {rec.get('coverage')} "
+                            f"episode {rec.get('episode')} ({rec.get('outcome')})"
                         ),
                     )
                 )
