@@ -2,6 +2,7 @@
 # One entry point for people and CI: sets up .venv (idempotent) and runs a job.
 #   bash scripts/run.sh demo   # the main job on the built-in paper building
 #   bash scripts/run.sh test   # the whole test suite
+#   bash scripts/run.sh lint   # ruff check + ruff format --check (config: pyproject.toml [tool.ruff])
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -23,5 +24,12 @@ shift || true
 case "$job" in
   demo) exec .venv/bin/firenav demo "$@" ;;
   test) exec .venv/bin/python -m pytest "$@" ;;
+  lint)
+    # one ruff release for people and CI: `ruff format` output changes between releases
+    ruff_version=0.17.7
+    [ "$(.venv/bin/ruff --version 2>/dev/null)" = "ruff $ruff_version" ] ||
+      .venv/bin/python -m pip install --quiet "ruff==$ruff_version"
+    .venv/bin/ruff check . && exec .venv/bin/ruff format --check .
+    ;;
   *) exec .venv/bin/firenav "$job" "$@" ;;
 esac
