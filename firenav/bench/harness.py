@@ -539,11 +539,9 @@ def _worker_task(task: Task) -> list[dict[str, Any]]:
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=2, sort_keys=False)
-        fh.write("\n")
-    os.replace(tmp, path)
+    from firenav.io import atomic_write_json
+
+    atomic_write_json(path, obj)
 
 
 def read_episodes(path: Path, repair: bool = False) -> list[dict[str, Any]]:

@@ -37,7 +37,7 @@ import torch.nn.functional as F
 
 import firenav
 from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig
+from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig, sensor_tier
 from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, architecture, architecture_hash, build_qnet
 from firenav.agents.dqn.replay import FrameStacker, ReplayMemory, _decode, _encode
 
@@ -130,7 +130,7 @@ def stored_specs(cfg: DQNConfig, obs_space) -> dict[str, tuple[tuple[int, ...], 
             specs[k] = ((FEATURE_DIM,), "float16")
         elif sp.dtype == np.uint8:
             specs[k] = (tuple(sp.shape), "uint8")
-        elif k == "local_map":
+        elif k in ("local_map", "seen_fire"):  # values in [-1, 1]: int8 keeps replay small
             specs[k] = (tuple(sp.shape), "int8")
         else:
             specs[k] = (tuple(sp.shape), "float32")
@@ -264,6 +264,10 @@ class Trainer:
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
+        import sys
+
+        prog = "firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else sys.argv[0]
+        self.command = " ".join([prog] + sys.argv[1:])
         os.makedirs(os.path.join(out_dir, "checkpoints"), exist_ok=True)
         self.device = resolve_device(cfg.device)
         if self.device.type == "cpu":
@@ -407,6 +411,8 @@ class Trainer:
                 if self.target is not None:
                     self.target.load_state_dict(self.qnet.state_dict())
                 self._evaluate()
+                # the pretrained-only model, to compare with the final one on the same episodes
+                self.save_model(os.path.join(self.out, "checkpoints", "pretrained.safetensors"), self.last_eval)
                 self._log(epsilon_at(0, cfg.eps_start, cfg.eps_end, cfg.eps_frames), 0.0)
                 self.save_state()
             elif self.pretrained % PRETRAIN_SNAPSHOT_EVERY == 0:
@@ -415,8 +421,9 @@ class Trainer:
             bar.close()
 
     # --- the loop -------------------------------------------------------------------------------------
-    def run(self, stop_at: int | None = None) -> dict[str, Any]:
-        """Train until cfg.total_frames (or `stop_at` frames, for tests); returns the last metrics row."""
+    def run(self, stop_at: int | None = None, snapshot: bool = True) -> dict[str, Any]:
+        """Train until cfg.total_frames (or `stop_at` frames, for tests and chunked callers); returns the last
+        metrics row. `snapshot=False` skips the closing snapshot and plot (callers that stop often)."""
         cfg = self.cfg
         end = cfg.total_frames if stop_at is None else min(stop_at, cfg.total_frames)
         N = cfg.num_envs
@@ -479,8 +486,9 @@ class Trainer:
                 self.save_state()
         if bar is not None:
             bar.close()
-        self.save_state()
-        self.plot()
+        if snapshot:
+            self.save_state()
+            self.plot()
         return row
 
     def _batch(self, demo_only: bool) -> tuple[dict[str, np.ndarray], int]:
@@ -571,7 +579,23 @@ class Trainer:
         self.last_eval = None
         with open(os.path.join(self.out, "metrics.csv"), "a", newline="") as f:
             csv.writer(f).writerow([row[k] for k in METRICS])
+        self._tensorboard(row)
         return row
+
+    def _tensorboard(self, row: dict[str, Any]) -> None:
+        """The same row to TensorBoard (DIR/tb) when torch.utils.tensorboard imports; nothing otherwise."""
+        if getattr(self, "_tb", None) is None:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._tb = SummaryWriter(os.path.join(self.out, "tb"))
+            except ImportError:  # tensorboard is optional
+                self._tb = False
+        if self._tb:
+            for k, v in row.items():
+                if k != "frames" and v not in ("", None):
+                    self._tb.add_scalar(k, float(v), int(row["frames"]))
+            self._tb.flush()
 
     def model_meta(self, eval_result: dict[str, Any] | None = None) -> dict[str, Any]:
         _, kw = env_kwargs(self.cfg, train=False)
@@ -583,6 +607,8 @@ class Trainer:
             "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()}, "frames": self.frames,
             "updates": self.updates, "eval": eval_result, "backbone_source": self.backbone_source,
             "pretrain_updates": self.pretrained, "demonstrations": self.demo_stats or None,
+            "tier": sensor_tier(self.cfg.sensors), "rl_updates": self.updates, "rl_frames": self.frames,
+            "wall_s": round(self.wall, 1), "command": self.command,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:

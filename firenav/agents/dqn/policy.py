@@ -1,4 +1,5 @@
-"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn-full`, `dqn-full:generated`, `dqn:PATH`).
+"""`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn-full`, `dqn-full:generated`, `dqn-camera`
+(alias `dqn`), `dqn:PATH`).
 
 An agent's knowledge tier is that of the most knowing sensor its network reads (`tier_of_sensors`). The two
 shipped `dqn-full` models read `fire_waypoint` (a search over the whole building's current fire) and the
@@ -21,9 +22,9 @@ from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, loa
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
 SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
-RESERVED = {"dqn": "the camera agent (issue 12, not shipped yet); the full-knowledge models are 'dqn-full' and "
-                   "'dqn-full:generated'"}
-"""Agent names kept for models that are not shipped yet -> why."""
+SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
+ALIASES = {"dqn": "dqn-camera"}
+"""Agent names that stand for another shipped model."""
 
 #: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
 _NOT_AGENT_KWARGS = frozenset({
@@ -37,8 +38,7 @@ _NOT_AGENT_KWARGS = frozenset({
 def resolve_checkpoint(name_or_path: str) -> str:
     """The checkpoint file of an agent name ('dqn', 'dqn:generated') or 'dqn:PATH' / PATH (a .safetensors file or
     a run directory, whose best checkpoint is used, else its last)."""
-    if name_or_path in RESERVED and name_or_path not in SHIPPED:
-        raise CheckpointError(f"agent {name_or_path!r} is reserved for {RESERVED[name_or_path]}")
+    name_or_path = ALIASES.get(name_or_path, name_or_path)
     if name_or_path in SHIPPED:
         path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
         if not os.path.exists(path):
@@ -126,3 +126,4 @@ def _factory(name: str) -> DQNAgent:
 
 register_agent("dqn", _factory, prefix=True)
 register_agent("dqn-full", _factory, prefix=True)
+register_agent("dqn-camera", _factory, prefix=True)
