@@ -5,7 +5,8 @@
 - D* Lite's mean ms per replanning step against A* from scratch over a burning episode on the 128 x 128 floor
   (the agent walks the D* Lite path while the fire grows; both costs are checked equal at every step). "A* from
   scratch" reuses nothing between steps except its fire-free geodesic heuristic field (built once per target,
-  as the agents do); `astar_with_heuristic_rebuilt` rebuilds that field every step too. Each method's best of 3 passes over the same episode (other processes share the 2 cores);
+  as the agents do); `astar_with_heuristic_rebuilt` rebuilds that field every step too. Each method's best of 3
+  passes over the same episode (other processes share the 2 cores);
   `_route_cut`: the same with coverage 0.4 and flare-ups on the route (the env default), which cut it, so A*
   searches the whole reachable part every step while D* Lite only repairs;
 - networkx's A* (same state graph, same heuristic) on the paper building as a reference ratio.
@@ -43,8 +44,13 @@ def plan_times(building, pairs: int, seed: int = 0) -> dict:
     walk = np.argwhere(building.walkable)
     cases = []
     heur = {}
-    spec = EpisodeSpec(start=tuple(int(x) for x in building.starts[0]), target=tuple(int(x) for x in building.targets[0]),
-                       heading=0, seed=seed, coverage=0.3)
+    spec = EpisodeSpec(
+        start=tuple(int(x) for x in building.starts[0]),
+        target=tuple(int(x) for x in building.targets[0]),
+        heading=0,
+        seed=seed,
+        coverage=0.3,
+    )
     fire = init_fire(building.kind, building.cell_m, spec, FireScenario(coverage=0.3, flareups=0))
     blocked = (fire.burn == BURNING).reshape(-1)  # one fire at step 0 for every pair
     for _ in range(pairs):
@@ -111,12 +117,14 @@ def networkx_ratio(gr, S, cases, n: int = 20) -> dict:
 
 
 def _ratio(a_ms: list, d_ms: list, mask: list, want: bool) -> float | None:
-    a = [x for x, m in zip(a_ms, mask) if m == want]
-    d = [x for x, m in zip(d_ms, mask) if m == want]
+    a = [x for x, m in zip(a_ms, mask, strict=True) if m == want]
+    d = [x for x, m in zip(d_ms, mask, strict=True) if m == want]
     return float(np.mean(a) / max(np.mean(d), 1e-12)) if a else None
 
 
-def dstar_vs_astar(building, steps: int, seed: int = 3, repeats: int = 3, coverage: float = 0.3, on_route: bool = False) -> dict:
+def dstar_vs_astar(
+    building, steps: int, seed: int = 3, repeats: int = 3, coverage: float = 0.3, on_route: bool = False
+) -> dict:
     from firenav.fire.kernels import BURNING
     from firenav.fire.scenario import EpisodeSpec, FireScenario, fire_rollout, init_fire
     from firenav.planners.dstar_lite import DStarLite
