@@ -43,8 +43,12 @@ def main() -> None:
     ap.add_argument("--agents", default="", help="comma-separated agents to run on its solvable episodes")
     ap.add_argument("--reuse", default="dstar-lite,astar-replan,random-walk", help="agents whose records to reuse")
     ap.add_argument("--limit", type=int, default=0, help="at most this many solvable episodes per level (0: all)")
-    ap.add_argument("--batched", default="", help="comma-separated DQN checkpoints to evaluate all at once in one "
-                    "vector env (firenav.bench.peers.evaluate_specs: same episodes, much faster than the harness)")
+    ap.add_argument(
+        "--batched",
+        default="",
+        help="comma-separated DQN checkpoints to evaluate all at once in one "
+        "vector env (firenav.bench.peers.evaluate_specs: same episodes, much faster than the harness)",
+    )
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     import torch
@@ -89,21 +93,35 @@ def main() -> None:
         cfg = DQNConfig.from_dict(agent.meta["config"])
         sl = [specs[ci][i] for ci, i in chosen]
         res = evaluate_specs(dqn_policy_fn(agent.policy), cfg, sl, epsilon=agent.epsilon, seed=0, per_episode=True)
-        for spec, (ci, i), ok in zip(sl, chosen, res["per_episode"]):
+        for spec, (_ci, i), ok in zip(sl, chosen, res["per_episode"], strict=True):
             results["batched:" + path][(float(spec.coverage), i)] = bool(ok)
         timing["batched:" + path] = round(time.perf_counter() - t0, 1)
-    out = {"bench": args.bench, "protocol": run["protocol"], "episodes": len(chosen),
-           "note": "raw protocol episodes the harness oracle labelled solvable (not issue 10's certified sampler)",
-           "agent_seconds": timing, "agents": {}}
+    out = {
+        "bench": args.bench,
+        "protocol": run["protocol"],
+        "episodes": len(chosen),
+        "note": "raw protocol episodes the harness oracle labelled solvable (not issue 10's certified sampler)",
+        "agent_seconds": timing,
+        "agents": {},
+    }
     for name, res in results.items():
         by = {}
         for cov in proto.coverages:
             v = [s for (c, _), s in res.items() if c == float(cov)]
-            by[f"{cov:g}"] = {"n": len(v), "success": round(float(np.mean(v)), 3) if v else None,
-                              "wilson95": wilson(int(sum(v)), len(v))}
+            by[f"{cov:g}"] = {
+                "n": len(v),
+                "success": round(float(np.mean(v)), 3) if v else None,
+                "wilson95": wilson(int(sum(v)), len(v)),
+            }
         allv = list(res.values())
-        out["agents"][name] = {"by_coverage": by, "all": {"n": len(allv), "success": round(float(np.mean(allv)), 3),
-                                                          "wilson95": wilson(int(sum(allv)), len(allv))}}
+        out["agents"][name] = {
+            "by_coverage": by,
+            "all": {
+                "n": len(allv),
+                "success": round(float(np.mean(allv)), 3),
+                "wilson95": wilson(int(sum(allv)), len(allv)),
+            },
+        }
     tmp = args.out + ".tmp"
     with open(tmp, "w", encoding="utf-8") as f:
         json.dump(out, f, indent=2)
@@ -121,8 +139,13 @@ def certified_main(args) -> None:
     with open(os.path.join(args.certified, "summary.json"), encoding="utf-8") as f:
         summary = json.load(f)
     levels = [f"{c:g}" for c in cs.coverages]
-    out: dict = {"certified": os.path.join(args.certified, "certified.json"), "fingerprint": cs.fingerprint,
-                 "protocol": cs.protocol, "agents": {}, "agent_seconds": {}}
+    out: dict = {
+        "certified": os.path.join(args.certified, "certified.json"),
+        "fingerprint": cs.fingerprint,
+        "protocol": cs.protocol,
+        "agents": {},
+        "agent_seconds": {},
+    }
     n_slots = args.limit or max(len(lvl) for lvl in cs.levels)
     ep_path = os.path.join(args.certified, "episodes.jsonl")
     if os.path.exists(ep_path):  # per-episode records: the same slice as ours
@@ -130,19 +153,32 @@ def certified_main(args) -> None:
         recs = [json.loads(line) for line in open(ep_path, encoding="utf-8")]
         for name in args.reuse.split(","):
             for c in cs.coverages:
-                v = [bool(r["success"]) for r in recs
-                     if r["agent"] == name and r["coverage"] == float(c) and r["episode"] < n_slots]
+                v = [
+                    bool(r["success"])
+                    for r in recs
+                    if r["agent"] == name and r["coverage"] == float(c) and r["episode"] < n_slots
+                ]
                 if v:
-                    summary["rows"].append({"agent": name, "coverage": float(c), "episodes": len(v),
-                                            "successes": int(sum(v)), "success_rate": round(float(np.mean(v)), 3)})
+                    summary["rows"].append(
+                        {
+                            "agent": name,
+                            "coverage": float(c),
+                            "episodes": len(v),
+                            "successes": int(sum(v)),
+                            "success_rate": round(float(np.mean(v)), 3),
+                        }
+                    )
     elif args.limit:
         raise SystemExit("--limit with --certified needs the sweep's episodes.jsonl (per-episode records)")
     for row in summary["rows"]:
         if row["agent"] in args.reuse.split(","):
             a = out["agents"].setdefault(row["agent"], {"by_coverage": {}, "source": "the sweep's summary.json"})
-            a["by_coverage"][f"{row['coverage']:g}"] = {"n": row["episodes"], "success": row["success_rate"],
-                                                        "wilson95": wilson(row["successes"], row["episodes"])}
-    for name, a in out["agents"].items():
+            a["by_coverage"][f"{row['coverage']:g}"] = {
+                "n": row["episodes"],
+                "success": row["success_rate"],
+                "wilson95": wilson(row["successes"], row["episodes"]),
+            }
+    for _name, a in out["agents"].items():
         k = sum(round(v["success"] * v["n"]) for v in a["by_coverage"].values())
         n = sum(v["n"] for v in a["by_coverage"].values())
         a["all"] = {"n": n, "success": round(k / n, 3), "wilson95": wilson(k, n)}
@@ -155,20 +191,24 @@ def certified_main(args) -> None:
         cfg = DQNConfig.from_dict(agent.meta["config"])
         ok: list[bool] = []
         for i in range(0, len(specs), 200):  # 200 envs at a time keeps memory modest
-            res = evaluate_specs(dqn_policy_fn(agent.policy), cfg, specs[i:i + 200], epsilon=agent.epsilon, seed=i,
-                                 per_episode=True)
+            res = evaluate_specs(
+                dqn_policy_fn(agent.policy), cfg, specs[i : i + 200], epsilon=agent.epsilon, seed=i, per_episode=True
+            )
             ok += res["per_episode"]
             print(f"{path}: {len(ok)}/{len(specs)} episodes, success so far {np.mean(ok):.3f}", flush=True)
         by, j = {}, 0
-        for lvl, c in zip(slice_specs, levels):
-            v = ok[j:j + len(lvl)]
+        for lvl, c in zip(slice_specs, levels, strict=True):
+            v = ok[j : j + len(lvl)]
             j += len(lvl)
             by[c] = {"n": len(v), "success": round(float(np.mean(v)), 3), "wilson95": wilson(int(sum(v)), len(v))}
-        out["agents"][path] = {"by_coverage": by, "all": {"n": len(ok), "success": round(float(np.mean(ok)), 3),
-                                                          "wilson95": wilson(int(sum(ok)), len(ok))},
-                               "source": "firenav.bench.peers.evaluate_specs (batched, eval_epsilon)",
-                               "meta": {k: agent.meta.get(k) for k in ("tier", "frames", "rl_updates",
-                                                                       "pretrain_updates", "wall_s", "command")}}
+        out["agents"][path] = {
+            "by_coverage": by,
+            "all": {"n": len(ok), "success": round(float(np.mean(ok)), 3), "wilson95": wilson(int(sum(ok)), len(ok))},
+            "source": "firenav.bench.peers.evaluate_specs (batched, eval_epsilon)",
+            "meta": {
+                k: agent.meta.get(k) for k in ("tier", "frames", "rl_updates", "pretrain_updates", "wall_s", "command")
+            },
+        }
         out["agent_seconds"][path] = round(time.perf_counter() - t0, 1)
         tmp = args.out + ".tmp"
         with open(tmp, "w", encoding="utf-8") as f:

@@ -42,18 +42,32 @@ def main() -> None:
         levels[name] = sum(runner.run(name, s, i)["success"] for i, s in enumerate(specs)) / len(specs)
     # ours: the camera preset, with demonstration collection and pretraining scaled to the short budget
     ours = camera_config(demo_frames=16_384, pretrain_updates=600, buffer_frames=40_000, eps_frames=40_000)
-    out = {"episodes": len(specs), "levels": levels, "minutes": args.minutes, "eval_every_s": args.eval_every,
-           "load_avg_before": os.getloadavg(), "runs": []}
+    out = {
+        "episodes": len(specs),
+        "levels": levels,
+        "minutes": args.minutes,
+        "eval_every_s": args.eval_every,
+        "load_avg_before": os.getloadavg(),
+        "runs": [],
+    }
     for seed in [int(s) for s in args.seeds.split(",")]:
         for algo in args.algos.split(","):
             t0 = time.perf_counter()
             if algo == "ours":
                 with tempfile.TemporaryDirectory() as d:
-                    r = P.train_ours(ours.replace(seed=seed), os.path.join(d, "run"), specs, 60 * args.minutes,
-                                     args.eval_every)
+                    r = P.train_ours(
+                        ours.replace(seed=seed), os.path.join(d, "run"), specs, 60 * args.minutes, args.eval_every
+                    )
             else:
-                r = P.train_sb3(algo, ours.replace(seed=seed), specs, 60 * args.minutes, args.eval_every, seed=seed,
-                                num_envs=args.sb3_envs)
+                r = P.train_sb3(
+                    algo,
+                    ours.replace(seed=seed),
+                    specs,
+                    60 * args.minutes,
+                    args.eval_every,
+                    seed=seed,
+                    num_envs=args.sb3_envs,
+                )
             r["wall_s_with_evals"] = round(time.perf_counter() - t0, 1)
             r["time_to_dstar_lite_s"] = P.time_to(r["curve"], levels["dstar-lite"])
             r["final_success"] = r["curve"][-1]["success"]

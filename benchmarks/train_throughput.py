@@ -28,15 +28,27 @@ def bench_firenav(cfg, frames: int) -> dict:
     from firenav.agents.dqn.learner import Trainer
 
     with tempfile.TemporaryDirectory() as d:
-        tr = Trainer(cfg.replace(total_frames=cfg.learning_starts + frames + 10 * cfg.num_envs, eval_every=10**12,
-                                 save_every=10**12), d, progress=False)
+        tr = Trainer(
+            cfg.replace(
+                total_frames=cfg.learning_starts + frames + 10 * cfg.num_envs, eval_every=10**12, save_every=10**12
+            ),
+            d,
+            progress=False,
+        )
         tr.run(stop_at=cfg.learning_starts + 2 * cfg.num_envs, snapshot=False)  # fill to learning_starts, compile
         f0, u0, t0 = tr.frames, tr.updates, time.perf_counter()
         tr.run(stop_at=f0 + frames, snapshot=False)
         dt = time.perf_counter() - t0
-        return {"frames": tr.frames - f0, "updates": tr.updates - u0, "seconds": round(dt, 2),
-                "frames_per_s": round((tr.frames - f0) / dt, 1), "replay_mb": round(tr.replay.nbytes() / 2**20, 1),
-                "num_envs": cfg.num_envs, "batch_size": cfg.batch_size, "train_every": cfg.train_every}
+        return {
+            "frames": tr.frames - f0,
+            "updates": tr.updates - u0,
+            "seconds": round(dt, 2),
+            "frames_per_s": round((tr.frames - f0) / dt, 1),
+            "replay_mb": round(tr.replay.nbytes() / 2**20, 1),
+            "num_envs": cfg.num_envs,
+            "batch_size": cfg.batch_size,
+            "train_every": cfg.train_every,
+        }
 
 
 def bench_sb3(cfg, frames: int) -> dict:
@@ -70,12 +82,23 @@ def bench_sb3(cfg, frames: int) -> dict:
 
     venv = DummyVecEnv([lambda i=i: FireEnv(**kw) for i in range(cfg.num_envs)])
     venv.seed(0)
-    model = DQN("MultiInputPolicy", venv, learning_rate=cfg.lr, buffer_size=cfg.buffer_frames,
-                learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, gamma=cfg.gamma,
-                train_freq=max(1, cfg.train_every // cfg.num_envs), gradient_steps=1,
-                target_update_interval=cfg.target_update_frames, exploration_fraction=0.5,
-                policy_kwargs={"features_extractor_class": Extractor, "net_arch": [cfg.hidden // 2]},
-                device="cpu", seed=0, verbose=0)
+    model = DQN(
+        "MultiInputPolicy",
+        venv,
+        learning_rate=cfg.lr,
+        buffer_size=cfg.buffer_frames,
+        learning_starts=cfg.learning_starts,
+        batch_size=cfg.batch_size,
+        gamma=cfg.gamma,
+        train_freq=max(1, cfg.train_every // cfg.num_envs),
+        gradient_steps=1,
+        target_update_interval=cfg.target_update_frames,
+        exploration_fraction=0.5,
+        policy_kwargs={"features_extractor_class": Extractor, "net_arch": [cfg.hidden // 2]},
+        device="cpu",
+        seed=0,
+        verbose=0,
+    )
     model.learn(total_timesteps=cfg.learning_starts + 2 * cfg.num_envs)
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames, reset_num_timesteps=False)
@@ -94,9 +117,14 @@ def bench_sb3_camera(cfg, frames: int) -> dict:
     n0 = model.num_timesteps
     model.learn(total_timesteps=frames, reset_num_timesteps=False)
     dt = time.perf_counter() - t0
-    return {"frames": int(model.num_timesteps - n0), "seconds": round(dt, 2),
-            "frames_per_s": round((model.num_timesteps - n0) / dt, 1), "updates": int(model._n_updates),
-            "num_envs": cfg.num_envs, "batch_size": cfg.batch_size}
+    return {
+        "frames": int(model.num_timesteps - n0),
+        "seconds": round(dt, 2),
+        "frames_per_s": round((model.num_timesteps - n0) / dt, 1),
+        "updates": int(model._n_updates),
+        "num_envs": cfg.num_envs,
+        "batch_size": cfg.batch_size,
+    }
 
 
 def camera_main(args) -> None:
@@ -111,7 +139,7 @@ def camera_main(args) -> None:
     for k in ("ours", "sb3_dqn_cnn"):
         v = [r["frames_per_s"] for r in out[k]]
         out[k + "_frames_per_s"] = {"median": float(np.median(v)), "min": min(v), "max": max(v)}
-    ratios = [a["frames_per_s"] / b["frames_per_s"] for a, b in zip(out["ours"], out["sb3_dqn_cnn"])]
+    ratios = [a["frames_per_s"] / b["frames_per_s"] for a, b in zip(out["ours"], out["sb3_dqn_cnn"], strict=True)]
     out["ratio_per_round"] = [round(r, 2) for r in ratios]
     out["ratio_median"] = round(float(np.median(ratios)), 2)
     out["load_avg_after"] = os.getloadavg()
@@ -145,8 +173,15 @@ def main() -> None:
     pc = paper_config()
     if not args.skip_paper:
         out["paper"] = bench_firenav(pc.replace(learning_starts=64, threads=2), args.paper_frames)
-    mem = ReplayMemory(pc.buffer_frames, pc.num_envs, {"thermal": ((4096,), "float16"), "pointgoal": ((4,), "float32")},
-                       "thermal", pc.frame_stack, pc.n_step, pc.gamma)
+    mem = ReplayMemory(
+        pc.buffer_frames,
+        pc.num_envs,
+        {"thermal": ((4096,), "float16"), "pointgoal": ((4,), "float32")},
+        "thermal",
+        pc.frame_stack,
+        pc.n_step,
+        pc.gamma,
+    )
     out["paper_replay_memory_mb"] = round(mem.nbytes() / 2**20, 1)
     out["load_avg_after"] = os.getloadavg()
     print(json.dumps(out, indent=2))

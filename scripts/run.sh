@@ -25,10 +25,7 @@ case "$job" in
   demo) exec .venv/bin/firenav demo "$@" ;;
   test) exec .venv/bin/python -m pytest "$@" ;;
   lint)
-    # one ruff release for people and CI: `ruff format` output changes between releases
-    ruff_version=0.17.7
-    [ "$(.venv/bin/ruff --version 2>/dev/null)" = "ruff $ruff_version" ] ||
-      .venv/bin/python -m pip install --quiet "ruff==$ruff_version"
+    # ruff is pinned in the dev extra: `ruff format` output changes between releases
     .venv/bin/ruff check . && exec .venv/bin/ruff format --check .
     ;;
   *) exec .venv/bin/firenav "$job" "$@" ;;

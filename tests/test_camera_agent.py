@@ -63,10 +63,27 @@ def test_camera_preset_replay_under_one_gigabyte():
 
 def _tiny_camera_cfg(**kw):
     return camera_config(
-        scenario="tiny", sensors=("thermal", "pointgoal", "waypoint", "seen_fire"), coverage=(0.0, 0.1), max_steps=80,
-        num_envs=8, demo_frames=2400, pretrain_updates=300, total_frames=1600, learning_starts=400, batch_size=32,
-        buffer_frames=3200, train_every=32, target_update_frames=800, eval_every=10**9, eval_episodes=8,
-        eval_coverages=(0.02,), save_every=10**9, hidden=64, eps_frames=1000, **kw)
+        scenario="tiny",
+        sensors=("thermal", "pointgoal", "waypoint", "seen_fire"),
+        coverage=(0.0, 0.1),
+        max_steps=80,
+        num_envs=8,
+        demo_frames=2400,
+        pretrain_updates=300,
+        total_frames=1600,
+        learning_starts=400,
+        batch_size=32,
+        buffer_frames=3200,
+        train_every=32,
+        target_update_frames=800,
+        eval_every=10**9,
+        eval_episodes=8,
+        eval_coverages=(0.02,),
+        save_every=10**9,
+        hidden=64,
+        eps_frames=1000,
+        **kw,
+    )
 
 
 def test_camera_training_on_tiny_beats_random_walk(tmp_path):
@@ -113,8 +130,16 @@ def test_sb3_peer_env_and_certified_evaluation():
     pytest.importorskip("stable_baselines3")
     from firenav.bench import peers as P
 
-    cfg = camera_config(scenario="tiny", sensors=("thermal", "pointgoal", "seen_fire"), max_steps=30, num_envs=2,
-                        learning_starts=32, batch_size=8, buffer_frames=256, train_every=2)
+    cfg = camera_config(
+        scenario="tiny",
+        sensors=("thermal", "pointgoal", "seen_fire"),
+        max_steps=30,
+        num_envs=2,
+        learning_starts=32,
+        batch_size=8,
+        buffer_frames=256,
+        train_every=2,
+    )
     venv = P.make_sb3_vec_env(cfg, 2, seed=3)
     obs = venv.reset()
     assert obs["thermal"].shape == (2, 4, 64, 64) and obs["thermal"].dtype == np.uint8
@@ -151,8 +176,9 @@ def test_hand_drawn_plans_load_and_the_camera_agent_runs_on_them(plan):
     if plan == "apartments.plan":
         assert b.shape[0] == 4
     agent = DQNAgent(resolve_checkpoint("dqn-camera"))
-    env = FireEnv(plan=os.path.join(PLANS, plan), sensors=agent.required_sensors(), fire_coverage=0.1,
-                  **agent.env_kwargs())
+    env = FireEnv(
+        plan=os.path.join(PLANS, plan), sensors=agent.required_sensors(), fire_coverage=0.1, **agent.env_kwargs()
+    )
     obs, _ = env.reset(seed=1)
     for _ in range(5):
         q = agent.q_values(obs)

@@ -32,8 +32,14 @@ def _crop_of(world: np.ndarray, pos, heading: int, radius: int) -> np.ndarray:
 @pytest.mark.parametrize("fov", [90.0, 60.0])
 def test_seen_fire_matches_fire_memory(fov: float) -> None:
     n = 3
-    env = firenav.make_vec("firenav/PaperBuilding-v0", n, sensors=("seen_fire", "seen_waypoint"), fire_coverage=0.5,
-                           camera_fov_deg=fov, autoreset_mode="SameStep")
+    env = firenav.make_vec(
+        "firenav/PaperBuilding-v0",
+        n,
+        sensors=("seen_fire", "seen_waypoint"),
+        fire_coverage=0.5,
+        camera_fov_deg=fov,
+        autoreset_mode="SameStep",
+    )
     obs, _ = env.reset(seed=[11, 12, 13])
     core = env.core
     mems = [FireMemory(core.kind[b], fov) for b in range(n)]
@@ -54,12 +60,24 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
             checked_fire += int(want.sum())
             # seen_waypoint = fire_waypoint's rule on the believed fire (independent BFS + waypoint kernels)
             field = np.empty_like(core.dist[b : b + 1])
-            _fire_distance(core.kind[b : b + 1], belief[None].astype(np.uint8), core.target[b : b + 1],
-                           core.pos[b : b + 1], core.dist[b : b + 1], firenav.sensors.route._WALK, field)
+            _fire_distance(
+                core.kind[b : b + 1],
+                belief[None].astype(np.uint8),
+                core.target[b : b + 1],
+                core.pos[b : b + 1],
+                core.dist[b : b + 1],
+                firenav.sensors.route._WALK,
+                field,
+            )
             wp = np.empty((1, 7), np.float32)
             reach = field[0, f, r, c] < firenav.sensors.route._UNREACHABLE
-            _waypoint(core.kind[b : b + 1], field if reach else core.dist[b : b + 1], core.pos[b : b + 1],
-                      core.heading[b : b + 1], wp)
+            _waypoint(
+                core.kind[b : b + 1],
+                field if reach else core.dist[b : b + 1],
+                core.pos[b : b + 1],
+                core.heading[b : b + 1],
+                wp,
+            )
             np.testing.assert_array_equal(obs["seen_waypoint"][b, :7], wp[0])
             assert obs["seen_waypoint"][b, 7] == float(not reach)
         obs, _, term, trunc, _ = env.step(rng.integers(0, 5, n))
@@ -70,8 +88,9 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
 
 
 def test_seen_fire_plan_channels_and_reset() -> None:
-    env = FireEnv(plan="paper", sensors=("seen_fire", "local_map"), fire_coverage=0.3,
-                  local_map_radius=SEEN_FIRE_RADIUS)
+    env = FireEnv(
+        plan="paper", sensors=("seen_fire", "local_map"), fire_coverage=0.3, local_map_radius=SEEN_FIRE_RADIUS
+    )
     obs, _ = env.reset(seed=5)
     # plan channels equal local_map's wall and stairs channels (same crop and rotation)
     np.testing.assert_array_equal(obs["seen_fire"][0], obs["local_map"][0])

@@ -29,18 +29,18 @@ def _fw(*names, cut_off=False, distance=0.5):
 # --- the expert ------------------------------------------------------------------------------------------
 def test_expert_actions_on_hand_made_vectors():
     cases = [
-        (_fw("ahead"), 0),                      # forward
-        (_fw("behind"), 1),                     # step back
-        (_fw("left"), 2),                       # turn left
-        (_fw("right"), 3),                      # turn right
-        (_fw("stairs"), 4),                     # jump to the paired stairs cell
-        (_fw("ahead", "furniture_jump"), 4),    # jump over the furniture ahead
-        (_fw("right", "furniture_jump"), 3),    # turn towards the furniture first
+        (_fw("ahead"), 0),  # forward
+        (_fw("behind"), 1),  # step back
+        (_fw("left"), 2),  # turn left
+        (_fw("right"), 3),  # turn right
+        (_fw("stairs"), 4),  # jump to the paired stairs cell
+        (_fw("ahead", "furniture_jump"), 4),  # jump over the furniture ahead
+        (_fw("right", "furniture_jump"), 3),  # turn towards the furniture first
         (_fw("left", "furniture_jump"), 2),
-        (_fw("behind", "furniture_jump"), 2),   # jumps go forward only: turn (left, fixed)
-        (_fw(distance=0.0), 2),                 # on the target: nothing named -> idle (turn left)
-        (_fw(distance=1.0), 2),                 # unreachable even ignoring fire -> idle
-        (_fw("ahead", cut_off=True), 2),        # cut off by fire: wait (default)
+        (_fw("behind", "furniture_jump"), 2),  # jumps go forward only: turn (left, fixed)
+        (_fw(distance=0.0), 2),  # on the target: nothing named -> idle (turn left)
+        (_fw(distance=1.0), 2),  # unreachable even ignoring fire -> idle
+        (_fw("ahead", cut_off=True), 2),  # cut off by fire: wait (default)
         (_fw("stairs", cut_off=True), 2),
     ]
     batch = np.stack([c[0] for c in cases])
@@ -56,8 +56,9 @@ def test_expert_actions_on_hand_made_vectors():
     assert expert_actions(batch[:, :-1]).tolist()[:-2] == want[:-2]
 
 
-@pytest.mark.parametrize("env_id, kw, n", [("firenav/PaperBuilding-v0", {}, 16),
-                                           ("firenav/Building-v0", {"plan": "tiny"}, 8)])
+@pytest.mark.parametrize(
+    "env_id, kw, n", [("firenav/PaperBuilding-v0", {}, 16), ("firenav/Building-v0", {"plan": "tiny"}, 8)]
+)
 def test_following_the_expert_reaches_the_target_without_fire(env_id, kw, n):
     env = firenav.make_vec(env_id, n, sensors=("fire_waypoint",), fire_coverage=0.0, flareups=0, **kw)
     obs, _ = env.reset(seed=list(range(n)))
@@ -84,13 +85,15 @@ def test_expert_is_a_benchmark_agent():
 
 # --- losses and batches ----------------------------------------------------------------------------------
 def test_margin_loss_hand_computed():
-    q = torch.tensor([
-        [1.0, 2.0, 0.0, 0.0, 0.0],   # expert 0: max(1, 2.8, 0.8, 0.8, 0.8) - 1 = 1.8
-        [1.0, 2.0, 0.0, 0.0, 0.0],   # expert 1 already best by 1 > 0.8: max(1.8, 2, 0.8, 0.8, 0.8) - 2 = 0
-        [0.5, 0.0, 0.0, 0.0, 0.0],   # expert 0 best by only 0.5 < 0.8: max(0.5, 0.8, ...) - 0.5 = 0.3
-        [3.0, 1.0, 0.0, 0.0, 2.0],   # expert 0 best by 1 > 0.8: max(3, 1.8, 0.8, 0.8, 2.8) - 3 = 0
-        [0.0, 0.0, 0.0, 0.0, -1.0],  # expert 4: max(0.8, 0.8, 0.8, 0.8, -1) + 1 = 1.8
-    ])
+    q = torch.tensor(
+        [
+            [1.0, 2.0, 0.0, 0.0, 0.0],  # expert 0: max(1, 2.8, 0.8, 0.8, 0.8) - 1 = 1.8
+            [1.0, 2.0, 0.0, 0.0, 0.0],  # expert 1 already best by 1 > 0.8: max(1.8, 2, 0.8, 0.8, 0.8) - 2 = 0
+            [0.5, 0.0, 0.0, 0.0, 0.0],  # expert 0 best by only 0.5 < 0.8: max(0.5, 0.8, ...) - 0.5 = 0.3
+            [3.0, 1.0, 0.0, 0.0, 2.0],  # expert 0 best by 1 > 0.8: max(3, 1.8, 0.8, 0.8, 2.8) - 3 = 0
+            [0.0, 0.0, 0.0, 0.0, -1.0],  # expert 4: max(0.8, 0.8, 0.8, 0.8, -1) + 1 = 1.8
+        ]
+    )
     a = torch.tensor([0, 1, 0, 0, 4])
     je = margin_loss(q, a, 0.8)
     assert torch.allclose(je, torch.tensor([1.8, 0.0, 0.3, 0.0, 1.8]), atol=1e-6)
@@ -105,15 +108,21 @@ def test_margin_loss_hand_computed():
 def test_demo_count_and_minibatch_mixing():
     assert demo_count(128, 0.25) == 32
     assert demo_count(128, 0.0) == 0
-    assert demo_count(4, 0.01) == 1      # a positive fraction draws at least one
-    assert demo_count(4, 0.99) == 3      # and leaves at least one replay sample
+    assert demo_count(4, 0.01) == 1  # a positive fraction draws at least one
+    assert demo_count(4, 0.99) == 3  # and leaves at least one replay sample
     specs = {"f": ((1,), "float32"), "v": ((2,), "float32")}
     demo = ReplayMemory(40, 1, specs, "f", n_step=1, gamma=0.5)
     own = ReplayMemory(40, 1, specs, "f", n_step=1, gamma=0.5)
     for t in range(10):
         for mem, base, act in ((demo, 1000.0, 4), (own, 0.0, 1)):
-            mem.add({"f": np.array([[base + t]]), "v": np.array([[base, t]])}, np.array([act]), np.array([1.0]),
-                    np.array([False]), np.array([False]), np.array([t == 0]))
+            mem.add(
+                {"f": np.array([[base + t]]), "v": np.array([[base, t]])},
+                np.array([act]),
+                np.array([1.0]),
+                np.array([False]),
+                np.array([False]),
+                np.array([t == 0]),
+            )
     rng = np.random.default_rng(0)
     b = mix_batches(demo.sample(3, rng), own.sample(5, rng))
     assert b["is_demo"].tolist() == [True] * 3 + [False] * 5
@@ -153,11 +162,31 @@ def test_training_envs_get_the_expert_sensor():
 
 # --- training with demonstrations on the tiny plan -------------------------------------------------------
 def demo_cfg(**kw):
-    base = dict(scenario="tiny", coverage=(0.1, 0.1), max_steps=60, num_envs=4, total_frames=640, learning_starts=160,
-                train_every=8, batch_size=16, buffer_frames=2000, eps_start=0.1, eps_frames=400,
-                target_update_frames=160, eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9,
-                log_every=200, hidden=32, sensors=("local_map", "pointgoal", "fire_waypoint"),
-                demo_expert="fire_waypoint", demo_frames=400, demo_fraction=0.25, pretrain_updates=40)
+    base = dict(
+        scenario="tiny",
+        coverage=(0.1, 0.1),
+        max_steps=60,
+        num_envs=4,
+        total_frames=640,
+        learning_starts=160,
+        train_every=8,
+        batch_size=16,
+        buffer_frames=2000,
+        eps_start=0.1,
+        eps_frames=400,
+        target_update_frames=160,
+        eval_every=10**9,
+        eval_episodes=4,
+        eval_coverages=(0.1,),
+        save_every=10**9,
+        log_every=200,
+        hidden=32,
+        sensors=("local_map", "pointgoal", "fire_waypoint"),
+        demo_expert="fire_waypoint",
+        demo_frames=400,
+        demo_fraction=0.25,
+        pretrain_updates=40,
+    )
     base.update(kw)
     return fast_config(**base)
 

@@ -14,15 +14,37 @@ from firenav.agents.dqn.learner import Trainer, env_kwargs
 
 #: the plain DQN (no demonstrations, the floor-plan waypoint) these tests were written for; tests/test_dqfd.py
 #: covers the demonstrations of the `fast` preset
-NO_DEMOS = dict(sensors=("local_map", "pointgoal", "waypoint"), demo_expert="", demo_frames=0, pretrain_updates=0,
-                eps_start=1.0, eps_end=0.05)
+NO_DEMOS = dict(
+    sensors=("local_map", "pointgoal", "waypoint"),
+    demo_expert="",
+    demo_frames=0,
+    pretrain_updates=0,
+    eps_start=1.0,
+    eps_end=0.05,
+)
 
 
 def tiny_cfg(**kw):
-    base = dict(scenario="tiny", coverage=(0.1, 0.1), max_steps=60, num_envs=4, total_frames=800, learning_starts=200,
-                train_every=8, batch_size=16, buffer_frames=2000, eps_frames=400, target_update_frames=160,
-                eval_every=10**9, eval_episodes=4, eval_coverages=(0.1,), save_every=10**9, log_every=200, hidden=32,
-                **NO_DEMOS)
+    base = dict(
+        scenario="tiny",
+        coverage=(0.1, 0.1),
+        max_steps=60,
+        num_envs=4,
+        total_frames=800,
+        learning_starts=200,
+        train_every=8,
+        batch_size=16,
+        buffer_frames=2000,
+        eps_frames=400,
+        target_update_frames=160,
+        eval_every=10**9,
+        eval_episodes=4,
+        eval_coverages=(0.1,),
+        save_every=10**9,
+        log_every=200,
+        hidden=32,
+        **NO_DEMOS,
+    )
     base.update(kw)
     return fast_config(**base)
 
@@ -37,8 +59,16 @@ def tiny_run(tmp_path_factory):
 
 def test_run_directory_layout(tiny_run):
     tr, out = tiny_run
-    for f in ("config.json", "metrics.csv", "learning_curve.png", "checkpoints/best.safetensors",
-              "checkpoints/best.json", "checkpoints/last.safetensors", "state/replay.npz", "state/state.json"):
+    for f in (
+        "config.json",
+        "metrics.csv",
+        "learning_curve.png",
+        "checkpoints/best.safetensors",
+        "checkpoints/best.json",
+        "checkpoints/last.safetensors",
+        "state/replay.npz",
+        "state/state.json",
+    ):
         assert os.path.exists(os.path.join(out, f)), f
     with open(os.path.join(out, "metrics.csv")) as fh:
         header = fh.readline().strip().split(",")
@@ -94,8 +124,9 @@ def test_bad_checkpoints_get_clear_errors(tiny_run, tmp_path):
     import firenav
 
     agent = DQNAgent(good)
-    env = firenav.make_vec("firenav/Building-v0", 1, plan="tiny", sensors=("local_map", "pointgoal", "waypoint"),
-                           local_map_radius=3)
+    env = firenav.make_vec(
+        "firenav/Building-v0", 1, plan="tiny", sensors=("local_map", "pointgoal", "waypoint"), local_map_radius=3
+    )
     with pytest.raises(CheckpointError, match="local_map"):
         agent.check_env(env.single_observation_space)
     env2 = firenav.make_vec("firenav/Building-v0", 1, plan="tiny", sensors=("local_map", "pointgoal"))
@@ -138,9 +169,19 @@ def test_resumed_run_reproduces_uninterrupted_run(tmp_path):
 
 
 def test_paper_config_runs_end_to_end_at_low_resolution(tmp_path):
-    cfg = paper_config(scenario="tiny", env_kwargs={"camera_resolution": 64}, num_envs=2, total_frames=96,
-                       learning_starts=32, batch_size=8, buffer_frames=200, eval_episodes=2, eval_coverages=(0.1,),
-                       max_steps=30, log_every=32)
+    cfg = paper_config(
+        scenario="tiny",
+        env_kwargs={"camera_resolution": 64},
+        num_envs=2,
+        total_frames=96,
+        learning_starts=32,
+        batch_size=8,
+        buffer_frames=200,
+        eval_episodes=2,
+        eval_coverages=(0.1,),
+        max_steps=30,
+        log_every=32,
+    )
     with pytest.warns(UserWarning, match="backbone"):
         tr = Trainer(cfg.replace(backbone_path=str(tmp_path / "none.safetensors")), str(tmp_path / "p"), progress=False)
     tr.run()
@@ -157,10 +198,28 @@ def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):
     from firenav.bench import harness as H
 
     proto, building = H.resolve(H.Protocol(scenario="tiny", coverages=(0.02,), episodes=24, seed=0, max_steps=80))
-    cfg = fast_config(scenario="tiny", coverage=(0.0, 0.1), max_steps=80, num_envs=16, total_frames=24_000,
-                      learning_starts=1000, eps_frames=8_000, train_every=8, batch_size=64, buffer_frames=24_000,
-                      target_update_frames=2000, eval_every=6000, eval_episodes=16, eval_coverages=(0.02,),
-                      save_every=10**9, lr=5e-4, hidden=128, eval_epsilon=0.05, gamma=0.95, **NO_DEMOS)
+    cfg = fast_config(
+        scenario="tiny",
+        coverage=(0.0, 0.1),
+        max_steps=80,
+        num_envs=16,
+        total_frames=24_000,
+        learning_starts=1000,
+        eps_frames=8_000,
+        train_every=8,
+        batch_size=64,
+        buffer_frames=24_000,
+        target_update_frames=2000,
+        eval_every=6000,
+        eval_episodes=16,
+        eval_coverages=(0.02,),
+        save_every=10**9,
+        lr=5e-4,
+        hidden=128,
+        eval_epsilon=0.05,
+        gamma=0.95,
+        **NO_DEMOS,
+    )
     Trainer(cfg, str(tmp_path / "t"), progress=False).run()
     runner = H.EpisodeRunner(proto, building)
     specs = H.episode_specs(building, proto)[0]

@@ -47,9 +47,15 @@ def _memory(n_step=1, stack=1, gamma=0.5, cap=64, envs=1):
 
 
 def _fill(mem, rewards, ended, terminal, first):
-    for t, (r, e, term, fi) in enumerate(zip(rewards, ended, terminal, first)):
-        mem.add({"f": np.array([[float(t)]]), "v": np.array([[100.0 + t]])}, np.array([t % 5]), np.array([r]),
-                np.array([term]), np.array([e]), np.array([fi]))
+    for t, (r, e, term, fi) in enumerate(zip(rewards, ended, terminal, first, strict=True)):
+        mem.add(
+            {"f": np.array([[float(t)]]), "v": np.array([[100.0 + t]])},
+            np.array([t % 5]),
+            np.array([r]),
+            np.array([term]),
+            np.array([e]),
+            np.array([fi]),
+        )
 
 
 def test_n_step_returns_stop_at_episode_end():
@@ -98,9 +104,14 @@ def test_frame_stack_never_crosses_episode_start():
 def test_frame_stacker_matches_replay_stacks():
     st = FrameStacker(3)
     frames = [np.array([[float(t)], [10.0 + t]]) for t in range(5)]
-    firsts = [np.array([True, True]), np.array([False, False]), np.array([False, True]), np.array([False, False]),
-              np.array([True, False])]
-    out = [st.push(f, fi) for f, fi in zip(frames, firsts)]
+    firsts = [
+        np.array([True, True]),
+        np.array([False, False]),
+        np.array([False, True]),
+        np.array([False, False]),
+        np.array([True, False]),
+    ]
+    out = [st.push(f, fi) for f, fi in zip(frames, firsts, strict=True)]
     assert out[1][:, :, 0].tolist() == [[0.0, 0.0, 1.0], [10.0, 10.0, 11.0]]
     assert out[2][1, :, 0].tolist() == [12.0, 12.0, 12.0]  # env 1 restarted
     assert out[4][0, :, 0].tolist() == [4.0, 4.0, 4.0]
@@ -110,8 +121,14 @@ def test_frame_stacker_matches_replay_stacks():
 def test_replay_ring_wraps_and_sampling_stays_in_range():
     mem = _memory(n_step=2, stack=2, cap=10, envs=2)
     for t in range(12):
-        mem.add({"f": np.full((2, 1), float(t)), "v": np.zeros((2, 1))}, np.zeros(2), np.ones(2), np.zeros(2, bool),
-                np.zeros(2, bool), np.array([t == 0] * 2))
+        mem.add(
+            {"f": np.full((2, 1), float(t)), "v": np.zeros((2, 1))},
+            np.zeros(2),
+            np.ones(2),
+            np.zeros(2, bool),
+            np.zeros(2, bool),
+            np.array([t == 0] * 2),
+        )
     lo, hi = mem.valid_range()
     assert (lo, hi) == (7, 10)  # 5 time slots hold t = 7..11
     b = mem.sample(64, np.random.default_rng(0))
@@ -130,7 +147,14 @@ def test_replay_memory_at_paper_settings_under_400_mb():
 
 def test_presets_and_config_errors():
     p = preset("paper")
-    assert (p.lr, p.batch_size, p.buffer_frames, p.total_frames, p.eps_end, p.eps_frames) == (1e-4, 32, 20_000, 100_000, 0.1, 5000)
+    assert (p.lr, p.batch_size, p.buffer_frames, p.total_frames, p.eps_end, p.eps_frames) == (
+        1e-4,
+        32,
+        20_000,
+        100_000,
+        0.1,
+        5000,
+    )
     assert p.optimizer == "rmsprop" and p.loss == "mse" and p.frame_stack == 4 and p.n_step == 1
     with pytest.raises(ValueError, match="unknown config"):
         preset("huge")
@@ -149,8 +173,15 @@ def test_paper_network_shapes_on_random_frames():
     x = torch.randint(0, 256, (2, 1, 224, 224), dtype=torch.uint8)
     feats = bb(x)
     assert feats.shape == (2, FEATURE_DIM)
-    arch = {"network": "paper", "frame_key": "thermal", "frame_stack": 4, "vector_keys": ["pointgoal"], "hidden": 256,
-            "dueling": False, "obs_shapes": {"thermal": [224, 224], "pointgoal": [4]}}
+    arch = {
+        "network": "paper",
+        "frame_key": "thermal",
+        "frame_stack": 4,
+        "vector_keys": ["pointgoal"],
+        "hidden": 256,
+        "dueling": False,
+        "obs_shapes": {"thermal": [224, 224], "pointgoal": [4]},
+    }
     head = build_qnet(arch)
     q = head({"frames": torch.stack([feats] * 4, dim=1), "pointgoal": torch.zeros(2, 4)})
     assert q.shape == (2, 5)

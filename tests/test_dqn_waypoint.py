@@ -12,7 +12,7 @@ from firenav.sensors.route import WAYPOINT_FIELDS
 def _wp(start, target, heading):
     env = FireEnv(plan="tiny", sensors=("waypoint",), fire_coverage=0.0, flareups=0)
     obs, _ = env.reset(seed=0, options={"start": start, "target": target, "heading": heading})
-    return dict(zip(WAYPOINT_FIELDS, obs["waypoint"].tolist()))
+    return dict(zip(WAYPOINT_FIELDS, obs["waypoint"].tolist(), strict=True))
 
 
 @pytest.mark.parametrize("heading, direction", [(1, "ahead"), (0, "right"), (3, "behind"), (2, "left")])

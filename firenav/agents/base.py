@@ -60,8 +60,9 @@ def tier_of_sensors(sensors: tuple[str, ...] | list[str]) -> str:
     """The knowledge tier of an agent that reads these sensors (ValueError for a sensor without a tier)."""
     missing = [s for s in sensors if s not in SENSOR_TIERS]
     if missing:
-        raise ValueError(f"sensor(s) {', '.join(missing)} declare no knowledge tier; add them to "
-                         "firenav.agents.base.SENSOR_TIERS")
+        raise ValueError(
+            f"sensor(s) {', '.join(missing)} declare no knowledge tier; add them to firenav.agents.base.SENSOR_TIERS"
+        )
     return max((SENSOR_TIERS[s] for s in sensors), key=tier_rank, default="plan")
 
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -30,8 +31,14 @@ PolicyFn = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
 """(observations [N, ...] by key, first [N] bool: episode starts) -> actions [N]."""
 
 
-def certified_specs(scenario: str = "paper", coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8),
-                    per_level: int = 4, seed: int = 1, max_steps: int = 400, cache: str | None = None) -> list:
+def certified_specs(
+    scenario: str = "paper",
+    coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8),
+    per_level: int = 4,
+    seed: int = 1,
+    max_steps: int = 400,
+    cache: str | None = None,
+) -> list:
     """`per_level` episodes per coverage level of the harness's certified protocol `seed` (every one solvable by
     the oracle; `firenav.bench.certify`). Protocol seed 1 by default: the final benchmark uses seed 0, so
     selection and reporting never share episodes. Cached as JSON in `cache` when given."""
@@ -40,10 +47,12 @@ def certified_specs(scenario: str = "paper", coverages: tuple[float, ...] = (0.1
 
     if cache and os.path.exists(cache):
         with open(cache, encoding="utf-8") as f:
-            return [EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
-                    for d in json.load(f)]
-    proto, building = H.resolve(H.Protocol(scenario=scenario, coverages=coverages, episodes=per_level, seed=seed,
-                                           max_steps=max_steps))
+            return [
+                EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}) for d in json.load(f)
+            ]
+    proto, building = H.resolve(
+        H.Protocol(scenario=scenario, coverages=coverages, episodes=per_level, seed=seed, max_steps=max_steps)
+    )
     out = [s for level in H.episode_specs(building, proto) for s in level if s is not None]
     if cache:
         tmp = cache + ".tmp"
@@ -53,15 +62,24 @@ def certified_specs(scenario: str = "paper", coverages: tuple[float, ...] = (0.1
     return out
 
 
-def evaluate_specs(policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float = 0.02, seed: int = 0,
-                   per_episode: bool = False) -> dict[str, Any]:
+def evaluate_specs(
+    policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float = 0.02, seed: int = 0, per_episode: bool = False
+) -> dict[str, Any]:
     """Success rate (and by coverage) of `policy` on `specs`, one env per spec, the paper's sparse reward."""
     env_id, kw = env_kwargs(cfg, train=False)
     kw["max_steps"] = int(cfg.max_steps)
     n = len(specs)
     env = firenav.make_vec(env_id, n, fire_coverage=0.5, **kw)
-    opts = [{"start": tuple(s.start), "target": tuple(s.target), "heading": int(s.heading), "fire_seed": int(s.seed),
-             "coverage": float(s.coverage)} for s in specs]
+    opts = [
+        {
+            "start": tuple(s.start),
+            "target": tuple(s.target),
+            "heading": int(s.heading),
+            "fire_seed": int(s.seed),
+            "coverage": float(s.coverage),
+        }
+        for s in specs
+    ]
     obs, _ = env.reset(seed=list(range(n)), options=opts)
     rng = np.random.default_rng(seed)
     done = np.zeros(n, np.bool_)
@@ -77,8 +95,11 @@ def evaluate_specs(policy: PolicyFn, cfg: DQNConfig, specs: list, epsilon: float
         succ[new] = info["outcome"][new] == "success"
         done |= term | trunc
     covs = np.array([s.coverage for s in specs])
-    out = {"success": float(succ.mean()), "episodes": n,
-           "success_by_coverage": {f"{c:g}": float(succ[covs == c].mean()) for c in sorted(set(covs.tolist()))}}
+    out = {
+        "success": float(succ.mean()),
+        "episodes": n,
+        "success_by_coverage": {f"{c:g}": float(succ[covs == c].mean()) for c in sorted(set(covs.tolist()))},
+    }
     if per_episode:
         out["per_episode"] = succ.tolist()
     return out
@@ -160,8 +181,11 @@ def make_sb3_vec_env(cfg: DQNConfig, num_envs: int, seed: int = 0) -> Any:
                     term_obs = {k: np.asarray(fo[k][i]) for k in cfg.sensors if k != cfg.frame_key}
                     stack = np.concatenate([final[i, 1:], np.asarray(fo[cfg.frame_key][i])[None]])
                     term_obs[cfg.frame_key] = stack
-                    infos[i] = {"terminal_observation": term_obs, "TimeLimit.truncated": bool(trunc[i] and not term[i]),
-                                "outcome": str(info["final_info"]["outcome"][i])}
+                    infos[i] = {
+                        "terminal_observation": term_obs,
+                        "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                        "outcome": str(info["final_info"]["outcome"][i]),
+                    }
             return self.view(obs, ended), reward.astype(np.float32), ended, infos
 
         def close(self) -> None:
@@ -199,12 +223,21 @@ def make_sb3_model(algo: str, venv: Any, cfg: DQNConfig, seed: int) -> Any:
 
     common = {"device": "cpu", "seed": seed, "verbose": 0}
     if algo == "dqn":
-        return sb3.DQN("MultiInputPolicy", venv, learning_rate=1e-4,
-                       buffer_size=min(int(cfg.buffer_frames), SB3_BUFFER),
-                       learning_starts=int(cfg.learning_starts), batch_size=int(cfg.batch_size), gamma=cfg.gamma,
-                       train_freq=max(1, cfg.train_every // cfg.num_envs), gradient_steps=1,
-                       target_update_interval=max(1, cfg.target_update_frames // cfg.num_envs),
-                       exploration_fraction=0.1, optimize_memory_usage=False, **common)
+        return sb3.DQN(
+            "MultiInputPolicy",
+            venv,
+            learning_rate=1e-4,
+            buffer_size=min(int(cfg.buffer_frames), SB3_BUFFER),
+            learning_starts=int(cfg.learning_starts),
+            batch_size=int(cfg.batch_size),
+            gamma=cfg.gamma,
+            train_freq=max(1, cfg.train_every // cfg.num_envs),
+            gradient_steps=1,
+            target_update_interval=max(1, cfg.target_update_frames // cfg.num_envs),
+            exploration_fraction=0.1,
+            optimize_memory_usage=False,
+            **common,
+        )
     if algo == "ppo":
         return sb3.PPO("MultiInputPolicy", venv, n_steps=128, batch_size=256, gamma=cfg.gamma, **common)
     if algo == "a2c":
@@ -234,8 +267,9 @@ class _Clock:
             self._since = None
 
 
-def train_sb3(algo: str, cfg: DQNConfig, specs: list, seconds: float, eval_every_s: float, seed: int = 0,
-              num_envs: int = 8) -> dict[str, Any]:
+def train_sb3(
+    algo: str, cfg: DQNConfig, specs: list, seconds: float, eval_every_s: float, seed: int = 0, num_envs: int = 8
+) -> dict[str, Any]:
     """Train an SB3 peer for `seconds` of training wall-clock; the certified success every `eval_every_s`."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -264,8 +298,14 @@ def train_sb3(algo: str, cfg: DQNConfig, specs: list, seconds: float, eval_every
     clock.pause(evaluate)  # the untrained policy
     model.learn(total_timesteps=10**9, callback=Budget())
     clock.pause(evaluate)
-    return {"algo": f"sb3-{algo}", "seed": seed, "num_envs": num_envs, "train_s": round(clock.now(), 1),
-            "frames": int(model.num_timesteps), "curve": curve}
+    return {
+        "algo": f"sb3-{algo}",
+        "seed": seed,
+        "num_envs": num_envs,
+        "train_s": round(clock.now(), 1),
+        "frames": int(model.num_timesteps),
+        "curve": curve,
+    }
 
 
 def train_ours(cfg: DQNConfig, out_dir: str, specs: list, seconds: float, eval_every_s: float) -> dict[str, Any]:
@@ -274,14 +314,21 @@ def train_ours(cfg: DQNConfig, out_dir: str, specs: list, seconds: float, eval_e
 
     clock = _Clock()
     curve: list[dict[str, Any]] = []
-    tr = Trainer(cfg.replace(total_frames=10**9, eval_every=10**12, save_every=10**12, log_every=10**12), out_dir,
-                 progress=False)
+    tr = Trainer(
+        cfg.replace(total_frames=10**9, eval_every=10**12, save_every=10**12, log_every=10**12), out_dir, progress=False
+    )
 
     def evaluate() -> None:
         res = evaluate_specs(dqn_policy_fn(tr.policy), cfg, specs, seed=cfg.seed)
         saved = tr.policy.stacker.buf
-        curve.append({"train_s": round(clock.now(), 1), "frames": int(tr.frames), "updates": int(tr.updates),
-                      "success": res["success"]})
+        curve.append(
+            {
+                "train_s": round(clock.now(), 1),
+                "frames": int(tr.frames),
+                "updates": int(tr.updates),
+                "success": res["success"],
+            }
+        )
         tr.policy.stacker.buf = saved
 
     saved = tr.policy.stacker.buf
@@ -299,9 +346,16 @@ def train_ours(cfg: DQNConfig, out_dir: str, specs: list, seconds: float, eval_e
         tr.run(stop_at=tr.frames + step, snapshot=False)
     saved = tr.policy.stacker.buf
     clock.pause(evaluate)
-    return {"algo": "firenav-dqn-camera", "seed": cfg.seed, "num_envs": cfg.num_envs, "train_s": round(clock.now(), 1),
-            "frames": int(tr.frames), "updates": int(tr.updates), "pretrain_updates": int(tr.pretrained),
-            "curve": curve}
+    return {
+        "algo": "firenav-dqn-camera",
+        "seed": cfg.seed,
+        "num_envs": cfg.num_envs,
+        "train_s": round(clock.now(), 1),
+        "frames": int(tr.frames),
+        "updates": int(tr.updates),
+        "pretrain_updates": int(tr.pretrained),
+        "curve": curve,
+    }
 
 
 def time_to(curve: list[dict[str, Any]], level: float) -> float | None:

@@ -97,8 +97,9 @@ def mark_visible(kind, f, r, c, h, cos_half, view_range, sense_radius, out):
 
 
 @nb.njit(cache=True, nogil=True)
-def _update_memory(kind, burn, temp, pos, heading, cos_half, view_range, sense_radius, now, belief, heat, seen,
-                   amb, inv_span):
+def _update_memory(
+    kind, burn, temp, pos, heading, cos_half, view_range, sense_radius, now, belief, heat, seen, amb, inv_span
+):
     """For every env: mark the cells visible from its pose, copy their burn state and gas temperature in."""
     for b in range(kind.shape[0]):
         f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
@@ -187,9 +188,22 @@ class _SeenMemory(Sensor):
         """Update the memory from every env's current pose (idempotent within one state)."""
         self._ensure(core)
         fp = core.fire_params
-        _update_memory(core.kind, core.burn, core.temp, core.pos, core.heading, self.cos_half, VIEW_RANGE,
-                       SENSE_RADIUS, self._now, self.belief, self.heat, self.seen, float(fp.ambient_c),
-                       1.0 / float(fp.flame_c - fp.ambient_c))
+        _update_memory(
+            core.kind,
+            core.burn,
+            core.temp,
+            core.pos,
+            core.heading,
+            self.cos_half,
+            VIEW_RANGE,
+            SENSE_RADIUS,
+            self._now,
+            self.belief,
+            self.heat,
+            self.seen,
+            float(fp.ambient_c),
+            1.0 / float(fp.flame_c - fp.ambient_c),
+        )
 
 
 @register_sensor("seen_fire")

@@ -26,8 +26,9 @@ PRESENCE_FRACTION = 0.002
 _SKIP = ("outside", "floor", "ceiling")  # (nearly) always in view: nothing to learn
 
 
-def collect_frames(frames: int, resolution: int, scenario: str, seed: int, num_envs: int = 32,
-                   every: int = 3) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def collect_frames(
+    frames: int, resolution: int, scenario: str, seed: int, num_envs: int = 32, every: int = 3
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(thermal uint8 [n, R, R], labels float32 [n, C], class names) over coverages 0.05..0.8: random-walk
     episodes whose agent is moved to a random walkable, unburnt cell and heading before each kept frame (so the
     frames cover the whole building, not just the corridors near the start cells); one frame kept every
@@ -38,10 +39,16 @@ def collect_frames(frames: int, resolution: int, scenario: str, seed: int, num_e
     if "thermal" not in available_sensors() or "semantic" not in available_sensors():
         raise ValueError("the backbone needs the 'thermal' and 'semantic' camera sensors")
     classes = {k: v for k, v in firenav.SEMANTIC_CLASSES.items() if k not in _SKIP}
-    kw: dict[str, Any] = {"sensors": ("thermal", "semantic"), "camera_resolution": int(resolution),
-                          "fire_coverage": (0.05, 0.8), "max_steps": 120}
+    kw: dict[str, Any] = {
+        "sensors": ("thermal", "semantic"),
+        "camera_resolution": int(resolution),
+        "fire_coverage": (0.05, 0.8),
+        "max_steps": 120,
+    }
     if scenario == "generated":
-        kw.update(plan=None, regenerate_each_episode=True, generator={"seed": seed, "floors": 3, "height": 21, "width": 41})
+        kw.update(
+            plan=None, regenerate_each_episode=True, generator={"seed": seed, "floors": 3, "height": 21, "width": 41}
+        )
     else:
         kw["plan"] = scenario
     env = firenav.make_vec("firenav/Building-v0", num_envs, autoreset_mode="SameStep", **kw)
@@ -65,19 +72,28 @@ def collect_frames(frames: int, resolution: int, scenario: str, seed: int, num_e
                 core.heading[b] = int(rng.integers(4))
             obs = env._obs()
             take = min(num_envs, frames - n)
-            X[n:n + take] = obs["thermal"][:take]
+            X[n : n + take] = obs["thermal"][:take]
             sem = obs["semantic"][:take].reshape(take, -1)
             frac = (sem[:, :, None] == ids[None, None, :]).mean(axis=1)
-            Y[n:n + take] = frac >= PRESENCE_FRACTION
+            Y[n : n + take] = frac >= PRESENCE_FRACTION
             n += take
         obs, *_ = env.step(rng.integers(0, 5, num_envs).astype(np.int64))
         step += 1
     return X, Y, list(classes)
 
 
-def train_backbone(out: str, frames: int = 6000, epochs: int = 3, resolution: int = 224, scenario: str = "paper",
-                   seed: int = 0, device: str = "auto", batch_size: int = 32, lr: float = 1e-3,
-                   progress: bool = True) -> dict[str, Any]:
+def train_backbone(
+    out: str,
+    frames: int = 6000,
+    epochs: int = 3,
+    resolution: int = 224,
+    scenario: str = "paper",
+    seed: int = 0,
+    device: str = "auto",
+    batch_size: int = 32,
+    lr: float = 1e-3,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Collect frames, train backbone + linear head (BCE), report held-out accuracy, save the backbone."""
     from firenav.agents.dqn.learner import resolve_device
 
@@ -106,7 +122,7 @@ def train_backbone(out: str, frames: int = 6000, epochs: int = 3, resolution: in
         order = rng.permutation(trn)
         model.train()
         for i in range(0, len(order), batch_size):
-            idx = np.sort(order[i:i + batch_size])
+            idx = np.sort(order[i : i + batch_size])
             x = torch.as_tensor(X[idx], device=dev)
             y = torch.as_tensor(Y[idx], device=dev)
             loss = loss_fn(head(model(x)), y)
@@ -122,22 +138,44 @@ def train_backbone(out: str, frames: int = 6000, epochs: int = 3, resolution: in
     preds = []
     with torch.no_grad():
         for i in range(0, n_test, 64):
-            idx = test[i:i + 64]
+            idx = test[i : i + 64]
             preds.append((head(model(torch.as_tensor(X[idx], device=dev))) > 0).float().cpu().numpy())
     P = np.concatenate(preds)
     acc = (P == Y[test]).mean(0)
     majority = np.maximum(Y[test].mean(0), 1 - Y[test].mean(0))
     result = {
-        "out": out, "frames": int(len(X)), "held_out": int(n_test), "resolution": resolution, "epochs": epochs,
-        "held_out_accuracy": float(acc.mean()), "majority_baseline_accuracy": float(majority.mean()),
-        "per_class": {n: {"accuracy": round(float(a), 4), "majority": round(float(m), 4), "train_positive_rate": round(float(p), 4)}
-                      for n, a, m, p in zip(names, acc, majority, pos)},
-        "collect_s": round(t_collect, 1), "total_s": round(time.perf_counter() - t0, 1),
+        "out": out,
+        "frames": int(len(X)),
+        "held_out": int(n_test),
+        "resolution": resolution,
+        "epochs": epochs,
+        "held_out_accuracy": float(acc.mean()),
+        "majority_baseline_accuracy": float(majority.mean()),
+        "per_class": {
+            n: {
+                "accuracy": round(float(a), 4),
+                "majority": round(float(m), 4),
+                "train_positive_rate": round(float(p), 4),
+            }
+            for n, a, m, p in zip(names, acc, majority, pos, strict=True)
+        },
+        "collect_s": round(t_collect, 1),
+        "total_s": round(time.perf_counter() - t0, 1),
     }
     tensors = {f"backbone.{k}": v.half() for k, v in model.state_dict().items()}
     tensors.update({f"head.{k}": v.half() for k, v in head.state_dict().items()})
-    save_checkpoint(out, tensors, {"kind": "backbone", "classes": names, "scenario": scenario, "seed": seed,
-                                   "presence_fraction": PRESENCE_FRACTION, **{k: v for k, v in result.items() if k != "out"}})
+    save_checkpoint(
+        out,
+        tensors,
+        {
+            "kind": "backbone",
+            "classes": names,
+            "scenario": scenario,
+            "seed": seed,
+            "presence_fraction": PRESENCE_FRACTION,
+            **{k: v for k, v in result.items() if k != "out"},
+        },
+    )
     return result
 
 

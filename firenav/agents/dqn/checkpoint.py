@@ -23,7 +23,9 @@ class CheckpointError(ValueError):
 
 def _atomic_save(tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str) -> None:
     tmp = path + ".tmp"
-    save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata={"firenav": json.dumps(meta)})
+    save_file(
+        {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata={"firenav": json.dumps(meta)}
+    )
     os.replace(tmp, path)
 
 
@@ -86,7 +88,7 @@ def check_obs_shapes(meta: dict[str, Any], obs_shapes: dict[str, tuple[int, ...]
 
 def load_state_into(module: torch.nn.Module, tensors: dict[str, torch.Tensor], prefix: str, where: str) -> None:
     """Load tensors under `prefix` into module; CheckpointError listing missing / unexpected / mis-shaped ones."""
-    sub = {k[len(prefix):]: v for k, v in tensors.items() if k.startswith(prefix)}
+    sub = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
     own = module.state_dict()
     missing = sorted(set(own) - set(sub))
     extra = sorted(set(sub) - set(own))

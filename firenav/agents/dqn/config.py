@@ -11,11 +11,12 @@ from typing import Any
 #: not `semantic`, which no firefighter's kit provides), the target (pointgoal, target_view), the pre-incident plan
 #: (waypoint), its suit sensors (vitals), its own memory of the fire it has seen (seen_fire, seen_waypoint) and
 #: its pose. Never fire_waypoint (the whole current fire) or local_map (fire, heat and smoke seen through walls).
-OBSERVED_SENSORS = frozenset({"thermal", "depth", "rgb", "target_view", "pointgoal", "waypoint", "vitals",
-                              "seen_fire", "seen_waypoint", "pose"})
+OBSERVED_SENSORS = frozenset(
+    {"thermal", "depth", "rgb", "target_view", "pointgoal", "waypoint", "vitals", "seen_fire", "seen_waypoint", "pose"}
+)
 
 
-def sensor_tier(sensors: "tuple[str, ...] | list[str]") -> str:
+def sensor_tier(sensors: tuple[str, ...] | list[str]) -> str:
     """Knowledge tier of an agent that reads exactly `sensors` (`firenav.agents.base.tier_of_sensors`)."""
     from firenav.agents.base import tier_of_sensors
 
@@ -160,8 +161,10 @@ class DQNConfig:
         if self.demo_expert not in ("", "fire_waypoint"):
             raise ValueError(f"demo_expert must be '' or 'fire_waypoint', got {self.demo_expert!r}")
         if self.demo_expert and int(self.demo_frames) < self.num_envs * (self.frame_stack + self.n_step + 1):
-            raise ValueError(f"demo_expert {self.demo_expert!r} needs demo_frames >= "
-                             f"{self.num_envs * (self.frame_stack + self.n_step + 1)}, got {self.demo_frames!r}")
+            raise ValueError(
+                f"demo_expert {self.demo_expert!r} needs demo_frames >= "
+                f"{self.num_envs * (self.frame_stack + self.n_step + 1)}, got {self.demo_frames!r}"
+            )
         if not 0.0 <= self.demo_fraction < 1.0:
             raise ValueError(f"demo_fraction must be in [0, 1), got {self.demo_fraction!r}")
         if self.margin < 0 or self.margin_coef < 0 or int(self.pretrain_updates) < 0:
@@ -175,14 +178,14 @@ class DQNConfig:
         return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "DQNConfig":
+    def from_dict(cls, d: dict[str, Any]) -> DQNConfig:
         names = {f.name for f in fields(cls)}
         bad = sorted(set(d) - names)
         if bad:
             raise ValueError(f"unknown DQNConfig field(s) {', '.join(bad)}")
         return cls(**d)
 
-    def replace(self, **kw: Any) -> "DQNConfig":
+    def replace(self, **kw: Any) -> DQNConfig:
         return dataclasses.replace(self, **kw)
 
 
@@ -192,20 +195,50 @@ def paper_config(**overrides: Any) -> DQNConfig:
     5,000 frames; replay of 20,000 frames; minibatch 32; squared TD error; RMSProp lr 1e-4; 100,000 frames.
     One-step targets, no target network and no double DQN (the paper names none), no reward shaping."""
     cfg = DQNConfig(
-        name="paper", sensors=("thermal", "pointgoal"), frame_key="thermal", frame_stack=4,
-        env_kwargs={"camera_resolution": 224}, train_shaping={}, num_envs=4, network="paper", dueling=False,
-        total_frames=100_000, gamma=0.99, n_step=1, lr=1e-4, optimizer="rmsprop", batch_size=32,
-        buffer_frames=20_000, learning_starts=1_000, train_every=4, target_update_frames=0, double_dqn=False,
-        loss="mse", grad_clip=0.0, eps_start=1.0, eps_end=0.1, eps_frames=5_000, eval_every=20_000,
-        eval_episodes=16, save_every=20_000, log_every=2_000,
+        name="paper",
+        sensors=("thermal", "pointgoal"),
+        frame_key="thermal",
+        frame_stack=4,
+        env_kwargs={"camera_resolution": 224},
+        train_shaping={},
+        num_envs=4,
+        network="paper",
+        dueling=False,
+        total_frames=100_000,
+        gamma=0.99,
+        n_step=1,
+        lr=1e-4,
+        optimizer="rmsprop",
+        batch_size=32,
+        buffer_frames=20_000,
+        learning_starts=1_000,
+        train_every=4,
+        target_update_frames=0,
+        double_dqn=False,
+        loss="mse",
+        grad_clip=0.0,
+        eps_start=1.0,
+        eps_end=0.1,
+        eps_frames=5_000,
+        eval_every=20_000,
+        eval_episodes=16,
+        save_every=20_000,
+        log_every=2_000,
     )
     return cfg.replace(**overrides) if overrides else cfg
 
 
 #: what `fast` adds to the DQNConfig defaults: learning from fire_waypoint demonstrations (DQfD)
 FAST_DEMO = dict(
-    sensors=("local_map", "pointgoal", "fire_waypoint"), demo_expert="fire_waypoint", demo_frames=50_000,
-    demo_fraction=0.25, margin=0.8, margin_coef=1.0, pretrain_updates=5_000, eps_start=0.1, eps_end=0.02,
+    sensors=("local_map", "pointgoal", "fire_waypoint"),
+    demo_expert="fire_waypoint",
+    demo_frames=50_000,
+    demo_fraction=0.25,
+    margin=0.8,
+    margin_coef=1.0,
+    pretrain_updates=5_000,
+    eps_start=0.1,
+    eps_end=0.02,
 )
 
 
@@ -223,18 +256,40 @@ def camera_config(**overrides: Any) -> DQNConfig:
     """Tier 'observed' (what a firefighter has: thermal camera, target, pre-incident plan, own memory;
     ../shared/reference/perceiving-agent.md): 4 stacked 64x64 uint8 thermal frames, pointgoal, the plan's
     `waypoint`, the suit's `vitals`, the `seen_fire` crop and `seen_waypoint` (the route around the fire seen so
-    far, what D* Lite follows), through the `camera` network. Asymmetric imitation ("learning by cheating", Chen et al. 2019): the
+    far, what D* Lite follows), through the `camera` network. Asymmetric imitation ("learning by cheating",
+    Chen et al. 2019): the
     `fire_waypoint` expert, which sees the whole current fire, acts in the training envs while the student's own
     observations are recorded (DQfD demonstration memory, pretraining with the margin loss), then double DQN on
     the shaped reward with a quarter of each minibatch from the demonstrations. Replay: 60,000 + 30,000 frames,
     about 0.5 GB (thermal uint8, seen_fire int8)."""
     cfg = DQNConfig(
-        name="camera", sensors=("thermal", "pointgoal", "waypoint", "vitals", "seen_fire", "seen_waypoint"),
-        frame_key="thermal", frame_stack=4, env_kwargs={"camera_resolution": 64}, num_envs=32, network="camera",
-        hidden=256, total_frames=300_000, buffer_frames=60_000, batch_size=64, learning_starts=2_000,
-        train_every=64, target_update_frames=16_000, demo_expert="fire_waypoint", demo_frames=30_000,
-        demo_fraction=0.25, margin=0.8, margin_coef=1.0, pretrain_updates=2_000, eps_start=0.1, eps_end=0.02,
-        eps_frames=100_000, eval_every=50_000, eval_episodes=48, save_every=50_000, log_every=10_000,
+        name="camera",
+        sensors=("thermal", "pointgoal", "waypoint", "vitals", "seen_fire", "seen_waypoint"),
+        frame_key="thermal",
+        frame_stack=4,
+        env_kwargs={"camera_resolution": 64},
+        num_envs=32,
+        network="camera",
+        hidden=256,
+        total_frames=300_000,
+        buffer_frames=60_000,
+        batch_size=64,
+        learning_starts=2_000,
+        train_every=64,
+        target_update_frames=16_000,
+        demo_expert="fire_waypoint",
+        demo_frames=30_000,
+        demo_fraction=0.25,
+        margin=0.8,
+        margin_coef=1.0,
+        pretrain_updates=2_000,
+        eps_start=0.1,
+        eps_end=0.02,
+        eps_frames=100_000,
+        eval_every=50_000,
+        eval_episodes=48,
+        save_every=50_000,
+        log_every=10_000,
     )
     return cfg.replace(**overrides) if overrides else cfg
 

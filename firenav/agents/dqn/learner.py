@@ -41,9 +41,26 @@ from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig, sensor_tier
 from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, architecture, architecture_hash, build_qnet
 from firenav.agents.dqn.replay import FrameStacker, ReplayMemory, _decode, _encode
 
-METRICS = ("frames", "updates", "episodes", "wall_s", "fps", "epsilon", "loss", "q_mean", "train_return",
-           "train_success", "train_length", "eval_success", "eval_return", "eval_length", "best_eval_success",
-           "margin_loss", "demo_accuracy", "pretrain_updates")
+METRICS = (
+    "frames",
+    "updates",
+    "episodes",
+    "wall_s",
+    "fps",
+    "epsilon",
+    "loss",
+    "q_mean",
+    "train_return",
+    "train_success",
+    "train_length",
+    "eval_success",
+    "eval_return",
+    "eval_length",
+    "best_eval_success",
+    "margin_loss",
+    "demo_accuracy",
+    "pretrain_updates",
+)
 """Columns of metrics.csv, in order (eval_* are empty on rows without an evaluation; margin_loss (J_E) and
 demo_accuracy (share of demonstration samples whose greedy action is the expert's) are empty without demos)."""
 
@@ -59,8 +76,13 @@ def epsilon_at(frames: int, start: float, end: float, decay_frames: int) -> floa
     return float(start + (end - start) * frames / decay_frames)
 
 
-def td_targets(ret: torch.Tensor, discount: torch.Tensor, q_next_online: torch.Tensor | None,
-               q_next_target: torch.Tensor, double: bool) -> torch.Tensor:
+def td_targets(
+    ret: torch.Tensor,
+    discount: torch.Tensor,
+    q_next_online: torch.Tensor | None,
+    q_next_target: torch.Tensor,
+    double: bool,
+) -> torch.Tensor:
     """y = R + discount * Q_target(s', a*) with a* = argmax Q_online(s') (double) or argmax Q_target(s').
     `discount` is gamma^n, or 0 for transitions whose episode ended (r alone for terminals)."""
     if double:
@@ -141,7 +163,9 @@ class Policy(torch.nn.Module):
     """Frame encoder (frozen backbone or identity) + Q-network + stacker: maps raw vector-env observations to
     Q-values, applying the same storage codec as replay so acting and learning see identical inputs."""
 
-    def __init__(self, arch: dict[str, Any], specs: dict[str, tuple[tuple[int, ...], str]], device: torch.device) -> None:
+    def __init__(
+        self, arch: dict[str, Any], specs: dict[str, tuple[tuple[int, ...], str]], device: torch.device
+    ) -> None:
         super().__init__()
         self.arch = arch
         self.specs = specs
@@ -166,7 +190,7 @@ class Policy(torch.nn.Module):
                 t = torch.as_tensor(np.ascontiguousarray(x), device=self.device)
                 feats = []
                 for i in range(0, t.shape[0], 64):
-                    feats.append(self.backbone(t[i:i + 64]).cpu())
+                    feats.append(self.backbone(t[i : i + 64]).cpu())
                 x = torch.cat(feats).numpy()
             out[k] = _encode(x, codec)
         return out
@@ -217,8 +241,14 @@ def eval_plan(cfg: DQNConfig) -> tuple[list[int], list[float]]:
 
 
 @torch.no_grad()
-def evaluate(policy: Policy, cfg: DQNConfig, seeds: list[int], coverages: list[float], epsilon: float | None = None,
-             plan_seed: int = EVAL_SEED_BASE) -> dict[str, Any]:
+def evaluate(
+    policy: Policy,
+    cfg: DQNConfig,
+    seeds: list[int],
+    coverages: list[float],
+    epsilon: float | None = None,
+    plan_seed: int = EVAL_SEED_BASE,
+) -> dict[str, Any]:
     """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length."""
     env_id, kw = env_kwargs(cfg, train=False, seed=plan_seed)
     n = len(seeds)
@@ -252,8 +282,13 @@ def evaluate(policy: Policy, cfg: DQNConfig, seeds: list[int], coverages: list[f
     for c in sorted(set(coverages)):
         m = np.array(coverages) == c
         by_cov[f"{c:g}"] = float(succ[m].mean())
-    return {"success": float(succ.mean()), "return": float(ret.mean()), "length": float(length.mean()),
-            "success_by_coverage": by_cov, "outcomes": {str(k): int((outcome == k).sum()) for k in set(outcome)}}
+    return {
+        "success": float(succ.mean()),
+        "return": float(ret.mean()),
+        "length": float(length.mean()),
+        "success_by_coverage": by_cov,
+        "outcomes": {str(k): int((outcome == k).sum()) for k in set(outcome)},
+    }
 
 
 # --- the trainer ---------------------------------------------------------------------------------------
@@ -287,8 +322,11 @@ class Trainer:
                 load_backbone(self.policy, bpath)
                 self.backbone_source = bpath
             else:
-                warnings.warn(f"backbone weights {bpath} not found: the frozen backbone stays randomly initialised "
-                              f"(train one with `firenav backbone train`)", stacklevel=2)
+                warnings.warn(
+                    f"backbone weights {bpath} not found: the frozen backbone stays randomly initialised "
+                    f"(train one with `firenav backbone train`)",
+                    stacklevel=2,
+                )
                 self.backbone_source = "random"
         else:
             self.backbone_source = ""
@@ -302,8 +340,9 @@ class Trainer:
             self.opt = torch.optim.Adam(self.qnet.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
         else:
             self.opt = torch.optim.RMSprop(self.qnet.parameters(), lr=cfg.lr, foreach=True)
-        self.replay = ReplayMemory(cfg.buffer_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
-                                   cfg.n_step, cfg.gamma)
+        self.replay = ReplayMemory(
+            cfg.buffer_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack, cfg.n_step, cfg.gamma
+        )
         self.demo: ReplayMemory | None = None
         self.demo_stats: dict[str, Any] = {}
         if cfg.demo_datasets:  # recorded demonstrations replace the expert's collection (firenav/demos)
@@ -311,8 +350,9 @@ class Trainer:
 
             self.demo, self.demo_stats = demo_memory(cfg.demo_datasets, cfg, space, self.specs, self.policy.encode)
         elif cfg.demo_expert:
-            self.demo = ReplayMemory(cfg.demo_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack,
-                                     cfg.n_step, cfg.gamma)
+            self.demo = ReplayMemory(
+                cfg.demo_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack, cfg.n_step, cfg.gamma
+            )
         self.pretrained = 0
         self.margins: list[float] = []
         self.agree: list[float] = []
@@ -377,9 +417,14 @@ class Trainer:
         if bar is not None:
             bar.close()
         self.ep_ret = ep_ret  # the envs' running episodes continue under RL
-        self.demo_stats = {"frames": demo.frames, "episodes": len(succ), "success": float(np.mean(succ)) if succ else 0.0,
-                           "return": float(np.mean(rets)) if rets else 0.0, "length": float(np.mean(lens)) if lens else 0.0,
-                           "wall_s": round(time.perf_counter() - t0, 2)}
+        self.demo_stats = {
+            "frames": demo.frames,
+            "episodes": len(succ),
+            "success": float(np.mean(succ)) if succ else 0.0,
+            "return": float(np.mean(rets)) if rets else 0.0,
+            "length": float(np.mean(lens)) if lens else 0.0,
+            "wall_s": round(time.perf_counter() - t0, 2),
+        }
         self.wall += time.perf_counter() - t0
 
     def _pretrain(self) -> None:
@@ -391,8 +436,13 @@ class Trainer:
         if self.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=cfg.pretrain_updates, initial=self.pretrained, unit="update", desc="pretraining",
-                       dynamic_ncols=True)
+            bar = tqdm(
+                total=cfg.pretrain_updates,
+                initial=self.pretrained,
+                unit="update",
+                desc="pretraining",
+                dynamic_ncols=True,
+            )
         t0 = time.perf_counter()
         wall0 = self.wall
         sync = max(1, cfg.target_update_frames // cfg.train_every)
@@ -405,8 +455,11 @@ class Trainer:
             if bar is not None:
                 bar.update(1)
                 if self.pretrained % 100 == 0:
-                    bar.set_postfix(margin=f"{np.mean(self.margins[-100:]):.3f}", acc=f"{np.mean(self.agree[-100:]):.3f}",
-                                    refresh=False)
+                    bar.set_postfix(
+                        margin=f"{np.mean(self.margins[-100:]):.3f}",
+                        acc=f"{np.mean(self.agree[-100:]):.3f}",
+                        refresh=False,
+                    )
             if self.pretrained >= cfg.pretrain_updates:
                 if self.target is not None:
                     self.target.load_state_dict(self.qnet.state_dict())
@@ -465,7 +518,10 @@ class Trainer:
                 while self.updates < due:
                     self._update()
                     self.updates += 1
-                    if self.target is not None and self.updates % max(1, cfg.target_update_frames // cfg.train_every) == 0:
+                    if (
+                        self.target is not None
+                        and self.updates % max(1, cfg.target_update_frames // cfg.train_every) == 0
+                    ):
                         self.target.load_state_dict(self.qnet.state_dict())
             self.wall = wall0 + time.perf_counter() - t0
             # 4) bookkeeping on frame multiples (aligned so a resumed run does them at the same frames)
@@ -479,9 +535,13 @@ class Trainer:
                 bar.update(N)
                 if self.frames % (N * 20) == 0:
                     rec = self.recent[-100:]
-                    bar.set_postfix(fps=f"{(self.frames - frames0) / max(self.wall - wall0, 1e-9):.0f}", eps=f"{eps:.2f}",
-                                    ret=f"{np.mean([r[0] for r in rec]) if rec else 0:.2f}",
-                                    succ=f"{np.mean([r[1] for r in rec]) if rec else 0:.2f}", refresh=False)
+                    bar.set_postfix(
+                        fps=f"{(self.frames - frames0) / max(self.wall - wall0, 1e-9):.0f}",
+                        eps=f"{eps:.2f}",
+                        ret=f"{np.mean([r[0] for r in rec]) if rec else 0:.2f}",
+                        succ=f"{np.mean([r[1] for r in rec]) if rec else 0:.2f}",
+                        refresh=False,
+                    )
             if crossed(cfg.save_every):
                 self.save_state()
         if bar is not None:
@@ -563,15 +623,21 @@ class Trainer:
         rec = self.recent[-100:]
         ev = self.last_eval
         row = {
-            "frames": self.frames, "updates": self.updates, "episodes": self.episodes, "wall_s": round(self.wall, 2),
-            "fps": round(fps, 1), "epsilon": round(eps, 4),
+            "frames": self.frames,
+            "updates": self.updates,
+            "episodes": self.episodes,
+            "wall_s": round(self.wall, 2),
+            "fps": round(fps, 1),
+            "epsilon": round(eps, 4),
             "loss": round(float(np.mean(self.losses[-100:])), 5) if self.losses else "",
             "q_mean": round(float(np.mean(self.qs[-100:])), 4) if self.qs else "",
             "train_return": round(float(np.mean([r[0] for r in rec])), 4) if rec else "",
             "train_success": round(float(np.mean([r[1] for r in rec])), 4) if rec else "",
             "train_length": round(float(np.mean([r[2] for r in rec])), 1) if rec else "",
-            "eval_success": round(ev["success"], 4) if ev else "", "eval_return": round(ev["return"], 4) if ev else "",
-            "eval_length": round(ev["length"], 1) if ev else "", "best_eval_success": round(max(self.best, 0.0), 4),
+            "eval_success": round(ev["success"], 4) if ev else "",
+            "eval_return": round(ev["return"], 4) if ev else "",
+            "eval_length": round(ev["length"], 1) if ev else "",
+            "best_eval_success": round(max(self.best, 0.0), 4),
             "margin_loss": round(float(np.mean(self.margins[-100:])), 5) if self.margins else "",
             "demo_accuracy": round(float(np.mean(self.agree[-100:])), 4) if self.agree else "",
             "pretrain_updates": self.pretrained,
@@ -601,14 +667,24 @@ class Trainer:
         _, kw = env_kwargs(self.cfg, train=False)
         agent_kw = {k: v for k, v in kw.items() if k not in ("sensors", "plan", "generator", "regenerate_each_episode")}
         return {
-            "config": json.loads(self.cfg.to_json()), "architecture": self.arch,
-            "architecture_hash": architecture_hash(self.arch), "sensors": list(self.cfg.sensors),
-            "obs_shapes": {k: list(v) for k, v in self.obs_shapes.items()}, "env_kwargs": agent_kw,
-            "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()}, "frames": self.frames,
-            "updates": self.updates, "eval": eval_result, "backbone_source": self.backbone_source,
-            "pretrain_updates": self.pretrained, "demonstrations": self.demo_stats or None,
-            "tier": sensor_tier(self.cfg.sensors), "rl_updates": self.updates, "rl_frames": self.frames,
-            "wall_s": round(self.wall, 1), "command": self.command,
+            "config": json.loads(self.cfg.to_json()),
+            "architecture": self.arch,
+            "architecture_hash": architecture_hash(self.arch),
+            "sensors": list(self.cfg.sensors),
+            "obs_shapes": {k: list(v) for k, v in self.obs_shapes.items()},
+            "env_kwargs": agent_kw,
+            "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()},
+            "frames": self.frames,
+            "updates": self.updates,
+            "eval": eval_result,
+            "backbone_source": self.backbone_source,
+            "pretrain_updates": self.pretrained,
+            "demonstrations": self.demo_stats or None,
+            "tier": sensor_tier(self.cfg.sensors),
+            "rl_updates": self.updates,
+            "rl_frames": self.frames,
+            "wall_s": round(self.wall, 1),
+            "command": self.command,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:
@@ -643,7 +719,9 @@ class Trainer:
             for k, v in st.items():
                 tensors[f"opt.{i}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
         tensors["torch_rng"] = torch.get_rng_state()
-        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors"))
+        save_file(
+            {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
+        )
         self.replay.save(os.path.join(tmp, "replay.npz"))
         if self.demo is not None:
             self.demo.save(os.path.join(tmp, "demo.npz"))
@@ -655,14 +733,27 @@ class Trainer:
             arrays["stacker"] = stk
         np.savez(os.path.join(tmp, "env.npz"), **arrays)
         state = {
-            "frames": self.frames, "updates": self.updates, "episodes": self.episodes, "wall": self.wall,
-            "best": self.best, "recent": self.recent, "losses": self.losses[-100:], "qs": self.qs[-100:],
-            "rng": _rng_state(self.rng), "env_rngs": self.env.rng_states(),
-            "env_needs_reset": self.env._needs_reset.tolist(), "opt_param_groups": opt["param_groups"],
+            "frames": self.frames,
+            "updates": self.updates,
+            "episodes": self.episodes,
+            "wall": self.wall,
+            "best": self.best,
+            "recent": self.recent,
+            "losses": self.losses[-100:],
+            "qs": self.qs[-100:],
+            "rng": _rng_state(self.rng),
+            "env_rngs": self.env.rng_states(),
+            "env_needs_reset": self.env._needs_reset.tolist(),
+            "opt_param_groups": opt["param_groups"],
             "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
-            "opt_scalar_keys": {str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()},
-            "config": json.loads(self.cfg.to_json()), "architecture_hash": architecture_hash(self.arch),
-            "pretrained": self.pretrained, "demo_stats": self.demo_stats, "margins": self.margins[-100:],
+            "opt_scalar_keys": {
+                str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()
+            },
+            "config": json.loads(self.cfg.to_json()),
+            "architecture_hash": architecture_hash(self.arch),
+            "pretrained": self.pretrained,
+            "demo_stats": self.demo_stats,
+            "margins": self.margins[-100:],
             "agree": self.agree[-100:],
         }
         self._write_json("state.json", state, tmp)
@@ -699,7 +790,9 @@ class Trainer:
         opt_state: dict[int, dict[str, Any]] = {}
         for i, keys in st["opt_state_keys"].items():
             scal = set(st["opt_scalar_keys"][i])
-            opt_state[int(i)] = {k: (tensors[f"opt.{i}.{k}"].item() if k in scal else tensors[f"opt.{i}.{k}"]) for k in keys}
+            opt_state[int(i)] = {
+                k: (tensors[f"opt.{i}.{k}"].item() if k in scal else tensors[f"opt.{i}.{k}"]) for k in keys
+            }
         self.opt.load_state_dict({"state": opt_state, "param_groups": st["opt_param_groups"]})
         torch.set_rng_state(tensors["torch_rng"])
         self.replay.load(os.path.join(d, "replay.npz"))
@@ -802,5 +895,17 @@ def resume(out_dir: str, total_frames: int | None = None, progress: bool = True)
     return Trainer(cfg, out_dir, resume=True, progress=progress).run()
 
 
-__all__ = ["METRICS", "Policy", "Trainer", "demo_count", "epsilon_at", "evaluate", "margin_loss", "mix_batches", "resume",
-           "td_targets", "train", "math"]
+__all__ = [
+    "METRICS",
+    "Policy",
+    "Trainer",
+    "demo_count",
+    "epsilon_at",
+    "evaluate",
+    "margin_loss",
+    "mix_batches",
+    "resume",
+    "td_targets",
+    "train",
+    "math",
+]

@@ -92,8 +92,15 @@ class FastQNet(nn.Module):
     """Small conv over the stacked local map (or a small image) + MLP over the vector sensors, with an
     optional dueling head (Wang et al. 2016): Q = V + A - mean(A)."""
 
-    def __init__(self, frame_shape: tuple[int, ...], frame_stack: int, vector_keys: tuple[str, ...], vector_dim: int,
-                 hidden: int = 256, dueling: bool = True) -> None:
+    def __init__(
+        self,
+        frame_shape: tuple[int, ...],
+        frame_stack: int,
+        vector_keys: tuple[str, ...],
+        vector_dim: int,
+        hidden: int = 256,
+        dueling: bool = True,
+    ) -> None:
         super().__init__()
         self.vector_keys = vector_keys
         c = frame_shape[0] * frame_stack if len(frame_shape) == 3 else frame_stack
@@ -106,7 +113,9 @@ class FastQNet(nn.Module):
         self.dueling = dueling
         if dueling:
             self.value = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, 1))
-            self.adv = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS))
+            self.adv = nn.Sequential(
+                nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS)
+            )
         else:
             self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, N_ACTIONS))
 
@@ -132,16 +141,31 @@ class CameraQNet(nn.Module):
     e.g. target_view), a small conv over 3-D egocentric maps (seen_fire), an MLP over the vector sensors, all
     joined by a hidden layer and a dueling head (Wang et al. 2016)."""
 
-    def __init__(self, frame_shape: tuple[int, ...], frame_stack: int, image_keys: tuple[str, ...],
-                 map_keys: tuple[str, ...], map_shapes: list[tuple[int, ...]], vector_keys: tuple[str, ...],
-                 vector_dim: int, hidden: int = 256, dueling: bool = True) -> None:
+    def __init__(
+        self,
+        frame_shape: tuple[int, ...],
+        frame_stack: int,
+        image_keys: tuple[str, ...],
+        map_keys: tuple[str, ...],
+        map_shapes: list[tuple[int, ...]],
+        vector_keys: tuple[str, ...],
+        vector_dim: int,
+        hidden: int = 256,
+        dueling: bool = True,
+    ) -> None:
         super().__init__()
         self.image_keys, self.map_keys, self.vector_keys = image_keys, map_keys, vector_keys
         res = int(frame_shape[-1])
         cin = frame_stack + len(image_keys)
         self.conv = nn.Sequential(
-            nn.Conv2d(cin, 16, 8, stride=4), nn.ReLU(inplace=True), nn.Conv2d(16, 32, 4, stride=2),
-            nn.ReLU(inplace=True), nn.Conv2d(32, 32, 3, stride=1), nn.ReLU(inplace=True), nn.Flatten())
+            nn.Conv2d(cin, 16, 8, stride=4),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(16, 32, 4, stride=2),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(32, 32, 3, stride=1),
+            nn.ReLU(inplace=True),
+            nn.Flatten(),
+        )
         with torch.no_grad():
             conv_out = int(self.conv(torch.zeros(1, cin, int(frame_shape[-2]), res)).shape[1])
         mc = sum(int(s[0]) for s in map_shapes)
@@ -149,8 +173,13 @@ class CameraQNet(nn.Module):
         map_out = 0
         if map_keys:
             side = int(map_shapes[0][-1])
-            self.maps = nn.Sequential(nn.Conv2d(mc, 16, 3, padding=1), nn.ReLU(inplace=True),
-                                      nn.Conv2d(16, 16, 3, stride=2, padding=1), nn.ReLU(inplace=True), nn.Flatten())
+            self.maps = nn.Sequential(
+                nn.Conv2d(mc, 16, 3, padding=1),
+                nn.ReLU(inplace=True),
+                nn.Conv2d(16, 16, 3, stride=2, padding=1),
+                nn.ReLU(inplace=True),
+                nn.Flatten(),
+            )
             map_out = 16 * ((side + 1) // 2) ** 2
         self.vec = nn.Sequential(nn.Linear(vector_dim, 64), nn.ReLU(inplace=True)) if vector_dim else None
         joined = conv_out + map_out + (64 if vector_dim else 0)
@@ -158,7 +187,9 @@ class CameraQNet(nn.Module):
         self.dueling = dueling
         if dueling:
             self.value = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, 1))
-            self.adv = nn.Sequential(nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS))
+            self.adv = nn.Sequential(
+                nn.Linear(hidden, hidden // 2), nn.ReLU(inplace=True), nn.Linear(hidden // 2, N_ACTIONS)
+            )
         else:
             self.head = nn.Sequential(nn.Linear(hidden, hidden), nn.ReLU(inplace=True), nn.Linear(hidden, N_ACTIONS))
 
@@ -194,15 +225,23 @@ def architecture(cfg: Any, obs_shapes: dict[str, tuple[int, ...]]) -> dict[str, 
     vkeys = tuple(k for k in cfg.sensors if k != cfg.frame_key)
     if cfg.network == "camera":  # 2-D entries join the frames as channels, 3-D ones go through the map conv
         return {
-            "network": "camera", "frame_key": cfg.frame_key, "frame_stack": int(cfg.frame_stack),
+            "network": "camera",
+            "frame_key": cfg.frame_key,
+            "frame_stack": int(cfg.frame_stack),
             "image_keys": [k for k in vkeys if len(obs_shapes[k]) == 2],
             "map_keys": [k for k in vkeys if len(obs_shapes[k]) == 3],
-            "vector_keys": [k for k in vkeys if len(obs_shapes[k]) == 1], "hidden": int(cfg.hidden),
-            "dueling": bool(cfg.dueling), "obs_shapes": {k: list(map(int, obs_shapes[k])) for k in cfg.sensors},
+            "vector_keys": [k for k in vkeys if len(obs_shapes[k]) == 1],
+            "hidden": int(cfg.hidden),
+            "dueling": bool(cfg.dueling),
+            "obs_shapes": {k: list(map(int, obs_shapes[k])) for k in cfg.sensors},
         }
     return {
-        "network": cfg.network, "frame_key": cfg.frame_key, "frame_stack": int(cfg.frame_stack),
-        "vector_keys": list(vkeys), "hidden": int(cfg.hidden), "dueling": bool(cfg.dueling),
+        "network": cfg.network,
+        "frame_key": cfg.frame_key,
+        "frame_stack": int(cfg.frame_stack),
+        "vector_keys": list(vkeys),
+        "hidden": int(cfg.hidden),
+        "dueling": bool(cfg.dueling),
         "obs_shapes": {k: list(map(int, obs_shapes[k])) for k in cfg.sensors},
     }
 
@@ -220,6 +259,17 @@ def build_qnet(arch: dict[str, Any]) -> nn.Module:
         return PaperQHead(int(arch["frame_stack"]), vkeys, vdim)
     if arch["network"] == "camera":
         mkeys = tuple(arch["map_keys"])
-        return CameraQNet(shapes[arch["frame_key"]], int(arch["frame_stack"]), tuple(arch["image_keys"]), mkeys,
-                          [shapes[k] for k in mkeys], vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"]))
-    return FastQNet(shapes[arch["frame_key"]], int(arch["frame_stack"]), vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"]))
+        return CameraQNet(
+            shapes[arch["frame_key"]],
+            int(arch["frame_stack"]),
+            tuple(arch["image_keys"]),
+            mkeys,
+            [shapes[k] for k in mkeys],
+            vkeys,
+            vdim,
+            int(arch["hidden"]),
+            bool(arch["dueling"]),
+        )
+    return FastQNet(
+        shapes[arch["frame_key"]], int(arch["frame_stack"]), vkeys, vdim, int(arch["hidden"]), bool(arch["dueling"])
+    )

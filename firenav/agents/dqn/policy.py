@@ -27,12 +27,32 @@ ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
 #: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
-_NOT_AGENT_KWARGS = frozenset({
-    "plan", "generator", "regenerate_each_episode", "fire_coverage", "initial_fire_fraction", "ignitions", "flareups",
-    "flareup_on_route", "flareup_window", "fire_steps_per_agent_step", "fire_params", "max_steps", "sensors",
-    "render_mode", "target_reward", "fire_reward", "incapacitated_reward", "step_cost", "bump_cost", "progress_coef",
-    "near_fire_coef", "near_fire_radius",
-})
+_NOT_AGENT_KWARGS = frozenset(
+    {
+        "plan",
+        "generator",
+        "regenerate_each_episode",
+        "fire_coverage",
+        "initial_fire_fraction",
+        "ignitions",
+        "flareups",
+        "flareup_on_route",
+        "flareup_window",
+        "fire_steps_per_agent_step",
+        "fire_params",
+        "max_steps",
+        "sensors",
+        "render_mode",
+        "target_reward",
+        "fire_reward",
+        "incapacitated_reward",
+        "step_cost",
+        "bump_cost",
+        "progress_coef",
+        "near_fire_coef",
+        "near_fire_radius",
+    }
+)
 
 
 def resolve_checkpoint(name_or_path: str) -> str:
@@ -50,7 +70,9 @@ def resolve_checkpoint(name_or_path: str) -> str:
             p = os.path.join(path, cand)
             if os.path.exists(p):
                 return p
-        raise CheckpointError(f"run directory {path} holds no checkpoints/best.safetensors or checkpoints/last.safetensors")
+        raise CheckpointError(
+            f"run directory {path} holds no checkpoints/best.safetensors or checkpoints/last.safetensors"
+        )
     if not os.path.exists(path):
         raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
     return path

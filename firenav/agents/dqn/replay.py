@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any
 
 import numpy as np
 
@@ -50,8 +49,16 @@ def stack_indices(first: np.ndarray, t: np.ndarray, e: np.ndarray, k: int, oldes
 class ReplayMemory:
     """Uniform replay of (stacked state, action, n-step return, discount, next stacked state)."""
 
-    def __init__(self, capacity: int, num_envs: int, specs: dict[str, tuple[tuple[int, ...], str]], frame_key: str,
-                 frame_stack: int = 1, n_step: int = 1, gamma: float = 0.99) -> None:
+    def __init__(
+        self,
+        capacity: int,
+        num_envs: int,
+        specs: dict[str, tuple[tuple[int, ...], str]],
+        frame_key: str,
+        frame_stack: int = 1,
+        n_step: int = 1,
+        gamma: float = 0.99,
+    ) -> None:
         if capacity < num_envs * (frame_stack + n_step + 1):
             raise ValueError(f"replay capacity {capacity} is too small for {num_envs} envs")
         if frame_key not in specs:
@@ -76,8 +83,15 @@ class ReplayMemory:
         self.t = 0  # vector steps written
 
     # --- writing -----------------------------------------------------------------------------------------
-    def add(self, obs: dict[str, np.ndarray], action: np.ndarray, reward: np.ndarray, terminal: np.ndarray,
-            ended: np.ndarray, first: np.ndarray) -> None:
+    def add(
+        self,
+        obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        terminal: np.ndarray,
+        ended: np.ndarray,
+        first: np.ndarray,
+    ) -> None:
         """Store one vector step: obs [N, ...] acted from, and what followed."""
         p = self.t % self.T
         for k, (_, codec) in self.specs.items():
@@ -122,8 +136,11 @@ class ReplayMemory:
             p = (t + k) % T
             ret += np.where(alive, self.gamma**k * self.reward[p, e], 0.0).astype(np.float32)
             alive &= ~self.ended[p, e]
-        out: dict[str, np.ndarray] = {"action": self.action[t % T, e].astype(np.int64), "return": ret,
-                                      "discount": np.where(alive, self.gamma**n, 0.0).astype(np.float32)}
+        out: dict[str, np.ndarray] = {
+            "action": self.action[t % T, e].astype(np.int64),
+            "return": ret,
+            "discount": np.where(alive, self.gamma**n, 0.0).astype(np.float32),
+        }
         tn = t + n
         for prefix, tt in (("", t), ("next_", tn)):
             idx = stack_indices(self.first, tt, e, self.frame_stack, oldest, T)
@@ -137,11 +154,25 @@ class ReplayMemory:
     # --- persistence ---------------------------------------------------------------------------------------
     def save(self, path: str) -> None:
         """Write every array and the write position to one .npz (atomic; no pickles)."""
-        meta = {"T": self.T, "N": self.N, "t": self.t, "frame_key": self.frame_key, "frame_stack": self.frame_stack,
-                "n_step": self.n_step, "gamma": self.gamma, "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()}}
+        meta = {
+            "T": self.T,
+            "N": self.N,
+            "t": self.t,
+            "frame_key": self.frame_key,
+            "frame_stack": self.frame_stack,
+            "n_step": self.n_step,
+            "gamma": self.gamma,
+            "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()},
+        }
         arrays = {f"obs__{k}": v for k, v in self.obs.items()}
-        arrays.update(action=self.action, reward=self.reward, terminal=self.terminal, ended=self.ended, first=self.first,
-                      meta=np.frombuffer(json.dumps(meta).encode(), np.uint8))
+        arrays.update(
+            action=self.action,
+            reward=self.reward,
+            terminal=self.terminal,
+            ended=self.ended,
+            first=self.first,
+            meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
+        )
         tmp = path + ".tmp.npz"
         np.savez(tmp, **arrays)
         os.replace(tmp, path)
