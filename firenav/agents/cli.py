@@ -22,7 +22,7 @@ def _parse_coverage(text: str) -> tuple[float, float]:
 
 
 def train_cmd(
-    config: str = typer.Option("fast", "--config", help="Preset: 'fast' (default), 'camera' (tier observed) or 'paper'."),
+    config: str = typer.Option("fast", "--config", help="Preset: 'fast' (default), 'camera' or 'paper'."),
     scenario: Optional[str] = typer.Option(
         None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."
     ),
