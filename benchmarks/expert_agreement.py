@@ -33,25 +33,8 @@ def agreement(agent_name: str, protocol: H.Protocol, building) -> dict:
     for lvl in H.protocol_episodes(building, protocol):
         s_lvl = t_lvl = 0
         for _, spec, _ in lvl:
-            obs, info = env.reset(
-                seed=int(spec.seed),
-                options={
-                    "start": spec.start,
-                    "target": spec.target,
-                    "heading": spec.heading,
-                    "fire_seed": spec.seed,
-                    "coverage": spec.coverage,
-                },
-            )
-            core = env.core
-            ctx = EpisodeContext(
-                building=env.building,
-                spec=env.spec_episode,
-                scenario=core.scenario.with_coverage(spec.coverage),
-                max_steps=protocol.max_steps,
-                core=core,
-                camera_fov_deg=float(env.config.camera_fov_deg),
-            )
+            obs, info = H.reset_to_spec(env, spec)
+            ctx = EpisodeContext.from_env(env)
             agent.reset(ctx, obs, info)
             done = False
             while not done:

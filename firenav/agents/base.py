@@ -80,6 +80,21 @@ class EpisodeContext:
     env_index: int = 0
     camera_fov_deg: float = 90.0
 
+    @classmethod
+    def from_env(cls, env: Any) -> EpisodeContext:
+        """The context of a single env's current episode (after its reset)."""
+        core = env.core
+        ep = env.spec_episode
+        return cls(
+            building=env.building,
+            spec=ep,
+            scenario=core.scenario.with_coverage(ep.coverage),
+            max_steps=int(env.config.max_steps),
+            core=core,
+            env_index=0,
+            camera_fov_deg=float(env.config.camera_fov_deg),
+        )
+
     # --- live views -------------------------------------------------------------------------------------
     def burning(self) -> np.ndarray:
         """bool [F, H, W]: cells burning now (tier 'full'; 'initial' agents call it only in reset, 'observed' ones

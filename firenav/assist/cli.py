@@ -193,26 +193,11 @@ def _replay(
 
     kw = agent_env_kwargs(who, Protocol(max_steps=int(rec.get("steps", 400)) + 1), building)
     env = FireEnv(**kw)
-    obs, info = env.reset(
-        seed=spec.seed,
-        options={
-            "start": spec.start,
-            "target": spec.target,
-            "heading": spec.heading,
-            "fire_seed": spec.seed,
-            "coverage": spec.coverage,
-        },
-    )
+    from firenav.bench.harness import reset_to_spec
+
+    obs, info = reset_to_spec(env, spec)
     core = env.core
-    ctx = EpisodeContext(
-        building=env.building,
-        spec=env.spec_episode,
-        scenario=core.scenario.with_coverage(spec.coverage),
-        max_steps=int(env.config.max_steps),
-        core=core,
-        env_index=0,
-        camera_fov_deg=float(env.config.camera_fov_deg),
-    )
+    ctx = EpisodeContext.from_env(env)
     who.reset(ctx, obs, info)
     assistant = _make_assistant(building, policy, knowledge, spec.target)
     cfg = EvalConfig(plans=(plan,))

@@ -223,17 +223,7 @@ def run_episode(
         )
     else:
         agent = make_agent("oracle")
-        ep = env.spec_episode
-        ctx = EpisodeContext(
-            building=env.building,
-            spec=ep,
-            scenario=core.scenario.with_coverage(ep.coverage),
-            max_steps=int(env.config.max_steps),
-            core=core,
-            env_index=0,
-            camera_fov_deg=float(env.config.camera_fov_deg),
-        )
-        agent.reset(ctx, obs, info)
+        agent.reset(EpisodeContext.from_env(env), obs, info)
     view = np.zeros(kind.shape, np.bool_)
     cos_half = math.cos(math.radians(cfg.camera_fov_deg / 2.0))
     cues = utterances = off_route = 0

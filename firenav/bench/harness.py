@@ -381,6 +381,18 @@ def agent_env_kwargs(agent: Any, protocol: Protocol, building: Building) -> dict
     return kw
 
 
+def reset_to_spec(env: Any, spec: EpisodeSpec) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Reset a single env to exactly this episode (start, target, heading, fire seed, coverage)."""
+    options = {
+        "start": spec.start,
+        "target": spec.target,
+        "heading": spec.heading,
+        "fire_seed": spec.seed,
+        "coverage": spec.coverage,
+    }
+    return env.reset(seed=int(spec.seed), options=options)
+
+
 class EpisodeRunner:
     """Owns the agents and envs of one process and runs episodes (each worker builds its own)."""
 
@@ -440,27 +452,11 @@ class EpisodeRunner:
         label = self.label(spec) if label is None else label
         agent = self.agent(agent_name)
         env = self.env_for(agent) if env is None else env
-        options = {
-            "start": spec.start,
-            "target": spec.target,
-            "heading": spec.heading,
-            "fire_seed": spec.seed,
-            "coverage": spec.coverage,
-        }
-        obs, info = env.reset(seed=int(spec.seed), options=options)
+        obs, info = reset_to_spec(env, spec)
         if on_frame is not None:
             on_frame(env.render())
         core = env.core
-        ep = env.spec_episode
-        ctx = EpisodeContext(
-            building=env.building,
-            spec=ep,
-            scenario=core.scenario.with_coverage(ep.coverage),
-            max_steps=int(env.config.max_steps),
-            core=core,
-            env_index=0,
-            camera_fov_deg=float(env.config.camera_fov_deg),
-        )
+        ctx = EpisodeContext.from_env(env)
         t0 = time.perf_counter()
         agent.reset(ctx, obs, info)
         think = time.perf_counter() - t0

@@ -232,26 +232,11 @@ def bench_replay(replay_id: str, protocol: dict[str, Any], rec: dict[str, Any], 
         env = FireEnv(**agent_env_kwargs(agent, proto, building))
     except (BenchError, KeyError, TypeError, ValueError) as exc:
         raise ReplayError(f"benchmark episode {replay_id!r} cannot be rebuilt: {exc}") from None
-    obs, info = env.reset(
-        seed=spec.seed,
-        options={
-            "start": spec.start,
-            "target": spec.target,
-            "heading": spec.heading,
-            "fire_seed": spec.seed,
-            "coverage": spec.coverage,
-        },
-    )
+    from firenav.bench.harness import reset_to_spec
+
+    obs, info = reset_to_spec(env, spec)
     core = env.core
-    ctx = EpisodeContext(
-        building=env.building,
-        spec=env.spec_episode,
-        scenario=core.scenario.with_coverage(spec.coverage),
-        max_steps=int(env.config.max_steps),
-        core=core,
-        env_index=0,
-        camera_fov_deg=float(env.config.camera_fov_deg),
-    )
+    ctx = EpisodeContext.from_env(env)
     agent.reset(ctx, obs, info)
     assistant = Assistant(building, policy="dstar-lite", knowledge="observed", target=spec.target)
     kind = np.ascontiguousarray(building.kind, np.uint8)
