@@ -67,6 +67,10 @@ def _search(indptr, dst, via, act, bump, burn, temp, start, goal_cell, max_steps
     nxt_d = np.full(n, np.inf)
     cur = np.empty(n, np.int64)
     nxt = np.empty(n, np.int64)
+    # the dose rate of a cell at a slice is the same for every state that enters it: computed once (the pow
+    # dominated the search at low coverage, where many states are alive)
+    fed = np.empty(ncells, np.float64)
+    fed_slice = np.full(ncells, -1, np.int64)
     cur[0] = start
     cur_d[start] = 0.0
     ncur = 1
@@ -103,7 +107,10 @@ def _search(indptr, dst, via, act, bump, burn, temp, start, goal_cell, max_steps
                     return L, acts, d
                 if b[t + 1, c2] == BURNING:
                     continue
-                d2 = d + convective_fed_per_min(tp[t + 1, c2]) * dose_per_step
+                if fed_slice[c2] != t + 1:
+                    fed[c2] = convective_fed_per_min(tp[t + 1, c2])
+                    fed_slice[c2] = t + 1
+                d2 = d + fed[c2] * dose_per_step
                 if d2 >= 1.0:
                     continue
                 if d2 < nxt_d[s2]:
