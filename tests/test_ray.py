@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -206,22 +207,26 @@ def test_resume_on_ray(head, reference, tmp_path: Path) -> None:
 def test_a_worker_killed_mid_sweep_loses_and_duplicates_nothing(head, reference, tmp_path: Path) -> None:
     killed: list[int] = []
 
-    def kill_one(record: dict) -> None:
-        if killed:
-            return
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline:  # a worker busy with a task (the other one just handed a result in)
+    def kill_one() -> None:
+        # polls from beside the driver (a callback on the driver's thread would stop it handing out tasks, and
+        # on a fast machine the tasks in flight would all finish before any worker could be caught busy)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
             busy = head.worker_pids()
             if busy:
-                os.kill(busy[0], signal.SIGKILL)
+                try:
+                    os.kill(busy[0], signal.SIGKILL)
+                except ProcessLookupError:
+                    continue  # it finished and left in between
                 killed.append(busy[0])
                 return
-            time.sleep(0.02)
+            time.sleep(0.002)
 
+    killer = threading.Thread(target=kill_one, daemon=True)
+    killer.start()
     out = tmp_path / "ray"
-    s = H.run_bench(
-        tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address, on_record=kill_one
-    )
+    s = H.run_bench(tiny_protocol(), AGENTS, out, progress=False, backend="ray", address=head.address)
+    killer.join(timeout=1)
     assert killed, "no busy Ray worker was found to kill"
     assert not Path(f"/proc/{killed[0]}").exists() or not _alive(killed[0])
     lines = (out / H.EPISODES_FILE).read_text(encoding="utf-8").splitlines()
