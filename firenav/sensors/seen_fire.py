@@ -33,6 +33,7 @@ from firenav.sensors.route import _UNREACHABLE, _WALK, WAYPOINT_FIELDS, _waypoin
 from firenav.world.cells import CellKind
 from firenav.world.geodesic import _bfs
 from firenav.world.motion import DC, DR
+from firenav.world.visibility import mark_visible  # the rule D* Lite's FireMemory applies
 
 SEEN_FIRE_CHANNELS = ("wall", "door", "stairs", "seen_burning", "seen_heat", "seen")
 SEEN_FIRE_RADIUS = 7
@@ -41,59 +42,11 @@ VIEW_RANGE = 20
 SENSE_RADIUS = 1
 """FireMemory's defaults, which D* Lite uses."""
 
-_OPAQUE = np.zeros(len(CellKind), np.bool_)
-_OPAQUE[[CellKind.WALL, CellKind.WINDOW]] = True
 _WALL = np.uint8(CellKind.WALL)
 _WINDOW = np.uint8(CellKind.WINDOW)
 _DOOR = np.uint8(CellKind.DOOR)
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
-
-
-# The visibility rule of firenav.planners.visibility (FireMemory), restated here because sensors sit below
-# planners in the import layers; tests/test_camera_agent_sensors.py checks the two agree cell by cell.
-@nb.njit(cache=True, nogil=True)
-def _clear(kind, f, r0, c0, r1, c1):
-    """Bresenham from (r0, c0) to (r1, c1): no wall or window strictly between them."""
-    dr = abs(r1 - r0)
-    dc = abs(c1 - c0)
-    sr = 1 if r1 > r0 else -1
-    sc = 1 if c1 > c0 else -1
-    err = dc - dr
-    r, c = r0, c0
-    while True:
-        e2 = 2 * err
-        if e2 > -dr:
-            err -= dr
-            c += sc
-        if e2 < dc:
-            err += dc
-            r += sr
-        if r == r1 and c == c1:
-            return True
-        if _OPAQUE[kind[f, r, c]]:
-            return False
-
-
-@nb.njit(cache=True, nogil=True)
-def mark_visible(kind, f, r, c, h, cos_half, view_range, sense_radius, out):
-    """Set out[f, r1, c1] = True for every cell seen from pose (f, r, c, h): within `sense_radius` (Chebyshev),
-    or within `view_range` and half the field of view of the heading with a clear line of sight."""
-    nh, nw = kind.shape[1], kind.shape[2]
-    R = max(view_range, sense_radius)
-    hr = DR[h]
-    hc = DC[h]
-    for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
-        for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
-            dr = r1 - r
-            dc = c1 - c
-            ok = max(abs(dr), abs(dc)) <= sense_radius
-            if not ok:
-                d2 = dr * dr + dc * dc
-                if d2 <= view_range * view_range and (dr * hr + dc * hc) >= cos_half * math.sqrt(d2):
-                    ok = _clear(kind, f, r, c, r1, c1)
-            if ok:
-                out[f, r1, c1] = True
 
 
 @nb.njit(cache=True, nogil=True)
