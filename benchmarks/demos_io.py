@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def _episode(env, keys, seed: int):
-    from firenav.demos.dataset import EpisodeRecorder
+    from firenav.dataset import EpisodeRecorder
 
     rng = np.random.default_rng(seed)
     for s in range(seed, seed + 50):
@@ -46,7 +46,7 @@ def measure(keys: tuple[str, ...], episodes: int, tmp: Path) -> dict:
     import minari
     from gymnasium import spaces
 
-    from firenav.demos.dataset import DemoWriter, firenav_metadata, load_episodes
+    from firenav.dataset import DemoWriter, firenav_metadata, load_episodes
     from firenav.env.fire_env import FireEnv
 
     env = FireEnv(plan="paper", sensors=keys, max_steps=400)

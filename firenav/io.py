@@ -4,7 +4,9 @@ result, picture or dataset, and an interrupted write leaves the old file in plac
 - `atomic_write_bytes` / `atomic_write_text` / `atomic_write_json`: the whole content at once;
 - `atomic_open(path, "w" | "wb")`: a file handle (for writers that stream, e.g. `fig.savefig(fh)`, csv);
 - `atomic_path(path)`: a temporary path beside `path` with the same suffix, for APIs that insist on a file
-  name (`np.savez`, `safetensors.save_file`, video encoders), renamed over `path` when the block succeeds.
+  name (`np.savez`, `safetensors.save_file`, video encoders), renamed over `path` when the block succeeds;
+- `atomic_dir(path)`: a temporary folder that replaces the folder `path` when the block succeeds (snapshots
+  of several files); `read_atomic_dir(path)` finds it again even if a swap was interrupted.
 """
 
 from __future__ import annotations
@@ -12,12 +14,21 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_open", "atomic_path", "atomic_write_bytes", "atomic_write_json", "atomic_write_text"]
+__all__ = [
+    "atomic_dir",
+    "atomic_open",
+    "atomic_path",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "read_atomic_dir",
+]
 
 
 def _umask() -> int:
@@ -85,3 +96,34 @@ def atomic_write_json(path: str | os.PathLike[str], obj: Any, **dumps_kwargs: An
     """`obj` as indented JSON plus a final newline (keyword arguments go to `json.dumps`)."""
     dumps_kwargs.setdefault("indent", 2)
     return atomic_write_text(path, json.dumps(obj, **dumps_kwargs) + "\n")
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A fresh folder `PATH.tmp` to fill; when the block succeeds it replaces the folder `path` in two renames
+    (old -> `PATH.old`, new -> `PATH`), then the old one is removed. On an error the new folder is removed and
+    `path` is untouched. A crash between the two renames leaves `PATH.old` complete: `read_atomic_dir` uses it."""
+    final = Path(path)
+    tmp, old = final.with_name(final.name + ".tmp"), final.with_name(final.name + ".old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+    if final.exists():
+        os.replace(final, old)
+    os.replace(tmp, final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def read_atomic_dir(path: str | os.PathLike[str]) -> Path | None:
+    """The folder an `atomic_dir(path)` wrote: `path`, or `PATH.old` when a swap was cut between its renames;
+    None when neither exists."""
+    final = Path(path)
+    old = final.with_name(final.name + ".old")
+    if final.is_dir():
+        return final
+    return old if old.is_dir() else None

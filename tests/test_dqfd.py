@@ -11,8 +11,8 @@ import torch
 
 import firenav
 from firenav.agents.dqn.config import DQNConfig, fast_config
-from firenav.agents.dqn.learner import METRICS, Trainer, demo_count, env_kwargs, margin_loss, mix_batches
-from firenav.agents.dqn.replay import ReplayMemory
+from firenav.agents.dqn.learner import METRICS, Trainer, demo_count, env_kwargs, margin_loss
+from firenav.agents.dqn.replay import ReplayBatch, ReplayMemory
 from firenav.agents.expert import expert_actions
 from firenav.sensors.route import WAYPOINT_FIELDS
 
@@ -124,13 +124,14 @@ def test_demo_count_and_minibatch_mixing():
                 np.array([t == 0]),
             )
     rng = np.random.default_rng(0)
-    b = mix_batches(demo.sample(3, rng), own.sample(5, rng))
-    assert b["is_demo"].tolist() == [True] * 3 + [False] * 5
-    assert (b["frames"][:3, -1, 0] >= 1000).all() and (b["frames"][3:, -1, 0] < 1000).all()
-    assert b["action"].tolist() == [4] * 3 + [1] * 5
-    assert b["next_v"][:3, 0].tolist() == [1000.0] * 3 and b["next_v"][3:, 0].tolist() == [0.0] * 5
-    assert np.allclose(b["return"], 1.0) and np.allclose(b["discount"], 0.5)
-    assert set(b) == set(demo.sample(1, rng)) | {"is_demo"}
+    b = ReplayBatch.mix(demo.sample(3, rng), own.sample(5, rng))
+    assert b.is_demo.tolist() == [True] * 3 + [False] * 5
+    assert (b.state["frames"][:3, -1, 0] >= 1000).all() and (b.state["frames"][3:, -1, 0] < 1000).all()
+    assert b.action.tolist() == [4] * 3 + [1] * 5
+    assert b.next_state["v"][:3, 0].tolist() == [1000.0] * 3 and b.next_state["v"][3:, 0].tolist() == [0.0] * 5
+    assert np.allclose(b.ret, 1.0) and np.allclose(b.discount, 0.5)
+    assert set(b.state) == set(demo.sample(1, rng).state) == set(b.next_state) == {"frames", "v"}
+    assert len(b) == 8 and not demo.sample(2, rng).is_demo.any()
 
 
 def test_demo_config_fields_and_errors():
@@ -230,13 +231,13 @@ def test_resume_with_demonstrations_is_exact(tmp_path):
     # interrupted after the collection, before pretraining: the first snapshot resumes exactly too
     first = Trainer(cfg, str(tmp_path / "c"), progress=False)
     b, n = first._batch(demo_only=True)  # (draws from this object's rng only, after its snapshot)
-    assert n == 16 and len(b["action"]) == 16 and "is_demo" not in b
+    assert n == 16 and len(b) == 16 and not b.is_demo.any()
     again = Trainer(cfg, str(tmp_path / "c"), resume=True, progress=False)
     assert again.pretrained == 0 and again.demo.frames == 400
     again.run()
     _assert_same(full, again)
     b, n = again._batch(demo_only=False)  # an RL minibatch: demo_fraction of it from the demonstrations
-    assert n == demo_count(16, 0.25) == 4 and b["is_demo"].tolist() == [True] * 4 + [False] * 12
+    assert n == demo_count(16, 0.25) == 4 and b.is_demo.tolist() == [True] * 4 + [False] * 12
     # a snapshot that lost its demonstration memory is refused
     os.remove(tmp_path / "c" / "state" / "demo.npz")
     from firenav.agents.dqn.checkpoint import CheckpointError

@@ -168,6 +168,54 @@ def test_resumed_run_reproduces_uninterrupted_run(tmp_path):
         Trainer(cfg, str(tmp_path / "a"), progress=False)
 
 
+_THREADS_SCRIPT = """
+import hashlib, sys
+sys.path.insert(0, {tests!r})
+from test_dqn_train import tiny_cfg
+from firenav.agents.dqn.learner import Trainer
+cfg = tiny_cfg(total_frames=640, learning_starts=160, save_every=10**9)
+if sys.argv[1] == "part":
+    tr = Trainer(cfg, sys.argv[2], progress=False)
+    tr.run(stop_at=320)
+    tr.save_state()
+else:
+    tr = Trainer(cfg, sys.argv[2], resume=True, progress=False)
+    tr.run()
+h = hashlib.sha256()
+for k, v in sorted(tr.qnet.state_dict().items()):
+    h.update(v.numpy().tobytes())
+print(tr.frames, tr.updates, h.hexdigest())
+"""
+
+
+def test_resume_under_another_numba_thread_count(tmp_path):
+    """A snapshot saved under 2 numba threads resumes exactly under 1: kernel scratch (one array per thread
+    chunk) is not part of the saved state."""
+    import subprocess
+    import sys
+
+    code = _THREADS_SCRIPT.format(tests=os.path.dirname(__file__))
+
+    def run(threads: int, *args: str) -> str:
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+        out = subprocess.run([sys.executable, "-c", code, *args], env=env, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-3000:]
+        return out.stdout.split()
+
+    run(2, "part", str(tmp_path / "a"))
+    resumed = run(1, "resume", str(tmp_path / "a"))
+    full = Trainer(
+        tiny_cfg(total_frames=640, learning_starts=160, save_every=10**9), str(tmp_path / "b"), progress=False
+    )
+    full.run()
+    import hashlib
+
+    h = hashlib.sha256()
+    for _, v in sorted(full.qnet.state_dict().items()):
+        h.update(v.numpy().tobytes())
+    assert resumed == [str(full.frames), str(full.updates), h.hexdigest()]
+
+
 def test_paper_config_runs_end_to_end_at_low_resolution(tmp_path):
     cfg = paper_config(
         scenario="tiny",

@@ -70,11 +70,11 @@ def test_n_step_returns_stop_at_episode_end():
     # t=1: 2, terminal
     # t=2: 4 + 0.5 * 8 + 0.25 * 16 = 12, bootstrap gamma^3 = 0.125 from t=5
     # t=3: 8 + 0.5 * 16 + 0.25 * 32 = 24, bootstrap from t=6
-    assert np.allclose(b["return"], [2.0, 2.0, 12.0, 24.0])
-    assert np.allclose(b["discount"], [0.0, 0.0, 0.125, 0.125])
-    assert np.allclose(b["next_frames"][2:, -1, 0], [5.0, 6.0])
-    assert np.allclose(b["next_v"][2:, 0], [105.0, 106.0])
-    assert list(b["action"]) == [0, 1, 2, 3]
+    assert np.allclose(b.ret, [2.0, 2.0, 12.0, 24.0])
+    assert np.allclose(b.discount, [0.0, 0.0, 0.125, 0.125])
+    assert np.allclose(b.next_state["frames"][2:, -1, 0], [5.0, 6.0])
+    assert np.allclose(b.next_state["v"][2:, 0], [105.0, 106.0])
+    assert list(b.action) == [0, 1, 2, 3]
     # only t with all n later slots written can be sampled: 7 steps, n = 3 -> t < 4
     assert mem.valid_range() == (0, 4)
 
@@ -83,7 +83,7 @@ def test_truncated_transition_is_not_bootstrapped():
     mem = _memory(n_step=1, gamma=0.9)
     _fill(mem, [1.0, 1.0, 1.0], ended=[False, True, False], terminal=[False, False, False], first=[True, False, True])
     b = mem.gather(np.array([0, 1]), np.zeros(2, np.int64))
-    assert np.allclose(b["discount"], [0.9, 0.0])  # the timeout's final observation is not stored
+    assert np.allclose(b.discount, [0.9, 0.0])  # the timeout's final observation is not stored
 
 
 def test_frame_stack_never_crosses_episode_start():
@@ -93,12 +93,12 @@ def test_frame_stack_never_crosses_episode_start():
     ended = [False, False, True, False, False, False, False, False]
     _fill(mem, [0.0] * 8, ended, ended, first)
     b = mem.gather(np.array([1, 3, 4, 6]), np.zeros(4, np.int64))
-    f = b["frames"][:, :, 0]
+    f = b.state["frames"][:, :, 0]
     assert f[0].tolist() == [0.0, 0.0, 0.0, 1.0]  # repeats the episode's first frame
     assert f[1].tolist() == [3.0, 3.0, 3.0, 3.0]  # first frame of episode B: nothing from episode A
     assert f[2].tolist() == [3.0, 3.0, 3.0, 4.0]
     assert f[3].tolist() == [3.0, 4.0, 5.0, 6.0]
-    assert b["next_frames"][0, :, 0].tolist() == [0.0, 0.0, 1.0, 2.0]
+    assert b.next_state["frames"][0, :, 0].tolist() == [0.0, 0.0, 1.0, 2.0]
 
 
 def test_frame_stacker_matches_replay_stacks():
@@ -132,9 +132,9 @@ def test_replay_ring_wraps_and_sampling_stays_in_range():
     lo, hi = mem.valid_range()
     assert (lo, hi) == (7, 10)  # 5 time slots hold t = 7..11
     b = mem.sample(64, np.random.default_rng(0))
-    assert b["frames"][:, -1, 0].min() >= 7 and b["frames"][:, 0, 0].min() >= 7  # never an overwritten slot
-    assert b["frames"][:, -1, 0].max() <= 9
-    assert np.all(b["next_frames"][:, -1, 0] == b["frames"][:, -1, 0] + 2)
+    assert b.state["frames"][:, -1, 0].min() >= 7 and b.state["frames"][:, 0, 0].min() >= 7  # never an overwritten slot
+    assert b.state["frames"][:, -1, 0].max() <= 9
+    assert np.all(b.next_state["frames"][:, -1, 0] == b.state["frames"][:, -1, 0] + 2)
 
 
 def test_replay_memory_at_paper_settings_under_400_mb():

@@ -21,7 +21,7 @@ from firenav.env.config import (
     known_keys,
 )
 from firenav.env.reward import RewardParams, step_reward
-from firenav.io import atomic_open, atomic_path, atomic_write_json, atomic_write_text
+from firenav.io import atomic_dir, atomic_open, atomic_path, atomic_write_json, atomic_write_text, read_atomic_dir
 from firenav.world import motion
 from firenav.world.builtin import paper_building
 
@@ -169,6 +169,72 @@ def test_vector_env_state_dict_resumes_exactly():
     other = firenav.make_vec("firenav/Building-v0", 4, **kw)
     with pytest.raises(ValueError, match="other buildings"):
         other.load_state_dict(state)
+
+
+def _continue_both(kw: dict, actions: np.ndarray, split: int, env_id: str = "firenav/Building-v0"):
+    a = firenav.make_vec(env_id, actions.shape[1], **kw)
+    a.reset(seed=5)
+    for act in actions[:split]:
+        a.step(act)
+    state = a.state_dict()
+    ref = [a.step(act) for act in actions[split:]]
+    b = firenav.make_vec(env_id, actions.shape[1], **kw)
+    b.load_state_dict(state)
+    got = [b.step(act) for act in actions[split:]]
+    for (o1, r1, *_), (o2, r2, *_) in zip(ref, got, strict=True):
+        for k in o1:
+            np.testing.assert_array_equal(o1[k], o2[k], err_msg=k)
+        np.testing.assert_array_equal(r1, r2)
+    return state, ref
+
+
+def test_state_dict_keeps_stateful_sensors():
+    """Thermal gain control, the seen-fire memory and the target view continue exactly (they restarted before:
+    a resumed camera run drifted from the uninterrupted one)."""
+    kw = {
+        "plan": "paper",
+        "fire_coverage": (0.5, 0.7),
+        "max_steps": 40,
+        "camera_resolution": 32,
+        "sensors": ("thermal", "seen_fire", "seen_waypoint", "target_view"),
+    }
+    actions = np.random.default_rng(1).integers(5, size=(45, 3))
+    state, ref = _continue_both(kw, actions, split=25)
+    assert set(state["sensors"]["seen_fire"]) == {"belief", "heat", "seen"}
+    assert state["sensors"]["seen_fire"]["seen"].any()
+    assert set(state["sensors"]["thermal"]) == {"gain", "hot_fraction", "keys"}
+    assert not any(k.startswith("_") for k in state["core"])  # kernel scratch is not state
+
+
+def test_state_dict_carries_regenerated_buildings():
+    kw = {
+        "plan": None,
+        "regenerate_each_episode": True,
+        "generator": {"floors": 1, "height": 13, "width": 17, "seed": 0},
+        "max_steps": 12,
+        "sensors": ("pointgoal", "waypoint", "local_map"),
+    }
+    actions = np.random.default_rng(2).integers(5, size=(40, 3))
+    state, ref = _continue_both(kw, actions, split=20)
+    assert len(state["buildings"]) == 3 and len({t for t in state["buildings"]}) > 1
+    assert any(r[2].any() or r[3].any() for r in ref)  # new buildings were drawn after the snapshot
+    broken = dict(state, buildings=state["buildings"][:2])
+    with pytest.raises(ValueError, match="2 saved buildings for 3 envs"):
+        firenav.make_vec("firenav/Building-v0", 3, **kw).load_state_dict(broken)
+
+
+def test_atomic_dir_swaps_whole_folders(tmp_path):
+    d = tmp_path / "state"
+    with atomic_dir(d) as tmp:
+        (tmp / "a.txt").write_text("1")
+    assert (d / "a.txt").read_text() == "1" and read_atomic_dir(d) == d
+    with pytest.raises(RuntimeError), atomic_dir(d) as tmp:
+        (tmp / "a.txt").write_text("half")
+        raise RuntimeError("boom")
+    assert (d / "a.txt").read_text() == "1" and not (tmp_path / "state.tmp").exists()
+    d.rename(tmp_path / "state.old")  # a swap cut between its two renames
+    assert read_atomic_dir(d) == tmp_path / "state.old"
+    assert read_atomic_dir(tmp_path / "nothing") is None
 
 
 def test_atomic_writes_keep_the_old_file_on_error(tmp_path):

@@ -237,7 +237,7 @@ def test_protocol_flareups_reach_the_env_and_the_oracle(tmp_path: Path) -> None:
 
 def test_agent_env_settings_are_checked_up_front(tmp_path: Path) -> None:
     from firenav.agents.base import register_agent
-    from firenav.planners.agents import OneShotAgent
+    from firenav.agents.planners import OneShotAgent
 
     class Greedy(OneShotAgent):
         def __init__(self, name: str, sensors=(), extra=None) -> None:

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1] / "firenav"
 
 #: bottom to top; a module may import its own layer and the layers below it
 LAYERS: list[tuple[str, ...]] = [
-    ("_cache", "_jit", "io"),  # helpers with no firenav imports
+    ("_cache", "_jit", "io", "dataset"),  # helpers with no firenav imports; the Minari demonstration format
     ("world",),
     ("fire",),
     ("sensors",),
@@ -40,15 +40,8 @@ COMMAND_MODULES = {
     "firenav.sweep.cli",
 }
 
-#: Edges that still point upwards, owned by other work (each pair is importer module -> imported package).
-#: Shrink this list; the test fails on any edge not in it, and on an entry that no longer occurs.
-ALLOWED_UPWARD: set[tuple[str, str]] = {
-    # planners/agents.py registers the planners as agents: it belongs to the agents layer (a later move)
-    ("firenav.planners.agents", "agents"),
-    # the trainer reads recorded human demonstrations (firenav.demos.dataset) for pre-training; the dataset
-    # reader belongs below agents (a later move)
-    ("firenav.agents.dqn.learner", "demos"),
-}
+#: Edges that still point upwards (importer module -> imported package): none are left, and none may come back.
+ALLOWED_UPWARD: set[tuple[str, str]] = set()
 
 
 def _layer_of_name(name: str) -> int:

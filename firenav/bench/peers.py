@@ -24,7 +24,7 @@ import numpy as np
 
 import firenav
 from firenav.agents.dqn.config import DQNConfig
-from firenav.agents.dqn.learner import env_kwargs
+from firenav.agents.dqn.inference import env_kwargs
 from firenav.agents.dqn.replay import FrameStacker
 
 PolicyFn = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
@@ -106,7 +106,7 @@ def evaluate_specs(
 
 
 def dqn_policy_fn(policy: Any) -> PolicyFn:
-    """A `PolicyFn` of firenav's `learner.Policy` (its own frame stacker, reset per call of evaluate_specs)."""
+    """A `PolicyFn` of firenav.s `inference.Policy` (its own frame stacker, reset per call of evaluate_specs)."""
     policy.stacker.buf = None
 
     def act(obs: dict[str, np.ndarray], first: np.ndarray) -> np.ndarray:

@@ -38,7 +38,7 @@ def _sensors(text: Optional[str]) -> Optional[tuple[str, ...]]:
 def make_play_env(scenario: str, seed: int, config: str, sensors: Optional[tuple[str, ...]], max_steps: Optional[int]):
     """(env, stored sensors, dataset metadata) of a play session."""
     from firenav.bench.harness import plan_fingerprint
-    from firenav.demos.dataset import firenav_metadata
+    from firenav.dataset import firenav_metadata
     from firenav.demos.record import load_scenario, student_setup
     from firenav.env.fire_env import FireEnv
 
@@ -80,7 +80,7 @@ def play_cmd(
     1 / 2 / 3 thermal / RGB / depth view, M floor map on or off. An episode left midway is saved too, marked
     quit, restarted or skipped. Key logs (--keys): key names (up down left right w a s d space n r q 1 2 3 m,
     NAME*K repeats), whitespace separated, # comments."""
-    from firenav.demos.dataset import DatasetError, DemoWriter
+    from firenav.dataset import DatasetError, DemoWriter
     from firenav.demos.play import (
         EpisodeSource,
         KeyLogError,
@@ -195,7 +195,7 @@ def record_cmd(
 @demos_app.command("list")
 def list_cmd(dirs: list[str] = typer.Argument(None, help="Folders to search (default: . and Minari's root).")) -> None:
     """Every firenav dataset under the folders: episodes, steps, success rate, producer."""
-    from firenav.demos.dataset import DatasetError, summary
+    from firenav.dataset import DatasetError, summary
 
     roots = (
         [Path(d) for d in dirs]
@@ -232,7 +232,7 @@ def show_cmd(
     frames: int = typer.Option(8, "--frames", help="Thumbnails in the strip."),
 ) -> None:
     """Counts, outcomes, success rate and steps; optionally a thumbnail strip or a GIF of one episode."""
-    from firenav.demos.dataset import DatasetError, summary
+    from firenav.dataset import DatasetError, summary
     from firenav.demos.show import episode_frames, write_gif, write_strip
 
     try:
@@ -256,7 +256,7 @@ def merge_cmd(
     out: str = typer.Option(..., "--out", help="New dataset directory (NAME-vN)."),
 ) -> None:
     """Concatenate datasets recorded with the same plan, sensors and env settings."""
-    from firenav.demos.dataset import DatasetError, merge
+    from firenav.dataset import DatasetError, merge
 
     try:
         typer.echo(json.dumps(merge(sources, out)))
@@ -272,7 +272,7 @@ def split_cmd(
     seed: int = typer.Option(0, "--seed", help="Shuffle seed."),
 ) -> None:
     """Shuffle a dataset's episodes and cut them into new datasets (e.g. train / validation)."""
-    from firenav.demos.dataset import DatasetError, split
+    from firenav.dataset import DatasetError, split
 
     try:
         fr = [float(x) for x in fractions.split(",")]

@@ -200,7 +200,7 @@ class PlaySession:
         return int(self.episodes.spec(k).seed)
 
     def start_episode(self, k: int) -> None:
-        from firenav.demos.dataset import EpisodeRecorder
+        from firenav.dataset import EpisodeRecorder
 
         self.episode = int(k)
         sp = self.episodes.spec(k)

@@ -71,7 +71,7 @@ def record_agent(
     """Record `agent_name` on the protocol's episodes into dataset `out` (appending if it exists and matches)."""
     from firenav.agents.base import EpisodeContext, make_agent
     from firenav.bench.harness import Protocol, agent_env_kwargs, plan_fingerprint, resolve
-    from firenav.demos.dataset import DemoWriter, EpisodeRecorder, firenav_metadata
+    from firenav.dataset import DemoWriter, EpisodeRecorder, firenav_metadata
     from firenav.env.fire_env import FireEnv
 
     keys, student_kw, max_steps = student_setup(config, sensors)

@@ -16,7 +16,7 @@ import numpy as np
 def replay_env(info: dict[str, Any]):
     """A rendering env for a dataset's plan and settings (from its `firenav` metadata)."""
     from firenav import parse_plan
-    from firenav.demos.dataset import DatasetError
+    from firenav.dataset import DatasetError
     from firenav.env.fire_env import FireEnv
 
     fm = info["firenav"]
@@ -35,7 +35,7 @@ def replay_env(info: dict[str, Any]):
 
 def episode_frames(dataset: str | os.PathLike[str], index: int) -> list[np.ndarray]:
     """Rendered frames (top-down map + thermal view) of episode `index`, replayed and checked step by step."""
-    from firenav.demos.dataset import DatasetError, load_episodes, validate
+    from firenav.dataset import DatasetError, load_episodes, validate
 
     info = validate(dataset, deep=False)
     ep = load_episodes(dataset, [index])[0]

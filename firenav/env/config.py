@@ -254,10 +254,6 @@ class EnvConfig:
     def coverage_range(self) -> tuple[float, float]:
         return self.fire.coverage_range
 
-    def reward_array(self) -> np.ndarray:
-        """The reward weights as float64, in `RewardConfig` field order."""
-        return np.array(self.reward.params(), dtype=np.float64)
-
     def flat(self) -> dict[str, Any]:
         """Every setting under its flat keyword name (`EnvConfig(**config.flat())` == config)."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name not in SECTIONS}

@@ -60,7 +60,6 @@ class BatchCore:
         self.cell_m = float(self.building.cell_m)
         self.fire_params = config.fire.params
         self._fire_p = self.fire_params.as_array()
-        self._rp = config.reward_array()  # the weights as an array, for kernels indexing them by R_* (wildfire)
         self.k_fire = int(config.fire.fire_steps_per_agent_step)
         self.step_seconds = self.k_fire * self.fire_params.dt_s
         shp = (B, F, H, W)
@@ -103,6 +102,23 @@ class BatchCore:
         self._all = np.ones(B, np.bool_)
         self._dist_memo: dict = {}
         self._records()
+
+    def state_arrays(self) -> tuple[str, ...]:
+        """Names of the arrays that hold the envs' dynamic state: every public per-env array except the layout
+        (`kind`, `nbr`, fixed by the buildings), so a subclass's own arrays (the wildfire core's) count too.
+        Private arrays (leading underscore) are kernel scratch, one per thread chunk, and never state: a state
+        saved under 2 numba threads must load under 1."""
+        return tuple(
+            sorted(
+                k
+                for k, v in vars(self).items()
+                if isinstance(v, np.ndarray)
+                and not k.startswith("_")
+                and k not in ("kind", "nbr")
+                and v.ndim >= 1
+                and v.shape[0] == self.num_envs
+            )
+        )
 
     # --- reset ---------------------------------------------------------------------------------------
     def draw_spec(self, b: int, rng: np.random.Generator, options: dict | None = None) -> EpisodeSpec:

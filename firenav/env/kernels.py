@@ -52,15 +52,6 @@ __all__ = [
     "INCAPACITATED",
     "JUMP",
     "OUTCOME_NAMES",
-    "R_BUMP",
-    "R_DOSE",
-    "R_FIRE",
-    "R_INCAP",
-    "R_NEAR_FIRE",
-    "R_NEAR_RADIUS",
-    "R_PROGRESS",
-    "R_STEP",
-    "R_TARGET",
     "RUNNING",
     "SUCCESS",
     "S_BUMPS",
@@ -86,23 +77,6 @@ S_BUMPS = 1
 S_CONTACTS = 2
 
 FIRE_DISTANCE_CAP_CELLS = 10
-
-#: slots of `EnvConfig.reward_array()` (the weights in `RewardParams` field order), for kernels that still take
-#: the weights as an array (firenav.wildfire.kernels); new kernels take a `RewardParams`
-R_TARGET, R_FIRE, R_INCAP, R_STEP, R_BUMP, R_PROGRESS, R_NEAR_FIRE, R_NEAR_RADIUS, R_DOSE = (
-    RewardParams._fields.index(name)
-    for name in (
-        "target_reward",
-        "fire_reward",
-        "incapacitated_reward",
-        "step_cost",
-        "bump_cost",
-        "progress_coef",
-        "near_fire_coef",
-        "near_fire_radius",
-        "heat_dose_coef",
-    )
-)
 
 
 class Layout(NamedTuple):

@@ -21,33 +21,6 @@ from firenav.world.building import Building
 
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
 
-#: the `BatchCore` arrays that make up an env's state between steps (static per building ones excluded)
-CORE_STATE_ARRAYS = (
-    "dist",
-    "fuel",
-    "burn",
-    "temp",
-    "smoke",
-    "trail",
-    "keys",
-    "fire_t",
-    "coverage",
-    "flareups",
-    "n_flareups",
-    "pos",
-    "start",
-    "heading",
-    "target",
-    "t",
-    "heat_dose",
-    "outcome",
-    "reward",
-    "stats",
-    "fire_dist",
-    "coverage_now",
-    "episode_seed",
-)
-
 
 @dataclass
 class _NextEpisode:
@@ -163,6 +136,24 @@ class FireVectorEnv(VectorEnv):
                 self._rngs[b].bit_generator.state = nxt.rng_state
                 self._next[b] = None
 
+    def _load_buildings(self, texts: list[str]) -> None:
+        """Install saved per-env buildings (plan text) into the core: its buildings and layout arrays."""
+        from firenav.fire.kernels import neighbour_masks
+        from firenav.world.plan_format import parse_plan
+
+        core = self.core
+        if len(texts) != self.num_envs:
+            raise ValueError(f"load_state_dict: {len(texts)} saved buildings for {self.num_envs} envs")
+        for b, text in enumerate(texts):
+            bld = parse_plan(text, source=f"<saved building of env {b}>")
+            if bld.shape != core.kind.shape[1:]:
+                raise ValueError(
+                    f"load_state_dict: saved building {b} has shape {bld.shape}, not {core.kind.shape[1:]}"
+                )
+            core.buildings[b] = bld
+            core.kind[b] = bld.kind
+            core.nbr[b] = neighbour_masks(bld.kind)
+
     def rng_states(self) -> list[dict]:
         """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""
         return [
@@ -179,36 +170,47 @@ class FireVectorEnv(VectorEnv):
             r.bit_generator.state = st
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue exactly from here: the core's per-env arrays, each env's generator state
-        (as if nothing had been prefetched, see `rng_states`) and which envs reset on their next step. Not
-        included: the thermal camera's gain state, which `load_state_dict` restarts.
+        """Everything needed to continue exactly from here: the core's per-env state arrays
+        (`BatchCore.state_arrays`), each env's building when buildings are regenerated per episode (as plan
+        text), every stateful sensor's memory (thermal gain control, seen fire, target view), each env's
+        generator state (as if nothing had been prefetched, see `rng_states`) and which envs reset on their
+        next step. Kernel scratch is not state, so a state saved under one numba thread count loads under
+        another.
 
-        Arrays are copies; the dict holds only arrays, lists, dicts and bools (JSON for the generator states,
-        `np.savez` for the arrays), so a checkpoint never needs pickle."""
+        Arrays are copies; the dict holds only arrays, strings, lists, dicts and bools (JSON for the generator
+        states, `np.savez` for the arrays), so a checkpoint never needs pickle."""
         core = self.core
-        return {
+        state: dict[str, Any] = {
             "kind": core.kind.copy(),
-            "core": {name: getattr(core, name).copy() for name in CORE_STATE_ARRAYS},
+            "core": {name: getattr(core, name).copy() for name in core.state_arrays()},
+            "sensors": {sensor.name: sensor.state_dict() for sensor in self.sensors},
             "rng_states": self.rng_states(),
             "needs_reset": self._needs_reset.copy(),
             "was_reset": bool(self._was_reset),
         }
+        if self.config.regenerate_each_episode:
+            state["buildings"] = [b.to_text() for b in core.buildings]
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore a `state_dict()` of a vector env with the same settings (arrays are copied in place, so the
-        step kernel's records keep pointing at them). Prefetched episodes are dropped."""
+        step kernel's records keep pointing at them). Prefetched episodes are dropped. ValueError naming what
+        does not fit (buildings, a missing or misshapen array)."""
         core = self.core
+        if state.get("buildings") is not None:
+            self._load_buildings(list(state["buildings"]))
         arrays = state["core"]
         kind = np.asarray(state.get("kind", core.kind))
         if kind.shape != core.kind.shape or not np.array_equal(kind, core.kind):
             raise ValueError(
                 "load_state_dict: the saved envs stand in other buildings than this env's (a state of "
-                "buildings regenerated per episode cannot be restored from arrays alone)"
+                "buildings regenerated per episode needs its 'buildings')"
             )
-        missing = [n for n in CORE_STATE_ARRAYS if n not in arrays]
+        names = core.state_arrays()
+        missing = [n for n in names if n not in arrays]
         if missing:
             raise ValueError(f"load_state_dict: the state has no core array(s) {', '.join(missing)}")
-        for name in CORE_STATE_ARRAYS:
+        for name in names:
             dst = getattr(core, name)
             src = np.asarray(arrays[name])
             if src.shape != dst.shape:
@@ -219,8 +221,10 @@ class FireVectorEnv(VectorEnv):
         self.set_rng_states(state["rng_states"])
         self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)
         self._was_reset = bool(state["was_reset"])
-        for s in self.sensors:  # stateful sensors restart (the thermal camera's gain control and noise tick)
-            s.on_reset(core, np.arange(self.num_envs))
+        saved = state.get("sensors", {})
+        for sensor in self.sensors:  # size every sensor's memory, then put the saved memory back
+            sensor.on_reset(core, np.arange(self.num_envs))
+            sensor.load_state_dict(core, saved.get(sensor.name, {}))
 
     def step(self, actions):
         if not self._was_reset:

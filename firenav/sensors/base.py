@@ -36,6 +36,29 @@ class Sensor:
     def on_reset(self, core: BatchCore, env_ids: np.ndarray) -> None:
         """Called after envs `env_ids` were reset (stateful sensors such as gain control reset here)."""
 
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The sensor's memory between steps, as named arrays (copies); {} for sensors that remember nothing.
+        Stateful sensors (the thermal camera's gain control, the seen-fire memory, the target view) override
+        this and `load_state_dict`, so a saved vector env continues exactly."""
+        return {}
+
+    def load_state_dict(self, core: BatchCore, state: dict[str, np.ndarray]) -> None:
+        """Restore `state_dict()` output for the envs of `core` (after `on_reset` has sized the memory)."""
+        if state:
+            raise ValueError(f"sensor {self.name!r} keeps no state, but the saved state has {sorted(state)}")
+
+    def _load_arrays(self, state: dict[str, np.ndarray], arrays: dict[str, np.ndarray]) -> None:
+        """Copy saved arrays into this sensor's own `arrays` in place, naming a missing or misshapen one."""
+        for key, dst in arrays.items():
+            if key not in state:
+                raise ValueError(f"sensor {self.name!r}: the saved state has no {key!r}")
+            src = np.asarray(state[key])
+            if src.shape != dst.shape:
+                raise ValueError(
+                    f"sensor {self.name!r}: saved {key!r} has shape {src.shape}, this env's is {dst.shape}"
+                )
+            dst[...] = src
+
 
 _REGISTRY: dict[str, Callable[..., Sensor]] = {}
 

@@ -149,6 +149,22 @@ class ThermalSensor(CameraSensor):
         )
         return out
 
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Gain mode, the last frame's hot fraction (the hysteresis input) and noise keys per env."""
+        if self._st is None:
+            return {}
+        return {
+            "gain": self._st.gain.copy(),
+            "hot_fraction": self._st.hot_fraction.copy(),
+            "keys": self._st.keys.copy(),
+        }
+
+    def load_state_dict(self, core: BatchCore, state: dict[str, np.ndarray]) -> None:
+        if not state:
+            return
+        st = self._state(core)
+        self._load_arrays(state, {"gain": st.gain, "hot_fraction": st.hot_fraction, "keys": st.keys})
+
     @property
     def gain_mode(self) -> np.ndarray:
         """int8 [B]: current gain of each env (thermal.GAIN_HIGH = 0, GAIN_LOW = 1), as of the last frame."""
@@ -287,6 +303,20 @@ class TargetViewSensor(CameraSensor):
 
     def space(self) -> spaces.Space:
         return spaces.Box(0, 255, (self.height, self.width), np.uint8)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """The frames rendered at each env's reset (they depend on the fire at reset, gone since) and headings."""
+        if self._frames is None or self._heading is None:
+            return {}
+        return {"frames": self._frames.copy(), "heading": self._heading.copy()}
+
+    def load_state_dict(self, core: BatchCore, state: dict[str, np.ndarray]) -> None:
+        if not state:
+            return
+        if self._frames is None or self._frames.shape[0] != core.num_envs:
+            self.on_reset(core, np.arange(core.num_envs))
+        assert self._frames is not None and self._heading is not None
+        self._load_arrays(state, {"frames": self._frames, "heading": self._heading})
 
     def on_reset(self, core: BatchCore, env_ids: np.ndarray) -> None:
         B = core.num_envs

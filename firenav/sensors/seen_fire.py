@@ -137,6 +137,18 @@ class _SeenMemory(Sensor):
         self.heat[ids] = 0.0
         self.seen[ids] = False
 
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """What each env's camera has seen so far: believed fire, remembered heat, cells seen."""
+        if self.belief is None:
+            return {}
+        return {"belief": self.belief.copy(), "heat": self.heat.copy(), "seen": self.seen.copy()}
+
+    def load_state_dict(self, core, state: dict[str, np.ndarray]) -> None:
+        if not state:
+            return
+        self._ensure(core)
+        self._load_arrays(state, {"belief": self.belief, "heat": self.heat, "seen": self.seen})
+
     def _look(self, core) -> None:
         """Update the memory from every env's current pose (idempotent within one state)."""
         self._ensure(core)

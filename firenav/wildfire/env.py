@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
+from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.env.core import BatchCore
 from firenav.env.fire_env import FireEnv, observation_space
@@ -156,50 +157,44 @@ class WildfireCore(BatchCore):
         self.n_burnable[b] = max(init.n_burnable, 1)
         self.coverage_now[b] = init.n_reached / max(init.n_burnable, 1)
 
+    def _wf_kernel_records(self) -> tuple:
+        """The step kernel's records over this core's arrays, as plain tuples (built once: every state change
+        goes in place, so they keep pointing at the live arrays)."""
+        if getattr(self, "_wf_records", None) is None:
+            self._wf_records = tuple(
+                tuple(r)
+                for r in (
+                    AK.Layout(self.kind, self.nbr, self.dist),
+                    WK.WildfireArrays(
+                        self.burn,
+                        self.temp,
+                        self.smoke,
+                        self.t_ign,
+                        self.arr,
+                        self.arr_tt,
+                        self.t_out,
+                        self.tt,
+                        self.resid,
+                        self.soot,
+                        self.allow,
+                        self.n_reached,
+                        self.n_burnable,
+                        self.fire_t,
+                        self.coverage,
+                        self.flareups,
+                        self.n_flareups,
+                        self.coverage_now,
+                    ),
+                    WK.WildfireScratch(self._wst, self._wss, self._newbuf),
+                    self._agent,
+                    WK.WildfireStepParams(self.k_fire, int(self.config.max_steps), self._dose_min_per_step, self._q),
+                    self._reward_params,
+                )
+            )
+        return self._wf_records
+
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> None:
-        WK.wf_step_batch(
-            self.num_envs,
-            actions,
-            self._all if active is None else active,
-            self.kind,
-            self.dist,
-            self.burn,
-            self.temp,
-            self.smoke,
-            self._wst,
-            self._wss,
-            self._newbuf,
-            self.t_ign,
-            self.arr,
-            self.arr_tt,
-            self.t_out,
-            self.tt,
-            self.resid,
-            self.soot,
-            self.allow,
-            self.n_reached,
-            self.n_burnable,
-            self.fire_t,
-            self.coverage,
-            self.flareups,
-            self.n_flareups,
-            self.pos,
-            self.heading,
-            self.target,
-            self.t,
-            self.heat_dose,
-            self.outcome,
-            self.reward,
-            self.stats,
-            self.fire_dist,
-            self.coverage_now,
-            self.trail,
-            self.k_fire,
-            int(self.config.max_steps),
-            self._q,
-            self._rp,
-            self._dose_min_per_step,
-        )
+        WK.wf_step_batch(self.num_envs, actions, self._all if active is None else active, *self._wf_kernel_records())
 
 
 class WildfireEnv(FireEnv):

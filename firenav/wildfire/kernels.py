@@ -20,13 +20,17 @@ drift downwind by first-order upwind advection, and relax to ambient; every upda
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
 from firenav._jit import batch_kernel
 from firenav.env import kernels as AK
+from firenav.env.kernels import AgentArrays, Layout  # by name: numba's parfor lowering looks them up here
+from firenav.env.reward import RewardParams, step_reward
 from firenav.fire.kernels import BURNING, BURNT_OUT, UNBURNT
-from firenav.world.cells import WALKABLE, CellKind
+from firenav.world.motion import transition
 
 #: the 8 spread directions (row, col) from a burning cell to the neighbour it ignites: N, NE, E, SE, S, SW, W, NW
 OFF_R = np.array([-1, -1, 0, 1, 1, 1, 0, -1], dtype=np.int64)
@@ -49,10 +53,6 @@ Q_SUBSTEPS = 11
 NUM_Q = 12
 
 SMOKE_FLOOR_PER_M = 1e-6
-_WALK = WALKABLE.copy()
-_FURN = np.uint8(CellKind.FURNITURE)
-_DR = AK.DR
-_DC = AK.DC
 
 
 @nb.njit(cache=True, nogil=True)
@@ -291,245 +291,155 @@ def burning_count(burn):
     return n
 
 
+class WildfireArrays(NamedTuple):
+    """The wildland fire of every env (what `fire_advance` steps), batch-first; the building core's `burn`,
+    `temp`, `smoke`, `fire_t`, `coverage`, `flareups` (spot fires) and `coverage_now` plus the terrain fire's own
+    arrival and travel times."""
+
+    burn: np.ndarray
+    temp: np.ndarray
+    smoke: np.ndarray
+    t_ign: np.ndarray
+    arr: np.ndarray
+    arr_tt: np.ndarray
+    t_out: np.ndarray
+    tt: np.ndarray
+    resid: np.ndarray
+    soot: np.ndarray
+    allow: np.ndarray
+    n_reached: np.ndarray
+    n_burnable: np.ndarray
+    fire_t: np.ndarray
+    coverage: np.ndarray
+    spots: np.ndarray
+    n_spots: np.ndarray
+    coverage_now: np.ndarray
+
+
+class WildfireScratch(NamedTuple):
+    """Per thread chunk (first axis): padded heat and smoke planes and the newly ignited cells of a step."""
+
+    heat: np.ndarray
+    smoke: np.ndarray
+    newbuf: np.ndarray
+
+
+class WildfireStepParams(NamedTuple):
+    """Constants of a step."""
+
+    k_fire: int
+    """fire steps per agent step"""
+    max_steps: int
+    """the episode's step limit"""
+    dose_min_per_step: float
+    """minutes of exposure per agent step (for the FED)"""
+    q: np.ndarray
+    """the spread and transport constants (Q_* slots, `WildfireParams.kernel_array`)"""
+
+
 def _wf_step_batch_py(
-    actions,
-    active,
-    kind,
-    dist,
-    burn,
-    temp,
-    smoke,
-    st,
-    ss,
-    newbuf,
-    t_ign,
-    arr,
-    arr_tt,
-    t_out,
-    tt,
-    resid,
-    soot,
-    allow,
-    n_reached,
-    n_burnable,
-    fire_t,
-    coverage,
-    spots,
-    n_spots,
-    pos,
-    heading,
-    target,
-    t,
-    heat_dose,
-    outcome,
-    reward,
-    stats,
-    fire_dist,
-    coverage_now,
-    trail,
-    k_fire,
-    max_steps,
-    q,
-    rp,
-    dose_min_per_step,
-):
+    actions: np.ndarray,
+    active: np.ndarray,
+    layout: Layout,
+    fire: WildfireArrays,
+    scratch: WildfireScratch,
+    agent: AgentArrays,
+    params: WildfireStepParams,
+    rp: RewardParams,
+) -> None:
     """One agent step of every active env, in FireEnv's order (see `firenav.env.kernels`): act; contact or
     target; the fire advances k_fire steps; contact; heat dose; timeout. Scratch per chunk of envs, as there."""
-    nchunk = st.shape[0]
+    # plain tuples across the dispatcher, named inside (as env.kernels._step_batch_py)
+    layout = Layout(*layout)
+    fire = WildfireArrays(*fire)
+    scratch = WildfireScratch(*scratch)
+    agent = AgentArrays(*agent)
+    params = WildfireStepParams(*params)
+    rp = RewardParams(*rp)
+    nchunk = scratch.heat.shape[0]
     for w in nb.prange(nchunk):
         for b in range(w * actions.shape[0] // nchunk, (w + 1) * actions.shape[0] // nchunk):
-            if not active[b]:
-                continue
-            _wf_step_one(
-                b,
-                w,
-                actions,
-                kind,
-                dist,
-                burn,
-                temp,
-                smoke,
-                st,
-                ss,
-                newbuf,
-                t_ign,
-                arr,
-                arr_tt,
-                t_out,
-                tt,
-                resid,
-                soot,
-                allow,
-                n_reached,
-                n_burnable,
-                fire_t,
-                coverage,
-                spots,
-                n_spots,
-                pos,
-                heading,
-                target,
-                t,
-                heat_dose,
-                outcome,
-                reward,
-                stats,
-                fire_dist,
-                coverage_now,
-                trail,
-                k_fire,
-                max_steps,
-                q,
-                rp,
-                dose_min_per_step,
-            )
+            if active[b]:
+                _wf_step_one(b, w, actions[b], layout, fire, scratch, agent, params, rp)
 
 
 @nb.njit(cache=True, nogil=True)
 def _wf_step_one(
-    b,
-    w,
-    actions,
-    kind,
-    dist,
-    burn,
-    temp,
-    smoke,
-    st,
-    ss,
-    newbuf,
-    t_ign,
-    arr,
-    arr_tt,
-    t_out,
-    tt,
-    resid,
-    soot,
-    allow,
-    n_reached,
-    n_burnable,
-    fire_t,
-    coverage,
-    spots,
-    n_spots,
-    pos,
-    heading,
-    target,
-    t,
-    heat_dose,
-    outcome,
-    reward,
-    stats,
-    fire_dist,
-    coverage_now,
-    trail,
-    k_fire,
-    max_steps,
-    q,
-    rp,
-    dose_min_per_step,
-):
-    # the agent's motion mirrors firenav.env.kernels._step_one (one floor: no stairs); issue 11 moves both
-    # into one shared transition function
-    kb = kind[b]
-    a = actions[b]
-    f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
-    h = heading[b]
-    d_prev = AK._geo(dist[b], f, r, c)
-    rew = 0.0
-    bumped = False
-    jr, jc = -1, -1
-    nh, nw = kb.shape[1], kb.shape[2]
-    if a == AK.FORWARD or a == AK.BACK:
-        s = 1 if a == AK.FORWARD else -1
-        r1 = r + s * _DR[h]
-        c1 = c + s * _DC[h]
-        if 0 <= r1 < nh and 0 <= c1 < nw and _WALK[kb[f, r1, c1]]:
-            r, c = r1, c1
-            stats[b, AK.S_MOVES] += 1
-        else:
-            bumped = True
-    elif a == AK.TURN_LEFT:
-        h = (h + 3) % 4
-    elif a == AK.TURN_RIGHT:
-        h = (h + 1) % 4
-    else:  # JUMP: push through dense vegetation, or cross a fire break / ditch / fence
-        r1 = r + _DR[h]
-        c1 = c + _DC[h]
-        r2 = r1 + _DR[h]
-        c2 = c1 + _DC[h]
-        if 0 <= r2 < nh and 0 <= c2 < nw and kb[f, r1, c1] == _FURN and _WALK[kb[f, r2, c2]]:
-            jr, jc = r1, c1
-            r, c = r2, c2
-            stats[b, AK.S_MOVES] += 1
-        else:
-            bumped = True
-    pos[b, 0], pos[b, 1], pos[b, 2] = f, r, c
-    heading[b] = h
-    trail[b, f, r, c] = True
+    b: int,
+    w: int,
+    a: int,
+    layout: Layout,
+    fire: WildfireArrays,
+    scratch: WildfireScratch,
+    agent: AgentArrays,
+    params: WildfireStepParams,
+    rp: RewardParams,
+) -> None:
+    """One agent step of env b (with thread chunk w's scratch)."""
+    # the motion rules and the reward are the building env's (world.motion.transition, env.reward.step_reward);
+    # only the fire differs. Jump: push through dense vegetation, or cross a fire break / ditch / fence.
+    kb = layout.kind[b]
+    f0, r0, c0 = agent.pos[b, 0], agent.pos[b, 1], agent.pos[b, 2]
+    d_prev = AK._geo(layout.dist[b], f0, r0, c0)
+    f, r, c, h, jr, jc, ok = transition(kb, f0, r0, c0, agent.heading[b], a)
+    bumped = not ok
+    if ok and a != AK.TURN_LEFT and a != AK.TURN_RIGHT:
+        agent.stats[b, AK.S_MOVES] += 1
+    agent.pos[b, 0], agent.pos[b, 1], agent.pos[b, 2] = f, r, c
+    agent.heading[b] = h
+    agent.trail[b, f, r, c] = True
     if bumped:
-        stats[b, AK.S_BUMPS] += 1
-        rew -= rp[AK.R_BUMP]
-    rew -= rp[AK.R_STEP]
+        agent.stats[b, AK.S_BUMPS] += 1
     res = AK.RUNNING
-    if burn[b, f, r, c] == BURNING or (jr >= 0 and burn[b, f, jr, jc] == BURNING):
+    dose_gain = 0.0
+    if fire.burn[b, f, r, c] == BURNING or (jr >= 0 and fire.burn[b, f, jr, jc] == BURNING):
         res = AK.BURNT
-    elif f == target[b, 0] and r == target[b, 1] and c == target[b, 2]:
+    elif f == agent.target[b, 0] and r == agent.target[b, 1] and c == agent.target[b, 2]:
         res = AK.SUCCESS
     else:
-        fire_t[b], n_reached[b] = fire_advance(
-            burn[b, 0],
-            temp[b, 0],
-            smoke[b, 0],
-            st[w],
-            ss[w],
-            newbuf[w],
-            t_ign[b],
-            arr[b],
-            arr_tt[b],
-            t_out[b],
-            tt[b],
-            resid[b],
-            soot[b],
-            allow[b],
-            n_reached[b],
-            n_burnable[b],
-            fire_t[b],
-            k_fire,
-            coverage[b],
-            spots[b],
-            n_spots[b],
-            q,
+        fire.fire_t[b], fire.n_reached[b] = fire_advance(
+            fire.burn[b, 0],
+            fire.temp[b, 0],
+            fire.smoke[b, 0],
+            scratch.heat[w],
+            scratch.smoke[w],
+            scratch.newbuf[w],
+            fire.t_ign[b],
+            fire.arr[b],
+            fire.arr_tt[b],
+            fire.t_out[b],
+            fire.tt[b],
+            fire.resid[b],
+            fire.soot[b],
+            fire.allow[b],
+            fire.n_reached[b],
+            fire.n_burnable[b],
+            fire.fire_t[b],
+            params.k_fire,
+            fire.coverage[b],
+            fire.spots[b],
+            fire.n_spots[b],
+            params.q,
         )
-        coverage_now[b] = n_reached[b] / max(n_burnable[b], 1)
-        if burn[b, f, r, c] == BURNING:
+        fire.coverage_now[b] = fire.n_reached[b] / max(fire.n_burnable[b], 1)
+        if fire.burn[b, f, r, c] == BURNING:
             res = AK.BURNT
         else:
-            inc = AK.convective_fed_per_min(temp[b, f, r, c]) * dose_min_per_step
-            heat_dose[b] += inc
-            rew -= rp[AK.R_DOSE] * inc
-            if heat_dose[b] >= 1.0:
+            dose_gain = AK.convective_fed_per_min(fire.temp[b, f, r, c]) * params.dose_min_per_step
+            agent.heat_dose[b] += dose_gain
+            if agent.heat_dose[b] >= 1.0:
                 res = AK.INCAPACITATED
     if res == AK.BURNT:
-        stats[b, AK.S_CONTACTS] += 1
-        rew += rp[AK.R_FIRE]
-    elif res == AK.SUCCESS:
-        rew += rp[AK.R_TARGET]
-    elif res == AK.INCAPACITATED:
-        rew += rp[AK.R_INCAP]
-    d_new = AK._geo(dist[b], f, r, c)
-    if rp[AK.R_PROGRESS] != 0.0 and d_prev >= 0.0 and d_new >= 0.0:
-        rew += rp[AK.R_PROGRESS] * (d_prev - d_new)
-    fd = AK.nearest_fire_cells(burn[b], f, r, c, AK.FIRE_DISTANCE_CAP_CELLS)
-    fire_dist[b] = fd
-    if rp[AK.R_NEAR_FIRE] != 0.0 and fd < rp[AK.R_NEAR_RADIUS]:
-        rew -= rp[AK.R_NEAR_FIRE] * (rp[AK.R_NEAR_RADIUS] - fd) / rp[AK.R_NEAR_RADIUS]
-    t[b] += 1
-    if res == AK.RUNNING and t[b] >= max_steps:
+        agent.stats[b, AK.S_CONTACTS] += 1
+    fd = AK.nearest_fire_cells(fire.burn[b], f, r, c, AK.FIRE_DISTANCE_CAP_CELLS)
+    agent.fire_dist[b] = fd
+    agent.reward[b] = step_reward(rp, res, bumped, dose_gain, d_prev, AK._geo(layout.dist[b], f, r, c), fd)
+    agent.t[b] += 1
+    if res == AK.RUNNING and agent.t[b] >= params.max_steps:
         res = AK.TIMEOUT
-    outcome[b] = res
-    reward[b] = rew
+    agent.outcome[b] = res
 
 
-#: call as wf_step_batch(B, *args)
+#: call as wf_step_batch(B, actions, active, layout, fire, scratch, agent, params, reward_params), each record a
+#: plain tuple (`WildfireCore._wf_records`)
 wf_step_batch = batch_kernel(_wf_step_batch_py)

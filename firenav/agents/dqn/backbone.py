@@ -95,7 +95,7 @@ def train_backbone(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Collect frames, train backbone + linear head (BCE), report held-out accuracy, save the backbone."""
-    from firenav.agents.dqn.learner import resolve_device
+    from firenav.agents.dqn.inference import resolve_device
 
     if frames < 20:
         raise ValueError(f"frames must be >= 20, got {frames}")

@@ -116,7 +116,7 @@ class DQNConfig:
     """Gradient updates on demonstration data only (TD + margin loss) before RL starts."""
     demo_datasets: tuple = ()
     """Minari demonstration datasets (`firenav play`, `firenav demos record`) that fill the demonstration memory
-    instead of demo_expert's collection (`--demos A,B`; firenav.demos.dataset.demo_memory)."""
+    instead of demo_expert's collection (`--demos A,B`; firenav.agents.dqn.demonstrations.demo_memory)."""
     # --- bookkeeping ---------------------------------------------------------------------------------
     eval_every: int = 50_000
     """Frames between evaluations on the fixed evaluation seeds."""

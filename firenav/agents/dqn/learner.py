@@ -24,11 +24,10 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
-import shutil
 import time
 import warnings
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -36,10 +35,19 @@ import torch
 import torch.nn.functional as F
 
 import firenav
-from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from firenav.agents.dqn.checkpoint import CheckpointError, load_state_into, save_checkpoint
 from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig, sensor_tier
-from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, architecture, architecture_hash, build_qnet
-from firenav.agents.dqn.replay import FrameStacker, ReplayMemory, _decode, _encode
+from firenav.agents.dqn.inference import (
+    Policy,
+    default_backbone_path,
+    env_kwargs,
+    load_backbone,
+    resolve_device,
+    stored_specs,
+)
+from firenav.agents.dqn.networks import architecture, architecture_hash, build_qnet
+from firenav.agents.dqn.replay import ReplayBatch, ReplayMemory
+from firenav.io import atomic_dir, atomic_open, atomic_path, atomic_write_json, read_atomic_dir
 
 METRICS = (
     "frames",
@@ -111,127 +119,6 @@ def demo_count(batch_size: int, demo_fraction: float) -> int:
     return int(min(max(round(batch_size * demo_fraction), 1), batch_size - 1))
 
 
-def mix_batches(demo: dict[str, np.ndarray], own: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """One minibatch: the demonstration samples first, then the replay samples; `is_demo` marks the former."""
-    out = {k: np.concatenate([demo[k], own[k]]) for k in demo}
-    out["is_demo"] = np.concatenate([np.ones(len(demo["action"]), np.bool_), np.zeros(len(own["action"]), np.bool_)])
-    return out
-
-
-def resolve_device(name: str) -> torch.device:
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("device 'cuda' requested but torch sees no CUDA device; use --device cpu or auto")
-    return torch.device(name)
-
-
-def env_kwargs(cfg: DQNConfig, train: bool, seed: int = 0) -> tuple[str, dict[str, Any]]:
-    """(env id, kwargs) of the training (shaped) or evaluation (sparse reward) envs of a config."""
-    sensors = tuple(cfg.sensors)
-    if train and cfg.demo_expert and cfg.demo_expert not in sensors:
-        sensors = sensors + (cfg.demo_expert,)  # the expert acts from its sensor even if the network does not read it
-    kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
-    kw.update(cfg.env_kwargs)
-    if cfg.scenario == "generated":
-        kw.update(plan=None, regenerate_each_episode=True, generator=dict(cfg.generator, seed=int(seed)))
-    else:
-        kw["plan"] = cfg.scenario
-    if train:
-        kw["fire_coverage"] = tuple(cfg.coverage)
-        kw.update(cfg.train_shaping)
-    return "firenav/Building-v0", kw
-
-
-def stored_specs(cfg: DQNConfig, obs_space) -> dict[str, tuple[tuple[int, ...], str]]:
-    """How replay stores each entry: backbone features (float16) for the paper net, int8 for local_map."""
-    specs = {}
-    for k in cfg.sensors:
-        sp = obs_space[k]
-        if k == cfg.frame_key and cfg.network == "paper":
-            specs[k] = ((FEATURE_DIM,), "float16")
-        elif sp.dtype == np.uint8:
-            specs[k] = (tuple(sp.shape), "uint8")
-        elif k in ("local_map", "seen_fire"):  # values in [-1, 1]: int8 keeps replay small
-            specs[k] = (tuple(sp.shape), "int8")
-        else:
-            specs[k] = (tuple(sp.shape), "float32")
-    return specs
-
-
-class Policy(torch.nn.Module):
-    """Frame encoder (frozen backbone or identity) + Q-network + stacker: maps raw vector-env observations to
-    Q-values, applying the same storage codec as replay so acting and learning see identical inputs."""
-
-    def __init__(
-        self, arch: dict[str, Any], specs: dict[str, tuple[tuple[int, ...], str]], device: torch.device
-    ) -> None:
-        super().__init__()
-        self.arch = arch
-        self.specs = specs
-        self.device = device
-        self.frame_key = arch["frame_key"]
-        self.qnet = build_qnet(arch).to(device)
-        self.backbone: VGGBackbone | None = None
-        if arch["network"] == "paper":
-            res = int(arch["obs_shapes"][self.frame_key][-1])
-            self.backbone = VGGBackbone(res).to(device).eval()
-            for p in self.backbone.parameters():
-                p.requires_grad_(False)
-        self.stacker = FrameStacker(int(arch["frame_stack"]))
-
-    @torch.no_grad()
-    def encode(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Per-entry stored (encoded) form of a batch of observations."""
-        out = {}
-        for k, (_, codec) in self.specs.items():
-            x = obs[k]
-            if k == self.frame_key and self.backbone is not None:
-                t = torch.as_tensor(np.ascontiguousarray(x), device=self.device)
-                feats = []
-                for i in range(0, t.shape[0], 64):
-                    feats.append(self.backbone(t[i : i + 64]).cpu())
-                x = torch.cat(feats).numpy()
-            out[k] = _encode(x, codec)
-        return out
-
-    def to_batch(self, d: dict[str, np.ndarray], prefix: str = "") -> dict[str, torch.Tensor]:
-        b = {"frames": torch.as_tensor(d[prefix + "frames"], device=self.device)}
-        for k in self.specs:
-            if k != self.frame_key:
-                b[k] = torch.as_tensor(d[prefix + k], device=self.device)
-        return b
-
-    @torch.no_grad()
-    def observe(self, enc: dict[str, np.ndarray], first: np.ndarray) -> dict[str, np.ndarray]:
-        """The decoded, stacked state of the newest encoded observations (first: episode starts)."""
-        state = {}
-        for k, (_, codec) in self.specs.items():
-            dec = _decode(enc[k], codec)
-            if k == self.frame_key:
-                state["frames"] = self.stacker.push(dec, first)
-            else:
-                state[k] = dec
-        return state
-
-    @torch.no_grad()
-    def q_values(self, state: dict[str, np.ndarray]) -> np.ndarray:
-        return self.qnet(self.to_batch(state)).float().cpu().numpy()
-
-
-def load_backbone(policy: Policy, path: str) -> None:
-    """Load backbone weights (from `firenav backbone train`) into the policy's frozen backbone."""
-    from firenav.agents.dqn.checkpoint import load_state_into
-
-    tensors, _ = load_checkpoint(path)
-    assert policy.backbone is not None
-    load_state_into(policy.backbone, tensors, "backbone.", path)
-
-
-def default_backbone_path() -> str:
-    return os.path.join(os.path.dirname(os.path.dirname(__file__)), "models", "backbone.safetensors")
-
-
 # --- evaluation ---------------------------------------------------------------------------------------
 def eval_plan(cfg: DQNConfig) -> tuple[list[int], list[float]]:
     """The fixed evaluation episodes: seeds EVAL_SEED_BASE + i, coverages spread evenly over eval_coverages."""
@@ -292,6 +179,24 @@ def evaluate(
 
 
 # --- the trainer ---------------------------------------------------------------------------------------
+@dataclass
+class Counters:
+    """A run's progress, saved in every snapshot (state.json) and restored on resume."""
+
+    frames: int = 0
+    """RL frames collected (demonstration frames are not counted)."""
+    updates: int = 0
+    """RL gradient updates."""
+    episodes: int = 0
+    """Training episodes finished under RL."""
+    pretrained: int = 0
+    """Pretraining updates done on demonstrations alone."""
+    wall: float = 0.0
+    """Training wall-clock seconds (demonstration collection, pretraining, RL and evaluations)."""
+    best: float = -1.0
+    """Best evaluation success so far (-1 before the first evaluation)."""
+
+
 class Trainer:
     """One training run in `out_dir`; `run()` trains to cfg.total_frames (resumable)."""
 
@@ -346,21 +251,16 @@ class Trainer:
         self.demo: ReplayMemory | None = None
         self.demo_stats: dict[str, Any] = {}
         if cfg.demo_datasets:  # recorded demonstrations replace the expert's collection (firenav/demos)
-            from firenav.demos.dataset import demo_memory
+            from firenav.agents.dqn.demonstrations import demo_memory
 
             self.demo, self.demo_stats = demo_memory(cfg.demo_datasets, cfg, space, self.specs, self.policy.encode)
         elif cfg.demo_expert:
             self.demo = ReplayMemory(
                 cfg.demo_frames, cfg.num_envs, self.specs, cfg.frame_key, cfg.frame_stack, cfg.n_step, cfg.gamma
             )
-        self.pretrained = 0
+        self.count = Counters()
         self.margins: list[float] = []
         self.agree: list[float] = []
-        self.frames = 0
-        self.updates = 0
-        self.episodes = 0
-        self.wall = 0.0
-        self.best = -1.0
         self.ep_ret = np.zeros(cfg.num_envs)
         self.recent: list[tuple[float, float, int]] = []  # (return, success, length) of recent episodes
         self.losses: list[float] = []
@@ -382,6 +282,27 @@ class Trainer:
                 if not cfg.demo_datasets:
                     self._collect_demos(obs)
                 self.save_state()
+
+    # read-only views of the counters, for callers and tests
+    @property
+    def frames(self) -> int:
+        return self.count.frames
+
+    @property
+    def updates(self) -> int:
+        return self.count.updates
+
+    @property
+    def episodes(self) -> int:
+        return self.count.episodes
+
+    @property
+    def pretrained(self) -> int:
+        return self.count.pretrained
+
+    @property
+    def best(self) -> float:
+        return self.count.best
 
     # --- demonstrations -------------------------------------------------------------------------------
     def _collect_demos(self, obs: dict[str, np.ndarray]) -> None:
@@ -425,12 +346,12 @@ class Trainer:
             "length": float(np.mean(lens)) if lens else 0.0,
             "wall_s": round(time.perf_counter() - t0, 2),
         }
-        self.wall += time.perf_counter() - t0
+        self.count.wall += time.perf_counter() - t0
 
     def _pretrain(self) -> None:
         """pretrain_updates updates on demonstration minibatches only (resumable), then an evaluation."""
         cfg = self.cfg
-        if self.demo is None or self.pretrained >= cfg.pretrain_updates:
+        if self.demo is None or self.count.pretrained >= cfg.pretrain_updates:
             return
         bar = None
         if self.progress:
@@ -438,29 +359,29 @@ class Trainer:
 
             bar = tqdm(
                 total=cfg.pretrain_updates,
-                initial=self.pretrained,
+                initial=self.count.pretrained,
                 unit="update",
                 desc="pretraining",
                 dynamic_ncols=True,
             )
         t0 = time.perf_counter()
-        wall0 = self.wall
+        wall0 = self.count.wall
         sync = max(1, cfg.target_update_frames // cfg.train_every)
-        while self.pretrained < cfg.pretrain_updates:
+        while self.count.pretrained < cfg.pretrain_updates:
             self._update(demo_only=True)
-            self.pretrained += 1
-            if self.target is not None and self.pretrained % sync == 0:
+            self.count.pretrained += 1
+            if self.target is not None and self.count.pretrained % sync == 0:
                 self.target.load_state_dict(self.qnet.state_dict())
-            self.wall = wall0 + time.perf_counter() - t0
+            self.count.wall = wall0 + time.perf_counter() - t0
             if bar is not None:
                 bar.update(1)
-                if self.pretrained % 100 == 0:
+                if self.count.pretrained % 100 == 0:
                     bar.set_postfix(
                         margin=f"{np.mean(self.margins[-100:]):.3f}",
                         acc=f"{np.mean(self.agree[-100:]):.3f}",
                         refresh=False,
                     )
-            if self.pretrained >= cfg.pretrain_updates:
+            if self.count.pretrained >= cfg.pretrain_updates:
                 if self.target is not None:
                     self.target.load_state_dict(self.qnet.state_dict())
                 self._evaluate()
@@ -468,7 +389,7 @@ class Trainer:
                 self.save_model(os.path.join(self.out, "checkpoints", "pretrained.safetensors"), self.last_eval)
                 self._log(epsilon_at(0, cfg.eps_start, cfg.eps_end, cfg.eps_frames), 0.0)
                 self.save_state()
-            elif self.pretrained % PRETRAIN_SNAPSHOT_EVERY == 0:
+            elif self.count.pretrained % PRETRAIN_SNAPSHOT_EVERY == 0:
                 self.save_state()
         if bar is not None:
             bar.close()
@@ -485,14 +406,16 @@ class Trainer:
         if self.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=cfg.total_frames, initial=self.frames, unit="frame", dynamic_ncols=True, smoothing=0.05)
+            bar = tqdm(
+                total=cfg.total_frames, initial=self.count.frames, unit="frame", dynamic_ncols=True, smoothing=0.05
+            )
         t0 = time.perf_counter()
-        wall0 = self.wall
-        frames0 = self.frames
+        wall0 = self.count.wall
+        frames0 = self.count.frames
         row: dict[str, Any] = {}
-        while self.frames < end:
+        while self.count.frames < end:
             # 1) act epsilon-greedily from the stacked state
-            eps = epsilon_at(self.frames, cfg.eps_start, cfg.eps_end, cfg.eps_frames)
+            eps = epsilon_at(self.count.frames, cfg.eps_start, cfg.eps_end, cfg.eps_frames)
             self._pin_threads()
             state = self.policy.observe(self.enc, self.first)
             greedy = self.policy.q_values(state).argmax(1)
@@ -507,36 +430,36 @@ class Trainer:
                 fi = info["final_info"]
                 self.recent.append((float(self.ep_ret[i]), float(fi["outcome"][i] == "success"), int(fi["steps"][i])))
                 self.ep_ret[i] = 0.0
-                self.episodes += 1
+                self.count.episodes += 1
             self.recent = self.recent[-200:]
             self.first = ended.copy()
             self.enc = self.policy.encode(obs)
-            self.frames += N
+            self.count.frames += N
             # 3) learn: keep updates at (frames - learning_starts) / train_every * updates_per_train
-            if self.frames >= cfg.learning_starts and self.replay.valid_range()[1] > self.replay.valid_range()[0]:
-                due = (self.frames - cfg.learning_starts) // cfg.train_every * cfg.updates_per_train + 1
-                while self.updates < due:
+            if self.count.frames >= cfg.learning_starts and self.replay.valid_range()[1] > self.replay.valid_range()[0]:
+                due = (self.count.frames - cfg.learning_starts) // cfg.train_every * cfg.updates_per_train + 1
+                while self.count.updates < due:
                     self._update()
-                    self.updates += 1
+                    self.count.updates += 1
                     if (
                         self.target is not None
-                        and self.updates % max(1, cfg.target_update_frames // cfg.train_every) == 0
+                        and self.count.updates % max(1, cfg.target_update_frames // cfg.train_every) == 0
                     ):
                         self.target.load_state_dict(self.qnet.state_dict())
-            self.wall = wall0 + time.perf_counter() - t0
+            self.count.wall = wall0 + time.perf_counter() - t0
             # 4) bookkeeping on frame multiples (aligned so a resumed run does them at the same frames)
-            crossed = lambda every: every > 0 and (self.frames // every) != ((self.frames - N) // every)  # noqa: E731
-            if crossed(cfg.eval_every) or self.frames >= cfg.total_frames:
+            crossed = lambda every: every > 0 and (self.count.frames // every) != ((self.count.frames - N) // every)  # noqa: E731
+            if crossed(cfg.eval_every) or self.count.frames >= cfg.total_frames:
                 self._evaluate()
-            if crossed(cfg.log_every) or self.frames >= cfg.total_frames or self.last_eval is not None:
-                fps = (self.frames - frames0) / max(self.wall - wall0, 1e-9)
+            if crossed(cfg.log_every) or self.count.frames >= cfg.total_frames or self.last_eval is not None:
+                fps = (self.count.frames - frames0) / max(self.count.wall - wall0, 1e-9)
                 row = self._log(eps, fps)
             if bar is not None:
                 bar.update(N)
-                if self.frames % (N * 20) == 0:
+                if self.count.frames % (N * 20) == 0:
                     rec = self.recent[-100:]
                     bar.set_postfix(
-                        fps=f"{(self.frames - frames0) / max(self.wall - wall0, 1e-9):.0f}",
+                        fps=f"{(self.count.frames - frames0) / max(self.count.wall - wall0, 1e-9):.0f}",
                         eps=f"{eps:.2f}",
                         ret=f"{np.mean([r[0] for r in rec]) if rec else 0:.2f}",
                         succ=f"{np.mean([r[1] for r in rec]) if rec else 0:.2f}",
@@ -551,7 +474,7 @@ class Trainer:
             self.plot()
         return row
 
-    def _batch(self, demo_only: bool) -> tuple[dict[str, np.ndarray], int]:
+    def _batch(self, demo_only: bool) -> tuple[ReplayBatch, int]:
         """A minibatch and how many of its (leading) samples are demonstrations."""
         cfg = self.cfg
         if self.demo is None:
@@ -563,7 +486,7 @@ class Trainer:
             return self.replay.sample(cfg.batch_size, self.rng), 0
         d = self.demo.sample(n_demo, self.rng)
         own = self.replay.sample(cfg.batch_size - n_demo, self.rng)
-        return mix_batches(d, own), n_demo
+        return ReplayBatch.mix(d, own), n_demo
 
     def _pin_threads(self) -> None:
         """Keep torch at cfg.threads: numba's first parallel env step re-initialises the shared OpenMP runtime
@@ -576,11 +499,11 @@ class Trainer:
         cfg = self.cfg
         self._pin_threads()
         b, n_demo = self._batch(demo_only)
-        s = self.policy.to_batch(b)
-        s2 = self.policy.to_batch(b, "next_")
-        a = torch.as_tensor(b["action"], device=self.device)
-        ret = torch.as_tensor(b["return"], device=self.device)
-        disc = torch.as_tensor(b["discount"], device=self.device)
+        s = self.policy.to_batch(b.state)
+        s2 = self.policy.to_batch(b.next_state)
+        a = torch.as_tensor(b.action, device=self.device)
+        ret = torch.as_tensor(b.ret, device=self.device)
+        disc = torch.as_tensor(b.discount, device=self.device)
         with torch.no_grad():
             tnet = self.target if self.target is not None else self.qnet
             q_next_t = tnet(s2)
@@ -614,8 +537,8 @@ class Trainer:
         seeds, covs = eval_plan(self.cfg)
         res = evaluate(self.policy, self.cfg, seeds, covs)
         self.last_eval = res
-        if res["success"] > self.best:
-            self.best = res["success"]
+        if res["success"] > self.count.best:
+            self.count.best = res["success"]
             self.save_model(os.path.join(self.out, "checkpoints", "best.safetensors"), res)
         self.save_model(os.path.join(self.out, "checkpoints", "last.safetensors"), res)
 
@@ -623,10 +546,10 @@ class Trainer:
         rec = self.recent[-100:]
         ev = self.last_eval
         row = {
-            "frames": self.frames,
-            "updates": self.updates,
-            "episodes": self.episodes,
-            "wall_s": round(self.wall, 2),
+            "frames": self.count.frames,
+            "updates": self.count.updates,
+            "episodes": self.count.episodes,
+            "wall_s": round(self.count.wall, 2),
             "fps": round(fps, 1),
             "epsilon": round(eps, 4),
             "loss": round(float(np.mean(self.losses[-100:])), 5) if self.losses else "",
@@ -637,10 +560,10 @@ class Trainer:
             "eval_success": round(ev["success"], 4) if ev else "",
             "eval_return": round(ev["return"], 4) if ev else "",
             "eval_length": round(ev["length"], 1) if ev else "",
-            "best_eval_success": round(max(self.best, 0.0), 4),
+            "best_eval_success": round(max(self.count.best, 0.0), 4),
             "margin_loss": round(float(np.mean(self.margins[-100:])), 5) if self.margins else "",
             "demo_accuracy": round(float(np.mean(self.agree[-100:])), 4) if self.agree else "",
-            "pretrain_updates": self.pretrained,
+            "pretrain_updates": self.count.pretrained,
         }
         self.last_eval = None
         with open(os.path.join(self.out, "metrics.csv"), "a", newline="") as f:
@@ -674,16 +597,16 @@ class Trainer:
             "obs_shapes": {k: list(v) for k, v in self.obs_shapes.items()},
             "env_kwargs": agent_kw,
             "specs": {k: [list(s), c] for k, (s, c) in self.specs.items()},
-            "frames": self.frames,
-            "updates": self.updates,
+            "frames": self.count.frames,
+            "updates": self.count.updates,
             "eval": eval_result,
             "backbone_source": self.backbone_source,
-            "pretrain_updates": self.pretrained,
+            "pretrain_updates": self.count.pretrained,
             "demonstrations": self.demo_stats or None,
             "tier": sensor_tier(self.cfg.sensors),
-            "rl_updates": self.updates,
-            "rl_frames": self.frames,
-            "wall_s": round(self.wall, 1),
+            "rl_updates": self.count.updates,
+            "rl_frames": self.count.frames,
+            "wall_s": round(self.count.wall, 1),
             "command": self.command,
         }
 
@@ -697,83 +620,72 @@ class Trainer:
         save_checkpoint(path, self.model_tensors(), self.model_meta(eval_result))
 
     def _write_json(self, name: str, obj: Any, base: str | None = None) -> None:
-        path = os.path.join(base or self.out, name)
-        tmp = path + ".tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=2, sort_keys=True)
-        os.replace(tmp, path)
+        atomic_write_json(os.path.join(base or self.out, name), obj, sort_keys=True)
 
     def save_state(self) -> None:
-        """A resumable snapshot in DIR/state, swapped in atomically (state.tmp -> state)."""
+        """A resumable snapshot in DIR/state, swapped in atomically (firenav.io.atomic_dir). Each part saves
+        itself: the networks and optimizer (weights.safetensors), the replay and demonstration memories (.npz),
+        the vector env (`FireVectorEnv.state_dict`: core arrays, stateful sensors, buildings, generators) and
+        the trainer's counters and generator (state.json). Arrays are .npz, the rest JSON: no pickles."""
         from safetensors.torch import save_file
 
-        final = os.path.join(self.out, "state")
-        tmp = final + ".tmp"
-        shutil.rmtree(tmp, ignore_errors=True)
-        os.makedirs(tmp)
-        tensors = self.model_tensors()
-        if self.target is not None:
-            tensors.update({f"target.{k}": v for k, v in self.target.state_dict().items()})
-        opt = self.opt.state_dict()
-        for i, st in opt["state"].items():
-            for k, v in st.items():
-                tensors[f"opt.{i}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
-        tensors["torch_rng"] = torch.get_rng_state()
-        save_file(
-            {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
-        )
-        self.replay.save(os.path.join(tmp, "replay.npz"))
-        if self.demo is not None:
-            self.demo.save(os.path.join(tmp, "demo.npz"))
-        core = self.env.core
-        arrays = {f"core__{k}": v for k, v in vars(core).items() if isinstance(v, np.ndarray)}
-        stk = self.policy.stacker.buf
-        arrays.update(first=self.first, ep_ret=self.ep_ret, **{f"enc__{k}": v for k, v in self.enc.items()})
-        if stk is not None:
-            arrays["stacker"] = stk
-        np.savez(os.path.join(tmp, "env.npz"), **arrays)
-        state = {
-            "frames": self.frames,
-            "updates": self.updates,
-            "episodes": self.episodes,
-            "wall": self.wall,
-            "best": self.best,
-            "recent": self.recent,
-            "losses": self.losses[-100:],
-            "qs": self.qs[-100:],
-            "rng": _rng_state(self.rng),
-            "env_rngs": self.env.rng_states(),
-            "env_needs_reset": self.env._needs_reset.tolist(),
-            "opt_param_groups": opt["param_groups"],
-            "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
-            "opt_scalar_keys": {
-                str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()
-            },
-            "config": json.loads(self.cfg.to_json()),
-            "architecture_hash": architecture_hash(self.arch),
-            "pretrained": self.pretrained,
-            "demo_stats": self.demo_stats,
-            "margins": self.margins[-100:],
-            "agree": self.agree[-100:],
-        }
-        self._write_json("state.json", state, tmp)
-        old = final + ".old"
-        shutil.rmtree(old, ignore_errors=True)
-        if os.path.exists(final):
-            os.replace(final, old)
-        os.replace(tmp, final)
-        shutil.rmtree(old, ignore_errors=True)
+        with atomic_dir(os.path.join(self.out, "state")) as tmp:
+            tensors = self.model_tensors()
+            if self.target is not None:
+                tensors.update({f"target.{k}": v for k, v in self.target.state_dict().items()})
+            opt = self.opt.state_dict()
+            for i, st in opt["state"].items():
+                for k, v in st.items():
+                    tensors[f"opt.{i}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+            tensors["torch_rng"] = torch.get_rng_state()
+            save_file(
+                {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
+            )
+            self.replay.save(os.path.join(tmp, "replay.npz"))
+            if self.demo is not None:
+                self.demo.save(os.path.join(tmp, "demo.npz"))
+            env = self.env.state_dict()
+            arrays = {f"core__{k}": v for k, v in env["core"].items()}
+            arrays["core__kind"] = env["kind"]
+            for name, sensor_state in env["sensors"].items():
+                arrays.update({f"sensor__{name}__{k}": v for k, v in sensor_state.items()})
+            stk = self.policy.stacker.buf
+            arrays.update(first=self.first, ep_ret=self.ep_ret, **{f"enc__{k}": v for k, v in self.enc.items()})
+            if stk is not None:
+                arrays["stacker"] = stk
+            np.savez(os.path.join(tmp, "env.npz"), **arrays)
+            state = {
+                **asdict(self.count),
+                "recent": self.recent,
+                "losses": self.losses[-100:],
+                "qs": self.qs[-100:],
+                "rng": self.rng.bit_generator.state,
+                "env_rngs": env["rng_states"],
+                "env_needs_reset": env["needs_reset"].tolist(),
+                "env_was_reset": env["was_reset"],
+                "env_buildings": env.get("buildings"),
+                "opt_param_groups": opt["param_groups"],
+                "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
+                "opt_scalar_keys": {
+                    str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()
+                },
+                "config": json.loads(self.cfg.to_json()),
+                "architecture_hash": architecture_hash(self.arch),
+                "demo_stats": self.demo_stats,
+                "margins": self.margins[-100:],
+                "agree": self.agree[-100:],
+            }
+            self._write_json("state.json", state, str(tmp))
 
     def _restore(self) -> None:
         from safetensors.torch import load_file
 
-        from firenav.agents.dqn.checkpoint import load_state_into
-
-        d = os.path.join(self.out, "state")
-        if not os.path.isdir(d) and os.path.isdir(d + ".old"):
-            d = d + ".old"  # interrupted between the two renames of save_state
-        if not os.path.isdir(d):
-            raise CheckpointError(f"--resume {self.out}: no resumable snapshot (missing {d})")
+        found = read_atomic_dir(os.path.join(self.out, "state"))
+        if found is None:
+            raise CheckpointError(
+                f"--resume {self.out}: no resumable snapshot (missing {os.path.join(self.out, 'state')})"
+            )
+        d = str(found)
         try:
             with open(os.path.join(d, "state.json"), encoding="utf-8") as f:
                 st = json.load(f)
@@ -802,23 +714,41 @@ class Trainer:
                 raise CheckpointError(f"--resume {self.out}: the snapshot has no demonstration memory ({dpath})")
             self.demo.load(dpath)
         with np.load(os.path.join(d, "env.npz"), allow_pickle=False) as z:
-            core = self.env.core
+            # snapshots before state_dict() also hold the core's scratch arrays (core___sb, ...): not state
+            core_arrays = {k[6:]: z[k] for k in z.files if k.startswith("core__") and not k.startswith("core___")}
+            sensors: dict[str, dict[str, np.ndarray]] = {}
             for k in z.files:
-                if k.startswith("core__"):
-                    getattr(core, k[6:])[...] = z[k]
+                if k.startswith("sensor__"):
+                    name, key = k[8:].split("__", 1)
+                    sensors.setdefault(name, {})[key] = z[k]
+            env_state = {
+                "kind": core_arrays.pop("kind", self.env.core.kind),
+                "core": core_arrays,
+                "sensors": sensors,
+                "rng_states": st["env_rngs"],
+                "needs_reset": st["env_needs_reset"],
+                "was_reset": st.get("env_was_reset", True),
+                "buildings": st.get("env_buildings"),
+            }
+            try:
+                self.env.load_state_dict(env_state)
+            except ValueError as exc:
+                raise CheckpointError(f"--resume {self.out}: {exc}") from None
             self.first = z["first"].copy()
             self.ep_ret = z["ep_ret"].copy()
             self.enc = {k[5:]: z[k].copy() for k in z.files if k.startswith("enc__")}
             self.policy.stacker.buf = z["stacker"].copy() if "stacker" in z.files else None
-        self.env.set_rng_states(st["env_rngs"])
-        self.env._needs_reset[:] = st["env_needs_reset"]
-        self.env._was_reset = True
         self.rng.bit_generator.state = st["rng"]
-        self.frames, self.updates, self.episodes = int(st["frames"]), int(st["updates"]), int(st["episodes"])
-        self.wall, self.best = float(st["wall"]), float(st["best"])
+        self.count = Counters(
+            frames=int(st["frames"]),
+            updates=int(st["updates"]),
+            episodes=int(st["episodes"]),
+            pretrained=int(st.get("pretrained", 0)),
+            wall=float(st["wall"]),
+            best=float(st["best"]),
+        )
         self.recent = [tuple(x) for x in st["recent"]]
         self.losses, self.qs = list(st["losses"]), list(st["qs"])
-        self.pretrained = int(st.get("pretrained", 0))
         self.demo_stats = dict(st.get("demo_stats") or {})
         self.margins, self.agree = list(st.get("margins", [])), list(st.get("agree", []))
         # drop metrics rows logged after the snapshot
@@ -826,11 +756,9 @@ class Trainer:
         if os.path.exists(mpath):
             with open(mpath, newline="") as f:
                 rows = list(csv.reader(f))
-            keep = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= self.frames]
-            tmp = mpath + ".tmp"
-            with open(tmp, "w", newline="") as f:
+            keep = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= self.count.frames]
+            with atomic_open(mpath, "w", newline="") as f:
                 csv.writer(f).writerows(keep)
-            os.replace(tmp, mpath)
 
     def plot(self) -> None:
         """learning_curve.png from metrics.csv (train and eval success, return), written atomically."""
@@ -864,14 +792,9 @@ class Trainer:
         ax[1].legend()
         fig.suptitle(f"DQN ({self.cfg.name}) on {self.cfg.scenario}")
         fig.tight_layout()
-        tmp = os.path.join(self.out, "learning_curve.tmp.png")
-        fig.savefig(tmp, dpi=90)
+        with atomic_path(os.path.join(self.out, "learning_curve.png")) as tmp:
+            fig.savefig(tmp, dpi=90)
         plt.close(fig)
-        os.replace(tmp, os.path.join(self.out, "learning_curve.png"))
-
-
-def _rng_state(rng: np.random.Generator) -> dict[str, Any]:
-    return rng.bit_generator.state
 
 
 def load_run_config(out_dir: str) -> DQNConfig:
@@ -897,15 +820,20 @@ def resume(out_dir: str, total_frames: int | None = None, progress: bool = True)
 
 __all__ = [
     "METRICS",
+    "Counters",
     "Policy",
+    "ReplayBatch",
     "Trainer",
+    "default_backbone_path",
     "demo_count",
+    "env_kwargs",
     "epsilon_at",
     "evaluate",
+    "load_backbone",
     "margin_loss",
-    "mix_batches",
+    "resolve_device",
     "resume",
+    "stored_specs",
     "td_targets",
     "train",
-    "math",
 ]

@@ -85,7 +85,7 @@ class DQNAgent(Agent):
     knowledge = "plan"
 
     def __init__(self, checkpoint: str, name: str = "dqn", device: str = "cpu", epsilon: float | None = None) -> None:
-        from firenav.agents.dqn.learner import Policy
+        from firenav.agents.dqn.inference import Policy
 
         self.name = name
         self.path = checkpoint

@@ -11,9 +11,11 @@ A truncated (timeout) transition is not bootstrapped: its final observation is n
 from __future__ import annotations
 
 import json
-import os
+from typing import NamedTuple
 
 import numpy as np
+
+from firenav.io import atomic_path
 
 #: storage codecs: how an observation entry is kept (int8 q = round(127 x) for entries in [-1, 1])
 CODECS = ("float32", "float16", "int8", "uint8")
@@ -31,6 +33,40 @@ def _decode(x: np.ndarray, codec: str) -> np.ndarray:
     if codec == "uint8":
         return x
     return x.astype(np.float32)
+
+
+class ReplayBatch(NamedTuple):
+    """A minibatch of n-step transitions (the shape of SB3's `ReplayBufferSamples`). States are dicts of decoded
+    entries: "frames" [B, stack, ...] (the frame key, stacked) and every other stored entry [B, ...]."""
+
+    state: dict[str, np.ndarray]
+    """The stacked state acted from."""
+    action: np.ndarray
+    """int64 [B] actions taken."""
+    ret: np.ndarray
+    """float32 [B] n-step discounted returns (stopping at the episode's end)."""
+    discount: np.ndarray
+    """float32 [B] gamma^n on the bootstrap, 0 where the episode ended within the n steps."""
+    next_state: dict[str, np.ndarray]
+    """The stacked state n steps later (meaningless where discount is 0)."""
+    is_demo: np.ndarray
+    """bool [B] samples drawn from a demonstration memory (`mix`)."""
+
+    def __len__(self) -> int:  # the batch size, not the tuple's field count
+        return len(self.action)
+
+    @staticmethod
+    def mix(demo: ReplayBatch, own: ReplayBatch) -> ReplayBatch:
+        """One minibatch: the demonstration samples first (is_demo True), then the agent's own replay samples."""
+        cat = lambda a, b: {k: np.concatenate([a[k], b[k]]) for k in a}  # noqa: E731
+        return ReplayBatch(
+            state=cat(demo.state, own.state),
+            action=np.concatenate([demo.action, own.action]),
+            ret=np.concatenate([demo.ret, own.ret]),
+            discount=np.concatenate([demo.discount, own.discount]),
+            next_state=cat(demo.next_state, own.next_state),
+            is_demo=np.concatenate([np.ones(len(demo.action), np.bool_), np.zeros(len(own.action), np.bool_)]),
+        )
 
 
 def stack_indices(first: np.ndarray, t: np.ndarray, e: np.ndarray, k: int, oldest: int, T: int) -> np.ndarray:
@@ -118,7 +154,7 @@ class ReplayMemory:
         oldest = max(0, self.t - self.T)
         return oldest, self.t - self.n_step
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
         lo, hi = self.valid_range()
         if hi <= lo:
             raise ValueError("replay memory holds too few steps to sample")
@@ -126,7 +162,7 @@ class ReplayMemory:
         e = rng.integers(0, self.N, size=batch_size)
         return self.gather(t, e)
 
-    def gather(self, t: np.ndarray, e: np.ndarray) -> dict[str, np.ndarray]:
+    def gather(self, t: np.ndarray, e: np.ndarray) -> ReplayBatch:
         """The transitions starting at absolute times t of envs e (see `sample`)."""
         T, n = self.T, self.n_step
         oldest = max(0, self.t - self.T)
@@ -136,20 +172,24 @@ class ReplayMemory:
             p = (t + k) % T
             ret += np.where(alive, self.gamma**k * self.reward[p, e], 0.0).astype(np.float32)
             alive &= ~self.ended[p, e]
-        out: dict[str, np.ndarray] = {
-            "action": self.action[t % T, e].astype(np.int64),
-            "return": ret,
-            "discount": np.where(alive, self.gamma**n, 0.0).astype(np.float32),
-        }
-        tn = t + n
-        for prefix, tt in (("", t), ("next_", tn)):
+        states = []
+        for tt in (t, t + n):
             idx = stack_indices(self.first, tt, e, self.frame_stack, oldest, T)
+            state: dict[str, np.ndarray] = {}
             for k, (_, codec) in self.specs.items():
                 if k == self.frame_key:
-                    out[prefix + "frames"] = _decode(self.obs[k][idx % T, e[:, None]], codec)
+                    state["frames"] = _decode(self.obs[k][idx % T, e[:, None]], codec)
                 else:
-                    out[prefix + k] = _decode(self.obs[k][tt % T, e], codec)
-        return out
+                    state[k] = _decode(self.obs[k][tt % T, e], codec)
+            states.append(state)
+        return ReplayBatch(
+            state=states[0],
+            action=self.action[t % T, e].astype(np.int64),
+            ret=ret,
+            discount=np.where(alive, self.gamma**n, 0.0).astype(np.float32),
+            next_state=states[1],
+            is_demo=np.zeros(len(t), np.bool_),
+        )
 
     # --- persistence ---------------------------------------------------------------------------------------
     def save(self, path: str) -> None:
@@ -173,9 +213,8 @@ class ReplayMemory:
             first=self.first,
             meta=np.frombuffer(json.dumps(meta).encode(), np.uint8),
         )
-        tmp = path + ".tmp.npz"
-        np.savez(tmp, **arrays)
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            np.savez(tmp, **arrays)
 
     def load(self, path: str) -> None:
         """Restore from `save` output; ValueError if it does not match this memory's layout."""
