@@ -42,8 +42,10 @@ _AHEAD, _RIGHT, _BEHIND, _LEFT, _STAIRS, _FURN = (
 )
 _CUT = len(WAYPOINT_FIELDS)  # fire_waypoint's last entry
 
-EXPERTS = ("fire_waypoint",)
-"""Expert names `DQNConfig.demo_expert` accepts (besides '' = no demonstrations)."""
+EXPERTS = ("fire_waypoint", "seen_waypoint")
+"""Expert names `DQNConfig.demo_expert` accepts (besides '' = no demonstrations): `fire_waypoint` routes around
+the whole current fire (tier full, a privileged teacher), `seen_waypoint` around the fire the agent's own camera
+has seen (tier observed: D* Lite's knowledge, a same-tier teacher). Both vectors have the same layout."""
 
 
 def expert_actions(fw: np.ndarray, cut_off_action: int | None = IDLE) -> np.ndarray:

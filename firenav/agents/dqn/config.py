@@ -103,7 +103,8 @@ class DQNConfig:
     """Frames over which epsilon decays linearly from eps_start to eps_end."""
     # --- learning from demonstrations (DQfD, Hester et al. 2018) -------------------------------------
     demo_expert: str = ""
-    """Demonstrator: '' (off) or 'fire_waypoint' (follows the fire_waypoint route; `firenav.agents.expert`)."""
+    """Demonstrator: '' (off), 'fire_waypoint' (the route around the whole current fire: a privileged teacher) or
+    'seen_waypoint' (the route around the fire seen so far: a same-tier teacher); `firenav.agents.expert`."""
     demo_frames: int = 0
     """Frames of expert play collected (before RL) into a separate demonstration memory that is never overwritten."""
     demo_fraction: float = 0.25
@@ -158,8 +159,10 @@ class DQNConfig:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
         if self.frame_key not in self.sensors:
             raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
-        if self.demo_expert not in ("", "fire_waypoint"):
-            raise ValueError(f"demo_expert must be '' or 'fire_waypoint', got {self.demo_expert!r}")
+        if self.demo_expert not in ("", "fire_waypoint", "seen_waypoint"):
+            raise ValueError(
+                f"demo_expert must be '', 'fire_waypoint' or 'seen_waypoint', got {self.demo_expert!r}"
+            )
         if self.demo_expert and int(self.demo_frames) < self.num_envs * (self.frame_stack + self.n_step + 1):
             raise ValueError(
                 f"demo_expert {self.demo_expert!r} needs demo_frames >= "
