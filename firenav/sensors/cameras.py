@@ -30,6 +30,7 @@ from gymnasium import spaces
 from firenav.sensors import raycast as RC
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.sensors.semantic_classes import NUM_SEMANTIC_CLASSES
+from firenav.sensors.terrain_camera import TerrainCamera
 from firenav.sensors.thermal import GAIN_HIGH, GAIN_NAMES, ThermalModel, apparent_temperature, noise_key
 
 if TYPE_CHECKING:
@@ -65,6 +66,7 @@ class CameraSensor(Sensor):
         )
         self.height, self.width = self.camera.shape
         self._ones: np.ndarray | None = None
+        self._terrain: TerrainCamera | None = None
 
     def configure(self, model: ThermalModel) -> None:
         """Use other thermal camera constants (e.g. ThermalModel(netd_k=0.2)); takes effect from the next frame."""
@@ -79,6 +81,26 @@ class CameraSensor(Sensor):
             self.config.fire_params,
             model,
         )
+        self._terrain = None
+
+    def _cam(self, core: BatchCore) -> RC.Camera:
+        """The building camera, or, for a core over terrain (one with a `ground`: `terrain_camera.TerrainGround`),
+        a `TerrainCamera` with the same settings; building frames never take the terrain path."""
+        ground = getattr(core, "ground", None)
+        if ground is None:
+            return self.camera
+        tc = self._terrain
+        if tc is None or tc.ground is not ground:
+            tc = self._terrain = TerrainCamera(
+                self.config.camera_resolution,
+                self.config.camera_fov_deg,
+                self.building.shape,
+                float(self.building.cell_m),
+                self.config.fire_params,
+                self.model,
+                ground,
+            )
+        return tc
 
     def _all(self, core: BatchCore) -> np.ndarray:
         if self._ones is None or self._ones.shape[0] != core.num_envs:
@@ -130,7 +152,7 @@ class ThermalSensor(CameraSensor):
     def observe(self, core: BatchCore) -> np.ndarray:
         st = self._state(core)
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
-        self.camera.render(
+        self._cam(core).render(
             RC.MODE_THERMAL,
             core.kind,
             core.burn,
@@ -174,7 +196,7 @@ class RgbSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width, 3), np.uint8)
-        self.camera.render(
+        self._cam(core).render(
             RC.MODE_RGB,
             core.kind,
             core.burn,
@@ -198,7 +220,7 @@ class DepthSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.float32)
-        self.camera.render(
+        self._cam(core).render(
             RC.MODE_DEPTH,
             core.kind,
             core.burn,
@@ -222,7 +244,7 @@ class SemanticSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
-        self.camera.render(
+        self._cam(core).render(
             RC.MODE_SEMANTIC,
             core.kind,
             core.burn,
@@ -304,7 +326,7 @@ class TargetViewSensor(CameraSensor):
             self._heading[b] = approach_heading(core.kind[b], core.start[b], core.target[b])
             keys[b] = noise_key(int(core.episode_seed[b]), self.VIEW)
         nobody = np.full((B, 3), -1, np.int64)
-        self.camera.render(
+        self._cam(core).render(
             RC.MODE_THERMAL,
             core.kind,
             core.burn,
@@ -337,13 +359,18 @@ class TargetViewSensor(CameraSensor):
 _PANEL_CAMERAS: dict[tuple, RC.Camera] = {}
 
 
-def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_params) -> RC.Camera:
-    key = (side, float(fov), tuple(shape), float(cell_m), fire_params)
+def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_params, ground=None) -> RC.Camera:
+    """A cached panel camera; over terrain (`ground` not None) a TerrainCamera."""
+    key = (side, float(fov), tuple(shape), float(cell_m), fire_params, None if ground is None else id(ground))
     cam = _PANEL_CAMERAS.get(key)
-    if cam is None:
+    if cam is None or getattr(cam, "ground", None) is not ground:
         if len(_PANEL_CAMERAS) > 16:
             _PANEL_CAMERAS.clear()
-        cam = _PANEL_CAMERAS[key] = RC.Camera(side, fov, shape, cell_m, fire_params, ThermalModel())
+        if ground is None:
+            cam = RC.Camera(side, fov, shape, cell_m, fire_params, ThermalModel())
+        else:
+            cam = TerrainCamera(side, fov, shape, cell_m, fire_params, ThermalModel(), ground)
+        _PANEL_CAMERAS[key] = cam
     return cam
 
 
@@ -372,7 +399,7 @@ def render_thermal_view(
 
     `gain` None: decided from this frame alone, else the state the gain control starts from.
     """
-    cam = _panel_camera(side, fov_deg, core.shape, core.cell_m, core.fire_params)
+    cam = _panel_camera(side, fov_deg, core.shape, core.cell_m, core.fire_params, getattr(core, "ground", None))
     sl = slice(b, b + 1)
     g = np.array([GAIN_HIGH if gain is None else gain], np.int8)
     sig = np.zeros((1, side, side), np.float32)
@@ -427,7 +454,9 @@ def render_views(core: BatchCore, b: int, config: EnvConfig, side: int = 160) ->
     each uint8 [side, side, 3], for pictures (`firenav plan show --first-person`)."""
     from firenav.sensors.semantic_classes import SEMANTIC_NAMES
 
-    cam = _panel_camera(side, float(config.camera_fov_deg), core.shape, core.cell_m, core.fire_params)
+    cam = _panel_camera(
+        side, float(config.camera_fov_deg), core.shape, core.cell_m, core.fire_params, getattr(core, "ground", None)
+    )
     sl = slice(b, b + 1)
     args = (
         core.kind[sl],

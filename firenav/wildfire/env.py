@@ -96,6 +96,7 @@ class WildfireCore(BatchCore):
     def __init__(self, config: EnvConfig, num_envs: int, terrain: Terrain, params: WildfireParams) -> None:
         super().__init__(config, num_envs, terrain.building)
         self.terrain = terrain
+        self.ground = terrain.ground()  # the cameras draw this core over the terrain (sensors.terrain_camera)
         self.wf_params = params
         self.scenario = WildfireScenario(
             terrain,
@@ -220,8 +221,9 @@ class WildfireEnv(FireEnv):
 
     ## Observations
     The same sensors as FireEnv (`pose`, `pointgoal`, `local_map`, `waypoint`, `fire_waypoint`, `thermal`, `rgb`,
-    `depth`, `semantic`, `target_view`). The cameras' raycaster draws water and rock as wall-height blocks and
-    dense vegetation and fire breaks as low blocks; it has no elevation (the ground is drawn flat).
+    `depth`, `semantic`, `target_view`). The cameras stand 1.7 m above the ground over the terrain's height field
+    under a sky (`firenav.sensors.terrain_camera`): hills hide what lies behind them, rock outcrops (2 m),
+    thickets (1.2 m) and fences (0.8 m) stand on the ground, water is a flat surface, smoke limits RGB.
 
     ## Rewards and Episode End
     As FireEnv: +10 target, -10 fire contact, -10 incapacitation (ISO 13571 convective dose of the exposure

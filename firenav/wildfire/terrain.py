@@ -42,6 +42,7 @@ import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -49,6 +50,9 @@ from firenav.wildfire.fuels import BRUSH, FUEL_MODELS, FUEL_SYMBOLS, NON_BURNABL
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
 from firenav.world.plan_format import PlanError
+
+if TYPE_CHECKING:
+    from firenav.sensors.terrain_camera import TerrainGround
 
 MAGIC = "firenav-terrain 1"
 LAYOUT_SYMBOLS = {
@@ -121,6 +125,20 @@ class Terrain:
     def burnable(self) -> np.ndarray:
         """bool [H, W]: cells that carry fuel (the denominator of wildfire coverage)."""
         return self.fuel != NON_BURNABLE
+
+    def ground(self) -> TerrainGround:
+        """Elevation and surface classes for the terrain camera (`firenav.sensors.terrain_camera`)."""
+        from firenav.sensors import terrain_camera as TC
+
+        kind = self.building.kind[0]
+        surf = np.full(kind.shape, TC.SURF_GROUND, np.uint8)
+        surf[self.road] = TC.SURF_ROAD
+        surf[kind == CellKind.WALL] = TC.SURF_ROCK
+        surf[self.water] = TC.SURF_WATER
+        surf[(kind == CellKind.FURNITURE) & (self.fuel != NON_BURNABLE)] = TC.SURF_VEGETATION
+        surf[(kind == CellKind.FURNITURE) & (self.fuel == NON_BURNABLE)] = TC.SURF_BREAK
+        surf[self.safety] = TC.SURF_SAFETY
+        return TC.TerrainGround(self.elevation, surf)
 
     def fingerprint(self) -> str:
         """sha256 of the terrain file text: a changed terrain is another benchmark run."""

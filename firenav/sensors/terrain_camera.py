@@ -1,0 +1,646 @@
+"""First-person cameras over terrain: a height field under a sky (numba, batched over envs like `raycast`).
+
+The building raycaster (`firenav.sensors.raycast`) draws a flat floor under a 2.5 m ceiling. Over terrain the
+camera stands `EYE_HEIGHT_M` (1.7 m) above the ground's elevation at the centre of its cell, the ground is a
+height field (hills hide what is behind them, a slope ahead fills more of the view) and above it is the sky.
+Everything else is the building camera's: the pinhole geometry, the span records, the smoke and hot-gas optics
+and the four shaders (thermal, depth and semantic are `raycast`'s own; RGB is `raycast`'s shader with daylight
+instead of a headlamp), so a terrain frame and a building frame mean the same thing pixel for pixel.
+
+The ground along a column's ray. Elevation is given at cell centres and interpolated bilinearly; the ray walks
+the grid cell by cell (DDA) as in buildings, and within a cell the ground is the straight segment between its
+heights where the ray enters and leaves the cell. The column is filled bottom-up only (a y-buffer: nothing
+hangs from above outdoors): each cell's surface covers the rows between the lowest still-empty row and the row
+its far end projects to, so a rise hides what lies lower behind it. A pixel of a sloped segment sees it at the
+exact depth where its ray meets the segment, z = (h0 - s z0) / (v - s) (h0 the segment's height at its near
+end z0 relative to the eye, s its rise per metre of depth, v the row's rise per metre): one span per row. A
+level segment is one plane span, the building floor's record, so flat terrain renders like the building floor
+(tested). What remains above the last surface when the ray leaves the grid is ground continuing level at the
+edge's height (below the horizon) and sky.
+
+Per-cell surfaces (`TerrainGround.surface`, raised by `SURFACE_RAISE_M` above the ground):
+  ground, road, safety zone   the ground itself (grass, dirt track, cleared soil)
+  water                       the ground at water level (a flat, dark surface)
+  rock                        an outcrop 2.0 m high (taller than the eye: it hides what is behind it)
+  dense vegetation            a thicket 1.2 m high (front face and top)
+  fire break, ditch, fence    a fence 0.8 m high
+  burning                     a flame face 2.0 m high on the cell's entry edge, standing on the surface
+  burnt out                   charred surface
+  person                      the building's 1.7 m box, standing on the ground at the ray's entry into it
+  sky                         emissivity 1 at Swinbank's clear-sky temperature T_sky = 0.0552 T_air^1.5 (K)
+                              (Swinbank 1963, Q. J. R. Meteorol. Soc. 89:339, eq. 2): about 4 C at 20 C air.
+
+Thermal: every surface sits at its cell's exposure temperature and reflects that air (as the building's open
+cells do), so the ground's signal is its cell's air temperature seen through the smoke; burning cells are
+flames at the fire's flame temperature. RGB: daylight, diffuse colour times a slope factor (1 / sqrt(1 + s^2):
+ground tilted along the view catches less of the overhead sky light), fire light on hot surfaces, and the
+smoke veil of `raycast` with visibility 3 / K (Jin), so smoke limits what the RGB camera sees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from firenav._jit import batch_kernel
+from firenav.sensors import raycast as RC
+from firenav.sensors.raycast import (
+    F_GLOW,
+    F_IREF,
+    F_K,
+    F_MAT,
+    F_PLANE,
+    F_SHADE,
+    F_TS,
+    F_Y0,
+    F_Y1,
+    F_Z,
+    F_ZREF,
+    FLAME_M,
+    MAT_BODY,
+    MAT_CHAR,
+    MAT_FLAME,
+    MAT_HEAD,
+    MAT_OUTSIDE,
+    MODE_DEPTH,
+    MODE_RGB,
+    MODE_SEMANTIC,
+    MODE_THERMAL,
+    NFIELDS,
+    P_AMB_C,
+    P_CELL_M,
+    P_CY,
+    P_FLAME_C,
+    P_FPX,
+    P_HC,
+    P_HOT,
+    P_KIR,
+    P_MAXD,
+    PERSON_C,
+    PERSON_HALF_WIDTH_M,
+    PERSON_HEAD_M,
+    PERSON_M,
+    Camera,
+    _emit,
+    _finish_thermal,
+    _person_depth,
+    _row_ceil,
+    _shade_depth,
+    _shade_semantic,
+    _shade_thermal,
+    _to_u8,
+    exp_neg,
+)
+from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
+from firenav.sensors.thermal import EXITANCE_TABLE, exitance_lookup
+from firenav.world.motion import DC, DR
+
+EYE_HEIGHT_M = 1.7
+"""Camera height above the ground's elevation (the issue's eye height; the building helmet camera is 1.6 m)."""
+
+# --- surface classes (TerrainGround.surface) -----------------------------------------------------------------
+SURF_GROUND, SURF_ROAD, SURF_WATER, SURF_ROCK, SURF_VEGETATION, SURF_BREAK, SURF_SAFETY = range(7)
+NUM_SURFACES = 7
+SURFACE_RAISE_M = np.array([0.0, 0.0, 0.0, 2.0, 1.2, 0.8, 0.0], np.float64)
+"""Height (m) of each surface class above the ground: rock outcrops, thickets and fences stand on it."""
+
+# --- terrain materials: rows appended to raycast's tables (the shared rows keep their meaning) --------------
+MAT_GRASS, MAT_ROAD, MAT_WATER, MAT_ROCK, MAT_VEG, MAT_FENCE, MAT_SOIL = range(RC.NUM_MATS, RC.NUM_MATS + 7)
+SURFACE_MAT = np.array([MAT_GRASS, MAT_ROAD, MAT_WATER, MAT_ROCK, MAT_VEG, MAT_FENCE, MAT_SOIL], np.int64)
+SURFACE_SEM = np.array(
+    [SC["floor"], SC["floor"], SC["wall"], SC["wall"], SC["furniture"], SC["furniture"], SC["exit"]], np.int64
+)
+"""Semantic ids: walkable ground is `floor`, impassable water and rock `wall`, thickets and fences (crossed by
+`jump`) `furniture`, a safety zone `exit` (the terrain's place of safety)."""
+T_MAT_RGB = np.concatenate(
+    [
+        RC.MAT_RGB,
+        np.array(
+            [
+                (0.42, 0.50, 0.24),  # grass
+                (0.55, 0.50, 0.42),  # road or trail: dirt and gravel
+                (0.16, 0.26, 0.34),  # water
+                (0.52, 0.51, 0.49),  # rock
+                (0.20, 0.33, 0.14),  # dense vegetation
+                (0.60, 0.46, 0.30),  # fence, fire break
+                (0.68, 0.60, 0.46),  # cleared soil of a safety zone
+            ]
+        ),
+    ]
+)
+T_MAT_EMISSIVITY = np.concatenate([RC.MAT_EMISSIVITY, np.array([0.96, 0.93, 0.96, 0.93, 0.96, 0.90, 0.94])])
+T_MAT_EMISSIVE = np.concatenate([RC.MAT_EMISSIVE, np.zeros(7, np.bool_)])
+SKY_RGB = RC.MAT_RGB[MAT_OUTSIDE]
+
+_S_OUT = SC["outside"]
+_S_FLOOR = SC["floor"]
+_S_FIRE = SC["fire"]
+_S_TARGET = SC["target"]
+_BURNING = np.uint8(1)
+_BURNT = np.uint8(2)
+
+
+def sky_temperature_c(air_c: float) -> float:
+    """Swinbank's (1963) clear-sky effective temperature, deg C, for air at `air_c` deg C."""
+    return 0.0552 * (air_c + 273.15) ** 1.5 - 273.15
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainGround:
+    """What the terrain camera needs of a terrain: elevation (float64 [H, W], m, at cell centres) and surface
+    class (uint8 [H, W], `SURF_*`). A core with a `ground` attribute holding one is drawn by `TerrainCamera`."""
+
+    elevation: np.ndarray
+    surface: np.ndarray
+
+    def __post_init__(self) -> None:
+        e = np.ascontiguousarray(self.elevation, np.float64)
+        s = np.ascontiguousarray(self.surface, np.uint8)
+        if e.ndim != 2 or e.shape != s.shape:
+            raise ValueError(f"TerrainGround: elevation {e.shape} and surface {s.shape} must be the same [H, W]")
+        if not np.isfinite(e).all():
+            raise ValueError("TerrainGround: elevation must be finite")
+        if int(s.max(initial=0)) >= NUM_SURFACES:
+            raise ValueError(f"TerrainGround: surface classes must be < {NUM_SURFACES}")
+        for a in (e, s):
+            a.setflags(write=False)
+        object.__setattr__(self, "elevation", e)
+        object.__setattr__(self, "surface", s)
+
+    @classmethod
+    def flat(cls, shape: tuple[int, int], elevation_m: float = 0.0) -> TerrainGround:
+        return cls(np.full(shape, float(elevation_m)), np.zeros(shape, np.uint8))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ground_at(elev, pr, pc):
+    """Bilinear elevation at (pr, pc) in cell units (cell (i, j) spans [i, i + 1) x [j, j + 1), its value sits
+    at its centre), clamped at the edges. Written as lerps so equal corners give their value exactly."""
+    nh, nw = elev.shape
+    fr = pr - 0.5
+    fc = pc - 0.5
+    if fr < 0.0:
+        fr = 0.0
+    elif fr > nh - 1:
+        fr = nh - 1.0
+    if fc < 0.0:
+        fc = 0.0
+    elif fc > nw - 1:
+        fc = nw - 1.0
+    i = min(int(fr), nh - 2) if nh > 1 else 0
+    j = min(int(fc), nw - 2) if nw > 1 else 0
+    a = fr - i
+    b = fc - j
+    i1 = min(i + 1, nh - 1)
+    j1 = min(j + 1, nw - 1)
+    top = elev[i, j] + b * (elev[i, j1] - elev[i, j])
+    bottom = elev[i1, j] + b * (elev[i1, j1] - elev[i1, j])
+    return top + a * (bottom - top)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _segment(sp, n, bot, h0, s, z0, z1, big_i, kk, sem, mat, tg, msurf, mg, gl, shade, v, cy, fpx, nrows):
+    """A surface segment from (z0, h0) rising s per metre of depth to z1: the rows between its far end's row
+    and `bot` (a level one is one plane span, a sloped one a span per row at its exact depth). Returns
+    (n, bot)."""
+    h1 = h0 + s * (z1 - z0)
+    y_a = _row_ceil(h1 / z1, cy, fpx, nrows)
+    if y_a < 0:
+        y_a = 0
+    if y_a > bot:
+        return n, bot
+    if s == 0.0:
+        n = _emit(sp, n, y_a, bot, 1.0, h0, z0, big_i, kk, sem, mat, tg, msurf, mg, gl, shade)
+        return n, y_a - 1
+    c0 = h0 - s * z0
+    for y in range(y_a, bot + 1):
+        d = v[y] - s
+        z = c0 / d if d < 0.0 else z1
+        if z < z0:
+            z = z0
+        elif z > z1:
+            z = z1
+        n = _emit(sp, n, y, y, 0.0, z, z0, big_i, kk, sem, mat, tg, msurf, mg, gl, shade)
+    return n, y_a - 1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _face(sp, n, bot, top_h, z0, big_i, kk, sem, mat, tg, msurf, mg, gl, shade, cy, fpx, nrows):
+    """A vertical face at depth z0 up to height top_h (relative to the eye): rows from its top's row to `bot`.
+    Returns (n, bot)."""
+    y_a = _row_ceil(top_h / z0, cy, fpx, nrows)
+    if y_a < 0:
+        y_a = 0
+    if y_a <= bot:
+        n = _emit(sp, n, y_a, bot, 0.0, z0, z0, big_i, kk, sem, mat, tg, msurf, mg, gl, shade)
+        bot = y_a - 1
+    return n, bot
+
+
+@nb.njit(cache=True, nogil=True)
+def cast_terrain_column(
+    mode, burn, temp, smoke, elev, surf, raise_m, r0, c0, h, u, pr, pc, v, nrows, p, mtab, emis, t_sky, sp
+):
+    """Spans of one column over terrain (rows [y0, y1] and what they see); returns how many are in `sp`.
+
+    burn/temp/smoke/elev/surf are [H, W]; the camera is EYE height (p[P_HC]) above the ground at the centre of
+    cell (r0, c0) facing h; (pr, pc) is the person's cell (-1: none). The gas optics along the ray are those of
+    `raycast.cast_column` (the same accumulations in the same order)."""
+    nh, nw = burn.shape
+    thermal = mode == MODE_THERMAL
+    rgb = mode == MODE_RGB
+    cell_m = p[P_CELL_M]
+    hc = p[P_HC]
+    flame_c = p[P_FLAME_C]
+    amb = p[P_AMB_C]
+    kir = p[P_KIR]
+    fpx = p[P_FPX]
+    cy = p[P_CY]
+    hr = (h + 1) % 4
+    dr = DR[h] + u * DR[hr]
+    dc = DC[h] + u * DC[hr]
+    s_mid = math.sqrt(1.0 + u * u)
+    step_r = 1 if dr > 0 else -1
+    step_c = 1 if dc > 0 else -1
+    inf = 1e30
+    t_dr = abs(1.0 / dr) if dr != 0.0 else inf
+    t_dc = abs(1.0 / dc) if dc != 0.0 else inf
+    t_r = 0.5 * t_dr
+    t_c = 0.5 * t_dc
+    r = r0
+    c = c0
+    z_in = 0.0
+    side = 0
+    bot = nrows - 1
+    n = 0
+    big_i = 0.0
+    a_ir = 0.0
+    w_ir = 0.0
+    tau_ir = 1.0
+    g_vis = 0.0
+    w_vis = 0.0
+    tau_vis = 1.0
+    m_prev = exitance_lookup(mtab, temp[r0, c0]) if thermal else 0.0
+    m_flame = 0.0
+    m_person = 0.0
+    if thermal:
+        m_flame = emis[MAT_FLAME] * exitance_lookup(mtab, flame_c)
+        m_person = emis[MAT_BODY] * exitance_lookup(mtab, PERSON_C)
+    ph = PERSON_HALF_WIDTH_M / cell_m
+    if ph > 0.45:
+        ph = 0.45
+    e_cam = elev[r0, c0]
+    pr0 = r0 + 0.5
+    pc0 = c0 + 0.5
+    # the ground's height (relative to the eye) where the ray enters the current cell; the camera's own cell
+    # starts at its centre, hc below the eye
+    g_in = (_ground_at(elev, pr0, pc0) - e_cam) - hc
+    raise_prev = raise_m[surf[r0, c0]]
+    for _ in range(nh + nw + 4):
+        if r < 0 or r >= nh or c < 0 or c >= nw:
+            break
+        z_out = t_r if t_r < t_c else t_c
+        z0 = z_in * cell_m
+        z1 = z_out * cell_m
+        g_out = (_ground_at(elev, pr0 + z_out * dr, pc0 + z_out * dc) - e_cam) - hc
+        sc = surf[r, c]
+        rz = raise_m[sc]
+        kk = smoke[r, c]
+        tg = temp[r, c]
+        bstate = burn[r, c]
+        dz = z1 - z0
+        m_gas = 0.0
+        e_ir = 1.0
+        w_c = 0.0
+        mg_in = 0.0
+        if thermal:
+            m_gas = exitance_lookup(mtab, tg)
+            if kk > 0.0:
+                e_ir = exp_neg(kir * kk * dz * s_mid)
+                w_c = tau_ir * (1.0 - e_ir)
+            mg_in = (a_ir + w_c * m_gas) / (w_ir + w_c) if w_ir + w_c > 1e-12 else m_gas
+        e_vis = 1.0
+        wv_c = 0.0
+        glow_c = 0.0
+        gl_in = 0.0
+        if rgb:
+            glow_c = (tg - 250.0) / 500.0
+            if glow_c < 0.0:
+                glow_c = 0.0
+            elif glow_c > 1.0:
+                glow_c = 1.0
+            if kk > 0.0:
+                e_vis = exp_neg(kk * dz * s_mid)
+                wv_c = tau_vis * (1.0 - e_vis)
+            gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
+        mg_front = a_ir / w_ir if w_ir > 1e-12 else m_prev
+        gl_front = g_vis / w_vis if w_vis > 1e-12 else 0.0
+        mat = SURFACE_MAT[sc]
+        sem = SURFACE_SEM[sc]
+        if bstate == _BURNT:
+            mat = MAT_CHAR
+        shade_side = 1.0 if side == 0 else 0.8
+        own = z0 <= 1e-9
+        if not own:
+            # 1. on the entry edge: flames standing on the surface, then a raised surface's front face
+            if bstate == _BURNING:
+                m_fl = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
+                n, bot = _face(
+                    sp, n, bot, g_in + rz + FLAME_M, z0, big_i, kk, _S_FIRE, MAT_FLAME, flame_c, m_fl,
+                    mg_front, gl_front, 1.0, cy, fpx, nrows,
+                )  # fmt: skip
+            if rz > raise_prev:
+                n, bot = _face(
+                    sp, n, bot, g_in + rz, z0, big_i, kk, sem, mat, tg, m_gas, mg_front, gl_front, shade_side,
+                    cy, fpx, nrows,
+                )  # fmt: skip
+        # 2. the surface across the cell (split by the person standing in it)
+        s = (g_out - g_in) / dz if dz > 1e-12 else 0.0
+        shade = (1.0 if (r + c) % 2 == 0 else 0.94) / math.sqrt(1.0 + s * s)
+        z_split = z1
+        if r == pr and c == pc:
+            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf)
+        if z_split < z1 and z_split > z0:
+            n, bot = _segment(
+                sp, n, bot, g_in + rz, s, z0, z_split, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, shade,
+                v, cy, fpx, nrows,
+            )  # fmt: skip
+            ip = big_i + kk * (z_split - z0)
+            g_p = g_in + s * (z_split - z0)
+            m_body = m_person + (1.0 - emis[MAT_BODY]) * m_gas
+            n, bot = _face(
+                sp, n, bot, g_p + PERSON_HEAD_M, z_split, ip, kk, _S_TARGET, MAT_BODY, PERSON_C, m_body,
+                mg_in, gl_in, 1.0, cy, fpx, nrows,
+            )  # fmt: skip
+            n, bot = _face(
+                sp, n, bot, g_p + PERSON_M, z_split, ip, kk, _S_TARGET, MAT_HEAD, PERSON_C, m_body,
+                mg_in, gl_in, 1.0, cy, fpx, nrows,
+            )  # fmt: skip
+            # the rest of the cell behind the person
+            zc_ = z_split
+            n, bot = _segment(
+                sp, n, bot, g_p + rz, s, zc_, z1, big_i + kk * (zc_ - z0), kk, sem, mat, tg, m_gas, mg_in,
+                gl_in, shade, v, cy, fpx, nrows,
+            )  # fmt: skip
+        else:
+            n, bot = _segment(
+                sp, n, bot, g_in + rz, s, z0, z1, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, shade,
+                v, cy, fpx, nrows,
+            )  # fmt: skip
+        a_ir += w_c * m_gas
+        w_ir += w_c
+        tau_ir *= e_ir
+        g_vis += wv_c * glow_c
+        w_vis += wv_c
+        tau_vis *= e_vis
+        big_i += kk * dz
+        m_prev = m_gas
+        raise_prev = rz
+        g_in = g_out
+        if bot < 0:
+            return n
+        if t_r < t_c:
+            r += step_r
+            z_in = t_r
+            t_r += t_dr
+            side = 0
+        else:
+            c += step_c
+            z_in = t_c
+            t_c += t_dc
+            side = 1
+    if bot < 0:
+        return n
+    # beyond the grid: the ground goes on level at the edge's height (rows below the horizon), then the sky
+    mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
+    gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
+    zr = z_in * cell_m
+    y_h = int(math.floor(cy - 0.5)) + 1  # first row looking below the horizon
+    if g_in < 0.0 and y_h <= bot:
+        ya = y_h if y_h > 0 else 0
+        ms = exitance_lookup(mtab, amb) if thermal else 0.0
+        n = _emit(sp, n, ya, bot, 1.0, g_in, zr, big_i, 0.0, _S_FLOOR, MAT_GRASS, amb, ms, mg, gl, 1.0)
+        bot = ya - 1
+    if bot >= 0:
+        ms = exitance_lookup(mtab, t_sky) if thermal else 0.0
+        n = _emit(sp, n, 0, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, t_sky, ms, mg, gl, 1.0)
+    return n
+
+
+@nb.njit(cache=True, nogil=True, fastmath=True)
+def _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, out):
+    """`raycast._shade_rgb` under daylight: diffuse colour times the span's shade (no headlamp fall-off), fire
+    light on hot surfaces, the emitted colour of emissive materials, then the same smoke veil."""
+    amb = p[P_AMB_C]
+    heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
+    s3x = s3[x]
+    for j in range(n):
+        y0 = int(sp[j, F_Y0])
+        y1 = int(sp[j, F_Y1]) + 1
+        plane = sp[j, F_PLANE] > 0.5
+        zc = sp[j, F_Z]
+        zref = sp[j, F_ZREF]
+        iref = sp[j, F_IREF]
+        kk = sp[j, F_K]
+        mat = int(sp[j, F_MAT])
+        shade = sp[j, F_SHADE]
+        gl = sp[j, F_GLOW]
+        heat = min(max((sp[j, F_TS] - amb) * heat_span, 0.0), 1.0)
+        br = mat_rgb[mat, 0] * shade
+        bg = mat_rgb[mat, 1] * shade
+        bb = mat_rgb[mat, 2] * shade
+        if mat_emissive[mat]:
+            ar, ag, ab = br, bg, bb
+            br = 0.0
+            bg = 0.0
+            bb = 0.0
+        else:
+            ar = 0.7 * heat * glow_rgb[0]
+            ag = 0.7 * heat * glow_rgb[1]
+            ab = 0.7 * heat * glow_rgb[2]
+        vr = smoke_rgb[0] + gl * (glow_rgb[0] - smoke_rgb[0])
+        vg = smoke_rgb[1] + gl * (glow_rgb[1] - smoke_rgb[1])
+        vb = smoke_rgb[2] + gl * (glow_rgb[2] - smoke_rgb[2])
+        clear = iref <= 0.0 and kk <= 0.0
+        flame = mat == MAT_FLAME
+        for y in range(y0, y1):
+            z = zc * inv_v[y] if plane else zc
+            cr = br + ar
+            cg = bg + ag
+            cb = bb + ab
+            if flame:  # yellow at the base, red at the top (heights from the span's row range)
+                hgt = min(max(float(y1 - 1 - y) / max(float(y1 - y0), 1.0), 0.0), 1.0)
+                cg = cg * (1.0 - 0.65 * hgt)
+                cb = cb * (1.0 - 0.9 * hgt)
+            if not clear:
+                od = iref + kk * (z - zref)
+                t = exp_neg(s3x[y] * od)
+                cr = vr + t * (cr - vr)
+                cg = vg + t * (cg - vg)
+                cb = vb + t * (cb - vb)
+            out[y, x, 0] = _to_u8(cr)
+            out[y, x, 1] = _to_u8(cg)
+            out[y, x, 2] = _to_u8(cb)
+
+
+@nb.njit(cache=True, nogil=True)
+def _terrain_columns(
+    mode, b, xa, xb, burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
+    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, sig, out_u8, out_rgb, out_f32,
+):  # fmt: skip
+    """Columns [xa, xb) of env b; thermal: returns how many of their pixels read above the high span."""
+    nrows = v.shape[0]
+    nh = burn.shape[2]
+    nw = burn.shape[3]
+    sp = np.empty((2 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
+    f = cam[b, 0]
+    cnt = 0
+    pr = person[b, 1] if person[b, 0] == f else -1
+    pc = person[b, 2] if person[b, 0] == f else -1
+    bb = burn[b, f]
+    tb = temp[b, f]
+    mb = smoke[b, f]
+    r0 = cam[b, 1]
+    c0 = cam[b, 2]
+    hb = heading[b]
+    kir = p[P_KIR]
+    hot = p[P_HOT]
+    maxd = p[P_MAXD]
+    for x in range(xa, xb):
+        n = cast_terrain_column(
+            mode, bb, tb, mb, elev, surf, raise_m, r0, c0, hb, u[x], pr, pc, v, nrows, p, mtab, emis, t_sky, sp
+        )
+        if mode == MODE_THERMAL:
+            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sig[b])
+        elif mode == MODE_DEPTH:
+            _shade_depth(sp, n, x, inv_v, maxd, out_f32[b])
+        elif mode == MODE_SEMANTIC:
+            _shade_semantic(sp, n, x, out_u8[b])
+        else:
+            _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, out_rgb[b])
+    return cnt
+
+
+def _terrain_batch_py(
+    mode, active, burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
+    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, nblk, sig, out_u8, out_rgb, out_f32, gain,
+    hot_frac, lut, last, noise_field, keys, tick,
+):  # fmt: skip
+    """`raycast.render_batch` over terrain: envs (nblk = 1) or env x column-block tasks in one parallel region,
+    thermal frames finished (gain control, noise, 8 bits) by `raycast._finish_thermal`."""
+    nb_env = burn.shape[0]
+    ncols = u.shape[0]
+    per = (ncols + nblk - 1) // nblk
+    counts = np.zeros(nb_env * nblk, np.int64)
+    for task in nb.prange(nb_env * nblk):
+        b = task // nblk
+        if not active[b]:
+            continue
+        xa = (task % nblk) * per
+        counts[task] = _terrain_columns(
+            mode, b, xa, min(ncols, xa + per), burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u,
+            v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, sig,
+            out_u8, out_rgb, out_f32,
+        )  # fmt: skip
+    if mode == MODE_THERMAL:
+        for b in nb.prange(nb_env):
+            if active[b]:
+                cnt = 0
+                for blk in range(nblk):
+                    cnt += counts[b * nblk + blk]
+                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
+
+
+terrain_render_batch = batch_kernel(_terrain_batch_py, min_batch=2)
+
+
+class TerrainCamera(Camera):
+    """A `raycast.Camera` whose frames are drawn over a `TerrainGround` (same geometry, outputs and arguments;
+    the eye is `eye_m` above the ground)."""
+
+    def __init__(
+        self,
+        resolution: object,
+        fov_deg: float,
+        building_shape: tuple[int, int, int],
+        cell_m: float,
+        fire_params,
+        thermal_model,
+        ground: TerrainGround,
+        eye_m: float = EYE_HEIGHT_M,
+    ) -> None:
+        super().__init__(resolution, fov_deg, building_shape, cell_m, fire_params, thermal_model)
+        _, gh, gw = building_shape
+        if ground.elevation.shape != (gh, gw):
+            raise ValueError(f"TerrainCamera: ground is {ground.elevation.shape}, the grid is {(gh, gw)}")
+        self.ground = ground
+        self.params[P_HC] = float(eye_m)
+        self.t_sky_c = sky_temperature_c(float(fire_params.ambient_c))
+
+    def render(
+        self,
+        mode: int,
+        kind,
+        burn,
+        temp,
+        smoke,
+        cam,
+        heading,
+        person,
+        active,
+        *,
+        sig=None,
+        out_u8=None,
+        out_rgb=None,
+        out_f32=None,
+        gain=None,
+        hot_frac=None,
+        keys=None,
+        tick=None,
+    ) -> None:
+        """As `Camera.render` (`kind` is not read: the ground's surface classes describe the scene)."""
+        from firenav.sensors.thermal import NOISE_FIELD
+
+        nblk = self.blocks(burn.shape[0])
+        terrain_render_batch(
+            burn.shape[0] * nblk,
+            mode,
+            active,
+            burn,
+            temp,
+            smoke,
+            self.ground.elevation,
+            self.ground.surface,
+            SURFACE_RAISE_M,
+            cam,
+            heading,
+            person,
+            self.u,
+            self.v,
+            self.inv_v,
+            self.inv_v32,
+            self.s3,
+            self.params,
+            EXITANCE_TABLE,
+            T_MAT_EMISSIVITY,
+            T_MAT_RGB,
+            T_MAT_EMISSIVE,
+            RC.SMOKE_RGB,
+            RC.GLOW_RGB,
+            self.t_sky_c,
+            nblk,
+            self._dummy_sig if sig is None else sig,
+            self._dummy_u8 if out_u8 is None else out_u8,
+            self._dummy_rgb if out_rgb is None else out_rgb,
+            self._dummy_f32 if out_f32 is None else out_f32,
+            self._dummy_i8 if gain is None else gain,
+            self._dummy_f64 if hot_frac is None else hot_frac,
+            self.lut,
+            self.last,
+            NOISE_FIELD,
+            self._dummy_u64 if keys is None else keys,
+            self._dummy_i64 if tick is None else tick,
+        )
