@@ -16,6 +16,10 @@ __version__ = "0.1.0"
 
 def make_vec(env_id: str, num_envs: int, **kwargs):
     """The native batched vector env for a registered firenav id (kwargs as for the single env)."""
+    if env_id == "firenav/Wildfire-v0":
+        from firenav.wildfire.env import WildfireVectorEnv
+
+        return WildfireVectorEnv(num_envs, **kwargs)
     from firenav.env import make_vec as _make_vec
 
     return _make_vec(env_id, num_envs, **kwargs)

@@ -100,6 +100,10 @@ from firenav.world.motion import DC, DR
 
 EYE_HEIGHT_M = 1.7
 """Camera height above the ground's elevation (the issue's eye height; the building helmet camera is 1.6 m)."""
+SMOKE_LAYER_M = 10.0
+"""Top of the smoke and hot air above the camera's ground, m: the layer the wildfire's soot is mixed into
+(`WildfireParams.mixing_height_m`). A ray towards the sky crosses the smoke only up to it; without a top, every
+sky pixel above a plume would look through an infinitely tall column of it."""
 
 # --- surface classes (TerrainGround.surface) -----------------------------------------------------------------
 SURF_GROUND, SURF_ROAD, SURF_WATER, SURF_ROCK, SURF_VEGETATION, SURF_BREAK, SURF_SAFETY = range(7)
@@ -242,13 +246,15 @@ def _face(sp, n, bot, top_h, z0, big_i, kk, sem, mat, tg, msurf, mg, gl, shade, 
 
 @nb.njit(cache=True, nogil=True)
 def cast_terrain_column(
-    mode, burn, temp, smoke, elev, surf, raise_m, r0, c0, h, u, pr, pc, v, nrows, p, mtab, emis, t_sky, sp
-):
+    mode, burn, temp, smoke, elev, surf, raise_m, r0, c0, h, u, pr, pc, v, nrows, p, mtab, emis, t_sky, layer_m, sp, zb,
+    ib, kb,
+):  # fmt: skip
     """Spans of one column over terrain (rows [y0, y1] and what they see); returns how many are in `sp`.
 
     burn/temp/smoke/elev/surf are [H, W]; the camera is EYE height (p[P_HC]) above the ground at the centre of
     cell (r0, c0) facing h; (pr, pc) is the person's cell (-1: none). The gas optics along the ray are those of
-    `raycast.cast_column` (the same accumulations in the same order)."""
+    `raycast.cast_column` (the same accumulations in the same order). zb / ib / kb are scratch: each cell's entry
+    depth, smoke integral there and extinction, for the sky rows, which see smoke only below `layer_m`."""
     nh, nw = burn.shape
     thermal = mode == MODE_THERMAL
     rgb = mode == MODE_RGB
@@ -299,12 +305,17 @@ def cast_terrain_column(
     # starts at its centre, hc below the eye
     g_in = (_ground_at(elev, pr0, pc0) - e_cam) - hc
     raise_prev = raise_m[surf[r0, c0]]
+    ncell = 0
     for _ in range(nh + nw + 4):
         if r < 0 or r >= nh or c < 0 or c >= nw:
             break
         z_out = t_r if t_r < t_c else t_c
         z0 = z_in * cell_m
         z1 = z_out * cell_m
+        zb[ncell] = z0
+        ib[ncell] = big_i
+        kb[ncell] = smoke[r, c]
+        ncell += 1
         g_out = (_ground_at(elev, pr0 + z_out * dr, pc0 + z_out * dc) - e_cam) - hc
         sc = surf[r, c]
         rz = raise_m[sc]
@@ -424,9 +435,23 @@ def cast_terrain_column(
         ms = exitance_lookup(mtab, amb) if thermal else 0.0
         n = _emit(sp, n, ya, bot, 1.0, g_in, zr, big_i, 0.0, _S_FLOOR, MAT_GRASS, amb, ms, mg, gl, 1.0)
         bot = ya - 1
-    if bot >= 0:
-        ms = exitance_lookup(mtab, t_sky) if thermal else 0.0
-        n = _emit(sp, n, 0, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, t_sky, ms, mg, gl, 1.0)
+    if bot < 0:
+        return n
+    ms = exitance_lookup(mtab, t_sky) if thermal else 0.0
+    if big_i <= 0.0:
+        return _emit(sp, n, 0, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, t_sky, ms, mg, gl, 1.0)
+    # sky rows looking up leave the smoke where their ray passes the layer's top: one span per row
+    top_h = layer_m - hc
+    k = ncell - 1
+    for y in range(bot, -1, -1):  # upwards: the layer's top comes nearer, so the cell index only falls
+        iy = big_i
+        if v[y] > 0.0:
+            zt = top_h / v[y]
+            if zt < zr:
+                while k > 0 and zb[k] > zt:
+                    k -= 1
+                iy = ib[k] + kb[k] * (zt - zb[k])
+        n = _emit(sp, n, y, y, 0.0, p[P_MAXD], zr, iy, 0.0, _S_OUT, MAT_OUTSIDE, t_sky, ms, mg, gl, 1.0)
     return n
 
 
@@ -495,7 +520,10 @@ def _terrain_columns(
     nrows = v.shape[0]
     nh = burn.shape[2]
     nw = burn.shape[3]
-    sp = np.empty((2 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
+    sp = np.empty((3 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
+    zb = np.empty(nh + nw + 5)
+    ib = np.empty(nh + nw + 5)
+    kb = np.empty(nh + nw + 5)
     f = cam[b, 0]
     cnt = 0
     pr = person[b, 1] if person[b, 0] == f else -1
@@ -511,8 +539,9 @@ def _terrain_columns(
     maxd = p[P_MAXD]
     for x in range(xa, xb):
         n = cast_terrain_column(
-            mode, bb, tb, mb, elev, surf, raise_m, r0, c0, hb, u[x], pr, pc, v, nrows, p, mtab, emis, t_sky, sp
-        )
+            mode, bb, tb, mb, elev, surf, raise_m, r0, c0, hb, u[x], pr, pc, v, nrows, p, mtab, emis, t_sky,
+            SMOKE_LAYER_M, sp, zb, ib, kb,
+        )  # fmt: skip
         if mode == MODE_THERMAL:
             cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sig[b])
         elif mode == MODE_DEPTH:

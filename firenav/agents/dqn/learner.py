@@ -140,7 +140,9 @@ def env_kwargs(cfg: DQNConfig, train: bool, seed: int = 0) -> tuple[str, dict[st
     if train:
         kw["fire_coverage"] = tuple(cfg.coverage)
         kw.update(cfg.train_shaping)
-    return "firenav/Building-v0", kw
+    # scenario 'wildfire' / 'wildfire:SEED' / 'wildfire:PATH' is a terrain (issue 17), any other a building
+    wildfire = str(cfg.scenario).split(":", 1)[0] == "wildfire"
+    return ("firenav/Wildfire-v0" if wildfire else "firenav/Building-v0"), kw
 
 
 def stored_specs(cfg: DQNConfig, obs_space) -> dict[str, tuple[tuple[int, ...], str]]:
