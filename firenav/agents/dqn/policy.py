@@ -1,5 +1,5 @@
 """`DQNAgent`: a trained DQN checkpoint as a benchmark agent (`dqn-full`, `dqn-full:generated`, `dqn-camera`
-(alias `dqn`), `dqn:PATH`).
+(alias `dqn`), `dqn-camera:wildfire` (the camera agent fine-tuned on terrain), `dqn:PATH`).
 
 An agent's knowledge tier is that of the most knowing sensor its network reads (`tier_of_sensors`). The two
 shipped `dqn-full` models read `fire_waypoint` (a search over the whole building's current fire) and the
@@ -23,6 +23,8 @@ MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
 SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
 SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
+# issue 17: dqn-camera fine-tuned on terrain (benchmarks/wildfire_camera_finetune.py, docs/WILDFIRE.md)
+SHIPPED.update({"dqn-camera:wildfire": "dqn_camera_wildfire.safetensors"})
 ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
