@@ -160,9 +160,7 @@ class DQNConfig:
         if self.frame_key not in self.sensors:
             raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
         if self.demo_expert not in ("", "fire_waypoint", "seen_waypoint"):
-            raise ValueError(
-                f"demo_expert must be '', 'fire_waypoint' or 'seen_waypoint', got {self.demo_expert!r}"
-            )
+            raise ValueError(f"demo_expert must be '', 'fire_waypoint' or 'seen_waypoint', got {self.demo_expert!r}")
         if self.demo_expert and int(self.demo_frames) < self.num_envs * (self.frame_stack + self.n_step + 1):
             raise ValueError(
                 f"demo_expert {self.demo_expert!r} needs demo_frames >= "
