@@ -19,6 +19,21 @@ of those episodes the oracle solves (the certified ones).
 
     python benchmarks/demos_ablation.py --human results/demos/human-style-v0 --expert results/demos/expert-fw-v0 \\
         --budget 240 --seeds 0,1 --out results/demos/ablation.json
+
+``--preset camera`` runs the same three conditions on the camera agent (`camera_config`: 4 stacked 64 x 64
+thermal frames, pointgoal, waypoint, vitals, seen_fire, seen_waypoint; the `camera` network), with datasets
+recorded with those sensors (``bash benchmarks/demos_camera_datasets.sh``). Every run gets the same budget of
+training wall-clock (Trainer construction with dataset loading, pretraining and RL count; the evaluations do not,
+the clock is stopped for them), one run at a time; the learner's own evaluation is replaced by one on certified
+episodes (`firenav.bench.certify.certified_eval_specs`: fire seeds 500,000+, above every training seed and below
+the benchmark's; the oracle solves every one), before training, after pretraining, every --eval-every seconds of
+training and at the end. D* Lite's success on the same episodes is the threshold. Writes --out (JSON) and a
+figure (--figure) atomically:
+
+    nice -n 5 env OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 MKL_NUM_THREADS=1 \\
+    .venv/bin/python benchmarks/demos_ablation.py --preset camera \\
+        --human results/demos/human-style-camera-v0 --expert results/demos/expert-fw-camera-v0 \\
+        --budget 420 --seeds 0,1 --out results/demos/ablation_camera.json --figure results/demos/ablation_camera.png
 """
 
 from __future__ import annotations
@@ -215,7 +230,16 @@ def main() -> None:
     ap.add_argument("--work", default="runs/demos_ablation")
     ap.add_argument("--out", default="")
     ap.add_argument("--summarise", default="", help="only post-process this result JSON (with --work)")
+    ap.add_argument("--preset", default="fast", choices=("fast", "camera"), help="fast: the first ablation's mode")
+    ap.add_argument("--eval-every", type=float, default=60.0, help="camera: training seconds between evaluations")
+    ap.add_argument("--per-level", type=int, default=4, help="camera: certified evaluation episodes per level")
+    ap.add_argument("--figure", default="", help="camera: the figure (PNG) to write")
     args = ap.parse_args()
+    if args.preset == "camera":
+        from demos_ablation_camera import camera_main  # benchmarks/demos_ablation_camera.py
+
+        camera_main(args)
+        return
     if args.summarise:
         with open(args.summarise, encoding="utf-8") as f:
             res0 = json.load(f)
