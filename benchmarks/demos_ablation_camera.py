@@ -216,8 +216,35 @@ def summarise(res: dict[str, Any]) -> dict[str, Any]:
     return res
 
 
+def markdown_table(res: dict[str, Any]) -> str:
+    """The per-run table of docs/DEMOS.md."""
+
+    def pct(x: float) -> str:
+        return f"{100 * x:.1f} %"
+
+    lines = [
+        "| condition | seed | D* Lite's level reached at (training s / RL frames) | best | final | RL frames "
+        "| pretraining s (updates) | demo frames |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in res["runs"]:
+        reach = r["reached_dstar_lite"]
+        at = "not reached" if reach is None else f"{reach['train_s']:g} s / {reach['rl_frames']:,}"
+        lines.append(
+            f"| {r['condition']} | {r['seed']} | {at} | {pct(r['best_success'])} | {pct(r['final_success'])} "
+            f"| {r['rl_frames']:,} | {r['pretrain_s']:g} ({r['pretrain_updates']:,}) | {r['demo_frames']:,} |"
+        )
+    for name, row in res.get("summary", {}).items():
+        lines.append(
+            f"| **{name}, mean** | | {row['reached_dstar_lite']} of {row['seeds']} | {pct(row['best_success'])} "
+            f"| **{pct(row['final_success'])}** | {row['rl_frames']:,.0f} | | |"
+        )
+    return "\n".join(lines)
+
+
 def figure(res: dict[str, Any], path: str) -> None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -241,9 +268,10 @@ def figure(res: dict[str, Any], path: str) -> None:
         ax.set_ylim(0, 100)
         ax.grid(alpha=0.3)
     axes[0].set_xlabel("training wall-clock, s (dataset loading, pretraining and RL; evaluations excluded)")
-    axes[1].set_xlabel("RL frames (demonstration frames not counted)")
+    axes[1].set_xlabel("RL frames, thousands (demonstration frames not counted)")
+    axes[1].xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda x, _: f"{x / 1000:g}"))
     axes[0].set_ylabel(f"success on {res['eval']['episodes']} certified episodes, %")
-    axes[1].legend(fontsize=7, loc="upper right")
+    axes[1].legend(fontsize=7, loc="center right")
     fig.suptitle(
         f"camera agent, demonstrations ablation: {res['budget_s']:g} s per run, one run at a time", fontsize=10
     )
@@ -265,6 +293,7 @@ def camera_main(args: argparse.Namespace) -> None:
         if args.figure:
             figure(res, args.figure)
         print(json.dumps(res["summary"], indent=2))
+        print(markdown_table(res))
         return
     conditions = args.conditions.split(",")
     paths = {n: getattr(args, n) for n in ("human", "expert") if n in conditions}
@@ -328,3 +357,4 @@ def camera_main(args: argparse.Namespace) -> None:
     if args.figure:
         figure(res, args.figure)
     print(json.dumps(res["summary"], indent=2))
+    print(markdown_table(res))
