@@ -25,15 +25,16 @@ thermal frames, pointgoal, waypoint, vitals, seen_fire, seen_waypoint; the `came
 recorded with those sensors (``bash benchmarks/demos_camera_datasets.sh``). Every run gets the same budget of
 training wall-clock (Trainer construction with dataset loading, pretraining and RL count; the evaluations do not,
 the clock is stopped for them), one run at a time; the learner's own evaluation is replaced by one on certified
-episodes (`firenav.bench.certify.certified_eval_specs`: fire seeds 500,000+, above every training seed and below
-the benchmark's; the oracle solves every one), before training, after pretraining, every --eval-every seconds of
-training and at the end. D* Lite's success on the same episodes is the threshold. Writes --out (JSON) and a
-figure (--figure) atomically:
+episodes (`firenav.bench.certify.certified_eval_specs`: fire seeds from 500,000, below the benchmark's and the
+recordings'; training envs draw 62-bit fire seeds at random; the oracle solves every one), before training,
+after pretraining, every --eval-every seconds of training and at the end. D* Lite's success on the same episodes
+is the threshold. Writes --out (JSON) and a figure (--figure) atomically:
 
     nice -n 5 env OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 MKL_NUM_THREADS=1 \\
     .venv/bin/python benchmarks/demos_ablation.py --preset camera \\
         --human results/demos/human-style-camera-v0 --expert results/demos/expert-fw-camera-v0 \\
-        --budget 420 --seeds 0,1 --out results/demos/ablation_camera.json --figure results/demos/ablation_camera.png
+        --budget 420 --eval-every 60 --per-level 6 --seeds 0,1 --pretrain 1000 \\
+        --out results/demos/ablation_camera.json --figure results/demos/ablation_camera.png
 """
 
 from __future__ import annotations
@@ -232,7 +233,7 @@ def main() -> None:
     ap.add_argument("--summarise", default="", help="only post-process this result JSON (with --work)")
     ap.add_argument("--preset", default="fast", choices=("fast", "camera"), help="fast: the first ablation's mode")
     ap.add_argument("--eval-every", type=float, default=60.0, help="camera: training seconds between evaluations")
-    ap.add_argument("--per-level", type=int, default=4, help="camera: certified evaluation episodes per level")
+    ap.add_argument("--per-level", type=int, default=6, help="camera: certified evaluation episodes per level")
     ap.add_argument("--figure", default="", help="camera: the figure (PNG) to write")
     args = ap.parse_args()
     if args.preset == "camera":
