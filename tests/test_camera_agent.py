@@ -39,7 +39,7 @@ def test_every_shipped_observed_model_reads_only_allowed_sensors():
             assert not sensors & FORBIDDEN_OBSERVED
             for key in ("frames", "rl_updates", "command", "sensors"):
                 assert meta.get(key) not in (None, ""), f"{name}: metadata lacks {key!r}"
-    assert "dqn-camera" in observed
+    assert {"dqn-camera", "dqn-camera:generated", "dqn-camera:wildfire"} <= set(observed)
     assert resolve_checkpoint("dqn") == resolve_checkpoint(ALIASES["dqn"])
 
 
@@ -106,7 +106,7 @@ def test_camera_training_on_tiny_beats_random_walk(tmp_path):
     assert dqn >= rw + 0.25, succ
 
 
-@pytest.mark.parametrize("name", ["dqn-camera"])
+@pytest.mark.parametrize("name", ["dqn-camera", "dqn-camera:generated"])
 def test_shipped_camera_model_beats_random_walk_on_certified_episodes(name):
     from firenav.bench import harness as H
 

@@ -25,6 +25,8 @@ SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_
 SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
 # issue 17: dqn-camera fine-tuned on terrain (benchmarks/wildfire_camera_finetune.py, docs/WILDFIRE.md)
 SHIPPED.update({"dqn-camera:wildfire": "dqn_camera_wildfire.safetensors"})
+# issue 12: the camera recipe on a new procedural building per episode (docs/CAMERA_AGENT.md)
+SHIPPED.update({"dqn-camera:generated": "dqn_camera_generated.safetensors"})
 ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
