@@ -79,9 +79,14 @@ class RayHead:
         env = dict(os.environ)
         # a worker that starts slowly on a loaded machine (Python, Ray, firenav, the kernel cache) is not given up
         # after Ray's default 60 s; the killed-worker test waits for one replacement
+        # Ray >= 2.61 requires token authentication on every cluster (docs.ray.io, "Ray token authentication"):
+        # the head, its workers and this test's driver share one throw-away token through RAY_AUTH_TOKEN
+        self.auth_token = uuid.uuid4().hex + uuid.uuid4().hex
         env.update(
             {
                 MARKER: self.token,
+                "RAY_AUTH_MODE": "token",
+                "RAY_AUTH_TOKEN": self.auth_token,
                 "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
                 "RAY_USAGE_STATS_ENABLED": "0",
                 "RAY_worker_register_timeout_seconds": "300",
@@ -164,11 +169,18 @@ def comparable(path: Path) -> list[str]:
 @pytest.fixture(scope="module")
 def head():
     h = RayHead(cpus=2)
+    saved = {k: os.environ.get(k) for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN")}
+    os.environ.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=h.auth_token)  # the driver connects with the token
     try:
         yield h
     finally:
         RB.shutdown()
         h.stop()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 @pytest.fixture(scope="module")
