@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from firenav.io import atomic_write_text
+
 #: per-step info entries stored with every episode (name -> dtype; outcome is a string)
 INFO_KEYS: dict[str, Any] = {
     "outcome": str,
@@ -373,10 +375,7 @@ class DemoWriter:
 
 
 def _write_json_atomic(path: Path, obj: Any) -> None:
-    tmp = path.with_name("." + path.name + ".tmp")  # a leading dot: Arrow's dataset reader skips it
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(obj, f)
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(obj))  # its temporary name starts with a dot: Arrow's reader skips it
 
 
 # --- reading and validation ------------------------------------------------------------------------------------

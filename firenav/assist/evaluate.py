@@ -43,6 +43,7 @@ from firenav.assist.schema import Mode
 from firenav.env.kernels import BACK, FORWARD, JUMP
 from firenav.fire.kernels import BURNING
 from firenav.fire.scenario import EpisodeSpec
+from firenav.io import atomic_write_text
 from firenav.planners.graph import state_graph
 from firenav.planners.searches import GraphSearch
 from firenav.planners.visibility import FireMemory, mark_visible
@@ -424,14 +425,8 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
 
 
 def write_json_atomic(path: str | os.PathLike[str], obj: Any) -> None:
-    """Write JSON through a temp file and os.replace (never a torn file)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(obj, fh, indent=1)
-        fh.write("\n")
-    os.replace(tmp, path)
+    """Write JSON atomically (firenav.io: never a torn file)."""
+    atomic_write_text(path, json.dumps(obj, indent=1) + "\n")
 
 
 def strip_private(records: list[dict[str, Any]]) -> list[dict[str, Any]]:

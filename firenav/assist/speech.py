@@ -11,6 +11,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from firenav.io import atomic_path
+
 
 class SpeechUnavailable(RuntimeError):
     """espeak-ng is not installed (or failed)."""
@@ -35,18 +37,16 @@ def speak_to_wav(text: str, path: str | os.PathLike[str], voice: str = "en", wor
         )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}.wav")
-    try:
-        res = subprocess.run(
-            [exe, "-v", voice, "-s", str(int(words_per_minute)), "-w", str(tmp), "--", text],
-            capture_output=True,
-            text=True,
-            timeout=30,
-        )
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise SpeechUnavailable(f"espeak-ng failed: {exc}") from None
-    if res.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:
-        tmp.unlink(missing_ok=True)
-        raise SpeechUnavailable(f"espeak-ng failed (exit {res.returncode}): {res.stderr.strip()[:200]}")
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:  # espeak-ng writes the temporary file; a failure leaves `out` as it was
+        try:
+            res = subprocess.run(
+                [exe, "-v", voice, "-s", str(int(words_per_minute)), "-w", str(tmp), "--", text],
+                capture_output=True,
+                text=True,
+                timeout=30,
+            )
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise SpeechUnavailable(f"espeak-ng failed: {exc}") from None
+        if res.returncode != 0 or not tmp.exists() or tmp.stat().st_size == 0:
+            raise SpeechUnavailable(f"espeak-ng failed (exit {res.returncode}): {res.stderr.strip()[:200]}")
     return out

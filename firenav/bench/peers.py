@@ -26,6 +26,7 @@ import firenav
 from firenav.agents.dqn.config import DQNConfig
 from firenav.agents.dqn.inference import env_kwargs
 from firenav.agents.dqn.replay import FrameStacker
+from firenav.io import atomic_write_text
 
 PolicyFn = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
 """(observations [N, ...] by key, first [N] bool: episode starts) -> actions [N]."""
@@ -55,10 +56,9 @@ def certified_specs(
     )
     out = [s for level in H.episode_specs(building, proto) for s in level if s is not None]
     if cache:
-        tmp = cache + ".tmp"
-        with open(tmp, "w", encoding="utf-8") as f:
-            json.dump([{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(s).items()} for s in out], f)
-        os.replace(tmp, cache)
+        atomic_write_text(
+            cache, json.dumps([{k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(s).items()} for s in out])
+        )
     return out
 
 

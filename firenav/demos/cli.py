@@ -321,9 +321,9 @@ def keylog_cmd(
             + (f" --max-steps {max_steps}" if max_steps else "")
             + " --out DATASET",
         ]
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text("\n".join(head + lines) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
+        from firenav.io import atomic_write_text
+
+        atomic_write_text(path, "\n".join(head + lines) + "\n")
     except (ValueError, OSError) as exc:
         _fail(exc)
     succ = sum(s["outcome"] == "success" for s in summ)

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from firenav.io import atomic_path
+
 #: key-log names -> commands (the same keys as live play); the name is what `--keys` files contain
 KEY_COMMANDS: dict[str, str] = {
     "up": "forward",
@@ -436,6 +438,5 @@ def save_png(frame: np.ndarray, path: str | os.PathLike[str]) -> None:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    iio.imwrite(tmp, frame)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        iio.imwrite(tmp, frame)

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from firenav.io import atomic_path
+
 
 def replay_env(info: dict[str, Any]):
     """A rendering env for a dataset's plan and settings (from its `firenav` metadata)."""
@@ -79,9 +81,8 @@ def write_strip(frames: list[np.ndarray], path: str | os.PathLike[str], n: int =
         canvas[r * (h + gap) : r * (h + gap) + p.shape[0], c * (w + gap) : c * (w + gap) + p.shape[1]] = p
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp.png")
-    iio.imwrite(tmp, canvas)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        iio.imwrite(tmp, canvas)
 
 
 def write_gif(frames: list[np.ndarray], path: str | os.PathLike[str], fps: int = 8) -> None:
@@ -90,6 +91,5 @@ def write_gif(frames: list[np.ndarray], path: str | os.PathLike[str], fps: int =
 
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp.gif")
-    iio2.mimsave(tmp, frames, duration=1.0 / fps, loop=0)
-    os.replace(tmp, out)
+    with atomic_path(out) as tmp:
+        iio2.mimsave(tmp, frames, duration=1.0 / fps, loop=0)

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from firenav.io import atomic_path
+
 SWEEP_FILE = "sweep.json"
 TRIAL_FILE = "trial.json"
 SWEEP_FORMAT = "firenav-sweep"
@@ -473,7 +475,6 @@ def _plot(path: Path, summary: dict[str, Any]) -> None:
     if any(s["success"] for s in sets):
         ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)

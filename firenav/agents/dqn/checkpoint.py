@@ -14,6 +14,8 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, safe_open, save_file
 
+from firenav.io import atomic_path, atomic_write_text
+
 FORMAT = "firenav-dqn-1"
 
 
@@ -22,11 +24,12 @@ class CheckpointError(ValueError):
 
 
 def _atomic_save(tensors: dict[str, torch.Tensor], meta: dict[str, Any], path: str) -> None:
-    tmp = path + ".tmp"
-    save_file(
-        {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, tmp, metadata={"firenav": json.dumps(meta)}
-    )
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file(
+            {k: v.detach().cpu().contiguous() for k, v in tensors.items()},
+            str(tmp),
+            metadata={"firenav": json.dumps(meta)},
+        )
 
 
 def save_checkpoint(path: str, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
@@ -34,11 +37,7 @@ def save_checkpoint(path: str, tensors: dict[str, torch.Tensor], meta: dict[str,
     meta = dict(meta, format=FORMAT)
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     _atomic_save(tensors, meta, path)
-    jpath = os.path.splitext(path)[0] + ".json"
-    tmp = jpath + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(meta, f, indent=2, sort_keys=True)
-    os.replace(tmp, jpath)
+    atomic_write_text(os.path.splitext(path)[0] + ".json", json.dumps(meta, indent=2, sort_keys=True))
 
 
 def read_metadata(path: str) -> dict[str, Any]:
