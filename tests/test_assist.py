@@ -381,3 +381,58 @@ def test_state_graph_matches_route_cells() -> None:
     assert graph is a.graph
     for (f0, r0, c0), (f1, r1, c1) in itertools.pairwise(g.route):
         assert f0 == f1 and (abs(r1 - r0) + abs(c1 - c0)) in (1, 2)
+
+
+def test_forward_facing_routes_turn_round_instead_of_backing_out() -> None:
+    """walk_backwards=False plans on the state graph without BACK edges: facing away from the target in a
+    corridor, the first cue turns round rather than 'Back out 6 metres'."""
+    from firenav.env.kernels import BACK
+    from firenav.planners.graph import without_actions
+
+    g = state_graph(CLIMB)
+    fwd = without_actions(g, (BACK,))
+    assert not np.any(fwd.act == BACK) and fwd.num_edges == g.num_edges - int(np.count_nonzero(g.act == BACK))
+    keep = g.act != BACK
+    kept = set(zip(g.src[keep].tolist(), g.dst[keep].tolist(), strict=True))
+    assert kept == set(zip(fwd.src.tolist(), fwd.dst.tolist(), strict=True))
+    # CSR and reverse CSR agree with the edge list
+    for s in range(fwd.num_states):
+        lo, hi = int(fwd.indptr[s]), int(fwd.indptr[s + 1])
+        assert np.all(fwd.src[lo:hi] == s)
+        rlo, rhi = int(fwd.rindptr[s]), int(fwd.rindptr[s + 1])
+        assert np.all(fwd.dst[fwd.redge[rlo:rhi]] == s)
+    # shortest route lengths on it equal networkx's on the same edges
+    G = nx.DiGraph()
+    G.add_edges_from(zip(fwd.src.tolist(), fwd.dst.tolist(), strict=True))
+    start = g.state(0, 1, 2, 3)  # facing west, the target east
+    goals = [g.state(0, 1, 7, h) for h in range(4)]
+    ref = min(nx.shortest_path_length(G, start, t) for t in goals if t in G)
+    back = Assistant(CLIMB, target=(0, 1, 7))
+    first = back.update(obs(0, 0, 1, 2, 3))
+    assert first.step.kind == CueKind.BACK_OUT
+    ahead = Assistant(CLIMB, target=(0, 1, 7), config=AssistConfig(walk_backwards=False))
+    first = ahead.update(obs(0, 0, 1, 2, 3))
+    assert first.step.kind == CueKind.TURN_AROUND, first.spoken
+    gs = follow(ahead, (0, 1, 2, 3))
+    assert all(g.step.kind != CueKind.BACK_OUT for g in gs) and gs[-1].cue == CueKind.ARRIVED
+    assert len(gs) - 1 == ref  # the follower took a shortest forward-facing route
+
+
+def test_evaluate_cli_assist_overrides_and_bad_input() -> None:
+    from firenav.assist.cli import _assist_config
+
+    cfg = _assist_config("walk_backwards=false, anticipate_moves=3")
+    assert cfg.walk_backwards is False and cfg.anticipate_moves == 3
+    with pytest.raises(ValueError, match="expected true or false"):
+        _assist_config("walk_backwards=maybe")
+    with pytest.raises(ValueError, match="NAME in .*walk_backwards"):
+        _assist_config("walk_forwards=1")
+    with pytest.raises(ValueError, match="expected a number"):
+        _assist_config("hot_gas_c=hot")
+
+
+def test_unaided_self_reaction_is_validated() -> None:
+    from firenav.assist.person import HumanLimits
+
+    with pytest.raises(ValueError, match="self_reaction_s"):
+        HumanLimits(self_reaction_s=-1)

@@ -229,16 +229,20 @@ def test_paper_config_runs_end_to_end_at_low_resolution(tmp_path):
         eval_coverages=(0.1,),
         max_steps=30,
         log_every=32,
+        demo_frames=64,
+        pretrain_updates=4,
     )
     with pytest.warns(UserWarning, match="backbone"):
         tr = Trainer(cfg.replace(backbone_path=str(tmp_path / "none.safetensors")), str(tmp_path / "p"), progress=False)
     tr.run()
     assert tr.replay.obs["thermal"].shape[2:] == (4096,) and tr.replay.obs["thermal"].dtype == np.float16
+    # the paper's target observation goes through the same frozen backbone
+    assert tr.replay.obs["target_view"].shape[2:] == (4096,) and tr.replay.obs["target_view"].dtype == np.float16
     assert tr.updates > 0
     from firenav.agents.dqn.policy import DQNAgent
 
     agent = DQNAgent(str(tmp_path / "p" / "checkpoints" / "last.safetensors"))
-    assert agent.required_sensors() == ("thermal", "pointgoal") and agent.env_kwargs()["camera_resolution"] == 64
+    assert agent.required_sensors() == ("thermal", "target_view") and agent.env_kwargs()["camera_resolution"] == 64
 
 
 def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):

@@ -186,3 +186,34 @@ def test_paper_network_shapes_on_random_frames():
     q = head({"frames": torch.stack([feats] * 4, dim=1), "pointgoal": torch.zeros(2, 4)})
     assert q.shape == (2, 5)
     assert head.embed[1].in_features == 4 * 4096 and head.embed[1].out_features == 512
+
+
+def test_paper_policy_turns_target_view_into_backbone_features_and_caches_them():
+    """The paper net reads the target observation through the frozen backbone; the once-per-episode target
+    frame is recomputed only for envs whose frame changed, and the result equals a fresh computation."""
+    from gymnasium import spaces
+
+    from firenav.agents.dqn.inference import Policy, stored_specs
+    from firenav.agents.dqn.networks import FEATURE_DIM, architecture
+
+    cfg = paper_config(env_kwargs={"camera_resolution": 64})
+    space = spaces.Dict(
+        {"thermal": spaces.Box(0, 255, (64, 64), np.uint8), "target_view": spaces.Box(0, 255, (64, 64), np.uint8)}
+    )
+    specs = stored_specs(cfg, space)
+    assert specs["target_view"] == ((FEATURE_DIM,), "float16") and specs["thermal"] == ((FEATURE_DIM,), "float16")
+    arch = architecture(cfg, {k: space[k].shape for k in cfg.sensors})
+    assert arch["feature_keys"] == ["target_view"]
+    torch.manual_seed(0)
+    pol = Policy(arch, specs, torch.device("cpu"))
+    assert pol.qnet.target[0].in_features == FEATURE_DIM
+    rng = np.random.default_rng(0)
+    obs = {k: rng.integers(0, 255, (3, 64, 64), dtype=np.uint8) for k in ("thermal", "target_view")}
+    a = pol.encode(obs)["target_view"]
+    obs["target_view"][1] = rng.integers(0, 255, (64, 64), dtype=np.uint8)  # env 1 starts a new episode
+    b = pol.encode(obs)["target_view"]
+    with torch.no_grad():
+        fresh = pol.backbone(torch.as_tensor(obs["target_view"])).numpy().astype(np.float16)
+    np.testing.assert_array_equal(b, fresh)
+    np.testing.assert_array_equal(a[[0, 2]], b[[0, 2]])
+    assert not np.array_equal(a[1], b[1])

@@ -54,6 +54,16 @@ def train_cmd(
             cfg = load_run_config(resume)
             if frames is not None:
                 cfg = cfg.replace(total_frames=int(frames))
+            bookkeeping = {}
+            for item in set_:  # only what does not change what is learned: when to evaluate, save and log
+                k, _, v = item.partition("=")
+                if k not in RESUME_SETTABLE:
+                    raise typer.BadParameter(
+                        f"--set {k!r} cannot change on --resume (allowed: {', '.join(sorted(RESUME_SETTABLE))})"
+                    )
+                bookkeeping[k] = json.loads(v)
+            if bookkeeping:
+                cfg = cfg.replace(**bookkeeping)
             if device is not None:
                 cfg = cfg.replace(device=device)
             trainer = Trainer(cfg, resume, resume=True, progress=not no_progress)
@@ -93,6 +103,9 @@ def train_cmd(
     row = trainer.run()
     typer.echo(json.dumps({"run_dir": out_dir, **row}))
 
+
+RESUME_SETTABLE = frozenset({"eval_every", "save_every", "log_every", "threads"})
+"""DQNConfig fields `--set` may change on `--resume`: when to evaluate, snapshot and log, and CPU threads."""
 
 backbone_app = typer.Typer(no_args_is_help=True, add_completion=False, help="The paper network's thermal backbone.")
 

@@ -46,7 +46,7 @@ from firenav.assist.schema import (
     Step,
 )
 from firenav.env.kernels import BACK, FORWARD, JUMP, convective_fed_per_min
-from firenav.planners.graph import state_graph
+from firenav.planners.graph import state_graph, without_actions
 from firenav.planners.searches import GraphSearch, Plan
 from firenav.planners.visibility import mark_visible
 from firenav.world.building import Building
@@ -88,6 +88,11 @@ class AssistConfig:
     """A hazard that cleared is announced again only after being absent this long (no chatter at its edge)."""
     camera_fov_deg: float = 90.0
     """Field of view for registry agents' belief-world cameras."""
+    walk_backwards: bool = True
+    """Allow routes that back out ("Back out 3 metres"). False: forward-facing routes only, turning round
+    instead (two turns), so the thermal camera looks where the person walks. Measured (docs/ASSIST.md): False
+    costs 2.8 points observed and 4.1 full on the certified evaluation, the turns' time outweighing what the
+    camera sees; kept as an option."""
     air: AirModel = field(default_factory=AirModel)
     """Cylinder, consumption and alarm figures."""
 
@@ -125,7 +130,9 @@ class Assistant:
         self.knowledge = knowledge
         self.policy_name = policy
         self.graph = state_graph(building)
-        self.search = GraphSearch(self.graph)
+        # routes and the lifeline: forward-facing unless walking backwards is allowed (see AssistConfig)
+        self.route_graph = self.graph if self.config.walk_backwards else without_actions(self.graph, (BACK,))
+        self.search = GraphSearch(self.route_graph)
         self.kind = np.ascontiguousarray(building.kind, np.uint8)
         self.cell_m = float(building.cell_m)
         self.target: tuple[int, int, int] | None = None
@@ -135,12 +142,12 @@ class Assistant:
             if len(t) != 3 or not building.is_walkable(*t):
                 raise ValueError(f"target {target!r} is not a walkable cell (floor, row, col) of {building.name!r}")
             self.target = t
-            self.policy = make_route_policy(policy, self.graph, self.search, t, self.config.camera_fov_deg)
+            self.policy = make_route_policy(policy, self.route_graph, self.search, t, self.config.camera_fov_deg)
         else:
             from firenav.assist.policy import check_policy_name
 
             check_policy_name(policy)
-        self.lifeline = Lifeline(self.graph, GraphSearch(self.graph))
+        self.lifeline = Lifeline(self.route_graph, GraphSearch(self.route_graph))
         self.air = AirClock(self.config.air)
         shape = building.shape
         self.burning = np.zeros(shape, np.bool_)

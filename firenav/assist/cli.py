@@ -238,6 +238,34 @@ def _replay(
         typer.echo(f"outcome: {info['outcome']} after {info['steps']} s, heat dose {info['heat_dose']:.3f}")
 
 
+def _assist_config(text: str):
+    """AssistConfig with NAME=VALUE overrides (numbers, true/false); ValueError naming a bad item."""
+    from dataclasses import fields, replace
+
+    from firenav.assist.assistant import AssistConfig
+
+    cfg = AssistConfig()
+    types = {f.name: type(getattr(cfg, f.name)) for f in fields(AssistConfig)}
+    allowed = sorted(k for k, t in types.items() if t in (bool, int, float))
+    over: dict = {}
+    for item in (x for x in text.split(",") if x.strip()):
+        k, sep, v = item.partition("=")
+        k, v = k.strip(), v.strip()
+        if not sep or k not in allowed:
+            raise ValueError(f"--assist: expected NAME=VALUE with NAME in {', '.join(allowed)}, got {item!r}")
+        t = types[k]
+        if t is bool:
+            if v.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(f"--assist {k}: expected true or false, got {v!r}")
+            over[k] = v.lower() in ("true", "1")
+        else:
+            try:
+                over[k] = t(float(v)) if t is int else float(v)
+            except ValueError:
+                raise ValueError(f"--assist {k}: expected a number, got {v!r}") from None
+    return replace(cfg, **over)
+
+
 @assist_app.command("evaluate")
 def evaluate_cmd(
     plans: str = typer.Option("paper,office,generated-s5", "--plans", help="Comma-separated buildings."),
@@ -247,6 +275,9 @@ def evaluate_cmd(
     seed: int = typer.Option(0, "--seed", help="Protocol seed."),
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
     limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),
+    assist: str = typer.Option(
+        "", "--assist", help="Override AssistConfig fields, e.g. walk_backwards=false,anticipate_moves=3 (ablations)."
+    ),
     out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
@@ -272,6 +303,7 @@ def evaluate_cmd(
                     )
                 over[k.strip()] = float(v)
             lim = replace(lim, **over)
+        acfg = _assist_config(assist)
         cfg = EvalConfig(
             plans=tuple(p.strip() for p in plans.split(",") if p.strip()),
             coverages=covs,
@@ -279,6 +311,7 @@ def evaluate_cmd(
             seed=seed,
             policy=policy,
             limits=lim,
+            assist=acfg,
         )
         for p in cfg.plans:
             _building(p)

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from firenav.assist.air import AirModel
-from firenav.assist.assistant import HEADINGS, Assistant
+from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.lifeline import Lifeline
 from firenav.assist.person import PERFECT, HumanLimits, SimulatedFirefighter, UnaidedFirefighter
 from firenav.assist.schema import Mode
@@ -78,6 +78,8 @@ class EvalConfig:
     """Which conditions to run."""
     limits: HumanLimits = field(default_factory=HumanLimits)
     """The simulated firefighter's limits."""
+    assist: AssistConfig = field(default_factory=AssistConfig)
+    """The assistant's thresholds and options (ablations: `firenav assist evaluate --assist NAME=VALUE`)."""
     prior_air_min: tuple[float, float] = (0.0, 6.0)
     """Minutes of air used before entering, drawn uniformly per episode (assumption)."""
     camera_fov_deg: float = 90.0
@@ -215,7 +217,7 @@ def run_episode(
     agent = None
     if condition.startswith("assisted"):
         knowledge = condition.split("-", 1)[1]
-        assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target)
+        assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist)
         person = SimulatedFirefighter(graph, limits, person_seed, step_s)
         felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
     elif condition == "unaided":

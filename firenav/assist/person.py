@@ -52,14 +52,20 @@ class HumanLimits:
     """Walking pace, metres per second (the simulator caps it at one cell per step)."""
     repeat_after_s: float = 3.0
     """Idle seconds after which the person asks for the cue again."""
+    self_reaction_s: float = 0.0
+    """Unaided person only: seconds they stand to re-decide when fire they newly feel changes their next move
+    (0: instant, the default, which favours the unaided person; `reaction_s` is the aided person's delay for
+    every cue). An ablation for a symmetric comparison (docs/ASSIST.md)."""
 
     def __post_init__(self) -> None:
         for name in ("p_miss", "p_mishear", "p_slip"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"HumanLimits.{name} must be in [0, 1], got {v!r}")
-        if self.pace_m_s <= 0 or self.reaction_s < 0 or self.repeat_after_s <= 0:
-            raise ValueError("HumanLimits: pace_m_s and repeat_after_s must be > 0, reaction_s >= 0")
+        if self.pace_m_s <= 0 or self.reaction_s < 0 or self.repeat_after_s <= 0 or self.self_reaction_s < 0:
+            raise ValueError(
+                "HumanLimits: pace_m_s and repeat_after_s must be > 0, reaction_s and self_reaction_s >= 0"
+            )
 
 
 #: a person with no limits: hears everything at once, never slips, walks at the simulator's 1 m/s
@@ -265,6 +271,10 @@ class UnaidedFirefighter:
         self.dsl = DStarLite(graph, target, int(start_state), None)
         self.graph = graph
         self.request = None
+        self.limits = limits
+        self._felt = 0
+        self._last_action: int | None = None
+        self._deciding_until = -1.0
 
     def act(self, state: int, burning: np.ndarray, now: float) -> int:
         """burning: bool [F, H, W] true fire (only the cells within sense radius 1 are read, via FireMemory)."""
@@ -272,7 +282,12 @@ class UnaidedFirefighter:
         belief = self.memory.observe(pose, burning).reshape(-1)
         self.body.tick()
         a = self.dsl.replan(int(state), belief)
-        if a is None:
+        felt = int(np.count_nonzero(belief))
+        if self.limits.self_reaction_s > 0 and felt > self._felt and a != self._last_action:
+            self._deciding_until = now + self.limits.self_reaction_s  # new fire changed the plan: re-decide
+        self._felt = felt
+        self._last_action = a
+        if a is None or now < self._deciding_until - 1e-9:
             return self.body.hold(state)
         taken, _ = self.body.move(state, a, belief)
         return taken

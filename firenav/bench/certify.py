@@ -591,3 +591,49 @@ def certified_eval_specs(
         if res.episode is not None:
             out.append(res.episode.spec)
     return out
+
+
+TRAIN_PROTOCOL_SEED_BASE = 1_000_000
+"""Training pools use certified protocols with protocol seeds from here on (benchmarks use small protocol
+seeds, 0 by default), so no benchmark episode is ever trained on."""
+
+
+def training_pool(
+    scenario: str,
+    coverage: tuple[float, float],
+    episodes_per_level: int = 64,
+    levels: int = 8,
+    seed: int = 0,
+    max_steps: int = 400,
+    flareups: int | None = None,
+    workers: int = 1,
+    progress: bool = False,
+) -> list[EpisodeSpec]:
+    """Oracle-certified training episodes of a fixed building (`DQNConfig.train_episodes = 'certified'`):
+    `levels` coverage levels evenly over `coverage`, `episodes_per_level` slots each, certified like a
+    benchmark protocol with protocol seed TRAIN_PROTOCOL_SEED_BASE + seed (cached like any certified list, so
+    the oracle's cost is paid once per building and seed). Unfilled slots are left out."""
+    from firenav.bench.harness import Protocol, resolve
+
+    lo, hi = float(coverage[0]), float(coverage[1])
+    if not 0.0 <= lo <= hi <= 1.0:
+        raise ValueError(f"training pool coverage must satisfy 0 <= lo <= hi <= 1, got {coverage!r}")
+    if levels < 1 or episodes_per_level < 1:
+        raise ValueError(
+            f"training pool needs levels >= 1 and episodes_per_level >= 1, got {levels}, {episodes_per_level}"
+        )
+    covs = tuple(sorted({round(float(c), 3) for c in np.linspace(lo, hi, int(levels))}))
+    proto, building = resolve(
+        Protocol(
+            scenario=scenario,
+            coverages=covs,
+            episodes=int(episodes_per_level),
+            seed=TRAIN_PROTOCOL_SEED_BASE + int(seed),
+            max_steps=int(max_steps),
+            flareups=flareups,
+            max_draws=16,
+            max_replacements=2,
+        )
+    )
+    cs = load_or_certify(proto, building, workers=workers, progress=progress)
+    return [e.spec for level in cs.levels for e in level]

@@ -101,6 +101,10 @@ class BatchCore:
         self._dose_min_per_step = self.step_seconds / 60.0
         self._all = np.ones(B, np.bool_)
         self._dist_memo: dict = {}
+        #: episodes that resets without options draw from (uniformly, with the env's generator) instead of
+        #: drawing start, target, heading and fire freely: e.g. oracle-certified training episodes
+        #: (`FireVectorEnv.set_episode_pool`); empty = draw freely
+        self.episode_pool: tuple[EpisodeSpec, ...] = ()
         self._records()
 
     def state_arrays(self) -> tuple[str, ...]:
@@ -146,6 +150,15 @@ class BatchCore:
     ) -> tuple[EpisodeSpec, Building, np.ndarray]:
         """`draw_spec` without side effects: (spec, the episode's building, distance field to its target).
         Draws from `rng` exactly as draw_spec does."""
+        if not options and self.episode_pool:
+            s = self.episode_pool[int(rng.integers(len(self.episode_pool)))]
+            options = {
+                "start": s.start,
+                "target": s.target,
+                "heading": s.heading,
+                "fire_seed": s.seed,
+                "coverage": s.coverage,
+            }
         options = dict(options or {})
         unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
         if unknown:

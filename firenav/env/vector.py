@@ -136,6 +136,34 @@ class FireVectorEnv(VectorEnv):
                 self._rngs[b].bit_generator.state = nxt.rng_state
                 self._next[b] = None
 
+    def set_episode_pool(self, specs: list | tuple) -> None:
+        """Make resets without options (autoresets included) draw their episode uniformly from `specs`
+        (`EpisodeSpec`s of this env's building, e.g. oracle-certified ones: `firenav.bench.certify.
+        training_pool`) with each env's generator; an empty list draws freely again. Drops prefetched episodes.
+        The pool is part of `state_dict()`."""
+        from firenav.fire.scenario import EpisodeSpec
+
+        if self.config.regenerate_each_episode and specs:
+            raise ValueError("an episode pool needs one fixed building, not buildings regenerated per episode")
+        specs = tuple(specs)
+        for i, s in enumerate(specs):
+            if not isinstance(s, EpisodeSpec):
+                raise ValueError(f"set_episode_pool: item {i} is {type(s).__name__}, not an EpisodeSpec")
+            shape = self.core.kind.shape[1:]
+            for what, cell in (("start", s.start), ("target", s.target)):
+                if len(cell) != 3 or not all(0 <= int(v) < n for v, n in zip(cell, shape, strict=True)):
+                    raise ValueError(f"set_episode_pool: item {i}'s {what} {tuple(cell)} is outside the building")
+        self._drop_prefetch()
+        self.core.episode_pool = specs
+
+    def _pool_array(self) -> np.ndarray:
+        """The episode pool as int64 [P, 9]: start (3), target (3), heading, fire seed, coverage (float64 bits)."""
+        rows = [
+            (*s.start, *s.target, s.heading, s.seed, int(np.float64(s.coverage).view(np.int64)))
+            for s in self.core.episode_pool
+        ]
+        return np.array(rows, np.int64).reshape(-1, 9)
+
     def _load_buildings(self, texts: list[str]) -> None:
         """Install saved per-env buildings (plan text) into the core: its buildings and layout arrays."""
         from firenav.fire.kernels import neighbour_masks
@@ -190,6 +218,8 @@ class FireVectorEnv(VectorEnv):
         }
         if self.config.regenerate_each_episode:
             state["buildings"] = [b.to_text() for b in core.buildings]
+        if core.episode_pool:
+            state["episode_pool"] = self._pool_array()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -218,6 +248,21 @@ class FireVectorEnv(VectorEnv):
                     f"load_state_dict: core array {name!r} has shape {src.shape}, this env's is {dst.shape}"
                 )
             dst[...] = src
+        if state.get("episode_pool") is not None:
+            from firenav.fire.scenario import EpisodeSpec
+
+            rows = np.asarray(state["episode_pool"], np.int64).reshape(-1, 9)
+            pool = [
+                EpisodeSpec(
+                    start=tuple(map(int, r[:3])),
+                    target=tuple(map(int, r[3:6])),
+                    heading=int(r[6]),
+                    seed=int(r[7]),
+                    coverage=float(r[8:9].view(np.float64)[0]),
+                )
+                for r in rows
+            ]
+            self.set_episode_pool(pool)
         self.set_rng_states(state["rng_states"])
         self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)
         self._was_reset = bool(state["was_reset"])

@@ -187,3 +187,24 @@ def state_graph(building: Building) -> StateGraph:
     for a in arrays:
         a.setflags(write=False)
     return StateGraph(building, *arrays)
+
+
+@functools.lru_cache(maxsize=16)
+def without_actions(graph: StateGraph, actions: tuple[int, ...]) -> StateGraph:
+    """The state graph with every edge of `actions` left out (same states; cached per graph). The assistant
+    plans on `without_actions(g, (BACK,))`: a firefighter walks where the thermal camera looks, so a route
+    turns round instead of backing into what nobody has seen (firenav.assist.AssistConfig.walk_backwards)."""
+    drop = np.isin(graph.act, np.asarray(actions, np.int8))
+    keep = np.flatnonzero(~drop)
+    src = graph.src[keep]
+    n = graph.num_states
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    dst, via, act = graph.dst[keep], graph.via[keep], graph.act[keep]
+    rindptr, redge = _transpose(n, dst.astype(np.int64))
+    via_indptr, via_edges = _transpose(graph.num_cells, via.astype(np.int64))
+    arrays = [indptr, np.ascontiguousarray(dst), np.ascontiguousarray(via), np.ascontiguousarray(act)]
+    arrays += [np.ascontiguousarray(src), rindptr, redge, via_indptr, via_edges, graph.bump_action]
+    for a in arrays:
+        a.setflags(write=False)
+    return StateGraph(graph.building, *arrays)

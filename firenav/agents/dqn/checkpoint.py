@@ -98,3 +98,16 @@ def load_state_into(module: torch.nn.Module, tensors: dict[str, torch.Tensor], p
             f"{extra[:4]}, wrong shape {shaped[:4]}"
         )
     module.load_state_dict(sub)
+
+
+def save_half(src: str, dst: str, note: str = "") -> dict[str, Any]:
+    """Copy checkpoint `src` to `dst` with its float32 tensors stored as float16 (half the file; loading casts
+    them back to float32), metadata kept and marked `stored_dtype: float16`. For shipping large models such as
+    the paper network (`dqn-paper`: 62 MB -> 31 MB). Returns the new metadata."""
+    tensors, meta = load_checkpoint(src)
+    half = {k: (v.half() if v.dtype == torch.float32 else v) for k, v in tensors.items()}
+    meta = dict(meta, stored_dtype="float16", shipped_from=os.path.basename(src))
+    if note:
+        meta["ship_note"] = note
+    save_checkpoint(dst, half, meta)
+    return meta

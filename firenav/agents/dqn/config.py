@@ -38,6 +38,11 @@ class DQNConfig:
     """Training building: 'paper', 'tiny', 'generated' (a new procedural building every episode) or a plan path."""
     coverage: tuple = (0.1, 0.8)
     """Fire coverage sampled uniformly per training episode from [lo, hi]."""
+    train_episodes: str = "random"
+    """'random' (start, target, heading and fire drawn freely) or 'certified' (drawn from a pool of episodes the
+    oracle solves, over 8 levels spanning `coverage`: `firenav.bench.certify.training_pool`; fixed buildings)."""
+    train_pool_per_level: int = 64
+    """Certified training pool: episodes per coverage level (8 levels)."""
     sensors: tuple = ("local_map", "pointgoal", "waypoint")
     """Observation entries the network reads."""
     frame_key: str = "local_map"
@@ -115,6 +120,8 @@ class DQNConfig:
     """Weight lambda of J_E, applied to demonstration samples only."""
     pretrain_updates: int = 0
     """Gradient updates on demonstration data only (TD + margin loss) before RL starts."""
+    demo_anneal_frames: int = 0
+    """RL frames over which demo_fraction and margin_coef fade linearly to 0 (0 = never: a constant anchor)."""
     demo_datasets: tuple = ()
     """Minari demonstration datasets (`firenav play`, `firenav demos record`) that fill the demonstration memory
     instead of demo_expert's collection (`--demos A,B`; firenav.agents.dqn.demonstrations.demo_memory)."""
@@ -172,6 +179,14 @@ class DQNConfig:
             raise ValueError("margin, margin_coef and pretrain_updates must be >= 0")
         if int(self.pretrain_updates) > 0 and not (self.demo_expert or self.demo_datasets):
             raise ValueError("pretrain_updates > 0 needs demonstrations (demo_expert or demo_datasets)")
+        if self.train_episodes not in ("random", "certified"):
+            raise ValueError(f"train_episodes must be 'random' or 'certified', got {self.train_episodes!r}")
+        if self.train_episodes == "certified" and (
+            self.scenario == "generated" or str(self.scenario).split(":", 1)[0] == "wildfire"
+        ):
+            raise ValueError("train_episodes 'certified' needs a fixed building (scenario paper, tiny or a plan path)")
+        if int(self.train_pool_per_level) < 1 or int(self.demo_anneal_frames) < 0:
+            raise ValueError("train_pool_per_level must be >= 1 and demo_anneal_frames >= 0")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
 
@@ -192,12 +207,16 @@ class DQNConfig:
 
 def paper_config(**overrides: Any) -> DQNConfig:
     """The paper's setup (Algorithm 1 and its experiments section): 4 stacked 224x224 thermal frames through a
-    frozen VGG-like backbone (4096-d each), 4x4096 -> 512 -> (+ target) -> 5 Q-values; epsilon 1 -> 0.1 over
-    5,000 frames; replay of 20,000 frames; minibatch 32; squared TD error; RMSProp lr 1e-4; 100,000 frames.
-    One-step targets, no target network and no double DQN (the paper names none), no reward shaping."""
+    frozen VGG-like backbone (4096-d each), 4x4096 -> 512, joined by the target observation (`target_view`,
+    the thermal view from the target, through the same backbone: the paper's pi(s_i, s_t)) -> 5 Q-values;
+    epsilon 1 -> 0.1 over 5,000 frames; replay of 20,000 frames; minibatch 32; squared TD error; RMSProp lr 1e-4;
+    100,000 frames. Demonstrations in replay, as the paper's recorded user play: 8,000 frames of the
+    `seen_waypoint` teacher (tier observed, the student's own tier) in a memory that is never overwritten, 1,000
+    pretraining updates, then a quarter of each minibatch with DQfD's margin loss (the paper names no loss for
+    them). One-step targets, no target network and no double DQN (the paper names none), no reward shaping."""
     cfg = DQNConfig(
         name="paper",
-        sensors=("thermal", "pointgoal"),
+        sensors=("thermal", "target_view"),
         frame_key="thermal",
         frame_stack=4,
         env_kwargs={"camera_resolution": 224},
@@ -221,6 +240,12 @@ def paper_config(**overrides: Any) -> DQNConfig:
         eps_start=1.0,
         eps_end=0.1,
         eps_frames=5_000,
+        demo_expert="seen_waypoint",
+        demo_frames=8_000,
+        demo_fraction=0.25,
+        margin=0.8,
+        margin_coef=1.0,
+        pretrain_updates=1_000,
         eval_every=20_000,
         eval_episodes=16,
         save_every=20_000,

@@ -54,8 +54,8 @@ def stored_specs(cfg: DQNConfig, obs_space) -> dict[str, tuple[tuple[int, ...], 
     specs = {}
     for k in cfg.sensors:
         sp = obs_space[k]
-        if k == cfg.frame_key and cfg.network == "paper":
-            specs[k] = ((FEATURE_DIM,), "float16")
+        if cfg.network == "paper" and (k == cfg.frame_key or len(sp.shape) == 2):
+            specs[k] = ((FEATURE_DIM,), "float16")  # frames and target_view are stored as backbone features
         elif sp.dtype == np.uint8:
             specs[k] = (tuple(sp.shape), "uint8")
         elif k in ("local_map", "seen_fire"):  # values in [-1, 1]: int8 keeps replay small
@@ -85,6 +85,9 @@ class Policy(torch.nn.Module):
             for p in self.backbone.parameters():
                 p.requires_grad_(False)
         self.stacker = FrameStacker(int(arch["frame_stack"]))
+        #: entries the frozen backbone turns into features before storage (paper net: frames and target_view)
+        self.backbone_keys = (self.frame_key, *arch.get("feature_keys", ())) if self.backbone is not None else ()
+        self._feature_cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     @torch.no_grad()
     def encode(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -92,14 +95,28 @@ class Policy(torch.nn.Module):
         out = {}
         for k, (_, codec) in self.specs.items():
             x = obs[k]
-            if k == self.frame_key and self.backbone is not None:
-                t = torch.as_tensor(np.ascontiguousarray(x), device=self.device)
-                feats = []
-                for i in range(0, t.shape[0], 64):
-                    feats.append(self.backbone(t[i : i + 64]).cpu())
-                x = torch.cat(feats).numpy()
+            if k in self.backbone_keys:
+                x = self._features(k, np.ascontiguousarray(x))
             out[k] = _encode(x, codec)
         return out
+
+    def _features(self, key: str, x: np.ndarray) -> np.ndarray:
+        """Backbone features of a batch of frames; for entries other than the camera (target_view, rendered
+        once per episode) only the rows whose frame changed since the last call are recomputed."""
+        cache = self._feature_cache.get(key) if key != self.frame_key else None
+        if cache is not None and cache[0].shape == x.shape:
+            rows = np.flatnonzero((cache[0] != x).reshape(len(x), -1).any(axis=1))
+            feats = cache[1].copy()
+        else:
+            rows = np.arange(len(x))
+            feats = np.empty((len(x), FEATURE_DIM), np.float32)
+        assert self.backbone is not None
+        for i in range(0, len(rows), 64):
+            sel = rows[i : i + 64]
+            feats[sel] = self.backbone(torch.as_tensor(x[sel], device=self.device)).cpu().numpy()
+        if key != self.frame_key:
+            self._feature_cache[key] = (x.copy(), feats.copy())
+        return feats
 
     def to_batch(self, state: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
         """A stacked state (`observe`'s output, or a `ReplayBatch`'s state / next_state) as network inputs."""
@@ -131,6 +148,7 @@ def load_backbone(policy: Policy, path: str) -> None:
     tensors, _ = load_checkpoint(path)
     assert policy.backbone is not None
     load_state_into(policy.backbone, tensors, "backbone.", path)
+    policy._feature_cache.clear()  # features of the old weights
 
 
 def default_backbone_path() -> str:

@@ -216,6 +216,24 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed)
         env_id, kw = env_kwargs(cfg, train=True, seed=cfg.seed)
         self.env = firenav.make_vec(env_id, cfg.num_envs, autoreset_mode="SameStep", **kw)
+        self.pool_seconds = 0.0
+        if cfg.train_episodes == "certified":  # oracle-certified training episodes, certified once and cached
+            from firenav.bench.certify import training_pool
+
+            t0 = time.perf_counter()
+            pool = training_pool(
+                cfg.scenario,
+                cfg.coverage,
+                episodes_per_level=int(cfg.train_pool_per_level),
+                seed=int(cfg.seed),
+                max_steps=int(cfg.max_steps),
+                flareups=cfg.env_kwargs.get("flareups"),
+                workers=min(2, os.cpu_count() or 1),
+            )
+            if not pool:
+                raise ValueError(f"no certified training episode for scenario {cfg.scenario!r}")
+            self.env.set_episode_pool(pool)
+            self.pool_seconds = time.perf_counter() - t0
         space = self.env.single_observation_space
         self.obs_shapes = {k: tuple(space[k].shape) for k in cfg.sensors}
         self.specs = stored_specs(cfg, space)
@@ -481,12 +499,17 @@ class Trainer:
             return self.replay.sample(cfg.batch_size, self.rng), 0
         if demo_only:
             return self.demo.sample(cfg.batch_size, self.rng), cfg.batch_size
-        n_demo = demo_count(cfg.batch_size, cfg.demo_fraction)
+        n_demo = demo_count(cfg.batch_size, cfg.demo_fraction * self._anchor())
         if n_demo == 0:
             return self.replay.sample(cfg.batch_size, self.rng), 0
         d = self.demo.sample(n_demo, self.rng)
         own = self.replay.sample(cfg.batch_size - n_demo, self.rng)
         return ReplayBatch.mix(d, own), n_demo
+
+    def _anchor(self) -> float:
+        """Weight of the demonstration anchor in RL: 1, or fading linearly to 0 over cfg.demo_anneal_frames."""
+        n = int(self.cfg.demo_anneal_frames)
+        return 1.0 if n <= 0 else max(0.0, 1.0 - self.count.frames / n)
 
     def _pin_threads(self) -> None:
         """Keep torch at cfg.threads: numba's first parallel env step re-initialises the shared OpenMP runtime
@@ -514,8 +537,9 @@ class Trainer:
         loss = F.smooth_l1_loss(q, y) if cfg.loss == "huber" else F.mse_loss(q, y)
         if n_demo > 0:
             je = margin_loss(q_all[:n_demo], a[:n_demo], cfg.margin).mean()
-            if cfg.margin_coef > 0:
-                loss = loss + cfg.margin_coef * je
+            coef = cfg.margin_coef * (1.0 if demo_only else self._anchor())
+            if coef > 0:
+                loss = loss + coef * je
             self.margins.append(float(je.detach()))
             self.agree.append(float((q_all[:n_demo].detach().argmax(1) == a[:n_demo]).float().mean()))
         self.opt.zero_grad(set_to_none=True)
@@ -607,6 +631,9 @@ class Trainer:
             "rl_updates": self.count.updates,
             "rl_frames": self.count.frames,
             "wall_s": round(self.count.wall, 1),
+            "train_episodes": self.cfg.train_episodes,
+            "train_pool": len(self.env.core.episode_pool),
+            "train_pool_seconds": round(self.pool_seconds, 1),
             "command": self.command,
         }
 
