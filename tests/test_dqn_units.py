@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import torch
@@ -217,3 +219,32 @@ def test_paper_policy_turns_target_view_into_backbone_features_and_caches_them()
     np.testing.assert_array_equal(b, fresh)
     np.testing.assert_array_equal(a[[0, 2]], b[[0, 2]])
     assert not np.array_equal(a[1], b[1])
+
+
+def test_shipped_backbone_loads_at_its_resolution_and_refuses_another():
+    from gymnasium import spaces
+
+    from firenav.agents.dqn.checkpoint import CheckpointError, read_metadata
+    from firenav.agents.dqn.inference import Policy, default_backbone_path, load_backbone, stored_specs
+    from firenav.agents.dqn.networks import architecture
+
+    path = default_backbone_path()
+    meta = read_metadata(path)
+    assert meta["kind"] == "backbone" and meta["resolution"] == 224
+    assert os.path.getsize(path) <= 20 * 2**20  # the cap on the shipped backbone
+    assert meta["held_out_accuracy"] > meta["majority_baseline_accuracy"]
+
+    def policy(res: int) -> Policy:
+        cfg = paper_config(env_kwargs={"camera_resolution": res})
+        box = spaces.Box(0, 255, (res, res), np.uint8)
+        space = spaces.Dict({"thermal": box, "target_view": box})
+        return Policy(
+            architecture(cfg, {k: (res, res) for k in cfg.sensors}), stored_specs(cfg, space), torch.device("cpu")
+        )
+
+    p = policy(224)
+    load_backbone(p, path)
+    w = p.backbone.fc[1].weight
+    assert w.dtype == torch.float32 and float(w.abs().sum()) > 0
+    with pytest.raises(CheckpointError, match="trained on 224 x 224 frames, this network reads 64 x 64"):
+        load_backbone(policy(64), path)

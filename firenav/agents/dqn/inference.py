@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from firenav.agents.dqn.checkpoint import load_checkpoint, load_state_into
+from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, load_state_into
 from firenav.agents.dqn.config import DQNConfig
 from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, build_qnet
 from firenav.agents.dqn.replay import FrameStacker, _decode, _encode
@@ -145,8 +145,15 @@ class Policy(torch.nn.Module):
 
 def load_backbone(policy: Policy, path: str) -> None:
     """Load backbone weights (from `firenav backbone train`) into the policy's frozen backbone."""
-    tensors, _ = load_checkpoint(path)
+    tensors, meta = load_checkpoint(path)
     assert policy.backbone is not None
+    res = meta.get("resolution")
+    if res is not None and int(res) != policy.backbone.resolution:
+        raise CheckpointError(
+            f"backbone {path} was trained on {res} x {res} frames, this network reads "
+            f"{policy.backbone.resolution} x {policy.backbone.resolution}: train one for that resolution "
+            f"(`firenav backbone train --resolution {policy.backbone.resolution} --out F`) and set backbone_path=F"
+        )
     load_state_into(policy.backbone, tensors, "backbone.", path)
     policy._feature_cache.clear()  # features of the old weights
 
