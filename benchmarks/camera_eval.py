@@ -49,13 +49,14 @@ def main() -> None:
         help="comma-separated DQN checkpoints to evaluate all at once in one "
         "vector env (firenav.bench.peers.evaluate_specs: same episodes, much faster than the harness)",
     )
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (2 for the paper net's 224 x 224 backbone)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     import torch
 
     from firenav.bench import harness as H
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     if args.certified:
         certified_main(args)
         return

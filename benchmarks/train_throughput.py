@@ -172,17 +172,14 @@ def main() -> None:
     out["fast_over_sb3"] = round(out["fast"]["frames_per_s"] / out["sb3_same_network"]["frames_per_s"], 2)
     pc = paper_config()
     if not args.skip_paper:
-        out["paper"] = bench_firenav(pc.replace(learning_starts=64, threads=2), args.paper_frames)
-    mem = ReplayMemory(
-        pc.buffer_frames,
-        pc.num_envs,
-        {"thermal": ((4096,), "float16"), "pointgoal": ((4,), "float32")},
-        "thermal",
-        pc.frame_stack,
-        pc.n_step,
-        pc.gamma,
-    )
+        # a small demonstration memory and no pretraining keep the set-up out of the measurement
+        small = pc.replace(learning_starts=64, threads=2, demo_frames=256, pretrain_updates=0)
+        out["paper"] = bench_firenav(small, args.paper_frames)
+    specs = {"thermal": ((4096,), "float16"), "target_view": ((4096,), "float16")}  # both as backbone features
+    mem = ReplayMemory(pc.buffer_frames, pc.num_envs, specs, "thermal", pc.frame_stack, pc.n_step, pc.gamma)
+    demo = ReplayMemory(pc.demo_frames, pc.num_envs, specs, "thermal", pc.frame_stack, pc.n_step, pc.gamma)
     out["paper_replay_memory_mb"] = round(mem.nbytes() / 2**20, 1)
+    out["paper_demo_memory_mb"] = round(demo.nbytes() / 2**20, 1)
     out["load_avg_after"] = os.getloadavg()
     print(json.dumps(out, indent=2))
 

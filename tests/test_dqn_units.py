@@ -139,11 +139,12 @@ def test_replay_ring_wraps_and_sampling_stays_in_range():
     assert np.all(b.next_state["frames"][:, -1, 0] == b.state["frames"][:, -1, 0] + 2)
 
 
-def test_replay_memory_at_paper_settings_under_400_mb():
+def test_replay_memory_at_paper_settings_under_500_mb():
     cfg = paper_config()
-    specs = {"thermal": ((4096,), "float16"), "pointgoal": ((4,), "float32")}
+    specs = {"thermal": ((4096,), "float16"), "target_view": ((4096,), "float16")}
     mem = ReplayMemory(cfg.buffer_frames, cfg.num_envs, specs, "thermal", cfg.frame_stack, cfg.n_step, cfg.gamma)
-    assert mem.nbytes() < 400 * 2**20
+    demo = ReplayMemory(cfg.demo_frames, cfg.num_envs, specs, "thermal", cfg.frame_stack, cfg.n_step, cfg.gamma)
+    assert mem.nbytes() + demo.nbytes() < 500 * 2**20
     assert mem.T * mem.N == cfg.buffer_frames == 20_000
 
 
