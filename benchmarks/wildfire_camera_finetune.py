@@ -64,7 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     path = resolve_checkpoint(args.init)
     tensors, meta = load_checkpoint(path)
     t0 = time.perf_counter()
-    trainer = Trainer(cfg, args.out, resume=False, progress=not args.no_progress)
+    from firenav.bench.certify import training_pool_for
+
+    pool = training_pool_for(cfg) or None  # train_episodes='certified': oracle-certified training episodes
+    trainer = Trainer(cfg, args.out, resume=False, progress=not args.no_progress, episode_pool=pool)
     if meta["architecture"] != trainer.arch:  # same network and input shapes, or the weights mean nothing here
         print(f"error: {path} has another architecture than this run", file=sys.stderr)
         return 2

@@ -127,7 +127,11 @@ def test_trainer_draws_certified_episodes_and_fades_the_anchor(tmp_path):
         save_every=10_000,
         eval_every=10_000,
     )
-    tr = Trainer(cfg, str(tmp_path / "run"), progress=False)
+    with pytest.raises(ValueError, match="needs its episode pool"):
+        Trainer(cfg, str(tmp_path / "nopool"), progress=False)
+    from firenav.bench.certify import training_pool_for
+
+    tr = Trainer(cfg, str(tmp_path / "run"), progress=False, episode_pool=training_pool_for(cfg))
     pool = tr.env.core.episode_pool
     assert 4 <= len(pool) <= 16
     allowed = {(s.start, s.target, s.coverage) for s in pool}
@@ -142,3 +146,5 @@ def test_trainer_draws_certified_episodes_and_fades_the_anchor(tmp_path):
     assert demo_count(cfg.batch_size, cfg.demo_fraction * tr._anchor()) == 0
     meta = tr.model_meta()
     assert meta["train_episodes"] == "certified" and meta["train_pool"] == len(pool)
+    resumed = Trainer(cfg, str(tmp_path / "run"), resume=True, progress=False)  # the pool comes from the snapshot
+    assert resumed.env.core.episode_pool == pool

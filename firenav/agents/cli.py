@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from typing import Optional
 
 import typer
@@ -95,7 +96,14 @@ def train_cmd(
             if demos:
                 over["demo_datasets"] = tuple(d for d in demos.split(",") if d)
             cfg = preset(config, **over)
-            trainer = Trainer(cfg, out, resume=False, progress=not no_progress)
+            pool = None
+            if cfg.train_episodes == "certified":
+                from firenav.bench.certify import training_pool_for
+
+                t0 = time.perf_counter()
+                pool = training_pool_for(cfg)
+                typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
+            trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool)
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
         typer.echo(f"error: {exc}", err=True)

@@ -637,3 +637,22 @@ def training_pool(
     )
     cs = load_or_certify(proto, building, workers=workers, progress=progress)
     return [e.spec for level in cs.levels for e in level]
+
+
+def training_pool_for(cfg: Any) -> list[EpisodeSpec]:
+    """The certified training pool of a `DQNConfig` (`train_episodes='certified'`; [] otherwise): its scenario,
+    coverage range, `train_pool_per_level`, seed, max_steps and flare-ups; 2 worker processes."""
+    if getattr(cfg, "train_episodes", "random") != "certified":
+        return []
+    pool = training_pool(
+        cfg.scenario,
+        tuple(cfg.coverage),
+        episodes_per_level=int(cfg.train_pool_per_level),
+        seed=int(cfg.seed),
+        max_steps=int(cfg.max_steps),
+        flareups=cfg.env_kwargs.get("flareups"),
+        workers=min(2, os.cpu_count() or 1),
+    )
+    if not pool:
+        raise ValueError(f"no certified training episode for scenario {cfg.scenario!r}")
+    return pool

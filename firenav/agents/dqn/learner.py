@@ -200,7 +200,17 @@ class Counters:
 class Trainer:
     """One training run in `out_dir`; `run()` trains to cfg.total_frames (resumable)."""
 
-    def __init__(self, cfg: DQNConfig, out_dir: str, resume: bool = False, progress: bool = True) -> None:
+    def __init__(
+        self,
+        cfg: DQNConfig,
+        out_dir: str,
+        resume: bool = False,
+        progress: bool = True,
+        episode_pool: list | None = None,
+    ) -> None:
+        """episode_pool: the certified training episodes when cfg.train_episodes is 'certified' (computed by the
+        caller, `firenav.bench.certify.training_pool_for`, so the trainer needs nothing above its layer; a
+        resumed run takes the pool from its snapshot)."""
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
@@ -216,24 +226,13 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed)
         env_id, kw = env_kwargs(cfg, train=True, seed=cfg.seed)
         self.env = firenav.make_vec(env_id, cfg.num_envs, autoreset_mode="SameStep", **kw)
-        self.pool_seconds = 0.0
-        if cfg.train_episodes == "certified":  # oracle-certified training episodes, certified once and cached
-            from firenav.bench.certify import training_pool
-
-            t0 = time.perf_counter()
-            pool = training_pool(
-                cfg.scenario,
-                cfg.coverage,
-                episodes_per_level=int(cfg.train_pool_per_level),
-                seed=int(cfg.seed),
-                max_steps=int(cfg.max_steps),
-                flareups=cfg.env_kwargs.get("flareups"),
-                workers=min(2, os.cpu_count() or 1),
+        if episode_pool:  # oracle-certified training episodes (firenav.bench.certify.training_pool_for)
+            self.env.set_episode_pool(list(episode_pool))
+        elif cfg.train_episodes == "certified" and not resume:
+            raise ValueError(
+                "train_episodes 'certified' needs its episode pool: pass episode_pool="
+                "firenav.bench.certify.training_pool_for(cfg) (firenav train does)"
             )
-            if not pool:
-                raise ValueError(f"no certified training episode for scenario {cfg.scenario!r}")
-            self.env.set_episode_pool(pool)
-            self.pool_seconds = time.perf_counter() - t0
         space = self.env.single_observation_space
         self.obs_shapes = {k: tuple(space[k].shape) for k in cfg.sensors}
         self.specs = stored_specs(cfg, space)
@@ -633,7 +632,6 @@ class Trainer:
             "wall_s": round(self.count.wall, 1),
             "train_episodes": self.cfg.train_episodes,
             "train_pool": len(self.env.core.episode_pool),
-            "train_pool_seconds": round(self.pool_seconds, 1),
             "command": self.command,
         }
 
@@ -676,6 +674,8 @@ class Trainer:
             arrays["core__kind"] = env["kind"]
             for name, sensor_state in env["sensors"].items():
                 arrays.update({f"sensor__{name}__{k}": v for k, v in sensor_state.items()})
+            if env.get("episode_pool") is not None:  # certified training episodes
+                arrays["episode_pool"] = env["episode_pool"]
             stk = self.policy.stacker.buf
             arrays.update(first=self.first, ep_ret=self.ep_ret, **{f"enc__{k}": v for k, v in self.enc.items()})
             if stk is not None:
@@ -756,6 +756,7 @@ class Trainer:
                 "needs_reset": st["env_needs_reset"],
                 "was_reset": st.get("env_was_reset", True),
                 "buildings": st.get("env_buildings"),
+                "episode_pool": z["episode_pool"].copy() if "episode_pool" in z.files else None,
             }
             try:
                 self.env.load_state_dict(env_state)
