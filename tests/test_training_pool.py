@@ -148,3 +148,33 @@ def test_trainer_draws_certified_episodes_and_fades_the_anchor(tmp_path):
     assert meta["train_episodes"] == "certified" and meta["train_pool"] == len(pool)
     resumed = Trainer(cfg, str(tmp_path / "run"), resume=True, progress=False)  # the pool comes from the snapshot
     assert resumed.env.core.episode_pool == pool
+
+
+def test_export_run_ships_a_half_precision_checkpoint_of_the_latest_snapshot(tmp_path):
+    """benchmarks/export_run.py: the snapshot's weights as a float16 checkpoint that loads and acts like them."""
+    import importlib.util
+    import os
+
+    import torch
+
+    from firenav.agents.dqn.checkpoint import load_checkpoint
+    from firenav.agents.dqn.learner import Trainer
+
+    cfg = fast_config(
+        scenario="tiny", num_envs=4, max_steps=30, total_frames=128, learning_starts=32, batch_size=8,
+        buffer_frames=256, demo_frames=64, pretrain_updates=2, eval_episodes=2, eval_coverages=(0.1,),
+    )  # fmt: skip
+    run = tmp_path / "run"
+    Trainer(cfg, str(run), progress=False).run()
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "export_run.py")
+    spec = importlib.util.spec_from_file_location("export_run", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "m.safetensors"
+    assert mod.main([str(run), "--out", str(out), "--half", "--note", "test"]) == 0
+    half, meta = load_checkpoint(str(out))
+    full, _ = load_checkpoint(str(run / "checkpoints" / "last.safetensors"))
+    assert meta["stored_dtype"] == "float16" and meta["ship_note"] == "test" and meta["frames"] == 128
+    assert all(v.dtype == torch.float16 for k, v in half.items() if full[k].dtype == torch.float32)
+    for k, v in full.items():  # the last checkpoint was written at the same frame as the snapshot
+        torch.testing.assert_close(half[k].float(), v.float(), atol=2e-3, rtol=2e-3)

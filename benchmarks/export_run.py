@@ -1,0 +1,48 @@
+"""Export the model of a training run's latest snapshot (`RUN/state`) as a checkpoint, without training or
+evaluating any further: for shipping a long run stopped between evaluations (`dqn-paper`).
+
+    python benchmarks/export_run.py runs/paper --out firenav/agents/models/dqn_paper.safetensors --half \\
+        --note "how it was trained"
+
+--half stores the float32 tensors as float16 (`firenav.agents.dqn.checkpoint.save_half`); the checkpoint's
+metadata (frames, updates, tier, sensors, config, command) is the snapshot's. Prints the metadata's counters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", help="a training run folder with a state/ snapshot")
+    ap.add_argument("--out", required=True, help="checkpoint to write (.safetensors, plus its .json)")
+    ap.add_argument("--half", action="store_true", help="store float32 tensors as float16")
+    ap.add_argument("--note", default="", help="how the run was made (kept in the metadata as ship_note)")
+    args = ap.parse_args(argv)
+
+    from firenav.agents.dqn.checkpoint import load_checkpoint, save_checkpoint, save_half
+    from firenav.agents.dqn.learner import Trainer, load_run_config
+
+    cfg = load_run_config(args.run)
+    trainer = Trainer(cfg, args.run, resume=True, progress=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        full = os.path.join(tmp, "model.safetensors")
+        trainer.save_model(full)
+        if args.half:
+            meta = save_half(full, args.out, note=args.note)
+        else:
+            tensors, meta = load_checkpoint(full)
+            if args.note:
+                meta["ship_note"] = args.note
+            save_checkpoint(args.out, tensors, meta)
+    keys = ("frames", "updates", "pretrain_updates", "rl_frames", "rl_updates", "wall_s", "tier", "sensors")
+    print(json.dumps({k: meta.get(k) for k in keys} | {"out": args.out, "bytes": os.path.getsize(args.out)}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
