@@ -27,6 +27,9 @@ SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'obse
 SHIPPED.update({"dqn-camera:wildfire": "dqn_camera_wildfire.safetensors"})
 # issue 12: the camera recipe on a new procedural building per episode (docs/CAMERA_AGENT.md)
 SHIPPED.update({"dqn-camera:generated": "dqn_camera_generated.safetensors"})
+# issue 12: Algorithm 1's network (frozen VGG-like backbone on 4 x 224 x 224 thermal frames + target_view), 50,000
+# of the paper's 100,000 frames, stored as float16 (docs/CAMERA_AGENT.md)
+SHIPPED.update({"dqn-paper": "dqn_paper.safetensors"})
 ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
@@ -153,3 +156,4 @@ def _factory(name: str) -> DQNAgent:
 register_agent("dqn", _factory, prefix=True)
 register_agent("dqn-full", _factory, prefix=True)
 register_agent("dqn-camera", _factory, prefix=True)
+register_agent("dqn-paper", _factory, prefix=True)
