@@ -241,7 +241,10 @@ def run_trial(job: dict[str, Any]) -> dict[str, Any]:
         learner.resume(str(run_dir), progress=False)
         how = "resumed"
     else:
-        learner.train(make_config(job["config"], job["overrides"]), str(run_dir), progress=False)
+        from firenav.bench.certify import training_pool_for
+
+        cfg = make_config(job["config"], job["overrides"])  # train_episodes='certified' needs its pool
+        learner.train(cfg, str(run_dir), progress=False, episode_pool=training_pool_for(cfg) or None)
         how = "trained"
     final = final_metrics(run_dir)
     rec = {

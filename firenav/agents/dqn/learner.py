@@ -833,9 +833,9 @@ def load_run_config(out_dir: str) -> DQNConfig:
         return DQNConfig.from_dict(json.load(f))
 
 
-def train(cfg: DQNConfig, out_dir: str, progress: bool = True) -> dict[str, Any]:
-    """A new run: train `cfg` into `out_dir`."""
-    return Trainer(cfg, out_dir, resume=False, progress=progress).run()
+def train(cfg: DQNConfig, out_dir: str, progress: bool = True, episode_pool: list | None = None) -> dict[str, Any]:
+    """A new run: train `cfg` into `out_dir` (episode_pool: see `Trainer`)."""
+    return Trainer(cfg, out_dir, resume=False, progress=progress, episode_pool=episode_pool).run()
 
 
 def resume(out_dir: str, total_frames: int | None = None, progress: bool = True) -> dict[str, Any]:
