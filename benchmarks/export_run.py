@@ -2,8 +2,10 @@
 evaluating any further: for shipping a long run stopped between evaluations (`dqn-paper`).
 
     python benchmarks/export_run.py runs/paper --out firenav/agents/models/dqn_paper.safetensors --half \\
-        --note "how it was trained"
+        --backbone-ref firenav/agents/models/backbone.safetensors --note "how it was trained"
 
+--backbone-ref F leaves the frozen backbone out and records the base name of F, a file equal to the run's backbone
+(looked up beside the checkpoint, then among the shipped models), with its SHA-256; loading checks the hash.
 --half stores the float32 tensors as float16 (`firenav.agents.dqn.checkpoint.save_half`); the checkpoint's
 metadata (frames, updates, tier, sensors, config, command) is the snapshot's. Prints the metadata's counters.
 """
@@ -22,9 +24,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="checkpoint to write (.safetensors, plus its .json)")
     ap.add_argument("--half", action="store_true", help="store float32 tensors as float16")
     ap.add_argument("--note", default="", help="how the run was made (kept in the metadata as ship_note)")
+    ap.add_argument(
+        "--backbone-ref",
+        default="",
+        help="a backbone file (beside --out or shipped) equal to the run's frozen backbone: store a reference "
+        "with its SHA-256 instead of a copy",
+    )
     args = ap.parse_args(argv)
 
-    from firenav.agents.dqn.checkpoint import load_checkpoint, save_checkpoint, save_half
+    from firenav.agents.dqn.checkpoint import load_checkpoint, save_checkpoint, save_half, strip_backbone
     from firenav.agents.dqn.learner import Trainer, load_run_config
 
     cfg = load_run_config(args.run)
@@ -32,13 +40,16 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         full = os.path.join(tmp, "model.safetensors")
         trainer.save_model(full)
+        dst = os.path.join(tmp, "kept.safetensors") if args.backbone_ref else args.out
         if args.half:
-            meta = save_half(full, args.out, note=args.note)
+            meta = save_half(full, dst, note=args.note)
         else:
             tensors, meta = load_checkpoint(full)
             if args.note:
                 meta["ship_note"] = args.note
-            save_checkpoint(args.out, tensors, meta)
+            save_checkpoint(dst, tensors, meta)
+        if args.backbone_ref:
+            meta = strip_backbone(dst, args.out, args.backbone_ref)
     keys = ("frames", "updates", "pretrain_updates", "rl_frames", "rl_updates", "wall_s", "tier", "sensors")
     print(json.dumps({k: meta.get(k) for k in keys} | {"out": args.out, "bytes": os.path.getsize(args.out)}))
     return 0

@@ -24,6 +24,8 @@ def main() -> None:
     ap.add_argument("--algos", default="ours,dqn,ppo", help="ours, dqn, ppo, a2c")
     ap.add_argument("--per-level", type=int, default=3, help="solvable episodes per coverage level")
     ap.add_argument("--sb3-envs", type=int, default=8)
+    ap.add_argument("--recipe", choices=("shipped", "short"), default="shipped", help="our training recipe")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads of every run (runs go one at a time)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
     import torch
@@ -32,7 +34,7 @@ def main() -> None:
     from firenav.bench import harness as H
     from firenav.bench import peers as P
 
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
     cache = os.path.splitext(args.out)[0] + "_specs.json"
     specs = P.certified_specs("paper", per_level=args.per_level, seed=1, cache=cache)
     proto, building = H.resolve(H.Protocol(scenario="paper", episodes=1, seed=1))
@@ -40,19 +42,28 @@ def main() -> None:
     levels = {}
     for name in ("dstar-lite", "astar-replan"):
         levels[name] = sum(runner.run(name, s, i)["success"] for i, s in enumerate(specs)) / len(specs)
-    # ours: the camera preset, with demonstration collection and pretraining scaled to the short budget
-    ours = camera_config(demo_frames=16_384, pretrain_updates=600, buffer_frames=40_000, eps_frames=40_000)
+    if args.recipe == "shipped":
+        # the recipe of the shipped dqn-camera (docs/CAMERA_AGENT.md): same-tier teacher, 40,000 demonstration
+        # frames, 2,000 pretraining updates, then RL for whatever is left of the budget
+        ours = camera_config(demo_expert="seen_waypoint", demo_frames=40_000, pretrain_updates=2_000)
+    else:
+        # the earlier short-budget variant: privileged teacher, demonstrations and pretraining scaled down
+        ours = camera_config(demo_frames=16_384, pretrain_updates=600, buffer_frames=40_000, eps_frames=40_000)
+    ours = ours.replace(threads=args.threads)
     out = {
         "episodes": len(specs),
         "levels": levels,
         "minutes": args.minutes,
         "eval_every_s": args.eval_every,
+        "recipe": args.recipe,
+        "threads": args.threads,
         "load_avg_before": os.getloadavg(),
         "runs": [],
     }
     for seed in [int(s) for s in args.seeds.split(",")]:
         for algo in args.algos.split(","):
             t0 = time.perf_counter()
+            load_before = os.getloadavg()
             if algo == "ours":
                 with tempfile.TemporaryDirectory() as d:
                     r = P.train_ours(
@@ -69,6 +80,7 @@ def main() -> None:
                     num_envs=args.sb3_envs,
                 )
             r["wall_s_with_evals"] = round(time.perf_counter() - t0, 1)
+            r["load_avg_before"], r["load_avg_after"] = load_before, os.getloadavg()
             r["time_to_dstar_lite_s"] = P.time_to(r["curve"], levels["dstar-lite"])
             r["final_success"] = r["curve"][-1]["success"]
             out["runs"].append(r)

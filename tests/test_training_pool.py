@@ -178,3 +178,45 @@ def test_export_run_ships_a_half_precision_checkpoint_of_the_latest_snapshot(tmp
     assert all(v.dtype == torch.float16 for k, v in half.items() if full[k].dtype == torch.float32)
     for k, v in full.items():  # the last checkpoint was written at the same frame as the snapshot
         torch.testing.assert_close(half[k].float(), v.float(), atol=2e-3, rtol=2e-3)
+
+
+def test_a_stripped_checkpoint_loads_its_backbone_by_reference_and_checks_the_hash(tmp_path):
+    """strip_backbone: the frozen backbone is left out and named with its SHA-256; loading restores exactly the
+    same tensors, and refuses a backbone file that was changed or is missing."""
+    import shutil
+
+    import pytest
+    import torch
+
+    from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, save_checkpoint, strip_backbone
+
+    g = torch.Generator().manual_seed(0)
+    backbone = {"backbone.conv.weight": torch.randn(4, 3, generator=g).half()}
+    full = {"qnet.fc.weight": torch.randn(5, 4, generator=g)} | backbone
+    save_checkpoint(str(tmp_path / "full.safetensors"), full, {"frames": 7})
+    ref_dir = tmp_path / "ship"
+    ref_dir.mkdir()
+    save_checkpoint(str(ref_dir / "bb.safetensors"), backbone, {"resolution": 224})
+    out = ref_dir / "model.safetensors"
+    meta = strip_backbone(str(tmp_path / "full.safetensors"), str(out), str(ref_dir / "bb.safetensors"))
+    assert meta["backbone_ref"]["file"] == "bb.safetensors" and meta["frames"] == 7
+    from safetensors.torch import load_file
+
+    assert set(load_file(str(out))) == {"qnet.fc.weight"}  # no copy inside
+    tensors, _ = load_checkpoint(str(out))
+    assert set(tensors) == set(full) and all(torch.equal(tensors[k], full[k]) for k in full)
+
+    other = {"backbone.conv.weight": backbone["backbone.conv.weight"] + 1}
+    with pytest.raises(CheckpointError, match="differs from"):
+        save_checkpoint(str(tmp_path / "other.safetensors"), other, {})
+        strip_backbone(
+            str(tmp_path / "full.safetensors"), str(tmp_path / "x.safetensors"), str(tmp_path / "other.safetensors")
+        )
+    save_checkpoint(str(ref_dir / "bb.safetensors"), other, {"resolution": 224})  # retrained since the export
+    with pytest.raises(CheckpointError, match="SHA-256"):
+        load_checkpoint(str(out))
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.move(str(out), moved / "model.safetensors")
+    with pytest.raises(CheckpointError, match="needs its frozen backbone bb.safetensors"):
+        load_checkpoint(str(moved / "model.safetensors"))

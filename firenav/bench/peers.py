@@ -335,7 +335,11 @@ def train_ours(cfg: DQNConfig, out_dir: str, specs: list, seconds: float, eval_e
     clock.pause(evaluate)
     tr.policy.stacker.buf = saved
     tr._pretrain()
-    next_eval = eval_every_s
+    if tr.pretrained:  # the pretrained-only network is a shippable checkpoint in its own right
+        saved = tr.policy.stacker.buf
+        clock.pause(evaluate)
+        tr.policy.stacker.buf = saved
+    next_eval = max(eval_every_s, clock.now() + eval_every_s)
     step = 20 * cfg.num_envs
     while clock.now() < seconds:
         if clock.now() >= next_eval:

@@ -6,6 +6,7 @@ shapes and the architecture (with its hash). Nothing is pickled; loading never r
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from typing import Any
@@ -63,13 +64,85 @@ def read_metadata(path: str) -> dict[str, Any]:
 
 
 def load_checkpoint(path: str) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-    """(tensors, metadata) of a checkpoint; CheckpointError for a missing or truncated file."""
+    """(tensors, metadata) of a checkpoint; CheckpointError for a missing or truncated file. A checkpoint that
+    refers to its frozen backbone (`backbone_ref`, written by `strip_backbone`) gets the referenced file's
+    `backbone.*` tensors, after checking the file's SHA-256."""
     meta = read_metadata(path)
     try:
         tensors = load_file(path)
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise CheckpointError(f"checkpoint {path} is truncated or corrupt ({exc})") from None
+    ref = meta.get("backbone_ref")
+    if ref is not None:
+        tensors.update(_referenced_backbone(path, ref))
     return tensors, meta
+
+
+def file_sha256(path: str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _models_dir() -> str:
+    return os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
+
+
+def _referenced_backbone(path: str, ref: dict[str, Any]) -> dict[str, torch.Tensor]:
+    """The `backbone.*` tensors of the file a stripped checkpoint names: looked up beside the checkpoint, then
+    among the shipped models; the file's SHA-256 must be the one recorded at export."""
+    try:
+        name, digest = str(ref["file"]), str(ref["sha256"])
+    except (KeyError, TypeError):
+        raise CheckpointError(f"checkpoint {path} has a malformed backbone_ref {ref!r}") from None
+    if os.path.basename(name) != name:
+        raise CheckpointError(f"checkpoint {path}: backbone_ref file {name!r} must be a bare file name")
+    places = [os.path.join(os.path.dirname(os.path.abspath(path)), name), os.path.join(_models_dir(), name)]
+    found = next((p for p in places if os.path.isfile(p)), None)
+    if found is None:
+        raise CheckpointError(f"checkpoint {path} needs its frozen backbone {name}, found in none of {places}")
+    if file_sha256(found) != digest:
+        raise CheckpointError(
+            f"checkpoint {path} was exported with backbone {name} of SHA-256 {digest[:12]}..., but {found} has "
+            f"another ({file_sha256(found)[:12]}...): the backbone was retrained since; use the checkpoint's own copy"
+        )
+    try:
+        tensors = load_file(found)
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"backbone {found} is truncated or corrupt ({exc})") from None
+    return {k: v for k, v in tensors.items() if k.startswith("backbone.")}
+
+
+def strip_backbone(src: str, dst: str, backbone: str) -> dict[str, Any]:
+    """Copy checkpoint `src` to `dst` without its `backbone.*` tensors, recording `backbone` (a file beside
+    `dst` or among the shipped models) and its SHA-256 as `backbone_ref`: a frozen backbone is shipped once,
+    not inside every model. CheckpointError unless the checkpoint's backbone equals that file's exactly.
+    Returns the new metadata."""
+    tensors, meta = load_checkpoint(src)
+    own = {k: v for k, v in tensors.items() if k.startswith("backbone.")}
+    if not own:
+        raise CheckpointError(f"checkpoint {src} has no backbone tensors to strip")
+    try:
+        ref_tensors = load_file(backbone)
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"backbone {backbone} cannot be read ({exc})") from None
+    ref_tensors = {k: v for k, v in ref_tensors.items() if k.startswith("backbone.")}
+    differ = sorted(
+        k
+        for k in set(own) | set(ref_tensors)
+        if k not in own or k not in ref_tensors or not torch.equal(own[k].float(), ref_tensors[k].float())
+    )
+    if differ:
+        raise CheckpointError(
+            f"checkpoint {src}'s backbone differs from {backbone} ({len(differ)} tensors, e.g. {differ[0]}): "
+            "keep it inside the checkpoint"
+        )
+    kept = {k: v for k, v in tensors.items() if not k.startswith("backbone.")}
+    meta = dict(meta, backbone_ref={"file": os.path.basename(backbone), "sha256": file_sha256(backbone)})
+    save_checkpoint(dst, kept, meta)
+    return meta
 
 
 def check_obs_shapes(meta: dict[str, Any], obs_shapes: dict[str, tuple[int, ...]], where: str) -> None:
