@@ -53,10 +53,13 @@ def atomic_path(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{path.suffix}", dir=path.parent)
     os.close(fd)
-    # mkstemp makes the file private (0600); give the result the permissions a plain open() would
-    os.chmod(tmp, 0o666 & ~_umask())
+    # mkstemp makes the file private (0600); give the result the permissions a plain open() would, again after
+    # the writer ran, since some (safetensors' save_file) replace the file with a private one of their own
+    mode = 0o666 & ~_umask()
+    os.chmod(tmp, mode)
     try:
         yield Path(tmp)
+        os.chmod(tmp, mode)
         if fsync:
             _fsync(tmp)
         os.replace(tmp, path)

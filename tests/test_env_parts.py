@@ -264,5 +264,12 @@ def test_atomic_writes_get_ordinary_file_permissions(tmp_path) -> None:
     try:
         p = atomic_write_text(tmp_path / "r.json", "{}\n")
         assert (os.stat(p).st_mode & 0o777) == 0o644
+        # a writer that replaces the temporary file with a private one of its own (safetensors does)
+        import torch
+
+        from firenav.agents.dqn.checkpoint import save_checkpoint
+
+        save_checkpoint(str(tmp_path / "m.safetensors"), {"w": torch.zeros(2)}, {})
+        assert (os.stat(tmp_path / "m.safetensors").st_mode & 0o777) == 0o644
     finally:
         os.umask(mask)

@@ -7,14 +7,14 @@ import os
 import numpy as np
 
 from firenav.agents.base import tier_of_sensors
-from firenav.agents.dqn.checkpoint import read_metadata
+from firenav.agents.dqn.checkpoint import file_sha256, read_metadata
 from firenav.agents.dqn.policy import MODELS_DIR, SHIPPED, DQNAgent, resolve_checkpoint
 
 
 def test_dqn_paper_is_the_papers_network_and_says_how_it_was_made():
     path = resolve_checkpoint("dqn-paper")
     assert path == os.path.join(MODELS_DIR, SHIPPED["dqn-paper"])
-    assert os.path.getsize(path) <= 40 * 2**20
+    assert os.path.getsize(path) <= 20 * 2**20  # the frozen backbone is shipped once, referred to by hash
     meta = read_metadata(path)
     arch = meta["architecture"]
     assert arch["network"] == "paper" and arch["frame_stack"] == 4 and arch["feature_keys"] == ["target_view"]
@@ -25,9 +25,12 @@ def test_dqn_paper_is_the_papers_network_and_says_how_it_was_made():
     assert (cfg["optimizer"], cfg["lr"], cfg["batch_size"], cfg["buffer_frames"]) == ("rmsprop", 1e-4, 32, 20_000)
     assert (cfg["eps_start"], cfg["eps_end"], cfg["eps_frames"]) == (1.0, 0.1, 5000)
     assert cfg["demo_expert"] == "seen_waypoint" and meta["pretrain_updates"] > 0
-    assert meta["rl_frames"] >= 50_000 and meta["rl_updates"] > 0 and meta["command"]
+    assert meta["rl_frames"] >= 100_000 and meta["rl_updates"] > 0 and meta["command"]  # the paper's length
     assert meta["backbone_source"].endswith("backbone.safetensors")
     assert meta.get("stored_dtype") == "float16"
+    ref = meta["backbone_ref"]
+    assert ref["file"] == "backbone.safetensors"
+    assert ref["sha256"] == file_sha256(os.path.join(MODELS_DIR, "backbone.safetensors"))
 
 
 def test_dqn_paper_loads_and_acts_in_the_paper_building():
