@@ -32,11 +32,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    from firenav.agents.dqn.checkpoint import load_checkpoint, save_checkpoint, save_half, strip_backbone
+    from firenav.agents.dqn.checkpoint import (
+        load_checkpoint,
+        read_metadata,
+        save_checkpoint,
+        save_half,
+        strip_backbone,
+    )
     from firenav.agents.dqn.learner import Trainer, load_run_config
 
     cfg = load_run_config(args.run)
     trainer = Trainer(cfg, args.run, resume=True, progress=False)
+    last = os.path.join(args.run, "checkpoints", "last.safetensors")
+    if os.path.exists(last):  # the command that trained the run, not this export
+        trainer.command = read_metadata(last).get("command", trainer.command)
     with tempfile.TemporaryDirectory() as tmp:
         full = os.path.join(tmp, "model.safetensors")
         trainer.save_model(full)

@@ -115,10 +115,11 @@ def plot(out: dict, path: str) -> None:
     for a in ax:
         for name, ls in (("dstar-lite", "--"), ("astar-replan", ":")):
             a.axhline(out["levels"][name], color="k", ls=ls, label=f"{name} ({out['levels'][name]:.2f})")
-        a.set_ylim(0, 1)
+        a.set_ylim(0, 1.03)  # astar-replan's line can sit at 1.0
         a.set_ylabel(f"success on {out['episodes']} solvable episodes")
     ax[0].set_xlabel("training frames")
     ax[0].set_xscale("symlog", linthresh=1000)
+    ax[0].set_xlim(left=0)  # RL frames; our pretraining updates come at 0 frames
     ax[1].set_xlabel("training wall-clock, min (2-core shared machine, evaluations excluded)")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
