@@ -176,7 +176,7 @@ def load_state_into(module: torch.nn.Module, tensors: dict[str, torch.Tensor], p
 def save_half(src: str, dst: str, note: str = "") -> dict[str, Any]:
     """Copy checkpoint `src` to `dst` with its float32 tensors stored as float16 (half the file; loading casts
     them back to float32), metadata kept and marked `stored_dtype: float16`. For shipping large models such as
-    the paper network (`dqn-paper`: 62 MB -> 31 MB). Returns the new metadata."""
+    the paper network (`dqn-paper`: 62 MB -> 31 MB, 17 MB with `strip_backbone`). Returns the new metadata."""
     tensors, meta = load_checkpoint(src)
     half = {k: (v.half() if v.dtype == torch.float32 else v) for k, v in tensors.items()}
     meta = dict(meta, stored_dtype="float16", shipped_from=os.path.basename(src))
