@@ -44,11 +44,13 @@ def main(argv: list[str] | None = None) -> int:
     cfg = load_run_config(args.run)
     trainer = Trainer(cfg, args.run, resume=True, progress=False)
     last = os.path.join(args.run, "checkpoints", "last.safetensors")
-    if os.path.exists(last):  # the command that trained the run, not this export
-        trainer.command = read_metadata(last).get("command", trainer.command)
+    last_meta = read_metadata(last) if os.path.exists(last) else {}
+    # the command that trained the run, not this export; the evaluation when the last checkpoint is this snapshot's
+    trainer.command = last_meta.get("command", trainer.command)
+    last_eval = last_meta.get("eval") if last_meta.get("frames") == trainer.frames else None
     with tempfile.TemporaryDirectory() as tmp:
         full = os.path.join(tmp, "model.safetensors")
-        trainer.save_model(full)
+        trainer.save_model(full, last_eval)
         dst = os.path.join(tmp, "kept.safetensors") if args.backbone_ref else args.out
         if args.half:
             meta = save_half(full, dst, note=args.note)

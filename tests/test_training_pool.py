@@ -175,7 +175,8 @@ def test_export_run_ships_a_half_precision_checkpoint_of_the_latest_snapshot(tmp
     half, meta = load_checkpoint(str(out))
     full, _ = load_checkpoint(str(run / "checkpoints" / "last.safetensors"))
     assert meta["stored_dtype"] == "float16" and meta["ship_note"] == "test" and meta["frames"] == 128
-    assert meta["command"] == read_metadata(str(run / "checkpoints" / "last.safetensors"))["command"]
+    last = read_metadata(str(run / "checkpoints" / "last.safetensors"))
+    assert meta["command"] == last["command"] and meta["eval"] == last["eval"] is not None
     assert all(v.dtype == torch.float16 for k, v in half.items() if full[k].dtype == torch.float32)
     for k, v in full.items():  # the last checkpoint was written at the same frame as the snapshot
         torch.testing.assert_close(half[k].float(), v.float(), atol=2e-3, rtol=2e-3)

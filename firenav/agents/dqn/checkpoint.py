@@ -103,15 +103,21 @@ def _referenced_backbone(path: str, ref: dict[str, Any]) -> dict[str, torch.Tens
     found = next((p for p in places if os.path.isfile(p)), None)
     if found is None:
         raise CheckpointError(f"checkpoint {path} needs its frozen backbone {name}, found in none of {places}")
-    if file_sha256(found) != digest:
+    actual = file_sha256(found)
+    if actual != digest:
         raise CheckpointError(
             f"checkpoint {path} was exported with backbone {name} of SHA-256 {digest[:12]}..., but {found} has "
-            f"another ({file_sha256(found)[:12]}...): the backbone was retrained since; use the checkpoint's own copy"
+            f"another ({actual[:12]}...): the backbone was retrained since; use the checkpoint's own copy"
         )
+    return _backbone_tensors(found)
+
+
+def _backbone_tensors(path: str) -> dict[str, torch.Tensor]:
+    """The `backbone.*` tensors of a backbone file (from `firenav backbone train`)."""
     try:
-        tensors = load_file(found)
+        tensors = load_file(path)
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"backbone {found} is truncated or corrupt ({exc})") from None
+        raise CheckpointError(f"backbone {path} is truncated or corrupt ({exc})") from None
     return {k: v for k, v in tensors.items() if k.startswith("backbone.")}
 
 
@@ -124,11 +130,7 @@ def strip_backbone(src: str, dst: str, backbone: str) -> dict[str, Any]:
     own = {k: v for k, v in tensors.items() if k.startswith("backbone.")}
     if not own:
         raise CheckpointError(f"checkpoint {src} has no backbone tensors to strip")
-    try:
-        ref_tensors = load_file(backbone)
-    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
-        raise CheckpointError(f"backbone {backbone} cannot be read ({exc})") from None
-    ref_tensors = {k: v for k, v in ref_tensors.items() if k.startswith("backbone.")}
+    ref_tensors = _backbone_tensors(backbone)
     differ = sorted(
         k
         for k in set(own) | set(ref_tensors)
