@@ -162,3 +162,71 @@ def test_heading_vectors_are_defined_once(module):
 
     m = importlib.import_module(module)
     assert m.__dict__.get("DR", m.__dict__.get("_DR")) is motion.DR
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """importer -> imported firenav modules; `from pkg import sub` counts as an import of the module `pkg.sub`
+    (not of `pkg`'s __init__) when `sub` is a module, so a package's own modules can be checked for cycles."""
+    modules = dict(_modules())
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for module, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for target, _ in _imports(tree, module, path.name == "__init__.py"):
+            subs = {t for t, _ in _imports(tree, module, path.name == "__init__.py") if t.startswith(target + ".")}
+            if target in modules and target.startswith("firenav.") and modules[target].name == "__init__.py":
+                # a package named only to reach its submodules (`from . import kernels`) is not an import of it
+                names = _from_names(tree, module, path.name == "__init__.py", target)
+                if names and all(f"{target}.{n}" in modules for n in names):
+                    graph[module].update(f"{target}.{n}" for n in names)
+                    continue
+            t = target
+            while t not in modules and "." in t:
+                t = t.rsplit(".", 1)[0]
+            if t != module and t in modules and t not in subs:
+                graph[module].add(t)
+    return graph
+
+
+def _from_names(tree: ast.AST, module: str, is_pkg: bool, target: str) -> list[str]:
+    """The names of every `from <target> import a, b` in `tree` (outside TYPE_CHECKING blocks)."""
+    names: list[str] = []
+
+    def visit(node: ast.AST) -> None:
+        if isinstance(node, ast.If) and _is_type_checking(node.test):
+            for child in node.orelse:
+                visit(child)
+            return
+        if isinstance(node, ast.ImportFrom):
+            found = [t for t, _ in _imports(ast.Module(body=[node], type_ignores=[]), module, is_pkg)]
+            if found and found[0] == target:
+                names.extend(a.name for a in node.names)
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(tree)
+    return names
+
+
+def test_no_import_cycles_between_modules():
+    """Inside a sub-package too, modules import one way: no module reaches itself through imports (a registry
+    that loads its built-ins lives apart from the base its built-ins import)."""
+    import networkx as nx
+
+    g = nx.DiGraph([(a, b) for a, bs in _module_graph().items() for b in bs])
+    cycles = [sorted(c) for c in nx.strongly_connected_components(g) if len(c) > 1]
+    assert not cycles, "import cycles between modules: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_the_cycle_checker_sees_a_cycle(tmp_path, monkeypatch):
+    pkg = tmp_path / "firenav" / "demo_pkg"
+    pkg.mkdir(parents=True)
+    (tmp_path / "firenav" / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from firenav.demo_pkg import b\n")
+    (pkg / "b.py").write_text("def f():\n    from firenav.demo_pkg.a import x\n")
+    (pkg / "c.py").write_text("from . import a\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path / "firenav", raising=False)
+    graph = _module_graph()
+    assert graph["firenav.demo_pkg.a"] == {"firenav.demo_pkg.b"}
+    assert graph["firenav.demo_pkg.b"] == {"firenav.demo_pkg.a"}
+    assert graph["firenav.demo_pkg.c"] == {"firenav.demo_pkg.a"}

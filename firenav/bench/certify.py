@@ -40,21 +40,18 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from firenav.bench.protocol import DRAW_STRIDE, MAX_DRAWS_LIMIT, MAX_REPLACEMENTS_LIMIT, REPLACEMENT_STRIDE  # noqa: F401
 from firenav.fire.kernels import BURNING
 from firenav.fire.scenario import EpisodeSpec, FireScenario, fire_rollout
 from firenav.world.building import Building
 
 if TYPE_CHECKING:
-    from firenav.bench.harness import Protocol
+    from firenav.bench.protocol import Protocol
 
 CERTIFY_VERSION = 2
 CERT_SEED_BASE = 1 << 40
 """Fire seeds of draws after the first: CERT_SEED_BASE + (((seed * 1001 + permille) * 10_000 + slot) * 16 +
 replacement) * 1024 + draw, all >= 1_000_000 (never trained on) and distinct from the raw protocol's."""
-REPLACEMENT_STRIDE = 16
-DRAW_STRIDE = 1024
-MAX_DRAWS_LIMIT = DRAW_STRIDE
-MAX_REPLACEMENTS_LIMIT = REPLACEMENT_STRIDE - 1
 DEFAULT_MAX_DRAWS = 64
 DEFAULT_MAX_REPLACEMENTS = 4
 REPLACEMENT_SPACING = 100
@@ -257,7 +254,7 @@ def _mean(xs: list[float]) -> float | None:
 def draw_seed(seed: int, coverage: float, slot: int, replacement: int, draw: int) -> int:
     """Fire seed of draw `draw` for target replacement `replacement` of `slot` (draw 0 of the slot's own target
     is the raw protocol's seed)."""
-    from firenav.bench.harness import fire_seed
+    from firenav.bench.protocol import fire_seed
 
     if replacement == 0 and draw == 0:
         return fire_seed(seed, coverage, slot)
@@ -274,7 +271,7 @@ def slot_placement(
 ) -> tuple[tuple[int, int, int], tuple[int, int, int], int]:
     """(start, target, heading) of `slot` after `replacement` target replacements; replacement 0 is the raw
     protocol's placement."""
-    from firenav.bench.harness import placement_for_target
+    from firenav.bench.protocol import placement_for_target
 
     tgt = tuple(int(x) for x in order[(slot + replacement * REPLACEMENT_SPACING) % len(order)])
     key = [int(seed), int(slot), 0x5EC] + ([int(replacement)] if replacement else [])
@@ -297,7 +294,7 @@ class SlotCertifier:
     """Certifies slots of one protocol (each worker process builds its own)."""
 
     def __init__(self, protocol: Protocol, building: Building) -> None:
-        from firenav.bench.harness import target_order
+        from firenav.bench.protocol import target_order
         from firenav.planners.graph import state_graph
         from firenav.wildfire.bench import make_env  # FireEnv, or WildfireEnv for a terrain scenario
 
@@ -368,7 +365,7 @@ _CERTIFIER: SlotCertifier | None = None
 
 def _init_worker(protocol_json: dict[str, Any], building: Building) -> None:
     global _CERTIFIER
-    from firenav.bench.harness import Protocol
+    from firenav.bench.protocol import Protocol
 
     _CERTIFIER = SlotCertifier(Protocol.from_json(protocol_json), building)
 
@@ -389,7 +386,7 @@ def certify(
 ) -> CertifiedSet:
     """Certify every (level, slot) of a resolved protocol; `slots` restricts to some slots (tests);
     backend 'ray' runs the slots as Ray tasks at `address` (firenav.bench.ray_backend)."""
-    from firenav.bench.harness import worker_pool
+    from firenav.bench.protocol import worker_pool
 
     t0 = time.perf_counter()
     slot_ids = range(protocol.episodes) if slots is None else slots
@@ -566,7 +563,7 @@ def certified_eval_specs(
 ) -> list[EpisodeSpec]:
     """Certified evaluation episodes for training: episode i at coverages[i], slot i of the building's target
     order, fire seeds from EVAL_SEED_BASE (see above); an episode no draw certifies is left out."""
-    from firenav.bench.harness import Protocol
+    from firenav.bench.protocol import Protocol
 
     if len(coverages) > (1_000_000 - EVAL_SEED_BASE) // EVAL_SEED_STRIDE:
         raise ValueError(f"at most 500 certified evaluation episodes, got {len(coverages)}")
@@ -613,7 +610,7 @@ def training_pool(
     `levels` coverage levels evenly over `coverage`, `episodes_per_level` slots each, certified like a
     benchmark protocol with protocol seed TRAIN_PROTOCOL_SEED_BASE + seed (cached like any certified list, so
     the oracle's cost is paid once per building and seed). Unfilled slots are left out."""
-    from firenav.bench.harness import Protocol, resolve
+    from firenav.bench.protocol import Protocol, resolve
 
     lo, hi = float(coverage[0]), float(coverage[1])
     if not 0.0 <= lo <= hi <= 1.0:

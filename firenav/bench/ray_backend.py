@@ -33,7 +33,7 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from firenav.bench.harness import BenchError
+from firenav.bench.protocol import BenchError
 
 CONNECT_TIMEOUT_S = 5.0
 """Seconds to wait for a cluster address to accept a TCP connection."""

@@ -1,4 +1,5 @@
-"""The sensor interface and registry: each observation entry is a `Sensor` that reads the batched core."""
+"""The sensor interface and the registry's table: each observation entry is a `Sensor` that reads the batched
+core. `firenav.sensors.registry` looks sensors up by name."""
 
 from __future__ import annotations
 
@@ -70,30 +71,3 @@ def register_sensor(name: str) -> Callable[[type[Sensor]], type[Sensor]]:
         return cls
 
     return deco
-
-
-def available_sensors() -> list[str]:
-    _load_builtin()
-    return sorted(_REGISTRY)
-
-
-def make_sensor(name: str, config: EnvConfig, building: Building) -> Sensor:
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown sensor {name!r}; available: {', '.join(sorted(_REGISTRY))}")
-    return _REGISTRY[name](config, building)
-
-
-def _load_builtin() -> None:
-    # import for registration side effects; camera sensors live in their own modules
-    import importlib
-
-    import firenav.sensors.goal  # noqa: F401
-    import firenav.sensors.local_map  # noqa: F401
-
-    for mod in ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire"):
-        try:
-            importlib.import_module(mod)
-        except ImportError as exc:  # optional sensor modules
-            if exc.name != mod:
-                raise

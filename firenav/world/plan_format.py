@@ -30,47 +30,19 @@ import numpy as np
 
 from firenav.world.building import Building, _fmt_float
 from firenav.world.cells import START_SYMBOL, SYMBOL_TO_KIND, TARGET_SYMBOL
+from firenav.world.plan_errors import _FLOOR_RE, PlanError  # noqa: F401  (PlanError: re-exported)
+from firenav.world.validate import validate_building
 
 MAGIC = "firenav-plan 1"
 LEGEND = "# . D F ^ v E T A W"
 
 _LEGEND_SET = frozenset(SYMBOL_TO_KIND)
-_FLOOR_RE = re.compile(r"^floor(?:\s+(\S*))?\s*$")
 _MAGIC_RE = re.compile(r"^firenav-plan\s+(\S+)\s*$")
 
 # symbol -> kind code, for vectorised grid decoding (index by ord(ch) for ASCII)
 _LUT = np.full(128, 255, dtype=np.uint8)
 for _sym, _kind in SYMBOL_TO_KIND.items():
     _LUT[ord(_sym)] = int(_kind)
-
-
-class PlanError(ValueError):
-    """A plan that cannot be read or is not a valid building.
-
-    Attributes:
-        path: file name (or `<string>`) the plan came from.
-        line: 1-based line number, or None when the problem is not tied to a line.
-        column: 1-based column, or None when not meaningful.
-        reason: what is wrong, in words.
-    """
-
-    def __init__(self, path: str, line: int | None, column: int | None, reason: str) -> None:
-        self.path = str(path)
-        self.line = line
-        self.column = column
-        self.reason = reason
-        super().__init__(self._format())
-
-    def _format(self) -> str:
-        where = self.path
-        if self.line is not None:
-            where += f":{self.line}"
-            if self.column is not None:
-                where += f":{self.column}"
-        return f"{where}: {self.reason}"
-
-    def __reduce__(self):  # keep picklable (multiprocessing workers)
-        return (type(self), (self.path, self.line, self.column, self.reason))
 
 
 def _is_grid_like(line: str) -> bool:
@@ -205,8 +177,6 @@ def parse_plan(text: str, source: str = "<string>") -> Building:
     cell_m = float(header.get("cell_m", "1.0"))
     header.setdefault("cell_m", _fmt_float(cell_m))
     building = Building(kind=kind, targets=targets, starts=starts, cell_m=cell_m, name=name, header=header)
-
-    from firenav.world.validate import validate_building
 
     validate_building(building, source=src, row_lines=row_lines, floor_lines=floor_lines)
     return building

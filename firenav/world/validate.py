@@ -12,7 +12,7 @@ import numpy as np
 
 from firenav.world.building import Building
 from firenav.world.cells import NUM_KINDS, WALKABLE, CellKind
-from firenav.world.plan_format import _FLOOR_RE, PlanError
+from firenav.world.plan_errors import _FLOOR_RE, PlanError
 
 
 class _Locator:
