@@ -1,13 +1,15 @@
 """Paired comparison of two agents on the same episodes of a `firenav bench` run (prints JSON).
 
 Counts the episodes won by each agent alone and gives the two-sided exact sign test on them, per coverage level
-and overall. Needs the run's episodes.jsonl (not committed: run `firenav bench` first).
+and overall. Reads a run's episodes.jsonl, or the compressed episodes.jsonl.gz that ships beside a published
+figure (results/certified_sweep/episodes.jsonl.gz).
 
-    python benchmarks/paired.py results/certified_sweep/episodes.jsonl dqn-camera dstar-lite
+    python benchmarks/paired.py results/certified_sweep/episodes.jsonl.gz dqn-camera dstar-lite
 """
 
 from __future__ import annotations
 
+import gzip
 import json
 import sys
 from math import comb
@@ -23,8 +25,11 @@ def main(argv: list[str]) -> None:
         raise SystemExit("usage: paired.py EPISODES.jsonl AGENT_A AGENT_B")
     path, a, b = argv
     won: dict[tuple[str, float, int], bool] = {}
-    with open(path, encoding="utf-8") as fh:
+    opener = gzip.open if path.endswith(".gz") else open
+    with opener(path, "rt", encoding="utf-8") as fh:
         for line in fh:
+            if not line.strip():
+                continue
             r = json.loads(line)
             won[(r["agent"], float(r["coverage"]), int(r["episode"]))] = bool(r["success"])
     keys = sorted(k[1:] for k in won if k[0] == a and (b,) + k[1:] in won)

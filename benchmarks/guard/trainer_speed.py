@@ -1,7 +1,7 @@
 """Training frames/s of the `fast` preset (no demonstrations) and of the `camera` preset (demonstration mixing),
 learning included, for side-by-side runs across a refactor (prints JSON; `side_by_side.py` runs it in two trees).
 
-    PYTHONPATH=. python results/refactor_issue11/trainer_speed.py --frames 6000
+    PYTHONPATH=. python benchmarks/guard/trainer_speed.py --frames 6000
 """
 
 from __future__ import annotations

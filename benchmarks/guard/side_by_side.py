@@ -1,7 +1,7 @@
 """Run one benchmark in two source trees alternately (before, after, before, after, ...) and report the ratio
 of medians of every number it prints, so a busy machine slows both sides alike.
 
-    python results/refactor_issue11/side_by_side.py --before /work/wt-base --after . --rounds 3 \\
+    python benchmarks/guard/side_by_side.py --before /work/wt-base --after . --rounds 3 \\
         -- benchmarks/wildfire_throughput.py --seconds 2 --repeats 1
 
 The benchmark runs as `python SCRIPT ARGS` from each tree's root with PYTHONPATH set to that root; its JSON

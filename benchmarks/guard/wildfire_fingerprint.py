@@ -2,7 +2,7 @@
 across a refactor of its step kernel (motion and reward rules). Run it from each worktree's root with
 PYTHONPATH set to that root:
 
-    PYTHONPATH=. python results/refactor_issue11/wildfire_fingerprint.py
+    PYTHONPATH=. python benchmarks/guard/wildfire_fingerprint.py
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Compare two benchmark runs' episodes.jsonl record by record, timing fields (agent_ms, wall_ms) left out.
 
-python results/refactor_issue11/compare.py BEFORE/episodes.jsonl AFTER/episodes.jsonl
+python benchmarks/guard/compare.py BEFORE/episodes.jsonl AFTER/episodes.jsonl
 """
 
 from __future__ import annotations

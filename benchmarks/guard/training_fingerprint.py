@@ -7,7 +7,7 @@ generated building per episode. Printed:
 the digest of every run's final weights, counters and metrics.csv (wall-clock columns left out). Run it from
 each worktree's root with PYTHONPATH set to that root:
 
-    PYTHONPATH=. python results/refactor_issue11/training_fingerprint.py --out FILE.json
+    PYTHONPATH=. python benchmarks/guard/training_fingerprint.py --out FILE.json
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Every sensor (cameras included), shaped rewards (every shaping term non-zero), s
 vector envs of 3 and 9 envs (serial and threaded kernel) in both autoreset modes. Run it from each worktree's
 root with PYTHONPATH set to that root:
 
-    PYTHONPATH=. python results/refactor_issue11/fingerprint.py
+    PYTHONPATH=. python benchmarks/guard/fingerprint.py
 """
 
 from __future__ import annotations
