@@ -262,3 +262,26 @@ def test_agent_env_settings_are_checked_up_front(tmp_path: Path) -> None:
     )
     rows = {r["agent"]: r for r in s["rows"]}
     assert rows["test-local-map"]["successes"] == rows["astar"]["successes"]  # same episodes, same fires
+
+
+def test_one_scenario_interface_serves_buildings_and_terrains():
+    """The harness and certifier reach every kind of world through `scenario_for`: a terrain name gets the
+    wildfire kind (a WildfireEnv), any other name the building kind (a FireEnv)."""
+    from firenav.bench.scenarios import BuildingScenario, Scenario, scenario_for
+    from firenav.env.fire_env import FireEnv
+    from firenav.wildfire.bench import TerrainScenario
+    from firenav.wildfire.env import WildfireEnv
+
+    assert isinstance(scenario_for("wildfire:3"), TerrainScenario)
+    assert isinstance(scenario_for("tiny"), BuildingScenario)
+    for name, env_type in (("tiny", FireEnv), ("wildfire:3", WildfireEnv)):
+        kind = scenario_for(name)
+        assert isinstance(kind, Scenario)
+        building = kind.load(name)
+        assert kind.fingerprint(name, building) == kind.fingerprint(name, kind.load(name))
+        env = kind.make_env(name, plan=building, sensors=("pose",))
+        assert isinstance(env, env_type)
+        env.close()
+    assert scenario_for("wildfire:3").fingerprint("wildfire:3", None) != scenario_for("wildfire:4").fingerprint(
+        "wildfire:4", None
+    )

@@ -294,9 +294,11 @@ class SlotCertifier:
     """Certifies slots of one protocol (each worker process builds its own)."""
 
     def __init__(self, protocol: Protocol, building: Building) -> None:
-        from firenav.bench.protocol import target_order
+        from firenav.bench.protocol import (
+            make_env,  # FireEnv, or WildfireEnv for a terrain scenario
+            target_order,
+        )
         from firenav.planners.graph import state_graph
-        from firenav.wildfire.bench import make_env  # FireEnv, or WildfireEnv for a terrain scenario
 
         self.protocol = protocol
         self.building = building

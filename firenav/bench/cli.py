@@ -294,7 +294,7 @@ def episode(
 def _run_recorded(proto, building, agent_name: str, spec, index: int, scale: int, frames: list) -> dict:
     """Run the episode through the harness's runner with a rendering env, collecting frames."""
     from firenav.bench import harness as H
-    from firenav.wildfire.bench import make_env
+    from firenav.bench.protocol import make_env
 
     runner = H.EpisodeRunner(proto, building)
     kw = H.agent_env_kwargs(runner.agent(agent_name), proto, building)

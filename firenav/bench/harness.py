@@ -155,7 +155,7 @@ class EpisodeRunner:
     """Owns the agents and envs of one process and runs episodes (each worker builds its own)."""
 
     def __init__(self, protocol: Protocol, building: Building) -> None:
-        from firenav.wildfire.bench import make_env  # FireEnv, or WildfireEnv for a terrain scenario
+        from firenav.bench.protocol import make_env  # FireEnv, or WildfireEnv for a terrain scenario
 
         self.protocol = protocol
         self.building = building
@@ -171,7 +171,7 @@ class EpisodeRunner:
         return self._agents[name]
 
     def env_for(self, agent: Any) -> Any:
-        from firenav.wildfire.bench import make_env
+        from firenav.bench.protocol import make_env
 
         kw = agent_env_kwargs(agent, self.protocol, self.building)
         key = json.dumps({k: v for k, v in kw.items() if k != "plan"}, sort_keys=True, default=repr)

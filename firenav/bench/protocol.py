@@ -1,7 +1,7 @@
 """The benchmark protocol: its settings, building, fingerprints and the raw protocol's episode placements.
 
-The bottom of the bench package's one-way chain `protocol` < `certify` < `ray_backend` < `harness`: it imports
-nothing of bench, so certification and the Ray backend can use the protocol without importing the harness.
+In the bench package's one-way chain `scenarios` < `protocol` < `certify` < `ray_backend` < `harness`: it imports
+only `scenarios` of bench, so certification and the Ray backend can use the protocol without importing the harness.
 The protocol's rules (targets, starts, fire seeds) are described in `firenav.bench.harness`'s docstring.
 """
 
@@ -145,12 +145,11 @@ class Protocol:
 def load_building(scenario: str) -> Building:
     """The protocol's building ('paper', 'tiny', a plan path, or a terrain 'wildfire[:SEED|:PATH]'); BenchError
     with the plan's message if unusable."""
-    from firenav.wildfire import bench as wildfire  # terrain scenarios (issue 17)
-    from firenav.world.builtin import resolve_scenario
+    from firenav.bench.scenarios import scenario_for
     from firenav.world.plan_format import PlanError
 
     try:
-        return wildfire.load_building(scenario) if wildfire.is_wildfire(scenario) else resolve_scenario(scenario)
+        return scenario_for(scenario).load(scenario)
     except PlanError as exc:
         raise BenchError(f"scenario {scenario!r}: {exc}") from None
     except OSError as exc:
@@ -158,7 +157,10 @@ def load_building(scenario: str) -> Building:
 
 
 def plan_fingerprint(building: Building) -> str:
-    return hashlib.sha256(building.to_text().encode("utf-8")).hexdigest()
+    """sha256 of a building's plan text (the building kind's scenario fingerprint)."""
+    from firenav.bench.scenarios import BuildingScenario
+
+    return BuildingScenario().fingerprint(building.name, building)
 
 
 #: EnvConfig fields that shape an episode's fire
@@ -198,13 +200,9 @@ def resolve(protocol: Protocol) -> tuple[Protocol, Building]:
         fire = fire_fingerprint(protocol)
     except (TypeError, ValueError) as exc:
         raise BenchError(f"protocol env settings: {exc}") from None
-    from firenav.wildfire import bench as wildfire  # a terrain's elevation and fuel are not in its plan text
+    from firenav.bench.scenarios import scenario_for  # a terrain's elevation and fuel are not in its plan text
 
-    plan_sha = (
-        wildfire.terrain_fingerprint(protocol.scenario)
-        if wildfire.is_wildfire(protocol.scenario)
-        else plan_fingerprint(b)
-    )
+    plan_sha = scenario_for(protocol.scenario).fingerprint(protocol.scenario, b)
     return replace(
         protocol, coverages=tuple(float(c) for c in protocol.coverages), plan_sha256=plan_sha, fire_sha256=fire
     ), b
@@ -313,3 +311,11 @@ def worker_pool(n: int, initializer: Callable[..., None], initargs: tuple, start
                 os.environ.pop(var, None)
             else:
                 os.environ[var] = value
+
+
+def make_env(protocol: Protocol, **kwargs: Any) -> Any:
+    """An env of the protocol's scenario (a FireEnv on a building, a WildfireEnv on a terrain); kwargs are FireEnv's,
+    as the harness passes them (`plan` is the scenario's Building)."""
+    from firenav.bench.scenarios import scenario_for
+
+    return scenario_for(protocol.scenario).make_env(protocol.scenario, **kwargs)

@@ -1,13 +1,14 @@
-"""Hooks that let `firenav bench --scenario wildfire[:SEED|:PATH]` (and `firenav certify`, `firenav episode`) run
-on terrain with the harness otherwise unchanged.
+"""The wildfire terrain as a benchmark scenario (`TerrainScenario`, an implementation of
+`firenav.bench.scenarios.Scenario`): `firenav bench --scenario wildfire[:SEED|:PATH]` (and `firenav certify`,
+`firenav episode`) run on terrain with the harness unchanged.
 
 The harness needs the scenario's Building (`load_building`), a fingerprint of the terrain (`terrain_fingerprint`:
 elevation and fuel are not in the Building's plan text) and envs built for the scenario (`make_env`: a
-`WildfireEnv` on the terrain where it built a `FireEnv`). Nothing else changes: the oracle label and the
+`WildfireEnv` on the terrain where the building kind builds a `FireEnv`). Nothing else changes: the oracle label and the
 certifier pass the env core's scenario (a `WildfireScenario`) to `fire_rollout`, which hands it to the
 scenario's own rollout, and the certifier reads the scenario's `coverage_profile` when it has one.
 
-This module imports nothing from `firenav.bench` (the harness imports it).
+This module imports nothing from `firenav.bench` (it implements the interface structurally; bench imports it).
 """
 
 from __future__ import annotations
@@ -52,13 +53,21 @@ def terrain_fingerprint(scenario: str) -> str:
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
 
-def make_env(protocol: Any, **kwargs: Any) -> Any:
-    """The env for a protocol's scenario: a WildfireEnv on its terrain for a wildfire scenario, else a FireEnv.
-    kwargs are FireEnv's, as the harness passes them (`plan` is the scenario's Building)."""
-    if is_wildfire(getattr(protocol, "scenario", None)):
+class TerrainScenario:
+    """The wildfire kind of world: 'wildfire', 'wildfire:SEED' or 'wildfire:PATH' (a terrain file)."""
+
+    kind = "wildfire"
+
+    def matches(self, name: str) -> bool:
+        return is_wildfire(name)
+
+    def load(self, name: str) -> Building:
+        return load_building(name)
+
+    def fingerprint(self, name: str, building: Building) -> str:
+        return terrain_fingerprint(name)
+
+    def make_env(self, name: str, **kwargs: Any) -> Any:
         from firenav.wildfire.env import WildfireEnv
 
-        return WildfireEnv(**{**kwargs, "plan": load_scenario(protocol.scenario)})
-    from firenav.env.fire_env import FireEnv
-
-    return FireEnv(**kwargs)
+        return WildfireEnv(**{**kwargs, "plan": load_scenario(name)})
