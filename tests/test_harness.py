@@ -285,3 +285,32 @@ def test_one_scenario_interface_serves_buildings_and_terrains():
     assert scenario_for("wildfire:3").fingerprint("wildfire:3", None) != scenario_for("wildfire:4").fingerprint(
         "wildfire:4", None
     )
+
+
+def test_reuse_takes_another_runs_records_of_the_same_episodes(tmp_path: Path) -> None:
+    """`--reuse`: an unchanged agent's records come from another run of the same episodes (plain or gzipped), a
+    new agent runs, and the summary equals that of running everything here."""
+    import gzip
+
+    proto = tiny_protocol(episodes=3)
+    H.run_bench(proto, ["bfs", "dstar-lite"], tmp_path / "full", progress=False)
+    src = tmp_path / "published"
+    src.mkdir()
+    (src / "run.json").write_text((tmp_path / "full" / "run.json").read_text())
+    with gzip.open(src / "episodes.jsonl.gz", "wt", encoding="utf-8") as fh:
+        fh.write((tmp_path / "full" / H.EPISODES_FILE).read_text())
+    out = tmp_path / "reused"
+    s = H.run_bench(tiny_protocol(episodes=3), ["bfs", "dstar-lite"], out, progress=False, reuse=src)
+    recs = H.read_episodes(out / H.EPISODES_FILE)
+    assert {r["agent"] for r in recs if "reused_from" in r} == {"bfs", "dstar-lite"}
+    assert s["_written"] == 0  # everything came from the published run
+    assert _summary(out) == _summary(tmp_path / "full")
+    # a run with more slots reuses the shared slots and runs the rest
+    out2 = tmp_path / "more"
+    s2 = H.run_bench(tiny_protocol(episodes=4), ["bfs", "dstar-lite"], out2, progress=False, reuse=tmp_path / "full")
+    assert s2["_written"] == 2 * 2  # slot 3 at both levels, both agents
+    # another scenario is refused by name
+    with pytest.raises(H.BenchError, match="another scenario or fire settings"):
+        H.run_bench(tiny_protocol(max_steps=50), ["bfs"], tmp_path / "x", progress=False, reuse=src)
+    with pytest.raises(H.BenchError, match="file not found"):
+        H.run_bench(proto, ["bfs"], tmp_path / "y", progress=False, reuse=tmp_path / "nope.jsonl")

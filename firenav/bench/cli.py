@@ -90,6 +90,15 @@ def bench(
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue an interrupted run in --out (or add agents to it).")
     ] = False,
+    reuse: Annotated[
+        Optional[Path],
+        typer.Option(
+            help=(
+                "Another run's folder (or episodes.jsonl[.gz]): its records of these agents on the same episodes "
+                "are taken instead of running them again."
+            )
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     report_only: Annotated[
         bool, typer.Option("--report-only", help="Only rebuild the summary files of --out.")
@@ -135,6 +144,7 @@ def bench(
                 protocol_file=protocol_file,
                 backend=backend,
                 address=address,
+                reuse=reuse,
             )
             cert = summary.get("timing", {}).get("certification_s", 0.0)
             typer.echo(

@@ -299,10 +299,21 @@ def _write_json_atomic(path: Path, obj: Any) -> None:
 
 
 def read_episodes(path: Path, repair: bool = False) -> list[dict[str, Any]]:
-    """Records of an episodes.jsonl; a torn last line (interrupted write) is dropped (and cut off if repair)."""
+    """Records of an episodes.jsonl (or a shipped episodes.jsonl.gz); a torn last line (interrupted write) is
+    dropped (and cut off if repair)."""
+    path = Path(path)
     if not path.exists():
         return []
-    data = path.read_bytes()
+    if path.suffix == ".gz":
+        import gzip
+
+        try:
+            data = gzip.decompress(path.read_bytes())
+        except (OSError, EOFError) as exc:
+            raise BenchError(f"{path}: not a readable gzip file ({exc})") from None
+        repair = False  # a compressed record is published, never appended to
+    else:
+        data = path.read_bytes()
     end = data.rfind(b"\n") + 1
     if repair and end < len(data):
         with open(path, "r+b") as fh:
@@ -451,9 +462,13 @@ def run_bench(
     protocol_file: str | os.PathLike[str] | None = None,
     backend: str = "local",
     address: str | None = None,
+    reuse: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a sweep into `out`; returns the summary (also written as summary.json/.md/.png).
 
+    reuse: another run's folder (or its episodes.jsonl[.gz]) whose records of these agents on the same
+    episodes (same scenario, fire settings, start, target, heading and fire seed) are taken instead of being
+    run again: an unchanged planner need not be re-run beside a new agent.
     protocol_file: a certified episode list to use (it must have been certified for this protocol).
     backend: 'local' (this machine's processes) or 'ray' (Ray tasks at `address`; `firenav.bench.ray_backend`).
     stop_after: stop after writing that many new records (simulates an interruption; for tests).
@@ -476,9 +491,17 @@ def run_bench(
         )
     elif protocol_file is not None:
         raise BenchError("--protocol-file holds certified episodes; it cannot be used with the raw protocol")
+    levels = protocol_episodes(building, protocol, certified)
+    if reuse is not None:
+        taken = reused_records(reuse, protocol, agents, levels, {record_key(r) for r in done})
+        if taken:
+            with open(out / EPISODES_FILE, "a", encoding="utf-8") as fh:
+                fh.writelines(json.dumps(r) + "\n" for r in taken)
+                fh.flush()
+                os.fsync(fh.fileno())
+            done = done + taken
     done_keys = {record_key(r) for r in done}
     tasks: list[Task] = []
-    levels = protocol_episodes(building, protocol, certified)
     max_slots = max((len(lvl) for lvl in levels), default=0)
     for k in range(max_slots):  # slot-major, so a partial run covers every level
         for ci, c in enumerate(protocol.coverages):
@@ -546,6 +569,57 @@ def run_bench(
     summary["_wall_s"] = time.perf_counter() - t_start
     summary["_written"] = written
     return summary
+
+
+def reused_records(
+    source: str | os.PathLike[str],
+    protocol: Protocol,
+    agents: list[str],
+    levels: list[list[tuple[int, EpisodeSpec, Any]]],
+    done_keys: set[tuple[str, float, int]],
+) -> list[dict[str, Any]]:
+    """The records of `source` (a run folder or an episodes file) that this run would otherwise compute: its
+    agents' episodes whose spec (start, target, heading, fire seed) is this run's spec of the same slot. The
+    source must be a run of the same scenario and fire settings (its run.json is checked when it has one)."""
+    src = Path(source)
+    if src.is_dir():
+        run_path = src / RUN_FILE
+        files = [src / EPISODES_FILE, src / (EPISODES_FILE + ".gz")]
+        ep_path = next((f for f in files if f.exists()), None)
+        if ep_path is None:
+            raise BenchError(f"--reuse {src}: no {EPISODES_FILE} or {EPISODES_FILE}.gz in that folder")
+    else:
+        if not src.exists():
+            raise BenchError(f"--reuse {src}: file not found")
+        ep_path, run_path = src, src.parent / RUN_FILE
+    if run_path.exists():
+        try:
+            other = Protocol.from_json(json.loads(run_path.read_text(encoding="utf-8"))["protocol"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise BenchError(f"--reuse {run_path}: unreadable ({exc})") from None
+        for name in ("scenario", "plan_sha256", "fire_sha256", "max_steps", "flareups"):
+            if getattr(other, name) != getattr(protocol, name):
+                raise BenchError(
+                    f"--reuse {src}: another scenario or fire settings ({name}: {getattr(other, name)!r} there vs "
+                    f"{getattr(protocol, name)!r} now)"
+                )
+    want = {(round(float(spec.coverage), 6), slot): spec for lvl in levels for slot, spec, _ in lvl}
+    out = []
+    for r in read_episodes(ep_path):
+        key = record_key(r)
+        if r.get("agent") not in agents or key in done_keys:
+            continue
+        spec = want.get(key[1:])
+        if spec is None or [list(spec.start), list(spec.target), int(spec.heading), int(spec.seed)] != [
+            list(r.get("start", ())),
+            list(r.get("target", ())),
+            r.get("heading"),
+            r.get("seed"),
+        ]:
+            continue
+        out.append({**r, "reused_from": str(ep_path)})
+        done_keys = done_keys | {key}
+    return out
 
 
 def _summarize_run(out: Path, protocol: Protocol, agents: list[str], certified: Any) -> dict[str, Any]:
