@@ -230,3 +230,16 @@ def test_the_cycle_checker_sees_a_cycle(tmp_path, monkeypatch):
     assert graph["firenav.demo_pkg.a"] == {"firenav.demo_pkg.b"}
     assert graph["firenav.demo_pkg.b"] == {"firenav.demo_pkg.a"}
     assert graph["firenav.demo_pkg.c"] == {"firenav.demo_pkg.a"}
+
+
+def test_architecture_picture_is_current():
+    """docs/ARCHITECTURE.md's package diagram is the one scripts/import_graph.py draws from today's imports."""
+    import importlib.util
+
+    path = ROOT.parent / "scripts" / "import_graph.py"
+    spec = importlib.util.spec_from_file_location("import_graph", path)
+    graph = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(graph)
+    shown = graph.current_doc_diagram((ROOT.parent / "docs" / "ARCHITECTURE.md").read_text(encoding="utf-8"))
+    assert shown is not None, "docs/ARCHITECTURE.md has no import-graph block"
+    assert shown == graph.diagram(), "docs/ARCHITECTURE.md is stale: run python scripts/import_graph.py --write"
