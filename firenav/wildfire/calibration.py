@@ -1,13 +1,12 @@
-"""Measure the spread kernel's front speed on flat or inclined uniform fuel, against the model's own rate.
+"""Measure the spread kernel's fire on uniform fuel against Behave's rates (`fuels.spread_rates`).
 
-A straight line of cells is ignited at t = 0 across a uniform terrain and the kernel (`kernels.fire_advance`,
-the same code the env steps) runs until the front has crossed it; the measured speed is the least-squares
-slope of distance against arrival time along the middle row or column (ignition times of cells are read
-from the kernel's state, so sub-step arrival times count). The model's rate for a planar front with unit
-normal n on the Moore grid is max_d R_d (e_d . n) over the 8 spread directions e_d (Huygens' principle
-on the 8 directions: a diagonal step of sqrt(2) cells in sqrt(2) L / R_d advances the front by one cell),
-which for a front moving along a grid axis with wind or slope along it is the head, back or flank rate of
-the spread formula itself.
+A single cell is ignited at t = 0 on a uniform terrain (flat, or an incline rising east with the wind blowing
+east: straight upslope, as `spread_rates` assumes) and the kernel (`scenario.FireRun`, the loop the env steps)
+runs until the head fire nears the far edge. Along the three rays from the ignition point that Behave's
+direction-of-interest rates describe (head: east; flank: north, 90 degrees; back: west, 180 degrees), the
+measured rate is the least-squares slope of distance against the cells' ignition times (sub-step arrival times,
+read from the kernel's state). `shape_errors` compares every burnt cell's arrival time with the ellipse's,
+|x| / R(theta_x) from the ignition point, which also covers winds off the grid's axes.
 """
 
 from __future__ import annotations
@@ -18,18 +17,17 @@ from dataclasses import replace
 import numpy as np
 
 from firenav.fire.kernels import UNBURNT
-from firenav.wildfire import kernels as WK
-from firenav.wildfire.fuels import FUEL_MODELS, SHORT_GRASS
-from firenav.wildfire.scenario import WildfireParams, _cell_maps, directional_rates, travel_times
+from firenav.wildfire.fuels import FUEL_MODELS, SHORT_GRASS, model_number, spread_rates
+from firenav.wildfire.scenario import FireRun, WildfireParams, cell_ellipses, travel_times
 from firenav.wildfire.terrain import Terrain, terrain_from_grids
 
-#: front directions: name -> (row, col) unit normal
+#: front directions: name -> (row, col) unit vector
 DIRECTIONS = {"east": (0, 1), "west": (0, -1), "north": (-1, 0), "south": (1, 0)}
 
 
 def uniform_terrain(
     size: int = 60,
-    fuel: int = SHORT_GRASS,
+    fuel: int | str = SHORT_GRASS,
     cell_m: float = 5.0,
     slope_deg: float = 0.0,
     uphill: str = "east",
@@ -45,132 +43,144 @@ def uniform_terrain(
     nr, nc = DIRECTIONS[uphill]
     elev = math.tan(math.radians(slope_deg)) * cell_m * (rr * nr + cc * nc)
     return terrain_from_grids(
-        layout, elev.astype(np.float32), np.full((size, width), fuel, np.uint8), cell_m=cell_m, name="uniform"
+        layout,
+        elev.astype(np.float32),
+        np.full((size, width), model_number(fuel), np.uint8),
+        cell_m=cell_m,
+        name="uniform",
     )
 
 
-def model_rate(terrain: Terrain, params: WildfireParams, direction: str) -> float:
-    """The model's planar-front rate (m/s) in `direction` at the terrain's centre."""
-    rates = directional_rates(terrain, params)
-    h, w = terrain.shape
-    n = np.array(DIRECTIONS[direction], dtype=np.float64)
-    best = 0.0
-    for d in range(8):
-        e = np.array([WK.OFF_R[d], WK.OFF_C[d]], dtype=np.float64) / WK.DIST_CELLS[d]
-        proj = float(e @ n)
-        if proj > 1e-9:
-            best = max(best, float(rates[d, h // 2, w // 2]) * proj)
-    return best
-
-
-def measure_front_speed(terrain: Terrain, params: WildfireParams, direction: str, seed: int | None = None) -> dict:
-    """Ignite the edge opposite `direction`, run the kernel, fit the front speed (m/s) along the middle line.
-
-    A front moving north or south gains speed through diagonal steps downwind only where the ignition line
-    extends far enough upwind (the line's end starts a slower wedge at 45 degrees), so measure those on a
-    terrain at least twice as wide as it is tall.
-
-    seed: with params.heterogeneity > 0, the seed of the per-cell rate factors (None: uniform fuel)."""
-    h, w = terrain.shape
+def point_fire(terrain: Terrain, params: WildfireParams, origin: tuple[int, int], seed: int | None = None) -> FireRun:
+    """Ignite `origin` at t = 0 on `terrain` and run the kernel until a cell within 3 of the edge has burnt (or
+    the fire stops). seed: the heterogeneity draw (None: uniform rates)."""
     rng = None if seed is None else np.random.default_rng(seed)
-    tt = travel_times(terrain, params, rng)
-    resid, soot = _cell_maps(terrain, params)
-    allow = terrain.burnable.copy()
-    burn = np.zeros((h, w), np.uint8)
-    temp = np.full((h, w), params.ambient_c, np.float32)
-    smoke = np.zeros((h, w), np.float32)
-    t_ign = np.full((h, w), np.inf)
-    arr = np.full((h, w), np.inf)
-    arr_tt = np.zeros((h, w), np.float32)
-    t_out = np.full((h, w), np.inf)
-    newbuf = np.empty(h * w, np.int64)
-    nr, nc = DIRECTIONS[direction]
-    line = [(r, 0 if nc > 0 else w - 1) for r in range(h)] if nc else [(0 if nr > 0 else h - 1, c) for c in range(w)]
-    for r, c in line:
-        WK._ignite(r, c, 0.0, float(tt[:, r, c].min()), burn, t_ign, t_out, resid, newbuf, 0)
-    for r, c in line:
-        WK.push_arrivals(r, c, burn, t_ign, arr, arr_tt, tt, allow)
-    q = params.kernel_array(terrain.cell_m)
-    st = np.empty((h + 2, w + 2), np.float32)
-    ss = np.empty((h + 2, w + 2), np.float32)
-    spots = np.zeros((0, 5), np.int64)
-    t, n = 0, len(line)
-    max_steps = int(10 * max(h, w) * float(np.max(np.where(np.isfinite(tt), tt, 0.0))) / params.dt_s) + 10
-    while t < max_steps:
-        t, n = WK.fire_advance(
-            burn,
-            temp,
-            smoke,
-            st,
-            ss,
-            newbuf,
-            t_ign,
-            arr,
-            arr_tt,
-            t_out,
-            tt,
-            resid,
-            soot,
-            allow,
-            n,
-            int(allow.sum()),
-            t,
-            20,
-            1.0,
-            spots,
-            0,
-            q,
-        )
-        mid = burn[h // 2] if nc else burn[:, w // 2]
-        if (mid != UNBURNT).all():
+    run = FireRun.unlit(terrain, params, travel_times(terrain, params, rng))
+    run.ignite([origin], 0.0)
+    h, w = terrain.shape
+    edge = np.ones((h, w), bool)
+    edge[3:-3, 3:-3] = False
+    tt = run.state.tt
+    max_steps = int(4 * max(h, w) * float(np.max(np.where(np.isfinite(tt), tt, 0.0))) / params.dt_s) + 10
+    while run.state.t0 < max_steps:
+        run.advance(10, 1.0)
+        b = run.state.burn
+        if (b[edge] != UNBURNT).any() or not ((b == 2).any() or np.isfinite(run.state.arr[b == UNBURNT]).any()):
             break
-    if nc:
-        times = t_ign[h // 2]
-        dist = np.arange(w, dtype=np.float64) if nc > 0 else np.arange(w - 1, -1, -1, dtype=np.float64)
-    else:
-        times = t_ign[:, w // 2]
-        dist = np.arange(h, dtype=np.float64) if nr > 0 else np.arange(h - 1, -1, -1, dtype=np.float64)
-    dist = dist * terrain.cell_m
-    # skip the cells next to the ignition line and the far edge
-    keep = (dist > 3 * terrain.cell_m) & (dist < dist.max() - 3 * terrain.cell_m) & np.isfinite(times)
-    slope = np.polyfit(times[keep], dist[keep], 1)[0]
+    return run
+
+
+def _ray_rate(t_ign: np.ndarray, origin: tuple[int, int], step: tuple[int, int], cell_m: float) -> float:
+    """Least-squares rate (m/s) from ignition times along the ray from origin by `step`, through the origin."""
+    r, c = origin
+    h, w = t_ign.shape
+    ds, ts = [], []
+    k = 1
+    while 0 <= r + k * step[0] < h and 0 <= c + k * step[1] < w and np.isfinite(t_ign[r + k * step[0], c + k * step[1]]):
+        ds.append(k * cell_m)
+        ts.append(t_ign[r + k * step[0], c + k * step[1]])
+        k += 1
+    if len(ds) < 2:
+        return float("nan")
+    d, t = np.array(ds), np.array(ts)
+    return float((d * t).sum() / (t * t).sum())  # distance = rate x time, through the ignition at t = 0
+
+
+def measure_point_fire(
+    fuel: int | str = SHORT_GRASS,
+    wind_m_s: float = 3.0,
+    slope_pct: float = 0.0,
+    moisture: object = 0.06,
+    cell_m: float = 5.0,
+    height: int = 41,
+    width: int = 100,
+) -> dict:
+    """Head, flank and back rates measured from a point ignition (wind east, upslope east) against Behave's."""
+    params = WildfireParams(wind_m_s=wind_m_s, wind_from_deg=270.0, moisture=moisture, heterogeneity=0.0)
+    terrain = uniform_terrain(height, fuel, cell_m, math.degrees(math.atan(slope_pct / 100.0)), "east", width)
+    want = spread_rates(fuel, params.moisture, wind_m_s, slope_pct)
+    # the head runs (1 + e) / (1 - e) times the back: start where both have room
+    back_room = max(4, int(round((width - 8) * want.back / (want.head + want.back))))
+    origin = (height // 2, min(back_room + 3, width // 2))
+    run = point_fire(terrain, params, origin)
+    t_ign = run.state.t_ign
+    got = {
+        "head": _ray_rate(t_ign, origin, (0, 1), cell_m),
+        "flank": _ray_rate(t_ign, origin, (-1, 0), cell_m),
+        "back": _ray_rate(t_ign, origin, (0, -1), cell_m),
+    }
+    out = {"fuel": FUEL_MODELS[model_number(fuel)].code, "wind_m_s": wind_m_s, "slope_pct": slope_pct}
+    for k in ("head", "flank", "back"):
+        out[f"{k}_m_s"] = got[k]
+        out[f"behave_{k}_m_s"] = float(want[k])
+        out[f"{k}_error"] = got[k] / float(want[k]) - 1.0 if want[k] > 0 else float("nan")
+    out["length_to_breadth"] = float(want.length_to_breadth)
+    out["fire_steps"] = int(run.state.t0)
+    return out
+
+
+def shape_errors(
+    fuel: int | str = SHORT_GRASS,
+    wind_m_s: float = 3.0,
+    wind_from_deg: float = 270.0,
+    moisture: object = 0.06,
+    cell_m: float = 5.0,
+    size: int = 81,
+    min_cells: float = 5.0,
+) -> dict:
+    """Every burnt cell at least `min_cells` from a point ignition on flat uniform fuel: its rate |x| / t_ign
+    against the ellipse's R(theta_x) from the ignition point. Returns the median and the 5th / 95th percentiles
+    and extremes of measured / Behave - 1."""
+    params = WildfireParams(wind_m_s=wind_m_s, wind_from_deg=wind_from_deg, moisture=moisture, heterogeneity=0.0)
+    terrain = uniform_terrain(size, fuel, cell_m)
+    el = cell_ellipses(terrain, params)
+    head, ecc = float(el.head_m_s[0, 0]), float(el.eccentricity[0, 0])
+    dr, dc = float(el.dir_row[0, 0]), float(el.dir_col[0, 0])
+    wr, wc = params.wind_vector()
+    back_room = max(5, int(round((size - 8) * (1 - ecc) / 2)))
+    o = (int(round(size / 2 - wr * (size / 2 - back_room - 3))), int(round(size / 2 - wc * (size / 2 - back_room - 3))))
+    run = point_fire(terrain, params, o)
+    t = run.state.t_ign
+    rr, cc = np.mgrid[0 : terrain.shape[0], 0 : terrain.shape[1]]
+    xr, xc = (rr - o[0]).astype(float), (cc - o[1]).astype(float)
+    dist = np.hypot(xr, xc)
+    keep = np.isfinite(t) & (dist >= min_cells) & (t > 0)
+    cos_t = np.where(dist > 0, (xr * dr + xc * dc) / np.where(dist > 0, dist, 1.0), 1.0)
+    want = head * (1 - ecc) / (1 - ecc * cos_t)
+    err = (dist * cell_m / np.where(keep, t, 1.0)) / want - 1.0
+    e = err[keep]
     return {
-        "direction": direction,
-        "measured_m_s": float(slope),
-        "model_m_s": model_rate(terrain, params, direction),
-        "fire_steps": int(t),
+        "fuel": FUEL_MODELS[model_number(fuel)].code,
+        "wind_m_s": wind_m_s,
+        "wind_from_deg": wind_from_deg,
+        "cells": int(e.size),
+        "median_error": float(np.median(e)),
+        "p05_error": float(np.percentile(e, 5)),
+        "p95_error": float(np.percentile(e, 95)),
+        "min_error": float(e.min()),
+        "max_error": float(e.max()),
     }
 
 
-def spread_table(
-    wind_m_s: float = 3.0,
-    slope_deg: float = 15.0,
-    fuel: int = SHORT_GRASS,
-    spread_model: str = "rothermel",
-    heterogeneity_seed: int | None = None,
-    size: int = 60,
+def point_fire_table(
+    fuels: tuple = ("FM1", "GR2", "SH5", "TL3"), winds: tuple = (1.0, 3.0), slopes: tuple = (0.0, 30.0)
 ) -> list[dict]:
-    """The rows the benchmark and the tests check: flat calm, flat with a west wind, a calm incline."""
-    base = WildfireParams(spread_model=spread_model, heterogeneity=0.0 if heterogeneity_seed is None else 0.3)
-    rows = []
-    flat = uniform_terrain(size, fuel)
-    wide = uniform_terrain(size, fuel, width=3 * size)
-    for label, params in (
-        ("calm", replace(base, wind_m_s=0.0)),
-        ("wind", replace(base, wind_m_s=wind_m_s, wind_from_deg=270.0)),
-    ):
-        for d, role in (("east", "head"), ("west", "back"), ("north", "flank")):
-            m = measure_front_speed(wide if d == "north" else flat, params, d, heterogeneity_seed)
-            rows.append({"case": f"flat, {label}", "front": role, **m, "wind_m_s": params.wind_m_s, "slope_deg": 0.0})
-    hill = uniform_terrain(size, fuel, slope_deg=slope_deg, uphill="east")
-    calm = replace(base, wind_m_s=0.0)
-    for d, role in (("east", "upslope"), ("west", "downslope")):
-        m = measure_front_speed(hill, calm, d, heterogeneity_seed)
-        rows.append(
-            {"case": f"incline {slope_deg:g} deg, calm", "front": role, **m, "wind_m_s": 0.0, "slope_deg": slope_deg}
-        )
-    for r in rows:
-        r["fuel"] = FUEL_MODELS[fuel].name
-        r["spread_model"] = spread_model
-        r["error"] = r["measured_m_s"] / r["model_m_s"] - 1.0 if r["model_m_s"] > 0 else float("nan")
-    return rows
+    """The rows the benchmark and the tests check."""
+    return [measure_point_fire(f, w, s) for f in fuels for w in winds for s in slopes]
+
+
+def heterogeneous_rows(seed: int = 0, wind_m_s: float = 3.0, heterogeneity: float = 0.3) -> list[dict]:
+    """Short grass with patchy rates (the env's default heterogeneity): the point fire's head, flank and back
+    against Behave's uniform rates (fire takes the fastest path through the patches)."""
+    params = replace(WildfireParams(wind_m_s=wind_m_s, heterogeneity=heterogeneity))
+    terrain = uniform_terrain(41, SHORT_GRASS, 5.0, width=100)
+    want = spread_rates(SHORT_GRASS, params.moisture, wind_m_s, 0.0)
+    origin = (20, 12)
+    run = point_fire(terrain, params, origin, seed)
+    t = run.state.t_ign
+    row = {"fuel": "FM1", "wind_m_s": wind_m_s, "heterogeneity": heterogeneity, "seed": seed}
+    for k, step in (("head", (0, 1)), ("flank", (-1, 0)), ("back", (0, -1))):
+        got = _ray_rate(t, origin, step, 5.0)
+        row[f"{k}_m_s"], row[f"behave_{k}_m_s"] = got, float(want[k])
+        row[f"{k}_error"] = got / float(want[k]) - 1.0
+    return [row]

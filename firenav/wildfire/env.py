@@ -24,6 +24,7 @@ from firenav.fire.params import FireParams
 from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
 from firenav.wildfire import kernels as WK
+from firenav.wildfire.fuels import fuel_map_numbers
 from firenav.wildfire.scenario import WildfireParams, WildfireScenario, init_wildfire
 from firenav.wildfire.terrain import Terrain
 
@@ -63,13 +64,32 @@ def resolve_terrain(plan: object, generator: dict | None = None) -> Terrain:
     )
 
 
+def with_fuel_map(terrain: Terrain, fuel_map: object) -> Terrain:
+    """`terrain` with `fuel_map` (one model or an [H, W] array of numbers / codes) as the fuel of every cell that
+    is not water, rock, a fire break or a safety zone (None: unchanged)."""
+    if fuel_map is None:
+        return terrain
+    from firenav.wildfire.terrain import terrain_from_grids
+
+    fuel = fuel_map_numbers(fuel_map, terrain.shape, "fuel_map")
+    return terrain_from_grids(
+        terrain.layout_grid(),
+        terrain.elevation,
+        fuel,
+        cell_m=terrain.cell_m,
+        name=terrain.name,
+        header=dict(terrain.building.header),
+        source="fuel_map",
+    )
+
+
 def split_kwargs(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """(EnvConfig kwargs, WildfireParams kwargs, terrain kwargs) of WildfireEnv's keyword arguments."""
     env_kw, wf_kw, terrain_kw = {}, {}, {}
     for k, v in kwargs.items():
         if k in WILDFIRE_PARAM_NAMES:
             wf_kw[k] = v
-        elif k in ("plan", "terrain_generator"):
+        elif k in ("plan", "terrain_generator", "fuel_map"):
             terrain_kw[k] = v
         else:
             env_kw[k] = v
@@ -120,7 +140,7 @@ class WildfireCore(BatchCore):
         self.arr = np.full((B, h, w), np.inf)
         self.arr_tt = np.zeros((B, h, w), np.float32)
         self.t_out = np.full((B, h, w), np.inf)
-        self.tt = np.full((B, 8, h, w), np.inf, np.float32)
+        self.tt = np.full((B, WK.N_DIR, h, w), np.inf, np.float32)
         self.resid = np.zeros((B, h, w), np.float32)
         self.soot = np.zeros((B, h, w), np.float32)
         self.allow = np.zeros((B, h, w), np.bool_)
@@ -227,14 +247,21 @@ class WildfireEnv(FireEnv):
 
     ## Arguments
     `plan`: a Terrain, 'wildfire' / 'wildfire:SEED' (generated), a terrain file path, or None (generated with
-    `terrain_generator`, the `generate_terrain` arguments). Every `WildfireParams` field (wind_m_s,
+    `terrain_generator`, the `generate_terrain` arguments). `fuel_map`: the fuel of every vegetated cell, one
+    standard model (number 1-13 / 101-204 or code 'GR2', 'SH5', ...) or an [H, W] array of them, replacing the
+    terrain's (water, rock, fire breaks and safety zones stay non-burnable; dense vegetation needs a burnable
+    model). `moisture`: a mapping d1, d10, d100, lh, lw (fractions) or one number for every dead class (live
+    herbaceous 60 %, live woody 90 %). Every `WildfireParams` field (wind_m_s,
     wind_from_deg, moisture, spread_model, heterogeneity, agent_step_s, ...). Every `EnvConfig` field except the
     building fire's (fire_params, fire_steps_per_agent_step, generator, regenerate_each_episode).
     """
 
     def __init__(self, **kwargs: Any) -> None:
         env_kw, wf_kw, terrain_kw = split_kwargs(kwargs)
-        self.terrain = resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator"))
+        self.terrain = with_fuel_map(
+            resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator")),
+            terrain_kw.get("fuel_map"),
+        )
         self.wf_params = WildfireParams(**wf_kw)
         self.config = make_config(self.terrain, self.wf_params, env_kw)
         self.render_mode = self.config.render_mode
@@ -259,7 +286,10 @@ class WildfireVectorEnv(FireVectorEnv):
         self, num_envs: int, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any
     ) -> None:
         env_kw, wf_kw, terrain_kw = split_kwargs(kwargs)
-        terrain = resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator"))
+        terrain = with_fuel_map(
+            resolve_terrain(terrain_kw.get("plan", "wildfire"), terrain_kw.get("terrain_generator")),
+            terrain_kw.get("fuel_map"),
+        )
         params = WildfireParams(**wf_kw)
         config = make_config(terrain, params, env_kw)
         kw = {f.name: getattr(config, f.name) for f in fields(EnvConfig)}

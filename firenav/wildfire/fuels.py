@@ -557,3 +557,33 @@ def spread_rates(
     return SpreadRates(
         out(head), out(flank), out(back), out(el.length_to_breadth), out(el.effective_wind_m_s), out(el.wind_limited)
     )
+
+
+def fuel_map_numbers(fuel_map: object, shape: tuple[int, int], where: str = "fuel_map") -> np.ndarray:
+    """uint8 [H, W] standard model numbers from a fuel map: one model (number or code) for every cell, or an [H, W]
+    array of numbers or code strings. Errors name the first bad cell."""
+    if isinstance(fuel_map, int | str | np.integer) and not isinstance(fuel_map, bool):
+        return np.full(shape, model_number(fuel_map), np.uint8)
+    arr = np.asarray(fuel_map)
+    if arr.shape != tuple(shape):
+        raise ValueError(f"{where} must be one model or an array of shape {tuple(shape)}, got shape {arr.shape}")
+    out = np.empty(shape, np.uint8)
+    if arr.dtype.kind in "US" or arr.dtype == object:
+        for v in np.unique(arr.astype(str)):
+            try:
+                out[arr.astype(str) == v] = model_number(str(v))
+            except ValueError as e:
+                r, c = np.argwhere(arr.astype(str) == v)[0]
+                raise ValueError(f"{where} at row {r}, column {c}: {e}") from None
+        return out
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(f"{where} must hold model numbers or code strings, got dtype {arr.dtype}")
+    for v in np.unique(arr):
+        if not float(v).is_integer() or int(v) not in FUEL_MODELS:
+            r, c = np.argwhere(arr == v)[0]
+            raise ValueError(
+                f"{where} at row {r}, column {c}: {v.item()!r} is not a standard fuel model number (1-13 Anderson, "
+                "101-204 Scott & Burgan, 0 / 91-99 non-burnable)"
+            )
+        out[arr == v] = int(v)
+    return out

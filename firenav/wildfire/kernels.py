@@ -1,16 +1,18 @@
-"""Numba kernels of the wildland fire: cellular spread with wind and slope, heat and smoke drifting downwind,
-and the agent's step on terrain.
+"""Numba kernels of the wildland fire: spread by arrival times on a 16-direction grid, heat and smoke drifting
+downwind, and the agent's step on terrain.
 
-Spread (after Alexandridis et al. 2008, Applied Mathematics and Computation 204:191): a cellular automaton on
-the Moore neighbourhood (8 neighbours, diagonal centres sqrt(2) cells apart) with the states no fuel /
-unburnt / burning / burnt out, where fire passes from a cell to a neighbour at a rate set by the fuel, the
-wind angle and the slope between the two cells. Instead of a per-step ignition probability the kernel keeps
-continuous arrival times: the fire reaches cell i from its ignited neighbour j at t_ign(j) + tt(j -> i), with
-tt the travel time over the centre distance at the pair's rate of spread (`scenario.travel_times`), and i
-ignites at the first fire step whose end passes its earliest arrival. A straight front therefore advances at
-exactly the model's rate (no discretisation drift: arrival times are carried to sub-step precision) as long
-as no rate exceeds one cell per fire step; the randomness (fuel heterogeneity, ignition points, spot fires)
-comes from the episode seed, so an episode's fire is reproducible and never reads the agent.
+Spread: states no fuel / unburnt / burning / burnt out (after Alexandridis et al. 2008, Applied Mathematics and
+Computation 204:191), but instead of a per-step ignition probability the kernel keeps continuous arrival times,
+a discrete Huygens construction (minimum travel time, as Finney's 2002 MTT, Can. J. For. Res. 32:1420): the fire
+reaches cell i from its ignited neighbour j at t_ign(j) + tt(j -> i), with tt the travel time along the segment
+between their centres at the rates of Behave's fire ellipse of each cell in that direction
+(`scenario.travel_times`), and i ignites at the first fire step whose end passes its earliest arrival, keeping
+that arrival time. The neighbours are the Moore 8 and the 8 knight moves (2, 1) (16 directions, 18-27 degrees
+apart), so a point ignition grows into the ellipse sampled at 16 directions; a knight move passes only where
+both cells it crosses can burn. A straight front advances at exactly the model's rate (arrival times carry
+sub-step precision) as long as no rate exceeds one cell per fire step; the randomness (fuel heterogeneity,
+ignition points, spot fires) comes from the episode seed, so an episode's fire is reproducible and never reads
+the agent.
 
 A burning cell burns for the time its front takes to cross it plus the fuel's flame residence time, then
 burns out. Heat (an exposure temperature at head height) and smoke (extinction coefficient, 1/m) diffuse,
@@ -32,10 +34,19 @@ from firenav.env.reward import RewardParams, step_reward
 from firenav.fire.kernels import BURNING, BURNT_OUT, UNBURNT
 from firenav.world.motion import transition
 
-#: the 8 spread directions (row, col) from a burning cell to the neighbour it ignites: N, NE, E, SE, S, SW, W, NW
-OFF_R = np.array([-1, -1, 0, 1, 1, 1, 0, -1], dtype=np.int64)
-OFF_C = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+#: the 16 spread directions (row, col) from a burning cell to the neighbour it ignites: the Moore 8 (N, NE, E, SE,
+#: S, SW, W, NW), then the 8 knight moves clockwise from NNE
+OFF_R = np.array([-1, -1, 0, 1, 1, 1, 0, -1, -2, -1, 1, 2, 2, 1, -1, -2], dtype=np.int64)
+OFF_C = np.array([0, 1, 1, 1, 0, -1, -1, -1, 1, 2, 2, 1, -1, -2, -2, -1], dtype=np.int64)
+N_DIR = 16
+N_MOORE = 8
 DIST_CELLS = np.sqrt(OFF_R.astype(np.float64) ** 2 + OFF_C.astype(np.float64) ** 2)
+# the two cells a knight move crosses (offsets from its source): both must be able to burn for fire to pass
+_SR, _SC = np.sign(OFF_R), np.sign(OFF_C)
+MID1_R = np.where(np.abs(OFF_R) == 2, _SR, 0).astype(np.int64)
+MID1_C = np.where(np.abs(OFF_R) == 2, 0, _SC).astype(np.int64)
+MID2_R = _SR.astype(np.int64)
+MID2_C = _SC.astype(np.int64)
 
 # indices into WildfireParams.kernel_array()
 Q_DT_S = 0
@@ -64,19 +75,42 @@ def _ignite(r, c, t_ign_val, cross_s, burn, t_ign, t_out, resid, newbuf, n_new):
     return n_new + 1
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _passes(d, r, c, allow):
+    """Fire from (r, c) can take direction d: a Moore step, or a knight move whose two crossed cells can burn."""
+    return d < N_MOORE or (allow[r + MID1_R[d], c + MID1_C[d]] and allow[r + MID2_R[d], c + MID2_C[d]])
+
+
 @nb.njit(cache=True, nogil=True)
-def push_arrivals(r, c, burn, t_ign, arr, arr_tt, tt, allow):
-    """Offer the fire of ignited cell (r, c) to its 8 neighbours (their earliest arrival time)."""
+def push_arrivals(r, c, burn, t_ign, arr, arr_tt, tt, allow, t_from=-np.inf):
+    """Offer the fire of ignited cell (r, c), from time max(t_ign, t_from), to its 16 neighbours (their earliest
+    arrival time, and the time that front takes to cross one cell length)."""
     nh, nw = burn.shape
-    t0 = t_ign[r, c]
-    for d in range(8):
+    t0 = max(t_ign[r, c], t_from)
+    for d in range(N_DIR):
         r1 = r + OFF_R[d]
         c1 = c + OFF_C[d]
-        if 0 <= r1 < nh and 0 <= c1 < nw and burn[r1, c1] == UNBURNT and allow[r1, c1]:
+        if 0 <= r1 < nh and 0 <= c1 < nw and burn[r1, c1] == UNBURNT and allow[r1, c1] and _passes(d, r, c, allow):
             a = t0 + tt[d, r1, c1]
             if a < arr[r1, c1]:
                 arr[r1, c1] = a
-                arr_tt[r1, c1] = tt[d, r1, c1]
+                arr_tt[r1, c1] = tt[d, r1, c1] / DIST_CELLS[d]
+
+
+@nb.njit(cache=True, nogil=True)
+def rearm(burn, t_ign, arr, arr_tt, tt, allow, cells, now):
+    """Fire that reached the edge of `cells` (flat indices, now burnable again) arrives into them from `now` on:
+    their arrivals are reset and every ignited cell in reach offers its fire again, no earlier than `now`."""
+    nh, nw = burn.shape
+    for i in cells:
+        arr.flat[i] = np.inf
+    for i in cells:
+        r, c = i // nw, i % nw
+        for d in range(N_DIR):
+            r0 = r - OFF_R[d]
+            c0 = c - OFF_C[d]
+            if 0 <= r0 < nh and 0 <= c0 < nw and burn[r0, c0] != UNBURNT:
+                push_arrivals(r0, c0, burn, t_ign, arr, arr_tt, tt, allow, now)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -93,8 +127,8 @@ def spread_step(burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, sp
                 for c in range(max(spots[j, 3] - rad, 0), min(spots[j, 3] + rad + 1, nw)):
                     if burn[r, c] == UNBURNT and allow[r, c]:
                         cross = np.inf
-                        for d in range(8):
-                            cross = min(cross, tt[d, r, c])
+                        for d in range(N_DIR):
+                            cross = min(cross, tt[d, r, c] / DIST_CELLS[d])
                         n_new = _ignite(r, c, t_start, cross, burn, t_ign, t_out, resid, newbuf, n_new)
     for r in range(nh):
         for c in range(nw):

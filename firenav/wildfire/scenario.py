@@ -19,6 +19,7 @@ shortest at step 0, where a detour remains, like the building's flare-ups.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 from firenav.fire.kernels import BURNING, UNBURNT
 from firenav.fire.scenario import MAX_FLAREUPS, EpisodeSpec, FireTimeline
 from firenav.wildfire import kernels as WK
-from firenav.wildfire.fuels import HEAT_CONTENT_MJ_KG, RothermelParams, rothermel, wind_factor
+from firenav.wildfire.fuels import HEAT_CONTENT_MJ_KG, BedParams, Ellipse, Moisture, as_moisture, bed_lut, ellipse
 from firenav.wildfire.terrain import Terrain
 
 #: Alexandridis et al. (2008) constants: wind c1, c2 (V in m/s) and slope a (slope angle in degrees)
@@ -49,12 +50,16 @@ class WildfireParams:
     """Midflame wind speed, m/s (Rothermel's U; smoke drifts at it too)."""
     wind_from_deg: float = 270.0
     """Direction the wind blows from, degrees clockwise from north (270: a west wind, blowing east)."""
-    moisture: float = 0.06
-    """Dead fuel moisture content, fraction of dry weight (6 %: a dry summer afternoon)."""
+    moisture: float | Mapping[str, float] | Moisture = 0.06
+    """Fuel moisture, fractions of dry weight: a mapping d1, d10, d100 (dead 1-h, 10-h, 100-h), lh, lw (live
+    herbaceous, woody), or one number for every dead class with the live classes at Scott & Burgan's "low" 60 % /
+    90 % (`fuels.DEFAULT_LIVE_HERB`, `DEFAULT_LIVE_WOODY`). Stored as a `fuels.Moisture`. Default 6 %: a dry
+    summer afternoon."""
     spread_model: str = "rothermel"
-    """'rothermel': R = R0 (1 + phi_w + phi_s) with the wind and slope components along each spread direction
-    (Rothermel 1972; no wind or slope gain backing or downhill); 'alexandridis': R = R0 exp(c1 V)
-    exp(c2 V (cos theta - 1)) exp(a theta_s) (Alexandridis et al. 2008's wind and slope factors on the rate)."""
+    """'rothermel': Behave's surface fire (Rothermel 1972 / Albini 1976 with the wind limit, the vector sum of
+    wind and the local slope, and Anderson's 1983 ellipse, `fuels.ellipse`) in each of the 16 directions;
+    'alexandridis': R = R0 exp(c1 V) exp(c2 V (cos theta - 1)) exp(a theta_s) (Alexandridis et al. 2008's wind and
+    slope factors on the rate, theta_s the slope along the direction)."""
     heterogeneity: float = 0.3
     """Standard deviation of the log of a per-cell rate factor of mean 1 (fuel and moisture patchiness), drawn
     from the episode seed; 0 for uniform fuel."""
@@ -84,8 +89,7 @@ class WildfireParams:
             raise ValueError(f"WildfireParams.dt_s must be > 0, got {self.dt_s}")
         if self.wind_m_s < 0 or not math.isfinite(self.wind_m_s):
             raise ValueError(f"WildfireParams.wind_m_s must be a finite number >= 0, got {self.wind_m_s}")
-        if not 0.0 < self.moisture < 1.0:
-            raise ValueError(f"WildfireParams.moisture must be a fraction in (0, 1), got {self.moisture}")
+        object.__setattr__(self, "moisture", as_moisture(self.moisture, "WildfireParams.moisture"))
         if self.spread_model not in SPREAD_MODELS:
             raise ValueError(f"WildfireParams.spread_model must be one of {SPREAD_MODELS}, got {self.spread_model!r}")
         if self.heterogeneity < 0:
@@ -132,66 +136,79 @@ class WildfireParams:
         q[WK.Q_SUBSTEPS] = n
         return q
 
-    def rothermel(self) -> RothermelParams:
-        hit = self.__dict__.get("_rothermel")
-        if hit is None:
-            hit = rothermel(self.moisture)
-            object.__setattr__(self, "_rothermel", hit)
-        return hit
+    def bed(self) -> BedParams:
+        """Every fuel model's bed at this moisture (lookup tables by model number, `fuels.bed_lut`)."""
+        return bed_lut(self.moisture)
 
 
-def directional_rates(terrain: Terrain, params: WildfireParams) -> np.ndarray:
-    """float64 [8, H, W]: rate of spread (m/s) into each cell from its neighbour in each direction (index d:
-    the fire moves by (OFF_R[d], OFF_C[d]) from the neighbour to the cell); 0 where it cannot pass."""
+def cell_ellipses(terrain: Terrain, params: WildfireParams) -> Ellipse:
+    """Behave's fire ellipse of every cell [H, W]: its fuel, the wind, and the local slope (the elevation's
+    central-difference gradient)."""
+    elev = terrain.elevation.astype(np.float64)
+    if elev.shape[0] > 1 and elev.shape[1] > 1:
+        g_r, g_c = np.gradient(elev, float(terrain.cell_m))
+    else:
+        g_r = g_c = np.zeros_like(elev)
+    tan_s = np.hypot(g_r, g_c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        up_r = np.where(tan_s > 0, g_r / np.where(tan_s > 0, tan_s, 1.0), 0.0)
+        up_c = np.where(tan_s > 0, g_c / np.where(tan_s > 0, tan_s, 1.0), 0.0)
+    wr, wc = params.wind_vector()
+    return ellipse(params.bed(), terrain.fuel.astype(np.int64), params.wind_m_s, wr, wc, tan_s, up_r, up_c)
+
+
+def cell_rates(terrain: Terrain, params: WildfireParams) -> np.ndarray:
+    """float64 [N_DIR, H, W]: each cell's own rate of spread (m/s) in each of the kernel's directions (d: the
+    fire moving by (OFF_R[d], OFF_C[d])); 0 where it has no fuel."""
     h, w = terrain.shape
-    rp = params.rothermel()
     fuel = terrain.fuel.astype(np.int64)
-    r0 = rp.r0_m_s[fuel]
+    out = np.zeros((WK.N_DIR, h, w))
+    if params.spread_model == "rothermel":
+        el = cell_ellipses(terrain, params)
+        for d in range(WK.N_DIR):
+            er, ec = WK.OFF_R[d] / WK.DIST_CELLS[d], WK.OFF_C[d] / WK.DIST_CELLS[d]
+            out[d] = el.rate(er * el.dir_row + ec * el.dir_col)
+        return out
+    r0 = params.bed().r0_m_s[fuel]
     wr, wc = params.wind_vector()
     v = params.wind_m_s
-    elev = terrain.elevation.astype(np.float64)
-    out = np.zeros((8, h, w))
-    pad = np.pad(elev, 1, mode="edge")
-    inside = np.zeros((h + 2, w + 2), bool)
-    inside[1:-1, 1:-1] = True
-    for d in range(8):
+    pad = np.pad(terrain.elevation.astype(np.float64), 2, mode="edge")
+    elev = pad[2:-2, 2:-2]
+    for d in range(WK.N_DIR):
         dr, dc = int(WK.OFF_R[d]), int(WK.OFF_C[d])
-        # the source cell of the fire entering (r, c) is (r - dr, c - dc)
-        src_e = pad[1 - dr : 1 - dr + h, 1 - dc : 1 - dc + w]
-        src_in = inside[1 - dr : 1 - dr + h, 1 - dc : 1 - dc + w]
-        run = WK.DIST_CELLS[d] * terrain.cell_m
-        tan_slope = (elev - src_e) / run  # uphill positive
+        ahead = pad[2 + dr : 2 + dr + h, 2 + dc : 2 + dc + w]
+        theta_s = np.degrees(np.arctan((ahead - elev) / (WK.DIST_CELLS[d] * terrain.cell_m)))  # uphill positive
         cos_t = (dr * wr + dc * wc) / WK.DIST_CELLS[d]
-        if params.spread_model == "rothermel":
-            phi_w = wind_factor(rp, v * max(cos_t, 0.0))[fuel]
-            phi_s = rp.slope_k[fuel] * np.maximum(tan_slope, 0.0) ** 2  # fuels.slope_factor, per cell
-            rate = r0 * (1.0 + phi_w + phi_s)
-        else:
-            theta_s = np.degrees(np.arctan(tan_slope))
-            rate = r0 * math.exp(ALEX_C1 * v) * math.exp(ALEX_C2 * v * (cos_t - 1.0)) * np.exp(ALEX_A * theta_s)
-        out[d] = np.where(src_in, rate, 0.0)
+        out[d] = r0 * math.exp(ALEX_C1 * v) * math.exp(ALEX_C2 * v * (cos_t - 1.0)) * np.exp(ALEX_A * theta_s)
     return out
 
 
 def travel_times(terrain: Terrain, params: WildfireParams, rng: np.random.Generator | None = None) -> np.ndarray:
-    """float32 [8, H, W]: seconds for the fire to travel from each neighbour's centre into each cell (inf where it
-    cannot), each cell's rates scaled by its heterogeneity factor (drawn from `rng`)."""
-    rate = directional_rates(terrain, params)
+    """float32 [N_DIR, H, W]: seconds for the fire to travel from each neighbour's centre into each cell (inf where
+    it cannot): half the segment at the source cell's rate in that direction, half at the cell's own (each cell's
+    rates scaled by its heterogeneity factor, drawn from `rng`)."""
+    rate = cell_rates(terrain, params)
     if params.heterogeneity > 0 and rng is not None:
         s = params.heterogeneity
         rate = rate * np.exp(s * rng.standard_normal(terrain.shape) - 0.5 * s * s)[None]
-    run = (WK.DIST_CELLS * terrain.cell_m)[:, None, None]
+    h, w = terrain.shape
     with np.errstate(divide="ignore"):
-        tt = np.where(rate > 0, run / np.where(rate > 0, rate, 1.0), np.inf)
+        inv = np.where(rate > 0, 1.0 / np.where(rate > 0, rate, 1.0), np.inf)
+    pad = np.pad(inv, ((0, 0), (2, 2), (2, 2)), constant_values=np.inf)
+    tt = np.empty((WK.N_DIR, h, w))
+    for d in range(WK.N_DIR):
+        dr, dc = int(WK.OFF_R[d]), int(WK.OFF_C[d])
+        src = pad[d, 2 - dr : 2 - dr + h, 2 - dc : 2 - dc + w]  # the source of the fire entering (r, c)
+        tt[d] = 0.5 * WK.DIST_CELLS[d] * terrain.cell_m * (src + inv[d])
     return tt.astype(np.float32)
 
 
 def _cell_maps(terrain: Terrain, params: WildfireParams) -> tuple[np.ndarray, np.ndarray]:
     """(residence s, soot source 1/m per s) per cell, float32 [H, W]."""
-    rp = params.rothermel()
+    bed = params.bed()
     fuel = terrain.fuel.astype(np.int64)
-    resid = rp.residence_s[fuel].astype(np.float32)
-    burn_rate = rp.reaction_kw_m2[fuel] / (HEAT_CONTENT_MJ_KG * 1000.0)  # kg/m^2/s of fuel
+    resid = bed.residence_s[fuel].astype(np.float32)
+    burn_rate = bed.reaction_kw_m2[fuel] / (HEAT_CONTENT_MJ_KG * 1000.0)  # kg/m^2/s of fuel
     soot = SOOT_EXTINCTION_M2_KG * SOOT_YIELD * burn_rate / params.mixing_height_m
     return resid, soot.astype(np.float32)
 
@@ -256,7 +273,8 @@ class WildfireScenario:
 
 @dataclass
 class WildfireInit:
-    """Fire state at agent step 0 of one env (2-D arrays [H, W] unless noted)."""
+    """Fire state of one env (2-D arrays [H, W] unless noted): at agent step 0 from `init_wildfire`, and what
+    `FireRun` steps."""
 
     burn: np.ndarray
     temp: np.ndarray
@@ -266,11 +284,11 @@ class WildfireInit:
     arr_tt: np.ndarray
     t_out: np.ndarray
     tt: np.ndarray
-    """float32 [8, H, W] travel times."""
+    """float32 [N_DIR, H, W] travel times."""
     resid: np.ndarray
     soot: np.ndarray
     allow: np.ndarray
-    """bool: burnable cells."""
+    """bool: cells the fire may enter (burnable, less any protected during the warm-up)."""
     n_reached: int
     n_burnable: int
     t0: int
@@ -279,28 +297,93 @@ class WildfireInit:
     n_spots: int
 
 
+class FireRun:
+    """The one spread loop: a fire state on a terrain and the kernels that step it (`kernels.fire_advance`, the
+    code the env's step kernel runs). `init_wildfire` (ignitions and warm-up), `wildfire_rollout` (the episode's
+    replay) and `calibration` (fronts on uniform fuel) all drive their fire through it."""
+
+    def __init__(self, terrain: Terrain, params: WildfireParams, state: WildfireInit) -> None:
+        h, w = terrain.shape
+        self.params = params
+        self.q = params.kernel_array(terrain.cell_m)
+        self.state = state
+        self._st = np.empty((h + 2, w + 2), np.float32)
+        self._ss = np.empty((h + 2, w + 2), np.float32)
+        self._newbuf = np.empty(h * w, np.int64)
+
+    @classmethod
+    def unlit(cls, terrain: Terrain, params: WildfireParams, tt: np.ndarray) -> FireRun:
+        """A fresh state: nothing burning yet, every burnable cell enterable, travel times `tt`."""
+        h, w = terrain.shape
+        resid, soot = _cell_maps(terrain, params)
+        burnable = terrain.burnable.copy()
+        state = WildfireInit(
+            burn=np.zeros((h, w), np.uint8),
+            temp=np.full((h, w), params.ambient_c, np.float32),
+            smoke=np.zeros((h, w), np.float32),
+            t_ign=np.full((h, w), np.inf),
+            arr=np.full((h, w), np.inf),
+            arr_tt=np.zeros((h, w), np.float32),
+            t_out=np.full((h, w), np.inf),
+            tt=tt,
+            resid=resid,
+            soot=soot,
+            allow=burnable,
+            n_reached=0,
+            n_burnable=int(burnable.sum()),
+            t0=0,
+            spots=np.full((MAX_FLAREUPS, 5), -1, np.int64),
+            n_spots=0,
+        )
+        return cls(terrain, params, state)
+
+    def ignite(self, cells, t: float = 0.0) -> None:
+        """Ignite cells [(row, col), ...] at time t (s) and offer their fire to their neighbours."""
+        f = self.state
+        cells = [(int(r), int(c)) for r, c in cells]
+        for r, c in cells:
+            cross = float((f.tt[:, r, c] / WK.DIST_CELLS).min())
+            WK._ignite(r, c, float(t), cross, f.burn, f.t_ign, f.t_out, f.resid, self._newbuf, 0)
+        f.n_reached += len(cells)
+        for r, c in cells:
+            WK.push_arrivals(r, c, f.burn, f.t_ign, f.arr, f.arr_tt, f.tt, f.allow)
+
+    def advance(self, n_steps: int, coverage: float) -> None:
+        """Run n_steps fire steps (spread while the reached fraction is below `coverage`), spot fires included."""
+        f = self.state
+        t, n = WK.fire_advance(
+            f.burn, f.temp, f.smoke, self._st, self._ss, self._newbuf, f.t_ign, f.arr, f.arr_tt, f.t_out, f.tt,
+            f.resid, f.soot, f.allow, f.n_reached, f.n_burnable, f.t0, n_steps, coverage, f.spots, f.n_spots, self.q,
+        )  # fmt: skip
+        f.t0, f.n_reached = int(t), int(n)
+
+    def develop(self, coverage: float, stop_reached: int, max_steps: int) -> None:
+        """Warm-up: step until `stop_reached` cells are reached (or max_steps, or the fire can go no further)."""
+        f = self.state
+        t, n = WK.develop(
+            f.burn, f.temp, f.smoke, self._st, self._ss, self._newbuf, f.t_ign, f.arr, f.arr_tt, f.t_out, f.tt,
+            f.resid, f.soot, f.allow, f.n_reached, f.n_burnable, coverage, stop_reached, max_steps, self.q,
+        )  # fmt: skip
+        f.t0, f.n_reached = int(t), int(n)
+
+    def release(self, cells: np.ndarray, allow: np.ndarray) -> None:
+        """Make `cells` (bool [H, W]) enterable again (`allow`): fire that reached their edge arrives from now."""
+        f = self.state
+        f.allow = allow
+        idx = np.flatnonzero(cells & allow).astype(np.int64)
+        WK.rearm(f.burn, f.t_ign, f.arr, f.arr_tt, f.tt, f.allow, idx, f.t0 * self.params.dt_s)
+
+
 def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenario) -> WildfireInit:
     """Ignite, develop and schedule the fire of one episode (deterministic in spec.seed)."""
     p = scenario.params
     h, w = terrain.shape
     rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x3F1DE])
-    tt = travel_times(terrain, p, rng)
-    resid, soot = _cell_maps(terrain, p)
-    burnable = terrain.burnable.copy()
-    burn = np.zeros((h, w), np.uint8)
-    temp = np.full((h, w), p.ambient_c, np.float32)
-    smoke = np.zeros((h, w), np.float32)
-    t_ign = np.full((h, w), np.inf)
-    arr = np.full((h, w), np.inf)
-    arr_tt = np.zeros((h, w), np.float32)
-    t_out = np.full((h, w), np.inf)
-    spots = np.full((MAX_FLAREUPS, 5), -1, np.int64)
-    n_burnable = int(burnable.sum())
-    init = WildfireInit(
-        burn, temp, smoke, t_ign, arr, arr_tt, t_out, tt, resid, soot, burnable, 0, n_burnable, 0, spots, 0
-    )
+    run = FireRun.unlit(terrain, p, travel_times(terrain, p, rng))
+    init = run.state
+    burnable = init.allow.copy()
     cov = float(spec.coverage)
-    if cov <= 0.0 or n_burnable == 0:
+    if cov <= 0.0 or init.n_burnable == 0:
         return init
     start = np.asarray(spec.start)[1:]
     target = np.asarray(spec.target)[1:]
@@ -319,64 +402,19 @@ def init_wildfire(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenari
     idx = np.flatnonzero(cand)
     n_ign = scenario.ignitions if scenario.ignitions is not None else max(1, int(round(3 * cov)))
     n_ign = min(n_ign, idx.size)
-    q = p.kernel_array(terrain.cell_m)
-    newbuf = np.empty(h * w, np.int64)
     # start and target neighbourhoods do not burn during the warm-up (the agent starts out of the flames)
     protected = np.zeros((h, w), bool)
     for r, c in (start, target):
         protected[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = True
-    allow = burnable & ~protected
-    n_reached = 0
-    for i in rng.choice(idx, size=n_ign, replace=False) if n_ign else []:
-        r, c = divmod(int(i), w)
-        cross = float(tt[:, r, c].min())
-        WK._ignite(r, c, 0.0, cross, burn, t_ign, t_out, resid, newbuf, 0)
-        n_reached += 1
-    for r, c in zip(*np.nonzero(burn == BURNING), strict=True):
-        WK.push_arrivals(int(r), int(c), burn, t_ign, arr, arr_tt, tt, allow)
-    st = np.empty((h + 2, w + 2), np.float32)
-    ss = np.empty((h + 2, w + 2), np.float32)
-    stop = int(math.ceil(scenario.initial_fraction * cov * n_burnable))
-    t0, n_reached = WK.develop(
-        burn,
-        temp,
-        smoke,
-        st,
-        ss,
-        newbuf,
-        t_ign,
-        arr,
-        arr_tt,
-        t_out,
-        tt,
-        resid,
-        soot,
-        allow,
-        n_reached,
-        n_burnable,
-        cov,
-        stop,
-        scenario.max_warmup_steps,
-        q,
-    )
-    t0 = int(t0)
+    init.allow = burnable & ~protected
+    picks = rng.choice(idx, size=n_ign, replace=False) if n_ign else []
+    run.ignite([divmod(int(i), w) for i in picks], 0.0)
+    run.develop(cov, int(math.ceil(scenario.initial_fraction * cov * init.n_burnable)), scenario.max_warmup_steps)
     # the protected cells become burnable again; fire that reached their edge arrives from now on
-    now = t0 * p.dt_s
-    for r, c in zip(*np.nonzero(protected & burnable), strict=True):
-        best, best_tt = np.inf, 0.0
-        for d in range(8):
-            r1, c1 = r - WK.OFF_R[d], c - WK.OFF_C[d]
-            if 0 <= r1 < h and 0 <= c1 < w and burn[r1, c1] != UNBURNT:
-                a = max(t_ign[r1, c1], now) + tt[d, r, c]
-                if a < best:
-                    best, best_tt = a, tt[d, r, c]
-        arr[r, c], arr_tt[r, c] = best, best_tt
-    init.allow = burnable
-    init.n_reached = int(n_reached)
-    init.t0 = t0
+    run.release(protected, burnable)
     n_fl = scenario.flareups
     if n_fl:
-        init.spots, init.n_spots = _schedule_spots(terrain, spec, scenario, burn, t0, rng, n_fl)
+        init.spots, init.n_spots = _schedule_spots(terrain, spec, scenario, init.burn, init.t0, rng, n_fl)
     return init
 
 
@@ -428,43 +466,15 @@ def _schedule_spots(terrain, spec, scenario, burn, t0, rng, n_fl):
 def wildfire_rollout(terrain: Terrain, spec: EpisodeSpec, scenario: WildfireScenario, agent_steps: int) -> FireTimeline:
     """Replay an episode's fire for `agent_steps` agent steps, exactly as the env produces it."""
     init = init_wildfire(terrain, spec, scenario)
+    run = FireRun(terrain, scenario.params, init)
     h, w = terrain.shape
-    q = scenario.params.kernel_array(terrain.cell_m)
     k = scenario.fire_steps_per_agent_step
     shape = (agent_steps + 1, 1, h, w)
     burn = np.empty(shape, np.uint8)
     temp = np.empty(shape, np.float32)
     smoke = np.empty(shape, np.float32)
-    st = np.empty((h + 2, w + 2), np.float32)
-    ss = np.empty((h + 2, w + 2), np.float32)
-    newbuf = np.empty(h * w, np.int64)
-    b, T, S = init.burn, init.temp, init.smoke
-    burn[0, 0], temp[0, 0], smoke[0, 0] = b, T, S
-    t, n_reached = init.t0, init.n_reached
+    burn[0, 0], temp[0, 0], smoke[0, 0] = init.burn, init.temp, init.smoke
     for i in range(1, agent_steps + 1):
-        t, n_reached = WK.fire_advance(
-            b,
-            T,
-            S,
-            st,
-            ss,
-            newbuf,
-            init.t_ign,
-            init.arr,
-            init.arr_tt,
-            init.t_out,
-            init.tt,
-            init.resid,
-            init.soot,
-            init.allow,
-            n_reached,
-            init.n_burnable,
-            t,
-            k,
-            float(spec.coverage),
-            init.spots,
-            init.n_spots,
-            q,
-        )
-        burn[i, 0], temp[i, 0], smoke[i, 0] = b, T, S
+        run.advance(k, float(spec.coverage))
+        burn[i, 0], temp[i, 0], smoke[i, 0] = init.burn, init.temp, init.smoke
     return FireTimeline(burn, temp, smoke)

@@ -23,17 +23,21 @@ The text format `firenav-terrain 1`::
     ...
     elevation            (H rows of W numbers, metres)   -- or a header `elevation_file: dem.npy|dem.png|dem.txt`
     12.0 12.5 ...
-    fuel                 (H rows of W fuel symbols)     -- or a header `fuel_file: fuel.npy|fuel.png`
-    gggGGbb...
+    fuel                 (H rows of W fuel symbols, or of W space-separated model codes / numbers)
+    gggGGbb...           -- or a header `fuel_file: fuel.npy|fuel.png`
 
 Layout symbols: `.` ground, `=` road or trail, `~` water, `R` rock, `V` dense vegetation, `X` fire break /
-ditch / fence, `S` safety zone, `P` person to rescue, `A` crew start. Fuel symbols are those of
-`firenav.wildfire.fuels.FUEL_MODELS` (`-` non-burnable, `g` short grass, `G` tall grass, `b` brush, `t`
-timber litter, `h` hardwood litter); fuel files hold Anderson model numbers (0, 1, 3, 6, 8, 9). A PNG
+ditch / fence, `S` safety zone, `P` person to rescue, `A` crew start. Fuel symbols and codes are those
+of `firenav.wildfire.fuels.FUEL_MODELS` (below); fuel files hold standard model numbers. A PNG
 elevation is grey level x `elevation_scale_m` + `elevation_offset_m`. Fuel is forced to none on roads, water,
 rock, fire breaks and safety zones; a missing fuel section means short grass everywhere else (roads: their
 grass verges; dense vegetation: brush). Every error is a `firenav.world.plan_format.PlanError` naming file,
 line and column.
+
+Fuel rows either spell one symbol per cell (`-` non-burnable, `g` FM1 short grass, `G` FM3 tall grass, `b` FM6
+brush, `t` FM8 timber litter, `h` FM9 hardwood litter) or, for any of the 53 standard models, list W tokens
+separated by spaces: codes (`GR2`, `SH5`, `fm1`) or standard numbers (`102`); fuel files hold standard
+numbers. `Terrain.fuel` stores standard numbers (`firenav.wildfire.fuels.FUEL_MODELS`).
 """
 
 from __future__ import annotations
@@ -46,7 +50,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from firenav.wildfire.fuels import BRUSH, FUEL_MODELS, FUEL_SYMBOLS, NON_BURNABLE, SHORT_GRASS
+from firenav.wildfire.fuels import (
+    BRUSH,
+    BURNABLE,
+    FUEL_MODELS,
+    FUEL_SYMBOLS,
+    KNOWN,
+    NON_BURNABLE,
+    SHORT_GRASS,
+    fuel_map_numbers,
+    model_number,
+)
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
 from firenav.world.plan_format import PlanError
@@ -66,9 +80,8 @@ LAYOUT_SYMBOLS = {
     "P": "person",
     "A": "start",
 }
-_CODE_TO_INDEX = {m.code: i for i, m in enumerate(FUEL_MODELS)}
-_INDEX_TO_CODE = np.array([m.code for m in FUEL_MODELS], dtype=np.int64)
-_SYMBOL_LUT = np.array([m.symbol for m in FUEL_MODELS])
+_SYMBOL_LUT = np.array([FUEL_MODELS[n].symbol if n in FUEL_MODELS else "" for n in range(256)], dtype="<U1")
+_CODE_LUT = np.array([FUEL_MODELS[n].code if n in FUEL_MODELS else "" for n in range(256)], dtype="<U4")
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +93,7 @@ class Terrain:
     elevation: np.ndarray
     """float32 [H, W]: ground elevation, m."""
     fuel: np.ndarray
-    """uint8 [H, W]: index into `FUEL_MODELS` (0: non-burnable)."""
+    """uint8 [H, W]: standard fuel model number (`FUEL_MODELS`; 0 and the NB models: non-burnable)."""
     road: np.ndarray
     """bool [H, W]: roads and trails."""
     safety: np.ndarray
@@ -106,8 +119,13 @@ class Terrain:
             object.__setattr__(self, name, arr)
         if not np.isfinite(self.elevation).all():
             raise ValueError("Terrain.elevation must be finite everywhere")
-        if int(self.fuel.max(initial=0)) >= len(FUEL_MODELS):
-            raise ValueError(f"Terrain.fuel holds an index >= {len(FUEL_MODELS)} (see FUEL_MODELS)")
+        bad = ~KNOWN[self.fuel]
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise ValueError(
+                f"Terrain.fuel holds {int(self.fuel[r, c])} at row {r}, column {c}: not a standard fuel model number "
+                "(see firenav.wildfire.fuels.FUEL_MODELS)"
+            )
 
     @property
     def name(self) -> str:
@@ -124,7 +142,7 @@ class Terrain:
     @property
     def burnable(self) -> np.ndarray:
         """bool [H, W]: cells that carry fuel (the denominator of wildfire coverage)."""
-        return self.fuel != NON_BURNABLE
+        return BURNABLE[self.fuel]
 
     def ground(self) -> TerrainGround:
         """Elevation and surface classes for the terrain camera (`firenav.sensors.terrain_camera`)."""
@@ -135,8 +153,8 @@ class Terrain:
         surf[self.road] = TC.SURF_ROAD
         surf[kind == CellKind.WALL] = TC.SURF_ROCK
         surf[self.water] = TC.SURF_WATER
-        surf[(kind == CellKind.FURNITURE) & (self.fuel != NON_BURNABLE)] = TC.SURF_VEGETATION
-        surf[(kind == CellKind.FURNITURE) & (self.fuel == NON_BURNABLE)] = TC.SURF_BREAK
+        surf[(kind == CellKind.FURNITURE) & self.burnable] = TC.SURF_VEGETATION
+        surf[(kind == CellKind.FURNITURE) & ~self.burnable] = TC.SURF_BREAK
         surf[self.safety] = TC.SURF_SAFETY
         return TC.TerrainGround(self.elevation, surf)
 
@@ -151,8 +169,8 @@ class Terrain:
         g[self.road] = "="
         g[kind == CellKind.WALL] = "R"
         g[self.water] = "~"
-        g[(kind == CellKind.FURNITURE) & (self.fuel != NON_BURNABLE)] = "V"
-        g[(kind == CellKind.FURNITURE) & (self.fuel == NON_BURNABLE)] = "X"
+        g[(kind == CellKind.FURNITURE) & self.burnable] = "V"
+        g[(kind == CellKind.FURNITURE) & ~self.burnable] = "X"
         for _, r, c in self.building.targets:
             g[r, c] = "S" if self.safety[r, c] else "P"
         for _, r, c in self.building.starts:
@@ -167,7 +185,10 @@ class Terrain:
         lines.append("elevation")
         lines += [" ".join(f"{v:.2f}" for v in row) for row in self.elevation]
         lines.append("fuel")
-        lines += ["".join(row) for row in _SYMBOL_LUT[self.fuel]]
+        if (_SYMBOL_LUT[self.fuel] != "").all():
+            lines += ["".join(row) for row in _SYMBOL_LUT[self.fuel]]
+        else:  # a model without a one-character symbol: codes, space-separated
+            lines += [" ".join(f"{v:<4}" for v in row).rstrip() for row in _CODE_LUT[self.fuel]]
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -310,12 +331,29 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
             raise PlanError(source, l0, 1, f"fuel has {len(rows)} rows, layout has {h}")
         out = np.empty(shape, np.uint8)
         for j, row in enumerate(rows):
+            if " " in row.strip() or (w == 1 and len(row.strip()) > 1):
+                toks = row.split()  # codes or numbers
+                if len(toks) != w:
+                    raise PlanError(source, l0 + j, 1, f"fuel row has {len(toks)} models, expected {w}")
+                col = 0
+                for c, tok in enumerate(toks):
+                    col = row.index(tok, col)
+                    try:
+                        out[j, c] = model_number(tok)
+                    except ValueError as e:
+                        raise PlanError(source, l0 + j, col + 1, str(e)) from None
+                    col += len(tok)
+                continue
             if len(row) != w:
                 raise PlanError(source, l0 + j, min(len(row), w) + 1, f"fuel row has {len(row)} cells, expected {w}")
             for c, ch in enumerate(row):
                 if ch not in FUEL_SYMBOLS:
                     raise PlanError(
-                        source, l0 + j, c + 1, f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)})"
+                        source,
+                        l0 + j,
+                        c + 1,
+                        f"unknown fuel symbol {ch!r} (known: {''.join(FUEL_SYMBOLS)}; or give the row as W "
+                        "space-separated model codes such as GR2, or standard numbers)",
                     )
                 out[j, c] = FUEL_SYMBOLS[ch]
         return out
@@ -329,16 +367,16 @@ def _read_fuel(source, lines, header, sections, shape, base) -> np.ndarray | Non
             raise PlanError(source, ln, 1, f"{path.name}: fuel has shape {arr.shape}, layout is {shape}")
         out = np.empty(shape, np.uint8)
         for code in np.unique(arr):
-            if int(code) != code or int(code) not in _CODE_TO_INDEX:
+            if int(code) != code or int(code) not in FUEL_MODELS:
                 r, c = np.argwhere(arr == code)[0]
                 raise PlanError(
                     source,
                     ln,
                     1,
-                    f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is "
-                    f"not one of {sorted(_CODE_TO_INDEX)} (Anderson numbers)",
+                    f"{path.name}: fuel model {code.item()!r} at row {r}, column {c} is not a standard fuel model "
+                    "number (1-13 Anderson, 101-204 Scott & Burgan, 0 / 91-99 non-burnable)",
                 )
-            out[arr == code] = _CODE_TO_INDEX[int(code)]
+            out[arr == code] = int(code)
         return out
     return None
 
@@ -370,7 +408,7 @@ def terrain_from_grids(
     source: str = "<grids>",
     first_line: int | None = None,
 ) -> Terrain:
-    """A Terrain from a layout symbol grid [H, W], elevation [H, W] and fuel indices [H, W] (None: defaults)."""
+    """A Terrain from a layout symbol grid [H, W], elevation [H, W] and fuel model numbers [H, W] (None: defaults)."""
     layout = np.asarray(layout, dtype="<U1")
     h, w = layout.shape
     kind = np.full((h, w), CellKind.FLOOR, np.uint8)
@@ -380,9 +418,12 @@ def terrain_from_grids(
     if fuel is None:
         fuel = np.full((h, w), SHORT_GRASS, np.uint8)
         fuel[layout == "V"] = BRUSH
-    fuel = np.array(fuel, dtype=np.uint8, copy=True)
+    try:
+        fuel = fuel_map_numbers(fuel, (h, w), "fuel")
+    except (ValueError, TypeError) as e:
+        raise PlanError(source, first_line, None, str(e)) from None
     if "V" in layout:
-        bad = (layout == "V") & (fuel == NON_BURNABLE)
+        bad = (layout == "V") & ~BURNABLE[fuel]
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise PlanError(
