@@ -1,8 +1,9 @@
-"""Wildfire scenario: fuel model rates, spread against the model's rate, env semantics, oracle soundness."""
+"""Wildfire scenario: fuel model rates, the automaton's fire against Behave's, env semantics, oracle soundness.
+
+The full comparison with the Behave engine itself (pyrothermel) is tests/test_wildfire_behave.py."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import gymnasium as gym
@@ -12,75 +13,102 @@ import pytest
 import firenav  # noqa: F401  (registers the env ids)
 from firenav.fire.kernels import BURNING
 from firenav.fire.scenario import EpisodeSpec, fire_rollout
-from firenav.wildfire.calibration import measure_front_speed, uniform_terrain
+from firenav.wildfire.calibration import measure_point_fire, shape_errors, uniform_terrain
 from firenav.wildfire.env import WildfireEnv
-from firenav.wildfire.fuels import FUEL_MODELS, SHORT_GRASS, rothermel, wind_factor
+from firenav.wildfire.fuels import (
+    BURNABLE_MODELS,
+    FUEL_MODELS,
+    MPH_TO_M_S,
+    as_moisture,
+    model_number,
+    spread_rates,
+)
 from firenav.wildfire.generator import generate_terrain
 from firenav.wildfire.scenario import WildfireParams, WildfireScenario, init_wildfire, wildfire_rollout
 
 CH_PER_H_TO_M_S = 20.1168 / 3600.0
 
 
+def test_all_standard_models_are_shipped_by_number_and_code():
+    anderson = set(range(1, 14))
+    scott_burgan = {*range(101, 110), *range(121, 125), *range(141, 150), *range(161, 166), *range(181, 190)}
+    scott_burgan |= set(range(201, 205))
+    assert set(BURNABLE_MODELS) == anderson | scott_burgan and len(scott_burgan) == 40
+    for n in BURNABLE_MODELS:
+        assert model_number(FUEL_MODELS[n].code) == n and model_number(FUEL_MODELS[n].code.lower()) == n
+    assert model_number("GR2") == 102 and model_number("102") == 102 and model_number("SH5") == 145
+    assert FUEL_MODELS[106].heat_dead == 9000  # GR6 (Scott & Burgan 2005)
+    assert FUEL_MODELS[102].dynamic and not FUEL_MODELS[145].dynamic
+
+
 def test_rothermel_matches_andersons_published_rates():
-    # Anderson (1982) table 1: rate of spread at 8 % dead fuel moisture and a 5 mi/h midflame wind, chains/h
-    published = {1: 78.0, 3: 104.0, 6: 32.0, 8: 1.6, 9: 7.5}
-    p = rothermel(0.08)
-    u = 5 * 0.44704
-    rate = p.r0_m_s * (1.0 + wind_factor(p, u))
-    for i, m in enumerate(FUEL_MODELS):
-        if m.code in published:
-            got = rate[i] / CH_PER_H_TO_M_S
-            assert got == pytest.approx(published[m.code], rel=0.2), m.name
-    assert p.r0_m_s[0] == 0.0
-    with pytest.raises(ValueError, match="moisture"):
-        rothermel(1.5)
+    # Anderson (1982) table 1: rate of spread at 8 % dead and 100 % live fuel moisture, 5 mi/h midflame wind, ch/h.
+    # His 1982 figures for 5 (brush) and 7 (southern rough) came from older code: Behave (and this model, within
+    # 0.3 % of it) gives 14.5 and 26 ch/h there
+    published = {1: 78, 2: 35, 3: 104, 4: 75, 5: 18, 6: 32, 7: 20, 8: 1.6, 9: 7.5, 10: 7.9, 11: 6.0, 12: 13.0, 13: 13.5}
+    m = {"d1": 0.08, "d10": 0.08, "d100": 0.08, "lh": 1.0, "lw": 1.0}
+    for n, want in published.items():
+        got = spread_rates(n, m, 5 * MPH_TO_M_S, 0.0).head / CH_PER_H_TO_M_S
+        assert got == pytest.approx(want, rel=0.35 if n == 7 else 0.2), n
+    assert spread_rates(0, m, 3.0, 0.0).head == 0.0
 
 
-def _expected(params: WildfireParams, case: str, slope_deg: float = 0.0) -> float:
-    """The model's rates written out independently of directional_rates (short grass)."""
-    p = rothermel(params.moisture)
-    r0 = p.r0_m_s[SHORT_GRASS]
-    v = params.wind_m_s
+def test_spread_rates_inputs_and_errors():
+    r = spread_rates("FM1", 0.06, np.array([0.0, 1.0, 3.0]), 0.0)
+    assert r.head.shape == (3,) and np.all(np.diff(r.head) > 0) and r["flank"][0] == r["back"][0] == r.head[0]
+    assert isinstance(spread_rates(1, 0.06, 3.0, 30.0).head, float)
+    assert as_moisture(0.06) == as_moisture({"d1": 0.06, "d10": 0.06, "d100": 0.06, "lh": 0.6, "lw": 0.9})
+    with pytest.raises(ValueError, match="unknown fuel model code 'XX9'"):
+        spread_rates("XX9", 0.06, 1.0, 0.0)
+    with pytest.raises(ValueError, match="unknown fuel model number 14"):
+        spread_rates(14, 0.06, 1.0, 0.0)
+    with pytest.raises(ValueError, match="missing lw"):
+        spread_rates(1, {"d1": 0.06, "d10": 0.06, "d100": 0.06, "lh": 0.6}, 1.0, 0.0)
+    with pytest.raises(ValueError, match=r"moisture\['d10'\] = 1.5: dead fuel moisture"):
+        spread_rates(1, {"d1": 0.06, "d10": 1.5, "d100": 0.06, "lh": 0.6, "lw": 0.9}, 1.0, 0.0)
+    with pytest.raises(ValueError, match="wind_m_s"):
+        spread_rates(1, 0.06, -1.0, 0.0)
+    with pytest.raises(ValueError, match="slope_pct"):
+        spread_rates(1, 0.06, 1.0, float("nan"))
+    with pytest.raises(TypeError, match="code string"):
+        spread_rates(1.5, 0.06, 1.0, 0.0)
 
-    def phi_w(u):
-        return p.wind_c[SHORT_GRASS] * (u / (0.3048 / 60.0)) ** p.wind_b[SHORT_GRASS]
 
-    if case == "head":
-        return r0 * (1 + phi_w(v))
-    if case == "back":
-        return r0
-    if case == "flank":  # the diagonal downwind step projected on the front normal, or straight across
-        return max(r0, r0 * (1 + phi_w(v * math.cos(math.pi / 4))) / math.sqrt(2))
-    if case == "upslope":
-        return r0 * (1 + p.slope_k[SHORT_GRASS] * math.tan(math.radians(slope_deg)) ** 2)
-    return r0  # downslope: no slope gain in Rothermel's model
+@pytest.mark.parametrize("fuel", ["FM1", "GR2", "SH5", "TL3"])
+@pytest.mark.parametrize("wind", [1.0, 3.0])
+def test_point_ignition_front_matches_behave(fuel, wind):
+    """The automaton's fire from one burning cell on uniform fuel, flat and on a 30 % slope with the wind
+    upslope: head, flank (90 degrees) and back (180 degrees) from the ignition point against Behave's rates."""
+    for slope in (0.0, 30.0):
+        row = measure_point_fire(fuel, wind, slope, height=15, width=36)
+        for k in ("head", "flank", "back"):
+            assert row[f"{k}_m_s"] == pytest.approx(row[f"behave_{k}_m_s"], rel=0.20), (fuel, wind, slope, k)
+            # 16 directions put these three rays on grid directions, and arrival times are exact there
+            assert row[f"{k}_m_s"] == pytest.approx(row[f"behave_{k}_m_s"], rel=1e-3), (fuel, wind, slope, k)
+        assert row["head_m_s"] > 2 * row["back_m_s"]
 
 
-@pytest.mark.parametrize("wind", [0.0, 3.0])
-def test_flat_uniform_fuel_spreads_at_the_models_rate(wind):
-    params = WildfireParams(wind_m_s=wind, wind_from_deg=270.0, heterogeneity=0.0)
-    flat = uniform_terrain(24)
-    wide = uniform_terrain(16, width=48)
-    for direction, case, terrain in (("east", "head", flat), ("west", "back", flat), ("north", "flank", wide)):
-        got = measure_front_speed(terrain, params, direction)["measured_m_s"]
-        want = _expected(params, case)
-        assert got == pytest.approx(want, rel=0.10), (wind, case)
-        assert got == pytest.approx(want, rel=0.01), (wind, case)  # arrival times are exact: far inside 10 %
-    if wind:
-        assert _expected(params, "head") > 10 * _expected(params, "back")
+def test_fire_shape_follows_the_ellipse_off_the_grid_axes():
+    """Every cell's arrival from a point ignition against the ellipse's, with the wind on and off the axes:
+    16 directions keep it within 20 % (the fire between two grid directions runs along the chord)."""
+    for wind_from in (270.0, 247.5, 225.0):
+        e = shape_errors("FM1", 3.0, wind_from, size=41)
+        assert -0.20 < e["min_error"] and e["max_error"] < 1e-4, e
+        assert abs(e["median_error"]) < 0.10, e
 
 
 def test_fire_runs_faster_upslope_than_downslope():
-    params = WildfireParams(wind_m_s=0.0, heterogeneity=0.0)
-    hill = uniform_terrain(24, slope_deg=20.0, uphill="east")
-    up = measure_front_speed(hill, params, "east")["measured_m_s"]
-    down = measure_front_speed(hill, params, "west")["measured_m_s"]
-    assert up == pytest.approx(_expected(params, "upslope", 20.0), rel=0.01)
-    assert down == pytest.approx(_expected(params, "downslope"), rel=0.01)
-    assert up > 2 * down
-    alex = measure_front_speed(hill, replace(params, spread_model="alexandridis"), "east")["measured_m_s"]
-    alex_down = measure_front_speed(hill, replace(params, spread_model="alexandridis"), "west")["measured_m_s"]
-    assert alex > alex_down  # Alexandridis' exp(a theta_s) slows downhill spread too
+    up = measure_point_fire("FM1", 0.0, 36.4, height=15, width=36)  # 20 degrees
+    assert up["head_m_s"] == pytest.approx(up["behave_head_m_s"], rel=1e-3)
+    assert up["back_m_s"] == pytest.approx(up["behave_back_m_s"], rel=1e-3)
+    assert up["head_m_s"] > 2 * up["back_m_s"]
+    hill = uniform_terrain(15, slope_deg=20.0, uphill="east", width=36)
+    from firenav.wildfire.calibration import _ray_rate, point_fire
+
+    alex_params = WildfireParams(wind_m_s=0.0, heterogeneity=0.0, spread_model="alexandridis")
+    alex = point_fire(hill, alex_params, (7, 12), stop_at=[(7, 9)])
+    t = alex.state.t_ign
+    assert _ray_rate(t, (7, 12), (0, 1), 5.0) > _ray_rate(t, (7, 12), (0, -1), 5.0)  # exp(a theta_s) slows downhill
 
 
 @pytest.fixture(scope="module")

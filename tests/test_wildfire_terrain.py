@@ -89,7 +89,7 @@ def test_array_files(tmp_path):
     (tmp_path / "a.terrain").write_text(text)
     t = load_terrain(tmp_path / "a.terrain")
     assert np.allclose(t.elevation, dem)
-    assert t.fuel[2, 1] == [i for i, m in enumerate(FUEL_MODELS) if m.code == 9][0]
+    assert t.fuel[2, 1] == 9 and FUEL_MODELS[int(t.fuel[2, 1])].code == "FM9"  # standard numbers
     # PNG elevation: grey level x scale + offset
     import imageio.v3 as iio
 
@@ -99,10 +99,14 @@ def test_array_files(tmp_path):
     )
     (tmp_path / "b.terrain").write_text(png)
     assert load_terrain(tmp_path / "b.terrain").elevation[2, 6] == pytest.approx(100 + 0.5 * 200)
+    good = fuel_codes.copy()
+    good[0, 1:4] = (4, 102, 145)  # chaparral, GR2, SH5: every standard model
+    np.save(tmp_path / "fuel.npy", good)
+    assert list(load_terrain(tmp_path / "a.terrain").fuel[0, 1:4]) == [4, 102, 145]
     bad = fuel_codes.copy()
-    bad[1, 2] = 4  # chaparral: not in the subset
+    bad[1, 2] = 14  # not a standard number
     np.save(tmp_path / "fuel.npy", bad)
-    with pytest.raises(PlanError, match=r"fuel model 4 at row 1, column 2"):
+    with pytest.raises(PlanError, match=r"fuel model 14 at row 1, column 2"):
         load_terrain(tmp_path / "a.terrain")
     np.save(tmp_path / "dem.npy", dem[:2])
     with pytest.raises(PlanError, match=r"shape \(2, 7\)"):
@@ -125,3 +129,19 @@ def test_generator_is_deterministic_and_navigable():
         assert parse_terrain(t.to_text()).to_text() == t.to_text()
     with pytest.raises(ValueError, match="16 x 16"):
         generate_terrain(0, height=8)
+
+
+def test_fuel_rows_of_model_codes_round_trip():
+    """Any standard model in a fuel section, as space-separated codes or numbers; to_text writes codes back."""
+    rows = ["GR2 GR2 SH5 TL3 FM4 -   -", "NB0 NB0 NB0 102 1   fm1 0", "0   FM9 FM9 FM8 FM8 GR2 GR2"]
+    text = SMALL.split("fuel\n")[0] + "fuel\n" + "\n".join(rows) + "\n"
+    text = text.replace(" -   -", " NB0 NB0")
+    t = parse_terrain(text)
+    assert list(t.fuel[0, :5]) == [102, 102, 145, 183, 4] and t.fuel[1, 3] == 102 and t.fuel[1, 5] == 1
+    again = parse_terrain(t.to_text())
+    assert np.array_equal(again.fuel, t.fuel)
+    with pytest.raises(PlanError, match=r"unknown fuel model code 'GRX'") as e:
+        parse_terrain(text.replace("GR2 GR2 SH5", "GR2 GRX SH5"))
+    assert (e.value.line, e.value.column) == (13, 5)
+    with pytest.raises(PlanError, match="fuel row has 6 models, expected 7"):
+        parse_terrain(text.replace("GR2 GR2 SH5", "GR2 SH5"))

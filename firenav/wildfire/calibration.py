@@ -51,21 +51,33 @@ def uniform_terrain(
     )
 
 
-def point_fire(terrain: Terrain, params: WildfireParams, origin: tuple[int, int], seed: int | None = None) -> FireRun:
-    """Ignite `origin` at t = 0 on `terrain` and run the kernel until a cell within 3 of the edge has burnt (or
-    the fire stops). seed: the heterogeneity draw (None: uniform rates)."""
+def point_fire(
+    terrain: Terrain,
+    params: WildfireParams,
+    origin: tuple[int, int],
+    seed: int | None = None,
+    stop_at: list[tuple[int, int]] | None = None,
+) -> FireRun:
+    """Ignite `origin` at t = 0 on `terrain` and run the kernel until every cell of `stop_at` has burnt (None: any
+    cell within 3 of the edge), or the fire stops. seed: the heterogeneity draw (None: uniform rates)."""
     rng = None if seed is None else np.random.default_rng(seed)
     run = FireRun.unlit(terrain, params, travel_times(terrain, params, rng))
     run.ignite([origin], 0.0)
     h, w = terrain.shape
     edge = np.ones((h, w), bool)
     edge[3:-3, 3:-3] = False
+    need = None
+    if stop_at is not None:
+        need = np.zeros((h, w), bool)
+        for cell in stop_at:
+            need[cell] = True
     tt = run.state.tt
     max_steps = int(4 * max(h, w) * float(np.max(np.where(np.isfinite(tt), tt, 0.0))) / params.dt_s) + 10
     while run.state.t0 < max_steps:
         run.advance(10, 1.0)
         b = run.state.burn
-        if (b[edge] != UNBURNT).any() or not ((b == 2).any() or np.isfinite(run.state.arr[b == UNBURNT]).any()):
+        done = (b[need] != UNBURNT).all() if need is not None else (b[edge] != UNBURNT).any()
+        if done or not ((b == 2).any() or np.isfinite(run.state.arr[b == UNBURNT]).any()):
             break
     return run
 
@@ -99,10 +111,11 @@ def measure_point_fire(
     params = WildfireParams(wind_m_s=wind_m_s, wind_from_deg=270.0, moisture=moisture, heterogeneity=0.0)
     terrain = uniform_terrain(height, fuel, cell_m, math.degrees(math.atan(slope_pct / 100.0)), "east", width)
     want = spread_rates(fuel, params.moisture, wind_m_s, slope_pct)
-    # the head runs (1 + e) / (1 - e) times the back: start where both have room
+    # the head runs (1 + e) / (1 - e) times the back: start where both have room, run until each ray has 3 cells
     back_room = max(4, int(round((width - 8) * want.back / (want.head + want.back))))
     origin = (height // 2, min(back_room + 3, width // 2))
-    run = point_fire(terrain, params, origin)
+    r, c = origin
+    run = point_fire(terrain, params, origin, stop_at=[(r, c + 3), (r - 3, c), (r, c - 3)])
     t_ign = run.state.t_ign
     got = {
         "head": _ray_rate(t_ign, origin, (0, 1), cell_m),
@@ -176,7 +189,7 @@ def heterogeneous_rows(seed: int = 0, wind_m_s: float = 3.0, heterogeneity: floa
     terrain = uniform_terrain(41, SHORT_GRASS, 5.0, width=100)
     want = spread_rates(SHORT_GRASS, params.moisture, wind_m_s, 0.0)
     origin = (20, 12)
-    run = point_fire(terrain, params, origin, seed)
+    run = point_fire(terrain, params, origin, seed, stop_at=[(20, 15), (17, 12), (20, 9)])
     t = run.state.t_ign
     row = {"fuel": "FM1", "wind_m_s": wind_m_s, "heterogeneity": heterogeneity, "seed": seed}
     for k, step in (("head", (0, 1)), ("flank", (-1, 0)), ("back", (0, -1))):
