@@ -1,10 +1,12 @@
-"""Wildfire spread rate against the model's own analytic rate (flat calm, flat with wind, a calm incline).
+"""The spread kernel's fire from a point ignition on uniform fuel against Behave's head, flank and back rates.
 
-Prints JSON (and writes it with --out): per case the measured front speed of the kernel on uniform fuel, the
-model's planar-front rate, and their relative error; for both spread models, with uniform fuel and once with
-the default per-cell heterogeneity (sigma 0.3) to show how much patchy fuel speeds a front up.
+Prints JSON (and writes it with --out): per fuel model (FM1, GR2, SH5, TL3), wind (1, 3 m/s, blowing east) and
+slope (flat, 30 % rising east: the wind straight upslope) the rates fitted to the kernel's ignition times along
+the head, flank (90 degrees) and back (180 degrees) rays from the ignition point and `fuels.spread_rates` (Behave's,
+checked against pyrothermel by tests/test_wildfire_behave.py); the whole burnt area's arrival times against the
+ellipse's, with the wind on and off the grid's axes; and short grass with the env's patchy fuel (sigma 0.3).
 
-    .venv/bin/python benchmarks/wildfire_spread.py [--wind 3] [--slope 15] [--out results/wildfire/spread.json]
+    .venv/bin/python benchmarks/wildfire_spread.py [--out results/wildfire/spread.json]
 """
 
 from __future__ import annotations
@@ -12,24 +14,24 @@ from __future__ import annotations
 import argparse
 import json
 
-from firenav.wildfire.calibration import spread_table
+from firenav.wildfire.calibration import heterogeneous_rows, point_fire_table, shape_errors
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--wind", type=float, default=3.0, help="midflame wind speed, m/s (from the west)")
-    ap.add_argument("--slope", type=float, default=15.0, help="incline, degrees")
-    ap.add_argument("--size", type=int, default=60, help="terrain size in cells (5 m)")
     ap.add_argument("--out", default=None, help="also write the JSON here")
     a = ap.parse_args()
-    out = {"wind_m_s": a.wind, "slope_deg": a.slope, "size_cells": a.size, "cell_m": 5.0, "rows": []}
-    for model in ("rothermel", "alexandridis"):
-        out["rows"] += spread_table(a.wind, a.slope, spread_model=model, size=a.size)
-    out["rows"] += [
-        dict(r, heterogeneity=0.3) for r in spread_table(a.wind, a.slope, heterogeneity_seed=1, size=a.size)
-    ]
-    uniform = [r for r in out["rows"] if "heterogeneity" not in r]
-    out["max_abs_error_uniform"] = max(abs(r["error"]) for r in uniform)
+    rows = point_fire_table()
+    shape = [shape_errors(f, w, d) for f in ("FM1", "GR2") for w in (1.0, 3.0) for d in (270.0, 247.5, 225.0)]
+    het = [r for seed in range(5) for r in heterogeneous_rows(seed)]
+    out = {
+        "cell_m": 5.0,
+        "moisture": "0.06 dead, live 0.60 / 0.90",
+        "point_fire": rows,
+        "max_abs_error_point_fire": max(abs(r[f"{k}_error"]) for r in rows for k in ("head", "flank", "back")),
+        "shape": shape,
+        "heterogeneous": het,
+    }
     text = json.dumps(out, indent=1)
     print(text)
     if a.out:

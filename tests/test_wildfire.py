@@ -356,3 +356,30 @@ def test_vector_env_equals_single_envs(terrain):
                 sobs[i], r, te, tr, _ = e.step(int(acts[i]))
                 assert rew[i] == r and term[i] == te and trunc[i] == tr
                 done[i] = te or tr
+
+
+def test_env_takes_any_fuel_map_and_five_class_moisture(terrain):
+    m = {"d1": 0.04, "d10": 0.05, "d100": 0.06, "lh": 0.5, "lw": 0.8}
+    env = WildfireEnv(plan=terrain, fuel_map="GR2", moisture=m, fire_coverage=0.2)
+    t = env.terrain
+    assert set(np.unique(t.fuel[t.burnable])) == {102}  # every vegetated cell: GR2
+    assert np.array_equal(t.burnable, terrain.burnable)  # water, rock, breaks and safety zones stay bare
+    assert env.wf_params.moisture == as_moisture(m)
+    env.reset(seed=3)
+    for _ in range(5):
+        env.step(0)
+    codes = np.where(np.arange(terrain.shape[1]) % 2 == 0, "SH5", "TL3")[None].repeat(terrain.shape[0], 0)
+    mixed = WildfireEnv(plan=terrain, fuel_map=codes, moisture=0.08)
+    assert set(np.unique(mixed.terrain.fuel[mixed.terrain.burnable])) == {145, 183}
+    assert mixed.wf_params.moisture.lh == 0.6 and mixed.wf_params.moisture.d100 == 0.08  # the shorthand
+    with pytest.raises(ValueError, match=r"fuel_map at row 0, column 0: unknown fuel model code 'XX1'"):
+        WildfireEnv(plan=terrain, fuel_map=np.full(terrain.shape, "XX1"))
+    with pytest.raises(ValueError, match=r"fuel_map must be one model or an array of shape"):
+        WildfireEnv(plan=terrain, fuel_map=np.ones((3, 3), int))
+    with pytest.raises(ValueError, match=r"WildfireParams.moisture\['lh'\]"):
+        WildfireEnv(plan=terrain, moisture={**m, "lh": 0.0})
+    # a wetter bed spreads slower: fewer cells reached after the same steps
+    from firenav.wildfire.scenario import travel_times
+
+    dry, wet = WildfireParams(moisture=0.04), WildfireParams(moisture=0.12)
+    assert np.nanmedian(travel_times(t, wet)[0][t.burnable]) > np.nanmedian(travel_times(t, dry)[0][t.burnable])

@@ -17,6 +17,10 @@ from typing import Any
 
 from firenav.world.building import Building
 
+#: the wildfire model's version in the plan fingerprint: 2 = Behave surface fire (all standard fuels, live fuel,
+#: wind limit, ellipse) on 16 directions (issue 27); 1 = dead-fuel Rothermel on the Moore 8
+FIRE_MODEL = 2
+
 
 def is_wildfire(scenario: object) -> bool:
     """Whether a benchmark scenario name names a terrain: 'wildfire', 'wildfire:SEED' or 'wildfire:PATH'."""
@@ -47,7 +51,8 @@ def terrain_fingerprint(scenario: str) -> str:
     from firenav.wildfire.scenario import WildfireParams
 
     blob = json.dumps(
-        {"terrain": load_scenario(scenario).fingerprint(), "params": asdict(WildfireParams())}, sort_keys=True
+        {"terrain": load_scenario(scenario).fingerprint(), "params": asdict(WildfireParams()), "fire": FIRE_MODEL},
+        sort_keys=True,
     )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 

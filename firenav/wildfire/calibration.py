@@ -88,7 +88,9 @@ def _ray_rate(t_ign: np.ndarray, origin: tuple[int, int], step: tuple[int, int],
     h, w = t_ign.shape
     ds, ts = [], []
     k = 1
-    while 0 <= r + k * step[0] < h and 0 <= c + k * step[1] < w and np.isfinite(t_ign[r + k * step[0], c + k * step[1]]):
+    while (
+        0 <= r + k * step[0] < h and 0 <= c + k * step[1] < w and np.isfinite(t_ign[r + k * step[0], c + k * step[1]])
+    ):
         ds.append(k * cell_m)
         ts.append(t_ign[r + k * step[0], c + k * step[1]])
         k += 1

@@ -99,59 +99,59 @@ class FuelModel:
 #: live herb, live woody (1/ft), depth (ft), dead Mx (%), heat content dead / live (Btu/lb), dynamic, symbol, name.
 #: Anderson (1982) table 1 (live SAV 1500, Albini 1976); Scott & Burgan (2005) tables 7-13 (GR6: 9000 Btu/lb).
 _TABLE = """
-1   FM1   0.74  0.00  0.00  0.00  0.00  3500 1500 1500  1.0  12 8000 8000 n g short grass (1 ft)
-2   FM2   2.00  1.00  0.50  0.50  0.00  3000 1500 1500  1.0  15 8000 8000 n - timber (grass and understory)
-3   FM3   3.01  0.00  0.00  0.00  0.00  1500 1500 1500  2.5  25 8000 8000 n G tall grass (2.5 ft)
-4   FM4   5.01  4.01  2.00  0.00  5.01  2000 1500 1500  6.0  20 8000 8000 n - chaparral (6 ft)
-5   FM5   1.00  0.50  0.00  0.00  2.00  2000 1500 1500  2.0  20 8000 8000 n - brush (2 ft)
-6   FM6   1.50  2.50  2.00  0.00  0.00  1750 1500 1500  2.5  25 8000 8000 n b dormant brush, hardwood slash
-7   FM7   1.13  1.87  1.50  0.00  0.37  1750 1500 1500  2.5  40 8000 8000 n - southern rough
-8   FM8   1.50  1.00  2.50  0.00  0.00  2000 1500 1500  0.2  30 8000 8000 n t closed timber litter
-9   FM9   2.92  0.41  0.15  0.00  0.00  2500 1500 1500  0.2  25 8000 8000 n h hardwood litter
-10  FM10  3.01  2.00  5.01  0.00  2.00  2000 1500 1500  1.0  25 8000 8000 n - timber (litter and understory)
-11  FM11  1.50  4.51  5.51  0.00  0.00  1500 1500 1500  1.0  15 8000 8000 n - light logging slash
-12  FM12  4.01 14.03 16.53  0.00  0.00  1500 1500 1500  2.3  20 8000 8000 n - medium logging slash
-13  FM13  7.01 23.04 28.05  0.00  0.00  1500 1500 1500  3.0  25 8000 8000 n - heavy logging slash
-101 GR1   0.10  0.00  0.00  0.30  0.00  2200 2000 1500  0.4  15 8000 8000 y - short, sparse dry climate grass
-102 GR2   0.10  0.00  0.00  1.00  0.00  2000 1800 1500  1.0  15 8000 8000 y - low load, dry climate grass
-103 GR3   0.10  0.40  0.00  1.50  0.00  1500 1300 1500  2.0  30 8000 8000 y - low load, very coarse, humid climate grass
-104 GR4   0.25  0.00  0.00  1.90  0.00  2000 1800 1500  2.0  15 8000 8000 y - moderate load, dry climate grass
-105 GR5   0.40  0.00  0.00  2.50  0.00  1800 1600 1500  1.5  40 8000 8000 y - low load, humid climate grass
-106 GR6   0.10  0.00  0.00  3.40  0.00  2200 2000 1500  1.5  40 9000 9000 y - moderate load, humid climate grass
-107 GR7   1.00  0.00  0.00  5.40  0.00  2000 1800 1500  3.0  15 8000 8000 y - high load, dry climate grass
-108 GR8   0.50  1.00  0.00  7.30  0.00  1500 1300 1500  4.0  30 8000 8000 y - high load, very coarse, humid climate grass
-109 GR9   1.00  1.00  0.00  9.00  0.00  1800 1600 1500  5.0  40 8000 8000 y - very high load, humid climate grass
-121 GS1   0.20  0.00  0.00  0.50  0.65  2000 1800 1800  0.9  15 8000 8000 y - low load, dry climate grass-shrub
-122 GS2   0.50  0.50  0.00  0.60  1.00  2000 1800 1800  1.5  15 8000 8000 y - moderate load, dry climate grass-shrub
-123 GS3   0.30  0.25  0.00  1.45  1.25  1800 1600 1600  1.8  40 8000 8000 y - moderate load, humid climate grass-shrub
-124 GS4   1.90  0.30  0.10  3.40  7.10  1800 1600 1600  2.1  40 8000 8000 y - high load, humid climate grass-shrub
-141 SH1   0.25  0.25  0.00  0.15  1.30  2000 1800 1600  1.0  15 8000 8000 y - low load dry climate shrub
-142 SH2   1.35  2.40  0.75  0.00  3.85  2000 1800 1600  1.0  15 8000 8000 n - moderate load dry climate shrub
-143 SH3   0.45  3.00  0.00  0.00  6.20  1600 1800 1400  2.4  40 8000 8000 n - moderate load, humid climate shrub
-144 SH4   0.85  1.15  0.20  0.00  2.55  2000 1800 1600  3.0  30 8000 8000 n - low load, humid climate timber-shrub
-145 SH5   3.60  2.10  0.00  0.00  2.90   750 1800 1600  6.0  15 8000 8000 n - high load, dry climate shrub
-146 SH6   2.90  1.45  0.00  0.00  1.40   750 1800 1600  2.0  30 8000 8000 n - low load, humid climate shrub
-147 SH7   3.50  5.30  2.20  0.00  3.40   750 1800 1600  6.0  15 8000 8000 n - very high load, dry climate shrub
-148 SH8   2.05  3.40  0.85  0.00  4.35   750 1800 1600  3.0  40 8000 8000 n - high load, humid climate shrub
-149 SH9   4.50  2.45  0.00  1.55  7.00   750 1800 1500  4.4  40 8000 8000 y - very high load, humid climate shrub
-161 TU1   0.20  0.90  1.50  0.20  0.90  2000 1800 1600  0.6  20 8000 8000 y - low load dry climate timber-grass-shrub
-162 TU2   0.95  1.80  1.25  0.00  0.20  2000 1800 1600  1.0  30 8000 8000 n - moderate load, humid climate timber-shrub
-163 TU3   1.10  0.15  0.25  0.65  1.10  1800 1600 1400  1.3  30 8000 8000 y - moderate load, humid climate timber-grass-shrub
-164 TU4   4.50  0.00  0.00  0.00  2.00  2300 1800 2000  0.5  12 8000 8000 n - dwarf conifer with understory
-165 TU5   4.00  4.00  3.00  0.00  3.00  1500 1800  750  1.0  25 8000 8000 n - very high load, dry climate timber-shrub
-181 TL1   1.00  2.20  3.60  0.00  0.00  2000 1800 1600  0.2  30 8000 8000 n - low load compact conifer litter
-182 TL2   1.40  2.30  2.20  0.00  0.00  2000 1800 1600  0.2  25 8000 8000 n - low load broadleaf litter
-183 TL3   0.50  2.20  2.80  0.00  0.00  2000 1800 1600  0.3  20 8000 8000 n - moderate load conifer litter
-184 TL4   0.50  1.50  4.20  0.00  0.00  2000 1800 1600  0.4  25 8000 8000 n - small downed logs
-185 TL5   1.15  2.50  4.40  0.00  0.00  2000 1800 1600  0.6  25 8000 8000 n - high load conifer litter
-186 TL6   2.40  1.20  1.20  0.00  0.00  2000 1800 1600  0.3  25 8000 8000 n - moderate load broadleaf litter
-187 TL7   0.30  1.40  8.10  0.00  0.00  2000 1800 1600  0.4  25 8000 8000 n - large downed logs
-188 TL8   5.80  1.40  1.10  0.00  0.00  1800 1800 1600  0.3  35 8000 8000 n - long-needle litter
-189 TL9   6.65  3.30  4.15  0.00  0.00  1800 1800 1600  0.6  35 8000 8000 n - very high load broadleaf litter
-201 SB1   1.50  3.00 11.00  0.00  0.00  2000 1800 1600  1.0  25 8000 8000 n - low load activity fuel
-202 SB2   4.50  4.25  4.00  0.00  0.00  2000 1800 1600  1.0  25 8000 8000 n - moderate load activity fuel or low load blowdown
-203 SB3   5.50  2.75  3.00  0.00  0.00  2000 1800 1600  1.2  25 8000 8000 n - high load activity fuel or moderate load blowdown
-204 SB4   5.25  3.50  5.25  0.00  0.00  2000 1800 1600  2.7  25 8000 8000 n - high load blowdown
+1   FM1  0.74  0.00  0.00 0.00 0.00 3500 1500 1500 1.0 12 8000 8000 n g short grass (1 ft)
+2   FM2  2.00  1.00  0.50 0.50 0.00 3000 1500 1500 1.0 15 8000 8000 n - timber (grass and understory)
+3   FM3  3.01  0.00  0.00 0.00 0.00 1500 1500 1500 2.5 25 8000 8000 n G tall grass (2.5 ft)
+4   FM4  5.01  4.01  2.00 0.00 5.01 2000 1500 1500 6.0 20 8000 8000 n - chaparral (6 ft)
+5   FM5  1.00  0.50  0.00 0.00 2.00 2000 1500 1500 2.0 20 8000 8000 n - brush (2 ft)
+6   FM6  1.50  2.50  2.00 0.00 0.00 1750 1500 1500 2.5 25 8000 8000 n b dormant brush, hardwood slash
+7   FM7  1.13  1.87  1.50 0.00 0.37 1750 1500 1500 2.5 40 8000 8000 n - southern rough
+8   FM8  1.50  1.00  2.50 0.00 0.00 2000 1500 1500 0.2 30 8000 8000 n t closed timber litter
+9   FM9  2.92  0.41  0.15 0.00 0.00 2500 1500 1500 0.2 25 8000 8000 n h hardwood litter
+10  FM10 3.01  2.00  5.01 0.00 2.00 2000 1500 1500 1.0 25 8000 8000 n - timber (litter and understory)
+11  FM11 1.50  4.51  5.51 0.00 0.00 1500 1500 1500 1.0 15 8000 8000 n - light logging slash
+12  FM12 4.01 14.03 16.53 0.00 0.00 1500 1500 1500 2.3 20 8000 8000 n - medium logging slash
+13  FM13 7.01 23.04 28.05 0.00 0.00 1500 1500 1500 3.0 25 8000 8000 n - heavy logging slash
+101 GR1  0.10  0.00  0.00 0.30 0.00 2200 2000 1500 0.4 15 8000 8000 y - short, sparse dry climate grass
+102 GR2  0.10  0.00  0.00 1.00 0.00 2000 1800 1500 1.0 15 8000 8000 y - low load, dry climate grass
+103 GR3  0.10  0.40  0.00 1.50 0.00 1500 1300 1500 2.0 30 8000 8000 y - low load, very coarse, humid climate grass
+104 GR4  0.25  0.00  0.00 1.90 0.00 2000 1800 1500 2.0 15 8000 8000 y - moderate load, dry climate grass
+105 GR5  0.40  0.00  0.00 2.50 0.00 1800 1600 1500 1.5 40 8000 8000 y - low load, humid climate grass
+106 GR6  0.10  0.00  0.00 3.40 0.00 2200 2000 1500 1.5 40 9000 9000 y - moderate load, humid climate grass
+107 GR7  1.00  0.00  0.00 5.40 0.00 2000 1800 1500 3.0 15 8000 8000 y - high load, dry climate grass
+108 GR8  0.50  1.00  0.00 7.30 0.00 1500 1300 1500 4.0 30 8000 8000 y - high load, very coarse, humid climate grass
+109 GR9  1.00  1.00  0.00 9.00 0.00 1800 1600 1500 5.0 40 8000 8000 y - very high load, humid climate grass
+121 GS1  0.20  0.00  0.00 0.50 0.65 2000 1800 1800 0.9 15 8000 8000 y - low load, dry climate grass-shrub
+122 GS2  0.50  0.50  0.00 0.60 1.00 2000 1800 1800 1.5 15 8000 8000 y - moderate load, dry climate grass-shrub
+123 GS3  0.30  0.25  0.00 1.45 1.25 1800 1600 1600 1.8 40 8000 8000 y - moderate load, humid climate grass-shrub
+124 GS4  1.90  0.30  0.10 3.40 7.10 1800 1600 1600 2.1 40 8000 8000 y - high load, humid climate grass-shrub
+141 SH1  0.25  0.25  0.00 0.15 1.30 2000 1800 1600 1.0 15 8000 8000 y - low load dry climate shrub
+142 SH2  1.35  2.40  0.75 0.00 3.85 2000 1800 1600 1.0 15 8000 8000 n - moderate load dry climate shrub
+143 SH3  0.45  3.00  0.00 0.00 6.20 1600 1800 1400 2.4 40 8000 8000 n - moderate load, humid climate shrub
+144 SH4  0.85  1.15  0.20 0.00 2.55 2000 1800 1600 3.0 30 8000 8000 n - low load, humid climate timber-shrub
+145 SH5  3.60  2.10  0.00 0.00 2.90  750 1800 1600 6.0 15 8000 8000 n - high load, dry climate shrub
+146 SH6  2.90  1.45  0.00 0.00 1.40  750 1800 1600 2.0 30 8000 8000 n - low load, humid climate shrub
+147 SH7  3.50  5.30  2.20 0.00 3.40  750 1800 1600 6.0 15 8000 8000 n - very high load, dry climate shrub
+148 SH8  2.05  3.40  0.85 0.00 4.35  750 1800 1600 3.0 40 8000 8000 n - high load, humid climate shrub
+149 SH9  4.50  2.45  0.00 1.55 7.00  750 1800 1500 4.4 40 8000 8000 y - very high load, humid climate shrub
+161 TU1  0.20  0.90  1.50 0.20 0.90 2000 1800 1600 0.6 20 8000 8000 y - low load dry climate timber-grass-shrub
+162 TU2  0.95  1.80  1.25 0.00 0.20 2000 1800 1600 1.0 30 8000 8000 n - moderate load, humid climate timber-shrub
+163 TU3  1.10  0.15  0.25 0.65 1.10 1800 1600 1400 1.3 30 8000 8000 y - moderate load, humid climate timber-grass-shrub
+164 TU4  4.50  0.00  0.00 0.00 2.00 2300 1800 2000 0.5 12 8000 8000 n - dwarf conifer with understory
+165 TU5  4.00  4.00  3.00 0.00 3.00 1500 1800  750 1.0 25 8000 8000 n - very high load, dry climate timber-shrub
+181 TL1  1.00  2.20  3.60 0.00 0.00 2000 1800 1600 0.2 30 8000 8000 n - low load compact conifer litter
+182 TL2  1.40  2.30  2.20 0.00 0.00 2000 1800 1600 0.2 25 8000 8000 n - low load broadleaf litter
+183 TL3  0.50  2.20  2.80 0.00 0.00 2000 1800 1600 0.3 20 8000 8000 n - moderate load conifer litter
+184 TL4  0.50  1.50  4.20 0.00 0.00 2000 1800 1600 0.4 25 8000 8000 n - small downed logs
+185 TL5  1.15  2.50  4.40 0.00 0.00 2000 1800 1600 0.6 25 8000 8000 n - high load conifer litter
+186 TL6  2.40  1.20  1.20 0.00 0.00 2000 1800 1600 0.3 25 8000 8000 n - moderate load broadleaf litter
+187 TL7  0.30  1.40  8.10 0.00 0.00 2000 1800 1600 0.4 25 8000 8000 n - large downed logs
+188 TL8  5.80  1.40  1.10 0.00 0.00 1800 1800 1600 0.3 35 8000 8000 n - long-needle litter
+189 TL9  6.65  3.30  4.15 0.00 0.00 1800 1800 1600 0.6 35 8000 8000 n - very high load broadleaf litter
+201 SB1  1.50  3.00 11.00 0.00 0.00 2000 1800 1600 1.0 25 8000 8000 n - low load activity fuel
+202 SB2  4.50  4.25  4.00 0.00 0.00 2000 1800 1600 1.0 25 8000 8000 n - moderate load activity fuel or low load blowdown
+203 SB3  5.50  2.75  3.00 0.00 0.00 2000 1800 1600 1.2 25 8000 8000 n - high load activity fuel or moderate blowdown
+204 SB4  5.25  3.50  5.25 0.00 0.00 2000 1800 1600 2.7 25 8000 8000 n - high load blowdown
 """
 # fmt: on
 #: non-burnable: this package's cleared ground (0, the terrain's roads, water, rock, breaks, safety zones) and
