@@ -19,6 +19,7 @@ shortest at step 0, where a detour remains, like the building's flare-ups.
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
@@ -183,11 +184,27 @@ def cell_rates(terrain: Terrain, params: WildfireParams) -> np.ndarray:
     return out
 
 
+_RATES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _cached_rates(terrain: Terrain, params: WildfireParams) -> np.ndarray:
+    """`cell_rates`, cached per terrain and params (an episode's reset only draws its heterogeneity)."""
+    per = _RATES.setdefault(terrain, {})
+    hit = per.get(params)
+    if hit is None:
+        hit = cell_rates(terrain, params)
+        hit.setflags(write=False)
+        if len(per) > 8:
+            per.clear()
+        per[params] = hit
+    return hit
+
+
 def travel_times(terrain: Terrain, params: WildfireParams, rng: np.random.Generator | None = None) -> np.ndarray:
     """float32 [N_DIR, H, W]: seconds for the fire to travel from each neighbour's centre into each cell (inf where
     it cannot): half the segment at the source cell's rate in that direction, half at the cell's own (each cell's
     rates scaled by its heterogeneity factor, drawn from `rng`)."""
-    rate = cell_rates(terrain, params)
+    rate = _cached_rates(terrain, params)
     if params.heterogeneity > 0 and rng is not None:
         s = params.heterogeneity
         rate = rate * np.exp(s * rng.standard_normal(terrain.shape) - 0.5 * s * s)[None]
@@ -195,12 +212,12 @@ def travel_times(terrain: Terrain, params: WildfireParams, rng: np.random.Genera
     with np.errstate(divide="ignore"):
         inv = np.where(rate > 0, 1.0 / np.where(rate > 0, rate, 1.0), np.inf)
     pad = np.pad(inv, ((0, 0), (2, 2), (2, 2)), constant_values=np.inf)
-    tt = np.empty((WK.N_DIR, h, w))
+    tt = np.empty((WK.N_DIR, h, w), np.float32)
     for d in range(WK.N_DIR):
         dr, dc = int(WK.OFF_R[d]), int(WK.OFF_C[d])
         src = pad[d, 2 - dr : 2 - dr + h, 2 - dc : 2 - dc + w]  # the source of the fire entering (r, c)
         tt[d] = 0.5 * WK.DIST_CELLS[d] * terrain.cell_m * (src + inv[d])
-    return tt.astype(np.float32)
+    return tt
 
 
 def _cell_maps(terrain: Terrain, params: WildfireParams) -> tuple[np.ndarray, np.ndarray]:
