@@ -12,7 +12,6 @@ read from the kernel's state). `shape_errors` compares every burnt cell's arriva
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -187,7 +186,7 @@ def point_fire_table(
 def heterogeneous_rows(seed: int = 0, wind_m_s: float = 3.0, heterogeneity: float = 0.3) -> list[dict]:
     """Short grass with patchy rates (the env's default heterogeneity): the point fire's head, flank and back
     against Behave's uniform rates (fire takes the fastest path through the patches)."""
-    params = replace(WildfireParams(wind_m_s=wind_m_s, heterogeneity=heterogeneity))
+    params = WildfireParams(wind_m_s=wind_m_s, heterogeneity=heterogeneity)
     terrain = uniform_terrain(41, SHORT_GRASS, 5.0, width=100)
     want = spread_rates(SHORT_GRASS, params.moisture, wind_m_s, 0.0)
     origin = (20, 12)
