@@ -222,7 +222,7 @@ class WildfireEnv(FireEnv):
     """A fire crew on open terrain must reach a safety zone or a person to rescue ahead of a wildfire.
 
     ## Description
-    The world is a terrain grid (`firenav.wildfire.terrain`: elevation, Anderson fuel models, roads, water, rock,
+    The world is a terrain grid (`firenav.wildfire.terrain`: elevation, standard fuel models, roads, water, rock,
     dense vegetation, fire breaks, safety zones, crew starts), seen by the agents as a one-floor building.
     Each episode draws a crew start, a target (safety zone or person) and a wildfire: a few ignitions upwind,
     developed until half the requested coverage (reached fraction of burnable area) has burned, then spreading
