@@ -37,7 +37,7 @@ DEFAULT_AGENTS = [
     "risk-astar",
     "oracle",
 ]
-TIMING = ("agent_ms", "wall_ms")
+TIMING = ("agent_ms", "wall_ms", "decision_ms")
 
 
 def _noop_init() -> None:

@@ -33,7 +33,7 @@ from firenav.bench.certify import certify  # noqa: E402
 from firenav.cli import app  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-TIMING = ("agent_ms", "wall_ms")
+TIMING = ("agent_ms", "wall_ms", "decision_ms")
 AGENTS = ["bfs", "astar-replan", "oracle"]
 
 

@@ -11,6 +11,8 @@
 | risk-astar              | full      | A* every step with entry costs from heat dose and nearness to fire        |
 | risk-astar-oneshot      | initial   | risk-aware A* planned once at step 0                                      |
 | oracle                  | future    | executes the space-time optimum over the episode's actual future fire      |
+| forecast-replan         | observed  | space-time A* every step on a forecast of the fire it has seen, dose-aware |
+| belief-replan[:K]       | observed  | the same plus K fire hypotheses from the scenario's prior (default K = 8)  |
 
 'observed': cells seen by the camera (view cone of the env's `camera_fov_deg`, up to 20 cells, line of
 sight on the grid through no wall or window) or sensed within 1 cell, remembered as last seen
@@ -29,8 +31,10 @@ from typing import Any
 import numpy as np
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.planners.belief import HypothesisBelief
 from firenav.planners.dstar_lite import DStarLite
 from firenav.planners.follower import PathFollower
+from firenav.planners.forecast import Forecaster, ForecastWeights, SeenFire, SpaceTimeSearch
 from firenav.planners.graph import NUM_ACTIONS, TURN_LEFT, StateGraph, state_graph
 from firenav.planners.oracle import solve_episode
 from firenav.planners.risk import RiskWeights, fire_distance, risk_costs
@@ -255,6 +259,117 @@ class OracleAgent(PlannerAgent):
         return TURN_LEFT
 
 
+class ForecastReplanAgent(PlannerAgent):
+    """Replans every step on a deterministic forecast of the fire it has seen (tier 'observed').
+
+    Knowledge: what D* Lite reads (the floor plan, the target, the cells its camera has seen with their last
+    seen burn state; unseen cells carry no fire) plus the gas temperature of those cells (a thermal camera's
+    reading), its own heat dose (suit sensor), and the fire model's physics: the forecast is the env's own
+    spread, heat and burn-out model run at its expected rates (`firenav.planners.forecast.forecast_rollout`),
+    gated on the scenario's coverage level (an assumption: the simulator's model and coverage are known).
+    The plan is the space-time A* `st_astar` over that forecast: step cost 1 + dose + failure probability,
+    seen fire refused, routes whose forecast dose would incapacitate refused. With no route open it falls
+    back to A* on the seen fire, then to the safest wait.
+    """
+
+    knowledge = "observed"
+
+    def __init__(self, name: str, weights: ForecastWeights | None = None) -> None:
+        super().__init__(name)
+        self.weights = weights or ForecastWeights()
+
+    def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        super().reset(ctx, obs, info)
+        params = ctx.scenario.params
+        self.seen = SeenFire(self.kind, ctx.camera_fov_deg, params.ambient_c)
+        self.forecaster = Forecaster(self.kind, ctx.building.cell_m, params, self.weights.horizon)
+        self.st = SpaceTimeSearch(self.graph, self.heuristic)
+        self.dose_per_step = float(ctx.core.step_seconds) / 60.0
+        cov = float(ctx.scenario.coverage)
+        self.coverage_target = cov if (self.weights.gate_on_coverage and cov > 0.0) else 1.0
+        self.last_plan = None
+
+    def steps_taken(self) -> int:
+        return int(self.ctx.core.t[self.ctx.env_index])
+
+    def observe(self) -> np.ndarray:
+        ctx = self.ctx
+        burn = ctx.core.burn[ctx.env_index]
+        return self.seen.observe(ctx.pose(), burn, ctx.temperature()).reshape(-1)
+
+    def hypotheses(self, t: int) -> dict[str, Any]:
+        return {}
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        blocked = np.ascontiguousarray(self.observe())
+        t = self.steps_taken()
+        left = max(1, int(self.ctx.max_steps) - t)
+        fc_p, fc_t = self.forecaster.run(self.seen.state, self.seen.temp, self.coverage_target, left + 1)
+        s = self.state()
+        res = self.st.plan(
+            s,
+            self.goal_cell,
+            fc_p,
+            fc_t,
+            self.weights,
+            float(info.get("heat_dose", 0.0)),
+            self.dose_per_step,
+            left,
+            **self.hypotheses(t),
+        )
+        self.last_plan = None if res is None else res[0]
+        if res is not None and len(res[0]) > 0:
+            return int(res[0].actions[0])
+        plan = self.search.astar(s, self.goal_cell, blocked, self.heuristic)
+        if plan is None or len(plan) == 0:
+            return self.safe_wait(blocked)
+        return int(plan.actions[0])
+
+
+class BeliefReplanAgent(ForecastReplanAgent):
+    """`forecast-replan` plus a belief over the fire it has not seen (tier 'observed').
+
+    K fire hypotheses (`firenav.planners.belief.HypothesisBelief`) are whole episode fires drawn from the
+    scenario's own prior with seeds of their own (from the start, target, heading and coverage: never the
+    episode's seed), re-weighted every step on the cells seen burning and seen clear, and refuted cell by cell
+    where they put fire the camera sees is not there. Each route step is charged the probability that its cell
+    burns then under the forecast and the weighted hypotheses (QMDP-style: expected failure plus dose plus
+    steps). Assumptions beyond D* Lite's knowledge: the simulator's fire model (spread rates, heat, burn-out)
+    is the true one, and the scenario's ignition rule, coverage level and flare-up rule are known (the prior
+    uses them).
+    """
+
+    def __init__(self, name: str, k: int = 8, weights: ForecastWeights | None = None) -> None:
+        super().__init__(name, weights)
+        self.k = int(k)
+
+    def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        super().reset(ctx, obs, info)
+        steps = min(int(ctx.max_steps), 4 * self.weights.horizon)
+        b = ctx.building
+        self.belief = HypothesisBelief(b.kind, b.cell_m, ctx.spec, ctx.scenario, self.k, steps)
+
+    def hypotheses(self, t: int) -> dict[str, Any]:
+        seen_now = self.seen.now.reshape(-1)
+        burning_now = (self.seen.state.reshape(-1) == 1) & seen_now
+        w = self.belief.update(t, seen_now, burning_now)
+        return {"hyp": self.belief.burn, "hyp_t0": t, "hyp_w": w, "hyp_ok": self.belief.ok}
+
+
+def _belief_factory(name: str) -> Agent:
+    """`belief-replan` (K = 8) or `belief-replan:K`."""
+    _, _, arg = name.partition(":")
+    if not arg:
+        return BeliefReplanAgent(name)
+    try:
+        k = int(arg)
+    except ValueError:
+        raise ValueError(f"agent {name!r}: the part after ':' must be the number of hypotheses, got {arg!r}") from None
+    if k < 1:
+        raise ValueError(f"agent {name!r}: K must be >= 1, got {k}")
+    return BeliefReplanAgent(name, k)
+
+
 def _register() -> None:
     one_shot = {
         "bfs": "bfs",
@@ -272,6 +387,8 @@ def _register() -> None:
     register_agent("dstar-lite", lambda n: DStarLiteAgent(n, "observed"))
     register_agent("dstar-lite-full", lambda n: DStarLiteAgent(n, "full"))
     register_agent("oracle", OracleAgent)
+    register_agent("forecast-replan", ForecastReplanAgent)
+    register_agent("belief-replan", _belief_factory, prefix=True)
 
 
 _register()

@@ -461,10 +461,13 @@ class EpisodeRunner:
         agent.reset(ctx, obs, info)
         think = time.perf_counter() - t0
         min_fd = float(info["fire_distance"])
+        decisions: list[float] = []  # per-decision cost, ms (the p99 of a sweep: benchmarks/decision_cost.py)
         while True:
             t0 = time.perf_counter()
             a = agent.act(obs, info)
-            think += time.perf_counter() - t0
+            dt = time.perf_counter() - t0
+            think += dt
+            decisions.append(round(1e3 * dt, 4))
             obs, _, term, trunc, info = env.step(a)
             if on_frame is not None:
                 on_frame(env.render())
@@ -493,6 +496,7 @@ class EpisodeRunner:
             "heat_dose": float(info["heat_dose"]),
             "final_distance_to_target": int(info["distance_to_target"]),
             "agent_ms": 1e3 * think,
+            "decision_ms": decisions,
             "wall_ms": 1e3 * (time.perf_counter() - t_wall),
         }
 
