@@ -176,7 +176,7 @@ def test_belief_never_reads_the_true_fire(monkeypatch: pytest.MonkeyPatch) -> No
             true_seed = spec0.seed
             real = belief_mod.fire_rollout
 
-            def guarded(kind, cell_m, spec, scenario, steps):
+            def guarded(kind, cell_m, spec, scenario, steps, true_seed=true_seed, real=real):
                 if spec.seed in (true_seed, true_seed + 987_654):
                     raise AssertionError("belief-replan read the episode's true fire")
                 return real(kind, cell_m, spec, scenario, steps)
