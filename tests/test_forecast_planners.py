@@ -150,17 +150,19 @@ def test_forecast_equals_expected_rate_rollout_on_tiny_plan() -> None:
     np.testing.assert_array_equal(gp[-1] > 0, gp[0] > 0)
 
 
-def _episode(agent_name: str, env: FireEnv, ctx: EpisodeContext, obs, info, limit: int = 400) -> list[int]:
+def _episode(agent_name: str, env: FireEnv, ctx: EpisodeContext, obs, info, limit: int = 400) -> tuple:
+    """(actions, the belief's hypotheses, its weights after every step)."""
     agent = make_agent(agent_name)
     agent.reset(ctx, obs, info)
-    actions = []
+    actions, weights = [], []
     for _ in range(limit):
         a = int(agent.act(obs, info))
         actions.append(a)
+        weights.append(agent.belief.weights.copy())
         obs, _, term, trunc, info = env.step(a)
         if term or trunc:
             break
-    return actions
+    return actions, agent.belief.burn.copy(), np.stack(weights)
 
 
 def test_belief_never_reads_the_true_fire(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -187,8 +189,11 @@ def test_belief_never_reads_the_true_fire(monkeypatch: pytest.MonkeyPatch) -> No
             monkeypatch.setattr(belief_mod, "fire_rollout", guarded)
             monkeypatch.setattr(EpisodeContext, "future_fire", no_future)
         runs.append(_episode("belief-replan:4", env, ctx, obs, info))
-    assert len(runs[0]) > 3
-    assert runs[0] == runs[1]
+    (a0, h0, w0), (a1, h1, w1) = runs
+    assert len(a0) > 3 and h0.any()  # it walked, and its hypotheses hold fire
+    assert a0 == a1
+    np.testing.assert_array_equal(h0, h1)  # the hypotheses do not depend on the seed it was handed
+    np.testing.assert_array_equal(w0, w1)
 
 
 def _static_fire_env(building, cells, pose):
@@ -250,3 +255,34 @@ def test_registered_observed_and_as_assistant_policy() -> None:
             }
         )
         assert (0, 1, 5) not in g.route and g.route[-1] == (0, 1, 8)
+
+
+def test_teacher_agents_fill_the_demonstration_memory(tmp_path) -> None:
+    from firenav.agents.dqn.config import DQNConfig, fast_config
+    from firenav.agents.dqn.learner import Trainer
+
+    with pytest.raises(ValueError, match="teacher agent"):
+        DQNConfig(demo_expert="astar")
+    with pytest.raises(ValueError, match="number of hypotheses"):
+        DQNConfig(demo_expert="belief-replan:x", demo_frames=10_000)
+    cfg = fast_config(
+        scenario="tiny",
+        coverage=(0.2, 0.2),
+        max_steps=40,
+        num_envs=2,
+        total_frames=160,
+        learning_starts=10**9,
+        eval_every=10**9,
+        save_every=10**9,
+        log_every=10**9,
+        hidden=16,
+        buffer_frames=400,
+        sensors=("local_map", "pointgoal"),
+        frame_key="local_map",
+        demo_expert="forecast-replan",
+        demo_frames=160,
+    )
+    tr = Trainer(cfg, str(tmp_path / "run"), progress=False)
+    st = tr.demo_stats
+    assert st["frames"] == 160 and st["episodes"] >= 2
+    assert st["success"] > 0.5  # the planner's play, not random actions (tiny plan, low coverage)

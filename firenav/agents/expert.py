@@ -43,9 +43,69 @@ _AHEAD, _RIGHT, _BEHIND, _LEFT, _STAIRS, _FURN = (
 _CUT = len(WAYPOINT_FIELDS)  # fire_waypoint's last entry
 
 EXPERTS = ("fire_waypoint", "seen_waypoint")
-"""Expert names `DQNConfig.demo_expert` accepts (besides '' = no demonstrations): `fire_waypoint` routes around
+"""Sensor experts `DQNConfig.demo_expert` accepts (besides '' = no demonstrations): `fire_waypoint` routes around
 the whole current fire (tier full, a privileged teacher), `seen_waypoint` around the fire the agent's own camera
 has seen (tier observed: D* Lite's knowledge, a same-tier teacher). Both vectors have the same layout."""
+
+AGENT_TEACHERS = ("forecast-replan", "belief-replan")
+"""Registered agents `DQNConfig.demo_expert` also accepts as teachers (`belief-replan:K` too): the observed-tier
+forecast planners (`firenav.agents.planners`), driven one per training env by `AgentDemonstrator`."""
+
+
+def is_agent_teacher(name: str) -> bool:
+    """Whether `name` is one of AGENT_TEACHERS (with an optional ':ARG')."""
+    return name.split(":", 1)[0] in AGENT_TEACHERS
+
+
+class AgentDemonstrator:
+    """One registered agent per env of a `FireVectorEnv` (SAME_STEP autoreset), acting as the demonstrator:
+    each agent is reset with its env's `EpisodeContext` at the start and after every episode that ends."""
+
+    def __init__(self, name: str, env: Any) -> None:
+        from firenav.agents.base import make_agent
+
+        self.name = name
+        self.env = env
+        self.agents = [make_agent(name) for _ in range(env.num_envs)]
+        if self.agents and self.agents[0].knowledge == "future":
+            raise ValueError(f"demo_expert {name!r} needs the future fire: no teacher for a learner")
+
+    def _ctx(self, b: int) -> EpisodeContext:
+        from firenav.fire.scenario import EpisodeSpec
+
+        core = self.env.core
+        spec = EpisodeSpec(
+            tuple(int(x) for x in core.start[b]),
+            tuple(int(x) for x in core.target[b]),
+            int(core.heading[b]),
+            int(core.episode_seed[b]),
+            float(core.coverage[b]),
+        )
+        cfg = self.env.config
+        return EpisodeContext(
+            building=core.buildings[b],
+            spec=spec,
+            scenario=core.scenario.with_coverage(spec.coverage),
+            max_steps=int(cfg.max_steps),
+            core=core,
+            env_index=b,
+            camera_fov_deg=float(cfg.camera_fov_deg),
+        )
+
+    @staticmethod
+    def _row(d: dict[str, Any], b: int) -> dict[str, Any]:
+        return {k: v[b] for k, v in d.items() if isinstance(v, np.ndarray) and v.ndim >= 1}
+
+    def reset(self, obs: dict[str, Any], info: dict[str, Any], ids: Any = None) -> None:
+        """Reset the agents of envs `ids` (default all) to their envs' current episodes (right after a reset,
+        while each env's heading is still its episode's)."""
+        for b in range(len(self.agents)) if ids is None else ids:
+            self.agents[int(b)].reset(self._ctx(int(b)), self._row(obs, int(b)), self._row(info, int(b)))
+
+    def actions(self, obs: dict[str, Any], info: dict[str, Any]) -> np.ndarray:
+        return np.array(
+            [int(a.act(self._row(obs, b), self._row(info, b))) for b, a in enumerate(self.agents)], np.int64
+        )
 
 
 def expert_actions(fw: np.ndarray, cut_off_action: int | None = IDLE) -> np.ndarray:

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent
+from firenav.fire.params import FireParams
 from firenav.planners.belief import HypothesisBelief
 from firenav.planners.dstar_lite import DStarLite
 from firenav.planners.follower import PathFollower
@@ -281,8 +282,14 @@ class ForecastReplanAgent(PlannerAgent):
     def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
         super().reset(ctx, obs, info)
         params = ctx.scenario.params
-        self.seen = SeenFire(self.kind, ctx.camera_fov_deg, params.ambient_c)
-        self.forecaster = Forecaster(self.kind, ctx.building.cell_m, params, self.weights.horizon)
+        # a scenario with a fire model of its own (wildfire: firenav.wildfire) has no expected-rate forecast
+        # here: the seen fire and temperatures are held as they are (persistence) over the horizon
+        own_model = isinstance(params, FireParams)
+        self.seen = SeenFire(self.kind, ctx.camera_fov_deg, float(getattr(params, "ambient_c", 20.0)))
+        self.forecaster = Forecaster(
+            self.kind, ctx.building.cell_m, params if own_model else FireParams(), self.weights.horizon
+        )
+        self.forecaster.persistence = not own_model
         self.st = SpaceTimeSearch(self.graph, self.heuristic)
         self.dose_per_step = float(ctx.core.step_seconds) / 60.0
         cov = float(ctx.scenario.coverage)
@@ -312,7 +319,7 @@ class ForecastReplanAgent(PlannerAgent):
             fc_p,
             fc_t,
             self.weights,
-            float(info.get("heat_dose", 0.0)),
+            float(self.ctx.core.heat_dose[self.ctx.env_index]),  # its own dose (a suit sensor, as `vitals`)
             self.dose_per_step,
             left,
             **self.hypotheses(t),

@@ -12,7 +12,7 @@ that it is burning, and B, that it has burnt out, instead of one burn state.
 - heat: the kernel's heat exchange with a burning cell's flame heating weighted by P (the same float32
   operations in the same order), stairwell exchange and heat loss as in the kernel;
 - fuel: a burning cell consumes P * hrr * area * dt per step and burns out (P moves to B) with no fuel left;
-- the coverage gate: spread stops while the expected burning frach (sum of P over open cells) is at or above
+- the coverage gate: spread stops while the expected burning fraction (sum of P over open cells) is at or above
   the coverage target, as the kernel's gate on the burning fraction; smoke is left out (no dose from it).
 
 With every P in {0, 1} and rates that make each draw certain (spread_prob = heat_ignition_prob = 1, no doors,
@@ -31,6 +31,10 @@ still (the bump action, as the oracle's waiting) is in the action set; with one 
 only where it is the cheapest way to reach that state, so under a forecast whose fire only grows (burning
 cells keep burning for minutes: fuel lasts longer than the episodes) the search never waits, and the agent
 waits (`PlannerAgent.safe_wait`) when no route is open.
+
+The forecast is this building fire model's. A scenario with a fire model of its own (the wildfire terrain,
+`firenav.wildfire`, Rothermel spread) gets no forecast of its spread: `Forecaster.persistence` holds the seen
+fire and temperatures over the horizon (the search is then dose-aware on the seen fire only).
 """
 
 from __future__ import annotations
@@ -132,9 +136,36 @@ def forecast_rollout(
     floor_n = nh * nw
     zero = np.float32(0.0)
     one = np.float32(1.0)
+    # Only the active span is updated: a cell with P = 0 and ambient gas whose neighbours are the same stays
+    # so (no exchange, no flame, no ignition), so each step covers the flat index range of the cells with
+    # P > 0 or gas above ambient, widened by one row (a step's reach), plus both cells of any stairwell pair
+    # with activity on either side (its exchange crosses floors). Unflushed float32 heat dies out about ten
+    # cells beyond the fire, so the span follows the fire instead of filling the building.
+    amb_c = np.float32(amb)
+    lo = size
+    hi = -1
+    for i in range(size):
+        if P[i] > zero or T[i] != amb_c:
+            lo = min(lo, i)
+            hi = max(hi, i)
     for s in range(1, ns):
+        if hi < lo:  # nothing burns or is warm: the rest of the forecast is this slice
+            for k in range(s, ns):
+                for i in range(size):
+                    out_p[k, i] = P[i]
+                    out_t[k, i] = T[i]
+            break
+        lo2 = max(0, lo - nw - 1)
+        hi2 = min(size - 1, hi + nw + 1)
+        for j in range(n_stairs):
+            i = stairs[j]
+            if m_f[i] & FK.M_STAIR_LOW:
+                iu = i + floor_n
+                if P[i] > zero or P[iu] > zero or T[i] != amb_c or T[iu] != amb_c:
+                    lo2 = min(lo2, i)
+                    hi2 = max(hi2, iu)
         cov = np.float32(0.0)
-        for i in range(size):
+        for i in range(lo2, hi2 + 1):
             cov += P[i] if (m_f[i] & FK.M_SELF_OPEN) else np.float32(0.0)
         spread = cov / max(n_area, 1) < coverage_target
         # one pass over the old state (P, T, B, F): the kernel's heat update (pass 1) with flame heating
@@ -142,7 +173,7 @@ def forecast_rollout(
         # indices are clamped (a closed side has a zero mask bit, so its value is selected away) and the
         # body is written out here: as a helper function it was not inlined and cost 50x.
         amb32, d_t, heat_loss, wall_w, flame_w, flame = consts
-        for ii in range(size):
+        for ii in range(lo2, hi2 + 1):
             i = np.uint64(ii)
             iu = i - unw if i >= unw else i
             isd = i + unw if i + unw <= last else i
@@ -190,6 +221,8 @@ def forecast_rollout(
         # stairwells (the kernel's pass 3): heat exchange from the old temperatures, fire across the pair
         for j in range(n_stairs):
             i = stairs[j]
+            if i < lo2 or i > hi2:
+                continue  # an idle pair (an active one was put inside the span above)
             m = m_f[i]
             if m & FK.M_STAIR_LOW:
                 iu = i + floor_n
@@ -221,11 +254,17 @@ def forecast_rollout(
                     before = min(1.0, (1.0 - q) * ign[i])
                     after = min(1.0, (1.0 - q * (1.0 - lam_s * partner)) * ign[i])
                     Pn[i] = np.float32(Pn[i] + (after - before) * u)
-        for i in range(size):
+        lo = size
+        hi = -1
+        for i in range(lo2, hi2 + 1):
             P[i] = Pn[i]
             T[i] = Tn[i]
-            out_p[s, i] = Pn[i]
-            out_t[s, i] = Tn[i]
+            if P[i] > zero or T[i] != amb_c:
+                lo = min(lo, i)
+                hi = max(hi, i)
+        for i in range(size):
+            out_p[s, i] = P[i]
+            out_t[s, i] = T[i]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -246,6 +285,7 @@ def st_astar(
     hyp_ok,
     w_dose,
     w_fail,
+    w_belief,
     p_block,
     dose0,
     dose_per_step,
@@ -325,6 +365,7 @@ def st_astar(
                     for k in range(K):
                         if hyp_ok[k, c2] and hyp[k, ti, c2]:
                             ph += hyp_w[k]
+                    ph = min(1.0, w_belief * ph)
                 pr = 1.0 - (1.0 - max(pf, risk)) * (1.0 - ph)
                 dfed = convective_fed_per_min(fc_t[k1, c2]) * dose_per_step
                 d2 = d + dfed
@@ -366,6 +407,8 @@ class ForecastWeights:
     """Cost, in steps, of a certain burn (summed burning probabilities along the route)."""
     p_block: float = 0.5
     """Forecast burning probability at which a cell is refused outright."""
+    w_belief: float = 0.3
+    """Scale of the fire hypotheses' burning probability in the failure cost (belief-replan only)."""
     gate_on_coverage: bool = True
     """Gate spread on the scenario's coverage as the env does (expected seen fraction); False: never gate."""
 
@@ -415,6 +458,9 @@ class Forecaster:
         n = self.kind.size
         self.out_p = np.zeros((self.horizon + 1, n), np.float32)
         self.out_t = np.zeros((self.horizon + 1, n), np.float32)
+        self.persistence = False
+        """True: hold the state given over the horizon instead of forecasting (a scenario with a fire model of
+        its own, e.g. wildfire, whose spread this kernel does not model)."""
 
     def run(
         self, state: np.ndarray, temp: np.ndarray, coverage_target: float, slices: int | None = None
@@ -428,6 +474,10 @@ class Forecaster:
         f0 = np.where(st == FK.BURNT_OUT, np.float32(0.0), self.fuel0).astype(np.float32)
         t0 = np.ascontiguousarray(temp.reshape(-1), dtype=np.float32)
         out_p, out_t = self.out_p[:s], self.out_t[:s]
+        if self.persistence:
+            out_p[:] = p0
+            out_t[:] = t0
+            return out_p, out_t
         forecast_rollout(
             self.kind, self.nbr, self.ign, p0, b0, f0, t0, self.params, self.area, float(coverage_target), out_p, out_t
         )
@@ -486,6 +536,7 @@ class SpaceTimeSearch:
             hyp_ok,
             float(weights.w_dose),
             float(weights.w_fail),
+            float(weights.w_belief),
             float(weights.p_block),
             float(dose0),
             float(dose_per_step),

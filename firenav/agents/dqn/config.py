@@ -108,8 +108,9 @@ class DQNConfig:
     """Frames over which epsilon decays linearly from eps_start to eps_end."""
     # --- learning from demonstrations (DQfD, Hester et al. 2018) -------------------------------------
     demo_expert: str = ""
-    """Demonstrator: '' (off), 'fire_waypoint' (the route around the whole current fire: a privileged teacher) or
-    'seen_waypoint' (the route around the fire seen so far: a same-tier teacher); `firenav.agents.expert`."""
+    """Demonstrator: '' (off), 'fire_waypoint' (the route around the whole current fire: a privileged teacher),
+    'seen_waypoint' (the route around the fire seen so far: a same-tier teacher), or a teacher agent
+    ('forecast-replan', 'belief-replan[:K]': observed-tier planners, one per env); `firenav.agents.expert`."""
     demo_frames: int = 0
     """Frames of expert play collected (before RL) into a separate demonstration memory that is never overwritten."""
     demo_fraction: float = 0.25
@@ -167,7 +168,16 @@ class DQNConfig:
         if self.frame_key not in self.sensors:
             raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
         if self.demo_expert not in ("", "fire_waypoint", "seen_waypoint"):
-            raise ValueError(f"demo_expert must be '', 'fire_waypoint' or 'seen_waypoint', got {self.demo_expert!r}")
+            from firenav.agents.expert import AGENT_TEACHERS, is_agent_teacher
+
+            if not is_agent_teacher(str(self.demo_expert)):
+                raise ValueError(
+                    f"demo_expert must be '', 'fire_waypoint', 'seen_waypoint' or a teacher agent "
+                    f"({', '.join(AGENT_TEACHERS)}), got {self.demo_expert!r}"
+                )
+            from firenav.agents.base import make_agent
+
+            make_agent(str(self.demo_expert))  # a bad ':K' fails here, naming the agent
         if self.demo_expert and int(self.demo_frames) < self.num_envs * (self.frame_stack + self.n_step + 1):
             raise ValueError(
                 f"demo_expert {self.demo_expert!r} needs demo_frames >= "

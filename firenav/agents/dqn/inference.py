@@ -34,7 +34,15 @@ def env_kwargs(cfg: DQNConfig, train: bool, seed: int = 0) -> tuple[str, dict[st
     """(env id, kwargs) of the training (shaped) or evaluation (sparse reward) envs of a config."""
     sensors = tuple(cfg.sensors)
     if train and cfg.demo_expert and cfg.demo_expert not in sensors:
-        sensors = sensors + (cfg.demo_expert,)  # the expert acts from its sensor even if the network does not read it
+        from firenav.agents.expert import EXPERTS
+
+        if cfg.demo_expert in EXPERTS:  # the expert acts from its sensor even if the network does not read it
+            sensors = sensors + (cfg.demo_expert,)
+        else:  # a teacher agent (AgentDemonstrator): the sensors it reads
+            from firenav.agents.base import make_agent
+
+            extra = tuple(s for s in make_agent(cfg.demo_expert).required_sensors() if s not in sensors)
+            sensors = sensors + extra
     kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
     kw.update(cfg.env_kwargs)
     if cfg.scenario == "generated":

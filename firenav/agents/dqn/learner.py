@@ -324,7 +324,7 @@ class Trainer:
     # --- demonstrations -------------------------------------------------------------------------------
     def _collect_demos(self, obs: dict[str, np.ndarray]) -> None:
         """Fill the demonstration memory with expert play in the training envs (which then go on with RL)."""
-        from firenav.agents.expert import expert_actions
+        from firenav.agents.expert import EXPERTS, AgentDemonstrator, expert_actions
 
         cfg, N, demo = self.cfg, self.cfg.num_envs, self.demo
         assert demo is not None
@@ -336,10 +336,20 @@ class Trainer:
         t0 = time.perf_counter()
         ep_ret = np.zeros(N)
         rets, succ, lens = [], [], []
+        teacher = None
+        if cfg.demo_expert not in EXPERTS:  # a teacher agent, one per env (firenav.agents.expert)
+            teacher = AgentDemonstrator(cfg.demo_expert, self.env)
+            teacher.reset(obs, {})
         for _ in range(demo.T):
-            actions = expert_actions(obs[cfg.demo_expert])
+            if teacher is None:
+                actions = expert_actions(obs[cfg.demo_expert])
+            else:
+                actions = teacher.actions(obs, {})
             obs, reward, term, trunc, info = self.env.step(actions)
             ended = term | trunc
+            if teacher is not None:
+                if ended.any():  # SAME_STEP: those envs already hold their next episode
+                    teacher.reset(obs, info, np.flatnonzero(ended))
             demo.add(self.enc, actions, reward, term, ended, self.first)
             ep_ret += reward
             for i in np.flatnonzero(ended):
