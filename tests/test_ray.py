@@ -161,7 +161,7 @@ def comparable(path: Path) -> list[str]:
     for line in path.read_text(encoding="utf-8").splitlines():
         r = json.loads(line)
         for k in TIMING:
-            r.pop(k)
+            r.pop(k, None)  # decision_ms is newer than some stored runs
         out.append(json.dumps(r, sort_keys=True))
     return sorted(out)
 
