@@ -4,7 +4,7 @@ Reads the `decision_ms` list every episode record carries (one entry per `act` c
 decision). Agents timed in the same run share the machine's load, so compare them as ratios there, and quote
 the load average with the figures.
 
-    python benchmarks/decision_cost.py results/forecast/sweep/episodes.jsonl [--agents a,b]
+    python benchmarks/decision_cost.py results/forecast/sweep/episodes.jsonl [--agents a,b] [--slots 50:100]
 """
 
 from __future__ import annotations
@@ -19,13 +19,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("episodes", help="a run's episodes.jsonl")
     ap.add_argument("--agents", default="", help="comma-separated agents (default: all in the file)")
+    ap.add_argument("--slots", default="", help="LO:HI: only episodes (slots) LO <= episode < HI, e.g. 50:100")
     args = ap.parse_args()
+    lo, hi = 0, 1 << 62
+    if args.slots:
+        try:
+            lo, hi = (int(x) for x in args.slots.split(":"))
+        except ValueError:
+            raise SystemExit(f"--slots must be LO:HI (two integers), got {args.slots!r}") from None
     keep = {a for a in args.agents.split(",") if a}
     per: dict[str, list[float]] = {}
     with open(args.episodes, encoding="utf-8") as fh:
         for n, line in enumerate(fh, 1):
             r = json.loads(line)
-            if keep and r["agent"] not in keep:
+            if (keep and r["agent"] not in keep) or not lo <= int(r["episode"]) < hi:
                 continue
             if "decision_ms" not in r:
                 raise SystemExit(f"{args.episodes}:{n}: record without decision_ms (a run older than this field)")
