@@ -33,7 +33,7 @@ from firenav.bench.certify import certify  # noqa: E402
 from firenav.cli import app  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
-TIMING = ("agent_ms", "wall_ms")
+TIMING = ("agent_ms", "wall_ms", "decision_ms")
 AGENTS = ["bfs", "astar-replan", "oracle"]
 
 
@@ -161,7 +161,7 @@ def comparable(path: Path) -> list[str]:
     for line in path.read_text(encoding="utf-8").splitlines():
         r = json.loads(line)
         for k in TIMING:
-            r.pop(k)
+            r.pop(k, None)  # decision_ms is newer than some stored runs
         out.append(json.dumps(r, sort_keys=True))
     return sorted(out)
 
