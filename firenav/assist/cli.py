@@ -268,7 +268,18 @@ def _assist_config(text: str):
 
 @assist_app.command("evaluate")
 def evaluate_cmd(
-    plans: str = typer.Option("paper,office,generated-s5", "--plans", help="Comma-separated buildings."),
+    plans: str = typer.Option(
+        "paper,office",
+        "--plans",
+        help="Comma-separated buildings: built-in names, 'office', 'generated-s5' or plan files (as bench --scenario).",
+    ),
+    person: str = typer.Option("expert", "--person", help="Person model: expert | disoriented | unfamiliar."),
+    drift: str = typer.Option(
+        "", "--drift", help="Override the person model's drift, e.g. veer_per_m=0.1,miscount_per_m=0 (sensitivity)."
+    ),
+    position_noise: float = typer.Option(
+        0.0, "--position-noise", help="SIGMA_M: the assistant gets the position with this noise (m) and dropouts."
+    ),
     coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
     episodes: int = typer.Option(12, "--episodes", help="Certified protocol slots per plan and coverage."),
     policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
@@ -278,7 +289,7 @@ def evaluate_cmd(
     assist: str = typer.Option(
         "", "--assist", help="Override AssistConfig fields, e.g. walk_backwards=false,anticipate_moves=3 (ablations)."
     ),
-    out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
+    out: Path = typer.Option(Path("out/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
     """Unaided vs assisted (observed, full) vs the oracle on certified episodes; writes --out."""
@@ -304,7 +315,24 @@ def evaluate_cmd(
                 over[k.strip()] = float(v)
             lim = replace(lim, **over)
         acfg = _assist_config(assist)
+        over_drift = []
+        for item in (x for x in drift.split(",") if x.strip()):
+            k, sep, v = item.partition("=")
+            try:
+                over_drift.append((k.strip(), float(v)))
+            except ValueError:
+                raise ValueError(f"--drift: expected NAME=NUMBER, got {item!r}") from None
+            if not sep:
+                raise ValueError(f"--drift: expected NAME=NUMBER, got {item!r}")
+        from firenav.assist.person import Drift
+
+        bad = [k for k, _ in over_drift if k not in Drift.__dataclass_fields__]
+        if bad:
+            raise ValueError(f"--drift: unknown field(s) {bad}; known: {', '.join(Drift.__dataclass_fields__)}")
         cfg = EvalConfig(
+            person=person,
+            drift=tuple(over_drift),
+            position_noise_m=position_noise,
             plans=tuple(p.strip() for p in plans.split(",") if p.strip()),
             coverages=covs,
             episodes=episodes,

@@ -38,7 +38,7 @@ import numpy as np
 from firenav.assist.air import AirModel
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.lifeline import Lifeline
-from firenav.assist.person import PERFECT, HumanLimits, SimulatedFirefighter, UnaidedFirefighter
+from firenav.assist.person import PERFECT, Firefighter, HumanLimits, person_model
 from firenav.assist.schema import Mode
 from firenav.env.kernels import BACK, FORWARD, JUMP
 from firenav.fire.kernels import BURNING
@@ -46,7 +46,7 @@ from firenav.fire.scenario import EpisodeSpec
 from firenav.io import atomic_write_text
 from firenav.planners.graph import state_graph
 from firenav.planners.searches import GraphSearch
-from firenav.planners.visibility import FireMemory, mark_visible
+from firenav.planners.visibility import mark_visible
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
 
@@ -55,15 +55,18 @@ CONDITIONS = ("unaided", "assisted-observed", "assisted-full", "oracle")
 OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "exited")
 EXIT = np.uint8(CellKind.EXIT)
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
+#: uncertainty_m of a dropped-out fix: the assistant takes it as no fix at all (firenav.assist.locate)
+DROPOUT_M = 50.0
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     """What the evaluation runs."""
 
-    plans: tuple[str, ...] = ("paper", "office", "generated-s5")
-    """Buildings: built-in names, 'office' (hand-drawn) or 'generated-s5' (the generator's seed 5, 2 floors,
-    21 x 41), both in firenav/assist/plans/ or plan file paths."""
+    plans: tuple[str, ...] = ("paper", "office")
+    """Buildings: built-in names, 'office' (hand-drawn, the same file as tests/plans/office.plan) or
+    'generated-s5' (the generator's seed 5, 2 floors, 21 x 41), both in firenav/assist/plans/, or plan file paths
+    (as `firenav bench --scenario`)."""
     coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4)
     """Fire coverage levels."""
     episodes: int = 12
@@ -86,6 +89,15 @@ class EvalConfig:
     """The person's thermal camera field of view (the env's default)."""
     camera_range_m: float = 20.0
     """How far the camera resolves fire, as `firenav.planners.visibility` (20 cells)."""
+    person: str = "expert"
+    """The person model (`firenav.assist.person.PERSON_MODELS`: expert, disoriented, unfamiliar)."""
+    drift: tuple[tuple[str, float], ...] = ()
+    """Overrides of the person model's `Drift` fields (sensitivity runs), e.g. (('veer_per_m', 0.1),)."""
+    position_noise_m: float = 0.0
+    """Standard deviation (m, each axis) of the position fed to the assistant; 0: exact cells."""
+    dropout: float = 0.1
+    """With position noise: chance per update that the fix drops out (sent with `DROPOUT_M` of uncertainty;
+    assumption: indoor trackers lose their fix now and then, ../shared/reference/learning-beyond-the-teacher.md)."""
 
     def __post_init__(self) -> None:
         bad = [c for c in self.conditions if c not in CONDITIONS]
@@ -95,6 +107,11 @@ class EvalConfig:
             raise ValueError("plans: give at least one building")
         if self.episodes < 1 or self.max_steps < 1:
             raise ValueError("episodes and max_steps must be >= 1")
+        person_model(self.person, **dict(self.drift))  # ValueError naming an unknown model or field
+        if not self.position_noise_m >= 0.0 or not 0.0 <= self.dropout < 1.0:
+            raise ValueError(
+                f"position_noise_m must be >= 0 and dropout in [0, 1), got {self.position_noise_m!r}, {self.dropout!r}"
+            )
 
 
 def load_plan(name: str) -> Building:
@@ -142,6 +159,18 @@ def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
     """[[floor, row, col, celsius], ...] rows for the listed cells (temperatures to 0.1 deg C)."""
     t = np.round(temp[cells[:, 0], cells[:, 1], cells[:, 2]].astype(np.float64), 1)
     return np.concatenate([cells.astype(np.float64), t[:, None]], axis=1).tolist()
+
+
+def _position(f: int, r: int, c: int, cfg: EvalConfig, cell_m: float, rng: np.random.Generator) -> dict[str, Any]:
+    """The position fed to the assistant: the cell, or with `position_noise_m` metres with Gaussian noise (the
+    floor is known: a barometric altimeter; assumption) and dropouts sent as a fix of `DROPOUT_M` uncertainty."""
+    sigma = cfg.position_noise_m
+    if sigma <= 0.0:
+        return {"floor": f, "row": r, "col": c}
+    x, y = (c + 0.5) * cell_m, (r + 0.5) * cell_m
+    dx, dy = rng.normal(0.0, sigma, 2)
+    unc = DROPOUT_M if rng.random() < cfg.dropout else 2.0 * sigma  # 2 sigma: about the 95 % radius per axis
+    return {"floor": f, "x_m": max(x + dx, 0.0), "y_m": max(y + dy, 0.0), "uncertainty_m": unc}
 
 
 def _report(
@@ -215,15 +244,15 @@ def run_episode(
     assistant = None
     person: Any
     agent = None
+    model = person_model(cfg.person, **dict(cfg.drift))
+    start_state = graph.state(*spec.start, spec.heading)
+    noise_rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x90E])
     if condition.startswith("assisted"):
         knowledge = condition.split("-", 1)[1]
         assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist)
-        person = SimulatedFirefighter(graph, limits, person_seed, step_s)
-        felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
+        person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=True)
     elif condition == "unaided":
-        person = UnaidedFirefighter(
-            graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s
-        )
+        person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=False)
     else:
         agent = make_agent("oracle")
         agent.reset(EpisodeContext.from_env(env), obs, info)
@@ -242,7 +271,7 @@ def run_episode(
             h = person.body.standing_heading(h)
             o = {
                 "time_s": now,
-                "position": {"floor": f, "row": r, "col": c},
+                "position": _position(f, r, c, cfg, cell_m, noise_rng),
                 "heading": HEADINGS[h],
                 "fire": _report(
                     assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, cell_m
@@ -259,7 +288,7 @@ def run_episode(
             utterances += int(bool(g.spoken))
             off_route += int(g.new and g.reason.startswith("off route"))
             person.hear(g, now)
-            a = person.act(state, felt.observe((f, r, c, int(core.heading[0])), burning).reshape(-1), now)
+            a = person.act(state, burning, now)
         elif agent is not None:
             a = agent.act(obs, info)
         else:
@@ -309,6 +338,8 @@ def run_episode(
         "egress_s": None if egress is None else round(egress, 1),
         "alarm_before_exit": alarm_before_exit,
     }
+    if isinstance(person, Firefighter):
+        rec.update({"veers": person.veers, "replans": person.replans, "reanchors": person.resets})
     if assistant is not None:
         rec.update(
             {
@@ -317,8 +348,8 @@ def run_episode(
                 "cues_per_min": cues / minutes,
                 "utterances_per_min": utterances / minutes,
                 "off_route_corrections": off_route,
-                "missed": person.missed,
-                "misheard": person.misheard,
+                "missed": person.cues.missed,
+                "misheard": person.cues.misheard,
                 "final_mode": assistant.mode.value,
                 "decision_ms_max": max(lat) if lat else None,
                 "_lat": lat,
