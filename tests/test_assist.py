@@ -118,11 +118,11 @@ def test_left_turn_sequence(policy: str) -> None:
     gs = follow(a, (0, 4, 1, 1))
     cues = said(gs)
     assert [g.step.kind for g in cues] == [CueKind.FORWARD, CueKind.FORWARD, CueKind.ARRIVED]
-    assert cues[0].step.distance_m == 6.0 and cues[0].spoken == "Forward 6 metres."
+    assert cues[0].step.distance_m == 6.0 and cues[0].spoken == "Forward 6 metres, then turn left."
     approach = cues[1]
     assert approach.step.distance_m == 2.0
     assert [s.kind for s in approach.then] == [CueKind.TURN_LEFT, CueKind.FORWARD]
-    assert approach.spoken == "In 2 metres, turn left, then 3 metres to the target."
+    assert approach.spoken == "In 2 metres, turn left, then forward 3 metres to the target."
     assert gs[-1].cue == CueKind.ARRIVED and gs[-1].spoken == "Arrived at the target."
     # in between nothing is said: the turn and the walk after it were announced
     assert sum(g.new for g in gs) == 3

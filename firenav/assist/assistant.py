@@ -30,8 +30,9 @@ from typing import Any
 import numpy as np
 
 from firenav.assist.air import AirClock, AirModel
-from firenav.assist.cues import compose, segments
+from firenav.assist.cues import MAX_BACK_OUT_MOVES, compose, metres, minutes, segments
 from firenav.assist.lifeline import Lifeline
+from firenav.assist.locate import PositionFilter
 from firenav.assist.policy import make_route_policy
 from firenav.assist.schema import (
     CueKind,
@@ -45,9 +46,9 @@ from firenav.assist.schema import (
     Request,
     Step,
 )
-from firenav.env.kernels import BACK, FORWARD, JUMP, convective_fed_per_min
+from firenav.env.kernels import BACK, FORWARD, JUMP, TURN_LEFT, TURN_RIGHT, convective_fed_per_min
 from firenav.planners.graph import state_graph, without_actions
-from firenav.planners.searches import GraphSearch, Plan
+from firenav.planners.searches import GraphSearch, Plan, position_heuristic
 from firenav.planners.visibility import mark_visible
 from firenav.world.building import Building
 from firenav.world.cells import WALKABLE
@@ -93,6 +94,14 @@ class AssistConfig:
     instead (two turns), so the thermal camera looks where the person walks. Measured (docs/ASSIST.md): False
     costs 2.8 points observed and 4.1 full on the certified evaluation, the turns' time outweighing what the
     camera sees; kept as an option."""
+    do_no_harm: bool = True
+    """Do no harm (issue 25): between equally short routes prefer the one that carries on the way the person
+    faces, and stay quiet when the person leaves the announced route for one as short (they know their way)."""
+    position_filter: bool = True
+    """Positions reported with an uncertainty go through a histogram filter over the plan (`locate.py`)."""
+    uncertain_spread_m: float = 1.5
+    """Above this spread (m, one sigma) of the filtered position, cues name landmarks ("to the door") and the
+    position is said to be uncertain (half the 3 m at 95 % of NIST PSCR)."""
     air: AirModel = field(default_factory=AirModel)
     """Cylinder, consumption and alarm figures."""
 
@@ -133,6 +142,12 @@ class Assistant:
         # routes and the lifeline: forward-facing unless walking backwards is allowed (see AssistConfig)
         self.route_graph = self.graph if self.config.walk_backwards else without_actions(self.graph, (BACK,))
         self.search = GraphSearch(self.route_graph)
+        # forward-facing routes for "turn around, then forward" instead of a long back-out
+        self.fwd_search = GraphSearch(without_actions(self.graph, (BACK,)))
+        self._heuristics: dict[int, np.ndarray] = {}
+        self.locator = PositionFilter(building)
+        self._uncertain = False
+        self._prev_len: int | None = None
         self.kind = np.ascontiguousarray(building.kind, np.uint8)
         self.cell_m = float(building.cell_m)
         self.target: tuple[int, int, int] | None = None
@@ -295,6 +310,10 @@ class Assistant:
         dt = 0.0 if self.time_s is None else min(max(now - self.time_s, 0.0), 10.0)
         self.time_s = now if self.time_s is None else max(self.time_s, now)
         fix = self._fix(obs)
+        if cfg.position_filter and obs.position.uncertainty_m > 0.0:
+            fix = self._filtered(obs, fix)
+        else:
+            self.locator.p, self._uncertain = None, False  # an exact fix: the filter starts afresh from the next
         hazards: dict[tuple, Hazard] = {}
         h = self._heading(obs.heading)
         moved = False
@@ -317,7 +336,7 @@ class Assistant:
                 PositionStatus.OFF_MAP: "Position is off the map: hold until the fix recovers",
                 PositionStatus.IN_WALL: "Position is inside a wall: hold until the fix recovers",
                 PositionStatus.SNAPPED: "Position snapped to the nearest walkable cell",
-                PositionStatus.OK: f"Position uncertain to {fix.uncertainty_m:.0f} metres",
+                PositionStatus.OK: f"Position uncertain to {metres(fix.uncertainty_m)}: follow the landmarks",
             }[fix.status]
             hazards[(HazardKind.POSITION, fix.status.value)] = Hazard(kind=HazardKind.POSITION, message=msg + ".")
         if self.cell is None or self.heading is None:
@@ -413,6 +432,12 @@ class Assistant:
         if self.mode != prev_mode and not reason:
             reason = f"mode {self.mode.value}"
 
+        if target_plan is not None and self.mode == Mode.TARGET and not holding:
+            if cfg.do_no_harm:
+                target_plan = self._carry_on(state, target_plan, blocked)
+            target_plan = self._no_long_back_out(state, target_plan, blocked)
+        if exit_plan is not None and self.mode == Mode.EXIT:
+            exit_plan = self._no_long_back_out(state, exit_plan, blocked)
         plan = target_plan if self.mode == Mode.TARGET else exit_plan
         goal_cell = self.graph.cell(*self.target) if self.mode == Mode.TARGET and self.target else None
         goal_name = "the target" if self.mode == Mode.TARGET else "the exit"
@@ -428,7 +453,9 @@ class Assistant:
             seg_key: tuple = ("mayday",)
         else:
             segs = segments(self.graph, plan.states, plan.actions, 3)
-            comp = compose(self.graph, segs, self.cell_m, goal_cell, goal_name, cfg.anticipate_moves)
+            comp = compose(
+                self.graph, segs, self.cell_m, goal_cell, goal_name, cfg.anticipate_moves, uncertain=self._uncertain
+            )
             first, then, spoken, seg_key, covers = comp.step, comp.then, comp.spoken, comp.key, comp.covers
             cue = first.kind
             if alert == CueKind.TURN_BACK:
@@ -461,7 +488,8 @@ class Assistant:
             hazards[(HazardKind.AIR_ALARM,)] = Hazard(kind=HazardKind.AIR_ALARM, message="Low-air alarm.")
         elif margin is not None and margin < cfg.air.warn_margin_s:
             hazards[(HazardKind.AIR_LOW,)] = Hazard(
-                kind=HazardKind.AIR_LOW, message=f"Air: {max(margin, 0.0) / 60.0:.1f} minutes to spare for the way out."
+                kind=HazardKind.AIR_LOW,
+                message=f"Air: {minutes(max(margin, 0.0))} of air to spare for the way out.",
             )
         if exit_plan is None:
             hazards[(HazardKind.NO_EXIT,)] = Hazard(kind=HazardKind.NO_EXIT, message="No safe exit known.")
@@ -471,11 +499,28 @@ class Assistant:
         new = key != self._last_key and key not in self._announced
         off_route = state != self._last_state and self._last is not None and not self._was_on_route(state)
         self._last_state = state
+        quiet = (
+            cfg.do_no_harm
+            and off_route
+            and new
+            and plan is not None
+            and self._prev_len is not None
+            and len(plan) <= self._prev_len - 1
+            and first.kind == CueKind.FORWARD
+            and self.mode == prev_mode
+            and route_cut is None
+            and obs.request is None
+            and not lost
+        )
+        if quiet:
+            # the person left the announced route for one as short (under the assistant's own belief): they know
+            # their way; a correction would only cost them a reaction (do no harm). The route is re-anchored.
+            new, reason = False, "on an equally short route of their own: confirmed silently"
         if off_route and plan is not None and new:
             reason = reason or "off route: corrected"
         if route_cut is not None and self.mode == Mode.TARGET and plan is not None:
             new = True
-            reason = reason or f"route cut by fire {route_cut[1] * self.cell_m:.0f} metres ahead: replanned"
+            reason = reason or f"route cut by fire {metres(route_cut[1] * self.cell_m)} ahead: replanned"
         if obs.request == Request.REPEAT and not lost:
             new, reason = True, reason or "repeat requested"
         if self.mode != prev_mode:
@@ -483,6 +528,9 @@ class Assistant:
         if not reason:
             reason = "next action" if new else "unchanged"
         self._last_key = key
+        self._prev_len = None if plan is None else len(plan)
+        if quiet:
+            self._announced.add(key)
         if new:
             if off_route or route_cut is not None or self.mode != prev_mode:
                 self._announced.clear()
@@ -590,7 +638,7 @@ class Assistant:
                 kind=HazardKind.ROUTE_CUT,
                 distance_m=cut[1] * self.cell_m,
                 cell=(f, r, c),
-                message=f"Route cut by fire {cut[1] * self.cell_m:.0f} metres ahead: replanned.",
+                message=f"Route cut by fire {metres(cut[1] * self.cell_m)} ahead: replanned.",
             )
         if plan is None or len(plan) == 0:
             return
@@ -598,8 +646,8 @@ class Assistant:
         pa = plan.actions
         walk = (pa == FORWARD) | (pa == BACK) | (pa == JUMP)
         moves = np.concatenate([[0], np.cumsum(walk)])
-        metres = moves * self.cell_m
-        ahead = metres <= cfg.fire_ahead_m
+        dist_m = moves * self.cell_m
+        ahead = dist_m <= cfg.fire_ahead_m
         cells = plan.states[ahead] >> 2
         fl, rest = np.divmod(cells, H * W)
         rr, cc = np.divmod(rest, W)
@@ -611,13 +659,13 @@ class Assistant:
         near[0] = False  # the person's own surroundings are not "ahead"
         hit = np.flatnonzero(near)
         if hit.size:
-            d = float(metres[ahead][hit[0]])
+            d = float(dist_m[ahead][hit[0]])
             hazards[(HazardKind.FIRE_AHEAD,)] = Hazard(
                 kind=HazardKind.FIRE_AHEAD,
                 distance_m=d,
-                message=(f"Fire ahead at {d:.0f} metres." if d >= 1 else "Fire beside the route."),
+                message=(f"Fire ahead at {metres(d)}." if d >= 1 else "Fire beside the route."),
             )
-        hot_mask = metres[ahead] <= cfg.hot_ahead_m
+        hot_mask = dist_m[ahead] <= cfg.hot_ahead_m
         temps = self.temp[fl[hot_mask], rr[hot_mask], cc[hot_mask]]
         if temps.size and float(temps.max()) >= cfg.hot_gas_c:
             hazards[(HazardKind.HOT_GAS,)] = Hazard(
@@ -627,14 +675,99 @@ class Assistant:
             )
 
     def _status_text(self, tte: float | None, margin: float | None) -> str:
+        """Air in minutes left, not percent or "0.0 minutes" (issue 25)."""
         parts = []
         if tte is not None:
-            parts.append(f"Exit {tte / 60.0:.1f} minutes away.")
+            parts.append(f"Exit {minutes(tte)} away.")
         if self.air.fraction is not None:
-            parts.append(f"Air {100 * self.air.fraction:.0f} percent.")
+            m = self.air.model
+            left_s = self.air.fraction * m.cylinder_l / self.air.rate_l_min * 60.0
+            parts.append(f"{minutes(left_s).capitalize()} of air left.")
         if margin is not None:
-            parts.append(f"{max(margin, 0.0) / 60.0:.1f} minutes to spare.")
+            parts.append(f"{minutes(max(margin, 0.0)).capitalize()} of air to spare.")
         return " ".join(parts) or "No status yet."
+
+    # --- do no harm, cue language, noisy positions ---------------------------------------------------------
+    def _heuristic(self, goal_cell: int) -> np.ndarray:
+        h = self._heuristics.get(goal_cell)
+        if h is None:
+            f, r, c, _ = self.graph.pose(goal_cell * 4)
+            h = self._heuristics[goal_cell] = position_heuristic(self.graph, (f, r, c))
+        return h
+
+    def _carry_on(self, state: int, plan: Plan, blocked: np.ndarray) -> Plan:
+        """Between equally short routes, the one that starts by walking on the way the person faces: a cue to
+        turn where walking on is as good would only cost a reaction (never a cue that makes the route worse)."""
+        if len(plan) == 0 or int(plan.actions[0]) == FORWARD or hasattr(self.policy, "weights"):
+            return plan
+        nxt = self.route_graph.step(state, FORWARD)
+        if nxt == state or blocked[nxt >> 2]:
+            return plan
+        goal = int(plan.states[-1]) >> 2
+        rest = self.search.astar(nxt, goal, blocked, self._heuristic(goal))
+        if rest is None or 1 + len(rest) > len(plan):
+            return plan
+        return Plan(
+            np.concatenate([[state], rest.states]).astype(plan.states.dtype),
+            np.concatenate([[FORWARD], rest.actions]).astype(plan.actions.dtype),
+            float(1 + len(rest)),
+        )
+
+    def _hazard_just_ahead(self, state: int) -> bool:
+        """Fire believed, or gas of `hot_gas_c`, in the two cells ahead: backing away from it is a retreat."""
+        f, r, c, h = self.graph.pose(state)
+        _, H, W = self.building.shape
+        for k in (1, 2):
+            r2, c2 = r + k * (-1 if h == 0 else 1 if h == 2 else 0), c + k * (1 if h == 1 else -1 if h == 3 else 0)
+            if not (0 <= r2 < H and 0 <= c2 < W):
+                break
+            if self.burning[f, r2, c2] or self.temp[f, r2, c2] >= self.config.hot_gas_c:
+                return True
+        return False
+
+    def _no_long_back_out(self, state: int, plan: Plan, blocked: np.ndarray) -> Plan:
+        """Never "Back out" farther than `MAX_BACK_OUT_MOVES` except to retreat from a hazard just ahead: the
+        route turns round and walks forward instead (issue 25; people do not walk backwards far in smoke)."""
+        a = np.asarray(plan.actions)
+        back = np.concatenate([[0], (a == BACK).astype(np.int8), [0]])
+        edges = np.flatnonzero(np.diff(back))
+        runs = edges[1::2] - edges[0::2]  # lengths of the runs of backward steps, in route order
+        if runs.size == 0 or int(runs.max()) <= MAX_BACK_OUT_MOVES:
+            return plan
+        first_long = int(np.flatnonzero(runs > MAX_BACK_OUT_MOVES)[0])
+        i = int(edges[0::2][first_long])
+        if i == 0 and self._hazard_just_ahead(state):
+            return plan  # retreating from what is just ahead
+        # keep the route up to the turns that set up the long back-out; from there, forward-facing only
+        j = i
+        while j > 0 and int(a[j - 1]) in (TURN_LEFT, TURN_RIGHT):
+            j -= 1
+        goal = int(plan.states[-1]) >> 2
+        fwd = self.fwd_search.astar(int(plan.states[j]), goal, blocked, self._heuristic(goal))
+        if fwd is None:
+            return plan
+        states = np.concatenate([plan.states[:j], fwd.states]).astype(plan.states.dtype)
+        actions = np.concatenate([a[:j], fwd.actions]).astype(plan.actions.dtype)
+        return Plan(states, actions, float(len(actions)))
+
+    def _filtered(self, obs: Observation, fix: PositionFix) -> PositionFix:
+        """A noisy fix through the histogram filter (`locate.PositionFilter`); sets the 'uncertain' flag."""
+        p = obs.position
+        if p.row is not None:
+            x, y = (p.col + 0.5) * self.cell_m, (p.row + 0.5) * self.cell_m
+        else:
+            x, y = float(p.x_m), float(p.y_m)
+        F = self.building.shape[0]
+        if not 0 <= int(p.floor) < F:
+            return fix
+        h = self._heading(obs.heading)
+        est = self.locator.update(int(p.floor), x, y, float(p.uncertainty_m), self.heading if h is None else h)
+        if est is None:
+            return fix
+        cell, spread = est
+        self._uncertain = spread > self.config.uncertain_spread_m
+        status = PositionStatus.OK if fix.status == PositionStatus.OK else PositionStatus.SNAPPED
+        return PositionFix(status=status, cell=cell, heading=None, uncertainty_m=round(2.0 * spread, 1))
 
     def _cells(self, plan: Plan | None) -> list[tuple[int, int, int]]:
         if plan is None:

@@ -102,8 +102,25 @@ def landmark(graph: StateGraph, state: int, goal_cell: int | None, goal_name: st
 
 
 def _metres(d: float) -> str:
+    """'1 metre', '7 metres' (whole metres, singular for one)."""
     n = int(round(d))
     return "1 metre" if n == 1 else f"{n} metres"
+
+
+metres = _metres
+
+
+def minutes(seconds: float) -> str:
+    """Time read naturally: 'under a minute', '1 minute', '4 minutes' (whole minutes, rounded down)."""
+    if seconds < 60.0:
+        return "under a minute"
+    n = int(seconds // 60.0)
+    return "1 minute" if n == 1 else f"{n} minutes"
+
+
+#: the longest walk said as "Back out": farther, the person turns round and walks forward (issue 25: people
+#: do not walk backwards far in smoke), except to retreat from a hazard just ahead
+MAX_BACK_OUT_MOVES = 2
 
 
 def say_step(step: Step, where: str | None = None) -> str:
@@ -131,8 +148,11 @@ def say_with_preview(first: Step, first_where: str | None, then: Step | None, th
     """One cue with at most one look-ahead: a turn, stairs or climb previews the walk that follows it."""
     text = say_step(first, first_where)
     if then is not None and first.kind not in (CueKind.FORWARD, CueKind.BACK_OUT) and then.kind == CueKind.FORWARD:
-        text += f", then {_metres(then.distance_m or 0.0)}" + (f" to {then_where}" if then_where else "")
+        text += f", then forward {_metres(then.distance_m or 0.0)}" + (f" to {then_where}" if then_where else "")
     return text + "."
+
+
+_TURNS = (CueKind.TURN_LEFT, CueKind.TURN_RIGHT, CueKind.TURN_AROUND, CueKind.STAIRS_UP, CueKind.STAIRS_DOWN)
 
 
 _WALKS = (CueKind.FORWARD, CueKind.BACK_OUT)
@@ -162,6 +182,7 @@ def compose(
     goal_cell: int | None,
     goal_name: str,
     anticipate_moves: int = 2,
+    uncertain: bool = False,
 ) -> Composed:
     """The cue for the first segment, with at most one manoeuvre of look-ahead:
 
@@ -184,14 +205,32 @@ def compose(
             then = [s1.step(cell_m)]
             covers = [segment_key(s1)]
             what = say_step(then[0], where(s1) if s1.kind == CueKind.ARRIVED else None).lower()
-            text = f"In {_metres(s0.moves * cell_m)}, {what}"
+            if s0.kind == CueKind.BACK_OUT:  # the words carry the action: never a bare "In 2 metres" backwards
+                text = f"Back out {_metres(s0.moves * cell_m)}, then {what}"
+            else:
+                text = f"In {_metres(s0.moves * cell_m)}, {what}"
             if len(segs) > 2 and segs[2].kind == CueKind.FORWARD and s1.kind != CueKind.ARRIVED:
                 s2 = segs[2]
                 then.append(s2.step(cell_m))
                 covers.append(segment_key(s2))
-                text += f", then {_metres(s2.moves * cell_m)}" + (f" to {where(s2)}" if where(s2) else "")
+                text += f", then forward {_metres(s2.moves * cell_m)}" + (f" to {where(s2)}" if where(s2) else "")
             return Composed(st0, then, text + ".", segment_key(s0, True), tuple(covers))
-        return Composed(st0, [], say_step(st0, where(s0)) + ".", segment_key(s0), ())
+        text = say_step(st0, where(s0))
+        if uncertain and s0.kind == CueKind.FORWARD:
+            # position uncertain: the landmark leads, the distance is approximate
+            lm = where(s0)
+            d = _metres(s0.moves * cell_m)
+            text = f"Forward to {lm}, about {d}" if lm else f"Forward about {d}"
+            if lm:
+                until = "target" if lm == goal_name and s0.end_state >> 2 == goal_cell else lm.split()[-1]
+                st0 = Step(kind=st0.kind, distance_m=st0.distance_m, moves=st0.moves, until=until)
+        then = []
+        if s0.kind == CueKind.FORWARD and len(segs) > 1 and segs[1].kind in _TURNS:
+            # the turn is announced with the walk that leads to its door or corridor, before it is reached; the
+            # "In 2 metres" reminder follows near it
+            then = [segs[1].step(cell_m)]
+            text += f", then {say_step(then[0]).lower()}"
+        return Composed(st0, then, text + ".", segment_key(s0), ())
     then: list[Step] = []
     covers: list[tuple] = []
     text = say_step(st0, None)
@@ -199,5 +238,5 @@ def compose(
         s1 = segs[1]
         then.append(s1.step(cell_m))
         covers.append(segment_key(s1))
-        text += f", then {_metres(s1.moves * cell_m)}" + (f" to {where(s1)}" if where(s1) else "")
+        text += f", then forward {_metres(s1.moves * cell_m)}" + (f" to {where(s1)}" if where(s1) else "")
     return Composed(st0, then, text + ".", segment_key(s0), tuple(covers))

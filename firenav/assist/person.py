@@ -209,6 +209,11 @@ class SimulatedFirefighter:
         """Book-keeping after the body tried the cue's action `a` (ok: it happened)."""
         if ok and a in (FORWARD, BACK):
             self.moves_made += 1
+            t = self.task
+            if t is not None and t.until in _UNTIL:
+                f, r, c, _ = self.body.graph.pose(self.body.graph.step(state, a))
+                if int(self.body.graph.building.kind[f, r, c]) in _UNTIL[t.until]:
+                    self.left = 1  # reached the landmark: this walk is done
         if ok or a in (TURN_LEFT, TURN_RIGHT):
             self._advance()
         elif self.body.credit >= 1.0 or self.body.graph.step(state, a) == state:
@@ -241,6 +246,8 @@ class SimulatedFirefighter:
         k = step.kind
         if k in (CueKind.FORWARD, CueKind.BACK_OUT):
             self.left = max(int(step.moves), 1)
+            if step.until in _UNTIL:
+                self.left += _UNTIL_SLACK  # walks on to the landmark named (a few metres past the estimate at most)
         elif k == CueKind.TURN_AROUND:
             self.left = 2
         elif k in (CueKind.TURN_LEFT, CueKind.TURN_RIGHT, CueKind.STAIRS_UP, CueKind.STAIRS_DOWN, CueKind.CLIMB_OVER):
@@ -270,6 +277,15 @@ class SimulatedFirefighter:
                 self._start(self.queue.pop(0))
 
 
+#: landmarks a person recognises by touch when told to walk "to the door" (cue `Step.until`)
+_UNTIL = {
+    "door": (int(CellKind.DOOR),),
+    "stairs": (int(CellKind.STAIRS_UP), int(CellKind.STAIRS_DOWN)),
+    "exit": (int(CellKind.EXIT),),
+}
+_UNTIL_SLACK = 3
+
+
 def _mishear(step: Step, rng: np.random.Generator) -> Step:
     k = step.kind
     if k == CueKind.TURN_LEFT:
@@ -278,7 +294,7 @@ def _mishear(step: Step, rng: np.random.Generator) -> Step:
         return Step(kind=CueKind.TURN_LEFT)
     if k in (CueKind.FORWARD, CueKind.BACK_OUT):
         m = max(1, int(step.moves) + (1 if rng.random() < 0.5 else -1))
-        return Step(kind=k, distance_m=float(m), moves=m)
+        return Step(kind=k, distance_m=float(m), moves=m, until=step.until)
     return step
 
 
@@ -506,6 +522,9 @@ class Firefighter:
         self._felt = 0
         self._feel_along = False
         self._unmatched = 0
+        self.told_route: list[tuple[int, int, int]] = []
+        self.told_kind: CueKind | None = None
+        self.pending_routes: list[tuple[float, list[tuple[int, int, int]], CueKind]] = []
         self.sensed: set[tuple[int, int, int]] = set()
         if model.exact_position:
             self.dsl = DStarLite(graph, self.target, int(start_state), None)
@@ -537,8 +556,27 @@ class Firefighter:
 
     # --- cues ------------------------------------------------------------------------------------------------
     def hear(self, g: Guidance, now: float) -> None:
-        if self.aided:
+        if not self.aided:
+            return
+        if not self.model.exact_position:
             self.cues.hear(g, now)
+            return
+        # An expert who knows the plan and where they are takes a cue as information: the route it names (said
+        # "forward 7 metres, then left" on a plan they know) replaces their own where they are on it. Acting on
+        # the steps one by one made them do each manoeuvre twice, their own and the cue's, a second after
+        # (first measurement of issue 25: 81 corrections in one episode). Misses and mishearing lose the cue.
+        if not g.new:
+            return
+        lim = self.limits
+        if self.rng.random() < lim.p_miss:
+            self.cues.missed += 1
+            return
+        if self.rng.random() < lim.p_mishear:
+            self.cues.misheard += 1
+            return
+        self.cues.heard += 1
+        route = [tuple(int(x) for x in cell) for cell in g.route]
+        self.pending_routes.append((now + lim.reaction_s, route, g.step.kind))
 
     # --- one step --------------------------------------------------------------------------------------------
     def act(self, state: int, burning: np.ndarray, now: float) -> int:
@@ -546,9 +584,14 @@ class Firefighter:
         pose = self.graph.pose(int(state))
         felt = self.memory.observe(pose, burning).reshape(-1)
         self.request = None
-        cue_taken = self.aided and self.cues.take_ready(now)
-        if cue_taken:
-            self.own_valid = self.model.exact_position
+        if self.model.exact_position:
+            ready = [p for p in self.pending_routes if p[0] <= now + 1e-9]
+            if ready:
+                self.pending_routes = [p for p in self.pending_routes if p[0] > now + 1e-9]
+                _, self.told_route, self.told_kind = ready[-1]
+        elif self.aided and self.cues.take_ready(now):
+            self.own_valid = False
+            self._skip_stale(pose)
         self.body.tick()
         if self.body.undo is not None:
             return self.body.hold(state)
@@ -556,7 +599,8 @@ class Firefighter:
         new_fire = n_felt > self._felt
         self._felt = n_felt
         following = self.aided and self.cues.busy
-        told_to_wait = self.aided and self.cues.last_heard in (CueKind.STOP, CueKind.MAYDAY)
+        waits = (CueKind.STOP, CueKind.MAYDAY)
+        told_to_wait = self.aided and (self.told_kind in waits or self.cues.last_heard in waits)
         if not following and told_to_wait:
             return self.body.hold(state)  # told to stop: holds until the next cue
         if following:
@@ -571,6 +615,17 @@ class Firefighter:
                 return self.body.hold(state)
         self.cues.idle_s = 0.0
         return self._do(state, pose, int(a), felt, following, now)
+
+    def _skip_stale(self, pose: tuple) -> None:
+        """Stairs already taken while the cue was being understood are not taken again (felt underfoot)."""
+        t = self.cues.task
+        if t is None or t.kind not in (CueKind.STAIRS_UP, CueKind.STAIRS_DOWN):
+            return
+        want = int(CellKind.STAIRS_UP) if t.kind == CueKind.STAIRS_UP else int(CellKind.STAIRS_DOWN)
+        f, r, c, _ = pose
+        if int(self.graph.building.kind[f, r, c]) != want:
+            self.cues.left = 1
+            self.cues._advance()
 
     def _do(self, state: int, pose: tuple, a: int, felt: np.ndarray, following: bool, now: float) -> int:
         """Carry out intended action `a` through the body, with veer and miscounting; update the belief."""
@@ -594,8 +649,11 @@ class Firefighter:
                 self.cues.left = max(self.cues.left + (1 if self.rng.random() < 0.5 else -1), 0)
                 if self.cues.left == 0:
                     self.cues._advance()
-        elif ok and self.plan and self.plan[0] == a:
-            self.plan.pop(0)
+        else:
+            if ok and a in (FORWARD, BACK):
+                self.cues.moves_made += 1  # walking of its own counts towards the distance of a cue being taken in
+            if ok and self.plan and self.plan[0] == a:
+                self.plan.pop(0)
         if dr is not None:
             self._update_belief(state, a, ok, now)
         return taken
@@ -690,12 +748,38 @@ class Firefighter:
     # --- own navigation --------------------------------------------------------------------------------------
     def _own(self, state: int, pose: tuple, felt: np.ndarray, now: float, new_fire: bool) -> int | None:
         if self.model.exact_position:
-            return self.dsl.replan(int(state), felt)
+            a = self.dsl.replan(int(state), felt)
+            told = self._along_told_route(pose, felt) if self.aided else None
+            return a if told is None else told
         if self.aided and not self.own_valid:
             return None
         if self.model.knows_plan:
             return self._own_disoriented(state, felt, now, new_fire)
         return self._own_search(state, pose, felt)
+
+    def _along_told_route(self, pose: tuple, felt: np.ndarray) -> int | None:
+        """The move along the route last said (None: not on it, at its end, or fire felt on the next cell)."""
+        f, r, c, h = pose
+        try:
+            i = self.told_route.index((f, r, c))
+        except ValueError:
+            return None
+        if i + 1 >= len(self.told_route):
+            return None
+        f2, r2, c2 = self.told_route[i + 1]
+        if felt[self.graph.cell(f2, r2, c2)]:
+            return None
+        if f2 != f:
+            return JUMP  # stairs
+        if (r2, c2) == (r + 2 * int(DR[h]), c + 2 * int(DC[h])):
+            return JUMP  # over the furniture ahead
+        if abs(r2 - r) + abs(c2 - c) != 1:
+            self.told_route = []  # not a step from here: the told route no longer fits; own plan
+            return None
+        want = (0 if r2 < r else 2) if r2 != r else (1 if c2 > c else 3)
+        if want == (h + 2) % 4:
+            return BACK if (r2, c2) == (r - int(DR[h]), c - int(DC[h])) else TURN_RIGHT
+        return _turn_towards(h, want)
 
     def _believed_state(self) -> int | None:
         f, r, c = self.bpos

@@ -188,6 +188,11 @@ class Step(_Model):
     kind: CueKind
     distance_m: Optional[float] = Field(None, description="Metres to walk (forward, back out), else None.")
     moves: int = Field(0, description="Grid moves the direction covers (metres / cell size; 0 for turns).")
+    until: Optional[str] = Field(
+        None,
+        description="With the position uncertain: walk on until this landmark (door, stairs, exit, target); "
+        "distance_m is then approximate.",
+    )
 
 
 class HazardKind(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
