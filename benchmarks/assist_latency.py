@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--plan", default="paper")
     ap.add_argument("--episodes", type=int, default=6, help="episodes per coverage level (certified ones are run)")
     ap.add_argument("--coverage", default="0.1,0.3")
-    ap.add_argument("--policy", default="dstar-lite")
+    ap.add_argument("--policy", default="dstar-lite", help="comma-separated: each measured in this same run")
+    ap.add_argument("--person", default="expert", help="the person model the cues are given to")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
 
@@ -39,36 +40,44 @@ def main(argv: list[str] | None = None) -> dict:
     from firenav.env.fire_env import FireEnv
 
     covs = tuple(float(x) for x in args.coverage.split(","))
-    cfg = EvalConfig(plans=(args.plan,), coverages=covs, episodes=args.episodes, policy=args.policy)
+    policies = [p for p in args.policy.split(",") if p]
+    cfg = EvalConfig(plans=(args.plan,), coverages=covs, episodes=args.episodes, person=args.person)
     building = load_plan(args.plan)
     env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
     specs = certified_specs(args.plan, building, covs, args.episodes, 0, cfg.max_steps)
     if not specs:
         raise SystemExit("no certified episodes: raise --episodes")
+    from dataclasses import replace
+
     t0 = time.perf_counter()
-    run_episode(building, env, specs[0][1], "assisted-observed", cfg)  # warm-up: numba compilation
-    run_episode(building, env, specs[0][1], "assisted-full", cfg)
+    for pol in policies:  # warm-up: numba compilation
+        run_episode(building, env, specs[0][1], "assisted-observed", replace(cfg, policy=pol))
+        run_episode(building, env, specs[0][1], "assisted-full", replace(cfg, policy=pol))
     out: dict = {
         "plan": building.name,
         "policy": args.policy,
+        "person": args.person,
         "episodes": len(specs),
         "coverages": list(covs),
         "machine": f"{platform.machine()} {os.cpu_count()} cpus (shared; timings indicative)",
         "warmup_s": round(time.perf_counter() - t0, 2),
         "goal_p99_ms": 10.0,
     }
+    # the policies interleaved episode by episode, so each sees the same machine load
+    acc = {(p, c): ([], [], []) for p in policies for c in ("assisted-observed", "assisted-full")}
     for cond in ("assisted-observed", "assisted-full"):
-        lat: list[float] = []
-        cpu: list[float] = []
-        first: list[float] = []
         for _, spec, _ in specs:
-            rec = run_episode(building, env, spec, cond, cfg)
-            lat += rec["_lat"]
-            cpu += rec["_cpu"]
-            first.append(rec["_lat"][0])
+            for pol in policies:
+                rec = run_episode(building, env, spec, cond, replace(cfg, policy=pol))
+                lat, cpu, first = acc[(pol, cond)]
+                lat += rec["_lat"]
+                cpu += rec["_cpu"]
+                first.append(rec["_lat"][0])
+    for (pol, cond), (lat, cpu, first) in acc.items():
         a = np.asarray(lat)
         c = np.asarray(cpu)
-        out[cond.split("-", 1)[1]] = {
+        key = cond.split("-", 1)[1] if len(policies) == 1 else f"{pol}:{cond.split('-', 1)[1]}"
+        out[key] = {
             "decisions": int(a.size),
             "mean_ms": round(float(a.mean()), 3),
             "p50_ms": round(float(np.percentile(a, 50)), 3),

@@ -121,3 +121,14 @@ def test_filter_beats_raw_noise_and_says_when_it_is_unsure() -> None:
     assert any(h.kind == HazardKind.POSITION and "uncertain" in h.message for g in gs for h in g.hazards)
     said = [g for g in gs if g.new and g.step.kind == CueKind.FORWARD]
     assert said and "about" in said[0].spoken and said[0].step.until in ("door", "target")
+
+
+def test_forecast_replan_policy_guides_round_seen_fire() -> None:
+    from firenav.assist.policy import check_policy_name
+
+    check_policy_name("forecast-replan")
+    a = Assistant(RING, policy="forecast-replan", target=(0, 2, 7))
+    # fire seen on the north side: the forecast route goes round the south
+    g = a.update(obs(0, 2, 1, "E", fire={"burning": [[0, 1, 3], [0, 1, 4]]}))
+    assert g.route and all(cell[1] != 1 for cell in g.route)
+    assert g.new and g.step.kind in (CueKind.TURN_LEFT, CueKind.TURN_RIGHT) and g.route[-1] == (0, 2, 7)

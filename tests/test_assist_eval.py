@@ -72,3 +72,36 @@ def test_latency_benchmark_runs(tmp_path: Path) -> None:
     assert data["observed"]["decisions"] > 0 and data["observed"]["p99_ms"] >= data["observed"]["p50_ms"] > 0
     assert data["observed"]["cpu_p99_ms"] >= data["observed"]["cpu_p50_ms"] > 0
     assert json.loads(res.stdout)["full"]["decisions"] > 0
+
+
+def test_person_models_noise_and_paired_summary() -> None:
+    cfg = EvalConfig(
+        plans=("office",),
+        coverages=(0.1,),
+        episodes=2,
+        max_steps=150,
+        person="unfamiliar",
+        position_noise_m=2.0,
+        conditions=("unaided", "assisted-observed"),
+    )
+    res = evaluate(cfg, progress=False)
+    s = res["summary"]
+    p = s["paired"]["assisted-observed"]
+    assert p["pairs"] == s["overall"]["unaided"]["episodes"] == p["wins"] + p["losses"] + p["ties"]
+    assert 0.0 <= p["sign_test_p"] <= 1.0
+    g = s["goals"]
+    assert g["person"] == "unfamiliar" and g["assisted-observed"]["goal_gain_points"] == 30.0
+    assert all("veers" in r and "reanchors" in r for r in res["records"])
+    assert "harm_pct" in s["overall"]["unaided"]
+    import pytest
+
+    with pytest.raises(ValueError, match="position_noise_m"):
+        EvalConfig(position_noise_m=-1.0)
+
+
+def test_sign_test_reference_values() -> None:
+    from firenav.assist.evaluate import sign_test
+
+    assert sign_test(0, 0) == 1.0
+    assert abs(sign_test(0, 5) - 0.0625) < 1e-12  # 2 / 2**5
+    assert abs(sign_test(8, 2) - 0.109375) < 1e-9  # two-sided binomial, n = 10

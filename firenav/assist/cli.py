@@ -2,7 +2,7 @@
 
 firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
 firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
-firenav assist evaluate --out results/assist/evaluation.json
+firenav assist evaluate --person unfamiliar --out out/assist/evaluation.json
 firenav assist schema
 """
 

@@ -1,13 +1,16 @@
 """Do the directions get a person through? The assistant's measurement on certified episodes.
 
-Conditions, each on the same episodes (same start, target, heading and fire):
-- ``unaided``: the simulated firefighter (`person.UnaidedFirefighter`) knows the plan, feels fire only when
-  adjacent and walks the shortest way around the fire felt so far;
-- ``assisted-observed``: the same person (`person.SimulatedFirefighter`) acting on the assistant's cues, the
-  assistant fed what the person's own thermal camera sees (view cone, line of sight, 20 m; knowledge
-  'observed');
+Conditions, each on the same episodes (same start, target, heading and fire), for one person model
+(`EvalConfig.person`: `expert`, `disoriented` or `unfamiliar`, `firenav.assist.person.PERSON_MODELS`):
+- ``unaided``: the person model on its own (`person.Firefighter`, aided=False): it feels fire only when adjacent;
+- ``assisted-observed``: the same person acting on the assistant's cues within its limits, the assistant fed
+  what the person's own thermal camera sees (view cone, line of sight, 20 m; knowledge 'observed');
 - ``assisted-full``: the same with an incident-command feed of the whole current fire (knowledge 'full');
 - ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
+
+With `position_noise_m` the assistant gets the position as metres with Gaussian noise and dropouts.
+The summary adds, per assisted condition, the paired comparison with unaided (wins, losses, sign test) and
+issue 25's goals for the person model (`goals`).
 
 Episodes: the certified protocol (`firenav.bench.harness.protocol_episodes`): every episode is one the oracle
 solves, so 100 % is reachable.
@@ -19,7 +22,7 @@ the episode ends, the walk out to the nearest safe exit at the person's pace wou
 NFPA 1981 alarm (33 %) before the exit (../shared/reference/firefighter-guidance.md, "Air is a hard clock").
 Burnt or incapacitated people are left out of that share.
 
-`evaluate(...)` returns the summary and `firenav assist evaluate` writes results/assist/evaluation.json.
+`evaluate(...)` returns the summary and `firenav assist evaluate` writes out/assist/evaluation.json.
 """
 
 from __future__ import annotations

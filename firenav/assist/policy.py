@@ -194,8 +194,51 @@ class AgentRoute(RoutePolicy):
         )
 
 
+class ForecastRoute(RoutePolicy):
+    """`forecast-replan` (`firenav.planners.forecast`, branch i23) on the assistant's belief: the fire believed
+    burning now is forecast with the fire model's expected rates (`Forecaster`, the simulator's own physics at
+    default `FireParams`: an assumption, as in the agent), and the space-time A* `st_astar` plans over it (step
+    cost 1 + dose + burn probability, forecast-refused cells avoided). Unlike the agent it does not know the
+    scenario's coverage level, so the spread is not gated on it (`coverage_target` 1: a pessimistic forecast).
+    With no route through the forecast it falls back to A* on the believed fire."""
+
+    name = "forecast-replan"
+    sticky = False
+    """Forecast costs are not route lengths: never keep an old remainder over the new plan."""
+
+    def __init__(self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int]) -> None:
+        from firenav.fire.params import FireParams
+        from firenav.planners.forecast import Forecaster, ForecastWeights, SpaceTimeSearch
+
+        super().__init__(graph, search, goal)
+        self.weights = ForecastWeights()
+        b = graph.building
+        self.forecaster = Forecaster(b.kind, b.cell_m, FireParams(), self.weights.horizon)
+        self.st = SpaceTimeSearch(graph, self.heuristic)
+        self._state = np.zeros(b.kind.shape, np.uint8)
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        from firenav.fire.kernels import BURNING, UNBURNT
+
+        st = self._state
+        st[:] = UNBURNT
+        st.reshape(-1)[np.asarray(blocked, np.bool_).reshape(-1)] = BURNING
+        fc_p, fc_t = self.forecaster.run(st, temp, 1.0)
+        res = self.st.plan(
+            int(state), self.goal_cell, fc_p, fc_t, self.weights, 0.0, dose_min_per_step, self.weights.horizon
+        )
+        if res is not None:
+            return res[0]
+        return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
+
+
 #: policies implemented directly over the planners (any other name goes through the agent registry)
-ROUTE_POLICIES = {"dstar-lite": DStarLiteRoute, "risk-astar": RiskAStarRoute, "astar-replan": AStarRoute}
+ROUTE_POLICIES = {
+    "dstar-lite": DStarLiteRoute,
+    "risk-astar": RiskAStarRoute,
+    "astar-replan": AStarRoute,
+    "forecast-replan": ForecastRoute,
+}
 
 
 def make_route_policy(
