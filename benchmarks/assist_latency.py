@@ -8,7 +8,8 @@ after one warm-up episode (numba compilation), for the 'observed' (the person's 
 time (`time.thread_time`: what the wall time would be on a core of its own; the shared machine's load
 average is recorded beside them). Prints JSON; --out also writes it.
 
-    .venv/bin/python benchmarks/assist_latency.py --episodes 6 --out results/assist/latency.json
+    .venv/bin/python benchmarks/assist_latency.py --episodes 6 --coverage 0.1,0.3 \
+        --policy dstar-lite,forecast-replan --out results/assist/latency.json
 """
 
 from __future__ import annotations

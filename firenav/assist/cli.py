@@ -15,6 +15,10 @@ from typing import Any, Optional
 
 import typer
 
+#: the best observed-tier route policy measured (docs/ASSIST.md, "Route policy and latency"): forecast-replan
+#: beat dstar-lite by 2.1 points with observed knowledge for each person model (96 certified episodes)
+DEFAULT_POLICY = "forecast-replan"
+
 assist_app = typer.Typer(
     add_completion=False,
     invoke_without_command=True,
@@ -49,9 +53,9 @@ def assist(
         None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a plan file."
     ),
     policy: str = typer.Option(
-        "dstar-lite",
+        DEFAULT_POLICY,
         "--policy",
-        help="dstar-lite | risk-astar | astar-replan | any registered agent (e.g. dqn-camera).",
+        help="forecast-replan (default) | dstar-lite | risk-astar | astar-replan | any registered agent.",
     ),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
@@ -282,7 +286,9 @@ def evaluate_cmd(
     ),
     coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
     episodes: int = typer.Option(12, "--episodes", help="Certified protocol slots per plan and coverage."),
-    policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
+    policy: str = typer.Option(
+        DEFAULT_POLICY, "--policy", help="The assistant's route policy (default: the best measured observed-tier one)."
+    ),
     seed: int = typer.Option(0, "--seed", help="Protocol seed."),
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
     limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),

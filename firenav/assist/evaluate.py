@@ -82,8 +82,9 @@ class EvalConfig:
     """Protocol seed (fire seeds as in `firenav bench`)."""
     max_steps: int = 400
     """Steps (seconds) before an episode times out."""
-    policy: str = "dstar-lite"
-    """The assistant's route policy."""
+    policy: str = "forecast-replan"
+    """The assistant's route policy (the best measured observed-tier one; `Assistant`'s own default stays
+    dstar-lite)."""
     conditions: tuple[str, ...] = CONDITIONS
     """Which conditions to run."""
     limits: HumanLimits = field(default_factory=HumanLimits)
