@@ -2,7 +2,7 @@
 
 firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
 firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
-firenav assist evaluate --out results/assist/evaluation.json
+firenav assist evaluate --person unfamiliar --out out/assist/evaluation.json
 firenav assist schema
 """
 
@@ -14,6 +14,10 @@ from pathlib import Path
 from typing import Any, Optional
 
 import typer
+
+#: the best observed-tier route policy measured (docs/ASSIST.md, "Route policy and latency"): forecast-replan
+#: beat dstar-lite by 2.1 points with observed knowledge for each person model (96 certified episodes)
+DEFAULT_POLICY = "forecast-replan"
 
 assist_app = typer.Typer(
     add_completion=False,
@@ -49,9 +53,9 @@ def assist(
         None, "--plan", help="Building: 'paper', 'tiny', 'office', 'generated-s5' or a plan file."
     ),
     policy: str = typer.Option(
-        "dstar-lite",
+        DEFAULT_POLICY,
         "--policy",
-        help="dstar-lite | risk-astar | astar-replan | any registered agent (e.g. dqn-camera).",
+        help="forecast-replan (default) | dstar-lite | risk-astar | astar-replan | any registered agent.",
     ),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
@@ -268,17 +272,30 @@ def _assist_config(text: str):
 
 @assist_app.command("evaluate")
 def evaluate_cmd(
-    plans: str = typer.Option("paper,office,generated-s5", "--plans", help="Comma-separated buildings."),
+    plans: str = typer.Option(
+        "paper,office",
+        "--plans",
+        help="Comma-separated buildings: built-in names, 'office', 'generated-s5' or plan files (as bench --scenario).",
+    ),
+    person: str = typer.Option("expert", "--person", help="Person model: expert | disoriented | unfamiliar."),
+    drift: str = typer.Option(
+        "", "--drift", help="Override the person model's drift, e.g. veer_per_m=0.1,miscount_per_m=0 (sensitivity)."
+    ),
+    position_noise: float = typer.Option(
+        0.0, "--position-noise", help="SIGMA_M: the assistant gets the position with this noise (m) and dropouts."
+    ),
     coverage: str = typer.Option("0.1,0.2,0.3,0.4", "--coverage", help="Comma-separated fire coverage levels."),
     episodes: int = typer.Option(12, "--episodes", help="Certified protocol slots per plan and coverage."),
-    policy: str = typer.Option("dstar-lite", "--policy", help="The assistant's route policy."),
+    policy: str = typer.Option(
+        DEFAULT_POLICY, "--policy", help="The assistant's route policy (default: the best measured observed-tier one)."
+    ),
     seed: int = typer.Option(0, "--seed", help="Protocol seed."),
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
     limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),
     assist: str = typer.Option(
         "", "--assist", help="Override AssistConfig fields, e.g. walk_backwards=false,anticipate_moves=3 (ablations)."
     ),
-    out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
+    out: Path = typer.Option(Path("out/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
     """Unaided vs assisted (observed, full) vs the oracle on certified episodes; writes --out."""
@@ -304,7 +321,24 @@ def evaluate_cmd(
                 over[k.strip()] = float(v)
             lim = replace(lim, **over)
         acfg = _assist_config(assist)
+        over_drift = []
+        for item in (x for x in drift.split(",") if x.strip()):
+            k, sep, v = item.partition("=")
+            try:
+                over_drift.append((k.strip(), float(v)))
+            except ValueError:
+                raise ValueError(f"--drift: expected NAME=NUMBER, got {item!r}") from None
+            if not sep:
+                raise ValueError(f"--drift: expected NAME=NUMBER, got {item!r}")
+        from firenav.assist.person import Drift
+
+        bad = [k for k, _ in over_drift if k not in Drift.__dataclass_fields__]
+        if bad:
+            raise ValueError(f"--drift: unknown field(s) {bad}; known: {', '.join(Drift.__dataclass_fields__)}")
         cfg = EvalConfig(
+            person=person,
+            drift=tuple(over_drift),
+            position_noise_m=position_noise,
             plans=tuple(p.strip() for p in plans.split(",") if p.strip()),
             coverages=covs,
             episodes=episodes,

@@ -1,13 +1,16 @@
 """Do the directions get a person through? The assistant's measurement on certified episodes.
 
-Conditions, each on the same episodes (same start, target, heading and fire):
-- ``unaided``: the simulated firefighter (`person.UnaidedFirefighter`) knows the plan, feels fire only when
-  adjacent and walks the shortest way around the fire felt so far;
-- ``assisted-observed``: the same person (`person.SimulatedFirefighter`) acting on the assistant's cues, the
-  assistant fed what the person's own thermal camera sees (view cone, line of sight, 20 m; knowledge
-  'observed');
+Conditions, each on the same episodes (same start, target, heading and fire), for one person model
+(`EvalConfig.person`: `expert`, `disoriented` or `unfamiliar`, `firenav.assist.person.PERSON_MODELS`):
+- ``unaided``: the person model on its own (`person.Firefighter`, aided=False): it feels fire only when adjacent;
+- ``assisted-observed``: the same person acting on the assistant's cues within its limits, the assistant fed
+  what the person's own thermal camera sees (view cone, line of sight, 20 m; knowledge 'observed');
 - ``assisted-full``: the same with an incident-command feed of the whole current fire (knowledge 'full');
 - ``oracle``: the registry's oracle agent (knowledge 'future', no human limits): the best anyone could do.
+
+With `position_noise_m` the assistant gets the position as metres with Gaussian noise and dropouts.
+The summary adds, per assisted condition, the paired comparison with unaided (wins, losses, sign test) and
+issue 25's goals for the person model (`goals`).
 
 Episodes: the certified protocol (`firenav.bench.harness.protocol_episodes`): every episode is one the oracle
 solves, so 100 % is reachable.
@@ -19,7 +22,7 @@ the episode ends, the walk out to the nearest safe exit at the person's pace wou
 NFPA 1981 alarm (33 %) before the exit (../shared/reference/firefighter-guidance.md, "Air is a hard clock").
 Burnt or incapacitated people are left out of that share.
 
-`evaluate(...)` returns the summary and `firenav assist evaluate` writes results/assist/evaluation.json.
+`evaluate(...)` returns the summary and `firenav assist evaluate` writes out/assist/evaluation.json.
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ import numpy as np
 from firenav.assist.air import AirModel
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.lifeline import Lifeline
-from firenav.assist.person import PERFECT, HumanLimits, SimulatedFirefighter, UnaidedFirefighter
+from firenav.assist.person import PERFECT, Firefighter, HumanLimits, person_model
 from firenav.assist.schema import Mode
 from firenav.env.kernels import BACK, FORWARD, JUMP
 from firenav.fire.kernels import BURNING
@@ -46,24 +49,31 @@ from firenav.fire.scenario import EpisodeSpec
 from firenav.io import atomic_write_text
 from firenav.planners.graph import state_graph
 from firenav.planners.searches import GraphSearch
-from firenav.planners.visibility import FireMemory, mark_visible
+from firenav.planners.visibility import mark_visible
 from firenav.world.building import Building
 from firenav.world.cells import CellKind
 
 CONDITIONS = ("unaided", "assisted-observed", "assisted-full", "oracle")
 #: episode outcomes: the env's, plus 'exited' (turned back and reached an exit: safe, target not reached)
 OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "exited")
+#: outcomes that hurt the person
+HARM = ("burnt", "incapacitated")
+#: issue 25's goals per person model: (points over unaided with observed knowledge, with full knowledge)
+HELP_GOALS = {"unfamiliar": (30.0, 40.0), "disoriented": (15.0, 25.0)}
 EXIT = np.uint8(CellKind.EXIT)
 PLANS_DIR = Path(__file__).resolve().parent / "plans"
+#: uncertainty_m of a dropped-out fix: the assistant takes it as no fix at all (firenav.assist.locate)
+DROPOUT_M = 50.0
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     """What the evaluation runs."""
 
-    plans: tuple[str, ...] = ("paper", "office", "generated-s5")
-    """Buildings: built-in names, 'office' (hand-drawn) or 'generated-s5' (the generator's seed 5, 2 floors,
-    21 x 41), both in firenav/assist/plans/ or plan file paths."""
+    plans: tuple[str, ...] = ("paper", "office")
+    """Buildings: built-in names, 'office' (hand-drawn, the same file as tests/plans/office.plan) or
+    'generated-s5' (the generator's seed 5, 2 floors, 21 x 41), both in firenav/assist/plans/, or plan file paths
+    (as `firenav bench --scenario`)."""
     coverages: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4)
     """Fire coverage levels."""
     episodes: int = 12
@@ -72,8 +82,9 @@ class EvalConfig:
     """Protocol seed (fire seeds as in `firenav bench`)."""
     max_steps: int = 400
     """Steps (seconds) before an episode times out."""
-    policy: str = "dstar-lite"
-    """The assistant's route policy."""
+    policy: str = "forecast-replan"
+    """The assistant's route policy (the best measured observed-tier one; `Assistant`'s own default stays
+    dstar-lite)."""
     conditions: tuple[str, ...] = CONDITIONS
     """Which conditions to run."""
     limits: HumanLimits = field(default_factory=HumanLimits)
@@ -86,6 +97,15 @@ class EvalConfig:
     """The person's thermal camera field of view (the env's default)."""
     camera_range_m: float = 20.0
     """How far the camera resolves fire, as `firenav.planners.visibility` (20 cells)."""
+    person: str = "expert"
+    """The person model (`firenav.assist.person.PERSON_MODELS`: expert, disoriented, unfamiliar)."""
+    drift: tuple[tuple[str, float], ...] = ()
+    """Overrides of the person model's `Drift` fields (sensitivity runs), e.g. (('veer_per_m', 0.1),)."""
+    position_noise_m: float = 0.0
+    """Standard deviation (m, each axis) of the position fed to the assistant; 0: exact cells."""
+    dropout: float = 0.1
+    """With position noise: chance per update that the fix drops out (sent with `DROPOUT_M` of uncertainty;
+    assumption: indoor trackers lose their fix now and then, ../shared/reference/learning-beyond-the-teacher.md)."""
 
     def __post_init__(self) -> None:
         bad = [c for c in self.conditions if c not in CONDITIONS]
@@ -95,6 +115,11 @@ class EvalConfig:
             raise ValueError("plans: give at least one building")
         if self.episodes < 1 or self.max_steps < 1:
             raise ValueError("episodes and max_steps must be >= 1")
+        person_model(self.person, **dict(self.drift))  # ValueError naming an unknown model or field
+        if not self.position_noise_m >= 0.0 or not 0.0 <= self.dropout < 1.0:
+            raise ValueError(
+                f"position_noise_m must be >= 0 and dropout in [0, 1), got {self.position_noise_m!r}, {self.dropout!r}"
+            )
 
 
 def load_plan(name: str) -> Building:
@@ -142,6 +167,18 @@ def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:
     """[[floor, row, col, celsius], ...] rows for the listed cells (temperatures to 0.1 deg C)."""
     t = np.round(temp[cells[:, 0], cells[:, 1], cells[:, 2]].astype(np.float64), 1)
     return np.concatenate([cells.astype(np.float64), t[:, None]], axis=1).tolist()
+
+
+def _position(f: int, r: int, c: int, cfg: EvalConfig, cell_m: float, rng: np.random.Generator) -> dict[str, Any]:
+    """The position fed to the assistant: the cell, or with `position_noise_m` metres with Gaussian noise (the
+    floor is known: a barometric altimeter; assumption) and dropouts sent as a fix of `DROPOUT_M` uncertainty."""
+    sigma = cfg.position_noise_m
+    if sigma <= 0.0:
+        return {"floor": f, "row": r, "col": c}
+    x, y = (c + 0.5) * cell_m, (r + 0.5) * cell_m
+    dx, dy = rng.normal(0.0, sigma, 2)
+    unc = DROPOUT_M if rng.random() < cfg.dropout else 2.0 * sigma  # 2 sigma: about the 95 % radius per axis
+    return {"floor": f, "x_m": max(x + dx, 0.0), "y_m": max(y + dy, 0.0), "uncertainty_m": unc}
 
 
 def _report(
@@ -213,17 +250,17 @@ def run_episode(
     limits = PERFECT if condition == "oracle" else cfg.limits
     person_seed = int(spec.seed) * 7 + 11
     assistant = None
-    person: Any
+    person: Any = None
     agent = None
+    model = person_model(cfg.person, **dict(cfg.drift))
+    start_state = graph.state(*spec.start, spec.heading)
+    noise_rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x90E])
     if condition.startswith("assisted"):
         knowledge = condition.split("-", 1)[1]
         assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist)
-        person = SimulatedFirefighter(graph, limits, person_seed, step_s)
-        felt = FireMemory(kind, 90.0, view_range=0, sense_radius=1)
+        person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=True)
     elif condition == "unaided":
-        person = UnaidedFirefighter(
-            graph, limits, person_seed, spec.target, graph.state(*spec.start, spec.heading), step_s
-        )
+        person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=False)
     else:
         agent = make_agent("oracle")
         agent.reset(EpisodeContext.from_env(env), obs, info)
@@ -242,7 +279,7 @@ def run_episode(
             h = person.body.standing_heading(h)
             o = {
                 "time_s": now,
-                "position": {"floor": f, "row": r, "col": c},
+                "position": _position(f, r, c, cfg, cell_m, noise_rng),
                 "heading": HEADINGS[h],
                 "fire": _report(
                     assistant.knowledge, burning, core.temp[0], (f, r, c, h), kind, view, cos_half, cfg, cell_m
@@ -259,7 +296,7 @@ def run_episode(
             utterances += int(bool(g.spoken))
             off_route += int(g.new and g.reason.startswith("off route"))
             person.hear(g, now)
-            a = person.act(state, felt.observe((f, r, c, int(core.heading[0])), burning).reshape(-1), now)
+            a = person.act(state, burning, now)
         elif agent is not None:
             a = agent.act(obs, info)
         else:
@@ -309,6 +346,8 @@ def run_episode(
         "egress_s": None if egress is None else round(egress, 1),
         "alarm_before_exit": alarm_before_exit,
     }
+    if isinstance(person, Firefighter):
+        rec.update({"veers": person.veers, "replans": person.replans, "reanchors": person.resets})
     if assistant is not None:
         rec.update(
             {
@@ -317,8 +356,8 @@ def run_episode(
                 "cues_per_min": cues / minutes,
                 "utterances_per_min": utterances / minutes,
                 "off_route_corrections": off_route,
-                "missed": person.missed,
-                "misheard": person.misheard,
+                "missed": person.cues.missed,
+                "misheard": person.cues.misheard,
                 "final_mode": assistant.mode.value,
                 "decision_ms_max": max(lat) if lat else None,
                 "_lat": lat,
@@ -332,7 +371,7 @@ def _pct(x: float) -> float:
     return round(100.0 * x, 1)
 
 
-def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dict[str, Any]:
+def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...], person: str = "expert") -> dict[str, Any]:
     """Per condition (all buildings, and per building): success with a 95 % Wilson interval, time, heat dose,
     alarm-before-exit share, cues per minute, decision latency."""
     from firenav.bench.metrics import wilson_interval
@@ -348,6 +387,7 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
             "success_pct": _pct(k / n) if n else None,
             "success_ci95_pct": [_pct(lo), _pct(hi)],
             "outcomes": {o: sum(r["outcome"] == o for r in rs) for o in OUTCOMES},
+            "harm_pct": _pct(sum(r["outcome"] in HARM for r in rs) / n) if n else None,
             "time_s_mean_success": round(float(np.mean([r["time_s"] for r in succ])), 1) if succ else None,
             "heat_dose_mean": round(float(np.mean([r["heat_dose"] for r in rs])), 4) if rs else None,
             "heat_dose_mean_success": round(float(np.mean([r["heat_dose"] for r in succ])), 4) if succ else None,
@@ -377,19 +417,78 @@ def summarize(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dic
         summary["overall"][c] = block(rs)
         for b in buildings:
             summary["by_building"][b][c] = block([r for r in rs if r["building"] == b])
-    o = summary["overall"]
-    if all(k in o and o[k]["success_pct"] is not None for k in ("unaided", "assisted-observed", "oracle")):
-        gain = o["assisted-observed"]["success_pct"] - o["unaided"]["success_pct"]
-        gap = o["oracle"]["success_pct"] - o["assisted-observed"]["success_pct"]
-        summary["goals"] = {
-            "assisted_observed_minus_unaided_points": round(gain, 1),
-            "goal_gain_points": 20.0,
-            "gain_met": bool(gain >= 20.0),
-            "oracle_minus_assisted_observed_points": round(gap, 1),
-            "goal_gap_points": 10.0,
-            "gap_met": bool(gap <= 10.0),
-        }
+    summary["paired"] = paired(records, conditions)
+    summary["goals"] = goals(summary, person)
     return summary
+
+
+def sign_test(wins: int, losses: int) -> float:
+    """Two-sided exact sign test on the discordant pairs (ties dropped)."""
+    n = wins + losses
+    if n == 0:
+        return 1.0
+    return min(1.0, 2.0 * sum(math.comb(n, i) for i in range(min(wins, losses) + 1)) / 2.0**n)
+
+
+def paired(records: list[dict[str, Any]], conditions: tuple[str, ...]) -> dict[str, Any]:
+    """Each assisted condition against unaided on the same episodes: wins (assisted succeeds, unaided does not),
+    losses, ties, the sign test, and the same for harm (burnt or incapacitated: fewer is a win)."""
+    key = lambda r: (r["building"], r["coverage"], r["seed"], r.get("episode"))  # noqa: E731
+    base = {key(r): r for r in records if r["condition"] == "unaided"}
+    out: dict[str, Any] = {}
+    for c in conditions:
+        if not c.startswith("assisted"):
+            continue
+        w = lo = t = hw = hl = 0
+        for r in records:
+            if r["condition"] != c or key(r) not in base:
+                continue
+            u = base[key(r)]
+            w += int(r["success"] and not u["success"])
+            lo += int(u["success"] and not r["success"])
+            t += int(r["success"] == u["success"])
+            ra, ua = r["outcome"] in HARM, u["outcome"] in HARM
+            hw += int(ua and not ra)
+            hl += int(ra and not ua)
+        out[c] = {
+            "pairs": w + lo + t,
+            "wins": w,
+            "losses": lo,
+            "ties": t,
+            "sign_test_p": round(sign_test(w, lo), 4),
+            "harm_avoided": hw,
+            "harm_caused": hl,
+            "harm_sign_test_p": round(sign_test(hw, hl), 4),
+        }
+    return out
+
+
+def goals(summary: dict[str, Any], person: str) -> dict[str, Any]:
+    """Issue 25's goals for this person model, measured: do no harm (assisted >= unaided, paired), help
+    (points over unaided for disoriented and unfamiliar), harm at most half of unaided's."""
+    o, pr = summary["overall"], summary.get("paired", {})
+    res: dict[str, Any] = {"person": person}
+    if "unaided" not in o or o["unaided"]["success_pct"] is None:
+        return res
+    u = o["unaided"]
+    for c, idx in (("assisted-observed", 0), ("assisted-full", 1)):
+        if c not in o or o[c]["success_pct"] is None:
+            continue
+        gain = round(o[c]["success_pct"] - u["success_pct"], 1)
+        p = pr.get(c, {})
+        significant = p.get("sign_test_p", 1.0) < 0.05
+        g: dict[str, Any] = {
+            "gain_points": gain,
+            # no harm: not below unaided, and no significant paired loss (sign test at 5 %)
+            "no_harm_met": bool(gain >= 0.0 and not (p.get("losses", 0) > p.get("wins", 0) and significant)),
+        }
+        if person in HELP_GOALS:
+            g["goal_gain_points"] = HELP_GOALS[person][idx]
+            g["gain_met"] = bool(gain >= HELP_GOALS[person][idx])
+            g["harm_pct"], g["unaided_harm_pct"] = o[c]["harm_pct"], u["harm_pct"]
+            g["harm_half_met"] = bool(o[c]["harm_pct"] <= 0.5 * u["harm_pct"])
+        res[c] = g
+    return res
 
 
 def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -419,7 +518,7 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
                 rec["episode"] = i
                 rec["optimal_length"] = opt
                 records.append(rec)
-    summary = summarize(records, cfg.conditions)
+    summary = summarize(records, cfg.conditions, cfg.person)
     summary["certified"] = certified
     summary["wall_s"] = round(time.perf_counter() - t_start, 1)
     conf = asdict(cfg)
