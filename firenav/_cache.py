@@ -23,15 +23,24 @@ def source_hash() -> str:
     return h.hexdigest()[:16]
 
 
-def _prune(base: Path, keep: int = 4) -> None:
-    """Drop all but the `keep` most recently used cache folders."""
+def _prune(base: Path, keep: int = 4, min_age_s: float = 86400.0) -> None:
+    """Drop all but the `keep` most recently used cache folders, never one used in the last `min_age_s`: another
+    process (a checkout of other sources, a worker) may be loading from it or writing to it right now (numba's
+    cache writer crashed with FileNotFoundError when its folder was pruned under it)."""
     import shutil
+    import time
 
     try:
         folders = sorted((p for p in base.iterdir() if p.is_dir()), key=lambda p: p.stat().st_mtime, reverse=True)
     except OSError:
         return
+    now = time.time()
     for old in folders[keep:]:
+        try:
+            if now - old.stat().st_mtime < min_age_s:
+                continue
+        except OSError:
+            continue
         shutil.rmtree(old, ignore_errors=True)
 
 

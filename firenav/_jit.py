@@ -87,3 +87,143 @@ def batch_kernel(py_func: Callable | None = None, *, min_batch: int = PARALLEL_M
     if py_func is None:
         return lambda fn: BatchKernel(fn, min_batch)
     return BatchKernel(py_func, min_batch)
+
+
+# --- the first run's compile stage ------------------------------------------------------------------------------
+
+
+class CompileWatch:
+    """Counts numba compilations (cache misses: a kernel loaded from the disk cache fires no event) and names the
+    kernel being compiled, for a progress line. Registered as a numba event listener while a stage is open."""
+
+    def __init__(self, on_first: Callable[[], None] | None = None) -> None:
+        self.count = 0
+        self.current = ""
+        self.seconds = 0.0
+        self._stack: list[tuple[str, float]] = []
+        self._on_first = on_first
+
+    def start(self, name: str) -> None:
+        if self.count == 0 and not self._stack and self._on_first is not None:
+            self._on_first()
+        self._stack.append((name, time.perf_counter()))
+        self.current = name
+
+    def end(self) -> None:
+        name, t0 = self._stack.pop()
+        self.count += 1
+        if not self._stack:  # nested compiles (callees) are inside their caller's time
+            self.seconds += time.perf_counter() - t0
+        self.current = self._stack[-1][0] if self._stack else ""
+
+
+def _kernel_name(dispatcher) -> str:
+    f = getattr(dispatcher, "py_func", None)
+    if f is None:
+        return "?"
+    mod = f.__module__.removeprefix("firenav.")
+    return f"{mod}.{f.__qualname__}"
+
+
+class CompileStage:
+    """`with CompileStage(total=N) as st: ... st.advance()`: a progress line "compiling kernels (first run only)"
+    that appears only once numba actually compiles something (a warm cache shows nothing), counts steps of the
+    work done under it, names the kernel being compiled and ticks every second, so the first run never sits
+    silent while numba compiles. On exit it says how many kernels were compiled and how long it took."""
+
+    def __init__(
+        self,
+        total: int | None = None,
+        unit: str = "step",
+        desc: str = "compiling kernels (first run only)",
+        echo: Callable[[str], None] | None = None,
+        enabled: bool = True,
+    ) -> None:
+        self.total = total
+        self.unit = unit
+        self.desc = desc
+        self.echo = echo
+        self.enabled = enabled
+        self.done = 0
+        self.label = ""
+        self.watch = CompileWatch(on_first=self._show)
+        self._bar = None
+        self._stop = None
+        self._thread = None
+        self._listener = None
+        self._t0 = 0.0
+
+    def _show(self) -> None:
+        if not self.enabled or self._bar is not None:
+            return
+        import sys
+
+        from tqdm import tqdm
+
+        self._bar = tqdm(
+            total=self.total, initial=self.done, unit=self.unit, desc=self.desc, file=sys.stderr, leave=True
+        )
+        self._refresh()
+
+    def _refresh(self) -> None:
+        bar = self._bar
+        if bar is None:
+            return
+        now = self.watch.current or "-"
+        what = f"{self.label}; " if self.label else ""
+        bar.set_postfix_str(f"{what}{self.watch.count} kernels compiled, now {now}", refresh=True)
+
+    def advance(self, label: str = "", n: int = 1) -> None:
+        """One more step of the work under the stage done; `label` names the next one."""
+        self.done += n
+        self.label = label
+        if self._bar is not None:
+            self._bar.update(n)
+            self._refresh()
+
+    def set_label(self, label: str) -> None:
+        self.label = label
+        self._refresh()
+
+    def __enter__(self) -> CompileStage:
+        import threading
+
+        from numba.core import event as ev
+
+        watch = self.watch
+
+        class _Listener(ev.Listener):
+            def on_start(self, event) -> None:
+                watch.start(_kernel_name(event.data.get("dispatcher")))
+
+            def on_end(self, event) -> None:
+                watch.end()
+
+        self._listener = _Listener()
+        ev.register("numba:compile", self._listener)
+        self._t0 = time.perf_counter()
+        self._stop = threading.Event()
+
+        def tick() -> None:  # the elapsed time and the kernel's name move even inside one long compile
+            while not self._stop.wait(1.0):
+                self._refresh()
+
+        self._thread = threading.Thread(target=tick, name="firenav-compile-progress", daemon=True)
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        from numba.core import event as ev
+
+        self._stop.set()
+        self._thread.join(2.0)
+        ev.unregister("numba:compile", self._listener)
+        if self._bar is not None:
+            self._refresh()
+            self._bar.close()
+            self._bar = None
+        if self.watch.count and self.echo is not None and self.enabled:
+            self.echo(
+                f"compiled {self.watch.count} kernels in {time.perf_counter() - self._t0:.0f} s; they are cached "
+                "for later runs (~/.cache/firenav/numba)"
+            )

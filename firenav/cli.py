@@ -8,7 +8,15 @@ from __future__ import annotations
 
 import typer
 
-app = typer.Typer(no_args_is_help=True, add_completion=False, help="firenav: DQN navigation in burning buildings.")
+from firenav.commands.errors import FirenavGroup
+
+app = typer.Typer(
+    cls=FirenavGroup,  # one error style: `error: WHAT` on stderr, exit 2 (firenav/commands/errors.py)
+    rich_markup_mode=None,  # plain help: Rich markup ate `[...]` in help text and showed `--help <bool>`
+    no_args_is_help=True,
+    add_completion=False,
+    help="firenav: DQN navigation in burning buildings.",
+)
 
 
 def _register() -> None:

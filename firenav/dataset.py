@@ -6,8 +6,11 @@ the checks and reward recomputation that training from recordings needs (the mem
 A DATASET argument is a directory in Minari's layout (``DIR/data/metadata.json``, one sub-directory per episode,
 Arrow backend, no JPEG: observations are stored bit for bit). Its name must be a Minari id (``NAME-vN``), so
 ``MINARI_DATASETS_PATH=$(dirname DIR) python -c "import minari; minari.load_dataset('NAME-vN')"`` opens it too.
-A bare Minari id (``firenav-human-v0``) that is not an existing directory means that id in Minari's own dataset
-root (``MINARI_DATASETS_PATH`` or ``~/.minari/datasets``).
+A bare Minari id (``human-v0``) that is not an existing directory means ``firenav/human-v0`` in Minari's own
+dataset root (``MINARI_DATASETS_PATH`` or ``~/.minari/datasets``), firenav's namespace there (or the plain id
+there when such a dataset already exists). A dataset directory inside a namespace folder (one named ``firenav``,
+or one holding Minari's ``namespace_metadata.json``) stores the namespaced id ``NAMESPACE/NAME-vN``, so
+``minari.list_local_datasets()`` finds it where it lies.
 
 Per step, ``infos`` hold the env's outcome, position, heading, heat dose, fire coverage, geodesic distance to the
 target, distance to the nearest fire, bumps and step count (``INFO_KEYS``); per episode, Minari's episode
@@ -53,6 +56,8 @@ OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "quit", "restarted",
 SHAPING_KEYS = ("step_cost", "bump_cost", "progress_coef", "near_fire_coef", "near_fire_radius", "heat_dose_coef")
 FORMAT = "firenav-demos 1"
 _ID_RE = re.compile(r"^[-_\w]+-v\d+$")
+NAMESPACE = "firenav"
+"""Minari namespace of firenav's datasets: a bare NAME-vN means NAMESPACE/NAME-vN in Minari's dataset root."""
 
 
 __all__ = [
@@ -86,15 +91,42 @@ def dataset_root(arg: str | os.PathLike[str]) -> Path:
     """The directory of a DATASET argument (see the module docstring); DatasetError on a name Minari rejects."""
     s = str(arg)
     p = Path(s).expanduser()
-    if _ID_RE.match(s) and not p.exists():  # a bare Minari id: Minari's own dataset root
+    if _ID_RE.match(s) and not p.exists():  # a bare Minari id: firenav's namespace in Minari's own dataset root
         from minari.storage.datasets_root_dir import get_dataset_path
 
-        return Path(get_dataset_path(s))
+        plain = Path(get_dataset_path()) / s
+        return plain if plain.exists() else Path(get_dataset_path()) / NAMESPACE / s
     if not _ID_RE.match(p.name):
         raise DatasetError(
             f"dataset {s!r}: the directory name must be a Minari id NAME-vN (e.g. {p.name or 'demos'}-v0)"
         )
     return p.absolute()  # Minari joins relative data paths onto its root a second time
+
+
+def minari_id(root: Path) -> tuple[Path, str]:
+    """(Minari dataset root, dataset id) of a dataset directory: ``ROOT/NS/NAME-vN`` has the id ``NS/NAME-vN``
+    when NS is a namespace folder (named `NAMESPACE`, or holding Minari's namespace_metadata.json), else the id is
+    ``NAME-vN`` in its parent. Minari flags a dataset whose stored id differs from where it lies as misconfigured."""
+    parent = root.parent
+    ns = parent.name
+    if ns and re.fullmatch(r"[-_\w]+", ns) and (ns == NAMESPACE or (parent / "namespace_metadata.json").exists()):
+        return parent.parent, f"{ns}/{root.name}"
+    return parent, root.name
+
+
+def _store_id(data: Path, where: tuple[Path, str]) -> None:
+    """Write the namespaced id into a new dataset's metadata (Minari's update_metadata refuses `dataset_id`), and
+    mark its namespace folder as Minari's `create_namespace` does."""
+    minari_parent, dataset_id = where
+    if "/" not in dataset_id:
+        return
+    meta = _read_json(data / "metadata.json")
+    meta["dataset_id"] = dataset_id
+    _write_json_atomic(data / "metadata.json", meta)
+    ns_file = minari_parent / dataset_id.split("/")[0] / "namespace_metadata.json"
+    if not ns_file.exists():
+        ns_file.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(ns_file, "{}")
 
 
 def _data_dir(root: Path) -> Path:
@@ -297,6 +329,7 @@ class DemoWriter:
         observation_space: spaces.Dict,
         meta: dict[str, Any],
         description: str = "",
+        final_root: Path | None = None,
     ) -> None:
         import minari
         from minari.dataset.minari_storage import MinariStorage
@@ -338,6 +371,8 @@ class DemoWriter:
                 )
             self.storage = ds.storage
             self.storage.update_metadata({"firenav": meta})
+            # the id follows where the dataset finally lies (a staging folder is renamed into place)
+            _store_id(_data_dir(self.root), minari_id(final_root or self.root))
         # Minari recomputes `dataset_size` after every episode by walking every file of the dataset (twice per
         # episode: 29 of 43 ms per append at 100 episodes, measured); the writer keeps a running total instead
         self._bytes = sum(f.stat().st_size for f in self.storage.data_path.glob("**/*") if f.is_file())
@@ -647,7 +682,7 @@ def _write_new(out: str | os.PathLike[str], obs_space: spaces.Dict, meta: dict[s
     tmp = root.parent / f".{root.name}.tmp-{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
     try:
-        w = _TmpWriter(tmp, root.name, obs_space, meta)
+        w = _TmpWriter(tmp, root, obs_space, meta)
         for ep, _src in episodes:
             w.append(ep)
         w.finalise()
@@ -661,9 +696,9 @@ def _write_new(out: str | os.PathLike[str], obs_space: spaces.Dict, meta: dict[s
 class _TmpWriter(DemoWriter):
     """A DemoWriter into a temporary directory whose Minari id is the final name."""
 
-    def __init__(self, tmp: Path, final_name: str, obs_space: spaces.Dict, meta: dict[str, Any]) -> None:
-        stage = tmp / final_name
-        super().__init__(stage, obs_space, meta)
+    def __init__(self, tmp: Path, final_root: Path, obs_space: spaces.Dict, meta: dict[str, Any]) -> None:
+        stage = tmp / final_root.name
+        super().__init__(stage, obs_space, meta, final_root=final_root)
         self._tmp, self._stage = tmp, stage
 
     def finalise(self) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -21,12 +22,16 @@ from pathlib import Path
 from typing import IO, Any
 
 __all__ = [
+    "JSONDepthError",
+    "MAX_JSON_DEPTH",
     "atomic_dir",
     "atomic_open",
     "atomic_path",
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "check_json_depth",
+    "loads_bounded",
     "read_atomic_dir",
 ]
 
@@ -130,3 +135,42 @@ def read_atomic_dir(path: str | os.PathLike[str]) -> Path | None:
     if final.is_dir():
         return final
     return old if old.is_dir() else None
+
+
+# --- untrusted JSON ----------------------------------------------------------------------------------------------
+
+#: deepest nesting accepted from a stream or a socket: the messages themselves nest 4 levels at most, and Python's
+#: json module recurses once per level (a 6 KB line of `[[[...` raised RecursionError and ended a whole stream)
+MAX_JSON_DEPTH = 32
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_NOT_BRACKET = re.compile(r"[^\[\]{}]+")
+
+
+class JSONDepthError(ValueError):
+    """JSON nested deeper than allowed (or with brackets that never close)."""
+
+
+def check_json_depth(text: str, max_depth: int = MAX_JSON_DEPTH) -> None:
+    """JSONDepthError if `text` nests arrays/objects deeper than `max_depth`, without parsing it.
+
+    Strings are dropped first (brackets inside them do not count), then everything but brackets; each pass
+    removes the innermost empty pairs, so the passes needed are the nesting depth (at most `max_depth` + 1 passes,
+    each a C-speed regex or replace over the remaining brackets)."""
+    s = _NOT_BRACKET.sub("", _JSON_STRING.sub("", text))
+    for _ in range(max_depth):
+        if not s:
+            return
+        t = s.replace("[]", "").replace("{}", "")
+        if t == s:  # nothing closes: not JSON; json.loads on it could still recurse, so refuse here
+            raise JSONDepthError("brackets that never close")
+        s = t
+    if s:
+        raise JSONDepthError(f"nested deeper than {max_depth} levels")
+
+
+def loads_bounded(text: str, max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """json.loads for untrusted input: JSONDepthError (a ValueError) past `max_depth` levels of nesting, and
+    json.JSONDecodeError for text that is not JSON, never RecursionError."""
+    check_json_depth(text, max_depth)
+    return json.loads(text)

@@ -183,4 +183,9 @@ def make_agent(name: str) -> Agent:
     head = name.split(":", 1)[0]
     if head in _PREFIXES:
         return _PREFIXES[head](name)
-    raise ValueError(f"unknown agent {name!r}; known: {', '.join(agent_names())}")
+    import difflib
+
+    known = agent_names()
+    close = difflib.get_close_matches(head, [k.replace("[:ARG]", "") for k in known], n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ValueError(f"unknown agent {name!r}{hint}; known: {', '.join(known)}")

@@ -115,7 +115,12 @@ def train_cmd(
 RESUME_SETTABLE = frozenset({"eval_every", "save_every", "log_every", "threads"})
 """DQNConfig fields `--set` may change on `--resume`: when to evaluate, snapshot and log, and CPU threads."""
 
-backbone_app = typer.Typer(no_args_is_help=True, add_completion=False, help="The paper network's thermal backbone.")
+backbone_app = typer.Typer(
+    rich_markup_mode=None,  # plain help: no Rich markup eating [...] in help text, no '--help <bool>'
+    no_args_is_help=True,
+    add_completion=False,
+    help="The paper network's thermal backbone.",
+)
 
 
 @backbone_app.command("train")

@@ -16,6 +16,7 @@ from typing import Any, Optional
 import typer
 
 assist_app = typer.Typer(
+    rich_markup_mode=None,  # plain help: no Rich markup eating [...] in help text, no '--help <bool>'
     add_completion=False,
     invoke_without_command=True,
     no_args_is_help=False,
@@ -56,7 +57,13 @@ def assist(
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
     speak: Optional[Path] = typer.Option(
-        None, "--speak", help="Write each spoken cue as a WAV file in this folder (espeak-ng)."
+        None, "--speak", help="Write each spoken cue as a WAV file in this folder (espeak-ng; a new or empty folder)."
+    ),
+    thermal_dir: Optional[Path] = typer.Option(
+        None,
+        "--thermal-dir",
+        help="Folder whose .npy files an observation's fire.thermal_frame may name (paths elsewhere are refused; "
+        "inline frames, data:application/x-npy;base64,..., need no folder).",
     ),
     replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
     episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
@@ -74,15 +81,29 @@ def assist(
     if speak is not None:
         from firenav.assist.speech import espeak_path
 
+        _check_speak_dir(speak)
         if espeak_path() is None:
             typer.echo("error: --speak needs espeak-ng, which is not installed (apt-get install espeak-ng)", err=True)
             raise typer.Exit(2)
+    if thermal_dir is not None and not thermal_dir.is_dir():
+        raise typer.BadParameter(f"--thermal-dir {thermal_dir}: not a folder")
     if replay is not None:
         _replay(replay, plan, policy, knowledge, episode, agent, coverage, speak, as_json)
         return
     if plan is None:
         raise typer.BadParameter("--plan is required (or use a sub-command: evaluate, schema)")
-    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak)
+    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir)
+
+
+def _check_speak_dir(speak: Path) -> None:
+    """--speak needs a new or empty folder: cue files are numbered by input line, so an earlier run's files would
+    be overwritten in part and mixed with this run's."""
+    if speak.exists() and not speak.is_dir():
+        raise typer.BadParameter(f"--speak {speak}: is a file; give a folder for the WAV files")
+    if speak.is_dir() and any(speak.iterdir()):
+        raise typer.BadParameter(
+            f"--speak {speak}: the folder is not empty (an earlier run's cues?); give a new or empty folder"
+        )
 
 
 def _make_assistant(building: Any, policy: str, knowledge: str, target: Any) -> Any:
@@ -107,15 +128,98 @@ def _say(g: Any, speak: Optional[Path], n: int) -> Any:
     return g
 
 
-def _stream(building: Any, policy: str, knowledge: str, target: Any, speak: Optional[Path]) -> None:
+class _StreamChecks:
+    """What a line must also satisfy against this stream and building, past its schema: cells inside the plan, time
+    that never goes back, and a thermal frame that is inline data or a file under --thermal-dir."""
+
+    def __init__(self, building: Any, thermal_dir: Optional[Path]) -> None:
+        import tempfile
+
+        self.shape = tuple(int(x) for x in building.kind.shape)  # (floors, rows, cols)
+        self.thermal_dir = None if thermal_dir is None else thermal_dir.resolve()
+        self.last_t: Optional[float] = None
+        self._inline = tempfile.TemporaryDirectory(prefix="firenav-thermal-")  # inline frames, one file at a time
+        self._frames = 0
+
+    def _cell_error(self, cell: Any, field: str) -> Optional[str]:
+        F, H, W = self.shape
+        f, r, c = (int(v) for v in cell[:3])
+        if 0 <= f < F and 0 <= r < H and 0 <= c < W:
+            return None
+        return (
+            f"{field}: cell [{f}, {r}, {c}] is outside the plan (floors 0..{F - 1}, rows 0..{H - 1}, cols 0..{W - 1})"
+        )
+
+    def check(self, obs: Any, line: int) -> Any:
+        """The observation ready for the assistant, or an ErrorReport."""
+        from firenav.assist.schema import ErrorReport
+
+        def bad(field: str, message: str) -> ErrorReport:
+            return ErrorReport(error="invalid_observation", line=line, field=field, message=message)
+
+        F = self.shape[0]
+        if not 0 <= obs.position.floor < F:
+            return bad("position.floor", f"floor {obs.position.floor} is outside the plan (floors 0..{F - 1})")
+        if self.last_t is not None and obs.time_s < self.last_t:
+            return bad("time_s", f"time went backwards: {obs.time_s:g} s after {self.last_t:g} s")
+        fire = obs.fire
+        if fire is not None:
+            for name in ("burning", "clear", "temperatures"):
+                for i, cell in enumerate(getattr(fire, name)):
+                    msg = self._cell_error(cell, f"fire.{name}.{i}")
+                    if msg is not None:
+                        return bad(f"fire.{name}.{i}", msg)
+            if fire.thermal_frame:
+                path, why = self._thermal(fire.thermal_frame)
+                if why is not None:
+                    return bad("fire.thermal_frame", why)
+                fire.thermal_frame = path
+        self.last_t = obs.time_s
+        return obs
+
+    def _thermal(self, value: str) -> tuple[Optional[str], Optional[str]]:
+        """(a path the assistant may read, None) or (None, why it is refused)."""
+        import base64
+        import binascii
+
+        prefix = "data:application/x-npy;base64,"
+        if value.startswith(prefix):
+            try:
+                data = base64.b64decode(value[len(prefix) :], validate=True)
+            except (binascii.Error, ValueError):
+                return None, "inline data is not valid base64"
+            self._frames += 1
+            path = Path(self._inline.name) / f"frame_{self._frames % 2}.npy"  # the assistant reads it at once
+            path.write_bytes(data)
+            return str(path), None
+        if self.thermal_dir is None:
+            return None, (
+                f"{value!r}: a file path needs --thermal-dir DIR on the command line (or send the frame inline as "
+                "data:application/x-npy;base64,...)"
+            )
+        p = Path(value) if Path(value).is_absolute() else self.thermal_dir / value
+        p = p.resolve()  # symlinks and '..' resolved before the check
+        if not p.is_relative_to(self.thermal_dir):
+            return None, f"{value!r} is not under --thermal-dir {self.thermal_dir}"
+        if not p.is_file():
+            return None, f"{value!r}: file not found"
+        return str(p), None
+
+
+def _stream(
+    building: Any, policy: str, knowledge: str, target: Any, speak: Optional[Path], thermal_dir: Optional[Path] = None
+) -> None:
     from firenav.assist.schema import ErrorReport, parse_observation_line
 
     assistant = _make_assistant(building, policy, knowledge, target)
+    checks = _StreamChecks(building, thermal_dir)
     out = sys.stdout
     for n, line in enumerate(sys.stdin, 1):
         if not line.strip():
             continue
         obs = parse_observation_line(line, n)
+        if not isinstance(obs, ErrorReport):
+            obs = checks.check(obs, n)
         if isinstance(obs, ErrorReport):
             out.write(obs.model_dump_json() + "\n")
         else:
@@ -153,6 +257,8 @@ def _replay(
     from firenav.fire.kernels import BURNING
     from firenav.fire.scenario import EpisodeSpec
 
+    if not path.is_file():
+        raise typer.BadParameter(f"--replay {path}: file not found")
     try:
         records = read_episodes(path)
     except (BenchError, OSError) as exc:

@@ -107,7 +107,8 @@ def load_plan(name: str) -> Building:
     try:
         return resolve_scenario(name)
     except PlanError as exc:
-        raise ValueError(f"plan {name!r}: {exc}") from None
+        msg = str(exc)  # a plan error already names its file: do not say the path twice
+        raise ValueError(msg if msg.startswith(name) else f"plan {name!r}: {msg}") from None
 
 
 def certified_specs(

@@ -301,12 +301,16 @@ def error_report(exc: ValidationError, line: Optional[int] = None) -> ErrorRepor
 
 def parse_observation_line(text: str, line: Optional[int] = None) -> Union[Observation, ErrorReport]:
     """One JSON line -> Observation, or an ErrorReport (bad JSON, or the invalid field named)."""
+    from firenav.io import JSONDepthError, loads_bounded
+
     try:
-        data = json.loads(text)
+        data = loads_bounded(text)
     except json.JSONDecodeError as exc:
         return ErrorReport(
             error="invalid_json", line=line, field=None, message=f"not valid JSON: {exc.msg} at column {exc.colno}"
         )
+    except JSONDepthError as exc:  # a 6 KB nested line once raised RecursionError and ended the whole stream
+        return ErrorReport(error="invalid_json", line=line, field=None, message=f"not accepted: JSON {exc}")
     if not isinstance(data, dict):
         return ErrorReport(
             error="invalid_observation",

@@ -13,12 +13,12 @@ def _coverages(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise typer.BadParameter(f"coverage must be comma-separated numbers in [0, 1], got {text!r}") from None
+        raise ValueError(f"coverage must be comma-separated numbers in [0, 1], got {text!r}") from None
     if not vals:
-        raise typer.BadParameter("coverage: give at least one level")
+        raise ValueError("coverage: give at least one level")
     for v in vals:
         if not 0.0 <= v <= 1.0:
-            raise typer.BadParameter(f"coverage must be in [0, 1], got {v:g}")
+            raise ValueError(f"coverage must be in [0, 1], got {v:g}")
     return vals
 
 

@@ -22,6 +22,7 @@ only (so learned agents plug in through the registry) and labels every episode o
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import multiprocessing as mp
 import os
@@ -165,7 +166,8 @@ def load_building(scenario: str) -> Building:
     try:
         return wildfire.load_building(scenario) if wildfire.is_wildfire(scenario) else resolve_scenario(scenario)
     except PlanError as exc:
-        raise BenchError(f"scenario {scenario!r}: {exc}") from None
+        msg = str(exc)  # a plan error already names its file: do not say the path twice
+        raise BenchError(msg if msg.startswith(str(scenario)) else f"scenario {scenario!r}: {msg}") from None
     except OSError as exc:
         raise BenchError(f"scenario {scenario!r}: cannot read plan: {exc}") from None
 
@@ -496,16 +498,23 @@ class EpisodeRunner:
             "wall_ms": 1e3 * (time.perf_counter() - t_wall),
         }
 
-    def run_task(self, task: Task) -> list[dict[str, Any]]:
-        """All requested agents on one episode (the oracle label is computed once, or taken from certification)."""
+    def run_task(self, task: Task, on_agent: Callable[[int, str], None] | None = None) -> list[dict[str, Any]]:
+        """All requested agents on one episode (the oracle label is computed once, or taken from certification).
+        on_agent(i, name) is called before each agent runs (the compile stage's progress)."""
         _, episode, spec, agents, info = task
+        if on_agent is not None:
+            on_agent(-1, "oracle label" if info is None else agents[0])
         if info is None:
             label = self.label(spec)
         else:  # certified: the oracle solved it when the protocol was certified
             from firenav.planners.oracle import OracleResult
 
             label = OracleResult(True, int(info.optimal_length), None, None, None)
-        recs = [self.run(a, spec, episode, label) for a in agents]
+        recs = []
+        for i, a in enumerate(agents):
+            if on_agent is not None:
+                on_agent(i, a)
+            recs.append(self.run(a, spec, episode, label))
         for r in recs:
             r["protocol"] = self.protocol.kind
             if info is not None:
@@ -753,11 +762,20 @@ def run_bench(
     total = sum(len(t[3]) for t in tasks)
     written = 0
     t_episodes = time.perf_counter()
+    # The first slot runs here, before any worker starts: on a first run numba compiles every kernel the agents
+    # use, once, under a progress line of its own, and the workers then load them from the disk cache instead
+    # of each compiling them again in silence (a bench bar sat at 0/210 for 4 minutes).
+    first: list[list[dict[str, Any]]] = []
+    runner0 = None
+    if tasks and backend == "local":
+        runner0 = EpisodeRunner(protocol, building)
+        first.append(_first_task(runner0, tasks[0], progress))
+        tasks = tasks[1:]
     bar = None
     if progress and total:
         from tqdm import tqdm
 
-        bar = tqdm(total=total, unit="ep", desc="bench", smoothing=0.05)
+        bar = tqdm(total=total, initial=sum(len(r) for r in first), unit="ep", desc="bench", smoothing=0.05)
     ep_path = out / EPISODES_FILE
     fh = open(ep_path, "a", encoding="utf-8")
     pool = None
@@ -774,12 +792,12 @@ def run_bench(
             )
             results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
         elif workers == 1 or len(tasks) <= 1:
-            runner = EpisodeRunner(protocol, building)
+            runner = runner0 or EpisodeRunner(protocol, building)
             results: Iterable[list[dict[str, Any]]] = (runner.run_task(t) for t in tasks)
         else:
             pool = worker_pool(min(workers, len(tasks)), _init_worker, (protocol.to_json(), building), start_method)
             results = pool.imap_unordered(_worker_task, tasks, chunksize=1)
-        for recs in results:
+        for n_res, recs in enumerate(itertools.chain(first, results)):
             for r in recs:
                 fh.write(json.dumps(r) + "\n")
                 written += 1
@@ -787,7 +805,7 @@ def run_bench(
                     on_record(r)
             fh.flush()
             os.fsync(fh.fileno())
-            if bar is not None:
+            if bar is not None and n_res >= len(first):  # the first slot's records are already counted
                 bar.update(len(recs))
             if stop_after is not None and written >= stop_after:
                 break
@@ -808,6 +826,27 @@ def run_bench(
     summary["_wall_s"] = time.perf_counter() - t_start
     summary["_written"] = written
     return summary
+
+
+def _first_task(runner: EpisodeRunner, task: Task, progress: bool) -> list[dict[str, Any]]:
+    """Run one task in this process under the compile stage (shown only while numba compiles)."""
+    import sys
+
+    from firenav._jit import CompileStage
+
+    agents = task[3]
+    with CompileStage(
+        total=len(agents), unit="agent", echo=lambda m: print(m, file=sys.stderr), enabled=progress
+    ) as stage:
+
+        def on_agent(i: int, name: str) -> None:
+            if i > 0:
+                stage.advance()
+            stage.set_label(f"first episode of {name}")
+
+        recs = runner.run_task(task, on_agent=on_agent)
+        stage.advance()
+    return recs
 
 
 def _summarize_run(out: Path, protocol: Protocol, agents: list[str], certified: Any) -> dict[str, Any]:

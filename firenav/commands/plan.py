@@ -9,7 +9,12 @@ import typer
 
 from firenav.io import atomic_write_bytes, atomic_write_text
 
-plan_app = typer.Typer(no_args_is_help=True, add_completion=False, help="Check, generate and draw floor plans.")
+plan_app = typer.Typer(
+    rich_markup_mode=None,  # plain help: no Rich markup eating [...] in help text, no '--help <bool>'
+    no_args_is_help=True,
+    add_completion=False,
+    help="Check, generate and draw floor plans.",
+)
 
 
 def _print_summary(summary: dict[str, object]) -> None:
@@ -26,7 +31,7 @@ def check(path: Annotated[str, typer.Argument(help="Plan file, or a built-in nam
     try:
         b = resolve_scenario(path)
     except PlanError as exc:
-        typer.echo(str(exc), err=True)
+        typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
     typer.echo(f"ok: {path}")
     _print_summary(b.summary())
@@ -79,7 +84,7 @@ def show(
     try:
         b = resolve_scenario(path)
     except PlanError as exc:
-        typer.echo(str(exc), err=True)
+        typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
     from firenav.world.draw import save_plan_png
 

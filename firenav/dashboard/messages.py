@@ -27,6 +27,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from firenav.assist.schema import Cell, ErrorReport, Guidance, Position, error_report
+from firenav.io import JSONDepthError, loads_bounded
 
 PROTOCOL_VERSION = 1
 #: client messages longer than this (bytes of UTF-8) are refused with an error (the connection stays up)
@@ -237,9 +238,11 @@ def parse_client_message(text: Any) -> Union[BaseModel, ErrorReport]:
             message=f"message of {size} bytes is over the limit of {MAX_CLIENT_MESSAGE_BYTES}",
         )
     try:
-        data = json.loads(text)
+        data = loads_bounded(text)
     except json.JSONDecodeError as exc:
         return ErrorReport(error="invalid_json", message=f"not valid JSON: {exc.msg} at column {exc.colno}")
+    except JSONDepthError as exc:  # a deep message once raised RecursionError and dropped the socket unannounced
+        return ErrorReport(error="invalid_json", message=f"not accepted: JSON {exc}")
     if not isinstance(data, dict):
         return ErrorReport(error="invalid_request", message=f"expected a JSON object, got {type(data).__name__}")
     try:

@@ -10,6 +10,7 @@ from typing import Optional
 import typer
 
 demos_app = typer.Typer(
+    rich_markup_mode=None,  # plain help: no Rich markup eating [...] in help text, no '--help <bool>'
     no_args_is_help=True,
     add_completion=False,
     help="Demonstration datasets (Minari): record agents, list, show, merge, split, key logs.",

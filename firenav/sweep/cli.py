@@ -8,6 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 sweep_app = typer.Typer(
+    rich_markup_mode=None,  # plain help: no Rich markup eating [...] in help text, no '--help <bool>'
     no_args_is_help=True,
     add_completion=False,
     help="Sweeps: many training runs over seeds and settings, locally or on Ray.",

@@ -56,5 +56,5 @@ def resolve_scenario(name_or_path: str | os.PathLike[str]) -> Building:
 
         return load_plan(s)
     raise PlanError(
-        s, None, None, f"unknown scenario: not a built-in name ({', '.join(builtin_names())}) and no such plan file"
+        s, None, None, f"unknown scenario: no such plan file, and not a built-in name ({', '.join(builtin_names())})"
     )
