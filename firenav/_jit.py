@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 import types
 from collections.abc import Callable
@@ -11,6 +12,12 @@ import numba as nb
 #: below this many envs a batched kernel runs in the calling thread: launching threads costs more than it
 #: saves, and spinning worker threads starve other processes on a busy 2-core machine
 PARALLEL_MIN_BATCH = 8
+
+#: seconds a kernel's serial build must have run in this process before its threaded build is compiled and tried.
+#: Compiling a threaded (parfor) build costs far more than the serial one: the raycaster's took 157 of the first
+#: demo's 345 s of compiling, measured, to speed up work that lasted a few seconds. Long runs (training) pass this
+#: within a minute and then get threads; FIRENAV_THREADS_AFTER_S overrides (0: threads from the first call).
+THREADS_AFTER_S = float(os.environ.get("FIRENAV_THREADS_AFTER_S", "20"))
 
 
 def _renamed(py_func: Callable, suffix: str) -> Callable:
@@ -31,7 +38,9 @@ class BatchKernel:
     """A batch kernel compiled twice from one Python function (its loop over envs uses `nb.prange`):
     serially and with threads. Call it like the function, with the batch size first.
 
-    Below `min_batch` envs the serial build runs. From there on the faster build wins, measured as it runs:
+    Below `min_batch` envs the serial build runs, and so it does while numba has a single thread (pool workers)
+    and until the serial build has run `threads_after_s` seconds in all (a short job never pays for compiling
+    the threaded build). From there on the faster build wins, measured as it runs:
     every `probe_every` calls the other build runs once, and a running mean of each build's seconds per
     call decides. On an idle 2-core machine that is the threaded build; with another process busy on the
     second core, a threaded call waits for a descheduled thread and was measured 10x slower than the
@@ -39,10 +48,19 @@ class BatchKernel:
     result (envs never interact), so the choice never changes what an env does.
     """
 
-    def __init__(self, py_func: Callable, min_batch: int = PARALLEL_MIN_BATCH, probe_every: int = 64) -> None:
+    def __init__(
+        self,
+        py_func: Callable,
+        min_batch: int = PARALLEL_MIN_BATCH,
+        probe_every: int = 64,
+        threads_after_s: float | None = None,
+    ) -> None:
         self.py_func = py_func
         self.min_batch = min_batch
         self.probe_every = probe_every
+        self.threads_after_s = THREADS_AFTER_S if threads_after_s is None else float(threads_after_s)
+        self._serial_s = 0.0  # seconds the serial build ran at batches >= min_batch, before threads were allowed
+        self._threads_ok = self.threads_after_s <= 0.0
         self.serial = nb.njit(cache=True, nogil=True)(py_func)
         self.parallel = nb.njit(cache=True, nogil=True, parallel=True)(_renamed(py_func, "_parallel"))
         self._warm = [False, False]  # a build's first call compiles or loads it: never timed
@@ -51,6 +69,14 @@ class BatchKernel:
     def __call__(self, batch: int, *args):
         if batch < self.min_batch:
             return self.serial(*args)
+        if not self._threads_ok:
+            if nb.config.NUMBA_NUM_THREADS <= 1:  # one thread (a pool worker): the threaded build cannot pay
+                return self.serial(*args)
+            t0 = time.perf_counter()
+            out = self.serial(*args)
+            self._serial_s += time.perf_counter() - t0
+            self._threads_ok = self._serial_s >= self.threads_after_s
+            return out
         st = self._stats.setdefault(batch, [None, None, 0])
         st[2] += 1
         if st[1] is None:

@@ -1,32 +1,50 @@
 #!/usr/bin/env bash
 # One entry point for people and CI: sets up .venv (idempotent) and runs a job.
-#   bash scripts/run.sh demo   # the main job on the built-in paper building
-#   bash scripts/run.sh test   # the whole test suite
+#   bash scripts/run.sh demo   # the main job on the built-in paper building (installs the base package only)
+#   bash scripts/run.sh test   # the whole test suite (installs the dev extra: test-only dependencies)
 #   bash scripts/run.sh lint   # ruff check + ruff format --check (config: pyproject.toml [tool.ruff])
+#   bash scripts/run.sh serve|play|demos|... # any firenav command, with the extra it needs
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
+say() { echo "[run.sh] $*" >&2; }
 if [ ! -x .venv/bin/python ]; then
+  say "creating .venv (first run only)"
   "$PY" -m venv .venv
 fi
-stamp=.venv/.firenav-installed
-if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
-  .venv/bin/python -m pip install --quiet --upgrade pip
-  # the CPU wheel: an unpinned torch would pull a multi-GB CUDA build
-  .venv/bin/python -m pip install --quiet "torch==2.13.0"
-  .venv/bin/python -m pip install --quiet -e ".[dev]"
+
+# install firenav with the extras a job needs, once per extra (a stamp file each; redone when pyproject.toml changes)
+install() {
+  local extra=$1 stamp=.venv/.firenav-installed${1:+-$1}
+  if [ -f "$stamp" ] && [ ! pyproject.toml -nt "$stamp" ]; then return; fi
+  if [ ! -f .venv/.firenav-pip ]; then
+    say "upgrading pip"
+    .venv/bin/python -m pip install --quiet --upgrade pip && touch .venv/.firenav-pip
+  fi
+  if ! .venv/bin/python -c "import torch" 2>/dev/null; then
+    # the CPU wheel: an unpinned torch would pull a multi-GB CUDA build
+    say "installing torch==2.13.0 (the largest package: about a minute from pip's cache, longer from the network)"
+    .venv/bin/python -m pip install --progress-bar on "torch==2.13.0" | { grep -v "^Requirement already satisfied" || true; }
+  fi
+  say "installing firenav${extra:+[$extra]} (editable) and its dependencies"
+  .venv/bin/python -m pip install --progress-bar on -e ".${extra:+[$extra]}" | { grep -v "^Requirement already satisfied" || true; }
+  .venv/bin/python -c "import firenav" # fails here, not in the job, if the install did not work
   touch "$stamp"
-fi
+}
+
 export SDL_VIDEODRIVER=${SDL_VIDEODRIVER:-dummy} SDL_AUDIODRIVER=${SDL_AUDIODRIVER:-dummy}
 export PYGAME_HIDE_SUPPORT_PROMPT=1
 job=${1:-demo}
 shift || true
 case "$job" in
-  demo) exec .venv/bin/firenav demo "$@" ;;
-  test) exec .venv/bin/python -m pytest "$@" ;;
+  demo) install "" && exec .venv/bin/firenav demo "$@" ;;
+  test) install dev && exec .venv/bin/python -m pytest "$@" ;;
   lint)
+    install dev
     # ruff is pinned in the dev extra: `ruff format` output changes between releases
     .venv/bin/ruff check . && exec .venv/bin/ruff format --check .
     ;;
-  *) exec .venv/bin/firenav "$job" "$@" ;;
+  serve) install dashboard && exec .venv/bin/firenav serve "$@" ;;
+  play | demos) install demos && exec .venv/bin/firenav "$job" "$@" ;;
+  *) install "" && exec .venv/bin/firenav "$job" "$@" ;;
 esac

@@ -278,38 +278,40 @@ def test_token_required_on_http_and_websocket(tmp_path):
     record_incident(tmp_path)
     inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
     app = create_app(ServerConfig(incident=inc, rate_hz=0, replays=tmp_path, token=TOKEN))
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         for path in ("/", "/static/app.js", "/api/catalog", "/api/state", "/api/replays/rec:drill"):
             assert client.get(path).status_code == 401, path
             assert client.get(path, headers={"Authorization": "Bearer wrong-token-123"}).status_code == 401
             assert client.get(path, headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200, path
         with pytest.raises(WebSocketDisconnect) as exc:
-            with client.websocket_connect("/ws") as ws:
+            with client.websocket_connect("ws://127.0.0.1/ws") as ws:
                 ws.receive_text()
         assert exc.value.code == 1008
         with pytest.raises(WebSocketDisconnect):
-            with client.websocket_connect("/ws?token=wrong-token-123") as ws:
+            with client.websocket_connect("ws://127.0.0.1/ws?token=wrong-token-123") as ws:
                 ws.receive_text()
-        with client.websocket_connect(f"/ws?token={TOKEN}") as ws:
+        with client.websocket_connect(f"ws://127.0.0.1/ws?token={TOKEN}") as ws:
             assert json.loads(ws.receive_text())["type"] == "hello"
-    with TestClient(app) as client:  # the page's first load sets the cookie its modules and socket then carry
+    with TestClient(
+        app, base_url="http://127.0.0.1"
+    ) as client:  # the page's first load sets the cookie its modules and socket then carry
         r = client.get(f"/?token={TOKEN}")
         assert r.status_code == 200 and "firenav_token" in r.headers.get("set-cookie", "")
         assert "httponly" in r.headers["set-cookie"].lower() and "samesite=strict" in r.headers["set-cookie"].lower()
         assert client.get("/static/map.js").status_code == 200
-        with client.websocket_connect("/ws") as ws:
+        with client.websocket_connect("ws://127.0.0.1/ws") as ws:
             assert json.loads(ws.receive_text())["type"] == "hello"
 
 
 def test_no_token_on_loopback_and_cross_origin_socket_refused():
     inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
     app = create_app(ServerConfig(incident=inc, rate_hz=0))
-    with TestClient(app) as client:
+    with TestClient(app, base_url="http://127.0.0.1") as client:
         assert client.get("/").status_code == 200
         assert client.get("/static/../app.py").status_code == 404
         assert client.get("/api/replays/..%2F..%2Fetc%2Fpasswd").status_code == 404
         with pytest.raises(WebSocketDisconnect) as exc:
-            with client.websocket_connect("/ws", headers={"Origin": "http://evil.example"}) as ws:
+            with client.websocket_connect("ws://127.0.0.1/ws", headers={"Origin": "http://evil.example"}) as ws:
                 ws.receive_text()
         assert exc.value.code == 1008
 

@@ -195,3 +195,85 @@ def test_page_with_a_token_loads_and_connects(browser):
         page.wait_for_function("() => document.getElementById('conn').textContent === 'connected'", timeout=10_000)
         wait_seq(page, inc.seq)
         page.context.close()
+
+
+# --- issue 26: danger shown, DNS rebinding refused, deep messages answered -----------------------------------------
+
+
+def test_heat_dose_of_90_percent_shows_danger(browser, tmp_path):
+    from firenav.dashboard.incident import person_status
+
+    inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=2, coverage=0.1, seed=5))
+    rec = Recorder(tmp_path, "hot", layout_of(inc.building), {"title": "hot"})
+    for _ in range(3):
+        fr = inc.frame()
+        ff = fr.firefighters[0]
+        ff.guidance = ff.guidance.model_copy(update={"heat_dose": 0.9})
+        ff.status = person_status(None, ff.guidance, False)  # the server's rule, as a live frame would carry it
+        rec.write(fr.model_dump_json())
+        inc.step()
+    rec.close()
+    app = create_app(ServerConfig(rate_hz=0, replays=tmp_path))
+    with BackgroundServer(app) as srv:
+        page = browser.new_page(viewport={"width": 1024, "height": 768})
+        page.goto(srv.url + "/")
+        wait_seq(page, 0)
+        card = page.locator(f'.card[data-id="{ff.id}"]')
+        assert card.get_attribute("data-status") == "danger"
+        assert card.locator(".badge").inner_text().strip().upper() == "DANGER"
+        assert "alert" in (card.get_attribute("class") or "")
+        assert "DANGER" in page.inner_text("#banner") and "90 %" in page.inner_text("#banner")
+        other = page.locator(f'.card[data-id="{fr.firefighters[1].id}"]')
+        assert other.get_attribute("data-status") != "danger"
+        assert "min" in other.locator(".airmin").inner_text()  # air as minutes left
+        page.close()
+
+
+def test_a_rebound_host_name_is_refused_by_the_browser_too():
+    inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
+    app = create_app(ServerConfig(incident=inc, rate_hz=0))
+    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
+        port = srv.url.rsplit(":", 1)[1]
+        # evil.example resolves to this machine, as after DNS rebinding: the page is same-origin to itself
+        b = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            headless=True,
+            args=["--no-sandbox", "--host-resolver-rules=MAP evil.example 127.0.0.1"],
+        )
+        try:
+            page = b.new_page()
+            resp = page.goto(f"http://evil.example:{port}/")
+            assert resp.status == 400 and "invalid_host" in page.content()
+            ok = page.goto(f"http://localhost:{port}/")
+            assert ok.status == 200
+            page.wait_for_function("() => document.getElementById('conn').textContent === 'connected'", timeout=10_000)
+            # a socket opened from the rebound name is refused as well
+            closed = page.evaluate(
+                """port => new Promise(res => { const ws = new WebSocket(`ws://evil.example:${port}/ws`);
+                    ws.onmessage = () => res('message'); ws.onclose = e => res('closed ' + e.code); })""",
+                port,
+            )
+            assert closed.startswith("closed"), closed
+        finally:
+            b.close()
+
+
+def test_a_nested_message_gets_an_error_reply_and_the_socket_stays_open(setup):
+    page = setup["page"]
+    got = page.evaluate(
+        """() => new Promise(res => {
+            const ws = new WebSocket(`ws://${location.host}/ws`);
+            const seen = [];
+            ws.onopen = () => {
+              ws.send('{"type":"ping","id":' + '['.repeat(990) + ']'.repeat(990) + '}');
+              ws.send(JSON.stringify({ type: 'ping', id: 42 }));
+            };
+            ws.onmessage = ev => { const m = JSON.parse(ev.data); seen.push(m);
+              if (m.type === 'pong') { res({ seen, open: ws.readyState === WebSocket.OPEN }); ws.close(); } };
+            ws.onclose = e => res({ seen, open: false, code: e.code });
+            setTimeout(() => res({ seen, open: ws.readyState === WebSocket.OPEN, timeout: true }), 10000);
+        })"""
+    )
+    errors = [m for m in got["seen"] if m["type"] == "error"]
+    assert errors and "nested deeper" in errors[0]["report"]["message"]
+    assert got["open"] and got["seen"][-1] == {**got["seen"][-1], "type": "pong", "id": 42}

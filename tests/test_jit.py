@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -30,7 +31,8 @@ def test_serial_and_threaded_builds_have_their_own_cache_entries():
     # fresh processes load both builds from the shared on-disk cache, in both orders: each must get its own
     # code (before the fix the threaded dispatcher ran serial code, and serial callers crashed on threaded code)
     for script in (_PARALLEL_THEN_CHECK, _SERIAL_ONLY, _PARALLEL_THEN_CHECK):
-        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+        env = dict(os.environ, FIRENAV_THREADS_AFTER_S="0")  # threads from the first call (default: after 20 s)
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
         assert out.returncode == 0, out.stderr[-2000:]
         assert out.stdout.strip().splitlines()[-1] in ("omp", "tbb", "workqueue", "ok")
 
@@ -44,7 +46,7 @@ def test_batch_kernel_picks_the_faster_build_and_keeps_probing():
 
     from firenav._jit import BatchKernel
 
-    k = BatchKernel(_noop, min_batch=8, probe_every=4)
+    k = BatchKernel(_noop, min_batch=8, probe_every=4, threads_after_s=0)
     calls = []
     delay = {"serial": 0.004, "parallel": 0.0005}
 
@@ -74,3 +76,39 @@ def test_batch_kernel_picks_the_faster_build_and_keeps_probing():
     for _ in range(8):
         k(64, 1)
     assert calls.count("serial") == 6 and calls.count("parallel") == 2
+
+
+def test_threaded_build_waits_until_the_serial_one_has_run_long_enough(monkeypatch):
+    """A short job never compiles the threaded build (it cost 157 s of a 345 s first demo); a long one gets it."""
+    import time as _time
+
+    import numba
+
+    from firenav._jit import BatchKernel
+
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 2)
+    k = BatchKernel(_noop, min_batch=2, threads_after_s=0.05)
+    calls = []
+
+    def build(name):
+        def run(*args):
+            calls.append(name)
+            _time.sleep(0.01)
+            return args
+
+        return run
+
+    k.serial, k.parallel = build("serial"), build("parallel")
+    for _ in range(4):
+        k(16, 1)
+    assert calls == ["serial"] * 4  # 40 ms of serial work: below the 50 ms threshold, no threaded build yet
+    for _ in range(3):
+        k(16, 1)
+    assert "parallel" in calls  # past it: the threaded build is tried
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 1)
+    one = BatchKernel(_noop, min_batch=2, threads_after_s=0.0001)
+    one.serial, one.parallel = build("serial"), build("parallel")
+    calls.clear()
+    for _ in range(10):
+        one(16, 1)
+    assert calls == ["serial"] * 10  # a single numba thread (a pool worker): never the threaded build

@@ -1,7 +1,7 @@
 """`firenav assist`: guidance over standard input/output, narrated replays, the evaluation, the schemas.
 
 firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
-firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
+firenav assist --plan paper --replay out/bench/episodes.jsonl --episode 3 --agent dstar-lite
 firenav assist evaluate --out results/assist/evaluation.json
 firenav assist schema
 """
@@ -384,7 +384,9 @@ def evaluate_cmd(
     assist: str = typer.Option(
         "", "--assist", help="Override AssistConfig fields, e.g. walk_backwards=false,anticipate_moves=3 (ablations)."
     ),
-    out: Path = typer.Option(Path("results/assist/evaluation.json"), "--out", help="Summary and records (JSON)."),
+    out: Path = typer.Option(
+        Path("out/assist/evaluation.json"), "--out", help="Summary and records (JSON; out/ is git-ignored)."
+    ),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
     """Unaided vs assisted (observed, full) vs the oracle on certified episodes; writes --out."""

@@ -86,7 +86,7 @@ def bench(
     ] = None,
     out: Annotated[
         Path, typer.Option(help="Output folder (episodes.jsonl, run.json, certified.json, summary.*).")
-    ] = Path("results/bench"),
+    ] = Path("out/bench"),  # git-ignored: results/ holds what is committed
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue an interrupted run in --out (or add agents to it).")
     ] = False,
@@ -284,6 +284,10 @@ def episode(
         raise typer.Exit(2) from None
     frames = []
     record = _run_recorded(proto, building, agent, spec, index, scale, frames)
+    from firenav.bench.pictures import labelled_episode
+
+    tier = H.EpisodeRunner(proto, building).agent(agent).knowledge
+    frames = labelled_episode(frames, agent, tier, record, building.num_floors, int(building.width), scale)
     _save_video(frames, out, fps)
     typer.echo(
         f"{agent}: {record['outcome']} after {record['steps']} steps (oracle: "

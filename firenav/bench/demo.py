@@ -65,44 +65,32 @@ def play(
     return rec, frames
 
 
-def _caption(img: np.ndarray, text: str, colour: tuple[int, int, int]) -> np.ndarray:
-    """The frame with a caption bar on top (pygame's font, already a dependency)."""
-    import pygame
-
-    if not pygame.font.get_init():
-        pygame.font.init()
-    font = pygame.font.Font(None, 22)
-    bar_h = 26
-    out = np.zeros((img.shape[0] + bar_h, img.shape[1], 3), np.uint8)
-    out[bar_h:] = img[..., :3]
-    out[:bar_h] = (30, 30, 30)
-    surf = font.render(text, True, colour, (30, 30, 30))
-    arr = pygame.surfarray.array3d(surf).transpose(1, 0, 2)
-    h, w = min(arr.shape[0], bar_h - 4), min(arr.shape[1], out.shape[1] - 8)
-    out[4 : 4 + h, 6 : 6 + w] = arr[:h, :w]
-    return out
-
-
 def side_by_side(
-    left: tuple[str, dict[str, Any], list[np.ndarray]], right: tuple[str, dict[str, Any], list[np.ndarray]]
+    left: tuple[str, dict[str, Any], list[np.ndarray]],
+    right: tuple[str, dict[str, Any], list[np.ndarray]],
+    floors: int,
+    width: int,
+    scale: int,
 ) -> list[np.ndarray]:
-    """Two episodes' frames in two panels (one above the other), step by step; a panel whose episode ended holds its
-    last frame and shows its outcome."""
+    """Two episodes' frames in two panels (one above the other), step by step, with floor titles, each panel's
+    step or outcome, and one legend under both; a panel whose episode ended holds its last frame and outcome."""
+    from firenav.bench.pictures import legend_strip, panel, status_line
+
     n = max(len(left[2]), len(right[2]))
     out = []
+    legend = None
     for i in range(n):
         panels = []
         for name, rec, frames in (left, right):
-            f = frames[min(i, len(frames) - 1)]
-            done = i >= len(frames) - 1
-            steps = min(i, len(frames) - 1)
-            status = f"{rec['outcome']} after {rec['steps']} steps" if done else f"step {steps}"
-            colour = (120, 230, 120) if done and rec["success"] else (255, 140, 110) if done else (230, 230, 230)
-            panels.append(_caption(f, f"{name} ({rec['tier']}): {status}", colour))
+            k = min(i, len(frames) - 1)
+            text, colour = status_line(name, rec["tier"], rec, k, len(frames))
+            panels.append(panel(frames[k], text, colour, floors, width, scale))
         w = max(p.shape[1] for p in panels)
-        padded = [np.pad(p, ((0, 0), (0, w - p.shape[1]), (0, 0))) for p in panels]
+        padded = [np.pad(p, ((0, 0), (0, w - p.shape[1]), (0, 0)), constant_values=255) for p in panels]
+        if legend is None:
+            legend = legend_strip(w)
         gap = np.full((6, w, 3), 255, np.uint8)  # one panel above the other: the floors already run across
-        out.append(np.concatenate([padded[0], gap, padded[1]], axis=0))
+        out.append(np.concatenate([padded[0], gap, padded[1], legend], axis=0))
     return out
 
 
@@ -143,6 +131,12 @@ def run_demo(
         proto, names, bench_dir, workers=workers, resume=(bench_dir / H.RUN_FILE).exists(), progress=progress
     )
     text = (bench_dir / "summary.md").read_text(encoding="utf-8")
+    n_total = episodes * len(coverages)
+    echo(
+        f"\nThis is a {n_total}-episode subset ({episodes} certified episodes per level x {len(coverages)} levels), "
+        "not the headline sweep (100 per level x 8 levels, README): with so few episodes a rate moves 10 points per "
+        "episode, so read the 95 % intervals in brackets before comparing agents."
+    )
     echo("\n\n".join(text.split("\n\n")[:4]))
     scored = [a for a in learned if a in summary["overall"]]
     best = max(scored, key=lambda a: (summary["overall"][a]["success_rate"], -scored.index(a)), default=None)
@@ -152,9 +146,16 @@ def run_demo(
     story = H.Protocol(coverages=(DEMO_COVERAGE,), episodes=H.DEFAULT_EPISODES)
     story, _ = H.resolve(story)
     slot, spec, _ = pick_episode(b, story)
-    rec_a, frames_a = play(story, b, BASELINE, slot, spec)
-    rec_b, frames_b = play(story, b, best, slot, spec)
-    frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b))
+    scale = 8
+    from firenav._jit import CompileStage
+
+    with CompileStage(total=2, unit="episode", echo=echo, enabled=progress) as stage:  # the camera's kernels
+        stage.set_label(f"{BASELINE}, with pictures")
+        rec_a, frames_a = play(story, b, BASELINE, slot, spec, scale=scale)
+        stage.advance(f"{best}, with pictures")
+        rec_b, frames_b = play(story, b, best, slot, spec, scale=scale)
+        stage.advance()
+    frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b), b.num_floors, int(b.width), scale)
     atomic_write_bytes(
         out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=125, loop=0)
     )

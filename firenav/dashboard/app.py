@@ -12,6 +12,12 @@ Security: the server binds 127.0.0.1 unless told otherwise (`check_bind`: any ot
 With a token every HTTP request and the WebSocket must carry it: ``Authorization: Bearer T``, ``?token=T``
 (the page's first load; it then gets an HttpOnly SameSite=Strict cookie), or that cookie. A WebSocket whose
 Origin header names another host is refused (cross-site WebSocket hijacking).
+
+DNS rebinding: a page on evil.example whose name is re-pointed at 127.0.0.1 talks to this server as a same-origin
+page, so Origin checks cannot catch it; its requests still carry ``Host: evil.example``. Every HTTP request and
+WebSocket must name an allowed host (`allowed_hosts`: localhost, 127.0.0.1, [::1], the address bound, and those
+given by ``--allowed-host``), else 400 / close 1008. Every response carries a Content-Security-Policy (scripts and
+connections from this origin only, no framing) and X-Frame-Options: DENY (clickjacking).
 """
 
 from __future__ import annotations
@@ -79,6 +85,47 @@ class ServerConfig:
     """Folder to record each live incident into (NAME.jsonl)."""
     token: Optional[str] = None
     """Shared secret every request must carry (required off loopback)."""
+    bind_host: str = "127.0.0.1"
+    """The address the server binds (allowed in the Host header unless it is a wildcard such as 0.0.0.0)."""
+    allowed_hosts: tuple[str, ...] = ()
+    """Further host names the Host header may carry (`firenav serve --allowed-host`), e.g. the machine's name."""
+
+
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def allowed_hosts(config: ServerConfig) -> frozenset[str]:
+    """Host names (lower case, no port, IPv6 without brackets) the Host header may carry."""
+    names = set(LOOPBACK_NAMES)
+    bind = config.bind_host.strip("[]").lower()
+    if bind not in ("0.0.0.0", "::", ""):
+        names.add(bind)
+    names.update(h.strip().strip("[]").lower() for h in config.allowed_hosts if h.strip())
+    return frozenset(names)
+
+
+def host_name(header: Optional[str]) -> str:
+    """The host of a Host header without its port: 'localhost:8765' -> 'localhost', '[::1]:80' -> '::1'."""
+    h = (header or "").strip().lower()
+    if h.startswith("["):
+        return h[1 : h.find("]")] if "]" in h else ""
+    return h.rsplit(":", 1)[0] if h.count(":") == 1 else h
+
+
+def security_headers(host: str) -> dict[str, str]:
+    """Headers on every response: the page's scripts, styles and socket come from this origin only; no framing."""
+    csp = (
+        "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+        f"connect-src 'self' ws://{host} wss://{host}; object-src 'none'; base-uri 'none'; form-action 'none'; "
+        "frame-ancestors 'none'"
+    )
+    return {
+        "Content-Security-Policy": csp,
+        "X-Frame-Options": "DENY",
+        "X-Content-Type-Options": "nosniff",
+        "Referrer-Policy": "no-referrer",
+        "Cache-Control": "no-store",
+    }
 
 
 def is_loopback(host: str) -> bool:
@@ -371,6 +418,7 @@ def create_app(config: ServerConfig) -> FastAPI:
     """The dashboard application; `app.state.server` is its `DashboardServer`."""
     server = DashboardServer(config)
     token = config.token
+    hosts = allowed_hosts(config)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -400,16 +448,25 @@ def create_app(config: ServerConfig) -> FastAPI:
 
     @app.middleware("http")
     async def auth(request: Request, call_next: Any) -> Response:
-        if not authorised(presented(request.headers, request.query_params, request.cookies)):
-            return JSONResponse({"error": "unauthorized", "message": "this dashboard needs its token"}, 401)
-        response = await call_next(request)
-        if token is not None and request.query_params.get("token"):
-            response.set_cookie(COOKIE, token, httponly=True, samesite="strict")
-        response.headers["X-Content-Type-Options"] = "nosniff"
-        response.headers["Cache-Control"] = "no-store"
+        host = request.headers.get("host", "")
+        if host_name(host) not in hosts:  # DNS rebinding: a foreign name pointed at this machine
+            response: Response = JSONResponse(
+                {
+                    "error": "invalid_host",
+                    "message": f"host {host!r} is not served here (firenav serve --allowed-host)",
+                },
+                400,
+            )
+        elif not authorised(presented(request.headers, request.query_params, request.cookies)):
+            response = JSONResponse({"error": "unauthorized", "message": "this dashboard needs its token"}, 401)
+        else:
+            response = await call_next(request)
+            if token is not None and request.query_params.get("token"):
+                response.set_cookie(COOKIE, token, httponly=True, samesite="strict")
+        response.headers.update(security_headers(host if host_name(host) in hosts else "127.0.0.1"))
         return response
 
-    @app.get("/")
+    @app.api_route("/", methods=["GET", "HEAD"])
     async def index() -> FileResponse:
         return FileResponse(STATIC / "index.html", media_type="text/html")
 
@@ -454,6 +511,9 @@ def create_app(config: ServerConfig) -> FastAPI:
 
     @app.websocket("/ws")
     async def ws_endpoint(ws: WebSocket) -> None:
+        if host_name(ws.headers.get("host")) not in hosts:
+            await ws.close(1008, "host not served here")
+            return
         if not authorised(presented(ws.headers, ws.query_params, ws.cookies)):
             await ws.close(1008, "unauthorized")
             return

@@ -35,6 +35,12 @@ def serve(
     token: Optional[str] = typer.Option(
         None, "--token", help="Shared secret for every request (default: $FIRENAV_DASHBOARD_TOKEN)."
     ),
+    allowed_host: list[str] = typer.Option(
+        [],
+        "--allowed-host",
+        help="A host name the browser may use besides localhost, 127.0.0.1, [::1] and --host (repeatable; "
+        "requests naming any other host are refused: DNS rebinding).",
+    ),
 ) -> None:
     """Serve the incident commander's live dashboard (FastAPI + uvicorn, one page, one WebSocket)."""
     try:
@@ -70,7 +76,17 @@ def serve(
             )
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
-    app = create_app(ServerConfig(incident=incident, rate_hz=rate, replays=replays, record=record, token=token))
+    app = create_app(
+        ServerConfig(
+            incident=incident,
+            rate_hz=rate,
+            replays=replays,
+            record=record,
+            token=token,
+            bind_host=host,
+            allowed_hosts=tuple(allowed_host),
+        )
+    )
     shown = f"http://{host}:{port}/" + ("?token=…" if token else "")
     typer.echo(f"firenav dashboard on {shown}", err=True)
     uvicorn.run(app, host=host, port=port, log_level="warning", **UVICORN_WS)

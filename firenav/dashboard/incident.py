@@ -36,7 +36,10 @@ from firenav.assist.assistant import HEADINGS, Assistant
 from firenav.assist.person import HumanLimits, SimulatedFirefighter
 from firenav.assist.schema import CueKind, Guidance, HazardKind, Mode, Position, Request
 from firenav.dashboard.messages import (
+    AIR_CAUTION,
     ALERT_STATUSES,
+    DOSE_CAUTION,
+    DOSE_DANGER,
     FirefighterState,
     Frame,
     ParStatus,
@@ -468,6 +471,7 @@ class LiveIncident:
                     guidance=p.guidance,
                     outcome=p.outcome,
                     target=p.target,
+                    air_min=None if p.outcome else air_minutes(max(p.air, 0.0), self._air),
                 )
             )
         return Frame(
@@ -496,13 +500,24 @@ def person_status(outcome: Optional[str], g: Optional[Guidance], at_target: bool
     kinds = {h.kind for h in g.hazards}
     if g.cue == CueKind.MAYDAY:
         return Status.MAYDAY
+    if g.heat_dose >= DOSE_DANGER:  # most urgent after a mayday: the dose only grows while inside
+        return Status.DANGER
     if g.alarm or HazardKind.AIR_LOW in kinds or HazardKind.AIR_ALARM in kinds:
         return Status.LOW_AIR
     if HazardKind.NO_EXIT in kinds or (not g.route and g.cue == CueKind.STOP and not at_target):
         return Status.NO_ROUTE
+    if g.heat_dose >= DOSE_CAUTION or (g.air_remaining is not None and g.air_remaining <= AIR_CAUTION):
+        return Status.CAUTION
     if at_target or g.cue == CueKind.ARRIVED:
         return Status.ARRIVED
     return Status.OK
+
+
+def air_minutes(fraction: Optional[float], model: AirModel = AirModel()) -> Optional[float]:
+    """Minutes of air left at the model's working rate (to the empty cylinder), one decimal."""
+    if fraction is None:
+        return None
+    return round(max(float(fraction), 0.0) * model.cylinder_l / model.consumption_l_min, 1)
 
 
 def _temps(cells: np.ndarray, temp: np.ndarray) -> list[list[float]]:

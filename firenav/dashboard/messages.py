@@ -75,16 +75,31 @@ class Status(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string ou
     ARRIVED = "arrived"
     OUT = "out"
     """Back outside through an exit."""
+    CAUTION = "caution"
+    """Heat dose or air past its caution level (`DOSE_CAUTION`, `AIR_CAUTION`): watch, plan the way out."""
     LOW_AIR = "low air"
     """NFPA 1981 low-air alarm (33 %), or the air will not cover the way out plus the reserve."""
     NO_ROUTE = "no route"
     """Holding: the route to the target is cut; or no exit route known."""
+    DANGER = "danger"
+    """Heat dose past its danger level (`DOSE_DANGER`): get out now."""
     MAYDAY = "mayday"
     """The assistant called a mayday, or the person is down (burnt, incapacitated)."""
 
 
 #: statuses that raise the page's visible and audible alert
-ALERT_STATUSES = frozenset({Status.MAYDAY, Status.LOW_AIR, Status.NO_ROUTE})
+ALERT_STATUSES = frozenset({Status.MAYDAY, Status.DANGER, Status.LOW_AIR, Status.NO_ROUTE})
+
+# Thresholds of the status (firenav.dashboard.incident.person_status). Heat dose is the ISO 13571 convective FED
+# (1 incapacitates an average adult; ../shared/reference/fire-and-safety.md):
+DOSE_CAUTION = 0.3
+"""ISO 13571's FED threshold for protecting sensitive people (fire-and-safety.md: "0.3 for sensitive people")."""
+DOSE_DANGER = 0.5
+"""Half the incapacitating dose: walking back out the way in can take about as long as coming in did, so past 0.5
+the way out alone may bring the FED to 1 (a rule of this dashboard, derived from FED = 1, not a published level)."""
+AIR_CAUTION = 0.5
+"""Half a cylinder: the common "half-air" turn-around point (an assumption of this dashboard; the low-air status
+itself is NFPA 1981's 33 % alarm, firenav.assist.air)."""
 
 
 class FirefighterState(_Model):
@@ -106,6 +121,11 @@ class FirefighterState(_Model):
         None, description="Set when the person is out of play: out, burnt, incapacitated, success (replays), timeout."
     )
     target: Optional[Cell] = None
+    air_min: Optional[float] = Field(
+        None,
+        description="Minutes of air left at the working rate (firenav.assist.air.AirModel: 1,700 L at 100 L/min), "
+        "to the empty cylinder.",
+    )
 
 
 class Frame(_Model):

@@ -73,12 +73,16 @@ def play_cmd(
     keys: Optional[str] = typer.Option(None, "--keys", help="Play this key log headless (SDL dummy driver)."),
     screenshot: Optional[str] = typer.Option(None, "--screenshot", help="Write the window's picture to this PNG."),
     screenshot_at: int = typer.Option(-1, "--screenshot-at", help="...after this many keys (-1: at the end)."),
+    thermal_gain: str = typer.Option(
+        "auto", "--thermal-gain", help="auto (each frame scaled to its scene, as real cameras do) | fixed (G switches)."
+    ),
 ) -> None:
     """Play the burning building yourself; every episode is appended to the dataset as it ends.
 
     Keys: arrows or W/A/S/D forward / back / turn left / turn right, space jump (stairs, furniture);
     N new episode (new start and fire), R restart the same one, Q (or closing the window) save and quit;
-    1 / 2 / 3 thermal / RGB / depth view, M floor map on or off. An episode left midway is saved too, marked
+    1 / 2 / 3 thermal / RGB / depth view, M floor map on or off, G thermal gain automatic or fixed (automatic by
+    default, as real cameras do). An episode left midway is saved too, marked
     quit, restarted or skipped. Key logs (--keys): key names (up down left right w a s d space n r q 1 2 3 m,
     NAME*K repeats), whitespace separated, # comments."""
     from firenav.dataset import DatasetError, DemoWriter
@@ -103,6 +107,8 @@ def play_cmd(
             key_list = parse_keylog(keys)
         if protocol not in ("certified", "raw"):
             raise ValueError(f"--protocol must be certified or raw, got {protocol!r}")
+        if thermal_gain not in ("auto", "fixed"):
+            raise ValueError(f"--thermal-gain must be auto or fixed, got {thermal_gain!r}")
         env, stored, meta, building = make_play_env(scenario, seed, config, _sensors(sensors), max_steps)
         meta["protocol"] = protocol
         source = EpisodeSource(building, cov, seed, protocol == "certified", int(env.config.max_steps))
@@ -119,7 +125,18 @@ def play_cmd(
             f"episode {log.dataset_index} of {writer.root}"
         )
 
-    session = PlaySession(env=env, writer=writer, sensors=stored, episodes=source, on_saved=saved)
+    from firenav._jit import CompileStage
+
+    # the first episode and the first picture compile the env's and the camera's kernels on a first run (65 s of
+    # silence before): say so, with progress
+    with CompileStage(total=2, unit="step", echo=lambda m: typer.echo(m, err=True)) as stage:
+        stage.set_label("first episode")
+        session = PlaySession(
+            env=env, writer=writer, sensors=stored, episodes=source, on_saved=saved, thermal_gain=thermal_gain
+        )
+        stage.advance("first picture")
+        session.frame()
+        stage.advance()
     shots = {"n": 0}
 
     if key_list is not None:

@@ -45,11 +45,12 @@ KEY_COMMANDS: dict[str, str] = {
     "2": "view_rgb",
     "3": "view_depth",
     "m": "toggle_map",
+    "g": "toggle_gain",
 }
 ACTION_OF = {"forward": 0, "back": 1, "turn_left": 2, "turn_right": 3, "jump": 4}
 KEY_HELP = (
     "arrows / W A S D: forward, back, turn left, turn right   space: jump",
-    "N: new episode   R: restart it   Q / close: save and quit   1 2 3: thermal, RGB, depth   M: map",
+    "N: new episode   R: restart it   Q / close: save and quit   1 2 3: thermal, RGB, depth   M: map   G: gain",
 )
 #: play sessions use the harness's episode placements and fire seeds under protocol seed PLAY_PROTOCOL_SEED + seed
 #: (the benchmark's default protocol seed is 0, recorded agents' 1: a session never replays a benchmark episode)
@@ -178,6 +179,9 @@ class PlaySession:
     episodes: EpisodeSource
     on_saved: Callable[[EpisodeLog], None] | None = None
     view: str = "thermal"
+    thermal_gain: str = "auto"
+    """'auto': each thermal frame stretched to its own range (real cameras' automatic gain control), so a cold
+    corridor shows its walls; 'fixed': the camera sensor's fixed-range gain, as the agents see it."""
     show_map: bool = True
     episode: int = 0
     running: bool = True
@@ -262,6 +266,8 @@ class PlaySession:
             self.view = cmd[5:]
         elif cmd == "toggle_map":
             self.show_map = not self.show_map
+        elif cmd == "toggle_gain":
+            self.thermal_gain = "fixed" if self.thermal_gain == "auto" else "auto"
         else:
             raise ValueError(f"unknown command {cmd!r}")
 
@@ -298,12 +304,14 @@ class PlaySession:
         )
 
     def _views(self) -> np.ndarray:
-        from firenav.sensors.cameras import colourise_thermal, render_thermal_view, render_views
+        from firenav.sensors.cameras import auto_gain, colourise_thermal, render_thermal_view, render_views
 
         core, cfg = self.env.core, self.env.config
         if self.view == "thermal":
             grey, sig, self._gain = render_thermal_view(core, 0, VIEW_SIDE, float(cfg.camera_fov_deg), self._gain)
-            return colourise_thermal(grey, sig)
+            if self.thermal_gain == "auto":
+                grey = auto_gain(grey)
+            return colourise_thermal(grey, sig)  # fire above 260 C keeps its colour either way
         return render_views(core, 0, cfg, VIEW_SIDE)[self.view]
 
     def _floor_map(self) -> np.ndarray:
@@ -329,7 +337,11 @@ class PlaySession:
         surf.fill((24, 24, 28))
         view = self._views()
         surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(view.swapaxes(0, 1))), (4, 4))
-        label = {"thermal": "thermal camera", "rgb": "RGB (visible light)", "depth": "depth"}[self.view]
+        label = {
+            "thermal": f"thermal camera ({self.thermal_gain} gain, G switches)",
+            "rgb": "RGB (visible light)",
+            "depth": "depth",
+        }[self.view]
         surf.blit(big.render(label, True, (120, 230, 120)), (10, 8))
         x0 = VIEW_SIDE + 8
         y = 4
@@ -338,7 +350,7 @@ class PlaySession:
             surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(m.swapaxes(0, 1))), (x0, y))
             f = int(self.env.core.pos[0, 0])
             surf.blit(
-                small.render(f"floor {f} (you: yellow, target: green, fire: orange)", True, (220, 220, 220)),
+                small.render(f"floor {f} (you: cyan, target: magenta ring, fire: orange)", True, (220, 220, 220)),
                 (x0, y + m.shape[0] + 4),
             )
             y += m.shape[0] + 26
@@ -354,6 +366,7 @@ class PlaySession:
             "Q  save and quit",
             "1 2 3  thermal / RGB / depth",
             "M  floor map on/off",
+            "G  thermal gain auto / fixed",
             "",
             f"saved episodes: {len(self.saved)}",
         ]

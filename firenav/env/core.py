@@ -65,6 +65,10 @@ class BatchCore:
         shp = (B, F, H, W)
         self.kind = np.empty(shp, np.uint8)
         self.kind[:] = self.building.kind
+        # read-only like Building.kind, so every kernel sees one array type for the plan: numba compiles a function
+        # once per signature, and a writable copy here beside the read-only plan elsewhere compiled the fire
+        # kernels twice (about a third of the first run's compile time); `set_kind` writes it
+        self.kind.setflags(write=False)
         self.nbr = np.empty(shp, np.uint16)
         self.nbr[:] = neighbour_masks(self.building.kind)
         self.dist = np.zeros(shp, np.int32)
@@ -219,6 +223,15 @@ class BatchCore:
         """The `init_fire` arguments of an episode (for `fire.scenario.init_fires`)."""
         return bld.kind, bld.cell_m, spec, self.scenario.with_coverage(spec.coverage)
 
+    def set_kind(self, b: int, kind: np.ndarray) -> None:
+        """Lay env b's plan into the read-only `kind` (and its neighbour masks)."""
+        self.kind.setflags(write=True)
+        try:
+            self.kind[b] = kind
+        finally:
+            self.kind.setflags(write=False)
+        self.nbr[b] = neighbour_masks(kind)
+
     def reset_env(
         self,
         b: int,
@@ -235,8 +248,7 @@ class BatchCore:
             self.buildings[b] = building
         bld = self.buildings[b]
         if not np.array_equal(self.kind[b], bld.kind):
-            self.kind[b] = bld.kind
-            self.nbr[b] = neighbour_masks(bld.kind)
+            self.set_kind(b, bld.kind)
         if dist is None:
             dist = (
                 self._last_dist

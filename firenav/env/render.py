@@ -6,23 +6,40 @@ import numpy as np
 
 from firenav.fire.kernels import BURNING, BURNT_OUT
 from firenav.world.cells import CellKind
+from firenav.world.draw import PALETTE as PLAN_PALETTE
 
-PALETTE = np.zeros((len(CellKind), 3), np.float32)
-PALETTE[CellKind.WALL] = (55, 55, 60)
-PALETTE[CellKind.FLOOR] = (225, 222, 210)
-PALETTE[CellKind.DOOR] = (165, 115, 60)
-PALETTE[CellKind.FURNITURE] = (125, 95, 165)
-PALETTE[CellKind.STAIRS_UP] = (90, 170, 230)
-PALETTE[CellKind.STAIRS_DOWN] = (45, 115, 185)
-PALETTE[CellKind.EXIT] = (60, 200, 95)
-PALETTE[CellKind.WINDOW] = (160, 225, 250)
+#: one colour scheme for every picture: the plan's (firenav.world.draw.PALETTE, as in paper_plan.png), then the
+#: fire layers; the agent and target are drawn as haloed markers in colours no layer uses (cyan, magenta)
+PALETTE = PLAN_PALETTE[: len(CellKind)].astype(np.float32)
 FIRE_RGB = np.array((255, 90, 0), np.float32)
 BURNT_RGB = np.array((45, 35, 35), np.float32)
 SMOKE_RGB = np.array((95, 95, 100), np.float32)
 HEAT_RGB = np.array((230, 60, 40), np.float32)
 TRAIL_RGB = np.array((60, 120, 255), np.float32)
-TARGET_RGB = np.array((0, 230, 0), np.float32)
-AGENT_RGB = np.array((255, 215, 0), np.float32)
+TARGET_RGB = np.array((255, 0, 220), np.float32)
+AGENT_RGB = np.array((0, 230, 255), np.float32)
+
+
+def _disc(img: np.ndarray, cy: float, cx: float, radius: float, rgb: np.ndarray, ring: bool = False) -> None:
+    """Paint a haloed disc (or ring) centred at pixel (cy, cx) into img, vectorised over its bounding box: a black
+    halo, then white, then the colour, so the marker contrasts with fire, smoke, floor and walls alike."""
+    r_out = radius + 2.5
+    y0, y1 = max(int(cy - r_out), 0), min(int(cy + r_out) + 2, img.shape[0])
+    x0, x1 = max(int(cx - r_out), 0), min(int(cx + r_out) + 2, img.shape[1])
+    if y0 >= y1 or x0 >= x1:
+        return
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    d = np.hypot(yy + 0.5 - cy, xx + 0.5 - cx)
+    box = img[y0:y1, x0:x1]
+    if ring:
+        width = max(radius * 0.35, 2.0)
+        box[(d <= radius + 2.5) & (d >= radius - width - 2.5)] = 0
+        box[(d <= radius + 1.2) & (d >= radius - width - 1.2)] = 255
+        box[(d <= radius) & (d >= radius - width)] = rgb
+    else:
+        box[d <= radius + 2.5] = 0
+        box[d <= radius + 1.2] = 255
+        box[d <= radius] = rgb
 
 
 def topdown_rgb(
@@ -48,25 +65,31 @@ def topdown_rgb(
     rgb = rgb * (1 - 0.7 * veil) + SMOKE_RGB * 0.7 * veil
     rgb = np.where((burn == BURNT_OUT)[..., None], BURNT_RGB, rgb)
     rgb = np.where((burn == BURNING)[..., None], FIRE_RGB, rgb)
-    rgb[target[0], target[1], target[2]] = TARGET_RGB
-    rgb[pos[0], pos[1], pos[2]] = AGENT_RGB
     F, H, W, _ = rgb.shape
     canvas = np.full((H, F * (W + 1) - 1, 3), 255, np.float32)
     for f in range(F):  # a handful of floors: a loop over floors, not cells
         canvas[:, f * (W + 1) : f * (W + 1) + W] = rgb[f]
     img = np.repeat(np.repeat(canvas, scale, axis=0), scale, axis=1)
-    # heading tick: a dark bar on the agent cell's leading edge
-    y0 = pos[1] * scale
-    x0 = (pos[0] * (W + 1) + pos[2]) * scale
-    t = max(scale // 4, 1)
-    if heading == 0:
-        img[y0 : y0 + t, x0 : x0 + scale] = 0
-    elif heading == 1:
-        img[y0 : y0 + scale, x0 + scale - t : x0 + scale] = 0
-    elif heading == 2:
-        img[y0 + scale - t : y0 + scale, x0 : x0 + scale] = 0
-    else:
-        img[y0 : y0 + scale, x0 : x0 + t] = 0
+    # markers a few pixels larger than a cell (a one-cell agent on fire was unreadable): the target a magenta ring,
+    # the agent a cyan disc with a white heading tick
+    ty, tx = (target[1] + 0.5) * scale, (target[0] * (W + 1) + target[2] + 0.5) * scale
+    _disc(img, ty, tx, max(scale * 1.1, 5.0), TARGET_RGB, ring=True)
+    ay, ax = (pos[1] + 0.5) * scale, (pos[0] * (W + 1) + pos[2] + 0.5) * scale
+    r = max(scale * 0.75, 4.0)
+    _disc(img, ay, ax, r, AGENT_RGB)
+    dy, dx = ((-1, 0), (0, 1), (1, 0), (0, -1))[int(heading) % 4]
+    t = max(int(r * 0.45), 1)  # heading tick: a black bar from the centre to the leading edge
+    ys = (
+        slice(int(ay - t / 2), int(ay + t / 2) + 1)
+        if dy == 0
+        else slice(int(min(ay, ay + dy * r)), int(max(ay, ay + dy * r)) + 1)
+    )
+    xs = (
+        slice(int(ax - t / 2), int(ax + t / 2) + 1)
+        if dx == 0
+        else slice(int(min(ax, ax + dx * r)), int(max(ax, ax + dx * r)) + 1)
+    )
+    img[ys, xs] = 0
     return img.astype(np.uint8)
 
 

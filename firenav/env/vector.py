@@ -166,7 +166,6 @@ class FireVectorEnv(VectorEnv):
 
     def _load_buildings(self, texts: list[str]) -> None:
         """Install saved per-env buildings (plan text) into the core: its buildings and layout arrays."""
-        from firenav.fire.kernels import neighbour_masks
         from firenav.world.plan_format import parse_plan
 
         core = self.core
@@ -179,8 +178,7 @@ class FireVectorEnv(VectorEnv):
                     f"load_state_dict: saved building {b} has shape {bld.shape}, not {core.kind.shape[1:]}"
                 )
             core.buildings[b] = bld
-            core.kind[b] = bld.kind
-            core.nbr[b] = neighbour_masks(bld.kind)
+            core.set_kind(b, bld.kind)
 
     def rng_states(self) -> list[dict]:
         """Each env's generator state as if nothing had been prefetched (for exact checkpoints)."""

@@ -422,6 +422,17 @@ def colourise_thermal(
     return rgb
 
 
+def auto_gain(grey: np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0, min_span: int = 2) -> np.ndarray:
+    """uint8 grey frame stretched so its 1st..99th percentile spans 0..255: the automatic gain control of real
+    thermal cameras, which scale each frame to the scene's own range. A cold corridor otherwise opens uniformly
+    black (pixel values 33-34 at the fixed gain). A frame flatter than `min_span` levels is left as it is."""
+    lo, hi = np.percentile(grey, (lo_pct, hi_pct))
+    if hi - lo < min_span:
+        return grey
+    out = (grey.astype(np.float32) - lo) * (255.0 / (hi - lo))
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def render_thermal_view(
     core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None
 ) -> tuple[np.ndarray, np.ndarray, int]:

@@ -44,19 +44,38 @@ function onLayout(layout) {
   if (state.frame && state.frame.source === state.view) map.draw(state.frame, colours);
 }
 
-const STATUS_TEXT = { ok: 'OK', arrived: 'at target', out: 'out', 'low air': 'low air', 'no route': 'no route', mayday: 'MAYDAY' };
+const STATUS_TEXT = { ok: 'OK', arrived: 'at target', out: 'out', caution: 'caution', 'low air': 'low air',
+  'no route': 'no route', danger: 'DANGER', mayday: 'MAYDAY' };
+const ALERTS = ['mayday', 'danger', 'no route', 'low air'];
+// colour thresholds of the bars: the server's status thresholds (firenav/dashboard/messages.py: DOSE_CAUTION,
+// DOSE_DANGER, AIR_CAUTION; the low-air alarm is NFPA 1981's 33 %)
+const DOSE_CAUTION = 0.3, DOSE_DANGER = 0.5, AIR_CAUTION = 0.5, AIR_ALARM = 0.33;
+
+// one step in words, as the card shows it: 'back out 1 m', 'turn left', 'forward 6 m'
+function stepText(s) { return s.kind + (s.distance_m ? ` ${Math.round(s.distance_m)} m` : ''); }
+// the cue a card shows: the step now and the look-ahead said with it (the same structure the spoken words come from)
+function cueText(g) {
+  const head = g.cue === g.step.kind ? stepText(g.step) : `${g.cue}: ${stepText(g.step)}`;
+  return [head, ...g.then.map(stepText)].join(', then ');
+}
+// the key of what the card shows: spoken words are shown only while they belong to it
+function cueKey(g) { return JSON.stringify([g.cue, g.step.kind, g.then.map(s => s.kind), g.mode]); }
 
 function card(ff, k) {
   const g = ff.guidance, colour = colours[ff.id];
   const air = g && g.air_remaining != null ? g.air_remaining : null;
   const dose = g ? g.heat_dose : 0;
-  const airCol = air == null ? '#555' : (air <= 0.33 ? '#ff4d4f' : air <= 0.5 ? '#f0b429' : '#3fb950');
-  const doseCol = dose >= 0.6 ? '#ff4d4f' : dose >= 0.3 ? '#f0b429' : '#3fb950';
+  const airCol = air == null ? '#555' : (air <= AIR_ALARM ? '#ff4d4f' : air <= AIR_CAUTION ? '#f0b429' : '#3fb950');
+  const doseCol = dose >= DOSE_DANGER ? '#ff4d4f' : dose >= DOSE_CAUTION ? '#f0b429' : '#3fb950';
   const cue = ff.outcome ? ({ out: 'Out of the building', burnt: 'Down: caught by fire', incapacitated: 'Down: heat incapacitation',
     timeout: 'Incident ended', success: 'Reached the target' }[ff.outcome] || ff.outcome)
-    : (g ? g.cue + (g.step.distance_m ? ` ${Math.round(g.step.distance_m)} m` : '') : '');
-  if (g && g.spoken) state.spoken[ff.id] = g.spoken;
-  const spoken = !ff.outcome && g ? `“${state.spoken[ff.id] || g.reason}”` : '';
+    : (g ? cueText(g) : '');
+  // the words last spoken, but only while they are about the cue on the card: a card once showed "back out 1 m"
+  // above the words of the cue before it, "In 2 metres, turn left"
+  if (g && g.spoken) state.spoken[ff.id] = { text: g.spoken, key: cueKey(g) };
+  const said = g && state.spoken[ff.id] && state.spoken[ff.id].key === cueKey(g) ? state.spoken[ff.id].text : null;
+  const spoken = !ff.outcome && g ? (said ? `said: “${said}”` : `why: ${g.reason}`) : '';
+  const airMin = ff.air_min != null ? ff.air_min : (air == null ? null : air * 17);  // 1,700 L at 100 L/min
   const tte = g && g.time_to_exit_s != null && !ff.outcome ? `${Math.round(g.time_to_exit_s)} s to exit` : '';
   let parHtml = '';
   if (state.par && state.par.asked.includes(ff.id)) {
@@ -64,13 +83,13 @@ function card(ff, k) {
     parHtml = t != null ? `<div class="parmark yes">PAR ✓ confirmed at ${fmtTime(t)}</div>`
       : `<div class="parmark ${state.par.complete ? 'no' : ''}">PAR ${state.par.complete ? '✗ not confirmed' : '… waiting'}</div>`;
   }
-  const alert = ['mayday', 'no route', 'low air'].includes(ff.status);
-  return `<div class="card ${alert ? 'alert' : ''}" style="--c:${colour}" data-id="${esc(ff.id)}">
+  const alert = ALERTS.includes(ff.status);
+  return `<div class="card ${alert ? 'alert' : ''}" style="--c:${colour}" data-id="${esc(ff.id)}" data-status="${esc(ff.status)}">
     <div class="top"><span class="name">${esc(ff.name)}</span><span class="floorl">${esc(ff.id)} · floor ${ff.position.floor} · ±${ff.position.uncertainty_m} m</span>
       <span class="badge ${ff.status.replace(' ', '-')}">${STATUS_TEXT[ff.status] || ff.status}</span></div>
     <div class="cue">${esc(cue)}<small>${esc(spoken)}</small></div>
     <div class="meters">
-      <span>air</span><div class="bar"><div style="width:${air == null ? 0 : Math.round(air * 100)}%;background:${airCol}"></div></div><span>${air == null ? '–' : Math.round(air * 100) + ' %'}</span>
+      <span>air</span><div class="bar"><div style="width:${air == null ? 0 : Math.round(air * 100)}%;background:${airCol}"></div></div><span class="airmin" title="${air == null ? '' : Math.round(air * 100) + ' % of the cylinder'}">${airMin == null ? '–' : Math.floor(airMin) + ' min'}</span>
       <span>heat dose</span><div class="bar"><div style="width:${Math.min(100, Math.round(dose * 100))}%;background:${doseCol}"></div></div><span>${Math.round(dose * 100)} %</span>
     </div>
     <div class="floorl">${tte}${g && g.mode === 'exit' && !ff.outcome ? ' · heading out' : ''}</div>${parHtml}</div>`;
@@ -83,11 +102,11 @@ function renderCrew() {
 }
 
 function renderBanner(fr) {
-  const urgent = fr.firefighters.filter(f => f.status === 'mayday');
+  const urgent = fr.firefighters.filter(f => f.status === 'mayday' || f.status === 'danger');
   const warn = fr.firefighters.filter(f => f.status === 'low air' || f.status === 'no route');
   const b = $('banner');
   if (!urgent.length && !warn.length) { b.className = 'banner hidden'; b.textContent = ''; return; }
-  const parts = urgent.map(f => `MAYDAY ${f.name} (${f.id}), floor ${f.position.floor}${f.outcome ? ': ' + f.outcome : ''}`)
+  const parts = urgent.map(f => `${f.status.toUpperCase()} ${f.name} (${f.id}), floor ${f.position.floor}${f.outcome ? ': ' + f.outcome : f.status === 'danger' ? ': heat dose ' + Math.round(f.guidance.heat_dose * 100) + ' %' : ''}`)
     .concat(warn.map(f => `${f.status.toUpperCase()} ${f.name} (${f.id})`));
   b.textContent = parts.join('   ·   ');
   b.className = 'banner' + (urgent.length ? ' flash' : ' warn');
@@ -98,7 +117,7 @@ function alerts(fr) {
   for (const f of fr.firefighters) {
     const prev = state.lastStatus[f.id];
     if (prev !== undefined && prev !== f.status) {
-      if (f.status === 'mayday') urgent = true;
+      if (f.status === 'mayday' || f.status === 'danger') urgent = true;
       else if (f.status === 'low air' || f.status === 'no route') any = true;
     }
     state.lastStatus[f.id] = f.status;

@@ -46,14 +46,18 @@ export class BuildingMap {
     this.canvases = [];
     this.base = [];
     const F = layout.floors, H = layout.rows, W = layout.cols;
-    const availW = Math.max(this.container.clientWidth || 900, 400) - 8, availH = Math.max(window.innerHeight - 250, 300);
-    let best = 6;
-    for (let n = 1; n <= F; n++) {
+    // the space the floors may fill: the map column's width, and the window's height below the map's top minus the
+    // legend row under it (measured, not guessed: a fixed 250 px reserve left a quarter of the width unused)
+    const top = this.container.getBoundingClientRect().top + window.scrollY;
+    const availW = Math.max(this.container.clientWidth || 900, 320) - 4;
+    const availH = Math.max(window.innerHeight - top - 64, 240);
+    let best = 4;
+    for (let n = 1; n <= F; n++) {  // n floors side by side: the layout with the biggest cells wins
       const rowsOfFloors = Math.ceil(F / n);
-      const s = Math.floor(Math.min((availW - 30 * n) / (n * W), (availH - 40 * rowsOfFloors) / (rowsOfFloors * H)));
+      const s = Math.floor(Math.min((availW - 18 * n) / (n * W), (availH - 36 * rowsOfFloors) / (rowsOfFloors * H)));
       best = Math.max(best, s);
     }
-    this.cell = Math.max(6, Math.min(best, 28));
+    this.cell = Math.max(4, Math.min(best, 40));
     const s = this.cell;
     for (let f = 0; f < F; f++) {
       const box = document.createElement('div');
@@ -86,10 +90,6 @@ export class BuildingMap {
         const k = layout.grid[f][r][c];
         if (k === '^' || k === 'v' || k === 'E') { g.fillStyle = '#fff'; g.fillText(k === 'E' ? 'X' : (k === '^' ? '▲' : '▼'), c * s + s / 2, r * s + s / 2 + 0.5); }
       }
-      for (const t of layout.targets) if (t[0] === f) {
-        g.strokeStyle = '#d00000'; g.lineWidth = 2;
-        g.strokeRect(t[2] * s + 2, t[1] * s + 2, s - 4, s - 4);
-      }
       this.base.push(off);
     }
   }
@@ -112,6 +112,13 @@ export class BuildingMap {
         if (this.layers.smoke && smoke[o + i] > 3) { g.fillStyle = `rgba(90,90,96,${Math.min(0.15 + smoke[o + i] / 255, 0.75)})`; g.fillRect(x, y, s, s); }
         if (this.layers.fire && b === 2) { g.fillStyle = rgb(BURNT_RGB); g.fillRect(x, y, s, s); }
         if (this.layers.fire && b === 1) { g.fillStyle = rgb(FIRE_RGB); g.fillRect(x, y, s, s); }
+      }
+      // targets over the fire layers (under them they vanished), as a haloed square: black under red under white
+      for (const t of L.targets) if (t[0] === f) {
+        const m = Math.max(s * 0.5, 6), cx = t[2] * s + s / 2, cy = t[1] * s + s / 2;
+        g.lineWidth = 5; g.strokeStyle = '#000'; g.strokeRect(cx - m, cy - m, 2 * m, 2 * m);
+        g.lineWidth = 2.5; g.strokeStyle = '#fff'; g.strokeRect(cx - m, cy - m, 2 * m, 2 * m);
+        g.lineWidth = 1; g.strokeStyle = '#d00000'; g.strokeRect(cx - m + 2.5, cy - m + 2.5, 2 * m - 5, 2 * m - 5);
       }
     }
     frame.firefighters.forEach((ff, k) => this.drawPerson(ff, colours[ff.id] || CREW_COLOURS[k % CREW_COLOURS.length]));
@@ -149,21 +156,35 @@ export class BuildingMap {
     const p = ff.position, cm = this.layout.cell_m;
     const g = this.canvases[p.floor].getContext('2d');
     const x = p.x_m / cm * s, y = p.y_m / cm * s;
-    const alert = ['mayday', 'no route', 'low air'].includes(ff.status);
+    const alert = ['mayday', 'danger', 'no route', 'low air'].includes(ff.status);
+    const down = ff.outcome === 'burnt' || ff.outcome === 'incapacitated';
+    // sizes in screen pixels with a floor, so a marker stays legible when cells are small (1024 x 768)
+    const R = Math.max(s * 0.42, 7), ring = Math.max(p.uncertainty_m / cm * s, R + 4);
+    // every outline is a black halo under a white (or alert) line: one of the two contrasts with any layer
+    // beneath (fire red, burnt dark, floor light, walls dark); a red ring alone vanished on red fire
+    const halo = (width, colour, dash = []) => {
+      g.setLineDash(dash); g.lineWidth = width + 3; g.strokeStyle = '#000'; g.stroke();
+      g.lineWidth = width; g.strokeStyle = colour; g.stroke(); g.setLineDash([]);
+    };
     g.save();
     // uncertainty ring: the tracked position is never exact (firefighter-guidance.md: show an error circle)
-    g.beginPath(); g.arc(x, y, Math.max(p.uncertainty_m / cm * s, s * 0.6), 0, 2 * Math.PI);
+    g.beginPath(); g.arc(x, y, ring, 0, 2 * Math.PI);
     g.fillStyle = alert ? 'rgba(255,40,40,0.18)' : 'rgba(74,163,255,0.16)'; g.fill();
-    g.lineWidth = 1.5; g.strokeStyle = alert ? '#ff2d2d' : colour; g.setLineDash([3, 2]); g.stroke(); g.setLineDash([]);
+    halo(1.5, alert ? (this.flashOn ? '#fff' : '#ff2d2d') : '#fff', [4, 3]);
     const d = { N: [0, -1], E: [1, 0], S: [0, 1], W: [-1, 0] }[ff.heading];
-    g.beginPath(); g.moveTo(x, y); g.lineTo(x + d[0] * s * 0.75, y + d[1] * s * 0.75);
-    g.strokeStyle = '#111'; g.lineWidth = 3; g.stroke();
-    g.beginPath(); g.arc(x, y, s * 0.38, 0, 2 * Math.PI);
-    g.fillStyle = ff.outcome === 'burnt' || ff.outcome === 'incapacitated' ? '#222' : colour; g.fill();
-    g.lineWidth = 2; g.strokeStyle = alert ? (this.flashOn ? '#fff' : '#ff2d2d') : '#111'; g.stroke();
-    g.font = `bold ${Math.max(10, Math.round(s * 0.8))}px sans-serif`; g.textBaseline = 'bottom';
-    g.lineWidth = 3; g.strokeStyle = 'rgba(0,0,0,0.85)'; g.strokeText(ff.name, x + s * 0.5, y - s * 0.35);
-    g.fillStyle = '#fff'; g.fillText(ff.name, x + s * 0.5, y - s * 0.35);
+    g.beginPath(); g.moveTo(x, y); g.lineTo(x + d[0] * (R + Math.max(s * 0.4, 6)), y + d[1] * (R + Math.max(s * 0.4, 6)));
+    halo(2.5, '#fff');
+    g.beginPath(); g.arc(x, y, R, 0, 2 * Math.PI);
+    g.fillStyle = down ? '#222' : colour; g.fill();
+    halo(2, alert ? (this.flashOn ? '#fff' : '#ff2d2d') : '#fff');
+    if (down) {  // a cross on the downed: readable without colour
+      g.beginPath(); g.moveTo(x - R * 0.55, y - R * 0.55); g.lineTo(x + R * 0.55, y + R * 0.55);
+      g.moveTo(x + R * 0.55, y - R * 0.55); g.lineTo(x - R * 0.55, y + R * 0.55);
+      g.lineWidth = 2.5; g.strokeStyle = '#fff'; g.stroke();
+    }
+    g.font = `bold ${Math.max(12, Math.round(s * 0.8))}px sans-serif`; g.textBaseline = 'bottom';
+    g.lineWidth = 4; g.strokeStyle = 'rgba(0,0,0,0.9)'; g.strokeText(ff.name, x + R * 0.9, y - R * 0.8);
+    g.fillStyle = '#fff'; g.fillText(ff.name, x + R * 0.9, y - R * 0.8);
     g.restore();
   }
 }
