@@ -72,6 +72,9 @@ class BatchKernel:
         if not self._threads_ok:
             if nb.config.NUMBA_NUM_THREADS <= 1:  # one thread (a pool worker): the threaded build cannot pay
                 return self.serial(*args)
+            if not self._warm[0]:  # the first call compiles or loads the build: its time is not work
+                self._warm[0] = True
+                return self.serial(*args)
             t0 = time.perf_counter()
             out = self.serial(*args)
             self._serial_s += time.perf_counter() - t0

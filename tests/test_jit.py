@@ -87,7 +87,7 @@ def test_threaded_build_waits_until_the_serial_one_has_run_long_enough(monkeypat
     from firenav._jit import BatchKernel
 
     monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 2)
-    k = BatchKernel(_noop, min_batch=2, threads_after_s=0.05)
+    k = BatchKernel(_noop, min_batch=2, threads_after_s=0.2)
     calls = []
 
     def build(name):
@@ -99,12 +99,23 @@ def test_threaded_build_waits_until_the_serial_one_has_run_long_enough(monkeypat
         return run
 
     k.serial, k.parallel = build("serial"), build("parallel")
-    for _ in range(4):
+    delay = [1.0]  # the first call compiles: a long one, which must not count as work
+
+    def first(*args):
+        calls.append("serial")
+        _time.sleep(delay.pop() if delay else 0.01)
+        return args
+
+    k.serial = first
+    for _ in range(5):
         k(16, 1)
-    assert calls == ["serial"] * 4  # 40 ms of serial work: below the 50 ms threshold, no threaded build yet
-    for _ in range(3):
+    assert calls == ["serial"] * 5  # 1 s compiling + 40 ms of work: below the 0.2 s threshold, no threaded build
+    for _ in range(100):
         k(16, 1)
+        if "parallel" in calls:
+            break
     assert "parallel" in calls  # past it: the threaded build is tried
+    assert calls.index("parallel") > 5  # only after enough timed serial work (sleeps overshoot under load)
     monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 1)
     one = BatchKernel(_noop, min_batch=2, threads_after_s=0.0001)
     one.serial, one.parallel = build("serial"), build("parallel")
