@@ -8,6 +8,20 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
 say() { echo "[run.sh] $*" >&2; }
+# --no-compile: Python compiles a module when first imported; byte-compiling all of torch at install took minutes
+# pip says nothing while it unpacks and installs a wheel (torch: a minute or more): a line every 15 s says it works
+tick() { local t=0; while sleep 15; do t=$((t + 15)); say "$1: still working (${t} s)"; done; }
+step() {
+  local what=$1 rc=0
+  shift
+  tick "$what" &
+  local tp=$!
+  "$@" || rc=$?
+  kill "$tp" 2>/dev/null || true
+  wait "$tp" 2>/dev/null || true
+  return "$rc"
+}
+pipq() { .venv/bin/python -m pip install --no-compile --progress-bar on "$@" 2>&1 | { grep -v -e "^Requirement already satisfied" -e "is ignored: it is neither a file nor a directory" || true; }; }
 if [ ! -x .venv/bin/python ]; then
   say "creating .venv (first run only)"
   "$PY" -m venv .venv
@@ -19,15 +33,15 @@ install() {
   if [ -f "$stamp" ] && [ ! pyproject.toml -nt "$stamp" ]; then return; fi
   if [ ! -f .venv/.firenav-pip ]; then
     say "upgrading pip"
-    .venv/bin/python -m pip install --quiet --upgrade pip && touch .venv/.firenav-pip
+    step "upgrading pip" .venv/bin/python -m pip install --quiet --upgrade pip && touch .venv/.firenav-pip
   fi
   if ! .venv/bin/python -c "import torch" 2>/dev/null; then
     # the CPU wheel: an unpinned torch would pull a multi-GB CUDA build
     say "installing torch==2.13.0 (the largest package: about a minute from pip's cache, longer from the network)"
-    .venv/bin/python -m pip install --progress-bar on "torch==2.13.0" | { grep -v "^Requirement already satisfied" || true; }
+    step "installing torch" pipq "torch==2.13.0"
   fi
   say "installing firenav${extra:+[$extra]} (editable) and its dependencies"
-  .venv/bin/python -m pip install --progress-bar on -e ".${extra:+[$extra]}" | { grep -v "^Requirement already satisfied" || true; }
+  step "installing firenav${extra:+[$extra]}" pipq -e ".${extra:+[$extra]}"
   .venv/bin/python -c "import firenav" # fails here, not in the job, if the install did not work
   touch "$stamp"
 }

@@ -229,13 +229,13 @@ def test_heat_dose_of_90_percent_shows_danger(browser, tmp_path):
         page.close()
 
 
-def test_a_rebound_host_name_is_refused_by_the_browser_too():
+def test_a_rebound_host_name_is_refused_by_the_browser_too(browser):
     inc = LiveIncident(IncidentConfig(plan="tiny", firefighters=1, coverage=0.1, seed=0))
     app = create_app(ServerConfig(incident=inc, rate_hz=0))
-    with BackgroundServer(app) as srv, playwright_sync.sync_playwright() as pw:
+    with BackgroundServer(app) as srv:
         port = srv.url.rsplit(":", 1)[1]
         # evil.example resolves to this machine, as after DNS rebinding: the page is same-origin to itself
-        b = pw.chromium.launch(
+        b = browser.browser_type.launch(
             executable_path=CHROMIUM,
             headless=True,
             args=["--no-sandbox", "--host-resolver-rules=MAP evil.example 127.0.0.1"],

@@ -93,3 +93,26 @@ def test_status_follows_heat_dose_and_air():
     assert air_minutes(1.0) == 17.0 and air_minutes(0.5) == 8.5 and air_minutes(None) is None
     fr = inc.frame()
     assert fr.firefighters[0].air_min is not None and 0 < fr.firefighters[0].air_min <= 17.0
+
+
+def test_cue_card_and_spoken_words_agree():
+    """Every spoken cue names the step its card shows: a walk backwards is said as one (a card read "back out 1 m"
+    above the words "In 2 metres, turn left")."""
+    from firenav.assist.schema import CueKind
+
+    inc = LiveIncident(IncidentConfig(plan="paper", firefighters=4, coverage=0.2, seed=0))
+    said = {CueKind.BACK_OUT: 0, CueKind.FORWARD: 0}
+    for _ in range(60):
+        inc.step()
+        for p in inc.people:
+            g = p.guidance
+            if p.outcome or g is None or not g.new or not g.spoken or g.cue != g.step.kind:
+                continue
+            words = g.spoken.lower()
+            if g.step.kind == CueKind.BACK_OUT:
+                said[CueKind.BACK_OUT] += 1
+                assert words.startswith("back out"), g.spoken
+            elif g.step.kind == CueKind.FORWARD:
+                said[CueKind.FORWARD] += 1
+                assert words.startswith(("forward", "in ")), g.spoken
+    assert said[CueKind.FORWARD] > 0

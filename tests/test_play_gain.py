@@ -14,14 +14,17 @@ def test_auto_gain_stretches_a_flat_cold_frame_and_leaves_a_uniform_one() -> Non
     env.reset(seed=0)
     grey, sig, _ = render_thermal_view(env.core, 0, 160, float(env.config.camera_fov_deg), None)
     fixed_span = int(np.percentile(grey, 99) - np.percentile(grey, 1))
-    shown = auto_gain(grey)
-    assert fixed_span < 40  # the fixed gain: nearly one grey level over the whole cold scene
+    shown = auto_gain(grey, sig)
+    assert fixed_span <= 2  # the fixed gain: one or two grey levels over the whole cold scene
     assert np.percentile(shown, 99) - np.percentile(shown, 1) >= 200  # automatic: the scene's full range
-    assert np.array_equal(np.argsort(grey.ravel(), kind="stable"), np.argsort(shown.ravel(), kind="stable")) or (
-        np.corrcoef(grey.ravel().astype(float), shown.ravel().astype(float))[0, 1] > 0.99
-    )  # the same picture, only rescaled
+    assert shown.std() > 20
+    # the same scene: brighter signal stays brighter (a monotone map of the signal)
+    s = sig.T.ravel()
+    order = np.argsort(s, kind="stable")
+    assert np.all(np.diff(shown.ravel()[order].astype(int)) >= 0)
+    flat_sig = np.full((8, 8), 5.0, np.float32)
     flat = np.full((8, 8), 33, np.uint8)
-    assert np.array_equal(auto_gain(flat), flat)
+    assert np.array_equal(auto_gain(flat, flat_sig), flat)  # nothing to stretch: the fixed-gain frame
     rgb = colourise_thermal(shown, sig)
     assert rgb.shape == (160, 160, 3)
 

@@ -184,7 +184,12 @@ def compose(
             then = [s1.step(cell_m)]
             covers = [segment_key(s1)]
             what = say_step(then[0], where(s1) if s1.kind == CueKind.ARRIVED else None).lower()
-            text = f"In {_metres(s0.moves * cell_m)}, {what}"
+            # a short walk backwards must say so: "In 1 metre, turn left" under a "back out 1 m" card was read as
+            # a walk forwards (issue 26)
+            if s0.kind == CueKind.BACK_OUT:
+                text = f"Back out {_metres(s0.moves * cell_m)}, then {what}"
+            else:
+                text = f"In {_metres(s0.moves * cell_m)}, {what}"
             if len(segs) > 2 and segs[2].kind == CueKind.FORWARD and s1.kind != CueKind.ARRIVED:
                 s2 = segs[2]
                 then.append(s2.step(cell_m))

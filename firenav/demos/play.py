@@ -310,7 +310,7 @@ class PlaySession:
         if self.view == "thermal":
             grey, sig, self._gain = render_thermal_view(core, 0, VIEW_SIDE, float(cfg.camera_fov_deg), self._gain)
             if self.thermal_gain == "auto":
-                grey = auto_gain(grey)
+                grey = auto_gain(grey, sig)
             return colourise_thermal(grey, sig)  # fire above 260 C keeps its colour either way
         return render_views(core, 0, cfg, VIEW_SIDE)[self.view]
 

@@ -422,14 +422,19 @@ def colourise_thermal(
     return rgb
 
 
-def auto_gain(grey: np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0, min_span: int = 2) -> np.ndarray:
-    """uint8 grey frame stretched so its 1st..99th percentile spans 0..255: the automatic gain control of real
-    thermal cameras, which scale each frame to the scene's own range. A cold corridor otherwise opens uniformly
-    black (pixel values 33-34 at the fixed gain). A frame flatter than `min_span` levels is left as it is."""
-    lo, hi = np.percentile(grey, (lo_pct, hi_pct))
-    if hi - lo < min_span:
+def auto_gain(
+    grey: np.ndarray, signal_wh: np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0, min_rel_span: float = 1e-4
+) -> np.ndarray:
+    """uint8 [H, W] grey frame from the raw signal stretched so its 1st..99th percentile spans 0..255: the automatic
+    gain control of real thermal cameras, which scale each frame to the scene's own range of sensor counts. At the
+    fixed gain a cold corridor is one grey level (pixel values 33-34), though the signal still holds the walls.
+    `signal_wh` is the float32 [W, H] band exitance the grey frame was made from; a scene flatter than
+    `min_rel_span` of its level keeps the fixed-gain frame."""
+    sig = np.asarray(signal_wh, np.float32).T
+    lo, hi = np.percentile(sig, (lo_pct, hi_pct))
+    if not np.isfinite(hi - lo) or hi - lo <= min_rel_span * max(abs(float(hi)), 1e-12):
         return grey
-    out = (grey.astype(np.float32) - lo) * (255.0 / (hi - lo))
+    out = (sig - lo) * (255.0 / (hi - lo))
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
