@@ -247,10 +247,13 @@ def test_a_rebound_host_name_is_refused_by_the_browser_too(browser):
             ok = page.goto(f"http://localhost:{port}/")
             assert ok.status == 200
             page.wait_for_function("() => document.getElementById('conn').textContent === 'connected'", timeout=10_000)
-            # a socket opened from the rebound name is refused as well
+            # a socket opened to the rebound name is refused as well (from a blank page: the dashboard's own CSP
+            # would already stop its page from connecting there)
+            page.goto("about:blank")
             closed = page.evaluate(
                 """port => new Promise(res => { const ws = new WebSocket(`ws://evil.example:${port}/ws`);
-                    ws.onmessage = () => res('message'); ws.onclose = e => res('closed ' + e.code); })""",
+                    ws.onmessage = () => res('message'); ws.onclose = e => res('closed ' + e.code);
+                    setTimeout(() => res('timeout'), 8000); })""",
                 port,
             )
             assert closed.startswith("closed"), closed

@@ -145,6 +145,7 @@ def run_demo(
     # the story episode: the first certified episode at 0.5 that one-shot A* loses
     story = H.Protocol(coverages=(DEMO_COVERAGE,), episodes=H.DEFAULT_EPISODES)
     story, _ = H.resolve(story)
+    echo(f"story episode: the first certified one at coverage {DEMO_COVERAGE:g} that {BASELINE} loses, with pictures")
     slot, spec, _ = pick_episode(b, story)
     scale = 8
     from firenav._jit import CompileStage
@@ -156,6 +157,7 @@ def run_demo(
         rec_b, frames_b = play(story, b, best, slot, spec, scale=scale)
         stage.advance()
     frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b), b.num_floors, int(b.width), scale)
+    echo(f"writing side_by_side.gif ({len(frames)} frames)")
     atomic_write_bytes(
         out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=125, loop=0)
     )

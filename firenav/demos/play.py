@@ -189,6 +189,7 @@ class PlaySession:
     _rec: Any = None
     _done: bool = False
     _gain: int | None = None
+    _flat: bool = False
     _last_info: dict[str, Any] = field(default_factory=dict)
     _last_reward: float = 0.0
     _font: Any = None
@@ -309,8 +310,17 @@ class PlaySession:
         core, cfg = self.env.core, self.env.config
         if self.view == "thermal":
             grey, sig, self._gain = render_thermal_view(core, 0, VIEW_SIDE, float(cfg.camera_fov_deg), self._gain)
+            self._flat = False
             if self.thermal_gain == "auto":
-                grey = auto_gain(grey, sig)
+                shown = auto_gain(grey, sig)
+                if shown is grey:
+                    # no thermal contrast at all (every surface at ambient: the start of an episode in a cold
+                    # corridor), so no gain can show anything: the room's outline from the depth camera instead,
+                    # dim, and said so in the label
+                    self._flat = True
+                    depth = render_views(core, 0, cfg, VIEW_SIDE)["depth"][..., 0].astype(np.float32)
+                    shown = np.clip(30.0 + 0.55 * depth, 0, 255).astype(np.uint8)
+                grey = shown
             return colourise_thermal(grey, sig)  # fire above 260 C keeps its colour either way
         return render_views(core, 0, cfg, VIEW_SIDE)[self.view]
 
@@ -338,7 +348,8 @@ class PlaySession:
         view = self._views()
         surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(view.swapaxes(0, 1))), (4, 4))
         label = {
-            "thermal": f"thermal camera ({self.thermal_gain} gain, G switches)",
+            "thermal": f"thermal camera ({self.thermal_gain} gain, G switches)"
+            + (": no heat contrast yet, outline from depth" if self._flat else ""),
             "rgb": "RGB (visible light)",
             "depth": "depth",
         }[self.view]
