@@ -158,12 +158,16 @@ def check_json_depth(text: str, max_depth: int = MAX_JSON_DEPTH) -> None:
     removes the innermost empty pairs, so the passes needed are the nesting depth (at most `max_depth` + 1 passes,
     each a C-speed regex or replace over the remaining brackets)."""
     s = _NOT_BRACKET.sub("", _JSON_STRING.sub("", text))
-    for _ in range(max_depth):
+    for passes in range(max_depth):
         if not s:
             return
         t = s.replace("[]", "").replace("{}", "")
-        if t == s:  # nothing closes: not JSON; json.loads on it could still recurse, so refuse here
-            raise JSONDepthError("brackets that never close")
+        if t == s:
+            # unbalanced, so not JSON: the parser gets at most `passes` levels deep in the pairs already removed
+            # plus one per bracket still open; shallow enough, json.loads reports the error with its column
+            if passes + s.count("[") + s.count("{") <= max_depth:
+                return
+            raise JSONDepthError(f"nested deeper than {max_depth} levels, with brackets that never close")
         s = t
     if s:
         raise JSONDepthError(f"nested deeper than {max_depth} levels")

@@ -124,3 +124,16 @@ def test_replay_of_a_missing_file_says_file_not_found(tmp_path) -> None:
 def test_error_lines_are_json_objects(bad: str) -> None:
     res, out = run([bad])
     assert len(out) == 1 and out[0]["error"] == "invalid_json"
+
+
+def test_bounded_json_loader() -> None:
+    from firenav.io import MAX_JSON_DEPTH, JSONDepthError, loads_bounded
+
+    assert loads_bounded('{"a": [[1, "]]]["], {"b": "{{{"}]}') == {"a": [[1, "]]]["], {"b": "{{{"}]}
+    ok = "[" * MAX_JSON_DEPTH + "]" * MAX_JSON_DEPTH
+    assert loads_bounded(ok) is not None
+    for bad in ("[" * (MAX_JSON_DEPTH + 1) + "]" * (MAX_JSON_DEPTH + 1), "[" * 5000, "{" * 200):
+        with pytest.raises(JSONDepthError, match="nested deeper"):
+            loads_bounded(bad)
+    with pytest.raises(json.JSONDecodeError):  # shallow broken JSON keeps the parser's message and column
+        loads_bounded("{not json")

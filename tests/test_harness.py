@@ -136,7 +136,7 @@ def test_workers_give_the_same_records(tmp_path: Path) -> None:
     [
         ({}, ["bfs", "no-such-agent"], "unknown agent 'no-such-agent'"),
         ({"coverages": (0.2, 1.5)}, ["bfs"], "coverage must be in \\[0, 1\\]"),
-        ({"scenario": "/nonexistent/plan.txt"}, ["bfs"], "scenario '/nonexistent/plan.txt'"),
+        ({"scenario": "/nonexistent/plan.txt"}, ["bfs"], "^/nonexistent/plan.txt: unknown scenario: no such plan file"),
         ({"episodes": 0}, ["bfs"], "episodes must be"),
     ],
 )
