@@ -252,7 +252,8 @@ class CompileStage:
             self._bar.close()
             self._bar = None
         if self.watch.count and self.echo is not None and self.enabled:
+            where = nb.config.CACHE_DIR or "numba's __pycache__ folders"
             self.echo(
-                f"compiled {self.watch.count} kernels in {time.perf_counter() - self._t0:.0f} s; they are cached "
-                "for later runs (~/.cache/firenav/numba)"
+                f"compiled {self.watch.count} kernels in {time.perf_counter() - self._t0:.0f} s; cached for later "
+                f"runs in {where}"
             )
