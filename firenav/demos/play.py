@@ -361,7 +361,7 @@ class PlaySession:
             surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(m.swapaxes(0, 1))), (x0, y))
             f = int(self.env.core.pos[0, 0])
             surf.blit(
-                small.render(f"floor {f} (you: cyan, target: magenta ring, fire: orange)", True, (220, 220, 220)),
+                small.render(f"floor {f}: you cyan, target magenta ring", True, (220, 220, 220)),
                 (x0, y + m.shape[0] + 4),
             )
             y += m.shape[0] + 26
