@@ -66,3 +66,21 @@ def test_the_license_is_an_spdx_string() -> None:
 
     meta = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
     assert meta["project"]["license"] == "MIT"
+
+
+def test_episode_gif_carries_its_title_and_legend(tmp_path) -> None:
+    """`firenav episode` writes the same labelled frames as the demo: title bar, floor titles, legend (issue 26)."""
+    import imageio.v3 as iio
+
+    out = tmp_path / "ep.gif"
+    res = run(
+        "episode", "--scenario", "tiny", "--agent", "astar", "--coverage", "0.2", "--scale", "8", "--out", str(out)
+    )
+    assert res.exit_code == 0, res.output
+    frames = iio.imread(out)
+    from firenav.world.builtin import tiny_building
+
+    b = tiny_building()
+    raw_h = max(b.height * 8, 160)  # the map and the thermal panel beside it
+    assert frames.shape[1] > raw_h + 26 + 18 + 20  # + title bar + floor titles + legend
+    assert frames[0][:26].std() > 5 and frames[-1][:26].std() > 5  # text in the title bar
