@@ -13,12 +13,12 @@ def _coverages(text: str) -> tuple[float, ...]:
     try:
         vals = tuple(float(x) for x in text.split(",") if x.strip())
     except ValueError:
-        raise typer.BadParameter(f"coverage must be comma-separated numbers in [0, 1], got {text!r}") from None
+        raise ValueError(f"coverage must be comma-separated numbers in [0, 1], got {text!r}") from None
     if not vals:
-        raise typer.BadParameter("coverage: give at least one level")
+        raise ValueError("coverage: give at least one level")
     for v in vals:
         if not 0.0 <= v <= 1.0:
-            raise typer.BadParameter(f"coverage must be in [0, 1], got {v:g}")
+            raise ValueError(f"coverage must be in [0, 1], got {v:g}")
     return vals
 
 
@@ -86,7 +86,7 @@ def bench(
     ] = None,
     out: Annotated[
         Path, typer.Option(help="Output folder (episodes.jsonl, run.json, certified.json, summary.*).")
-    ] = Path("results/bench"),
+    ] = Path("out/bench"),  # git-ignored: results/ holds what is committed
     resume: Annotated[
         bool, typer.Option("--resume", help="Continue an interrupted run in --out (or add agents to it).")
     ] = False,
@@ -294,6 +294,10 @@ def episode(
         raise typer.Exit(2) from None
     frames = []
     record = _run_recorded(proto, building, agent, spec, index, scale, frames)
+    from firenav.bench.pictures import labelled_episode
+
+    tier = H.EpisodeRunner(proto, building).agent(agent).knowledge
+    frames = labelled_episode(frames, agent, tier, record, building.num_floors, int(building.width), scale)
     _save_video(frames, out, fps)
     typer.echo(
         f"{agent}: {record['outcome']} after {record['steps']} steps (oracle: "

@@ -151,7 +151,8 @@ def load_building(scenario: str) -> Building:
     try:
         return scenario_for(scenario).load(scenario)
     except PlanError as exc:
-        raise BenchError(f"scenario {scenario!r}: {exc}") from None
+        msg = str(exc)  # a plan error already names its file: do not say the path twice
+        raise BenchError(msg if msg.startswith(str(scenario)) else f"scenario {scenario!r}: {msg}") from None
     except OSError as exc:
         raise BenchError(f"scenario {scenario!r}: cannot read plan: {exc}") from None
 

@@ -422,6 +422,22 @@ def colourise_thermal(
     return rgb
 
 
+def auto_gain(
+    grey: np.ndarray, signal_wh: np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0, min_rel_span: float = 1e-4
+) -> np.ndarray:
+    """uint8 [H, W] grey frame from the raw signal stretched so its 1st..99th percentile spans 0..255: the automatic
+    gain control of real thermal cameras, which scale each frame to the scene's own range of sensor counts. At the
+    fixed gain a cold corridor is one grey level (pixel values 33-34), though the signal still holds the walls.
+    `signal_wh` is the float32 [W, H] band exitance the grey frame was made from; a scene flatter than
+    `min_rel_span` of its level keeps the fixed-gain frame."""
+    sig = np.asarray(signal_wh, np.float32).T
+    lo, hi = np.percentile(sig, (lo_pct, hi_pct))
+    if not np.isfinite(hi - lo) or hi - lo <= min_rel_span * max(abs(float(hi)), 1e-12):
+        return grey
+    out = (sig - lo) * (255.0 / (hi - lo))
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def render_thermal_view(
     core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None
 ) -> tuple[np.ndarray, np.ndarray, int]:
