@@ -27,6 +27,7 @@ def _register() -> None:
         mod.register(app)
     __import__("firenav.assist.cli", fromlist=["register"]).register(app)  # issue 14: the navigation assistant
     __import__("firenav.dashboard.cli", fromlist=["register"]).register(app)  # issue 15: the commander's dashboard
+    __import__("firenav.perceive.cli", fromlist=["register"]).register(app)  # issue 29: seeing through smoke
 
 
 _register()

@@ -18,7 +18,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("_cache", "_jit", "io", "dataset"),  # helpers with no firenav imports; the Minari demonstration format
     ("world",),
     ("fire",),
-    ("sensors",),
+    ("sensors", "perceive"),  # perceive: the segmenter network, the `detections` sensor and the mapper
     ("env",),
     ("wildfire",),  # a second environment built on env's core
     ("planners",),
@@ -38,6 +38,14 @@ COMMAND_MODULES = {
     "firenav.dashboard.cli",
     "firenav.demos.cli",
     "firenav.sweep.cli",
+    "firenav.perceive.cli",
+}
+#: modules that sit in another layer than their package's: perceive's frame generation, training and evaluation
+#: drive envs, agents and the harness's certified episodes, so they sit with `demos` (above bench and sweep)
+PLACED_MODULES: dict[str, str] = {
+    "firenav.perceive.frames": "demos",
+    "firenav.perceive.train": "demos",
+    "firenav.perceive.evaluate": "demos",
 }
 
 #: Edges that still point upwards (importer module -> imported package): none are left, and none may come back.
@@ -54,6 +62,8 @@ def _layer_of_name(name: str) -> int:
 def _module_layer(module: str) -> int:
     if module in COMMAND_MODULES:
         return len(LAYERS) - 1
+    if module in PLACED_MODULES:
+        return _layer_of_name(PLACED_MODULES[module])
     parts = module.split(".")
     return _layer_of_name(parts[1] if len(parts) > 1 else "__init__")
 

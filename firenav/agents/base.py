@@ -39,6 +39,7 @@ SENSOR_TIERS: dict[str, str] = {
     "rgb": "observed",
     "depth": "observed",
     "semantic": "observed",
+    "detections": "observed",  # the thermal segmenter's labels of the thermal frame (firenav.perceive)
     "target_view": "observed",  # the paper's target observation (a view of the target, not the fire map)
     "seen_fire": "observed",  # fire and hot gas the agent's own camera has seen so far
     "seen_waypoint": "observed",  # next move around the fire seen so far (what D* Lite follows)

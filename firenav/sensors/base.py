@@ -91,7 +91,10 @@ def _load_builtin() -> None:
     import firenav.sensors.goal  # noqa: F401
     import firenav.sensors.local_map  # noqa: F401
 
-    for mod in ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire"):
+    # firenav.perceive.detections: the thermal segmenter's labels (perceive's network, sensor and mapper sit in
+    # the sensors' layer of tests/test_import_stack.py)
+    optional = ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire")
+    for mod in optional + ("firenav.perceive.detections",):
         try:
             importlib.import_module(mod)
         except ImportError as exc:  # optional sensor modules
