@@ -98,8 +98,10 @@ def test_corrupt_segmenter_files_are_refused_cleanly(tmp_path):
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "input": "sonar"})), "'input'"),
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "classes": ["wall"]})), "'classes'"),
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "trained_on": ["abc"]})), "'trained_on'"),
-        (lambda: m.write_text(json.dumps({**json.loads(good_m), "net": {**json.loads(good_m)["net"], "width": 8}})),
-         "shape"),  # fmt: skip
+        (
+            lambda: m.write_text(json.dumps({**json.loads(good_m), "net": {**json.loads(good_m)["net"], "width": 8}})),
+            "shape",
+        ),  # fmt: skip
         (lambda: w.unlink(), "no such segmenter file"),
     ]
     for corrupt, msg in cases:

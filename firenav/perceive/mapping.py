@@ -8,11 +8,14 @@ nudged 5 cm along the ray so a wall face counts for the wall cell behind it. The
 column also carves free space: the cells its ray crosses before its first hit get a `free` vote.
 
 A cell is
-- `wall` when eye-height rays end on a wall or window in it at least as often as they cross it (cells no
+- `wall` when eye-height rays end in it (on anything but a flame or a person) at least as often as they
+  cross it (cells no
   eye-height ray reached: when wall and window pixels are at least half of its pixel votes),
 - `door` when door votes (lintel and soffit pixels) are at least `door_share` of its class votes (doorways
   show mostly floor, so the door evidence is a minority by nature) and it is not a wall, or is one with door
-  votes at least 1/5 of its door and wall pixels,
+  votes at least 1/5 of its door and wall pixels; or, by geometry alone, when it is not a wall, not an exit
+  (exits have lintels too) and surfaces 2.0-2.45 m up (lintel height) give at least `door_share` of its
+  pixel votes,
 - else the class with the most votes (floor for free-only cells),
 and unseen when nothing voted for it. Everything is vectorised over the pixels of a batch of frames
 (`np.bincount` on flat cell indices); there is no Python loop over cells or pixels.
@@ -29,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from firenav.sensors.raycast import CAMERA_HEIGHT_M
 from firenav.sensors.semantic_classes import NUM_SEMANTIC_CLASSES, SEMANTIC_CLASSES
 from firenav.world.cells import CellKind
 from firenav.world.motion import DC, DR
@@ -37,7 +41,9 @@ FREE = NUM_SEMANTIC_CLASSES
 """Index of the free-space vote (after the semantic classes): one per 1/4 cell of eye-height ray crossing it."""
 HIT = NUM_SEMANTIC_CLASSES + 1
 """Index of the eye-height wall-hit vote: one per eye-height ray ending on a wall or window in the cell."""
-NUM_VOTES = NUM_SEMANTIC_CLASSES + 2
+HIGH = NUM_SEMANTIC_CLASSES + 2
+"""Index of the lintel-height vote: one per pixel hitting a surface 2.0-2.45 m up (a lintel, or a wall)."""
+NUM_VOTES = NUM_SEMANTIC_CLASSES + 3
 FREE_PER_CELL = 4.0
 UNSEEN = 255
 """Map value of a cell nothing voted for."""
@@ -126,14 +132,23 @@ class SemanticMap:
         idx, ok = self._flat(fl[keep], pr[keep], pc[keep], labels[keep].astype(np.int64))
         flat = self.votes.reshape(-1)
         flat += np.bincount(idx, minlength=flat.size).astype(np.float32)
+        # geometry of doorways: surfaces between 2.0 and 2.45 m (lintels, soffits; walls too) over cells that
+        # eye-height rays cross: a door whatever the labels say
+        hgt = CAMERA_HEIGHT_M + z * self._v[None, :, None]
+        hi = keep & (hgt >= 2.0) & (hgt <= 2.45)
+        idx, _ = self._flat(fl[hi], pr[hi], pc[hi], np.full(int(hi.sum()), HIGH, np.int64))
+        flat += np.bincount(idx, minlength=flat.size).astype(np.float32)
 
         # free space along the eye-height rows (the two rows nearest the horizon), up to 10 cm short of the hit
         rows = np.argsort(np.abs(self._v))[:2]
         zh = depth[:, rows, :].min(axis=1)  # [N, W]
-        # occupancy: eye-height rays ending on a wall or window (pixels of other rows vote only for classes, so
-        # a tall wall face does not outvote the free space in front of it when the pose is off)
+        # occupancy: eye-height rays ending on anything but a flame or a person (at 1.6 m only walls and windows
+        # stand besides them, so geometry decides and a mislabelled wall pixel still counts); pixels of other
+        # rows vote only for classes, so a tall wall face does not outvote the free space in front of it when
+        # the pose is off
         zr, lr = depth[:, rows, :], labels[:, rows, :]
-        hk = ((lr == _WALL) | (lr == _WINDOW)) & (zr * norm <= self.max_range_m)
+        solid = (lr != _FIRE) & (lr != _TARGET) & (lr != _OUT) & (zr < self.camera.max_depth * 0.999)
+        hk = solid & (zr * norm <= self.max_range_m)
         hr = poses[:, 1, None, None] + zr * dr + 1e-3 * np.sign(dr)
         hc = poses[:, 2, None, None] + zr * dc + 1e-3 * np.sign(dc)
         flh = np.broadcast_to(poses[:, 0, None, None].astype(np.int64), zr.shape)
@@ -166,6 +181,10 @@ class SemanticMap:
         # lintels exist only over doorways: strong lintel evidence beats eye-height hits, which a drifting pose
         # smears into the narrow doorway from the jambs beside it
         door &= (~wall) | (dv >= 0.2 * (dv + v[..., _WALL] + v[..., _WINDOW]))
+        # or by geometry: lintel-height surfaces in a cell that eye-height rays mostly cross
+        # (exits have lintels too: a cell whose floor reads as exit is an exit)
+        geo = (v[..., HIGH] >= self.door_share * np.maximum(cls_votes.sum(-1), 1e-9)) & (v[..., HIGH] >= 3)
+        door |= (~wall) & geo & (v[..., SEMANTIC_CLASSES["exit"]] < 0.1 * cls_votes.sum(-1))
         rest = cls_votes.copy()
         # ceiling and free space say only "open cell" (furniture, stairs and flames stand under the eye-height
         # rays); fire and the person stand on a cell of some kind: none of them names the cell's class
@@ -204,7 +223,9 @@ def map_scores(pred: np.ndarray, kind: np.ndarray) -> dict[str, float | int]:
     pw, tw = (pred == _WALL) & seen, (truth == _WALL) & seen
     union = int((pw | tw).sum())
     doors = (truth == _DOOR) & seen
+    pd = (pred == _DOOR) & seen
     return {
+        "door_precision": float((pd & doors).sum() / pd.sum()) if pd.any() else 0.0,
         "wall_iou": float((pw & tw).sum() / union) if union else 0.0,
         "door_recall": float(((pred == _DOOR) & doors).sum() / doors.sum()) if doors.any() else 0.0,
         "cells_seen": int(seen.sum()),

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -85,7 +86,7 @@ def load_frames(path: str | os.PathLike[str]) -> tuple[FrameSet, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}
-    except (OSError, ValueError, EOFError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise ValueError(f"{path}: not a readable frame cache ({exc})") from None
     need = ("thermal", "semantic", "coverage", "episode", "pose", "owner", "buildings")
     missing = [k for k in need if k not in d]
