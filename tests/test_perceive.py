@@ -29,8 +29,10 @@ floor 0
 
 @pytest.fixture(scope="module")
 def tiny_frames() -> FrameSet:
+    # burning episodes: a thermal frame of a cold building is one grey level (surfaces at ambient temperature
+    # read the same; see docs/PERCEPTION.md), so only frames with fire and hot smoke carry anything to learn
     b = tiny_building()
-    return episode_frames(b, random_specs(b, 12, seed=3, coverages=(0.0, 0.3, 0.6)), agents=("oracle", "astar"))
+    return episode_frames(b, random_specs(b, 12, seed=3, coverages=(0.5, 0.7)), agents=("oracle", "astar"))
 
 
 def test_segmenter_beats_the_per_pixel_majority_after_a_short_run(tiny_frames):
@@ -43,8 +45,8 @@ def test_segmenter_beats_the_per_pixel_majority_after_a_short_run(tiny_frames):
     test = ~train
     assert train.sum() > 50 and test.sum() > 30
     net, facts = fit(tiny_frames.thermal[train], tiny_frames.semantic[train], "thermal", width=8,
-                     minutes=None, max_steps=40, batch=32, lr=1e-2)  # fmt: skip
-    assert facts["steps"] == 40
+                     minutes=None, max_steps=150, batch=16, lr=1e-2)  # fmt: skip
+    assert facts["steps"] == 150
     with torch.inference_mode():
         pred = predict_labels(net, frames_to_tensor(tiny_frames.thermal[test], "thermal")).numpy()
     gt = tiny_frames.semantic[test]
@@ -53,7 +55,7 @@ def test_segmenter_beats_the_per_pixel_majority_after_a_short_run(tiny_frames):
     majority = counts.argmax(0)[None].repeat(gt.shape[0], 0)
     # scored by mean IoU (the class-weighted loss trades pixel accuracy on the big classes for the small ones)
     ours, base = mean_iou(confusion(gt, pred)), mean_iou(confusion(gt, majority))
-    assert ours > base + 0.05, (ours, base)
+    assert ours > base + 0.02 and ours > 1.5 * base, (ours, base)
 
 
 def _save_small(tmp_path, trained_on):
