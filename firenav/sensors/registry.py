@@ -14,9 +14,16 @@ if TYPE_CHECKING:
     from firenav.env.config import EnvConfig
     from firenav.world.building import Building
 
-#: modules whose import registers built-in sensors (the camera ones are optional: they need their kernels)
+#: modules whose import registers built-in sensors (the camera ones are optional: they need their kernels);
+#: firenav.perceive.detections is the thermal segmenter's labels (perceive's network, sensor and mapper sit in
+#: the sensors' layer of tests/test_import_stack.py)
 BUILTIN_MODULES = ("firenav.sensors.goal", "firenav.sensors.local_map")
-OPTIONAL_MODULES = ("firenav.sensors.cameras", "firenav.sensors.route", "firenav.sensors.seen_fire")
+OPTIONAL_MODULES = (
+    "firenav.sensors.cameras",
+    "firenav.sensors.route",
+    "firenav.sensors.seen_fire",
+    "firenav.perceive.detections",
+)
 
 
 def available_sensors() -> list[str]:
