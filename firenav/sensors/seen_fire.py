@@ -111,6 +111,37 @@ def _belief_distance(kind, belief, target, walk, out):
         _bfs(kind[b], belief[b], target[b : b + 1], walk, out[b])
 
 
+@nb.njit(cache=True, nogil=True)
+def _belief_distance_cached(kind, belief, target, walk, out, last_belief, last_target, valid):
+    """`_belief_distance`, re-run only for envs whose believed fire or target changed since their last search
+    (the field is a pure function of kind, belief and target, so this is exact). Profiling showed the search
+    was half of a step of the observed-tier sensors (docs/PERFORMANCE.md); the belief changes on few steps."""
+    nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
+    for b in range(kind.shape[0]):
+        same = valid[b]
+        if same:
+            for i in range(3):
+                if last_target[b, i] != target[b, i]:
+                    same = False
+        if same:
+            for f in range(nf):
+                for r in range(nh):
+                    for c in range(nw):
+                        if belief[b, f, r, c] != last_belief[b, f, r, c]:
+                            same = False
+                            break
+                    if not same:
+                        break
+                if not same:
+                    break
+        if same:
+            continue
+        _bfs(kind[b], belief[b], target[b : b + 1], walk, out[b])
+        last_belief[b] = belief[b]
+        last_target[b] = target[b]
+        valid[b] = True
+
+
 class _SeenMemory(Sensor):
     """Shared per-env memory of what the camera has seen (restarted by `on_reset`)."""
 
@@ -195,12 +226,26 @@ class SeenWaypointSensor(_SeenMemory):
     def space(self) -> spaces.Space:
         return spaces.Box(low=0.0, high=1.0, shape=(len(WAYPOINT_FIELDS) + 1,), dtype=np.float32)
 
+    def on_reset(self, core, env_ids: np.ndarray) -> None:
+        super().on_reset(core, env_ids)
+        if getattr(self, "_valid", None) is not None and self._valid.shape[0] == core.num_envs:
+            self._valid[np.asarray(env_ids, np.int64)] = False  # a new episode may stand in a new building
+
+    def load_state_dict(self, core, state: dict[str, np.ndarray]) -> None:
+        super().load_state_dict(core, state)
+        self._field = None  # the route cache is derived, not state: rebuilt on the next observe
+
     def observe(self, core) -> np.ndarray:
         self._look(core)
         B = core.num_envs
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
-        _belief_distance(core.kind, self.belief, core.target, _WALK, self._field)
+            self._last_belief = np.zeros(core.kind.shape, np.bool_)
+            self._last_target = np.zeros((B, 3), core.target.dtype)
+            self._valid = np.zeros(B, np.bool_)
+        _belief_distance_cached(
+            core.kind, self.belief, core.target, _WALK, self._field, self._last_belief, self._last_target, self._valid
+        )
         out = np.empty((B, len(WAYPOINT_FIELDS) + 1), np.float32)
         _waypoint(core.kind, self._field, core.pos, core.heading, out[:, :-1])
         bidx = np.arange(B)
