@@ -24,6 +24,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("planners",),
     ("agents",),
     ("bench",),
+    ("training",),  # the training core and its learners: certified evaluation needs bench's certification
     ("sweep",),  # training sweeps (local or on Ray) run the trainer and use the harness's errors
     ("demos",),  # recorded human demonstrations: play through the harness's episodes, datasets for training
     ("assist",),  # the navigation assistant runs agents and the harness's episodes

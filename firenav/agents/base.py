@@ -162,7 +162,7 @@ def register_agent(name: str, factory: AgentFactory, prefix: bool = False) -> No
 def _load_builtin() -> None:
     import importlib
 
-    for mod in ("firenav.agents.planners", "firenav.agents.dqn.policy", "firenav.agents.expert"):
+    for mod in ("firenav.agents.planners", "firenav.agents.dqn.policy", "firenav.agents.expert", "firenav.agents.ppo"):
         try:
             importlib.import_module(mod)
         except ImportError as exc:

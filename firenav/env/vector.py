@@ -20,6 +20,8 @@ from firenav.sensors import make_sensor
 from firenav.world.building import Building
 
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
+FIRE_CACHE_SIZE = 1024
+"""Developed fires of pool episodes kept per vector env (about 40 kB each on the paper building)."""
 
 
 @dataclass
@@ -70,6 +72,8 @@ class FireVectorEnv(VectorEnv):
         self._was_reset = False
         # autoreset prefetch: env b's next episode, drawn and its fire developed ahead of time (see _autoreset)
         self._next: list[_NextEpisode | None] = [None] * self.num_envs
+        #: developed fires of pool episodes (see _prefetch); derived data, not state
+        self._fire_cache: dict[EpisodeSpec, FireInit] = {}
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
         self._drop_prefetch()
@@ -124,9 +128,23 @@ class FireVectorEnv(VectorEnv):
             before = rng.bit_generator.state
             spec, bld, dist = core.draw_episode(b, rng)
             drawn.append((b, before, spec, bld, dist))
-        fires = init_fires([core.fire_job(spec, bld) for _, _, spec, bld, _ in drawn])
-        for (b, before, spec, bld, dist), fire in zip(drawn, fires, strict=True):
+        # With an episode pool (a fixed building, a finite set of episodes) each episode's developed fire is
+        # kept: the warm-up is a pure function of building and spec, and it was most of a training step's time
+        # once episodes got short (docs/PERFORMANCE.md). reset_env copies it in, so sharing it is safe.
+        cache = self._fire_cache if core.episode_pool else None
+        todo = [i for i, d in enumerate(drawn) if cache is None or d[2] not in cache]
+        made = init_fires([core.fire_job(drawn[i][2], drawn[i][3]) for i in todo]) if todo else []
+        fires: list[FireInit | None] = [None] * len(drawn)
+        for i, fire in zip(todo, made, strict=True):
+            fires[i] = fire
+            if cache is not None:
+                cache[drawn[i][2]] = fire
+        for i, (b, before, spec, bld, dist) in enumerate(drawn):
+            fire = fires[i] if fires[i] is not None else cache[spec]
             self._next[b] = _NextEpisode(before, spec, bld, dist, fire)
+        if cache is not None:
+            while len(cache) > FIRE_CACHE_SIZE:
+                cache.pop(next(iter(cache)))
 
     def _drop_prefetch(self) -> None:
         """Forget prefetched episodes, rewinding each generator to before its draw (so an explicit reset, its
@@ -155,6 +173,7 @@ class FireVectorEnv(VectorEnv):
                     raise ValueError(f"set_episode_pool: item {i}'s {what} {tuple(cell)} is outside the building")
         self._drop_prefetch()
         self.core.episode_pool = specs
+        self._fire_cache.clear()
 
     def _pool_array(self) -> np.ndarray:
         """The episode pool as int64 [P, 9]: start (3), target (3), heading, fire seed, coverage (float64 bits)."""

@@ -51,3 +51,37 @@ def test_cached_route_equals_fresh_search() -> None:
     twin.load_state_dict(vec.state_dict())
     a = rng.integers(0, 5, 6)
     np.testing.assert_array_equal(vec.step(a)[0]["seen_waypoint"], twin.step(a)[0]["seen_waypoint"])
+
+
+class _NoCache(dict):
+    """A fire cache that never keeps anything (every episode's fire is developed afresh)."""
+
+    def __setitem__(self, key, value) -> None:
+        pass
+
+
+def test_pool_fire_cache_changes_nothing() -> None:
+    probe = firenav.make_vec("firenav/Building-v0", 1, plan="tiny", sensors=("pose",), fire_coverage=(0.2, 0.6))
+    pool = [probe.core.draw_episode(0, np.random.default_rng(s))[0] for s in (11, 12)]
+
+    def make(cache: bool):
+        env = firenav.make_vec(
+            "firenav/Building-v0", 4, plan="tiny", sensors=("pose",), autoreset_mode="SameStep", max_steps=25
+        )
+        env.set_episode_pool(pool)
+        if not cache:
+            env._fire_cache = _NoCache()
+        env.reset(seed=5)
+        return env
+
+    a, b = make(True), make(False)
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(120):
+        act = rng.integers(0, 5, 4)
+        ra, rb = a.step(act), b.step(act)
+        ends += int((ra[2] | ra[3]).sum())
+        np.testing.assert_array_equal(a.core.burn, b.core.burn)
+        np.testing.assert_array_equal(a.core.temp, b.core.temp)
+        np.testing.assert_array_equal(ra[1], rb[1])
+    assert ends > 4 and len(a._fire_cache) == 2  # episodes restarted from the cache, and it holds the pool

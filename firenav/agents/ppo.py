@@ -1,0 +1,184 @@
+"""The inference side of the PPO learner (`firenav.training.ppo`): observation codec, the actor-critic network and
+`PPOAgent`, a trained checkpoint as a benchmark agent (`rl-residual`, `rl-camera`, `ppo:PATH`).
+
+The network is sized for two CPU cores (docs/PERFORMANCE.md): a Nature-sized CNN on 4 x 64^2 frames costs about
+10^8 FLOP per frame, this one about 4 x 10^5 (forward):
+
+    thermal  uint8 [32, 32]      -> conv 8 @ 4x4 /4 -> conv 16 @ 3x3 /2 -> 256   (a coarse thermal summary)
+    seen_fire int8 [6, 15, 15]   -> conv 16 @ 3x3 /2 -> conv 32 @ 3x3 /2 -> 288
+    vectors  float32 (pointgoal, waypoint, vitals, seen_waypoint, ...) -> concatenated
+    trunk    Linear(256 + 288 + V, hidden) -> ReLU -> Linear(hidden, hidden) -> ReLU -> logits [5], value [1]
+
+Observations travel as the env gives them except `seen_fire`, stored as int8 (x * 127, rounded): rollouts stay
+small and acting and learning read the same bytes. A shipped model's tier is that of the sensors it reads.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
+from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+
+MODELS_DIR = os.path.join(os.path.dirname(__file__), "models")
+SHIPPED = {"rl-residual": "rl_residual.safetensors", "rl-camera": "rl_camera.safetensors"}
+"""Agent names of the shipped PPO models -> files in firenav/agents/models/ (docs/RL_AGENTS.md)."""
+
+IMAGE_KEYS = ("thermal", "seen_fire")
+"""Entries read by a conv branch; every other sensor is a flat vector."""
+INT8_SCALE = 127.0
+"""seen_fire values in [-1, 1] are stored as round(x * 127) (int8)."""
+
+
+def encode_obs(obs: dict[str, np.ndarray], sensors: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """The stored form of a batch of observations: seen_fire as int8, the rest as given (thermal is uint8)."""
+    out = {}
+    for k in sensors:
+        x = obs[k]
+        if k == "seen_fire":
+            x = np.rint(np.clip(x, -1.0, 1.0) * INT8_SCALE).astype(np.int8)
+        out[k] = x
+    return out
+
+
+def architecture(sensors: tuple[str, ...], obs_shapes: dict[str, tuple[int, ...]], hidden: int) -> dict[str, Any]:
+    """What the network is built from (saved in every checkpoint)."""
+    for k in sensors:
+        if k not in obs_shapes:
+            raise ValueError(f"sensor {k!r} has no observation shape")
+    if "thermal" in sensors and tuple(obs_shapes["thermal"]) != (32, 32):
+        raise ValueError(f"the PPO network reads 32 x 32 thermal frames, got {tuple(obs_shapes['thermal'])}")
+    if "seen_fire" in sensors and tuple(obs_shapes["seen_fire"])[0] != 6:
+        raise ValueError(f"the PPO network reads 6-channel seen_fire, got {tuple(obs_shapes['seen_fire'])}")
+    return {
+        "network": "ppo-small",
+        "sensors": list(sensors),
+        "obs_shapes": {k: list(obs_shapes[k]) for k in sensors},
+        "vector_keys": [k for k in sensors if k not in IMAGE_KEYS],
+        "hidden": int(hidden),
+    }
+
+
+class ActorCritic(nn.Module):
+    """Policy logits [B, 5] and value [B] from stored observations (module docstring)."""
+
+    def __init__(self, arch: dict[str, Any]) -> None:
+        super().__init__()
+        self.arch = arch
+        sensors = tuple(arch["sensors"])
+        shapes = {k: tuple(v) for k, v in arch["obs_shapes"].items()}
+        self.vector_keys = tuple(arch["vector_keys"])
+        width = 0
+        self.thermal = None
+        if "thermal" in sensors:
+            self.thermal = nn.Sequential(
+                nn.Conv2d(1, 8, 4, stride=4), nn.ReLU(), nn.Conv2d(8, 16, 3, stride=2, padding=1), nn.ReLU()
+            )
+            width += 16 * 4 * 4
+        self.seen = None
+        if "seen_fire" in sensors:
+            s = shapes["seen_fire"][-1]
+            self.seen = nn.Sequential(
+                nn.Conv2d(6, 16, 3, stride=2), nn.ReLU(), nn.Conv2d(16, 32, 3, stride=2), nn.ReLU()
+            )
+            side = ((s - 3) // 2 + 1 - 3) // 2 + 1
+            width += 32 * side * side
+        vdim = sum(int(np.prod(shapes[k])) for k in self.vector_keys)
+        h = int(arch["hidden"])
+        self.trunk = nn.Sequential(nn.Linear(width + vdim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        self.pi = nn.Linear(h, 5)
+        self.v = nn.Linear(h, 1)
+        # CleanRL's init: orthogonal, small policy head so the first policy is near uniform
+        for m in self.modules():
+            if isinstance(m, (nn.Linear, nn.Conv2d)):
+                nn.init.orthogonal_(m.weight, np.sqrt(2))
+                nn.init.zeros_(m.bias)
+        nn.init.orthogonal_(self.pi.weight, 0.01)
+        nn.init.orthogonal_(self.v.weight, 1.0)
+
+    def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        parts = []
+        if self.thermal is not None:
+            t = x["thermal"]
+            parts.append(self.thermal(t.reshape(t.shape[0], 1, *t.shape[-2:]).float() * (1.0 / 255.0)).flatten(1))
+        if self.seen is not None:
+            parts.append(self.seen(x["seen_fire"].float() * (1.0 / INT8_SCALE)).flatten(1))
+        for k in self.vector_keys:
+            v = x[k]
+            parts.append(v.reshape(v.shape[0], -1).float())
+        z = self.trunk(torch.cat(parts, dim=1))
+        return self.pi(z), self.v(z).squeeze(1)
+
+
+def to_tensors(enc: dict[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
+    return {k: torch.as_tensor(v, device=device) for k, v in enc.items()}
+
+
+def resolve_checkpoint(name_or_path: str) -> str:
+    """The checkpoint of a shipped name ('rl-residual') or of 'ppo:PATH' (a file or a run folder)."""
+    if name_or_path in SHIPPED:
+        path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
+        if not os.path.exists(path):
+            raise CheckpointError(f"the shipped model {path} of agent {name_or_path!r} is missing from the package")
+        return path
+    path = name_or_path[4:] if name_or_path.startswith("ppo:") else name_or_path
+    if os.path.isdir(path):
+        for cand in ("checkpoints/best.safetensors", "checkpoints/last.safetensors"):
+            if os.path.exists(os.path.join(path, cand)):
+                return os.path.join(path, cand)
+        raise CheckpointError(f"run folder {path} holds no checkpoints/best.safetensors or last.safetensors")
+    if not os.path.exists(path):
+        raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
+    return path
+
+
+def load_policy(path: str) -> tuple[ActorCritic, dict[str, Any]]:
+    """(network in eval mode, metadata) of a PPO checkpoint; CheckpointError for a foreign one."""
+    tensors, meta = load_checkpoint(path)
+    arch = meta.get("architecture") or {}
+    if arch.get("network") != "ppo-small":
+        raise CheckpointError(f"checkpoint {path} is not a PPO checkpoint (network {arch.get('network')!r})")
+    net = ActorCritic(arch)
+    load_state_into(net, tensors, "net.", path)
+    return net.eval(), meta
+
+
+class PPOAgent(Agent):
+    """Greedy (argmax) policy of a PPO checkpoint; its tier is that of the sensors it reads."""
+
+    def __init__(self, checkpoint: str, name: str = "ppo") -> None:
+        self.name = name
+        self.path = checkpoint
+        self.net, self.meta = load_policy(checkpoint)
+        self.sensors = tuple(self.meta["architecture"]["sensors"])
+        self.knowledge = tier_of_sensors(self.sensors)
+        self._env_kwargs = dict(self.meta.get("agent_env_kwargs") or {})
+
+    def required_sensors(self) -> tuple[str, ...]:
+        return self.sensors
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return dict(self._env_kwargs)
+
+    def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        check_obs_shapes(self.meta, {k: tuple(np.shape(v)) for k, v in obs.items()}, self.path)
+
+    @torch.no_grad()
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        enc = encode_obs({k: np.asarray(obs[k])[None] for k in self.sensors}, self.sensors)
+        logits, _ = self.net(to_tensors(enc))
+        return int(logits[0].argmax())
+
+
+def _factory(name: str) -> PPOAgent:
+    return PPOAgent(resolve_checkpoint(name), name=name)
+
+
+register_agent("rl-residual", _factory)
+register_agent("rl-camera", _factory)
+register_agent("ppo", _factory, prefix=True)

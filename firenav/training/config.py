@@ -1,0 +1,185 @@
+"""`PPOConfig`: every knob of a PPO run, and the presets `rl-residual`, `rl-camera` and `rl-tiny`."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from firenav.agents.base import tier_of_sensors
+
+
+@dataclass
+class PPOConfig:
+    """PPO hyper-parameters, network inputs and env settings of one run (CleanRL's ppo.py arguments)."""
+
+    name: str = "rl-residual"
+    """Preset this config started from."""
+    scenario: str = "paper"
+    """Training building: 'paper', 'tiny' or a plan path (a fixed building)."""
+    coverage: tuple = (0.1, 0.8)
+    """Fire coverage of training episodes, [lo, hi]."""
+    train_episodes: str = "certified"
+    """'certified' (drawn from the oracle-certified training pool, protocol seeds 1,000,000+) or 'random'."""
+    train_pool_per_level: int = 32
+    """Certified training pool: episodes per coverage level (8 levels)."""
+    sensors: tuple = ("thermal", "seen_fire", "vitals", "pointgoal", "waypoint", "seen_waypoint")
+    """Observation entries the network reads (its tier is theirs)."""
+    teacher: str = "seen_waypoint"
+    """Imitation teacher: 'seen_waypoint' (same tier), 'fire_waypoint' (privileged: training only) or ''."""
+    camera_resolution: int = 32
+    """Thermal frame side (the network reads 32 x 32)."""
+    train_shaping: dict = field(
+        default_factory=lambda: {"progress_coef": 0.1, "step_cost": 0.01, "near_fire_coef": 0.05, "bump_cost": 0.02}
+    )
+    """Reward shaping of the training envs only (evaluation uses the paper's sparse reward)."""
+    max_steps: int = 400
+    """Episode length limit."""
+    num_envs: int = 64
+    """Training envs stepped together in one native vector env."""
+    num_steps: int = 32
+    """Vector steps per rollout (a batch is num_envs * num_steps frames)."""
+    hidden: int = 128
+    """Width of the trunk's two hidden layers."""
+    total_frames: int = 1_000_000
+    """RL frames (after imitation)."""
+    bc_frames: int = 200_000
+    """Imitation frames before RL (DAgger: the teacher acts with probability falling from 1 to 0)."""
+    lr: float = 3e-4
+    """Adam learning rate."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    update_epochs: int = 2
+    """Passes over each batch."""
+    minibatch_size: int = 512
+    """Frames per gradient step."""
+    clip_coef: float = 0.2
+    """PPO ratio clip."""
+    ent_coef: float = 0.003
+    """Entropy bonus."""
+    vf_coef: float = 0.5
+    """Value loss weight."""
+    max_grad_norm: float = 0.5
+    """Gradient L2 clip."""
+    bc_coef: float = 0.1
+    """Weight of the imitation (cross-entropy to the teacher) loss during RL, fading to 0 over bc_anneal_frames."""
+    bc_anneal_frames: int = 500_000
+    """RL frames over which bc_coef fades to 0 (0: constant)."""
+    eval_every: int = 200_000
+    """Frames between certified evaluations."""
+    eval_episodes: int = 48
+    """Certified evaluation episodes (spread over eval_coverages)."""
+    eval_coverages: tuple = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
+    """Coverages of the evaluation episodes."""
+    save_every: int = 200_000
+    """Frames between resumable snapshots."""
+    log_every: int = 20_000
+    """Frames between metrics.csv rows."""
+    seed: int = 0
+    """Seed of init, sampling and training envs."""
+    threads: int = 1
+    """torch intra-op threads."""
+
+    def __post_init__(self) -> None:
+        self.coverage = tuple(float(x) for x in self.coverage)
+        self.sensors = tuple(self.sensors)
+        self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
+        if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
+            raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
+        if self.teacher not in ("", "seen_waypoint", "fire_waypoint"):
+            raise ValueError(f"teacher must be '', 'seen_waypoint' or 'fire_waypoint', got {self.teacher!r}")
+        if self.train_episodes not in ("random", "certified"):
+            raise ValueError(f"train_episodes must be 'random' or 'certified', got {self.train_episodes!r}")
+        if "fire_waypoint" in self.sensors or "local_map" in self.sensors:
+            raise ValueError("PPO agents are observed-tier: fire_waypoint / local_map cannot be network inputs")
+        tier_of_sensors(self.sensors)  # ValueError for an unknown sensor
+        if int(self.camera_resolution) != 32 and "thermal" in self.sensors:
+            raise ValueError(f"the PPO network reads 32 x 32 thermal frames, got camera_resolution {self.camera_resolution}")
+        for name in ("num_envs", "num_steps", "minibatch_size", "update_epochs", "hidden", "eval_episodes"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        for name in ("total_frames", "bc_frames", "bc_anneal_frames"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if int(self.bc_frames) > 0 and not self.teacher:
+            raise ValueError("bc_frames > 0 needs a teacher")
+        if (self.num_envs * self.num_steps) % self.minibatch_size:
+            raise ValueError(
+                f"num_envs * num_steps ({self.num_envs * self.num_steps}) must be a multiple of minibatch_size "
+                f"({self.minibatch_size})"
+            )
+        if not 0.0 < self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
+            raise ValueError("gamma must be in (0, 1] and gae_lambda in [0, 1]")
+
+    @property
+    def batch(self) -> int:
+        return int(self.num_envs * self.num_steps)
+
+    def to_json(self) -> str:
+        return json.dumps({"algo": "ppo", **dataclasses.asdict(self)}, indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PPOConfig:
+        d = {k: v for k, v in d.items() if k != "algo"}
+        bad = sorted(set(d) - {f.name for f in fields(cls)})
+        if bad:
+            raise ValueError(f"unknown PPOConfig field(s) {', '.join(bad)}")
+        return cls(**d)
+
+    def replace(self, **kw: Any) -> PPOConfig:
+        return dataclasses.replace(self, **kw)
+
+
+def residual_config(**overrides: Any) -> PPOConfig:
+    """`rl-residual`: the same-tier route `seen_waypoint` plus thermal (32^2), seen_fire, vitals, pointgoal and
+    waypoint; imitation of seen_waypoint (the D* Lite rule), then PPO learns when to depart from it."""
+    cfg = PPOConfig()
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+def camera_config(**overrides: Any) -> PPOConfig:
+    """`rl-camera`: no planner output (thermal, seen_fire, pointgoal, waypoint, vitals); imitation of the
+    privileged fire_waypoint teacher (it acts from the whole current fire; the student never reads it)."""
+    cfg = PPOConfig(
+        name="rl-camera",
+        sensors=("thermal", "seen_fire", "pointgoal", "waypoint", "vitals"),
+        teacher="fire_waypoint",
+        bc_frames=300_000,
+    )
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+def tiny_config(**overrides: Any) -> PPOConfig:
+    """A seconds-long run on the `tiny` building (tests): 16 envs, random episodes, no thermal."""
+    cfg = PPOConfig(
+        name="rl-tiny",
+        scenario="tiny",
+        train_episodes="random",
+        sensors=("seen_fire", "pointgoal", "waypoint", "vitals"),
+        teacher="seen_waypoint",
+        max_steps=60,
+        num_envs=16,
+        num_steps=16,
+        minibatch_size=128,
+        total_frames=4096,
+        bc_frames=1024,
+        bc_anneal_frames=0,
+        eval_every=10**9,
+        eval_episodes=16,
+        eval_coverages=(0.2, 0.5),
+        save_every=10**9,
+        log_every=1024,
+    )
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+PRESETS = {"rl-residual": residual_config, "rl-camera": camera_config, "rl-tiny": tiny_config}
+
+
+def preset(name: str, **overrides: Any) -> PPOConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown PPO config {name!r}; known: {', '.join(PRESETS)}")
+    return PRESETS[name](**overrides)

@@ -1,0 +1,371 @@
+"""PPO over the native vector env, top to bottom in one place (CleanRL's ppo.py, Huang et al. 2022).
+
+    imitate: the first bc_frames frames, DAgger (Ross et al. 2011): the teacher (`seen_waypoint` or the
+             privileged `fire_waypoint`, an env sensor the network never reads) acts with probability beta
+             falling from 1 to 0, the student otherwise; loss = cross-entropy to the teacher + value loss
+    collect: num_envs envs x num_steps steps, actions sampled from the policy on the whole batch at once
+    learn:   GAE, update_epochs passes of clipped PPO over minibatches, entropy bonus, value loss, plus
+             bc_coef x cross-entropy to the teacher fading to 0 over bc_anneal_frames
+    track:   metrics.csv (+ TensorBoard), certified evaluation every eval_every frames (and at the end of
+             imitation: the pretrained start, checkpoints/pretrained.safetensors), best checkpoint
+    resume:  a snapshot in DIR/state at rollout boundaries (network, Adam, env, generators, the current
+             observation): a resumed run continues bit for bit
+
+Run folder: config.json, metrics.csv, eval_specs.json, checkpoints/{pretrained,best,last}.safetensors (+ .json),
+state/, tb/ (when tensorboard imports). `frames` counts every env frame, imitation included; `rl_frames` and
+`updates` only those of PPO.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+import firenav
+from firenav.agents.dqn.checkpoint import CheckpointError, save_checkpoint
+from firenav.agents.expert import expert_actions
+from firenav.agents.ppo import ActorCritic, architecture, encode_obs, to_tensors
+from firenav.io import atomic_write_json
+from firenav.training.checkpoint import load_snapshot, save_snapshot
+from firenav.training.config import PPOConfig
+from firenav.training.evaluate import certified_specs, evaluate_certified
+from firenav.training.logger import MetricsLogger
+from firenav.training.rollout import RolloutStorage
+
+METRICS = (
+    "frames",
+    "rl_frames",
+    "updates",
+    "episodes",
+    "wall_s",
+    "fps",
+    "phase",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clip_frac",
+    "imitation_loss",
+    "teacher_agreement",
+    "train_return",
+    "train_success",
+    "train_length",
+    "eval_success",
+    "eval_return",
+    "eval_length",
+    "eval_departure",
+    "best_eval_success",
+)
+"""Columns of metrics.csv, in order (eval_* empty on rows without an evaluation)."""
+
+COUNTERS = ("frames", "rl_frames", "updates", "episodes", "wall", "best", "next_eval", "next_save", "next_log")
+
+
+def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
+    """Keyword arguments of the training (shaped, with the teacher's sensor) or evaluation (sparse) envs."""
+    sensors = tuple(cfg.sensors)
+    if train and cfg.teacher and cfg.teacher not in sensors:
+        sensors = sensors + (cfg.teacher,)
+    kw: dict[str, Any] = {"plan": cfg.scenario, "sensors": sensors, "max_steps": int(cfg.max_steps)}
+    if "thermal" in cfg.sensors:
+        kw["camera_resolution"] = int(cfg.camera_resolution)
+    if train:
+        kw["fire_coverage"] = tuple(cfg.coverage)
+        kw.update(cfg.train_shaping)
+    return kw
+
+
+class PPOTrainer:
+    """One run in `out_dir`; `run()` trains to bc_frames + total_frames (resumable with resume=True)."""
+
+    def __init__(
+        self, cfg: PPOConfig, out_dir: str, resume: bool = False, episode_pool: list | None = None, quiet: bool = False
+    ) -> None:
+        self.cfg, self.out, self.quiet = cfg, out_dir, quiet
+        prog = "firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else os.path.basename(sys.argv[0])
+        self.command = " ".join([prog] + sys.argv[1:])
+        if not resume and os.path.exists(os.path.join(out_dir, "state")):
+            raise FileExistsError(f"{out_dir} already holds a run; use --resume {out_dir} or another --out")
+        os.makedirs(os.path.join(out_dir, "checkpoints"), exist_ok=True)
+        torch.set_num_threads(int(cfg.threads))
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        N = cfg.num_envs
+        self.env = firenav.make_vec("firenav/Building-v0", N, autoreset_mode="SameStep", **env_kwargs(cfg, True))
+        if episode_pool:
+            self.env.set_episode_pool(list(episode_pool))
+        elif cfg.train_episodes == "certified" and not resume:
+            raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
+        space = self.env.single_observation_space
+        self.sensors = tuple(cfg.sensors)
+        self.arch = architecture(self.sensors, {k: tuple(space[k].shape) for k in self.sensors}, cfg.hidden)
+        self.net = ActorCritic(self.arch)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
+        specs = {}
+        for k in self.sensors:
+            shape = tuple(space[k].shape)
+            specs[k] = (shape, np.int8 if k == "seen_fire" else space[k].dtype)
+        self.buf = RolloutStorage(cfg.num_steps, N, specs)
+        self.eval_specs = None
+        self.c = {k: 0 for k in COUNTERS}
+        self.c.update(best=-1.0, wall=0.0, next_eval=cfg.eval_every, next_save=cfg.save_every, next_log=cfg.log_every)
+        self.c["next_eval"] = cfg.bc_frames if cfg.bc_frames > 0 else cfg.eval_every
+        self.recent: list[list[float]] = []  # (return, success, length) of recent training episodes
+        self.ep_ret = np.zeros(N)
+        self.ep_len = np.zeros(N, np.int64)
+        self.stats: dict[str, float] = {}
+        self.last_eval: dict[str, Any] | None = None
+        if resume:
+            own, st = load_snapshot(os.path.join(out_dir, "state"), {"net": self.net}, self.opt, self.env)
+            if st["config"] != json.loads(cfg.to_json()) | {"total_frames": st["config"]["total_frames"]}:
+                raise CheckpointError(f"--resume {out_dir}: the snapshot was made with another config")
+            self.c = {k: st["counters"][k] for k in COUNTERS}
+            self.rng.bit_generator.state = st["rng"]
+            self.recent = st["recent"]
+            self.last_eval = st.get("last_eval")
+            self.ep_ret, self.ep_len = own["ep_ret"], own["ep_len"]
+            self.enc = {k[4:]: v for k, v in own.items() if k.startswith("obs_")}
+            self.teacher_now = own.get("teacher")
+            self.log = MetricsLogger(out_dir, METRICS, resume_rows=int(st["log_rows"]))
+        else:
+            atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
+            obs, _ = self.env.reset(seed=[cfg.seed * 1000 + i for i in range(N)])
+            self._take(obs)
+            self.log = MetricsLogger(out_dir, METRICS)
+        atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
+
+    # --- helpers ------------------------------------------------------------------------------------------
+    def _take(self, obs: dict[str, np.ndarray]) -> None:
+        """Keep the newest observation in stored form, and the teacher's action for it."""
+        self.enc = encode_obs(obs, self.sensors)
+        self.teacher_now = expert_actions(obs[self.cfg.teacher]) if self.cfg.teacher else None
+
+    def _say(self, text: str) -> None:
+        if not self.quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    def _bc_weight(self) -> float:
+        cfg = self.cfg
+        if cfg.bc_anneal_frames <= 0:
+            return float(cfg.bc_coef)
+        return float(cfg.bc_coef) * max(0.0, 1.0 - self.c["rl_frames"] / cfg.bc_anneal_frames)
+
+    @torch.no_grad()
+    def greedy(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        logits, _ = self.net(to_tensors(encode_obs(obs, self.sensors)))
+        return logits.argmax(1).numpy()
+
+    def evaluate(self) -> dict[str, Any]:
+        cfg = self.cfg
+        if self.eval_specs is None:
+            covs = [cfg.eval_coverages[i % len(cfg.eval_coverages)] for i in range(cfg.eval_episodes)]
+            self.eval_specs = certified_specs(cfg.scenario, covs, cfg.max_steps, os.path.join(self.out, "eval_specs.json"))
+        self.net.eval()
+        res = evaluate_certified(self.greedy, self.eval_specs, env_kwargs(cfg, False), self.sensors)
+        self.net.train()
+        return res
+
+    # --- the loop -----------------------------------------------------------------------------------------
+    def run(self, stop_at: int | None = None, snapshot: bool = True) -> dict[str, Any]:
+        cfg, buf, N = self.cfg, self.buf, self.cfg.num_envs
+        end = cfg.bc_frames + cfg.total_frames if stop_at is None else min(stop_at, cfg.bc_frames + cfg.total_frames)
+        t_last = time.perf_counter()
+        while self.c["frames"] < end:
+            imitating = self.c["frames"] < cfg.bc_frames
+            beta = 1.0 - self.c["frames"] / cfg.bc_frames if imitating else 0.0
+            # ---- collect ----
+            buf.reset()
+            for _ in range(cfg.num_steps):
+                with torch.no_grad():
+                    logits, value = self.net(to_tensors(self.enc))
+                    probs = torch.softmax(logits, 1)
+                    action = torch.multinomial(probs, 1).squeeze(1).numpy()
+                teacher = self.teacher_now
+                if imitating:
+                    action = np.where(self.rng.random(N) < beta, teacher, action)
+                logp = torch.log(probs.gather(1, torch.as_tensor(action)[:, None]).squeeze(1) + 1e-12).numpy()
+                obs, reward, term, trunc, info = self.env.step(action)
+                done = term | trunc
+                buf.add(self.enc, action, logp, value.numpy(), reward, done, teacher)
+                self.ep_ret += reward
+                self.ep_len += 1
+                for i in np.flatnonzero(done):  # only envs that ended: a few per step
+                    ok = float(info["final_info"]["outcome"][i] == "success")
+                    self.recent.append([float(self.ep_ret[i]), ok, int(self.ep_len[i])])
+                    self.c["episodes"] += 1
+                self.ep_ret[done] = 0.0
+                self.ep_len[done] = 0
+                self.recent = self.recent[-200:]
+                self._take(obs)
+            with torch.no_grad():
+                _, last_v = self.net(to_tensors(self.enc))
+            adv, ret = buf.gae(last_v.numpy(), cfg.gamma, cfg.gae_lambda)
+            # ---- learn ----
+            self._update(buf, adv.reshape(-1), ret.reshape(-1), imitating)
+            self.c["frames"] += cfg.batch
+            if not imitating:
+                self.c["rl_frames"] += cfg.batch
+            now = time.perf_counter()
+            self.c["wall"] += now - t_last
+            t_last = now
+            # ---- track ----
+            if self.c["frames"] >= self.c["next_eval"] or self.c["frames"] >= end:
+                t_last += self._evaluate_and_save(final=self.c["frames"] >= cfg.bc_frames + cfg.total_frames)
+            if self.c["frames"] >= self.c["next_log"]:
+                self._log()
+                while self.c["next_log"] <= self.c["frames"]:
+                    self.c["next_log"] += cfg.log_every
+            if snapshot and (self.c["frames"] >= self.c["next_save"] or self.c["frames"] >= end):
+                while self.c["next_save"] <= self.c["frames"]:
+                    self.c["next_save"] += cfg.save_every
+                self.save_state()
+        self.log.close()
+        return {"frames": self.c["frames"], "rl_frames": self.c["rl_frames"], "updates": self.c["updates"],
+                "wall_s": round(self.c["wall"], 1), "best_eval_success": self.c["best"], "eval": self.last_eval}
+
+    def _update(self, buf: RolloutStorage, adv: np.ndarray, ret: np.ndarray, imitating: bool) -> None:
+        cfg = self.cfg
+        obs = to_tensors(buf.flat())
+        act = torch.as_tensor(buf.actions.reshape(-1))
+        old_logp = torch.as_tensor(buf.logp.reshape(-1))
+        teach = torch.as_tensor(buf.teacher.reshape(-1))
+        adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(ret)
+        has_teacher = bool(cfg.teacher)
+        bc_w = 1.0 if imitating else self._bc_weight()
+        acc: dict[str, list[float]] = {k: [] for k in ("pl", "vl", "ent", "kl", "cf", "il", "agree")}
+        for _ in range(cfg.update_epochs):
+            perm = torch.randperm(cfg.batch)
+            for s in range(0, cfg.batch, cfg.minibatch_size):
+                mb = perm[s : s + cfg.minibatch_size]
+                logits, v = self.net({k: x[mb] for k, x in obs.items()})
+                logp_all = F.log_softmax(logits, 1)
+                ent = -(logp_all.exp() * logp_all).sum(1).mean()
+                v_loss = 0.5 * ((v - ret_t[mb]) ** 2).mean()
+                loss = cfg.vf_coef * v_loss
+                if has_teacher and bc_w > 0:
+                    il = F.nll_loss(logp_all, teach[mb])
+                    loss = loss + bc_w * il
+                    acc["il"].append(float(il))
+                if not imitating:
+                    logp = logp_all.gather(1, act[mb][:, None]).squeeze(1)
+                    ratio = (logp - old_logp[mb]).exp()
+                    a = adv_t[mb]
+                    a = (a - a.mean()) / (a.std() + 1e-8)
+                    pg = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+                    loss = loss + pg - cfg.ent_coef * ent
+                    with torch.no_grad():
+                        acc["kl"].append(float(((ratio - 1) - (logp - old_logp[mb])).mean()))
+                        acc["cf"].append(float(((ratio - 1).abs() > cfg.clip_coef).float().mean()))
+                    acc["pl"].append(float(pg))
+                    self.c["updates"] += 1
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm)
+                self.opt.step()
+                acc["vl"].append(float(v_loss))
+                acc["ent"].append(float(ent))
+                if has_teacher:
+                    acc["agree"].append(float((logits.argmax(1) == teach[mb]).float().mean()))
+        names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
+        names.update(il="imitation_loss", agree="teacher_agreement")
+        self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v}
+
+    def _log(self, ev: dict[str, Any] | None = None) -> None:
+        rec = np.array(self.recent[-100:]) if self.recent else np.zeros((0, 3))
+        row: dict[str, Any] = {k: self.c[k] for k in ("frames", "rl_frames", "updates", "episodes")}
+        row.update(wall_s=round(self.c["wall"], 2), fps=round(self.c["frames"] / max(self.c["wall"], 1e-9), 1))
+        row["phase"] = "imitate" if self.c["frames"] <= self.cfg.bc_frames and self.cfg.bc_frames else "rl"
+        row.update(self.stats)
+        if len(rec):
+            row.update(train_return=float(rec[:, 0].mean()), train_success=float(rec[:, 1].mean()),
+                       train_length=float(rec[:, 2].mean()))
+        if ev is not None:
+            row.update(eval_success=ev["success"], eval_return=ev["return"], eval_length=ev["length"],
+                       eval_departure=ev["departure"])
+        row["best_eval_success"] = self.c["best"]
+        self.log.write(row)
+
+    def _evaluate_and_save(self, final: bool) -> float:
+        """Certified evaluation, best / pretrained / last checkpoints; returns its seconds (not training time)."""
+        t0 = time.perf_counter()
+        cfg = self.cfg
+        ev = self.evaluate()
+        self.last_eval = ev
+        ck = os.path.join(self.out, "checkpoints")
+        pretrained = cfg.bc_frames > 0 and self.c["rl_frames"] == 0
+        if pretrained:
+            self.save_model(os.path.join(ck, "pretrained.safetensors"), ev)
+        if ev["success"] > self.c["best"]:
+            self.c["best"] = ev["success"]
+            self.save_model(os.path.join(ck, "best.safetensors"), ev)
+        self.save_model(os.path.join(ck, "last.safetensors"), ev)
+        self._say(
+            f"frames {self.c['frames']:,} (rl {self.c['rl_frames']:,}): certified success {ev['success']:.3f}, "
+            f"departure {ev['departure']:.3f}, {self.c['frames'] / max(self.c['wall'], 1e-9):,.0f} frames/s"
+        )
+        self._log(ev)
+        while self.c["next_eval"] <= self.c["frames"]:
+            self.c["next_eval"] += cfg.eval_every
+        dt = time.perf_counter() - t0
+        self.c["wall"] += dt  # evaluation is part of end-to-end wall-clock
+        return dt
+
+    # --- checkpoints ----------------------------------------------------------------------------------------
+    def model_meta(self, ev: dict[str, Any] | None) -> dict[str, Any]:
+        from firenav.agents.base import tier_of_sensors
+
+        return {
+            "architecture": self.arch,
+            "sensors": list(self.sensors),
+            "tier": tier_of_sensors(self.sensors),
+            "config": json.loads(self.cfg.to_json()),
+            "agent_env_kwargs": {"camera_resolution": int(self.cfg.camera_resolution)} if "thermal" in self.sensors else {},
+            "frames": int(self.c["frames"]),
+            "imitation_frames": int(min(self.c["frames"], self.cfg.bc_frames)),
+            "rl_frames": int(self.c["rl_frames"]),
+            "rl_updates": int(self.c["updates"]),
+            "wall_s": round(float(self.c["wall"]), 1),
+            "command": self.command,
+            "teacher": self.cfg.teacher,
+            "eval": ev,
+        }
+
+    def save_model(self, path: str, ev: dict[str, Any] | None = None) -> None:
+        save_checkpoint(path, {f"net.{k}": v for k, v in self.net.state_dict().items()}, self.model_meta(ev))
+
+    def save_state(self) -> None:
+        arrays = {"ep_ret": self.ep_ret, "ep_len": self.ep_len, **{f"obs_{k}": v for k, v in self.enc.items()}}
+        if self.teacher_now is not None:
+            arrays["teacher"] = self.teacher_now
+        state = {
+            "config": json.loads(self.cfg.to_json()),
+            "counters": self.c,
+            "rng": self.rng.bit_generator.state,
+            "recent": self.recent,
+            "last_eval": self.last_eval,
+            "log_rows": self.log.rows,
+        }
+        save_snapshot(os.path.join(self.out, "state"), {"net": self.net}, self.opt, self.env, arrays, state)
+
+
+def load_run_config(run_dir: str) -> PPOConfig:
+    path = os.path.join(run_dir, "config.json")
+    if not os.path.exists(path):
+        raise CheckpointError(f"--resume {run_dir}: no config.json (not a run folder)")
+    with open(path, encoding="utf-8") as f:
+        return PPOConfig.from_dict(json.load(f))
+
+
+def is_ppo_run(run_dir: str) -> bool:
+    try:
+        with open(os.path.join(run_dir, "config.json"), encoding="utf-8") as f:
+            return json.load(f).get("algo") == "ppo"
+    except (OSError, ValueError):
+        return False
