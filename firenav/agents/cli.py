@@ -23,7 +23,9 @@ def _parse_coverage(text: str) -> tuple[float, float]:
 
 
 def train_cmd(
-    config: str = typer.Option("fast", "--config", help="Preset: 'fast' (default), 'camera' or 'paper'."),
+    config: str = typer.Option(
+        "fast", "--config", help="Preset: DQN 'fast' (default), 'camera', 'paper'; PPO 'rl-residual', 'rl-camera'."
+    ),
     scenario: Optional[str] = typer.Option(
         None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."
     ),
@@ -43,7 +45,25 @@ def train_cmd(
     resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
 ) -> None:
-    """Train the DQN navigation agent (or continue a run with --resume DIR)."""
+    """Train a navigation agent: DQN presets (fast, camera, paper) or PPO presets (rl-residual, rl-camera,
+    rl-tiny); continue a run with --resume DIR."""
+    from firenav.training.config import PRESETS as PPO_PRESETS
+    from firenav.training.ppo import is_ppo_run
+
+    if (resume is None and config in PPO_PRESETS) or (resume is not None and is_ppo_run(resume)):
+        over: dict = {}
+        if scenario is not None:
+            over["scenario"] = scenario
+        if coverage is not None:
+            over["coverage"] = _parse_coverage(coverage)
+        if seed is not None:
+            over["seed"] = int(seed)
+        if num_envs is not None:
+            over["num_envs"] = int(num_envs)
+        if device not in (None, "cpu", "auto") or demos:
+            raise typer.BadParameter("PPO presets run on the CPU and take no --demos (their teacher is a sensor)")
+        _train_ppo(config, over, set_, frames, out, resume, no_progress)
+        return
     from firenav.agents.dqn.checkpoint import CheckpointError
     from firenav.agents.dqn.config import preset
     from firenav.agents.dqn.learner import Trainer, load_run_config
@@ -106,6 +126,61 @@ def train_cmd(
             trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool)
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
+        typer.echo(f"error: {exc}", err=True)
+        raise typer.Exit(2) from None
+    row = trainer.run()
+    typer.echo(json.dumps({"run_dir": out_dir, **row}))
+
+
+def _train_ppo(
+    config: str, over: dict, set_: list[str], frames: int | None, out: str | None, resume: str | None, quiet: bool
+) -> None:
+    """`firenav train --config rl-residual | rl-camera | rl-tiny` (firenav.training.ppo)."""
+    from firenav.agents.dqn.checkpoint import CheckpointError
+    from firenav.training.config import preset
+    from firenav.training.ppo import PPOTrainer, load_run_config
+
+    try:
+        for item in set_:
+            if "=" not in item:
+                raise typer.BadParameter(f"--set expects NAME=VALUE, got {item!r}")
+            k, v = item.split("=", 1)
+            try:
+                over[k] = json.loads(v)
+            except json.JSONDecodeError:
+                over[k] = v
+        if frames is not None:
+            over["total_frames"] = int(frames)
+        if resume is not None:
+            if out is not None:
+                raise typer.BadParameter("give either --resume DIR or --out DIR, not both")
+            bad = sorted(set(over) - {"total_frames"} - RESUME_SETTABLE)
+            if bad:
+                raise typer.BadParameter(f"--set {bad[0]!r} cannot change on --resume")
+            cfg = load_run_config(resume).replace(**over)
+            trainer = PPOTrainer(cfg, resume, resume=True, quiet=quiet)
+            out_dir = resume
+        else:
+            if out is None:
+                raise typer.BadParameter("--out DIR is required for a new run (or --resume DIR)")
+            cfg = preset(config, **over)
+            pool = None
+            if cfg.train_episodes == "certified":
+                from firenav.bench.certify import training_pool
+
+                t0 = time.perf_counter()
+                pool = training_pool(
+                    cfg.scenario,
+                    cfg.coverage,
+                    cfg.train_pool_per_level,
+                    seed=cfg.seed,
+                    max_steps=cfg.max_steps,
+                    workers=1,
+                )
+                typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
+            trainer = PPOTrainer(cfg, out, episode_pool=pool, quiet=quiet)
+            out_dir = out
+    except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     row = trainer.run()

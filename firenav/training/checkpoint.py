@@ -94,7 +94,9 @@ def save_snapshot(
         otens, ometa = optimizer_tensors(optimizer)
         tensors.update(otens)
         tensors["torch_rng"] = torch.get_rng_state()
-        save_file({k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors"))
+        save_file(
+            {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
+        )
         earr, emeta = env_state_parts(env)
         earr.update({f"own__{k}": v for k, v in arrays.items()})
         np.savez(os.path.join(tmp, "env.npz"), **earr)

@@ -97,7 +97,9 @@ class PPOConfig:
             raise ValueError("PPO agents are observed-tier: fire_waypoint / local_map cannot be network inputs")
         tier_of_sensors(self.sensors)  # ValueError for an unknown sensor
         if int(self.camera_resolution) != 32 and "thermal" in self.sensors:
-            raise ValueError(f"the PPO network reads 32 x 32 thermal frames, got camera_resolution {self.camera_resolution}")
+            raise ValueError(
+                f"the PPO network reads 32 x 32 thermal frames, got camera_resolution {self.camera_resolution}"
+            )
         for name in ("num_envs", "num_steps", "minibatch_size", "update_epochs", "hidden", "eval_episodes"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")

@@ -30,7 +30,9 @@ def certified_specs(
     if cache_path and os.path.exists(cache_path):
         with open(cache_path, encoding="utf-8") as f:
             rows = json.load(f)
-        return [EpisodeSpec(tuple(r["start"]), tuple(r["target"]), r["heading"], r["seed"], r["coverage"]) for r in rows]
+        return [
+            EpisodeSpec(tuple(r["start"]), tuple(r["target"]), r["heading"], r["seed"], r["coverage"]) for r in rows
+        ]
     from firenav.bench.certify import certified_eval_specs
     from firenav.bench.harness import load_building
 
@@ -41,7 +43,13 @@ def certified_specs(
         from firenav.io import atomic_write_json
 
         rows = [
-            {"start": list(s.start), "target": list(s.target), "heading": s.heading, "seed": s.seed, "coverage": s.coverage}
+            {
+                "start": list(s.start),
+                "target": list(s.target),
+                "heading": s.heading,
+                "seed": s.seed,
+                "coverage": s.coverage,
+            }
             for s in specs
         ]
         atomic_write_json(cache_path, rows)

@@ -166,7 +166,9 @@ class PPOTrainer:
         cfg = self.cfg
         if self.eval_specs is None:
             covs = [cfg.eval_coverages[i % len(cfg.eval_coverages)] for i in range(cfg.eval_episodes)]
-            self.eval_specs = certified_specs(cfg.scenario, covs, cfg.max_steps, os.path.join(self.out, "eval_specs.json"))
+            self.eval_specs = certified_specs(
+                cfg.scenario, covs, cfg.max_steps, os.path.join(self.out, "eval_specs.json")
+            )
         self.net.eval()
         res = evaluate_certified(self.greedy, self.eval_specs, env_kwargs(cfg, False), self.sensors)
         self.net.train()
@@ -216,10 +218,13 @@ class PPOTrainer:
             self.c["wall"] += now - t_last
             t_last = now
             # ---- track ----
-            if self.c["frames"] >= self.c["next_eval"] or self.c["frames"] >= end:
-                t_last += self._evaluate_and_save(final=self.c["frames"] >= cfg.bc_frames + cfg.total_frames)
+            evaluated = False
+            if self.c["frames"] >= self.c["next_eval"] or self.c["frames"] >= cfg.bc_frames + cfg.total_frames:
+                t_last += self._evaluate_and_save()
+                evaluated = True  # that row is this log point's
             if self.c["frames"] >= self.c["next_log"]:
-                self._log()
+                if not evaluated:
+                    self._log()
                 while self.c["next_log"] <= self.c["frames"]:
                     self.c["next_log"] += cfg.log_every
             if snapshot and (self.c["frames"] >= self.c["next_save"] or self.c["frames"] >= end):
@@ -227,8 +232,14 @@ class PPOTrainer:
                     self.c["next_save"] += cfg.save_every
                 self.save_state()
         self.log.close()
-        return {"frames": self.c["frames"], "rl_frames": self.c["rl_frames"], "updates": self.c["updates"],
-                "wall_s": round(self.c["wall"], 1), "best_eval_success": self.c["best"], "eval": self.last_eval}
+        return {
+            "frames": self.c["frames"],
+            "rl_frames": self.c["rl_frames"],
+            "updates": self.c["updates"],
+            "wall_s": round(self.c["wall"], 1),
+            "best_eval_success": self.c["best"],
+            "eval": self.last_eval,
+        }
 
     def _update(self, buf: RolloutStorage, adv: np.ndarray, ret: np.ndarray, imitating: bool) -> None:
         cfg = self.cfg
@@ -252,7 +263,7 @@ class PPOTrainer:
                 if has_teacher and bc_w > 0:
                     il = F.nll_loss(logp_all, teach[mb])
                     loss = loss + bc_w * il
-                    acc["il"].append(float(il))
+                    acc["il"].append(il.item())
                 if not imitating:
                     logp = logp_all.gather(1, act[mb][:, None]).squeeze(1)
                     ratio = (logp - old_logp[mb]).exp()
@@ -263,16 +274,16 @@ class PPOTrainer:
                     with torch.no_grad():
                         acc["kl"].append(float(((ratio - 1) - (logp - old_logp[mb])).mean()))
                         acc["cf"].append(float(((ratio - 1).abs() > cfg.clip_coef).float().mean()))
-                    acc["pl"].append(float(pg))
+                    acc["pl"].append(pg.item())
                     self.c["updates"] += 1
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm)
                 self.opt.step()
-                acc["vl"].append(float(v_loss))
-                acc["ent"].append(float(ent))
+                acc["vl"].append(v_loss.item())
+                acc["ent"].append(ent.item())
                 if has_teacher:
-                    acc["agree"].append(float((logits.argmax(1) == teach[mb]).float().mean()))
+                    acc["agree"].append((logits.argmax(1) == teach[mb]).float().mean().item())
         names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
         names.update(il="imitation_loss", agree="teacher_agreement")
         self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v}
@@ -284,15 +295,22 @@ class PPOTrainer:
         row["phase"] = "imitate" if self.c["frames"] <= self.cfg.bc_frames and self.cfg.bc_frames else "rl"
         row.update(self.stats)
         if len(rec):
-            row.update(train_return=float(rec[:, 0].mean()), train_success=float(rec[:, 1].mean()),
-                       train_length=float(rec[:, 2].mean()))
+            row.update(
+                train_return=float(rec[:, 0].mean()),
+                train_success=float(rec[:, 1].mean()),
+                train_length=float(rec[:, 2].mean()),
+            )
         if ev is not None:
-            row.update(eval_success=ev["success"], eval_return=ev["return"], eval_length=ev["length"],
-                       eval_departure=ev["departure"])
+            row.update(
+                eval_success=ev["success"],
+                eval_return=ev["return"],
+                eval_length=ev["length"],
+                eval_departure=ev["departure"],
+            )
         row["best_eval_success"] = self.c["best"]
         self.log.write(row)
 
-    def _evaluate_and_save(self, final: bool) -> float:
+    def _evaluate_and_save(self) -> float:
         """Certified evaluation, best / pretrained / last checkpoints; returns its seconds (not training time)."""
         t0 = time.perf_counter()
         cfg = self.cfg
@@ -326,7 +344,9 @@ class PPOTrainer:
             "sensors": list(self.sensors),
             "tier": tier_of_sensors(self.sensors),
             "config": json.loads(self.cfg.to_json()),
-            "agent_env_kwargs": {"camera_resolution": int(self.cfg.camera_resolution)} if "thermal" in self.sensors else {},
+            "agent_env_kwargs": {"camera_resolution": int(self.cfg.camera_resolution)}
+            if "thermal" in self.sensors
+            else {},
             "frames": int(self.c["frames"]),
             "imitation_frames": int(min(self.c["frames"], self.cfg.bc_frames)),
             "rl_frames": int(self.c["rl_frames"]),

@@ -1,0 +1,231 @@
+"""PPO training throughput: firenav's PPO learner (firenav/training/ppo.py) against Stable-Baselines3's PPO with
+the same network, observations, envs, rollout length, epochs and minibatch, on the same native vector env.
+Prints JSON: frames/s of each (env, sensors, acting, updates; no evaluation), in `--repeats` interleaved rounds
+(ours, SB3, ours, SB3, ...), medians and [min, max], and the ratio of the medians. Report `uptime` beside it.
+
+    .venv/bin/python benchmarks/ppo_throughput.py [--config rl-residual] [--frames 16384] [--repeats 3]
+
+Both learn from the same certified-pool episodes (`--pool-per-level`, default 8 per level, so a pool episode's
+developed fire is cached in both). SB3 reads seen_fire as float32 and thermal as a float tensor (its rollout
+buffer stores float32); ours keeps uint8 thermal and int8 seen_fire. `--env-only` adds the env alone under
+random actions (the ceiling of any learner on this machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from typing import Any
+
+import numpy as np
+import torch
+
+
+def make_cfg(name: str, frames: int):
+    from firenav.training.config import preset
+
+    return preset(name, bc_frames=0, total_frames=10**9, eval_every=10**12, save_every=10**12, log_every=10**12)
+
+
+def pool_for(cfg, per_level: int):
+    from firenav.bench.certify import training_pool
+
+    return training_pool(cfg.scenario, cfg.coverage, per_level, seed=cfg.seed, max_steps=cfg.max_steps)
+
+
+def bench_ours(cfg, pool, frames: int) -> float:
+    from firenav.training.ppo import PPOTrainer
+
+    with tempfile.TemporaryDirectory() as d:
+        tr = PPOTrainer(cfg, d, episode_pool=pool, quiet=True)
+        tr.run(stop_at=cfg.batch * 2, snapshot=False)  # warm-up: compile, first prefetch
+        f0, t0 = tr.c["frames"], time.perf_counter()
+        tr.run(stop_at=f0 + frames, snapshot=False)
+        return (tr.c["frames"] - f0) / (time.perf_counter() - t0)
+
+
+def make_sb3(cfg, pool):
+    """SB3 PPO over an SB3 VecEnv wrapping one native vector env; its features extractor is our network's trunk
+    (same convolutions and layers), net_arch [] so its heads are Linear(hidden, 5) and Linear(hidden, 1)."""
+    import gymnasium as gym
+    from gymnasium import spaces
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+    from stable_baselines3.common.vec_env import VecEnv
+
+    import firenav
+    from firenav.agents.ppo import ActorCritic, architecture
+    from firenav.training.ppo import env_kwargs
+
+    kw = env_kwargs(cfg, True)
+    kw["sensors"] = tuple(cfg.sensors)
+    N = cfg.num_envs
+
+    class Vec(VecEnv):
+        def __init__(self) -> None:
+            self.env = firenav.make_vec("firenav/Building-v0", N, autoreset_mode="SameStep", **kw)
+            if pool:
+                self.env.set_episode_pool(pool)
+            sp = self.env.single_observation_space
+            super().__init__(N, spaces.Dict({k: sp[k] for k in cfg.sensors}), self.env.single_action_space)
+            self._a = np.zeros(N, np.int64)
+
+        def reset(self):
+            return self.env.reset(seed=list(range(N)))[0]
+
+        def step_async(self, actions) -> None:
+            self._a = np.asarray(actions, np.int64).reshape(N)
+
+        def step_wait(self):
+            obs, r, term, trunc, info = self.env.step(self._a)
+            done = term | trunc
+            infos: list[dict[str, Any]] = [{} for _ in range(N)]
+            for i in np.flatnonzero(done):
+                infos[i] = {
+                    "terminal_observation": {k: info["final_obs"][k][i] for k in cfg.sensors},
+                    "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                }
+            return obs, r.astype(np.float32), done, infos
+
+        def close(self) -> None:
+            pass
+
+        def get_attr(self, attr_name, indices=None):
+            return [getattr(self, attr_name, None)] * N
+
+        def set_attr(self, attr_name, value, indices=None) -> None:
+            pass
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            return [None] * N
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * N
+
+        def seed(self, seed=None):
+            return [seed] * N
+
+    venv = Vec()
+    space = venv.env.single_observation_space
+    arch = architecture(tuple(cfg.sensors), {k: tuple(space[k].shape) for k in cfg.sensors}, cfg.hidden)
+
+    class Extractor(BaseFeaturesExtractor):
+        def __init__(self, observation_space: gym.spaces.Dict) -> None:
+            super().__init__(observation_space, features_dim=cfg.hidden)
+            self.net = ActorCritic(arch)
+
+        def forward(self, obs: dict) -> torch.Tensor:
+            # our trunk on SB3's float observations: thermal arrives as float 0..255, seen_fire as float [-1, 1]
+            x = dict(obs)
+            if "seen_fire" in x:
+                x["seen_fire"] = x["seen_fire"] * 127.0
+            net = self.net
+            parts = []
+            if net.thermal is not None:
+                t = x["thermal"]
+                parts.append(net.thermal(t.reshape(t.shape[0], 1, *t.shape[-2:]) / 255.0).flatten(1))
+            if net.seen is not None:
+                parts.append(net.seen(x["seen_fire"] / 127.0).flatten(1))
+            for k in net.vector_keys:
+                parts.append(x[k].reshape(x[k].shape[0], -1))
+            return net.trunk(torch.cat(parts, 1))
+
+    model = PPO(
+        "MultiInputPolicy",
+        venv,
+        n_steps=cfg.num_steps,
+        batch_size=cfg.minibatch_size,
+        n_epochs=cfg.update_epochs,
+        learning_rate=cfg.lr,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_coef,
+        ent_coef=cfg.ent_coef,
+        vf_coef=cfg.vf_coef,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs={"features_extractor_class": Extractor, "net_arch": [], "share_features_extractor": True},
+        device="cpu",
+        seed=cfg.seed,
+        verbose=0,
+    )
+    return model
+
+
+def bench_sb3(cfg, pool, frames: int) -> float:
+    model = make_sb3(cfg, pool)
+    model.learn(total_timesteps=cfg.batch * 2)  # warm-up
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=frames, reset_num_timesteps=False)
+    return frames / (time.perf_counter() - t0)
+
+
+def bench_env(cfg, pool, seconds: float = 5.0) -> float:
+    import firenav
+    from firenav.training.ppo import env_kwargs
+
+    env = firenav.make_vec("firenav/Building-v0", cfg.num_envs, autoreset_mode="SameStep", **env_kwargs(cfg, True))
+    if pool:
+        env.set_episode_pool(pool)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(cfg.num_steps):
+        env.step(rng.integers(0, 5, cfg.num_envs))
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        env.step(rng.integers(0, 5, cfg.num_envs))
+        n += cfg.num_envs
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="rl-residual", help="PPO preset (rl-residual, rl-camera)")
+    ap.add_argument("--frames", type=int, default=16384, help="measured frames per learner and repeat")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--pool-per-level", type=int, default=8)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads of both learners")
+    ap.add_argument("--env-only", action="store_true", help="also measure the env alone (random actions)")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = make_cfg(args.config, args.frames).replace(threads=args.threads)
+    pool = pool_for(cfg, args.pool_per_level)
+    ours, sb3, env = [], [], []
+    load = [os.getloadavg()[0]]
+    for _ in range(args.repeats):
+        ours.append(bench_ours(cfg, pool, args.frames))
+        sb3.append(bench_sb3(cfg, pool, args.frames))
+        if args.env_only:
+            env.append(bench_env(cfg, pool))
+        load.append(os.getloadavg()[0])
+
+    def summ(xs: list[float]) -> dict[str, Any]:
+        return {"median": round(statistics.median(xs), 1), "min": round(min(xs), 1), "max": round(max(xs), 1)}
+
+    out = {
+        "config": args.config,
+        "sensors": list(cfg.sensors),
+        "num_envs": cfg.num_envs,
+        "num_steps": cfg.num_steps,
+        "update_epochs": cfg.update_epochs,
+        "minibatch_size": cfg.minibatch_size,
+        "frames_per_repeat": args.frames,
+        "repeats": args.repeats,
+        "torch_threads": args.threads,
+        "ours_frames_per_s": summ(ours),
+        "sb3_frames_per_s": summ(sb3),
+        "ratio_of_medians": round(statistics.median(ours) / statistics.median(sb3), 2),
+        "ratio_range": [round(min(ours) / max(sb3), 2), round(max(ours) / min(sb3), 2)],
+        "load_average_1min": [round(x, 2) for x in load],
+        "cpus": os.cpu_count(),
+    }
+    if env:
+        out["env_only_frames_per_s"] = summ(env)
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

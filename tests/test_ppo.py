@@ -1,0 +1,62 @@
+"""The PPO learner on the training core: exact resume, and a short RL run on `tiny` that beats its own
+pretrained (imitation) start on certified episodes."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from firenav.agents.ppo import PPOAgent, load_policy
+from firenav.training.config import preset
+from firenav.training.ppo import PPOTrainer
+
+
+def _rows(path: str) -> list[dict[str, str]]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in r.items() if k not in ("wall_s", "fps")} for r in csv.DictReader(f)]
+
+
+def test_resume_is_exact(tmp_path) -> None:
+    cfg = preset(
+        "rl-tiny",
+        num_envs=8,
+        num_steps=16,
+        minibatch_size=64,
+        bc_frames=256,
+        total_frames=512,
+        save_every=256,
+        log_every=128,
+        eval_episodes=4,
+    )
+    a = PPOTrainer(cfg, str(tmp_path / "a"), quiet=True)
+    a.run()
+    b = PPOTrainer(cfg, str(tmp_path / "b"), quiet=True)
+    b.run(stop_at=384)  # stops mid-RL, after a snapshot at 256 and one at its stop
+    assert b.c["frames"] == 384
+    with pytest.raises(FileExistsError):
+        PPOTrainer(cfg, str(tmp_path / "b"), quiet=True)
+    c = PPOTrainer(cfg, str(tmp_path / "b"), resume=True, quiet=True)
+    c.run()
+    for k, v in a.net.state_dict().items():
+        assert torch.equal(v, c.net.state_dict()[k]), k
+    assert a.c["updates"] == c.c["updates"] > 0
+    assert _rows(str(tmp_path / "a" / "metrics.csv")) == _rows(str(tmp_path / "b" / "metrics.csv"))
+    # the shipped-model path: the last checkpoint loads as a benchmark agent of the sensors' tier
+    agent = PPOAgent(str(tmp_path / "b" / "checkpoints" / "last.safetensors"))
+    assert agent.knowledge == "observed" and agent.required_sensors() == cfg.sensors
+    net, meta = load_policy(str(tmp_path / "b" / "checkpoints" / "last.safetensors"))
+    assert meta["rl_frames"] == 512 and meta["imitation_frames"] == 256 and meta["rl_updates"] == c.c["updates"]
+
+
+def test_rl_beats_its_pretrained_start_on_tiny(tmp_path) -> None:
+    # a short imitation start (weak on purpose), then PPO with no imitation loss: what it gains is RL's
+    cfg = preset("rl-tiny", bc_frames=512, total_frames=12288, bc_coef=0.0, lr=1e-3, eval_every=10**9, seed=1)
+    tr = PPOTrainer(cfg, str(tmp_path / "run"), quiet=True)
+    out = tr.run()
+    _, pre = load_policy(str(tmp_path / "run" / "checkpoints" / "pretrained.safetensors"))
+    start, end = pre["eval"]["success"], out["eval"]["success"]
+    assert end >= start + 0.2, (start, end)
+    assert np.isfinite(out["wall_s"]) and out["rl_frames"] == 12288
