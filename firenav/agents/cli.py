@@ -154,7 +154,7 @@ def _train_ppo(
         if resume is not None:
             if out is not None:
                 raise typer.BadParameter("give either --resume DIR or --out DIR, not both")
-            bad = sorted(set(over) - {"total_frames"} - RESUME_SETTABLE)
+            bad = sorted(set(over) - {"total_frames", "time_limit_s"} - RESUME_SETTABLE)
             if bad:
                 raise typer.BadParameter(f"--set {bad[0]!r} cannot change on --resume")
             cfg = load_run_config(resume).replace(**over)

@@ -82,6 +82,9 @@ class PPOConfig:
     """Seed of init, sampling and training envs."""
     threads: int = 1
     """torch intra-op threads."""
+    time_limit_s: float = 0.0
+    """Stop (with a final evaluation and snapshot) once the run's wall-clock passes this (0: no limit); a
+    resumed run may raise it. For fixed-budget comparisons and for a shared machine."""
 
     def __post_init__(self) -> None:
         self.coverage = tuple(float(x) for x in self.coverage)

@@ -122,9 +122,14 @@ class PPOTrainer:
         self.ep_len = np.zeros(N, np.int64)
         self.stats: dict[str, float] = {}
         self.last_eval: dict[str, Any] | None = None
+        #: seconds spent acting (network forward + sampling), in env.step, storing (+ teacher), learning (GAE +
+        #: updates) and evaluating, since this process started (docs/PERFORMANCE.md); not state
+        self.timing = {"act": 0.0, "env": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
         if resume:
             own, st = load_snapshot(os.path.join(out_dir, "state"), {"net": self.net}, self.opt, self.env)
-            if st["config"] != json.loads(cfg.to_json()) | {"total_frames": st["config"]["total_frames"]}:
+            free = ("total_frames", "time_limit_s", "eval_every", "save_every", "log_every", "threads")
+            learned = {k: v for k, v in json.loads(cfg.to_json()).items() if k not in free}
+            if {k: v for k, v in st["config"].items() if k not in free} != learned:
                 raise CheckpointError(f"--resume {out_dir}: the snapshot was made with another config")
             self.c = {k: st["counters"][k] for k in COUNTERS}
             self.rng.bit_generator.state = st["rng"]
@@ -180,11 +185,18 @@ class PPOTrainer:
         end = cfg.bc_frames + cfg.total_frames if stop_at is None else min(stop_at, cfg.bc_frames + cfg.total_frames)
         t_last = time.perf_counter()
         while self.c["frames"] < end:
+            if cfg.time_limit_s > 0 and self.c["wall"] >= cfg.time_limit_s:
+                self._say(f"time limit {cfg.time_limit_s:g} s reached at {self.c['frames']:,} frames")
+                self._evaluate_and_save()
+                if snapshot:
+                    self.save_state()
+                break
             imitating = self.c["frames"] < cfg.bc_frames
             beta = 1.0 - self.c["frames"] / cfg.bc_frames if imitating else 0.0
             # ---- collect ----
             buf.reset()
             for _ in range(cfg.num_steps):
+                t0 = time.perf_counter()
                 with torch.no_grad():
                     logits, value = self.net(to_tensors(self.enc))
                     probs = torch.softmax(logits, 1)
@@ -193,7 +205,9 @@ class PPOTrainer:
                 if imitating:
                     action = np.where(self.rng.random(N) < beta, teacher, action)
                 logp = torch.log(probs.gather(1, torch.as_tensor(action)[:, None]).squeeze(1) + 1e-12).numpy()
+                t1 = time.perf_counter()
                 obs, reward, term, trunc, info = self.env.step(action)
+                t2 = time.perf_counter()
                 done = term | trunc
                 buf.add(self.enc, action, logp, value.numpy(), reward, done, teacher)
                 self.ep_ret += reward
@@ -206,11 +220,17 @@ class PPOTrainer:
                 self.ep_len[done] = 0
                 self.recent = self.recent[-200:]
                 self._take(obs)
+                t3 = time.perf_counter()
+                self.timing["act"] += t1 - t0
+                self.timing["env"] += t2 - t1
+                self.timing["store"] += t3 - t2
+            t4 = time.perf_counter()
             with torch.no_grad():
                 _, last_v = self.net(to_tensors(self.enc))
             adv, ret = buf.gae(last_v.numpy(), cfg.gamma, cfg.gae_lambda)
             # ---- learn ----
             self._update(buf, adv.reshape(-1), ret.reshape(-1), imitating)
+            self.timing["learn"] += time.perf_counter() - t4
             self.c["frames"] += cfg.batch
             if not imitating:
                 self.c["rl_frames"] += cfg.batch
@@ -239,6 +259,7 @@ class PPOTrainer:
             "wall_s": round(self.c["wall"], 1),
             "best_eval_success": self.c["best"],
             "eval": self.last_eval,
+            "timing_s": {k: round(v, 2) for k, v in self.timing.items()},
         }
 
     def _update(self, buf: RolloutStorage, adv: np.ndarray, ret: np.ndarray, imitating: bool) -> None:
@@ -332,6 +353,7 @@ class PPOTrainer:
         while self.c["next_eval"] <= self.c["frames"]:
             self.c["next_eval"] += cfg.eval_every
         dt = time.perf_counter() - t0
+        self.timing["eval"] += dt
         self.c["wall"] += dt  # evaluation is part of end-to-end wall-clock
         return dt
 
