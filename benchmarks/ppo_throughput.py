@@ -5,10 +5,10 @@ Prints JSON: frames/s of each (env, sensors, acting, updates; no evaluation), in
 
     .venv/bin/python benchmarks/ppo_throughput.py [--config rl-residual] [--frames 16384] [--repeats 3]
 
-Both learn from the same certified-pool episodes (`--pool-per-level`, default 8 per level, so a pool episode's
-developed fire is cached in both). SB3 reads seen_fire as float32 and thermal as a float tensor (its rollout
-buffer stores float32); ours keeps uint8 thermal and int8 seen_fire. `--env-only` adds the env alone under
-random actions (the ceiling of any learner on this machine).
+Both learn from the same certified-pool episodes (`--pool-per-level`, default 32: the presets' cached pool; a
+pool episode's developed fire is cached in both). SB3 reads seen_fire as float32 and thermal as a float tensor
+(its rollout buffer stores float32); ours keeps uint8 thermal and int8 seen_fire. `--env-only` adds the env alone
+under random actions (the ceiling of any learner on this machine).
 """
 
 from __future__ import annotations
@@ -186,7 +186,7 @@ def main() -> None:
     ap.add_argument("--config", default="rl-residual", help="PPO preset (rl-residual, rl-camera)")
     ap.add_argument("--frames", type=int, default=16384, help="measured frames per learner and repeat")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--pool-per-level", type=int, default=8)
+    ap.add_argument("--pool-per-level", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1, help="torch threads of both learners")
     ap.add_argument("--env-only", action="store_true", help="also measure the env alone (random actions)")
     args = ap.parse_args()

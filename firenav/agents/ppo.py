@@ -8,6 +8,8 @@ The network is sized for two CPU cores (docs/PERFORMANCE.md): a Nature-sized CNN
     seen_fire int8 [6, 15, 15]   -> conv 16 @ 3x3 /2 -> conv 32 @ 3x3 /2 -> 288
     vectors  float32 (pointgoal, waypoint, vitals, seen_waypoint, ...) -> concatenated
     trunk    Linear(256 + 288 + V, hidden) -> ReLU -> Linear(hidden, hidden) -> ReLU -> logits [5], value [1]
+    residual (rl-residual) logits += prior_scale * onehot(the seen_waypoint route's action): the untrained
+             policy's greedy action is D* Lite's rule, and RL learns where to depart from it
 
 Observations travel as the env gives them except `seen_fire`, stored as int8 (x * 127, rounded): rollouts stay
 small and acting and learning read the same bytes. A shipped model's tier is that of the sensors it reads.
@@ -20,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
@@ -46,8 +49,32 @@ def encode_obs(obs: dict[str, np.ndarray], sensors: tuple[str, ...]) -> dict[str
     return out
 
 
-def architecture(sensors: tuple[str, ...], obs_shapes: dict[str, tuple[int, ...]], hidden: int) -> dict[str, Any]:
-    """What the network is built from (saved in every checkpoint)."""
+def route_rule(w: torch.Tensor) -> torch.Tensor:
+    """`firenav.agents.expert.expert_actions` in torch: the action the route vector [B, 8] names (D* Lite's rule
+    on `seen_waypoint`), int64 [B]. Later assignments win, lowest priority first, as there."""
+    from firenav.agents.expert import _AHEAD, _BEHIND, _CUT, _FURN, _LEFT, _RIGHT, _STAIRS, IDLE
+
+    w = w > 0.5
+    a = torch.full((w.shape[0],), IDLE, dtype=torch.int64)
+    a = torch.where(w[:, _BEHIND] & w[:, _FURN], 2, a)
+    a = torch.where(w[:, _BEHIND] & ~w[:, _FURN], 1, a)
+    a = torch.where(w[:, _LEFT], 2, a)
+    a = torch.where(w[:, _RIGHT], 3, a)
+    a = torch.where(w[:, _AHEAD], 0, a)
+    a = torch.where(w[:, _AHEAD] & w[:, _FURN], 4, a)
+    a = torch.where(w[:, _STAIRS], 4, a)
+    if w.shape[1] > _CUT:
+        a = torch.where(w[:, _CUT], IDLE, a)
+    return a
+
+
+def architecture(
+    sensors: tuple[str, ...], obs_shapes: dict[str, tuple[int, ...]], hidden: int, prior_scale: float = 0.0
+) -> dict[str, Any]:
+    """What the network is built from (saved in every checkpoint). prior_scale > 0 (needs seen_waypoint) makes
+    the policy residual: logits = head + prior_scale * onehot(route_rule(seen_waypoint))."""
+    if prior_scale > 0 and "seen_waypoint" not in sensors:
+        raise ValueError("a residual policy (prior_scale > 0) needs the seen_waypoint sensor")
     for k in sensors:
         if k not in obs_shapes:
             raise ValueError(f"sensor {k!r} has no observation shape")
@@ -61,6 +88,7 @@ def architecture(sensors: tuple[str, ...], obs_shapes: dict[str, tuple[int, ...]
         "obs_shapes": {k: list(obs_shapes[k]) for k in sensors},
         "vector_keys": [k for k in sensors if k not in IMAGE_KEYS],
         "hidden": int(hidden),
+        "prior_scale": float(prior_scale),
     }
 
 
@@ -73,6 +101,7 @@ class ActorCritic(nn.Module):
         sensors = tuple(arch["sensors"])
         shapes = {k: tuple(v) for k, v in arch["obs_shapes"].items()}
         self.vector_keys = tuple(arch["vector_keys"])
+        self.prior_scale = float(arch.get("prior_scale", 0.0))
         width = 0
         self.thermal = None
         if "thermal" in sensors:
@@ -112,7 +141,11 @@ class ActorCritic(nn.Module):
             v = x[k]
             parts.append(v.reshape(v.shape[0], -1).float())
         z = self.trunk(torch.cat(parts, dim=1))
-        return self.pi(z), self.v(z).squeeze(1)
+        logits = self.pi(z)
+        if self.prior_scale > 0:  # residual policy: the route's action gets a fixed head start
+            rule = route_rule(x["seen_waypoint"])
+            logits = logits + self.prior_scale * F.one_hot(rule, 5).to(logits.dtype)
+        return logits, self.v(z).squeeze(1)
 
 
 def to_tensors(enc: dict[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:

@@ -42,6 +42,8 @@ class PPOConfig:
     """Vector steps per rollout (a batch is num_envs * num_steps frames)."""
     hidden: int = 128
     """Width of the trunk's two hidden layers."""
+    prior_scale: float = 0.0
+    """Residual policy: logits += prior_scale * onehot(seen_waypoint route's action) (0: off; needs seen_waypoint)."""
     total_frames: int = 1_000_000
     """RL frames (after imitation)."""
     bc_frames: int = 200_000
@@ -140,8 +142,9 @@ class PPOConfig:
 
 def residual_config(**overrides: Any) -> PPOConfig:
     """`rl-residual`: the same-tier route `seen_waypoint` plus thermal (32^2), seen_fire, vitals, pointgoal and
-    waypoint; imitation of seen_waypoint (the D* Lite rule), then PPO learns when to depart from it."""
-    cfg = PPOConfig()
+    waypoint; a residual policy whose untrained greedy action is the seen_waypoint route's (D* Lite's rule,
+    prior_scale 3: the route's action has probability 0.83 before learning), and PPO learns when to depart."""
+    cfg = PPOConfig(prior_scale=3.0, bc_frames=0, bc_coef=0.0)
     return cfg.replace(**overrides) if overrides else cfg
 
 

@@ -105,7 +105,8 @@ class PPOTrainer:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
-        self.arch = architecture(self.sensors, {k: tuple(space[k].shape) for k in self.sensors}, cfg.hidden)
+        shapes = {k: tuple(space[k].shape) for k in self.sensors}
+        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale)
         self.net = ActorCritic(self.arch)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         specs = {}
@@ -117,6 +118,7 @@ class PPOTrainer:
         self.c = {k: 0 for k in COUNTERS}
         self.c.update(best=-1.0, wall=0.0, next_eval=cfg.eval_every, next_save=cfg.save_every, next_log=cfg.log_every)
         self.c["next_eval"] = cfg.bc_frames if cfg.bc_frames > 0 else cfg.eval_every
+        self._start_eval = not resume and cfg.bc_frames == 0 and cfg.prior_scale > 0
         self.recent: list[list[float]] = []  # (return, success, length) of recent training episodes
         self.ep_ret = np.zeros(N)
         self.ep_len = np.zeros(N, np.int64)
@@ -183,6 +185,9 @@ class PPOTrainer:
     def run(self, stop_at: int | None = None, snapshot: bool = True) -> dict[str, Any]:
         cfg, buf, N = self.cfg, self.buf, self.cfg.num_envs
         end = cfg.bc_frames + cfg.total_frames if stop_at is None else min(stop_at, cfg.bc_frames + cfg.total_frames)
+        if self._start_eval:  # a residual policy's start is the route rule itself: evaluate it as the start
+            self._start_eval = False
+            self._evaluate_and_save()
         t_last = time.perf_counter()
         while self.c["frames"] < end:
             if cfg.time_limit_s > 0 and self.c["wall"] >= cfg.time_limit_s:
@@ -338,7 +343,7 @@ class PPOTrainer:
         ev = self.evaluate()
         self.last_eval = ev
         ck = os.path.join(self.out, "checkpoints")
-        pretrained = cfg.bc_frames > 0 and self.c["rl_frames"] == 0
+        pretrained = self.c["rl_frames"] == 0
         if pretrained:
             self.save_model(os.path.join(ck, "pretrained.safetensors"), ev)
         if ev["success"] > self.c["best"]:
@@ -411,3 +416,17 @@ def is_ppo_run(run_dir: str) -> bool:
             return json.load(f).get("algo") == "ppo"
     except (OSError, ValueError):
         return False
+
+
+def export_model(src: str, dst: str, note: str = "") -> dict[str, Any]:
+    """Ship a run's checkpoint (e.g. runs/X/checkpoints/best.safetensors) as dst with its metadata kept and
+    `shipped_from` / `ship_note` added; returns the metadata."""
+    from firenav.agents.dqn.checkpoint import load_checkpoint
+
+    tensors, meta = load_checkpoint(src)
+    meta = dict(meta, shipped_from=src)
+    if note:
+        meta["ship_note"] = note
+    meta.pop("format", None)
+    save_checkpoint(dst, tensors, meta)
+    return meta
