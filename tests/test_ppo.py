@@ -72,3 +72,25 @@ def test_route_rule_is_the_expert_rule() -> None:
     rng = np.random.default_rng(0)
     w = (rng.random((4000, 8)) < 0.3).astype(np.float32)
     np.testing.assert_array_equal(route_rule(torch.as_tensor(w)).numpy(), expert_actions(w))
+
+
+def test_shipped_rl_models_are_observed_tier_with_full_metadata() -> None:
+    import os
+
+    from firenav.agents.base import make_agent, tier_of_sensors
+    from firenav.agents.dqn.checkpoint import read_metadata
+    from firenav.agents.dqn.config import OBSERVED_SENSORS
+    from firenav.agents.ppo import MODELS_DIR, SHIPPED
+
+    assert set(SHIPPED) == {"rl-residual", "rl-camera"}
+    for name, fname in SHIPPED.items():
+        meta = read_metadata(os.path.join(MODELS_DIR, fname))
+        sensors = set(meta["sensors"]) | set(meta["architecture"]["obs_shapes"])
+        assert meta["tier"] == tier_of_sensors(sorted(sensors)) == "observed", name
+        assert sensors <= OBSERVED_SENSORS and not sensors & {"fire_waypoint", "local_map", "semantic"}, name
+        for key in ("frames", "rl_frames", "rl_updates", "wall_s", "command", "teacher", "eval"):
+            assert meta.get(key) not in (None, ""), f"{name}: metadata lacks {key!r}"
+        agent = make_agent(name)
+        assert agent.knowledge == "observed" and set(agent.required_sensors()) == set(meta["sensors"])
+    planner_out = {"seen_waypoint", "fire_waypoint"}
+    assert not planner_out & set(read_metadata(os.path.join(MODELS_DIR, SHIPPED["rl-camera"]))["sensors"])
