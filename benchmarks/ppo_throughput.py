@@ -22,7 +22,9 @@ import time
 from typing import Any
 
 import numpy as np
-import torch
+
+import firenav  # noqa: F401 (first: it sets OMP_WAIT_POLICY before torch loads the OpenMP runtime)
+import torch  # noqa: E402
 
 
 def make_cfg(name: str, frames: int):
@@ -188,10 +190,16 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--pool-per-level", type=int, default=32)
     ap.add_argument("--threads", type=int, default=1, help="torch threads of both learners")
+    ap.add_argument("--num-envs", type=int, default=None, help="envs (default: the preset's)")
+    ap.add_argument("--num-steps", type=int, default=None, help="rollout steps (default: the preset's)")
+    ap.add_argument("--minibatch", type=int, default=None, help="minibatch size (default: the preset's)")
     ap.add_argument("--env-only", action="store_true", help="also measure the env alone (random actions)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cfg = make_cfg(args.config, args.frames).replace(threads=args.threads)
+    for field, val in (("num_envs", args.num_envs), ("num_steps", args.num_steps), ("minibatch_size", args.minibatch)):
+        if val is not None:
+            cfg = cfg.replace(**{field: val})
     pool = pool_for(cfg, args.pool_per_level)
     ours, sb3, env = [], [], []
     load = [os.getloadavg()[0]]

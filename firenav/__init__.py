@@ -1,7 +1,8 @@
 """firenav: a deep Q-learning navigation system for firefighters, on a fast burning-building simulator."""
 
-from firenav._cache import configure_numba_cache, configure_numba_vector_width
+from firenav._cache import configure_numba_cache, configure_numba_vector_width, configure_omp_wait_policy
 
+configure_omp_wait_policy()  # before numba or torch load the OpenMP runtime
 configure_numba_cache()  # before any kernel module imports numba
 configure_numba_vector_width()
 

@@ -87,3 +87,13 @@ def configure_numba_vector_width() -> None:
         import numba.core.config as cfg
 
         cfg.CPU_FEATURES = flat
+
+
+def configure_omp_wait_policy() -> None:
+    """Idle OpenMP workers sleep instead of spinning (OMP_WAIT_POLICY=PASSIVE), unless the user chose.
+
+    Numba's OpenMP threading layer leaves its workers spinning after every parallel kernel; on a machine with few
+    cores they then starve whatever runs next on the calling thread. Measured on the 2-core machine under load 14
+    (docs/PERFORMANCE.md): a PPO network forward between vector-env steps took 615 ms spinning, 26.5 ms passive
+    (12.9 ms alone), and the env step itself 19.7 ms -> 15.6 ms. Must run before numba or torch load libgomp."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
