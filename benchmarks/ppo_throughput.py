@@ -21,9 +21,11 @@ import tempfile
 import time
 from typing import Any
 
-import numpy as np
+import firenav  # first: it sets OMP_WAIT_POLICY before torch loads the OpenMP runtime
 
-import firenav  # noqa: F401 (first: it sets OMP_WAIT_POLICY before torch loads the OpenMP runtime)
+# isort: split
+
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 
@@ -59,7 +61,6 @@ def make_sb3(cfg, pool):
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
     from stable_baselines3.common.vec_env import VecEnv
 
-    import firenav
     from firenav.agents.ppo import ActorCritic, architecture
     from firenav.training.ppo import env_kwargs
 
@@ -166,7 +167,6 @@ def bench_sb3(cfg, pool, frames: int) -> float:
 
 
 def bench_env(cfg, pool, seconds: float = 5.0) -> float:
-    import firenav
     from firenav.training.ppo import env_kwargs
 
     env = firenav.make_vec("firenav/Building-v0", cfg.num_envs, autoreset_mode="SameStep", **env_kwargs(cfg, True))
