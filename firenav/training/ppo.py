@@ -192,7 +192,8 @@ class PPOTrainer:
         while self.c["frames"] < end:
             if cfg.time_limit_s > 0 and self.c["wall"] >= cfg.time_limit_s:
                 self._say(f"time limit {cfg.time_limit_s:g} s reached at {self.c['frames']:,} frames")
-                self._evaluate_and_save()
+                if self.c["next_eval"] - cfg.eval_every < self.c["frames"]:  # not evaluated at these frames yet
+                    self._evaluate_and_save()
                 if snapshot:
                     self.save_state()
                 break
