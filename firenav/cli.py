@@ -12,11 +12,13 @@ app = typer.Typer(no_args_is_help=True, add_completion=False, help="firenav: DQN
 
 
 def _register() -> None:
+    from firenav.commands.ablate import register as register_ablate
     from firenav.commands.demo import register as register_demo
     from firenav.commands.plan import plan_app
 
     app.add_typer(plan_app, name="plan", help="Check, generate and draw floor plans.")
     register_demo(app)
+    register_ablate(app)  # issue 24: what a learned agent looks at
     for module in ("firenav.bench.cli", "firenav.agents.cli", "firenav.demos.cli", "firenav.sweep.cli"):
         try:
             mod = __import__(module, fromlist=["register"])

@@ -130,6 +130,10 @@ class Agent(ABC):
     name: str = "agent"
     knowledge: str = "plan"
     """The agent's knowledge tier (one of KNOWLEDGE_TIERS)."""
+    learned: bool = False
+    """True for a learned policy: its action is a function of its observation entries (`required_sensors`) alone,
+    never of the live simulator state, so `firenav ablate` can zero or replace an entry and measure what it adds.
+    A learned agent with evaluation exploration keeps it in an `epsilon` attribute (ablation sets it to 0)."""
 
     @abstractmethod
     def reset(self, ctx: EpisodeContext, obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:

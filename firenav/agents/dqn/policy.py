@@ -90,6 +90,7 @@ class DQNAgent(Agent):
     stack is kept across act() calls and restarts at reset. Its tier is that of the sensors it reads."""
 
     knowledge = "plan"
+    learned = True
 
     def __init__(self, checkpoint: str, name: str = "dqn", device: str = "cpu", epsilon: float | None = None) -> None:
         from firenav.agents.dqn.inference import Policy
