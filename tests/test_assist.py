@@ -436,3 +436,36 @@ def test_unaided_self_reaction_is_validated() -> None:
 
     with pytest.raises(ValueError, match="self_reaction_s"):
         HumanLimits(self_reaction_s=-1)
+
+
+def _unaided_walk(limits, burning: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Poses of an unaided person walking LOOP from (0, 1, 2) facing east to T, one second per step."""
+    from firenav.assist.person import UnaidedFirefighter
+
+    g = state_graph(LOOP)
+    person = UnaidedFirefighter(g, limits, 0, (0, 1, 8), g.state(0, 1, 2, 1), 1.0)
+    st, poses = g.state(0, 1, 2, 1), []
+    for t in range(40):
+        st = g.step(st, person.act(st, burning, float(t)))
+        poses.append(g.pose(st))
+        if poses[-1][1:3] == (1, 8):
+            break
+    return poses
+
+
+def test_unaided_self_reaction_holds_the_person_when_felt_fire_changes_the_plan() -> None:
+    """self_reaction_s = 3: on feeling the fire that blocks the top corridor, the person stands 3 s, then takes
+    the same detour as the instant one; with no fire it never waits."""
+    from dataclasses import replace
+
+    from firenav.assist.person import PERFECT
+
+    fire = np.zeros(LOOP.shape, bool)
+    fire[0, 1, 5] = True  # on the short route: felt only from (0, 1, 4)
+    instant = _unaided_walk(PERFECT, fire)
+    slow = _unaided_walk(replace(PERFECT, self_reaction_s=3.0), fire)
+    felt = instant.index((0, 1, 4, 1))
+    assert instant[-1][1:3] == slow[-1][1:3] == (1, 8)
+    assert slow == instant[: felt + 1] + [instant[felt]] * 3 + instant[felt + 1 :]
+    none = np.zeros(LOOP.shape, bool)
+    assert _unaided_walk(replace(PERFECT, self_reaction_s=3.0), none) == _unaided_walk(PERFECT, none)

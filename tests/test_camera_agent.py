@@ -156,8 +156,13 @@ def test_sb3_peer_env_and_certified_evaluation():
     model = P.make_sb3_model("dqn", venv, cfg, seed=0)
     model.learn(total_timesteps=64)
     specs = P.certified_specs("tiny", coverages=(0.05,), per_level=2)
-    res = P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs)
-    assert res["episodes"] == 2 and 0.0 <= res["success"] <= 1.0
+    res = P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs, epsilon=0.0, per_episode=True)
+    assert res["episodes"] == 2 and res["success"] == np.mean(res["per_episode"])
+    # greedy SB3 acting is deterministic: the same episodes give the same outcomes
+    assert P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs, epsilon=0.0, per_episode=True) == res
+    # the evaluation counts only arrivals: turning in place wins none of the (solvable) episodes
+    spin = P.evaluate_specs(lambda obs, first: np.full(len(first), 2), cfg, specs, epsilon=0.0)
+    assert spin["success"] == 0.0 and spin["episodes"] == 2
 
 
 PLANS = os.path.join(os.path.dirname(__file__), "plans")
@@ -180,7 +185,10 @@ def test_hand_drawn_plans_load_and_the_camera_agent_runs_on_them(plan):
         plan=os.path.join(PLANS, plan), sensors=agent.required_sensors(), fire_coverage=0.1, **agent.env_kwargs()
     )
     obs, _ = env.reset(seed=1)
+    from firenav.agents.expert import expert_actions
+
     for _ in range(5):
         q = agent.q_values(obs)
-        assert q.shape == (5,) and np.isfinite(q).all()
+        # on a building it never saw, the greedy action is still its seen_waypoint input's (docs/CAMERA_AGENT.md)
+        assert int(np.argmax(q)) == int(expert_actions(obs["seen_waypoint"])), (q, obs["seen_waypoint"])
         obs, *_ = env.step(int(np.argmax(q)))

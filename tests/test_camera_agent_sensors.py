@@ -96,10 +96,12 @@ def test_seen_fire_plan_channels_and_reset() -> None:
     np.testing.assert_array_equal(obs["seen_fire"][0], obs["local_map"][0])
     np.testing.assert_array_equal(obs["seen_fire"][2], obs["local_map"][2])
     assert obs["seen_fire"][5].sum() > 0  # it sees something at step 0
-    for _ in range(5):
+    first = obs["seen_fire"].copy()
+    for _ in range(4):  # a full turn in place: the camera sweeps all round, back to the first heading
         obs, *_ = env.step(2)
+    assert obs["seen_fire"][5].sum() > first[5].sum()  # the memory grew while turning
     obs2, _ = env.reset(seed=5)
-    np.testing.assert_array_equal(obs2["seen_fire"], env.reset(seed=5)[0]["seen_fire"])
+    np.testing.assert_array_equal(obs2["seen_fire"], first)  # reset cleared it: what step 0 saw, nothing more
     assert env.observation_space["seen_fire"].contains(obs2["seen_fire"])
 
 

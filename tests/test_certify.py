@@ -42,11 +42,15 @@ def test_certification_is_deterministic_and_independent_of_workers() -> None:
     assert [e.to_json() for lvl in part.levels for e in lvl] == [
         e.to_json() for lvl in one.levels for e in lvl if e.slot == 1
     ]
+    runner = H.EpisodeRunner(proto, b)
     for lvl in one.levels:
         assert [e.slot for e in lvl] == sorted(e.slot for e in lvl)
         for e in lvl:
             assert e.draws >= 1 and e.spec.seed >= H.HARNESS_SEED_BASE
-            assert solve_episode(b, e.spec, _scenario(proto, b, e.spec), proto.max_steps, _dose(proto, b)).solvable
+            # not the certifier's solver again: the oracle's plan, played action by action in the real env, wins
+            # in exactly the certified optimal length
+            r = runner.run("oracle", e.spec, e.slot)
+            assert r["success"] and r["steps"] == e.optimal_length, (e.to_json(), r["outcome"], r["steps"])
     # the raw protocol's episode is kept when the oracle solves it (draw 0 is the raw seed)
     raw = H.raw_episode_specs(b, proto)
     for ci, lvl in enumerate(one.levels):

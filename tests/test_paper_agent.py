@@ -39,17 +39,27 @@ def test_dqn_paper_loads_and_acts_in_the_paper_building():
     assert tuple(agent.required_sensors()) == ("thermal", "target_view")
     from firenav.env.fire_env import FireEnv
 
-    env = FireEnv(plan="paper", sensors=agent.required_sensors(), fire_coverage=0.2, max_steps=12, **agent.env_kwargs())
-    obs, info = env.reset(seed=3)
+    env = FireEnv(plan="paper", sensors=agent.required_sensors(), fire_coverage=0.2, max_steps=6, **agent.env_kwargs())
     from firenav.agents.base import EpisodeContext
 
+    def play() -> tuple[list[int], list[np.ndarray]]:
+        obs, info = env.reset(seed=3)
+        agent.reset(EpisodeContext.from_env(env), obs, info)
+        acts, qs = [], []
+        for _ in range(6):
+            qs.append(agent.q_values(obs))
+            acts.append(int(np.argmax(qs[-1])))
+            obs, _, term, trunc, info = env.step(acts[-1])
+            if term or trunc:
+                break
+        return acts, qs
+
+    acts, qs = play()
+    again, qs2 = play()
+    # reset restarts the frame stack: the same episode gives the same Q-values, step for step
+    assert acts == again and all(np.array_equal(a, b) for a, b in zip(qs, qs2, strict=True))
+    # the Q-values follow the camera: a black thermal frame changes them (the backbone and head are loaded)
+    obs, info = env.reset(seed=3)
     agent.reset(EpisodeContext.from_env(env), obs, info)
-    acts = []
-    for _ in range(12):
-        a = int(agent.act(obs, info))
-        assert 0 <= a < 5
-        acts.append(a)
-        obs, _, term, trunc, info = env.step(a)
-        if term or trunc:
-            break
-    assert len(acts) >= 1 and np.isfinite(acts).all()
+    dark = agent.q_values({**obs, "thermal": np.zeros_like(obs["thermal"])})
+    assert np.abs(dark - qs[0]).max() > 1e-3, (dark, qs[0])

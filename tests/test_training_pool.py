@@ -72,7 +72,7 @@ def test_episode_pool_rejects_bad_items_and_regenerated_buildings():
         gen.set_episode_pool([EpisodeSpec((0, 1, 1), (0, 5, 5), 0, 1, 0.1)])
 
 
-def test_training_pool_is_certified_and_disjoint_from_benchmark_episodes():
+def test_training_pool_is_certified_and_disjoint_from_benchmark_episodes(tmp_path, monkeypatch):
     from firenav.bench import harness as H
     from firenav.bench.certify import SlotCertifier
     from firenav.planners.oracle import solve_episode
@@ -85,8 +85,12 @@ def test_training_pool_is_certified_and_disjoint_from_benchmark_episodes():
     for s in pool:  # every pool episode is one the oracle wins, re-solved here from its spec alone
         scen = judge.scenario.with_coverage(s.coverage)
         assert solve_episode(building, s, scen, 60, judge.dose_min_per_step).solvable
-    bench = training_pool("tiny", (0.1, 0.4), episodes_per_level=3, levels=4, seed=5, max_steps=60)
-    assert bench == pool  # deterministic (and cached)
+    # deterministic: certified again from nothing (an empty cache, so not the cached list) it is the same pool
+    monkeypatch.setenv("FIRENAV_CERTIFIED_CACHE", str(tmp_path / "fresh"))
+    again = training_pool("tiny", (0.1, 0.4), episodes_per_level=3, levels=4, seed=5, max_steps=60)
+    assert len(list((tmp_path / "fresh").glob("*.json"))) == 1  # it was computed (and cached) here
+    assert again == pool
+    assert training_pool("tiny", (0.1, 0.4), episodes_per_level=3, levels=4, seed=6, max_steps=60) != pool
     from firenav.bench.certify import load_or_certify
 
     proto0, b0 = H.resolve(H.Protocol(scenario="tiny", coverages=(0.1, 0.2, 0.3, 0.4), episodes=3, max_steps=60))

@@ -50,6 +50,8 @@ def ablate(
 ) -> None:
     """Run a learned agent greedily on certified episodes as it is and once per --zero / --replace group; write
     success and agreement with --reference per condition."""
+    import torch
+
     from firenav.bench.ablate import (
         parse_replace,
         parse_zero,
@@ -57,8 +59,6 @@ def ablate(
         write_ablation,
     )
     from firenav.bench.harness import BenchError, Protocol
-
-    import torch
 
     torch.set_num_threads(max(1, int(threads)))
     # the command as a user would retype it (from the parsed options, so it is the same however it was invoked)
