@@ -280,3 +280,30 @@ def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):
         succ[name] = float(np.mean([runner.run(name, s, i)["success"] for i, s in enumerate(specs)]))
     rw, dqn = succ["random-walk"], succ["dqn:" + str(tmp_path / "t")]
     assert dqn >= rw + 0.25, succ
+
+
+def test_init_fine_tunes_a_checkpoint_and_resumes_exactly(tiny_run, tmp_path):
+    """--init: a new run starts from another run's weights (not a random init), is recorded as such, and an
+    interrupted fine-tuning run resumed from its snapshot ends bit for bit where the uninterrupted one does."""
+    src, src_dir = tiny_run
+    last = os.path.join(src_dir, "checkpoints", "last.safetensors")  # the source's final weights
+    cfg = tiny_cfg(total_frames=480, learning_starts=160, seed=3)
+    start = Trainer(cfg, str(tmp_path / "s"), progress=False, init=last)
+    for k, v in _weights(src).items():
+        assert torch.equal(start.qnet.state_dict()[k], v), k  # the source's weights, not seed 3's init
+        assert torch.equal(start.target.state_dict()[k], v), k
+    assert start.init["init"] == last and start.model_meta()["init"]["checkpoint"].endswith(".safetensors")
+    full = Trainer(cfg, str(tmp_path / "a"), progress=False, init=last)
+    full.run()
+    part = Trainer(cfg, str(tmp_path / "b"), progress=False, init=last)
+    part.run(stop_at=240)
+    part.save_state()
+    resumed = Trainer(cfg, str(tmp_path / "b"), resume=True, progress=False)
+    assert resumed.init == part.init  # still recorded after --resume
+    resumed.run()
+    assert resumed.frames == full.frames and resumed.updates == full.updates > 0
+    wa, wb = _weights(full), _weights(resumed)
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert any(not torch.equal(wa[k], v) for k, v in _weights(src).items())  # and it did learn from there
+    with pytest.raises(CheckpointError, match="another network"):
+        Trainer(tiny_cfg(hidden=16), str(tmp_path / "c"), progress=False, init=last)

@@ -41,9 +41,15 @@ def train_cmd(
     ),
     out: Optional[str] = typer.Option(None, "--out", help="Run directory (new)."),
     resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
+    init: Optional[str] = typer.Option(
+        None,
+        "--init",
+        help="Fine-tune: start a new run from this checkpoint (a shipped agent name such as dqn-camera, a "
+        ".safetensors file or a run directory); it must have the preset's network and sensors.",
+    ),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
 ) -> None:
-    """Train the DQN navigation agent (or continue a run with --resume DIR)."""
+    """Train the DQN navigation agent (or continue a run with --resume DIR; fine-tune one with --init)."""
     from firenav.agents.dqn.checkpoint import CheckpointError
     from firenav.agents.dqn.config import preset
     from firenav.agents.dqn.learner import Trainer, load_run_config
@@ -52,6 +58,8 @@ def train_cmd(
         if resume is not None:
             if out is not None:
                 raise typer.BadParameter("give either --resume DIR or --out DIR, not both")
+            if init is not None:
+                raise typer.BadParameter("--init starts a new run (--out DIR); a resumed run goes on from its snapshot")
             cfg = load_run_config(resume)
             if frames is not None:
                 cfg = cfg.replace(total_frames=int(frames))
@@ -103,7 +111,7 @@ def train_cmd(
                 t0 = time.perf_counter()
                 pool = training_pool_for(cfg)
                 typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
-            trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool)
+            trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool, init=init)
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
         typer.echo(f"error: {exc}", err=True)

@@ -207,10 +207,16 @@ class Trainer:
         resume: bool = False,
         progress: bool = True,
         episode_pool: list | None = None,
+        init: str | None = None,
     ) -> None:
         """episode_pool: the certified training episodes when cfg.train_episodes is 'certified' (computed by the
         caller, `firenav.bench.certify.training_pool_for`, so the trainer needs nothing above its layer; a
-        resumed run takes the pool from its snapshot)."""
+        resumed run takes the pool from its snapshot).
+        init: fine-tune, starting from this checkpoint (a shipped agent name such as 'dqn-camera', a
+        .safetensors file or a run directory) instead of a random init; its network and input shapes must be
+        this run's. Demonstrations (which do not depend on the weights) are collected first, then the weights are
+        loaded into the online and target networks and the first snapshot is written, so --resume goes on from
+        the fine-tuned weights. Recorded in DIR/init.json and in every saved model's metadata (`init`)."""
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
@@ -283,8 +289,15 @@ class Trainer:
         self.losses: list[float] = []
         self.qs: list[float] = []
         self.last_eval: dict[str, Any] | None = None
+        self.init: dict[str, Any] | None = None
         if resume:
+            if init is not None:
+                raise ValueError("init is for a new run; a resumed run goes on from its own snapshot")
             self._restore()
+            ipath = os.path.join(out_dir, "init.json")
+            if os.path.exists(ipath):
+                with open(ipath, encoding="utf-8") as f:
+                    self.init = json.load(f)
             self._write_json("config.json", json.loads(cfg.to_json()))  # e.g. a new total_frames from --frames
         else:
             if os.path.exists(os.path.join(out_dir, "state")):
@@ -298,7 +311,40 @@ class Trainer:
             if self.demo is not None:
                 if not cfg.demo_datasets:
                     self._collect_demos(obs)
+                if init is None:
+                    self.save_state()
+            if init is not None:
+                self._init_from(init)
                 self.save_state()
+
+    def _init_from(self, name_or_path: str) -> None:
+        """Load a checkpoint's Q-network (and backbone, if it has one) as the starting point (see __init__)."""
+        from firenav.agents.dqn.checkpoint import load_checkpoint
+        from firenav.agents.dqn.policy import resolve_checkpoint
+
+        path = resolve_checkpoint(name_or_path)
+        tensors, meta = load_checkpoint(path)
+        theirs = meta.get("architecture")
+        if theirs != self.arch:
+            diff = sorted(k for k in set(self.arch) | set(theirs or {}) if (theirs or {}).get(k) != self.arch.get(k))
+            raise CheckpointError(
+                f"--init {name_or_path}: {path} has another network or inputs than this run (differs in "
+                f"{', '.join(diff) or 'everything'}); fine-tune it with its own preset and sensors "
+                f"(it was made by: {meta.get('command', 'unknown')})"
+            )
+        load_state_into(self.qnet, tensors, "qnet.", path)
+        if self.policy.backbone is not None and any(k.startswith("backbone.") for k in tensors):
+            load_state_into(self.policy.backbone, tensors, "backbone.", path)
+            self.policy._feature_cache.clear()
+        if self.target is not None:
+            self.target.load_state_dict(self.qnet.state_dict())
+        self.init = {
+            "init": name_or_path,
+            "checkpoint": os.path.abspath(path),
+            "frames": meta.get("rl_frames", meta.get("frames")),
+            "pretrain_updates": meta.get("pretrain_updates"),
+        }
+        self._write_json("init.json", self.init)
 
     # read-only views of the counters, for callers and tests
     @property
@@ -633,6 +679,7 @@ class Trainer:
             "train_episodes": self.cfg.train_episodes,
             "train_pool": len(self.env.core.episode_pool),
             "command": self.command,
+            "init": self.init,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:
