@@ -75,6 +75,13 @@ def test_run_directory_layout(tiny_run):
     assert header[:3] == ["frames", "updates", "episodes"] and "eval_success" in header
     meta = read_metadata(os.path.join(out, "checkpoints", "last.safetensors"))
     assert meta["sensors"] == ["local_map", "pointgoal", "waypoint"] and meta["frames"] == 800
+    # TensorBoard is a dependency: every run writes its log, with the metrics.csv rows as scalars
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(os.path.join(out, "tb"))
+    acc.Reload()
+    assert {"loss", "train_success", "epsilon"} <= set(acc.Tags()["scalars"])
+    assert acc.Scalars("epsilon")[-1].step == 800
 
 
 def test_checkpoint_round_trip_gives_identical_q_values(tiny_run):
@@ -307,3 +314,29 @@ def test_init_fine_tunes_a_checkpoint_and_resumes_exactly(tiny_run, tmp_path):
     assert any(not torch.equal(wa[k], v) for k, v in _weights(src).items())  # and it did learn from there
     with pytest.raises(CheckpointError, match="another network"):
         Trainer(tiny_cfg(hidden=16), str(tmp_path / "c"), progress=False, init=last)
+
+
+def test_periodic_evaluation_plays_certified_episodes(tmp_path):
+    """firenav train hands the trainer oracle-certified evaluation episodes (bench.certify.certified_eval_for):
+    the evaluation plays exactly those (start, target, fire seed), and a resumed run keeps them."""
+    from firenav.bench import harness as H
+    from firenav.bench.certify import EVAL_SEED_BASE, certified_eval_for
+
+    cfg = tiny_cfg(total_frames=80, learning_starts=40, eval_episodes=4, eval_coverages=(0.1, 0.4))
+    specs = certified_eval_for(cfg)
+    assert 1 <= len(specs) <= 4 and all(EVAL_SEED_BASE <= s.seed < H.HARNESS_SEED_BASE for s in specs)
+    assert certified_eval_for(cfg) == specs  # deterministic (cached)
+    proto, b = H.resolve(H.Protocol(scenario="tiny", coverages=(0.1, 0.4), episodes=1, max_steps=60))
+    runner = H.EpisodeRunner(proto, b)
+    assert all(runner.run("oracle", s, 0)["success"] for s in specs)  # winnable, played in the env
+    tr = Trainer(cfg, str(tmp_path / "r"), progress=False, eval_specs=specs)
+    tr._evaluate()
+    ev = tr.last_eval
+    assert ev["episodes"] == "certified" and sum(ev["outcomes"].values()) == len(specs)
+    assert set(ev["success_by_coverage"]) == {f"{s.coverage:g}" for s in specs}
+    tr.save_state()
+    assert Trainer(cfg, str(tmp_path / "r"), resume=True, progress=False).eval_specs == specs
+    raw = Trainer(cfg, str(tmp_path / "raw"), progress=False)
+    raw._evaluate()
+    assert raw.last_eval["episodes"] == "raw" and sum(raw.last_eval["outcomes"].values()) == 4
+    assert certified_eval_for(tiny_cfg(scenario="generated")) == []

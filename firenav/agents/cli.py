@@ -111,7 +111,23 @@ def train_cmd(
                 t0 = time.perf_counter()
                 pool = training_pool_for(cfg)
                 typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
-            trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool, init=init)
+            from firenav.bench.certify import certified_eval_for
+
+            t0 = time.perf_counter()
+            eval_specs = certified_eval_for(cfg)  # the periodic evaluation plays oracle-certified episodes
+            if eval_specs:
+                typer.echo(
+                    f"{len(eval_specs)} certified evaluation episodes ({time.perf_counter() - t0:.0f} s)", err=True
+                )
+            trainer = Trainer(
+                cfg,
+                out,
+                resume=False,
+                progress=not no_progress,
+                episode_pool=pool,
+                init=init,
+                eval_specs=eval_specs,
+            )
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
         typer.echo(f"error: {exc}", err=True)

@@ -563,6 +563,7 @@ def certified_eval_specs(
     env_kwargs: dict[str, Any] | None = None,
     max_steps: int = 400,
     max_draws: int = 16,
+    scenario: str = "paper",
 ) -> list[EpisodeSpec]:
     """Certified evaluation episodes for training: episode i at coverages[i], slot i of the building's target
     order, fire seeds from EVAL_SEED_BASE (see above); an episode no draw certifies is left out."""
@@ -573,7 +574,7 @@ def certified_eval_specs(
     kw = dict(env_kwargs or {})
     flare = kw.get("flareups")
     proto = Protocol(
-        scenario="paper",
+        scenario=scenario,  # the env kind (a terrain builds a WildfireEnv); the building is the one given
         coverages=tuple(sorted(set(float(c) for c in coverages))),
         episodes=max(1, len(coverages)),
         max_steps=int(max_steps),
@@ -591,6 +592,54 @@ def certified_eval_specs(
         if res.episode is not None:
             out.append(res.episode.spec)
     return out
+
+
+def certified_eval_for(cfg: Any) -> list[EpisodeSpec]:
+    """The certified periodic-evaluation episodes of a `DQNConfig` run (`Trainer(eval_specs=...)`; `firenav
+    train` passes them): cfg.eval_episodes episodes spread over cfg.eval_coverages like `eval_plan`, each
+    certified by the oracle (`certified_eval_specs`: fire seeds from EVAL_SEED_BASE, below the benchmark's).
+    [] for a generated building per episode (no fixed building to certify on: the trainer then plays raw
+    seeds). Cached under `cache_dir()` like any certified list."""
+    from firenav.bench.harness import load_building, plan_fingerprint
+
+    if cfg.scenario == "generated":
+        return []
+    n = int(cfg.eval_episodes)
+    covs = [float(cfg.eval_coverages[i % len(cfg.eval_coverages)]) for i in range(n)]
+    building = load_building(cfg.scenario)
+    flare = (cfg.env_kwargs or {}).get("flareups")
+    key = json.dumps(
+        {"v": CERTIFY_VERSION, "plan": plan_fingerprint(building), "scenario": str(cfg.scenario), "covs": covs}
+        | {"max_steps": int(cfg.max_steps), "flareups": flare},
+        sort_keys=True,
+    )
+    path = cache_dir() / f"eval-{hashlib.sha256(key.encode()).hexdigest()[:16]}.json"
+    if path.exists():
+        try:
+            with open(path, encoding="utf-8") as f:
+                return [
+                    EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+                    for d in json.load(f)
+                ]
+        except (OSError, ValueError, TypeError):
+            pass  # a damaged cache entry: certify again
+    specs = certified_eval_specs(
+        building,
+        covs,
+        {"flareups": flare} if flare is not None else None,
+        int(cfg.max_steps),
+        scenario=str(cfg.scenario),
+    )
+    try:
+        from dataclasses import asdict
+
+        from firenav.io import atomic_write_json
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(path, [asdict(sp) for sp in specs])
+    except OSError:
+        pass  # a read-only home: the run folder keeps its copy (eval_episodes.json)
+    return specs
 
 
 TRAIN_PROTOCOL_SEED_BASE = 1_000_000

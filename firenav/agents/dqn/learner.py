@@ -135,12 +135,24 @@ def evaluate(
     coverages: list[float],
     epsilon: float | None = None,
     plan_seed: int = EVAL_SEED_BASE,
+    specs: list | None = None,
 ) -> dict[str, Any]:
-    """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length."""
+    """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length.
+    specs: EpisodeSpecs to play instead (start, target, heading, fire seed and coverage each; the trainer's
+    certified evaluation episodes), seeds and coverages then being theirs."""
     env_id, kw = env_kwargs(cfg, train=False, seed=plan_seed)
+    if specs:
+        seeds, coverages = [int(sp.seed) for sp in specs], [float(sp.coverage) for sp in specs]
+        opts = [
+            {"start": tuple(sp.start), "target": tuple(sp.target), "heading": int(sp.heading)}
+            | {"fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
+            for sp in specs
+        ]
+    else:
+        opts = [{"coverage": float(c)} for c in coverages]
     n = len(seeds)
     env = firenav.make_vec(env_id, n, fire_coverage=0.5, **kw)
-    obs, _ = env.reset(seed=list(seeds), options=[{"coverage": float(c)} for c in coverages])
+    obs, _ = env.reset(seed=list(seeds), options=opts)
     eps = cfg.eval_epsilon if epsilon is None else float(epsilon)
     rng = np.random.default_rng(plan_seed)
     saved = policy.stacker.buf
@@ -170,6 +182,7 @@ def evaluate(
         m = np.array(coverages) == c
         by_cov[f"{c:g}"] = float(succ[m].mean())
     return {
+        "episodes": "certified" if specs else "raw",
         "success": float(succ.mean()),
         "return": float(ret.mean()),
         "length": float(length.mean()),
@@ -208,6 +221,7 @@ class Trainer:
         progress: bool = True,
         episode_pool: list | None = None,
         init: str | None = None,
+        eval_specs: list | None = None,
     ) -> None:
         """episode_pool: the certified training episodes when cfg.train_episodes is 'certified' (computed by the
         caller, `firenav.bench.certify.training_pool_for`, so the trainer needs nothing above its layer; a
@@ -216,7 +230,11 @@ class Trainer:
         .safetensors file or a run directory) instead of a random init; its network and input shapes must be
         this run's. Demonstrations (which do not depend on the weights) are collected first, then the weights are
         loaded into the online and target networks and the first snapshot is written, so --resume goes on from
-        the fine-tuned weights. Recorded in DIR/init.json and in every saved model's metadata (`init`)."""
+        the fine-tuned weights. Recorded in DIR/init.json and in every saved model's metadata (`init`).
+        eval_specs: the periodic evaluation's episodes, oracle-certified (computed by the caller,
+        `firenav.bench.certify.certified_eval_for`, like episode_pool; kept in DIR/eval_episodes.json, which a
+        resumed run reads). Without them (a generated building per episode has no fixed episodes to certify) the
+        evaluation plays eval_plan's raw seeds; each evaluation records which (`eval.episodes`)."""
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
@@ -290,6 +308,16 @@ class Trainer:
         self.qs: list[float] = []
         self.last_eval: dict[str, Any] | None = None
         self.init: dict[str, Any] | None = None
+        self.eval_specs = list(eval_specs or [])
+        espath = os.path.join(out_dir, "eval_episodes.json")
+        if resume and os.path.exists(espath):
+            from firenav.fire.scenario import EpisodeSpec
+
+            with open(espath, encoding="utf-8") as f:
+                self.eval_specs = [
+                    EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+                    for d in json.load(f)
+                ]
         if resume:
             if init is not None:
                 raise ValueError("init is for a new run; a resumed run goes on from its own snapshot")
@@ -303,6 +331,8 @@ class Trainer:
             if os.path.exists(os.path.join(out_dir, "state")):
                 raise FileExistsError(f"{out_dir} already holds a run; use --resume {out_dir} or another --out")
             self._write_json("config.json", json.loads(cfg.to_json()))
+            if self.eval_specs:
+                self._write_json("eval_episodes.json", [asdict(sp) for sp in self.eval_specs])
             obs, _ = self.env.reset(seed=[cfg.seed * 1000 + i for i in range(cfg.num_envs)])
             self.first = np.ones(cfg.num_envs, np.bool_)
             self.enc = self.policy.encode(obs)
@@ -604,7 +634,7 @@ class Trainer:
     # --- evaluation, logging, checkpoints -------------------------------------------------------------
     def _evaluate(self) -> None:
         seeds, covs = eval_plan(self.cfg)
-        res = evaluate(self.policy, self.cfg, seeds, covs)
+        res = evaluate(self.policy, self.cfg, seeds, covs, specs=self.eval_specs or None)
         self.last_eval = res
         if res["success"] > self.count.best:
             self.count.best = res["success"]
@@ -641,14 +671,17 @@ class Trainer:
         return row
 
     def _tensorboard(self, row: dict[str, Any]) -> None:
-        """The same row to TensorBoard (DIR/tb) when torch.utils.tensorboard imports; nothing otherwise."""
+        """The same row to TensorBoard (DIR/tb; `tensorboard --logdir DIR/tb`). tensorboard is a dependency of
+        firenav (pyproject.toml), so every run writes it."""
         if getattr(self, "_tb", None) is None:
             try:
                 from torch.utils.tensorboard import SummaryWriter
-
-                self._tb = SummaryWriter(os.path.join(self.out, "tb"))
-            except ImportError:  # tensorboard is optional
-                self._tb = False
+            except ImportError as exc:
+                raise ImportError(
+                    f"the trainer logs to TensorBoard and needs the tensorboard package, a firenav dependency "
+                    f"(pip install tensorboard): {exc}"
+                ) from None
+            self._tb = SummaryWriter(os.path.join(self.out, "tb"))
         if self._tb:
             for k, v in row.items():
                 if k != "frames" and v not in ("", None):
