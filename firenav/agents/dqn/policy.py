@@ -23,7 +23,7 @@ MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
 SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
 """Agent names of the shipped models -> files in firenav/agents/models/."""
 SHIPPED.update({"dqn-camera": "dqn_camera.safetensors"})  # issue 12: tier 'observed' (docs/CAMERA_AGENT.md)
-# issue 17: dqn-camera fine-tuned on terrain (benchmarks/wildfire_camera_finetune.py, docs/WILDFIRE.md)
+# issue 17: dqn-camera fine-tuned on terrain (firenav train --init dqn-camera --scenario wildfire, docs/WILDFIRE.md)
 SHIPPED.update({"dqn-camera:wildfire": "dqn_camera_wildfire.safetensors"})
 # issue 12: the camera recipe on a new procedural building per episode (docs/CAMERA_AGENT.md)
 SHIPPED.update({"dqn-camera:generated": "dqn_camera_generated.safetensors"})
