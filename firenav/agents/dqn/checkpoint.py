@@ -186,3 +186,17 @@ def save_half(src: str, dst: str, note: str = "") -> dict[str, Any]:
         meta["ship_note"] = note
     save_checkpoint(dst, half, meta)
     return meta
+
+
+def update_metadata(path: str, updates: dict[str, Any]) -> dict[str, Any]:
+    """Rewrite checkpoint `path` (and its .json) with `updates` merged into its metadata, the tensors exactly as
+    stored (a referenced backbone stays referenced): how a shipped model's card gains its ablation table or a
+    `ship_note`. Both files are replaced atomically. Returns the new metadata."""
+    meta = read_metadata(path)
+    try:
+        tensors = load_file(path)  # the file's own tensors only: no referenced backbone is pulled in
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise CheckpointError(f"checkpoint {path} is truncated or corrupt ({exc})") from None
+    meta = dict(meta, **updates)
+    save_checkpoint(path, tensors, meta)
+    return meta
