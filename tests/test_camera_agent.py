@@ -43,6 +43,36 @@ def test_every_shipped_observed_model_reads_only_allowed_sensors():
     assert resolve_checkpoint("dqn") == resolve_checkpoint(ALIASES["dqn"])
 
 
+#: shipped models whose card has no `firenav ablate` table yet (with why): keep this empty
+NOT_ABLATED = {"dqn-camera:wildfire": "its terrain protocol was never certified on the shared CPU (issue 24 report)"}
+
+
+def test_every_shipped_model_card_carries_its_ablation():
+    """Issue 24: each shipped learned model's metadata holds the `firenav ablate` table and the command that made
+    it, the as-is condition first; dqn-camera's says it is the seen_waypoint rule and that it is the pretrained
+    snapshot."""
+    for name, fname in SHIPPED.items():
+        meta = read_metadata(os.path.join(MODELS_DIR, fname))
+        if name in NOT_ABLATED:
+            assert "ablation" not in meta, f"{name} is ablated now: remove it from NOT_ABLATED"
+            continue
+        abl = meta.get("ablation")
+        assert abl, f"{name}: no ablation in its metadata (firenav ablate + benchmarks/stamp_ablation.py)"
+        assert abl["command"].startswith(f"firenav ablate --agent {name} ")
+        conds = abl["conditions"]
+        assert conds[0]["zeroed"] == [] and conds[0]["replaced"] == {} and len(conds) >= 2
+        for c in conds:
+            assert set(c["zeroed"]) <= set(meta["sensors"]) and c["episodes"] >= 1
+            if c["agreement"] is not None:
+                assert c["agreement"] == c["agreeing_steps"] / c["steps"]
+    cam = read_metadata(resolve_checkpoint("dqn-camera"))
+    assert "pretrained snapshot" in cam["ship_note"] and cam["rl_frames"] == 0
+    base, others, route = cam["ablation"]["conditions"][:3]
+    assert cam["ablation"]["reference"] == "seen_waypoint" and base["agreement"] == others["agreement"] == 1.0
+    assert set(others["zeroed"]) == set(cam["sensors"]) - {"seen_waypoint"} and others["success"] == base["success"]
+    assert route["zeroed"] == ["seen_waypoint"] and route["success"] < base["success"]
+
+
 def test_camera_preset_replay_under_one_gigabyte():
     """Replay + demonstration memory at the camera settings, sized from the real observation spaces."""
     import firenav
