@@ -262,6 +262,8 @@ class Trainer:
         self.specs = stored_specs(cfg, space)
         self.arch = architecture(cfg, self.obs_shapes)
         self.policy = Policy(self.arch, self.specs, self.device)
+        # a wrong --init checkpoint fails here, before minutes of demonstrations
+        init_ckpt = self._check_init(init) if (init is not None and not resume) else None
         if self.policy.backbone is not None:
             bpath = cfg.backbone_path or default_backbone_path()
             if os.path.exists(bpath):
@@ -341,14 +343,14 @@ class Trainer:
             if self.demo is not None:
                 if not cfg.demo_datasets:
                     self._collect_demos(obs)
-                if init is None:
+                if init_ckpt is None:
                     self.save_state()
-            if init is not None:
-                self._init_from(init)
+            if init_ckpt is not None:
+                self._init_from(init, *init_ckpt)
                 self.save_state()
 
-    def _init_from(self, name_or_path: str) -> None:
-        """Load a checkpoint's Q-network (and backbone, if it has one) as the starting point (see __init__)."""
+    def _check_init(self, name_or_path: str) -> tuple[str, dict[str, torch.Tensor], dict[str, Any]]:
+        """(path, tensors, metadata) of the --init checkpoint; CheckpointError unless it is this run's network."""
         from firenav.agents.dqn.checkpoint import load_checkpoint
         from firenav.agents.dqn.policy import resolve_checkpoint
 
@@ -362,6 +364,10 @@ class Trainer:
                 f"{', '.join(diff) or 'everything'}); fine-tune it with its own preset and sensors "
                 f"(it was made by: {meta.get('command', 'unknown')})"
             )
+        return path, tensors, meta
+
+    def _init_from(self, name_or_path: str, path: str, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
+        """Load a checkpoint's Q-network (and backbone, if it has one) as the starting point (see __init__)."""
         load_state_into(self.qnet, tensors, "qnet.", path)
         if self.policy.backbone is not None and any(k.startswith("backbone.") for k in tensors):
             load_state_into(self.policy.backbone, tensors, "backbone.", path)
