@@ -43,10 +43,16 @@ def train_cmd(
     ),
     out: Optional[str] = typer.Option(None, "--out", help="Run directory (new)."),
     resume: Optional[str] = typer.Option(None, "--resume", help="Continue the run in this directory."),
+    init: Optional[str] = typer.Option(
+        None,
+        "--init",
+        help="Fine-tune: start a new run from this checkpoint (a shipped agent name such as dqn-camera, a "
+        ".safetensors file or a run directory); it must have the preset's network and sensors.",
+    ),
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
 ) -> None:
     """Train a navigation agent: DQN presets (fast, camera, paper) or PPO presets (rl-residual, rl-camera,
-    rl-tiny); continue a run with --resume DIR."""
+    rl-tiny); continue a run with --resume DIR; fine-tune a DQN checkpoint with --init."""
     from firenav.training.config import PRESETS as PPO_PRESETS
     from firenav.training.ppo import is_ppo_run
 
@@ -60,6 +66,8 @@ def train_cmd(
             over["seed"] = int(seed)
         if num_envs is not None:
             over["num_envs"] = int(num_envs)
+        if init is not None:
+            raise typer.BadParameter("--init fine-tunes DQN checkpoints; PPO presets start from their teacher")
         if device not in (None, "cpu", "auto") or demos:
             raise typer.BadParameter("PPO presets run on the CPU and take no --demos (their teacher is a sensor)")
         _train_ppo(config, over, set_, frames, out, resume, no_progress)
@@ -72,6 +80,8 @@ def train_cmd(
         if resume is not None:
             if out is not None:
                 raise typer.BadParameter("give either --resume DIR or --out DIR, not both")
+            if init is not None:
+                raise typer.BadParameter("--init starts a new run (--out DIR); a resumed run goes on from its snapshot")
             cfg = load_run_config(resume)
             if frames is not None:
                 cfg = cfg.replace(total_frames=int(frames))
@@ -123,7 +133,23 @@ def train_cmd(
                 t0 = time.perf_counter()
                 pool = training_pool_for(cfg)
                 typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
-            trainer = Trainer(cfg, out, resume=False, progress=not no_progress, episode_pool=pool)
+            from firenav.bench.certify import certified_eval_for
+
+            t0 = time.perf_counter()
+            eval_specs = certified_eval_for(cfg)  # the periodic evaluation plays oracle-certified episodes
+            if eval_specs:
+                typer.echo(
+                    f"{len(eval_specs)} certified evaluation episodes ({time.perf_counter() - t0:.0f} s)", err=True
+                )
+            trainer = Trainer(
+                cfg,
+                out,
+                resume=False,
+                progress=not no_progress,
+                episode_pool=pool,
+                init=init,
+                eval_specs=eval_specs,
+            )
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:  # DatasetError is a ValueError
         typer.echo(f"error: {exc}", err=True)

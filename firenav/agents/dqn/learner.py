@@ -135,12 +135,24 @@ def evaluate(
     coverages: list[float],
     epsilon: float | None = None,
     plan_seed: int = EVAL_SEED_BASE,
+    specs: list | None = None,
 ) -> dict[str, Any]:
-    """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length."""
+    """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length.
+    specs: EpisodeSpecs to play instead (start, target, heading, fire seed and coverage each; the trainer's
+    certified evaluation episodes), seeds and coverages then being theirs."""
     env_id, kw = env_kwargs(cfg, train=False, seed=plan_seed)
+    if specs:
+        seeds, coverages = [int(sp.seed) for sp in specs], [float(sp.coverage) for sp in specs]
+        opts = [
+            {"start": tuple(sp.start), "target": tuple(sp.target), "heading": int(sp.heading)}
+            | {"fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
+            for sp in specs
+        ]
+    else:
+        opts = [{"coverage": float(c)} for c in coverages]
     n = len(seeds)
     env = firenav.make_vec(env_id, n, fire_coverage=0.5, **kw)
-    obs, _ = env.reset(seed=list(seeds), options=[{"coverage": float(c)} for c in coverages])
+    obs, _ = env.reset(seed=list(seeds), options=opts)
     eps = cfg.eval_epsilon if epsilon is None else float(epsilon)
     rng = np.random.default_rng(plan_seed)
     saved = policy.stacker.buf
@@ -170,6 +182,7 @@ def evaluate(
         m = np.array(coverages) == c
         by_cov[f"{c:g}"] = float(succ[m].mean())
     return {
+        "episodes": "certified" if specs else "raw",
         "success": float(succ.mean()),
         "return": float(ret.mean()),
         "length": float(length.mean()),
@@ -207,10 +220,21 @@ class Trainer:
         resume: bool = False,
         progress: bool = True,
         episode_pool: list | None = None,
+        init: str | None = None,
+        eval_specs: list | None = None,
     ) -> None:
         """episode_pool: the certified training episodes when cfg.train_episodes is 'certified' (computed by the
         caller, `firenav.bench.certify.training_pool_for`, so the trainer needs nothing above its layer; a
-        resumed run takes the pool from its snapshot)."""
+        resumed run takes the pool from its snapshot).
+        init: fine-tune, starting from this checkpoint (a shipped agent name such as 'dqn-camera', a
+        .safetensors file or a run directory) instead of a random init; its network and input shapes must be
+        this run's. Demonstrations (which do not depend on the weights) are collected first, then the weights are
+        loaded into the online and target networks and the first snapshot is written, so --resume goes on from
+        the fine-tuned weights. Recorded in DIR/init.json and in every saved model's metadata (`init`).
+        eval_specs: the periodic evaluation's episodes, oracle-certified (computed by the caller,
+        `firenav.bench.certify.certified_eval_for`, like episode_pool; kept in DIR/eval_episodes.json, which a
+        resumed run reads). Without them (a generated building per episode has no fixed episodes to certify) the
+        evaluation plays eval_plan's raw seeds; each evaluation records which (`eval.episodes`)."""
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
@@ -238,6 +262,8 @@ class Trainer:
         self.specs = stored_specs(cfg, space)
         self.arch = architecture(cfg, self.obs_shapes)
         self.policy = Policy(self.arch, self.specs, self.device)
+        # a wrong --init checkpoint fails here, before minutes of demonstrations
+        init_ckpt = self._check_init(init) if (init is not None and not resume) else None
         if self.policy.backbone is not None:
             bpath = cfg.backbone_path or default_backbone_path()
             if os.path.exists(bpath):
@@ -283,13 +309,32 @@ class Trainer:
         self.losses: list[float] = []
         self.qs: list[float] = []
         self.last_eval: dict[str, Any] | None = None
+        self.init: dict[str, Any] | None = None
+        self.eval_specs = list(eval_specs or [])
+        espath = os.path.join(out_dir, "eval_episodes.json")
+        if resume and os.path.exists(espath):
+            from firenav.fire.scenario import EpisodeSpec
+
+            with open(espath, encoding="utf-8") as f:
+                self.eval_specs = [
+                    EpisodeSpec(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+                    for d in json.load(f)
+                ]
         if resume:
+            if init is not None:
+                raise ValueError("init is for a new run; a resumed run goes on from its own snapshot")
             self._restore()
+            ipath = os.path.join(out_dir, "init.json")
+            if os.path.exists(ipath):
+                with open(ipath, encoding="utf-8") as f:
+                    self.init = json.load(f)
             self._write_json("config.json", json.loads(cfg.to_json()))  # e.g. a new total_frames from --frames
         else:
             if os.path.exists(os.path.join(out_dir, "state")):
                 raise FileExistsError(f"{out_dir} already holds a run; use --resume {out_dir} or another --out")
             self._write_json("config.json", json.loads(cfg.to_json()))
+            if self.eval_specs:
+                self._write_json("eval_episodes.json", [asdict(sp) for sp in self.eval_specs])
             obs, _ = self.env.reset(seed=[cfg.seed * 1000 + i for i in range(cfg.num_envs)])
             self.first = np.ones(cfg.num_envs, np.bool_)
             self.enc = self.policy.encode(obs)
@@ -298,7 +343,44 @@ class Trainer:
             if self.demo is not None:
                 if not cfg.demo_datasets:
                     self._collect_demos(obs)
+                if init_ckpt is None:
+                    self.save_state()
+            if init_ckpt is not None:
+                self._init_from(init, *init_ckpt)
                 self.save_state()
+
+    def _check_init(self, name_or_path: str) -> tuple[str, dict[str, torch.Tensor], dict[str, Any]]:
+        """(path, tensors, metadata) of the --init checkpoint; CheckpointError unless it is this run's network."""
+        from firenav.agents.dqn.checkpoint import load_checkpoint
+        from firenav.agents.dqn.policy import resolve_checkpoint
+
+        path = resolve_checkpoint(name_or_path)
+        tensors, meta = load_checkpoint(path)
+        theirs = meta.get("architecture")
+        if theirs != self.arch:
+            diff = sorted(k for k in set(self.arch) | set(theirs or {}) if (theirs or {}).get(k) != self.arch.get(k))
+            raise CheckpointError(
+                f"--init {name_or_path}: {path} has another network or inputs than this run (differs in "
+                f"{', '.join(diff) or 'everything'}); fine-tune it with its own preset and sensors "
+                f"(it was made by: {meta.get('command', 'unknown')})"
+            )
+        return path, tensors, meta
+
+    def _init_from(self, name_or_path: str, path: str, tensors: dict[str, torch.Tensor], meta: dict[str, Any]) -> None:
+        """Load a checkpoint's Q-network (and backbone, if it has one) as the starting point (see __init__)."""
+        load_state_into(self.qnet, tensors, "qnet.", path)
+        if self.policy.backbone is not None and any(k.startswith("backbone.") for k in tensors):
+            load_state_into(self.policy.backbone, tensors, "backbone.", path)
+            self.policy._feature_cache.clear()
+        if self.target is not None:
+            self.target.load_state_dict(self.qnet.state_dict())
+        self.init = {
+            "init": name_or_path,
+            "checkpoint": os.path.abspath(path),
+            "frames": meta.get("rl_frames", meta.get("frames")),
+            "pretrain_updates": meta.get("pretrain_updates"),
+        }
+        self._write_json("init.json", self.init)
 
     # read-only views of the counters, for callers and tests
     @property
@@ -568,7 +650,7 @@ class Trainer:
     # --- evaluation, logging, checkpoints -------------------------------------------------------------
     def _evaluate(self) -> None:
         seeds, covs = eval_plan(self.cfg)
-        res = evaluate(self.policy, self.cfg, seeds, covs)
+        res = evaluate(self.policy, self.cfg, seeds, covs, specs=self.eval_specs or None)
         self.last_eval = res
         if res["success"] > self.count.best:
             self.count.best = res["success"]
@@ -605,14 +687,17 @@ class Trainer:
         return row
 
     def _tensorboard(self, row: dict[str, Any]) -> None:
-        """The same row to TensorBoard (DIR/tb) when torch.utils.tensorboard imports; nothing otherwise."""
+        """The same row to TensorBoard (DIR/tb; `tensorboard --logdir DIR/tb`). tensorboard is a dependency of
+        firenav (pyproject.toml), so every run writes it."""
         if getattr(self, "_tb", None) is None:
             try:
                 from torch.utils.tensorboard import SummaryWriter
-
-                self._tb = SummaryWriter(os.path.join(self.out, "tb"))
-            except ImportError:  # tensorboard is optional
-                self._tb = False
+            except ImportError as exc:
+                raise ImportError(
+                    f"the trainer logs to TensorBoard and needs the tensorboard package, a firenav dependency "
+                    f"(pip install tensorboard): {exc}"
+                ) from None
+            self._tb = SummaryWriter(os.path.join(self.out, "tb"))
         if self._tb:
             for k, v in row.items():
                 if k != "frames" and v not in ("", None):
@@ -643,6 +728,7 @@ class Trainer:
             "train_episodes": self.cfg.train_episodes,
             "train_pool": len(self.env.core.episode_pool),
             "command": self.command,
+            "init": self.init,
         }
 
     def model_tensors(self) -> dict[str, torch.Tensor]:
