@@ -184,6 +184,8 @@ def load_policy(path: str) -> tuple[ActorCritic, dict[str, Any]]:
 class PPOAgent(Agent):
     """Greedy (argmax) policy of a PPO checkpoint; its tier is that of the sensors it reads."""
 
+    learned = True  # `firenav ablate` runs it (and refuses planners)
+
     def __init__(self, checkpoint: str, name: str = "ppo") -> None:
         self.name = name
         self.path = checkpoint

@@ -599,7 +599,7 @@ def certified_eval_for(cfg: Any) -> list[EpisodeSpec]:
     certified by the oracle (`certified_eval_specs`: fire seeds from EVAL_SEED_BASE, below the benchmark's).
     [] for a generated building per episode (no fixed building to certify on: the trainer then plays raw
     seeds). Cached under `cache_dir()` like any certified list."""
-    from firenav.bench.harness import load_building, plan_fingerprint
+    from firenav.bench.protocol import load_building, plan_fingerprint
 
     if cfg.scenario == "generated":
         return []
