@@ -197,7 +197,7 @@ def run_ablation(
     """Run every condition (the as-is one first) on the protocol's certified episodes.
     Returns (ablation.json's object, per-episode records)."""
     from firenav.agents.base import EpisodeContext, make_agent
-    from firenav.wildfire.bench import make_env
+    from firenav.bench.protocol import make_env
 
     if protocol.kind != "certified":
         raise AblationError("ablation runs certified episodes only")
