@@ -34,6 +34,9 @@ def package_of(module: str) -> str:
     parts = module.split(".")
     if len(parts) == 1 or module in stack.COMMAND_MODULES or parts[1] in ("cli", "__init__", "commands"):
         return "commands"
+    placed = getattr(stack, "PLACED_MODULES", {})
+    if module in placed:  # a module the stack test places in another layer than its package's
+        return f"{parts[1]}@{placed[module]}"
     return parts[1]
 
 
@@ -53,12 +56,14 @@ def package_edges() -> set[tuple[str, str]]:
 
 
 def _node(name: str) -> str:
-    return name.strip("_") or name
+    return (name.strip("_") or name).replace("@", "_at_")
 
 
 def diagram() -> str:
     """The Mermaid source: one row of boxes per layer (bottom first), the imports as arrows."""
     layers = [[n for n in names if n not in ("cli", "__init__")] for names in stack.LAYERS]
+    for box in sorted({package_of(m) for m in getattr(stack, "PLACED_MODULES", {})}):
+        layers[stack._layer_of_name(box.split("@")[1])].append(box)
     lines = ["```mermaid", "flowchart BT"]
     for i, names in enumerate(layers):
         lines.append(f'  subgraph L{i}["layer {i}"]')
