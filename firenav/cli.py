@@ -1,7 +1,9 @@
 """The `firenav` command line. Each subsystem owns its sub-commands; this file only wires them together.
 
 Command-line modules sit on top of every other package (tests/test_import_stack.py checks it): the plan
-tools and the demo live in `firenav/commands/`; `bench/cli.py` and `agents/cli.py` register their own.
+tools, the demo, `firenav ablate` and `firenav train` / `firenav backbone` (`commands/train.py`) live in
+`firenav/commands/`; each package's own cli.py (bench, assist, dashboard, demos, sweep, perceive) registers its
+sub-commands and imports nothing above its package.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ def _register() -> None:
     app.add_typer(plan_app, name="plan", help="Check, generate and draw floor plans.")
     register_demo(app)
     register_ablate(app)  # issue 24: what a learned agent looks at
-    for module in ("firenav.bench.cli", "firenav.agents.cli", "firenav.demos.cli", "firenav.sweep.cli"):
+    for module in ("firenav.bench.cli", "firenav.commands.train", "firenav.demos.cli", "firenav.sweep.cli"):
         try:
             mod = __import__(module, fromlist=["register"])
         except ImportError as exc:

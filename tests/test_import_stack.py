@@ -34,7 +34,6 @@ LAYERS: list[tuple[str, ...]] = [
 #: modules that are command-line code wherever they live (they sit on top of everything)
 COMMAND_MODULES = {
     "firenav.bench.cli",
-    "firenav.agents.cli",
     "firenav.assist.cli",
     "firenav.dashboard.cli",
     "firenav.demos.cli",
@@ -254,3 +253,21 @@ def test_architecture_picture_is_current():
     shown = graph.current_doc_diagram((ROOT.parent / "docs" / "ARCHITECTURE.md").read_text(encoding="utf-8"))
     assert shown is not None, "docs/ARCHITECTURE.md has no import-graph block"
     assert shown == graph.diagram(), "docs/ARCHITECTURE.md is stale: run python scripts/import_graph.py --write"
+
+
+def test_commands_sit_at_the_top_of_their_package():
+    """A package's cli.py imports nothing above its own package (issue 28): a command that calls a higher layer
+    lives in firenav/commands/ instead (as `firenav train` does, which certifies episodes with bench)."""
+    bad = []
+    for module, path in _modules():
+        if module not in COMMAND_MODULES:
+            continue
+        pkg = module.split(".")[1]
+        own = {_layer_of_name(pkg)} | {_layer_of_name(v) for k, v in PLACED_MODULES.items() if k.split(".")[1] == pkg}
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for target, line in _imports(tree, module, path.name == "__init__.py"):
+            if target == "firenav" or target.split(".")[1] == pkg:
+                continue
+            if _module_layer(target) > max(own):
+                bad.append(f"{path.relative_to(ROOT.parent)}:{line}: {module} imports {target}")
+    assert not bad, "command modules below what they call (move them to firenav/commands/):\n" + "\n".join(bad)
