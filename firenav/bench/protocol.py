@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from firenav.env.config import FIRE_FIELDS, PROTOCOL_ENV_KEYS  # noqa: F401  (re-exported)
 from firenav.fire.scenario import EpisodeSpec
 from firenav.world.building import Building
 
@@ -40,26 +41,6 @@ FORMAT_VERSION = 1
 PROTOCOL_KINDS = ("certified", "raw")
 BACKENDS = ("local", "ray")
 """Where episodes run: this machine's process pool, or Ray tasks (firenav.bench.ray_backend)."""
-
-#: env arguments that define the protocol's episodes; an agent's env_kwargs() may not change them
-PROTOCOL_ENV_KEYS = frozenset(
-    {
-        "plan",
-        "generator",
-        "regenerate_each_episode",
-        "fire_coverage",
-        "initial_fire_fraction",
-        "ignitions",
-        "flareups",
-        "flareup_on_route",
-        "flareup_window",
-        "fire_steps_per_agent_step",
-        "fire_params",
-        "max_steps",
-        "sensors",
-        "render_mode",
-    }
-)
 
 
 class BenchError(ValueError):
@@ -162,19 +143,6 @@ def plan_fingerprint(building: Building) -> str:
     from firenav.bench.scenarios import BuildingScenario
 
     return BuildingScenario().fingerprint(building.name, building)
-
-
-#: EnvConfig fields that shape an episode's fire
-FIRE_FIELDS = (
-    "initial_fire_fraction",
-    "ignitions",
-    "flareups",
-    "flareup_on_route",
-    "flareup_window",
-    "fire_steps_per_agent_step",
-    "fire_params",
-    "max_steps",
-)
 
 
 def fire_fingerprint(protocol: Protocol) -> str:

@@ -269,3 +269,21 @@ class EnvConfig:
 def known_keys() -> list[str]:
     """Every keyword the environments accept: EnvConfig's own fields and the sections' flat names."""
     return sorted({f.name for f in fields(EnvConfig)} | set(FLAT_KEYS))
+
+
+#: EnvConfig fields that shape an episode's fire (the benchmark's fire fingerprint hashes them)
+FIRE_FIELDS = (
+    "initial_fire_fraction",
+    "ignitions",
+    "flareups",
+    "flareup_on_route",
+    "flareup_window",
+    "fire_steps_per_agent_step",
+    "fire_params",
+    "max_steps",
+)
+
+#: env arguments that define a benchmark protocol's episodes: an agent's env_kwargs() may not change them
+PROTOCOL_ENV_KEYS = frozenset(
+    {"plan", "generator", "regenerate_each_episode", "fire_coverage", *FIRE_FIELDS, "sensors", "render_mode"}
+)

@@ -18,6 +18,7 @@ import torch
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
 from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+from firenav.env.config import PROTOCOL_ENV_KEYS
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
 SHIPPED = {"dqn-full": "dqn_full_paper.safetensors", "dqn-full:generated": "dqn_full_generated.safetensors"}
@@ -34,32 +35,16 @@ ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
 #: env arguments that a checkpoint's agent never sets (the benchmark protocol and the reward own them)
-_NOT_AGENT_KWARGS = frozenset(
-    {
-        "plan",
-        "generator",
-        "regenerate_each_episode",
-        "fire_coverage",
-        "initial_fire_fraction",
-        "ignitions",
-        "flareups",
-        "flareup_on_route",
-        "flareup_window",
-        "fire_steps_per_agent_step",
-        "fire_params",
-        "max_steps",
-        "sensors",
-        "render_mode",
-        "target_reward",
-        "fire_reward",
-        "incapacitated_reward",
-        "step_cost",
-        "bump_cost",
-        "progress_coef",
-        "near_fire_coef",
-        "near_fire_radius",
-    }
-)
+_NOT_AGENT_KWARGS = PROTOCOL_ENV_KEYS | {
+    "target_reward",
+    "fire_reward",
+    "incapacitated_reward",
+    "step_cost",
+    "bump_cost",
+    "progress_coef",
+    "near_fire_coef",
+    "near_fire_radius",
+}
 
 
 def resolve_checkpoint(name_or_path: str) -> str:
