@@ -17,17 +17,20 @@ import os
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--model", required=True, help="shipped agent name (dqn-camera, dqn-full, ...)")
+    ap.add_argument("--model", required=True, help="shipped agent name (dqn-camera, dqn-full, rl-residual, ...)")
     ap.add_argument("--ablation", required=True, help="folder written by firenav ablate")
     ap.add_argument("--ship-note", default=None, help="also set the model's ship_note")
     args = ap.parse_args(argv)
 
+    from firenav.agents import ppo
     from firenav.agents.dqn.checkpoint import update_metadata
     from firenav.agents.dqn.policy import ALIASES, SHIPPED, resolve_checkpoint
 
     name = ALIASES.get(args.model, args.model)
-    if name not in SHIPPED:
-        ap.error(f"--model {args.model!r} is not a shipped model ({', '.join(SHIPPED)})")
+    if name in ppo.SHIPPED:  # the PPO agents (rl-residual, rl-camera) share the checkpoint format
+        resolve_checkpoint = ppo.resolve_checkpoint
+    elif name not in SHIPPED:
+        ap.error(f"--model {args.model!r} is not a shipped model ({', '.join([*SHIPPED, *ppo.SHIPPED])})")
     with open(os.path.join(args.ablation, "ablation.json"), encoding="utf-8") as f:
         abl = json.load(f)
     with open(os.path.join(args.ablation, "episodes.json"), encoding="utf-8") as f:

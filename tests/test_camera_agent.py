@@ -51,7 +51,9 @@ def test_every_shipped_model_card_carries_its_ablation():
     """Issue 24: each shipped learned model's metadata holds the `firenav ablate` table and the command that made
     it, the as-is condition first; dqn-camera's says it is the seen_waypoint rule and that it is the pretrained
     snapshot."""
-    for name, fname in SHIPPED.items():
+    from firenav.agents import ppo
+
+    for name, fname in [*SHIPPED.items(), *ppo.SHIPPED.items()]:
         meta = read_metadata(os.path.join(MODELS_DIR, fname))
         if name in NOT_ABLATED:
             assert "ablation" not in meta, f"{name} is ablated now: remove it from NOT_ABLATED"
