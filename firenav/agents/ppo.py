@@ -26,7 +26,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
-from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+from firenav.agents.dqn.checkpoint import (
+    CheckpointError,
+    check_obs_shapes,
+    load_checkpoint,
+    load_state_into,
+    resolve_model_file,
+)
 
 MODELS_DIR = os.path.join(os.path.dirname(__file__), "models")
 SHIPPED = {"rl-residual": "rl_residual.safetensors", "rl-camera": "rl_camera.safetensors"}
@@ -154,20 +160,7 @@ def to_tensors(enc: dict[str, np.ndarray], device: torch.device | str = "cpu") -
 
 def resolve_checkpoint(name_or_path: str) -> str:
     """The checkpoint of a shipped name ('rl-residual') or of 'ppo:PATH' (a file or a run folder)."""
-    if name_or_path in SHIPPED:
-        path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
-        if not os.path.exists(path):
-            raise CheckpointError(f"the shipped model {path} of agent {name_or_path!r} is missing from the package")
-        return path
-    path = name_or_path[4:] if name_or_path.startswith("ppo:") else name_or_path
-    if os.path.isdir(path):
-        for cand in ("checkpoints/best.safetensors", "checkpoints/last.safetensors"):
-            if os.path.exists(os.path.join(path, cand)):
-                return os.path.join(path, cand)
-        raise CheckpointError(f"run folder {path} holds no checkpoints/best.safetensors or last.safetensors")
-    if not os.path.exists(path):
-        raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
-    return path
+    return resolve_model_file(name_or_path, SHIPPED, MODELS_DIR, "ppo")
 
 
 def load_policy(path: str) -> tuple[ActorCritic, dict[str, Any]]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import time
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -20,6 +20,22 @@ def _parse_coverage(text: str) -> tuple[float, float]:
     if len(vals) != 2 or not 0.0 <= vals[0] <= vals[1] <= 1.0:
         raise typer.BadParameter(f"--coverage must be LO:HI with 0 <= LO <= HI <= 1, got {text!r}")
     return vals[0], vals[1]
+
+
+def _common_overrides(
+    scenario: str | None, coverage: str | None, seed: int | None, num_envs: int | None
+) -> dict[str, Any]:
+    """The config fields both trainers (DQN and PPO presets) take from their own command-line options."""
+    over: dict[str, Any] = {}
+    if scenario is not None:
+        over["scenario"] = scenario
+    if coverage is not None:
+        over["coverage"] = _parse_coverage(coverage)
+    if seed is not None:
+        over["seed"] = int(seed)
+    if num_envs is not None:
+        over["num_envs"] = int(num_envs)
+    return over
 
 
 def train_cmd(
@@ -57,15 +73,7 @@ def train_cmd(
     from firenav.training.ppo import is_ppo_run
 
     if (resume is None and config in PPO_PRESETS) or (resume is not None and is_ppo_run(resume)):
-        over: dict = {}
-        if scenario is not None:
-            over["scenario"] = scenario
-        if coverage is not None:
-            over["coverage"] = _parse_coverage(coverage)
-        if seed is not None:
-            over["seed"] = int(seed)
-        if num_envs is not None:
-            over["num_envs"] = int(num_envs)
+        over = _common_overrides(scenario, coverage, seed, num_envs)
         if init is not None:
             raise typer.BadParameter("--init fine-tunes DQN checkpoints; PPO presets start from their teacher")
         if device not in (None, "cpu", "auto") or demos:
@@ -111,18 +119,11 @@ def train_cmd(
                     over[k] = json.loads(v)
                 except json.JSONDecodeError:
                     over[k] = v
-            if scenario is not None:
-                over["scenario"] = scenario
-            if coverage is not None:
-                over["coverage"] = _parse_coverage(coverage)
+            over.update(_common_overrides(scenario, coverage, seed, num_envs))
             if frames is not None:
                 over["total_frames"] = int(frames)
-            if seed is not None:
-                over["seed"] = int(seed)
             if device is not None:
                 over["device"] = device
-            if num_envs is not None:
-                over["num_envs"] = int(num_envs)
             if demos:
                 over["demo_datasets"] = tuple(d for d in demos.split(",") if d)
             cfg = preset(config, **over)

@@ -200,3 +200,29 @@ def update_metadata(path: str, updates: dict[str, Any]) -> dict[str, Any]:
     meta = dict(meta, **updates)
     save_checkpoint(path, tensors, meta)
     return meta
+
+
+def resolve_model_file(
+    name_or_path: str,
+    shipped: dict[str, str],
+    models_dir: str,
+    prefix: str,
+    run_files: tuple[str, ...] = ("checkpoints/best.safetensors", "checkpoints/last.safetensors"),
+) -> str:
+    """The checkpoint file of a shipped agent name (a key of `shipped`: file names under `models_dir`), of
+    'PREFIX:PATH' or of PATH: a .safetensors file, or a run folder whose first existing `run_files` entry is
+    used. CheckpointError naming what is missing. Shared by the DQN and PPO agents."""
+    if name_or_path in shipped:
+        path = os.path.join(models_dir, shipped[name_or_path])
+        if not os.path.exists(path):
+            raise CheckpointError(f"the shipped model {path} of agent {name_or_path!r} is missing from the package")
+        return path
+    path = name_or_path[len(prefix) + 1 :] if name_or_path.startswith(prefix + ":") else name_or_path
+    if os.path.isdir(path):
+        for cand in run_files:
+            if os.path.exists(os.path.join(path, cand)):
+                return os.path.join(path, cand)
+        raise CheckpointError(f"run folder {path} holds no checkpoints (none of {', '.join(run_files)})")
+    if not os.path.exists(path):
+        raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
+    return path

@@ -17,7 +17,13 @@ import numpy as np
 import torch
 
 from firenav.agents.base import Agent, EpisodeContext, register_agent, tier_of_sensors
-from firenav.agents.dqn.checkpoint import CheckpointError, check_obs_shapes, load_checkpoint, load_state_into
+from firenav.agents.dqn.checkpoint import (
+    CheckpointError,
+    check_obs_shapes,
+    load_checkpoint,
+    load_state_into,
+    resolve_model_file,
+)
 from firenav.env.config import PROTOCOL_ENV_KEYS
 
 MODELS_DIR = os.path.join(os.path.dirname(os.path.dirname(__file__)), "models")
@@ -50,24 +56,13 @@ _NOT_AGENT_KWARGS = PROTOCOL_ENV_KEYS | {
 def resolve_checkpoint(name_or_path: str) -> str:
     """The checkpoint file of an agent name ('dqn', 'dqn:generated') or 'dqn:PATH' / PATH (a .safetensors file or
     a run directory, whose best checkpoint is used, else its last)."""
-    name_or_path = ALIASES.get(name_or_path, name_or_path)
-    if name_or_path in SHIPPED:
-        path = os.path.join(MODELS_DIR, SHIPPED[name_or_path])
-        if not os.path.exists(path):
-            raise CheckpointError(f"the shipped model {path} of agent {name_or_path!r} is missing from the package")
-        return path
-    path = name_or_path[4:] if name_or_path.startswith("dqn:") else name_or_path
-    if os.path.isdir(path):
-        for cand in ("checkpoints/best.safetensors", "checkpoints/last.safetensors", "best.safetensors"):
-            p = os.path.join(path, cand)
-            if os.path.exists(p):
-                return p
-        raise CheckpointError(
-            f"run directory {path} holds no checkpoints/best.safetensors or checkpoints/last.safetensors"
-        )
-    if not os.path.exists(path):
-        raise CheckpointError(f"checkpoint {path} does not exist (agent {name_or_path!r})")
-    return path
+    return resolve_model_file(
+        ALIASES.get(name_or_path, name_or_path),
+        SHIPPED,
+        MODELS_DIR,
+        "dqn",
+        ("checkpoints/best.safetensors", "checkpoints/last.safetensors", "best.safetensors"),
+    )
 
 
 class DQNAgent(Agent):
