@@ -110,7 +110,7 @@ def test_key_lists_come_from_the_dataclasses():
         "fire_steps_per_agent_step",
         "fire_params",
     )
-    assert CAMERA_KEYS == ("camera_resolution", "camera_fov_deg", "thermal_netd_k")
+    assert CAMERA_KEYS == ("camera_resolution", "camera_fov_deg", "thermal_netd_k", "thermal_gain")
     assert set(FLAT_KEYS) == set(FIRE_KEYS) | set(REWARD_KEYS) | set(CAMERA_KEYS)
     assert {"plan", "sensors", "max_steps", "heat_dose_coef", "fire"} <= set(known_keys())
 
@@ -129,6 +129,7 @@ def test_fire_section_builds_the_scenario():
         ({"fire_coverage": 1.5}, "fire_coverage"),
         ({"near_fire_radius": 0.0}, "near_fire_radius"),
         ({"thermal_netd_k": -1.0}, "thermal_netd_k"),
+        ({"thermal_gain": "agc"}, "thermal_gain"),
         ({"fire_steps_per_agent_step": 1.5}, "fire_steps_per_agent_step"),
         ({"reward": 3}, "RewardConfig"),
     ],

@@ -29,10 +29,11 @@ floor 0
 
 @pytest.fixture(scope="module")
 def tiny_frames() -> FrameSet:
-    # burning episodes: a thermal frame of a cold building is one grey level (surfaces at ambient temperature
-    # read the same; see docs/PERCEPTION.md), so only frames with fire and hot smoke carry anything to learn
+    # the 'auto' thermal camera (the segmenter's): a cold building shows its structure too (with the default
+    # fixed gain a cold frame is one grey level, docs/PERCEPTION.md), so fire-free episodes are in the mix
     b = tiny_building()
-    return episode_frames(b, random_specs(b, 12, seed=3, coverages=(0.5, 0.7)), agents=("oracle", "astar"))
+    return episode_frames(b, random_specs(b, 12, seed=3, coverages=(0.0, 0.5, 0.7)), agents=("oracle", "astar"),
+                          env_kwargs={"thermal_gain": "auto"})  # fmt: skip
 
 
 def test_segmenter_beats_the_per_pixel_majority_after_a_short_run(tiny_frames):
@@ -100,6 +101,7 @@ def test_corrupt_segmenter_files_are_refused_cleanly(tmp_path):
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "input": "sonar"})), "'input'"),
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "classes": ["wall"]})), "'classes'"),
         (lambda: m.write_text(json.dumps({**json.loads(good_m), "trained_on": ["abc"]})), "'trained_on'"),
+        (lambda: m.write_text(json.dumps({**json.loads(good_m), "thermal_gain": "hdr"})), "'thermal_gain'"),
         (
             lambda: m.write_text(json.dumps({**json.loads(good_m), "net": {**json.loads(good_m)["net"], "width": 8}})),
             "shape",
@@ -125,6 +127,14 @@ def test_corrupt_frame_cache_is_refused(tmp_path):
     np.savez(tmp_path / "partial.npz", thermal=np.zeros((2, 64, 64), np.uint8))
     with pytest.raises(ValueError, match="lacks"):
         load_frames(tmp_path / "partial.npz")
+    # a cache of the other thermal camera's frames is refused (one without the record holds 'fixed' frames)
+    z = {k: np.zeros((2,) + (64, 64) * (k in ("thermal", "semantic")), np.uint8) for k in
+         ("thermal", "semantic", "coverage", "episode", "owner")}  # fmt: skip
+    z["pose"] = np.zeros((2, 4), np.int32)
+    np.savez(tmp_path / "old.npz", buildings=np.array(["x"]), **z)
+    load_frames(tmp_path / "old.npz", "fixed")
+    with pytest.raises(ValueError, match="thermal_gain='fixed'"):
+        load_frames(tmp_path / "old.npz", "auto")
 
 
 def _walk_corridor():
@@ -184,6 +194,9 @@ def test_detections_sensor_is_registered_with_an_observed_tier():
     if not shipped_stem().with_suffix(".safetensors").exists():
         pytest.skip("no shipped segmenter")
     env = FireEnv(plan=tiny_building(), sensors=("detections", "semantic"), fire_coverage=0.3)
+    # the sensor's camera is the one its segmenter was trained on, whatever the env's thermal_gain
+    seg_gain = next(s for s in env.sensors if s.name == "detections").segmenter.thermal_gain
+    assert next(s for s in env.sensors if s.name == "detections").thermal.model.gain == seg_gain
     obs, _ = env.reset(seed=4)
     d = obs["detections"]
     assert d.shape == (64, 64) and d.dtype == np.uint8 and d.max() < 11

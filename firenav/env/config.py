@@ -133,10 +133,15 @@ class CameraConfig:
     """Horizontal field of view of the cameras."""
     thermal_netd_k: float = 0.05
     """Thermal camera noise (NETD, kelvin; 0 for none); seeded, so frames stay reproducible."""
+    thermal_gain: str = "fixed"
+    """'fixed' (default: 0-150 C / 0-650 C spans, surfaces at their cell's gas temperature) or 'auto' (scene-adaptive
+    high-sensitivity gain and the surface contrasts that show a cold building; `firenav.sensors.thermal`)."""
 
     def validate(self) -> None:
         if self.thermal_netd_k < 0:
             raise ValueError(f"thermal_netd_k must be >= 0, got {self.thermal_netd_k!r}")
+        if self.thermal_gain not in ("fixed", "auto"):
+            raise ValueError(f"thermal_gain must be 'fixed' or 'auto', got {self.thermal_gain!r}")
 
 
 #: the nested sections of EnvConfig and their dataclasses
@@ -157,7 +162,7 @@ FIRE_KEYS = section_keys("fire")
 REWARD_KEYS = section_keys("reward")
 """Flat names of the reward weights (target_reward, ..., heat_dose_coef)."""
 CAMERA_KEYS = section_keys("camera")
-"""Flat names of the camera settings (camera_resolution, camera_fov_deg, thermal_netd_k)."""
+"""Flat names of the camera settings (camera_resolution, camera_fov_deg, thermal_netd_k, thermal_gain)."""
 
 
 @dataclass(init=False)

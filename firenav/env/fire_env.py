@@ -73,8 +73,8 @@ class FireEnv(gym.Env):
     (`firenav.env.config.FIRE_KEYS`: fire_coverage, initial_fire_fraction, ignitions, flareups, flareup_on_route,
     flareup_window, fire_steps_per_agent_step, fire_params; `REWARD_KEYS`: target_reward, fire_reward,
     incapacitated_reward, step_cost, bump_cost, progress_coef, near_fire_coef, near_fire_radius, heat_dose_coef;
-    `CAMERA_KEYS`: camera_resolution, camera_fov_deg, thermal_netd_k), or whole sections (`fire=`, `reward=`,
-    `camera=`, a dataclass or a dict). `reset(options=...)` may fix `start`,
+    `CAMERA_KEYS`: camera_resolution, camera_fov_deg, thermal_netd_k, thermal_gain), or whole sections (`fire=`,
+    `reward=`, `camera=`, a dataclass or a dict). `reset(options=...)` may fix `start`,
     `target` ((floor, row, col)), `heading`, `fire_seed`, `coverage` and `building`.
     """
 

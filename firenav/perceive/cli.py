@@ -45,12 +45,18 @@ def train_cmd(
     cache: Annotated[
         Optional[str], typer.Option(help="Frame cache (.npz): written if missing, reused if present.")
     ] = None,
+    thermal_gain: Annotated[
+        str, typer.Option(help="Thermal camera of the frames: 'auto' (scene-adaptive, sees cold structure) or 'fixed'.")
+    ] = "auto",
 ) -> None:
     """Train a segmenter on frames of generated buildings at every coverage level."""
     from firenav.perceive.train import train_segmenter
 
+    if thermal_gain not in ("auto", "fixed"):
+        raise typer.BadParameter(f"--thermal-gain must be 'auto' or 'fixed', got {thermal_gain!r}")
     try:
-        meta = train_segmenter(out, input, buildings, width, minutes, seed, threads, cache=cache)
+        meta = train_segmenter(out, input, buildings, width, minutes, seed, threads, cache=cache,
+                               thermal_gain=thermal_gain)  # fmt: skip
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
     t = meta["training"]

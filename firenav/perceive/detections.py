@@ -4,7 +4,9 @@ uint8 [H, W] of `firenav.SEMANTIC_CLASSES` ids, egocentric (the helmet camera's 
 segmenter (`firenav/agents/models/thermal_segmenter.*`) from the `thermal` frame as the camera sees it through
 smoke, never from the true `semantic` frame: knowledge tier `observed`, like the camera it reads. The sensor
 keeps its own thermal camera (gain state, noise keys), so an env with both `thermal` and `detections` renders
-the thermal frame twice; both are the same frame (same gain chain, same noise keys).
+the thermal frame twice; both are the same frame (same gain chain, same noise keys) when the env's `thermal_gain`
+is the segmenter's. The sensor's camera always uses the segmenter's own `thermal_gain` (the shipped one reads the
+'auto' camera), whatever the env's `thermal` shows.
 
 This module sits with the sensors in the import stack (tests/test_import_stack.py); the sensor registry loads
 it like its own camera modules.
@@ -12,6 +14,7 @@ it like its own camera modules.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -57,6 +60,9 @@ class DetectionsSensor(Sensor):
         if h % 16 or w % 16:
             raise ValueError(f"the detections sensor needs a camera resolution divisible by 16, got {(h, w)}")
         self.segmenter = shared_segmenter(self.model_path)
+        if self.thermal.model.gain != self.segmenter.thermal_gain:
+            # the network reads frames of the camera it was trained on, whatever the env's own `thermal` shows
+            self.thermal.configure(replace(self.thermal.model, gain=self.segmenter.thermal_gain))
 
     def space(self) -> spaces.Space:
         return spaces.Box(0, NUM_SEMANTIC_CLASSES - 1, (self.thermal.height, self.thermal.width), np.uint8)

@@ -68,7 +68,8 @@ def evaluate_segmenter(
     building, specs = certified_specs(scenario, episodes, seed, coverages)
     if not specs:
         raise ValueError(f"scenario {scenario!r}: no certified episode at coverage {list(coverages)}")
-    fs = episode_frames(building, specs, agents=agents, rgb=(seg.input == "rgb"))
+    fs = episode_frames(building, specs, agents=agents, rgb=(seg.input == "rgb"),
+                        env_kwargs={"thermal_gain": seg.thermal_gain})  # fmt: skip
     frames = fs.thermal if seg.input == "thermal" else fs.rgb
     assert frames is not None
     pred = seg.predict(frames)
@@ -92,6 +93,7 @@ def evaluate_segmenter(
         "route_agents": list(agents),
         "model": str(model) if model is not None else "shipped",
         "input": seg.input,
+        "thermal_gain": seg.thermal_gain,
         "classes": NUM_SEMANTIC_CLASSES,
     }
 
@@ -119,10 +121,12 @@ def evaluate_map(
     building, specs = certified_specs(scenario, episodes, seed, coverages)
     if not specs:
         raise ValueError(f"scenario {scenario!r}: no certified episode at coverage {list(coverages)}")
-    fs = episode_frames(building, specs, agents=agents, depth=True)
+    seg = load_segmenter(model) if labels == "detections" else None
+    gain = seg.thermal_gain if seg is not None else "fixed"
+    fs = episode_frames(building, specs, agents=agents, depth=True, env_kwargs={"thermal_gain": gain})
     assert fs.depth is not None
-    if labels == "detections":
-        lab = load_segmenter(model).predict(fs.thermal)
+    if seg is not None:
+        lab = seg.predict(fs.thermal)
     else:
         lab = fs.semantic
     env = FireEnv(plan=building, sensors=("depth",))

@@ -84,6 +84,9 @@ class Segmenter:
 
         self.meta = meta
         self.input = str(meta["input"])
+        self.thermal_gain = str(meta.get("thermal_gain", "fixed"))
+        """The thermal camera (env option `thermal_gain`) whose frames the segmenter was trained on (a file
+        without the record predates the option: 'fixed')."""
         self.classes: tuple[str, ...] = tuple(meta["classes"])
         self.trained_on: frozenset[str] = frozenset(meta.get("trained_on", ()))
         self.net = net.eval()
@@ -149,6 +152,8 @@ def _check_meta(meta: Any, src: Path) -> dict[str, Any]:
         raise bad(f"unsupported version {meta.get('version')!r} (this firenav reads {FORMAT_VERSION})")
     if meta.get("input") not in INPUTS:
         raise bad(f"'input' must be one of {', '.join(INPUTS)}, got {meta.get('input')!r}")
+    if meta.get("thermal_gain", "fixed") not in ("fixed", "auto"):
+        raise bad(f"'thermal_gain' must be 'fixed' or 'auto', got {meta.get('thermal_gain')!r}")
     classes = meta.get("classes")
     if not isinstance(classes, list) or tuple(classes) != SEMANTIC_NAMES:
         raise bad(f"'classes' must be the semantic classes {list(SEMANTIC_NAMES)}, got {classes!r}")

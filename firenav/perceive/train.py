@@ -51,17 +51,18 @@ def mean_iou(cm: np.ndarray) -> float:
 
 
 def make_training_frames(
-    buildings: int, seed: int = 0, rgb: bool = False, progress: bool = False
+    buildings: int, seed: int = 0, rgb: bool = False, progress: bool = False, thermal_gain: str = "auto"
 ) -> tuple[FrameSet, list[int]]:
-    """Frames of `buildings` generated buildings, one episode per training coverage level each; also returns
-    the building index of every frame's episode."""
+    """Frames of `buildings` generated buildings, one episode per training coverage level each, from the thermal
+    camera `thermal_gain` ('auto' or 'fixed', the env option); also returns the building index of every frame's
+    episode."""
     parts, owner = [], []
     t0 = time.time()
     for i in range(int(buildings)):
         b = training_building(i)
         specs = random_specs(b, len(TRAIN_COVERAGES), seed * 100_003 + i)
         agents = ROUTE_AGENTS[i % len(ROUTE_AGENTS) :] + ROUTE_AGENTS[: i % len(ROUTE_AGENTS)]
-        fs = episode_frames(b, specs, agents=agents, rgb=rgb, max_steps=200)
+        fs = episode_frames(b, specs, agents=agents, rgb=rgb, max_steps=200, env_kwargs={"thermal_gain": thermal_gain})
         parts.append(fs)
         owner.append(np.full(len(fs), i, np.int32))
         if progress:
@@ -70,19 +71,21 @@ def make_training_frames(
     return out, list(np.concatenate(owner))
 
 
-def save_frames(path: str | os.PathLike[str], fs: FrameSet, owner: np.ndarray) -> None:
+def save_frames(path: str | os.PathLike[str], fs: FrameSet, owner: np.ndarray, thermal_gain: str = "auto") -> None:
     from firenav.io import atomic_path
 
     arrays = {"thermal": fs.thermal, "semantic": fs.semantic, "coverage": fs.coverage, "episode": fs.episode,
-              "pose": fs.pose, "owner": np.asarray(owner, np.int32), "buildings": np.array(fs.buildings)}  # fmt: skip
+              "pose": fs.pose, "owner": np.asarray(owner, np.int32), "buildings": np.array(fs.buildings),
+              "thermal_gain": np.array(thermal_gain)}  # fmt: skip
     if fs.rgb is not None:
         arrays["rgb"] = fs.rgb
     with atomic_path(path) as tmp:
         np.savez(tmp, **arrays)
 
 
-def load_frames(path: str | os.PathLike[str]) -> tuple[FrameSet, np.ndarray]:
-    """A frame cache written by `save_frames` (no pickles); ValueError naming what is wrong."""
+def load_frames(path: str | os.PathLike[str], thermal_gain: str | None = None) -> tuple[FrameSet, np.ndarray]:
+    """A frame cache written by `save_frames` (no pickles); ValueError naming what is wrong, or when its thermal
+    frames come from another camera than `thermal_gain` (a cache without the record holds 'fixed' frames)."""
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {k: z[k] for k in z.files}
@@ -95,6 +98,9 @@ def load_frames(path: str | os.PathLike[str]) -> tuple[FrameSet, np.ndarray]:
     n = d["thermal"].shape[0]
     if any(d[k].shape[0] != n for k in need[:6]) or d["semantic"].shape != d["thermal"].shape:
         raise ValueError(f"{path}: frame cache arrays disagree in length or shape")
+    cached_gain = str(d["thermal_gain"]) if "thermal_gain" in d else "fixed"
+    if thermal_gain is not None and cached_gain != thermal_gain:
+        raise ValueError(f"{path}: frame cache holds thermal_gain={cached_gain!r} frames, not {thermal_gain!r}")
     fs = FrameSet(d["thermal"], d["semantic"], d["coverage"], d["episode"], d["pose"], d.get("rgb"), None,
                   [str(x) for x in d["buildings"]])  # fmt: skip
     return fs, d["owner"]
@@ -215,9 +221,10 @@ def train_segmenter(
     cache: str | os.PathLike[str] | None = None,
     progress: bool = True,
     lr: float = 3e-3,
+    thermal_gain: str = "auto",
 ) -> dict[str, Any]:
-    """Generate (or read from `cache`) the training frames, train, and save a segmenter at stem `out`;
-    returns its metadata."""
+    """Generate (or read from `cache`) the training frames (thermal frames from the camera `thermal_gain`), train,
+    and save a segmenter at stem `out`; returns its metadata."""
     import torch
 
     from firenav.perceive.segmenter import INPUTS, save_segmenter
@@ -229,15 +236,15 @@ def train_segmenter(
     torch.set_num_threads(int(threads))
     t_start = time.time()
     if cache is not None and Path(cache).is_file():
-        fs, owner = load_frames(cache)
+        fs, owner = load_frames(cache, thermal_gain)
         if input_kind == "rgb" and fs.rgb is None:
             raise ValueError(f"{cache}: the frame cache holds no rgb frames")
     else:
         fs, owner_l = make_training_frames(buildings, seed, rgb=(input_kind == "rgb" or cache is not None),
-                                           progress=progress)  # fmt: skip
+                                           progress=progress, thermal_gain=thermal_gain)  # fmt: skip
         owner = np.asarray(owner_l, np.int32)
         if cache is not None:
-            save_frames(cache, fs, owner)
+            save_frames(cache, fs, owner, thermal_gain)
     n_b = int(owner.max()) + 1
     n_val = max(1, int(round(val_fraction * n_b)))
     val = owner >= n_b - n_val
@@ -252,6 +259,7 @@ def train_segmenter(
                      val=(frames[va_idx], fs.semantic[va_idx]), progress=progress)  # fmt: skip
     meta = {
         "input": input_kind,
+        "thermal_gain": thermal_gain,
         "classes": list(SEMANTIC_NAMES),
         "trained_on": sorted(set(fs.buildings)),
         "training": {

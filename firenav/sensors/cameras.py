@@ -31,7 +31,15 @@ from firenav.sensors import raycast as RC
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.sensors.semantic_classes import NUM_SEMANTIC_CLASSES
 from firenav.sensors.terrain_camera import TerrainCamera
-from firenav.sensors.thermal import GAIN_HIGH, GAIN_NAMES, ThermalModel, apparent_temperature, noise_key
+from firenav.sensors.thermal import (
+    GAIN_HIGH,
+    GAIN_NAMES,
+    ThermalModel,
+    apparent_surface_temp,
+    apparent_temperature,
+    auto_gain_batch,
+    noise_key,
+)
 
 if TYPE_CHECKING:
     from firenav.env.config import EnvConfig
@@ -45,9 +53,24 @@ _THERMAL_BY_CORE: weakref.WeakKeyDictionary[object, ThermalSensor] = weakref.Wea
 
 
 def thermal_model_from_config(config: EnvConfig) -> ThermalModel:
-    """The thermal camera constants: defaults, with `thermal_netd_k` taken from the config when it has one."""
+    """The thermal camera constants: defaults, with `thermal_netd_k` and `thermal_gain` taken from the config when
+    it has them."""
+    kw: dict[str, object] = {}
     netd = getattr(config, "thermal_netd_k", None)
-    return ThermalModel() if netd is None else ThermalModel(netd_k=float(netd))
+    if netd is not None:
+        kw["netd_k"] = float(netd)
+    gain = getattr(config, "thermal_gain", None)
+    if gain is not None:
+        kw["gain"] = str(gain)
+    return ThermalModel(**kw)  # type: ignore[arg-type]
+
+
+def _thermal_inputs(model: ThermalModel, core: BatchCore) -> np.ndarray:
+    """The temperature field a thermal camera renders: the core's own, or for the 'auto' camera over a building
+    the surface temperatures of `thermal.apparent_surface_temp` (terrain keeps its own)."""
+    if model.gain != "auto" or getattr(core, "ground", None) is not None:
+        return core.temp
+    return apparent_surface_temp(core.temp, core.kind)
 
 
 class CameraSensor(Sensor):
@@ -156,7 +179,7 @@ class ThermalSensor(CameraSensor):
             RC.MODE_THERMAL,
             core.kind,
             core.burn,
-            core.temp,
+            _thermal_inputs(self.model, core),
             core.smoke,
             core.pos,
             core.heading,
@@ -169,6 +192,8 @@ class ThermalSensor(CameraSensor):
             keys=st.keys,
             tick=core.t,
         )
+        if self.model.gain == "auto":
+            auto_gain_batch(self.model, st.sig, out, st.gain, st.keys, core.t)
         return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -356,23 +381,28 @@ class TargetViewSensor(CameraSensor):
             self._heading[b] = approach_heading(core.kind[b], core.start[b], core.target[b])
             keys[b] = noise_key(int(core.episode_seed[b]), self.VIEW)
         nobody = np.full((B, 3), -1, np.int64)
+        sig = np.zeros((B, self.width, self.height), np.float32)
+        gain = np.full(B, GAIN_HIGH, np.int8)
+        tick = np.zeros(B, np.int64)
         self._cam(core).render(
             RC.MODE_THERMAL,
             core.kind,
             core.burn,
-            core.temp,
+            _thermal_inputs(self.model, core),
             core.smoke,
             np.ascontiguousarray(core.target),
             self._heading,
             nobody,
             active,
-            sig=np.zeros((B, self.width, self.height), np.float32),
+            sig=sig,
             out_u8=self._frames,
-            gain=np.full(B, GAIN_HIGH, np.int8),
+            gain=gain,
             hot_frac=np.zeros(B),
             keys=keys,
-            tick=np.zeros(B, np.int64),
+            tick=tick,
         )
+        if self.model.gain == "auto":
+            auto_gain_batch(self.model, sig, self._frames, gain, keys, tick, active)
 
     def observe(self, core: BatchCore) -> np.ndarray:
         if self._frames is None or self._frames.shape[0] != core.num_envs:

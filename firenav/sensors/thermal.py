@@ -111,6 +111,8 @@ MATERIAL_EMISSIVITY = {
 GAIN_HIGH = 0
 GAIN_LOW = 1
 GAIN_NAMES = ("high", "low")
+THERMAL_GAINS = ("fixed", "auto")
+"""Values of ThermalModel.gain (the env's `thermal_gain`)."""
 
 
 @dataclass(frozen=True)
@@ -131,6 +133,15 @@ class ThermalModel:
     """Noise equivalent temperature difference, K (0 disables the noise)."""
     lut_step: float = 0.25
     """Signal bin of the grey lookup tables, W/m^2 (about 0.1 K at room temperature)."""
+    gain: str = "fixed"
+    """'fixed': the high span is the fixed 0-150 C (the default camera, every shipped agent's input). 'auto': the
+    NFPA-1801-style camera of `auto_gain_frame`: in high sensitivity the span follows the scene (linear AGC
+    with clipped tails, at least `auto_min_span_k` wide), and surfaces carry the apparent-temperature
+    contrasts of `SURFACE_OFFSET_K` that make a cold building visible. Low sensitivity is the same in both."""
+    auto_min_span_k: float = 4.0
+    """'auto': narrowest high-sensitivity span (K), the camera's maximum gain (ASSUMPTION: 4 K, 80 NETDs)."""
+    auto_tail_fraction: float = 0.01
+    """'auto': fraction of pixels the AGC lets saturate at each end of the span (Lepton-style linear AGC)."""
 
     def __post_init__(self) -> None:
         for name in ("high_span_c", "low_span_c"):
@@ -151,6 +162,12 @@ class ThermalModel:
             raise ValueError(f"ThermalModel.ir_extinction_ratio must be in (0, 1], got {self.ir_extinction_ratio!r}")
         if self.lut_step <= 0:
             raise ValueError(f"ThermalModel.lut_step must be > 0, got {self.lut_step!r}")
+        if self.gain not in THERMAL_GAINS:
+            raise ValueError(f"ThermalModel.gain (thermal_gain) must be one of {THERMAL_GAINS}, got {self.gain!r}")
+        if not 0.1 <= self.auto_min_span_k <= self.high_span_c[1] - self.high_span_c[0]:
+            raise ValueError(f"ThermalModel.auto_min_span_k must be in [0.1, high span], got {self.auto_min_span_k!r}")
+        if not 0.0 <= self.auto_tail_fraction < 0.5:
+            raise ValueError(f"ThermalModel.auto_tail_fraction must be in [0, 0.5), got {self.auto_tail_fraction!r}")
 
     @property
     def hot_signal(self) -> float:
@@ -250,3 +267,165 @@ def map_frame(signal, out, gain, lut, last, inv_step, sigma, noise_field, key, t
                 elif i > lmax:
                     i = lmax
                 oy[x] = tab[i]
+
+
+# --- the 'auto' camera: surfaces that differ, and a gain that follows the scene ------------------------------
+#: Apparent-temperature offset (K) of each cell kind's surfaces against the gas in the cell, for the 'auto'
+#: camera. In the default camera every surface sits at its cell's gas temperature, so a cold building is an
+#: isothermal enclosure: a blackbody cavity shows no contrast at any gain or emissivity (eps M + (1 - eps) M =
+#: M). Real buildings are not isothermal, and firefighters' cameras in high sensitivity show their structure:
+#: - window: the inside surface of glazing sits at T_i - (U / h_i) (T_i - T_e); EN ISO 6946 gives h_i = 1 / R_si
+#:   = 7.7 W/m^2K, double glazing U ~ 2.8 W/m^2K, so with 15 K between inside and outside (the EN 13187 / ISO
+#:   6781 condition for building thermography) the glass is ~5.5 K below the room: -5 K.
+#: - exit: an exterior door (U ~ 2-3 W/m^2K by the same formula, plus outside air at the threshold): -4 K.
+#: - stairs: stair cores are unheated protected shafts of concrete whose thermal mass lags the heated floors
+#:   (ASSUMPTION): -3 K.
+#: - floor (and ceiling; one temperature per cell): -1 K against walls; ASHRAE 55 / ISO 7730 allow up to 3 K of
+#:   vertical air-temperature difference and floors read below mid-height walls (ASSUMPTION: the value).
+#: - door (timber frame and lintel, a doorway's inter-room draught) +1.5 K, furniture (upholstery, an insulating
+#:   low-effusivity surface that follows warm air and occupants) +1 K: ASSUMPTIONS, chosen only as plausible
+#:   1-2 K contrasts of the kind timber and fabric show against masonry in building thermograms.
+#: - wall: 0 (the reference); the person keeps raycast.PERSON_C. Burning cells show flames at flame temperature.
+#: The offset is per cell (the renderer has one temperature per cell), so a doorway's floor shares its lintel's.
+SURFACE_OFFSET_K = {
+    "WALL": 0.0,
+    "FLOOR": -1.0,
+    "DOOR": 1.5,
+    "FURNITURE": 1.0,
+    "STAIRS_UP": -3.0,
+    "STAIRS_DOWN": -3.0,
+    "EXIT": -4.0,
+    "WINDOW": -5.0,
+}
+
+
+def surface_offset_table() -> np.ndarray:
+    """float64 [NUM_KINDS]: `SURFACE_OFFSET_K` indexed by CellKind value."""
+    from firenav.world.cells import NUM_KINDS, CellKind
+
+    tab = np.zeros(NUM_KINDS, np.float64)
+    for name, dk in SURFACE_OFFSET_K.items():
+        tab[CellKind[name]] = dk
+    return tab
+
+
+def apparent_surface_temp(temp: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """The temperature field the 'auto' camera renders: each cell's temperature plus its kind's surface offset
+    (same shape and dtype as `temp`)."""
+    off = surface_offset_table().astype(temp.dtype)
+    return np.ascontiguousarray(temp + off[kind])
+
+
+@lru_cache(maxsize=8)
+def bin_temperatures(step: float, top_c: float) -> np.ndarray:
+    """float32 [N]: apparent temperature (C) at the lower edge of each signal bin of width `step` (W/m^2) up to
+    top_c, so t(s) = tab[i] + (s / step - i) (tab[i + 1] - tab[i]) interpolates between edges."""
+    n = int(np.ceil(float(exitance(top_c)) / step)) + 2
+    tab = apparent_temperature(np.arange(n) * step).astype(np.float32)
+    tab.setflags(write=False)
+    return tab
+
+
+@nb.njit(cache=True, nogil=True)
+def auto_gain_frame(signal, out, tab, inv_step, sigma, noise_field, key, t, lo_c, hi_c, min_span, tail):
+    """Grey uint8 `out` [H, W] of `signal` [W, H] through the 'auto' camera's high-sensitivity gain, noise
+    added exactly as `map_frame` adds it. Returns the span's (low, high) in C.
+
+    Linear automatic gain control, as in thermal cores such as FLIR Lepton (its linear AGC clips a fraction of the
+    histogram at each end; a maximum gain bounds how far a flat scene is stretched): the apparent temperatures of
+    the frame are histogrammed in 0.05 K bins over [lo_c, hi_c] (the high-sensitivity range), the span runs from
+    the `tail` quantile to the 1 - `tail` quantile, widened about its middle to at least `min_span` K and kept
+    inside [lo_c, hi_c], and grey is linear in apparent temperature over it, white-hot. ASSUMPTION: the span is
+    recomputed per frame, without the temporal filter of real AGC (a step of the env is about a second).
+    """
+    nh, nw = out.shape
+    ntab = tab.shape[0]
+    ta = np.empty((nh, nw), np.float32)
+    span = np.uint64(noise_field.shape[0] - nw)
+    base = mix64(key + np.uint64(t) * np.uint64(0x9E3779B97F4A7C15))
+    for y in range(nh):
+        off = np.int64(mix64(base ^ (np.uint64(y) * np.uint64(0xD1B54A32D192ED03))) % span)
+        for x in range(nw):
+            s = signal[x, y]
+            if sigma > 0.0:
+                s += sigma * noise_field[off + x]
+            q = s * inv_step
+            if q < 0.0:
+                q = 0.0
+            i = int(q)
+            if i >= ntab - 1:
+                ta[y, x] = tab[ntab - 1]
+            else:
+                ta[y, x] = tab[i] + (q - i) * (tab[i + 1] - tab[i])
+    nbins = int((hi_c - lo_c) / 0.05) + 1
+    hist = np.zeros(nbins, np.int64)
+    for y in range(nh):
+        for x in range(nw):
+            j = int((ta[y, x] - lo_c) * 20.0)
+            if j < 0:
+                j = 0
+            elif j >= nbins:
+                j = nbins - 1
+            hist[j] += 1
+    k = int(tail * nh * nw)
+    acc = 0
+    jlo = 0
+    for j in range(nbins):
+        acc += hist[j]
+        if acc > k:
+            jlo = j
+            break
+    acc = 0
+    jhi = nbins - 1
+    for j in range(nbins - 1, -1, -1):
+        acc += hist[j]
+        if acc > k:
+            jhi = j
+            break
+    lo = lo_c + 0.05 * jlo
+    hi = lo_c + 0.05 * (jhi + 1)
+    if hi - lo < min_span:
+        mid = 0.5 * (lo + hi)
+        lo = mid - 0.5 * min_span
+        hi = mid + 0.5 * min_span
+    if lo < lo_c:
+        hi += lo_c - lo
+        lo = lo_c
+    if hi > hi_c:
+        lo -= hi - hi_c
+        hi = hi_c
+    if lo < lo_c:
+        lo = lo_c
+    scale = 255.0 / (hi - lo)
+    for y in range(nh):
+        oy = out[y]
+        for x in range(nw):
+            g = (ta[y, x] - lo) * scale + 0.5
+            if g <= 0.0:
+                oy[x] = 0
+            elif g >= 255.0:
+                oy[x] = 255
+            else:
+                oy[x] = np.uint8(g)
+    return lo, hi
+
+
+def auto_gain_batch(
+    model: ThermalModel,
+    sig: np.ndarray,
+    out: np.ndarray,
+    gain: np.ndarray,
+    keys: np.ndarray,
+    tick: np.ndarray,
+    active: np.ndarray | None = None,
+) -> None:
+    """Re-grade in place the frames `out` [B, H, W] of the envs in high sensitivity (gain[b] == GAIN_HIGH) from their
+    signal `sig` [B, W, H] with `auto_gain_frame` (the low-sensitivity frames keep their fixed 0-650 C span)."""
+    tab = bin_temperatures(model.lut_step, max(model.high_span_c[1], model.low_span_c[1]))
+    lo_c, hi_c = model.high_span_c
+    sigma, inv = model.noise_sigma, 1.0 / model.lut_step
+    for b in range(out.shape[0]):
+        if gain[b] != GAIN_HIGH or (active is not None and not active[b]):
+            continue
+        auto_gain_frame(sig[b], out[b], tab, inv, sigma, NOISE_FIELD, np.uint64(keys[b]), int(tick[b]), lo_c, hi_c,
+                        model.auto_min_span_k, model.auto_tail_fraction)  # fmt: skip
