@@ -28,6 +28,9 @@ def serve(
     policy: str = typer.Option("dstar-lite", "--policy", help="The assistants' route policy."),
     knowledge: str = typer.Option("observed", "--knowledge", help="The assistants' fire knowledge: observed | full."),
     rate: float = typer.Option(2.0, "--rate", help="Live updates (simulated seconds) per wall-clock second."),
+    detections: bool = typer.Option(
+        False, "--detections", help="Helmet cameras + thermal segmenter per firefighter: the 'detected' map layer."
+    ),
     replays: Optional[Path] = typer.Option(None, "--replays", help="Folder of recordings and benchmark runs to offer."),
     record: Optional[Path] = typer.Option(None, "--record", help="Record each live incident into this folder."),
     host: str = typer.Option("127.0.0.1", "--host", help="Address to bind (anything but loopback needs a token)."),
@@ -71,7 +74,13 @@ def serve(
             check_policy_name(policy)
             incident = LiveIncident(
                 IncidentConfig(
-                    plan=plan, firefighters=live, coverage=coverage, seed=seed, policy=policy, knowledge=knowledge
+                    plan=plan,
+                    firefighters=live,
+                    coverage=coverage,
+                    seed=seed,
+                    policy=policy,
+                    knowledge=knowledge,
+                    detections=detections,
                 )
             )
     except ValueError as exc:

@@ -108,6 +108,9 @@ class IncidentConfig:
     """Recommend a roll call this long after the last (NFPA 1561: every 15-30 minutes)."""
     limits: HumanLimits = field(default_factory=HumanLimits)
     """The simulated people's limits (see `firenav.assist.person`)."""
+    detections: bool = False
+    """Each firefighter's helmet camera runs the thermal segmenter and maps what it sees: the dashboard's
+    "detected" layer (`firenav.dashboard.detected`; about 5-10 ms per firefighter per step)."""
 
     def __post_init__(self) -> None:
         if not 1 <= int(self.firefighters) <= len(NAMES):
@@ -170,6 +173,11 @@ class LiveIncident:
         self._par_seq = 0
         self._last_par_s: float = 0.0
         self._mayday_since_par: Optional[str] = None
+        self.helmets = None
+        if config.detections:
+            from firenav.dashboard.detected import HelmetCameras
+
+            self.helmets = HelmetCameras(b, self.scenario.params)
         self.start_incident()
 
     # --- incident lifecycle ------------------------------------------------------------------------------
@@ -240,6 +248,8 @@ class LiveIncident:
             p.track.append(st)
             self.people.append(p)
         self._rng = rng
+        if self.helmets is not None:
+            self.helmets.reset()
         self.par = None
         self._last_par_s = 0.0
         self._mayday_since_par = None
@@ -319,6 +329,9 @@ class LiveIncident:
             }
             p.guidance = p.assistant.update(obs)
             p.person.hear(p.guidance, now)
+            if self.helmets is not None:
+                self.helmets.see(p.id, (f, r, c, h), p.target, self.burn, self.temp, self.smoke, self.t,
+                                 int(self.config.seed) + self.incident)  # fmt: skip
 
     def step(self) -> None:
         """Advance one agent step (one simulated second): people act, the fire advances, doses and air."""
@@ -472,6 +485,7 @@ class LiveIncident:
                     outcome=p.outcome,
                     target=p.target,
                     air_min=None if p.outcome else air_minutes(max(p.air, 0.0), self._air),
+                    detected=None if self.helmets is None else self.helmets.layer(p.id),
                 )
             )
         return Frame(

@@ -126,6 +126,12 @@ class FirefighterState(_Model):
         description="Minutes of air left at the working rate (firenav.assist.air.AirModel: 1,700 L at 100 L/min), "
         "to the empty cylinder.",
     )
+    detected: Optional[str] = Field(
+        None,
+        description="What this firefighter's helmet camera has mapped (firenav.dashboard.detected): base64, one "
+        "byte per cell in (floor, row, col) order, a firenav.SEMANTIC_CLASSES id or 255 for unseen; only when the "
+        "incident runs with detections.",
+    )
 
 
 class Frame(_Model):

@@ -48,6 +48,10 @@ def train_cmd(
     thermal_gain: Annotated[
         str, typer.Option(help="Thermal camera of the frames: 'auto' (scene-adaptive, sees cold structure) or 'fixed'.")
     ] = "auto",
+    init: Annotated[
+        Optional[str], typer.Option(help="Continue training this segmenter stem (same input, gain and width).")
+    ] = None,
+    lr: Annotated[float, typer.Option(help="Peak learning rate (cosine schedule over the budget).")] = 3e-3,
 ) -> None:
     """Train a segmenter on frames of generated buildings at every coverage level."""
     from firenav.perceive.train import train_segmenter
@@ -56,7 +60,7 @@ def train_cmd(
         raise typer.BadParameter(f"--thermal-gain must be 'auto' or 'fixed', got {thermal_gain!r}")
     try:
         meta = train_segmenter(out, input, buildings, width, minutes, seed, threads, cache=cache,
-                               thermal_gain=thermal_gain)  # fmt: skip
+                               thermal_gain=thermal_gain, init=init, lr=lr)  # fmt: skip
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
     t = meta["training"]

@@ -129,9 +129,11 @@ def fit(
     val: tuple[np.ndarray, np.ndarray] | None = None,
     progress: bool = False,
     batch: int = 64,
+    init: Any = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """Train a fresh SmallUNet on (frames, labels) until `minutes` of wall time or `max_steps` steps; with
-    `val`, the epoch with the best validation mIoU is kept. Returns (net in eval mode, facts)."""
+    """Train a SmallUNet on (frames, labels) until `minutes` of wall time or `max_steps` steps, fresh or from the
+    network `init` (a loaded `Segmenter`'s, same width and input: a second budget of training); with `val`, the
+    epoch with the best validation mIoU is kept. Returns (net in eval mode, facts)."""
     import torch
     from torch.nn import functional as F
 
@@ -145,6 +147,8 @@ def fit(
     torch.manual_seed(seed)
     weight = torch.from_numpy(class_weights(labels))
     net = SmallUNet(INPUTS[input_kind], NUM_SEMANTIC_CLASSES, width).to(memory_format=torch.channels_last)
+    if init is not None:
+        net.load_state_dict(init.state_dict())
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     budget = float("inf") if minutes is None else float(minutes) * 60.0
     total = float("inf") if max_steps is None else int(max_steps)
@@ -222,6 +226,7 @@ def train_segmenter(
     progress: bool = True,
     lr: float = 3e-3,
     thermal_gain: str = "auto",
+    init: str | os.PathLike[str] | None = None,
 ) -> dict[str, Any]:
     """Generate (or read from `cache`) the training frames (thermal frames from the camera `thermal_gain`), train,
     and save a segmenter at stem `out`; returns its metadata."""
@@ -233,6 +238,16 @@ def train_segmenter(
         raise ValueError(f"input must be one of {', '.join(INPUTS)}, got {input_kind!r}")
     if buildings < 2:
         raise ValueError(f"need at least 2 training buildings (one held out), got {buildings}")
+    start = None
+    if init is not None:
+        from firenav.perceive.segmenter import load_segmenter
+
+        start = load_segmenter(init)
+        if start.input != input_kind or start.thermal_gain != thermal_gain or start.net.config().get("width") != width:
+            raise ValueError(
+                f"--init {init}: it reads {start.input!r} frames of thermal_gain {start.thermal_gain!r} at width "
+                f"{start.net.config().get('width')}; this run trains {input_kind!r}, {thermal_gain!r}, width {width}"
+            )
     torch.set_num_threads(int(threads))
     t_start = time.time()
     if cache is not None and Path(cache).is_file():
@@ -256,7 +271,13 @@ def train_segmenter(
         print(f"data: {len(fs)} frames of {n_b} buildings ({len(tr_idx)} train, {len(va_idx)} val), {t_data:.0f} s",
               flush=True)  # fmt: skip
     net, facts = fit(frames[tr_idx], fs.semantic[tr_idx], input_kind, width, minutes, seed=seed, lr=lr,
-                     val=(frames[va_idx], fs.semantic[va_idx]), progress=progress)  # fmt: skip
+                     val=(frames[va_idx], fs.semantic[va_idx]), progress=progress,
+                     init=None if start is None else start.net)  # fmt: skip
+    if start is not None:
+        # the budgets add up: the facts of the run this one continued are kept beside its own
+        facts["continued_from"] = {k: v for k, v in start.meta.get("training", {}).items() if k != "class_weights"}
+        facts["total_steps"] = int(facts["steps"]) + int(start.meta.get("training", {}).get("total_steps",
+                                   start.meta.get("training", {}).get("steps", 0)))  # fmt: skip
     meta = {
         "input": input_kind,
         "thermal_gain": thermal_gain,

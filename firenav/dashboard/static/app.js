@@ -226,7 +226,7 @@ $('par').addEventListener('click', () => send({ type: 'par' }));
 $('play').addEventListener('click', () => send({ type: state.replay && state.replay.playing ? 'pause' : 'play' }));
 $('slider').addEventListener('input', e => send({ type: 'seek', step: Number(e.target.value) }));
 $('speed').addEventListener('change', e => send({ type: 'speed', value: Number(e.target.value) }));
-for (const k of ['fire', 'heat', 'smoke', 'routes', 'tracks']) {
+for (const k of ['fire', 'heat', 'smoke', 'routes', 'tracks', 'detected']) {
   $(`layer-${k}`).addEventListener('change', e => { map.layers[k] = e.target.checked; if (state.frame) map.draw(state.frame, colours); });
 }
 window.addEventListener('resize', () => { if (state.layout) onLayout(state.layout); });

@@ -10,6 +10,9 @@ export const CELL_RGB = {                   // plan symbols (firenav.world.draw.
 export const CREW_COLOURS = ['#4aa3ff', '#c678dd', '#2ec4b6', '#ffd166', '#ff8fab', '#8ce99a', '#ffa94d', '#74c0fc',
   '#e599f7', '#63e6be', '#ffe066', '#ffc9c9', '#a5d8ff', '#d0bfff', '#c3fae8', '#fff3bf'];
 
+// semantic class ids of the detected layer (firenav.SEMANTIC_CLASSES)
+export const DET = { wall: 1, floor: 2, marked: [4, 7, 8, 9, 10], letter: { 4: 'D', 7: 'S', 8: 'F', 9: 'P', 10: 'X' } };
+
 export function decodeBytes(b64) {
   const s = atob(b64);
   const out = new Uint8Array(s.length);
@@ -35,7 +38,7 @@ export class BuildingMap {
     this.canvases = [];
     this.cell = 12;
     this.base = [];
-    this.layers = { fire: true, heat: true, smoke: false, routes: true, tracks: true };
+    this.layers = { fire: true, heat: true, smoke: false, routes: true, tracks: true, detected: false };
     this.frame = null;
     this.flashOn = false;
   }
@@ -136,11 +139,30 @@ export class BuildingMap {
     g.stroke();
   }
 
+  // what the person's helmet camera mapped (firenav/dashboard/detected.py: one byte per cell, a semantic class id,
+  // 255 unseen): seen floor tinted in their colour, walls outlined, doors / stairs / fire / person / exit filled
+  drawDetected(g, ff, colour, f) {
+    if (!this.layers.detected || !ff.detected) return;
+    const L = this.layout, H = L.rows, W = L.cols, s = this.cell, o = f * H * W;
+    if (!ff._det || ff._detSrc !== ff.detected) { ff._det = decodeBytes(ff.detected); ff._detSrc = ff.detected; }
+    const d = ff._det, m = Math.max(1, Math.round(s * 0.18));
+    for (let i = 0; i < H * W; i++) {
+      const k = d[o + i];
+      if (k === 255) continue;
+      const x = (i % W) * s, y = ((i / W) | 0) * s;
+      if (k === DET.floor) { g.globalAlpha = 0.18; g.fillStyle = colour; g.fillRect(x, y, s, s); }
+      else if (k === DET.wall) { g.globalAlpha = 0.9; g.strokeStyle = colour; g.lineWidth = Math.max(1, s / 8); g.strokeRect(x + m, y + m, s - 2 * m, s - 2 * m); }
+      else if (DET.marked.includes(k)) { g.globalAlpha = 0.95; g.fillStyle = colour; g.fillRect(x + m, y + m, s - 2 * m, s - 2 * m); g.fillStyle = '#000'; g.font = `bold ${Math.max(7, s - 2 * m - 2)}px sans-serif`; g.textAlign = 'center'; g.textBaseline = 'middle'; g.fillText(DET.letter[k] || '', x + s / 2, y + s / 2 + 0.5); }
+    }
+    g.globalAlpha = 1;
+  }
+
   drawPerson(ff, colour) {
     const s = this.cell, gd = ff.guidance, F = this.layout.floors;
     for (let f = 0; f < F; f++) {
       const g = this.canvases[f].getContext('2d');
       g.save();
+      this.drawDetected(g, ff, colour, f);
       g.lineCap = 'round'; g.lineJoin = 'round';
       if (this.layers.tracks && ff.track.length > 1) {
         g.strokeStyle = colour; g.globalAlpha = 0.45; g.lineWidth = Math.max(2, s / 5); g.setLineDash([]);
