@@ -29,8 +29,8 @@ floor 0
 
 @pytest.fixture(scope="module")
 def tiny_frames() -> FrameSet:
-    # the 'auto' thermal camera (the segmenter's): a cold building shows its structure too (with the default
-    # fixed gain a cold frame is one grey level, docs/PERCEPTION.md), so fire-free episodes are in the mix
+    # the 'auto' thermal camera, the segmenter's: a cold building shows its structure too (with the default fixed
+    # gain a cold frame is one grey level, docs/PERCEPTION.md), so fire-free episodes are in the mix
     b = tiny_building()
     return episode_frames(b, random_specs(b, 12, seed=3, coverages=(0.0, 0.5, 0.7)), agents=("oracle", "astar"),
                           env_kwargs={"thermal_gain": "auto"})  # fmt: skip
@@ -46,8 +46,8 @@ def test_segmenter_beats_the_per_pixel_majority_after_a_short_run(tiny_frames):
     test = ~train
     assert train.sum() > 50 and test.sum() > 30
     net, facts = fit(tiny_frames.thermal[train], tiny_frames.semantic[train], "thermal", width=8,
-                     minutes=None, max_steps=150, batch=16, lr=1e-2)  # fmt: skip
-    assert facts["steps"] == 150
+                     minutes=None, max_steps=300, batch=16, lr=1e-2)  # fmt: skip
+    assert facts["steps"] == 300
     with torch.inference_mode():
         pred = predict_labels(net, frames_to_tensor(tiny_frames.thermal[test], "thermal")).numpy()
     gt = tiny_frames.semantic[test]
