@@ -33,5 +33,10 @@ def test_live_incident_streams_each_firefighters_detected_map():
         assert walls.any() and (truth[walls] == SEMANTIC_CLASSES["wall"]).mean() >= 0.7
         maps.append(m)
     assert not np.array_equal(maps[0], maps[1])  # one map per firefighter, from their own walk
+    # the camera's cue, when there is one, names a class and a side ("Door on your left, 2 metres.")
+    cues = [ff.detected_cue for ff in fr.firefighters if ff.detected_cue]
+    assert cues  # (deterministic: seed 3 has fire, doors and the person in view by step 6)
+    for cue in cues:
+        assert cue.split()[0] in ("Fire", "Person", "Door", "Stairs", "Exit") and "metre" in cue
     with pytest.raises(ValueError, match="cells"):
         decode_detected(fr.firefighters[0].detected, (1, 2, 3))

@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from firenav.perceive.cues import DetectionCues
 from firenav.perceive.mapping import UNSEEN, CameraModel, SemanticMap
 from firenav.sensors import raycast as RC
 from firenav.sensors.thermal import GAIN_HIGH, ThermalModel, apparent_surface_temp, auto_gain_batch, noise_key
@@ -36,12 +37,17 @@ class HelmetCameras:
         h, w = self.camera.shape
         self.cam_model = CameraModel(w, h, float(fov_deg), float(self.camera.max_depth))
         self.maps: dict[str, SemanticMap] = {}
+        self.cues: dict[str, DetectionCues] = {}
+        self.last_cue: dict[str, str] = {}
+        """Each person's latest detection cue (`firenav.perceive.cues`: "Door on your left, 2 metres.")."""
         self._gain: dict[str, np.ndarray] = {}
         self._keys: dict[str, np.uint64] = {}
         self._kind = np.ascontiguousarray(building.kind[None], np.uint8)
 
     def reset(self) -> None:
         self.maps.clear()
+        self.cues.clear()
+        self.last_cue.clear()
         self._gain.clear()
         self._keys.clear()
 
@@ -83,6 +89,12 @@ class HelmetCameras:
             m = self.maps[pid] = SemanticMap(self.building.shape, float(self.building.cell_m), self.cam_model)
         cm = float(self.building.cell_m)
         m.integrate(depth, labels, np.array([[f, (r + 0.5) * cm, (c + 0.5) * cm, h]], np.float64))
+        cues = self.cues.setdefault(pid, DetectionCues(self.cam_model.fov_deg))
+        said = cues.update(labels[0], depth[0])
+        if said is not None:
+            self.last_cue[pid] = said
+        elif cues._last is None:
+            self.last_cue.pop(pid, None)  # nothing worth naming in view any more
         return labels[0]
 
     def layer(self, pid: str) -> str | None:

@@ -486,6 +486,7 @@ class LiveIncident:
                     target=p.target,
                     air_min=None if p.outcome else air_minutes(max(p.air, 0.0), self._air),
                     detected=None if self.helmets is None else self.helmets.layer(p.id),
+                    detected_cue=None if self.helmets is None else self.helmets.last_cue.get(p.id),
                 )
             )
         return Frame(

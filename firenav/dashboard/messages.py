@@ -132,6 +132,11 @@ class FirefighterState(_Model):
         "byte per cell in (floor, row, col) order, a firenav.SEMANTIC_CLASSES id or 255 for unseen; only when the "
         "incident runs with detections.",
     )
+    detected_cue: Optional[str] = Field(
+        None,
+        description="What the helmet camera names in view now (firenav.perceive.cues), e.g. 'Door on your left, "
+        "2 metres.'; only when the incident runs with detections.",
+    )
 
 
 class Frame(_Model):

@@ -92,7 +92,7 @@ function card(ff, k) {
       <span>air</span><div class="bar"><div style="width:${air == null ? 0 : Math.round(air * 100)}%;background:${airCol}"></div></div><span class="airmin" title="${air == null ? '' : Math.round(air * 100) + ' % of the cylinder'}">${airMin == null ? '–' : Math.floor(airMin) + ' min'}</span>
       <span>heat dose</span><div class="bar"><div style="width:${Math.min(100, Math.round(dose * 100))}%;background:${doseCol}"></div></div><span>${Math.round(dose * 100)} %</span>
     </div>
-    <div class="floorl">${tte}${g && g.mode === 'exit' && !ff.outcome ? ' · heading out' : ''}</div>${parHtml}</div>`;
+    <div class="floorl">${tte}${g && g.mode === 'exit' && !ff.outcome ? ' · heading out' : ''}</div>${ff.detected_cue && !ff.outcome ? `<div class="floorl detcue">camera: ${esc(ff.detected_cue)}</div>` : ''}${parHtml}</div>`;
 }
 
 function renderCrew() {
