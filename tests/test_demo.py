@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from firenav.bench import demo as D
 from firenav.bench import harness as H
@@ -26,11 +27,31 @@ def test_side_by_side_frames_hold_the_last_frame_of_the_shorter_episode() -> Non
     slot, spec, _ = H.protocol_episodes(b, proto)[0][0]
     rec_a, fa = D.play(proto, b, "astar", slot, spec, scale=4)
     rec_b, fb = D.play(proto, b, "oracle", slot, spec, scale=4)
-    frames = D.side_by_side(("astar", rec_a, fa), ("oracle", rec_b, fb), b.num_floors, int(b.width), 4)
+    frames = D.side_by_side([("astar", rec_a, fa), ("oracle", rec_b, fb)], b.num_floors, int(b.width), 4)
     assert len(frames) == max(len(fa), len(fb)) and len({f.shape for f in frames}) == 1
     h = frames[0].shape[0]
     assert h > fa[0].shape[0] + fb[0].shape[0]  # two captioned panels, one above the other
     assert frames[0].dtype == np.uint8 and frames[-1].std() > 0
+    three = D.side_by_side(
+        [("astar", rec_a, fa), ("oracle", rec_b, fb), ("astar", rec_a, fa)], b.num_floors, int(b.width), 4
+    )
+    assert three[0].shape[0] > h + fa[0].shape[0]  # a third panel below
+    # a panel whose episode ended holds its last frame: with the shorter episode on top, its rows stop changing
+    (sa, fs), (la, fl) = sorted([(rec_a, fa), (rec_b, fb)], key=lambda p: len(p[1]))
+    held = D.side_by_side([("s", sa, fs), ("l", la, fl)], b.num_floors, int(b.width), 4)
+    top = fs[0].shape[0]  # the top panel is its caption plus a frame at least this tall
+    for i in range(len(fs) - 1, len(held)):
+        np.testing.assert_array_equal(held[i][:top], held[len(fs) - 1][:top])
+    with pytest.raises(ValueError, match="at least two"):
+        D.side_by_side([("astar", rec_a, fa)], b.num_floors, int(b.width), 4)
+
+
+def test_a_learned_agent_is_shown_beside_the_planner_of_its_own_tier() -> None:
+    from firenav.agents.base import make_agent
+
+    for learned in D.shipped_learned_agents():
+        tier = make_agent(learned).knowledge
+        assert make_agent(D.TIER_PLANNER[tier]).knowledge == tier, (learned, tier)
 
 
 def test_pictures_read_without_a_caption(tmp_path) -> None:

@@ -1,15 +1,18 @@
 """`firenav demo`, the main job: the paper building, one certified episode that defeats one-shot A*, played
-side by side by one-shot A* and the best shipped agent, then a short certified benchmark grouped by tier.
+one above the other by one-shot A* (the paper's baseline), the planner of the best shipped learned agent's own
+knowledge tier, and that learned agent; then a short certified benchmark grouped by tier.
 
 The episode is picked by a stated rule, never by hand: the first certified episode (in slot order) of the
 default protocol at coverage 0.5 in which one-shot A* does not reach the target. The best shipped agent is
 the shipped learned model (`SHIPPED_LEARNED`, in that order of preference) with the highest success on the
-short benchmark's certified episodes; its tier is printed beside its name.
+short benchmark's certified episodes; its tier is printed beside its name. A learned agent is shown beside the
+planner of its own tier (`TIER_PLANNER`: D* Lite for `observed`), because comparing it only with one-shot A*,
+which knows less, would credit the learning with what the knowledge gives (the guide's "compare like with like").
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +22,10 @@ from firenav.bench import harness as H
 
 DEMO_COVERAGE = 0.5
 BASELINE = "astar"
-SHIPPED_LEARNED = ("dqn-camera", "dqn-full")
+SHIPPED_LEARNED = ("rl-residual", "dqn-camera", "dqn-full")
 """Shipped learned agents the demo may show, most preferred first (only those that exist are used)."""
+TIER_PLANNER = {"plan": "random-walk", "initial": "astar", "observed": "dstar-lite", "full": "astar-replan"}
+"""The planner a learned agent of each knowledge tier is shown beside (the strongest plain planner of that tier)."""
 DEFAULT_AGENTS = ("random-walk", "astar", "dstar-lite", "astar-replan", "oracle")
 
 
@@ -66,31 +71,35 @@ def play(
 
 
 def side_by_side(
-    left: tuple[str, dict[str, Any], list[np.ndarray]],
-    right: tuple[str, dict[str, Any], list[np.ndarray]],
+    panels: Sequence[tuple[str, dict[str, Any], list[np.ndarray]]],
     floors: int,
     width: int,
     scale: int,
 ) -> list[np.ndarray]:
-    """Two episodes' frames in two panels (one above the other), step by step, with floor titles, each panel's
-    step or outcome, and one legend under both; a panel whose episode ended holds its last frame and outcome."""
+    """Episodes' frames in panels (one above the other), step by step, with floor titles, each panel's step or
+    outcome, and one legend under them all; a panel whose episode ended holds its last frame and outcome."""
     from firenav.bench.pictures import legend_strip, panel, status_line
 
-    n = max(len(left[2]), len(right[2]))
+    if len(panels) < 2:
+        raise ValueError(f"side_by_side needs at least two episodes, got {len(panels)}")
+    n = max(len(p[2]) for p in panels)
     out = []
     legend = None
     for i in range(n):
-        panels = []
-        for name, rec, frames in (left, right):
+        drawn = []
+        for name, rec, frames in panels:
             k = min(i, len(frames) - 1)
             text, colour = status_line(name, rec["tier"], rec, k, len(frames))
-            panels.append(panel(frames[k], text, colour, floors, width, scale))
-        w = max(p.shape[1] for p in panels)
-        padded = [np.pad(p, ((0, 0), (0, w - p.shape[1]), (0, 0)), constant_values=255) for p in panels]
+            drawn.append(panel(frames[k], text, colour, floors, width, scale))
+        w = max(p.shape[1] for p in drawn)
+        padded = [np.pad(p, ((0, 0), (0, w - p.shape[1]), (0, 0)), constant_values=255) for p in drawn]
         if legend is None:
             legend = legend_strip(w)
         gap = np.full((6, w, 3), 255, np.uint8)  # one panel above the other: the floors already run across
-        out.append(np.concatenate([padded[0], gap, padded[1], legend], axis=0))
+        rows: list[np.ndarray] = []
+        for p in padded:
+            rows += [p, gap]
+        out.append(np.concatenate(rows[:-1] + [legend], axis=0))
     return out
 
 
@@ -149,30 +158,39 @@ def run_demo(
     slot, spec, _ = pick_episode(b, story)
     scale = 8
     from firenav._jit import CompileStage
+    from firenav.agents.base import make_agent
 
-    with CompileStage(total=2, unit="episode", echo=echo, enabled=progress) as stage:  # the camera's kernels
-        stage.set_label(f"{BASELINE}, with pictures")
-        rec_a, frames_a = play(story, b, BASELINE, slot, spec, scale=scale)
-        stage.advance(f"{best}, with pictures")
-        rec_b, frames_b = play(story, b, best, slot, spec, scale=scale)
-        stage.advance()
-    frames = side_by_side((BASELINE, rec_a, frames_a), (best, rec_b, frames_b), b.num_floors, int(b.width), scale)
+    tier = make_agent(best).knowledge
+    peer = TIER_PLANNER.get(tier)
+    shown = [BASELINE] + ([peer] if peer and peer != BASELINE else []) + [best]
+    played: dict[str, tuple[dict[str, Any], list[np.ndarray]]] = {}
+    with CompileStage(total=len(shown), unit="episode", echo=echo, enabled=progress) as stage:  # camera kernels
+        for name in shown:
+            stage.set_label(f"{name}, with pictures")
+            played[name] = play(story, b, name, slot, spec, scale=scale)
+            stage.advance()
+    frames = side_by_side([(n, *played[n]) for n in shown], b.num_floors, int(b.width), scale)
     echo(f"writing side_by_side.gif ({len(frames)} frames)")
     atomic_write_bytes(
         out / "side_by_side.gif", iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=125, loop=0)
     )
-    pick = min(len(frames_a), len(frames_b)) - 1  # the step the first of the two episodes ends
+    rec_a, rec_b = played[BASELINE][0], played[best][0]
+    pick = len(played[BASELINE][1]) - 1  # the step one-shot A* loses: the moment the story is about
     atomic_write_bytes(out / "side_by_side.png", iio.imwrite("<bytes>", frames[pick], extension=".png"))
+    told = "; ".join(
+        f"{n} ({played[n][0]['tier']}): {played[n][0]['outcome']} after {played[n][0]['steps']} steps" for n in shown
+    )
     echo(
         f"episode: certified slot {slot} at coverage {DEMO_COVERAGE:g} (the first in which one-shot A* fails; "
-        f"the oracle needs {rec_a['optimal_length']} steps); {BASELINE}: {rec_a['outcome']} after "
-        f"{rec_a['steps']} steps; {best} ({rec_b['tier']}): {rec_b['outcome']} after {rec_b['steps']} steps "
+        f"the oracle needs {rec_a['optimal_length']} steps); {told} "
         f"-> {out / 'side_by_side.gif'}, {out / 'side_by_side.png'}"
     )
     return {
         "slot": slot,
         "spec": spec,
         "baseline": rec_a,
+        "peer": peer,
+        "peer_record": played[peer][0] if peer in played else None,
         "best": best,
         "best_record": rec_b,
         "frames": len(frames),
