@@ -44,7 +44,7 @@ def test_every_shipped_observed_model_reads_only_allowed_sensors():
 
 
 #: shipped models whose card has no `firenav ablate` table yet (with why): keep this empty
-NOT_ABLATED = {"dqn-camera:wildfire": "its terrain protocol was never certified on the shared CPU (issue 24 report)"}
+NOT_ABLATED: dict[str, str] = {}
 
 
 def test_every_shipped_model_card_carries_its_ablation():
