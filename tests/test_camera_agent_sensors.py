@@ -64,10 +64,9 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
                 core.kind[b : b + 1],
                 belief[None].astype(np.uint8),
                 core.target[b : b + 1],
-                core.pos[b : b + 1],
-                core.dist[b : b + 1],
                 firenav.sensors.route._WALK,
                 field,
+                np.zeros(1, np.int64),
             )
             wp = np.empty((1, 7), np.float32)
             reach = field[0, f, r, c] < firenav.sensors.route._UNREACHABLE

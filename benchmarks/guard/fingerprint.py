@@ -94,7 +94,57 @@ def main() -> None:
                     d.feed(info["final_info"])
                     d.feed(info["final_obs"])
                 n += nenv
-    print(json.dumps({"sha256": d.h.hexdigest(), "steps": n}))
+    out = {"sha256": d.h.hexdigest(), "steps": n}
+    out.update(observed_tier_digest())
+    print(json.dumps(out))
+
+
+#: the sensors of the PPO presets (rl-residual; rl-camera's training env adds fire_waypoint)
+OBSERVED = ("thermal", "seen_fire", "vitals", "pointgoal", "waypoint", "seen_waypoint", "fire_waypoint")
+
+
+def observed_tier_digest() -> dict:
+    """sha256 of the observed-tier sensors (seen_fire, seen_waypoint, vitals, fire_waypoint, 32^2 thermal) in
+    vector envs of 3 and 9 envs, both autoreset modes, with a state saved and restored into a second env half
+    way, and in a single env (its own digest key, so `sha256` stays comparable with older records)."""
+    d = Digest()
+    n = 0
+    for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+        for nenv in (3, 9):
+            kw = dict(
+                sensors=OBSERVED, camera_resolution=32, max_steps=30, fire_coverage=(0.2, 0.7), **SHAPING
+            )
+            v = firenav.make_vec("firenav/PaperBuilding-v0", nenv, autoreset_mode=mode, **kw)
+            obs, info = v.reset(seed=7)
+            d.feed(obs)
+            d.feed(info)
+            rng = np.random.default_rng(3)
+            for t in range(90):
+                if t == 45:  # continue in a twin restored from a saved state
+                    twin = firenav.make_vec("firenav/PaperBuilding-v0", nenv, autoreset_mode=mode, **kw)
+                    twin.reset(seed=123)
+                    twin.load_state_dict(v.state_dict())
+                    v = twin
+                obs, r, te, tr, info = v.step(rng.integers(5, size=nenv))
+                for x in (obs, r, te, tr, {k: x for k, x in info.items() if k not in ("final_obs", "final_info")}):
+                    d.feed(x)
+                if "final_info" in info:
+                    d.feed(info["final_info"])
+                    d.feed(info["final_obs"])
+                n += nenv
+    env = FireEnv(plan="paper", sensors=OBSERVED, fire_coverage=0.5, camera_resolution=32, max_steps=40)
+    rng = np.random.default_rng(4)
+    for ep in range(2):
+        obs, info = env.reset(seed=ep)
+        d.feed(obs)
+        done = False
+        while not done:
+            obs, r, te, tr, info = env.step(int(rng.integers(5)))
+            for x in (obs, r, info):
+                d.feed(x)
+            n += 1
+            done = te or tr
+    return {"observed_sha256": d.h.hexdigest(), "observed_steps": n}
 
 
 if __name__ == "__main__":

@@ -69,6 +69,7 @@ class BatchCore:
         # once per signature, and a writable copy here beside the read-only plan elsewhere compiled the fire
         # kernels twice (about a third of the first run's compile time); `set_kind` writes it
         self.kind.setflags(write=False)
+        self._kind_version = np.zeros(B, np.int64)  # bumped by set_kind: sensors that cache per plan look here
         self.nbr = np.empty(shp, np.uint16)
         self.nbr[:] = neighbour_masks(self.building.kind)
         self.dist = np.zeros(shp, np.int32)
@@ -231,6 +232,15 @@ class BatchCore:
         finally:
             self.kind.setflags(write=False)
         self.nbr[b] = neighbour_masks(kind)
+        self._kind_version[b] += 1
+
+    @property
+    def kind_version(self) -> np.ndarray:
+        """int64 [B]: how many times env b's plan was laid anew (`set_kind`); derived data kept per plan
+        (e.g. the seen-fire visibility table) is valid while it stays the same. Read-only view."""
+        v = self._kind_version.view()
+        v.flags.writeable = False
+        return v
 
     def reset_env(
         self,

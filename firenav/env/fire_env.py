@@ -12,6 +12,7 @@ from firenav.env import kernels as AK
 from firenav.env.config import EnvConfig
 from firenav.env.core import BatchCore
 from firenav.sensors import make_sensor
+from firenav.sensors.base import link_sensors, observe_all
 
 TERMINAL = (AK.SUCCESS, AK.BURNT, AK.INCAPACITATED)
 
@@ -85,7 +86,7 @@ class FireEnv(gym.Env):
         self.render_mode = self.config.render_mode
         self.core = BatchCore(self.config, 1)
         self.building = self.core.building
-        self.sensors = [make_sensor(name, self.config, self.building) for name in self.config.sensors]
+        self.sensors = link_sensors([make_sensor(name, self.config, self.building) for name in self.config.sensors])
         self.observation_space = observation_space(self.sensors)
         self.action_space = spaces.Discrete(5)
         self._done = True
@@ -142,7 +143,7 @@ class FireEnv(gym.Env):
 
     # --- helpers -------------------------------------------------------------------------------------
     def _obs(self) -> dict[str, np.ndarray]:
-        return {s.name: s.observe(self.core)[0] for s in self.sensors}
+        return {k: v[0] for k, v in observe_all(self.sensors, self.core).items()}
 
     def _info(self) -> dict[str, Any]:
         c = self.core

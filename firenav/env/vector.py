@@ -17,6 +17,7 @@ from firenav.env.core import BatchCore
 from firenav.env.fire_env import observation_space
 from firenav.fire.scenario import EpisodeSpec, FireInit
 from firenav.sensors import make_sensor
+from firenav.sensors.base import link_sensors, observe_all, observe_rows
 from firenav.world.building import Building
 
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
@@ -62,7 +63,7 @@ class FireVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.core = BatchCore(self.config, self.num_envs)
         self.building = self.core.building
-        self.sensors = [make_sensor(name, self.config, self.building) for name in self.config.sensors]
+        self.sensors = link_sensors([make_sensor(name, self.config, self.building) for name in self.config.sensors])
         self.single_observation_space = observation_space(self.sensors)
         self.single_action_space = spaces.Discrete(5)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -329,6 +330,8 @@ class FireVectorEnv(VectorEnv):
         self._autoreset(done)
         for s in self.sensors:
             s.on_reset(core, done)
+        # only the reset envs changed: the others' observations are final_obs's (`Sensor.observe_rows`)
+        obs = observe_rows(self.sensors, core, done, final_obs)
         info = self._info()
         mask = np.zeros(self.num_envs, np.bool_)
         mask[done] = True
@@ -336,7 +339,7 @@ class FireVectorEnv(VectorEnv):
         info["final_info"] = final_info
         info["_final_obs"] = mask
         info["_final_info"] = mask
-        return self._obs(), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self):
         from firenav.env.render import render_frame
@@ -346,7 +349,7 @@ class FireVectorEnv(VectorEnv):
         return render_frame(self.core, 0, self.config, self.sensors)
 
     def _obs(self) -> dict[str, np.ndarray]:
-        return {s.name: s.observe(self.core) for s in self.sensors}
+        return observe_all(self.sensors, self.core)
 
     def _info(self) -> dict[str, np.ndarray]:
         c = self.core

@@ -150,8 +150,21 @@ class ThermalSensor(CameraSensor):
         _THERMAL_BY_CORE[core] = self
 
     def observe(self, core: BatchCore) -> np.ndarray:
-        st = self._state(core)
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
+        self._render(core, self._all(core), out)
+        return out
+
+    def observe_rows(self, core: BatchCore, ids: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        """Frames of envs `ids` only (the others' state, gain included, is unchanged: a frame decides its gain
+        the same way twice)."""
+        out = prev.copy()
+        active = np.zeros(core.num_envs, np.bool_)
+        active[ids] = True
+        self._render(core, active, out)
+        return out
+
+    def _render(self, core: BatchCore, active: np.ndarray, out: np.ndarray) -> None:
+        st = self._state(core)
         self._cam(core).render(
             RC.MODE_THERMAL,
             core.kind,
@@ -161,7 +174,7 @@ class ThermalSensor(CameraSensor):
             core.pos,
             core.heading,
             core.target,
-            self._all(core),
+            active,
             sig=st.sig,
             out_u8=out,
             gain=st.gain,
@@ -169,7 +182,6 @@ class ThermalSensor(CameraSensor):
             keys=st.keys,
             tick=core.t,
         )
-        return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Gain mode, the last frame's hot fraction (the hysteresis input) and noise keys per env."""

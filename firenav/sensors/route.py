@@ -101,6 +101,27 @@ class WaypointSensor(Sensor):
         return out
 
 
+def cut_off_waypoint(core, field: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """float32 [len(ids), 8]: the `fire_waypoint` vector of envs `ids` from their distance field `field`
+    ([B, F, H, W], over all envs): the waypoint along it, and `cut_off` (1 where it does not reach the agent;
+    the other entries then follow the fire-ignoring `core.dist`). Shared by `fire_waypoint` and `seen_waypoint`."""
+    n = ids.size
+    if n == core.num_envs:  # every env, in order (the arrays themselves, no copies)
+        kind, fld, pos, heading, dist = core.kind, field, core.pos, core.heading, core.dist
+    else:
+        kind, fld, pos, heading, dist = core.kind[ids], field[ids], core.pos[ids], core.heading[ids], core.dist[ids]
+    out = np.empty((n, len(WAYPOINT_FIELDS) + 1), np.float32)
+    _waypoint(kind, fld, pos, heading, out[:, :-1])
+    reach = fld[np.arange(n), pos[:, 0], pos[:, 1], pos[:, 2]] < _UNREACHABLE
+    out[:, -1] = ~reach
+    if not reach.all():  # cut off now: point along the fire-ignoring path
+        idx = np.flatnonzero(~reach)
+        tmp = np.empty((idx.size, len(WAYPOINT_FIELDS)), np.float32)
+        _waypoint(kind[idx], dist[idx], pos[idx], heading[idx], tmp)
+        out[idx, :-1] = tmp
+    return out
+
+
 @register_sensor("fire_waypoint")
 class FireWaypointSensor(Sensor):
     """float32 [8]: like `waypoint`, but the shortest path avoids the cells burning now (what an assistant fed
@@ -111,27 +132,30 @@ class FireWaypointSensor(Sensor):
     def space(self) -> spaces.Space:
         return spaces.Box(low=0.0, high=1.0, shape=(len(WAYPOINT_FIELDS) + 1,), dtype=np.float32)
 
-    def observe(self, core) -> np.ndarray:
-        B = core.num_envs
+    def _rows(self, core, ids: np.ndarray) -> np.ndarray:
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
-            self._cut = np.zeros(B, np.int8)
-        _fire_distance(core.kind, core.burn, core.target, core.pos, core.dist, _WALK, self._field)  # every step
-        out = np.empty((B, len(WAYPOINT_FIELDS) + 1), np.float32)
-        _waypoint(core.kind, self._field, core.pos, core.heading, out[:, :-1])
-        bidx = np.arange(B)
-        reach = self._field[bidx, core.pos[:, 0], core.pos[:, 1], core.pos[:, 2]] < _UNREACHABLE
-        out[:, -1] = ~reach
-        if not reach.all():  # cut off now: point along the fire-ignoring path
-            idx = np.flatnonzero(~reach)
-            tmp = np.empty((idx.size, len(WAYPOINT_FIELDS)), np.float32)
-            _waypoint(core.kind[idx], core.dist[idx], core.pos[idx], core.heading[idx], tmp)
-            out[idx, :-1] = tmp
+        _fire_distance(core.kind, core.burn, core.target, _WALK, self._field, ids)  # every step
+        return cut_off_waypoint(core, self._field, ids)
+
+    def observe(self, core) -> np.ndarray:
+        return self._rows(core, np.arange(core.num_envs))
+
+    def observe_rows(self, core, ids: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        out = prev.copy()
+        out[ids] = self._rows(core, ids)
         return out
 
 
 @nb.njit(cache=True, nogil=True)
-def _fire_distance(kind, burn, target, pos, dist, walk, out):
-    for b in range(kind.shape[0]):
-        blocked = burn[b] == 1
+def _fire_distance(kind, burn, target, walk, out, ids):
+    """The distance field to the target around the cells burning now, for envs `ids`."""
+    nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
+    blocked = np.empty((nf, nh, nw), np.bool_)
+    for i in range(ids.shape[0]):
+        b = ids[i]
+        for f in range(nf):
+            for r in range(nh):
+                for c in range(nw):
+                    blocked[f, r, c] = burn[b, f, r, c] == 1
         _bfs(kind[b], blocked, target[b : b + 1], walk, out[b])

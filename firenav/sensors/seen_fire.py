@@ -29,7 +29,7 @@ from gymnasium import spaces
 
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
-from firenav.sensors.route import _UNREACHABLE, _WALK, WAYPOINT_FIELDS, _waypoint
+from firenav.sensors.route import _WALK, WAYPOINT_FIELDS, cut_off_waypoint
 from firenav.world.cells import CellKind
 from firenav.world.geodesic import _bfs
 from firenav.world.motion import DC, DR
@@ -50,16 +50,72 @@ _DOWN = np.uint8(CellKind.STAIRS_DOWN)
 
 
 @nb.njit(cache=True, nogil=True)
+def _visible_sweep(kind, cos_half, view_range, sense_radius, start, rows, cols, fill):
+    """One sweep of `_visibility_table` over every pose: count each pose's visible cells into start[p + 1], or
+    (fill) write them at rows / cols[start[p]:start[p + 1]]."""
+    nf, nh, nw = kind.shape
+    now = np.zeros((nf, nh, nw), np.bool_)
+    R = max(view_range, sense_radius)
+    for f in range(nf):
+        for r in range(nh):
+            for c in range(nw):
+                for h in range(4):
+                    p = ((f * nh + r) * nw + c) * 4 + h
+                    mark_visible(kind, f, r, c, h, cos_half, view_range, sense_radius, now)
+                    n = 0
+                    for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
+                        for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
+                            if now[f, r1, c1]:
+                                now[f, r1, c1] = False
+                                if fill:
+                                    rows[start[p] + n] = r1
+                                    cols[start[p] + n] = c1
+                                n += 1
+                    if not fill:
+                        start[p + 1] = n
+
+
+def visibility_table(kind: np.ndarray, cos_half: float, view_range: int, sense_radius: int) -> tuple:
+    """Every pose's visible cells by `mark_visible` itself: (start int64 [P + 1], rows int16, cols int16), pose
+    p = ((f * H + r) * W + c) * 4 + h seeing the cells start[p]:start[p + 1] of its floor (row-major order).
+    What a pose sees depends on the floor plan alone, so one table serves a building's whole run (about 0.1 s
+    to make on the paper building, about 2 MB)."""
+    kind = np.ascontiguousarray(kind, np.uint8)
+    nf, nh, nw = kind.shape
+    start = np.zeros(nf * nh * nw * 4 + 1, np.int64)
+    none = np.zeros(0, np.int16)
+    _visible_sweep(kind, cos_half, view_range, sense_radius, start, none, none, False)
+    start = np.cumsum(start)
+    rows = np.empty(int(start[-1]), np.int16)
+    cols = np.empty(int(start[-1]), np.int16)
+    _visible_sweep(kind, cos_half, view_range, sense_radius, start, rows, cols, True)
+    return start, rows, cols
+
+
+@nb.njit(cache=True, nogil=True)
 def _update_memory(
-    kind, burn, temp, pos, heading, cos_half, view_range, sense_radius, now, belief, heat, seen, amb, inv_span
-):
-    """For every env: mark the cells visible from its pose, copy their burn state and gas temperature in."""
-    for b in range(kind.shape[0]):
+    kind, burn, temp, pos, heading, ids, cos_half, view_range, sense_radius, now, belief, heat, seen, amb, inv_span,
+    use_table, tab_start, tab_rows, tab_cols,
+):  # fmt: skip
+    """For every env b in `ids`: mark the cells visible from its pose, copy their burn state and gas temperature
+    in. Envs with use_table[b] (their plan is the table's) read the visible cells from the `_visibility_table`
+    arrays; the others run `mark_visible` (the same cells: the table is made by it)."""
+    nh, nw = kind.shape[2], kind.shape[3]
+    R = max(view_range, sense_radius)
+    for i in range(ids.shape[0]):
+        b = ids[i]
         f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
+        if use_table[b]:
+            p = ((f * nh + r) * nw + c) * 4 + heading[b]
+            for j in range(tab_start[p], tab_start[p + 1]):
+                r1 = np.int64(tab_rows[j])
+                c1 = np.int64(tab_cols[j])
+                seen[b, f, r1, c1] = True
+                belief[b, f, r1, c1] = burn[b, f, r1, c1] == BURNING
+                heat[b, f, r1, c1] = min(max((temp[b, f, r1, c1] - amb) * inv_span, 0.0), 1.0)
+            continue
         now[:] = False
         mark_visible(kind[b], f, r, c, heading[b], cos_half, view_range, sense_radius, now)
-        R = max(view_range, sense_radius)
-        nh, nw = kind.shape[2], kind.shape[3]
         for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
             for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
                 if now[f, r1, c1]:
@@ -112,12 +168,14 @@ def _belief_distance(kind, belief, target, walk, out):
 
 
 @nb.njit(cache=True, nogil=True)
-def _belief_distance_cached(kind, belief, target, walk, out, last_belief, last_target, valid):
-    """`_belief_distance`, re-run only for envs whose believed fire or target changed since their last search
-    (the field is a pure function of kind, belief and target, so this is exact). Profiling showed the search
-    was half of a step of the observed-tier sensors (docs/PERFORMANCE.md); the belief changes on few steps."""
+def _belief_distance_cached(kind, belief, target, walk, out, last_belief, last_target, valid, ids):
+    """`_belief_distance` for envs `ids`, re-run only for those whose believed fire or target changed since
+    their last search (the field is a pure function of kind, belief and target, so this is exact). Profiling
+    showed the search was half of a step of the observed-tier sensors (docs/PERFORMANCE.md); the belief changes
+    on few steps."""
     nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
-    for b in range(kind.shape[0]):
+    for j in range(ids.shape[0]):
+        b = ids[j]
         same = valid[b]
         if same:
             for i in range(3):
@@ -142,6 +200,28 @@ def _belief_distance_cached(kind, belief, target, walk, out, last_belief, last_t
         valid[b] = True
 
 
+class _SeenStore:
+    """The memory of what an env's camera has seen: one per env, shared by its `seen_fire` and `seen_waypoint`
+    sensors (both keep exactly the same memory, so the second one's update was the same work done again)."""
+
+    def __init__(self) -> None:
+        self.belief: np.ndarray | None = None
+        self.heat: np.ndarray | None = None
+        self.seen: np.ndarray | None = None
+        self.now: np.ndarray | None = None
+        self.in_pass = False
+        """Inside an observation pass (`Sensor.begin_pass`): the state cannot change, so one update serves all."""
+        self.looked = False
+        """The memory is up to date with the state of the current pass."""
+        self.table: tuple | None = None
+        """`visibility_table` of `table_kind` (None: not made, or buildings are regenerated per episode)."""
+        self.table_kind: np.ndarray | None = None
+        self.use_table: np.ndarray | None = None
+        """bool [B]: env b's plan is the table's."""
+        self.kind_version: np.ndarray | None = None
+        """int64 [B]: `BatchCore.kind_version` when use_table[b] was decided."""
+
+
 class _SeenMemory(Sensor):
     """Shared per-env memory of what the camera has seen (restarted by `on_reset`)."""
 
@@ -151,22 +231,56 @@ class _SeenMemory(Sensor):
         if not 0.0 < fov <= 360.0:
             raise ValueError(f"camera_fov_deg must be in (0, 360], got {fov!r}")
         self.cos_half = math.cos(math.radians(min(fov, 359.999) / 2.0))  # as FireMemory
-        self.belief: np.ndarray | None = None
+        self._store = _SeenStore()
+
+    def link(self, sensors: list[Sensor]) -> None:
+        """Share the memory of the first other seen-memory sensor of the same env (same camera cone)."""
+        for other in sensors:
+            if other is self:
+                return
+            if isinstance(other, _SeenMemory) and other.cos_half == self.cos_half:
+                self._store = other._store
+                return
+
+    def begin_pass(self) -> None:
+        self._store.in_pass = True
+        self._store.looked = False
+
+    def end_pass(self) -> None:
+        self._store.in_pass = False
+        self._store.looked = False
+
+    @property
+    def belief(self) -> np.ndarray | None:
+        return self._store.belief
+
+    @property
+    def heat(self) -> np.ndarray | None:
+        return self._store.heat
+
+    @property
+    def seen(self) -> np.ndarray | None:
+        return self._store.seen
 
     def _ensure(self, core) -> None:
+        st = self._store
         shp = core.kind.shape
-        if self.belief is None or self.belief.shape != shp:
-            self.belief = np.zeros(shp, np.bool_)
-            self.heat = np.zeros(shp, np.float32)
-            self.seen = np.zeros(shp, np.bool_)
-            self._now = np.zeros(shp[1:], np.bool_)
+        if st.belief is None or st.belief.shape != shp:
+            st.belief = np.zeros(shp, np.bool_)
+            st.heat = np.zeros(shp, np.float32)
+            st.seen = np.zeros(shp, np.bool_)
+            st.now = np.zeros(shp[1:], np.bool_)
+            st.use_table = np.zeros(shp[0], np.bool_)
+            st.kind_version = np.full(shp[0], -1, np.int64)
 
     def on_reset(self, core, env_ids: np.ndarray) -> None:
         self._ensure(core)
+        st = self._store
         ids = np.asarray(env_ids, np.int64)
-        self.belief[ids] = False
-        self.heat[ids] = 0.0
-        self.seen[ids] = False
+        st.belief[ids] = False
+        st.heat[ids] = 0.0
+        st.seen[ids] = False
+        st.looked = False
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """What each env's camera has seen so far: believed fire, remembered heat, cells seen."""
@@ -179,10 +293,39 @@ class _SeenMemory(Sensor):
             return
         self._ensure(core)
         self._load_arrays(state, {"belief": self.belief, "heat": self.heat, "seen": self.seen})
+        self._store.looked = False
 
-    def _look(self, core) -> None:
-        """Update the memory from every env's current pose (idempotent within one state)."""
+    def _tables(self, core) -> None:
+        """Decide, for envs whose plan changed (`BatchCore.kind_version`), whether they read the visibility
+        table; the table is made from the first plan seen, unless buildings are regenerated per episode (a table
+        per building would cost more than the updates of its episode)."""
+        st = self._store
+        ver = getattr(core, "kind_version", None)
+        if ver is None:  # a core without plan versions: never the table
+            return
+        stale = np.flatnonzero(ver != st.kind_version)
+        if stale.size == 0:
+            return
+        if st.table is None and not self.config.regenerate_each_episode:
+            kb = core.kind[int(stale[0])]
+            st.table = visibility_table(kb, self.cos_half, VIEW_RANGE, SENSE_RADIUS)
+            st.table_kind = kb.copy()
+        for b in stale:
+            st.use_table[b] = st.table is not None and np.array_equal(core.kind[b], st.table_kind)
+            st.kind_version[b] = ver[b]
+
+    def _look(self, core, ids: np.ndarray | None = None) -> None:
+        """Update the memory from the current pose of envs `ids` (all by default; idempotent within one state).
+        Inside an observation pass the first sensor's update of all envs serves the others."""
         self._ensure(core)
+        st = self._store
+        if ids is None:
+            if st.in_pass and st.looked:
+                return
+            ids = np.arange(core.num_envs)
+            st.looked = st.in_pass
+        self._tables(core)
+        tab = st.table if st.table is not None else _NO_TABLE
         fp = core.fire_params
         _update_memory(
             core.kind,
@@ -190,16 +333,38 @@ class _SeenMemory(Sensor):
             core.temp,
             core.pos,
             core.heading,
+            ids,
             self.cos_half,
             VIEW_RANGE,
             SENSE_RADIUS,
-            self._now,
-            self.belief,
-            self.heat,
-            self.seen,
+            st.now,
+            st.belief,
+            st.heat,
+            st.seen,
             float(fp.ambient_c),
             1.0 / float(fp.flame_c - fp.ambient_c),
+            st.use_table,
+            *tab,
         )
+
+
+_NO_TABLE = (np.zeros(1, np.int64), np.zeros(0, np.int16), np.zeros(0, np.int16))
+
+
+def _crop_rows(core, memory: _SeenMemory, ids: np.ndarray, out: np.ndarray) -> None:
+    """The `seen_fire` crop of envs `ids` into out[ids]."""
+    tmp = np.empty((ids.size,) + out.shape[1:], np.float32)
+    _crop(
+        core.kind[ids],
+        memory.belief[ids],
+        memory.heat[ids],
+        memory.seen[ids],
+        core.pos[ids],
+        core.heading[ids],
+        SEEN_FIRE_RADIUS,
+        tmp,
+    )
+    out[ids] = tmp
 
 
 @register_sensor("seen_fire")
@@ -216,6 +381,12 @@ class SeenFireSensor(_SeenMemory):
         s = 2 * SEEN_FIRE_RADIUS + 1
         out = np.empty((core.num_envs, len(SEEN_FIRE_CHANNELS), s, s), np.float32)
         _crop(core.kind, self.belief, self.heat, self.seen, core.pos, core.heading, SEEN_FIRE_RADIUS, out)
+        return out
+
+    def observe_rows(self, core, ids: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        self._look(core, ids)
+        out = prev.copy()
+        _crop_rows(core, self, ids, out)
         return out
 
 
@@ -235,8 +406,8 @@ class SeenWaypointSensor(_SeenMemory):
         super().load_state_dict(core, state)
         self._field = None  # the route cache is derived, not state: rebuilt on the next observe
 
-    def observe(self, core) -> np.ndarray:
-        self._look(core)
+    def _route(self, core, ids: np.ndarray) -> np.ndarray:
+        """The waypoint vectors of envs `ids` (rows in the order of ids), after the memory was updated."""
         B = core.num_envs
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
@@ -244,16 +415,24 @@ class SeenWaypointSensor(_SeenMemory):
             self._last_target = np.zeros((B, 3), core.target.dtype)
             self._valid = np.zeros(B, np.bool_)
         _belief_distance_cached(
-            core.kind, self.belief, core.target, _WALK, self._field, self._last_belief, self._last_target, self._valid
+            core.kind,
+            self.belief,
+            core.target,
+            _WALK,
+            self._field,
+            self._last_belief,
+            self._last_target,
+            self._valid,
+            ids,
         )
-        out = np.empty((B, len(WAYPOINT_FIELDS) + 1), np.float32)
-        _waypoint(core.kind, self._field, core.pos, core.heading, out[:, :-1])
-        bidx = np.arange(B)
-        reach = self._field[bidx, core.pos[:, 0], core.pos[:, 1], core.pos[:, 2]] < _UNREACHABLE
-        out[:, -1] = ~reach
-        if not reach.all():
-            idx = np.flatnonzero(~reach)
-            tmp = np.empty((idx.size, len(WAYPOINT_FIELDS)), np.float32)
-            _waypoint(core.kind[idx], core.dist[idx], core.pos[idx], core.heading[idx], tmp)
-            out[idx, :-1] = tmp
+        return cut_off_waypoint(core, self._field, ids)
+
+    def observe(self, core) -> np.ndarray:
+        self._look(core)
+        return self._route(core, np.arange(core.num_envs))
+
+    def observe_rows(self, core, ids: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        self._look(core, ids)
+        out = prev.copy()
+        out[ids] = self._route(core, ids)
         return out
