@@ -61,6 +61,7 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
             # seen_waypoint = fire_waypoint's rule on the believed fire (independent BFS + waypoint kernels)
             field = np.empty_like(core.dist[b : b + 1])
             _fire_distance(
+                1,
                 core.kind[b : b + 1],
                 belief[None].astype(np.uint8),
                 core.target[b : b + 1],

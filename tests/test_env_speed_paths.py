@@ -24,7 +24,11 @@ def test_visibility_table_is_mark_visible() -> None:
     now = np.zeros(kind.shape, np.bool_)
     walls_seen = 0
     for f, r, c, h in zip(
-        rng.integers(nf, size=300), rng.integers(nh, size=300), rng.integers(nw, size=300), rng.integers(4, size=300)
+        rng.integers(nf, size=300),
+        rng.integers(nh, size=300),
+        rng.integers(nw, size=300),
+        rng.integers(4, size=300),
+        strict=True,
     ):
         now[:] = False
         mark_visible(kind, int(f), int(r), int(c), int(h), cos_half, VIEW_RANGE, SENSE_RADIUS, now)
@@ -36,15 +40,15 @@ def test_visibility_table_is_mark_visible() -> None:
     assert walls_seen > 300  # poses saw cells: the comparison was not between empty sets
 
 
-def _run(mode: str, sensors, num_envs: int = 5, steps: int = 70, **kw):
+def _run(mode: str, sensors, num_envs: int = 5, steps: int = 90, **kw):
     v = firenav.make_vec(
         "firenav/PaperBuilding-v0",
         num_envs,
         autoreset_mode=mode,
         sensors=sensors,
         camera_resolution=16,
-        max_steps=25,
-        fire_coverage=(0.3, 0.7),
+        max_steps=40,
+        fire_coverage=(0.5, 0.9),
         **kw,
     )
     obs, _ = v.reset(seed=21)
@@ -52,20 +56,21 @@ def _run(mode: str, sensors, num_envs: int = 5, steps: int = 70, **kw):
     out, resets = [obs], 0
     for _ in range(steps):
         obs, _, te, tr, info = v.step(rng.integers(0, 5, num_envs))
-        if mode == "SameStep" and (te | tr).any():
+        if mode == "SameStep" and 0 < (te | tr).sum() < num_envs:
             resets += 1
             # the rows path (only the reset envs re-observed) equals observing every env afresh
             full = observe_all(v.sensors, v.core)
             for k in obs:
                 np.testing.assert_array_equal(obs[k], full[k], err_msg=k)
-            assert not np.shares_memory(obs["thermal"], info["final_obs"]["thermal"])
+            for k in obs:
+                assert not np.shares_memory(obs[k], info["final_obs"][k])
         out.append(obs)
     return out, resets
 
 
 def test_same_step_rows_equal_a_full_observation() -> None:
     _, resets = _run("SameStep", OBSERVED)
-    assert resets > 3
+    assert resets >= 3  # steps on which some envs, not all, were reset
 
 
 def test_shared_memory_equals_separate_sensors() -> None:

@@ -13,7 +13,8 @@ from firenav.env import FireEnv
 from firenav.fire.kernels import BURNING
 from firenav.fire.params import FireParams
 from firenav.sensors import raycast as RC
-from firenav.sensors.terrain_camera import SURF_GROUND, TerrainCamera, TerrainGround, sky_temperature_c
+from firenav.sensors.caster import Camera, TerrainCamera
+from firenav.sensors.terrain_camera import SURF_GROUND, TerrainGround, sky_temperature_c
 from firenav.sensors.thermal import ThermalModel
 from firenav.world.cells import CellKind
 
@@ -100,7 +101,7 @@ def scene(elev: np.ndarray, burning=(), smoke: np.ndarray | None = None, temp: n
     return kind, burn, tmp, smk
 
 
-def render(cam: RC.Camera, arrays, pos, heading=E) -> dict[str, np.ndarray]:
+def render(cam: Camera, arrays, pos, heading=E) -> dict[str, np.ndarray]:
     kind, burn, temp, smoke = arrays
     h, w = cam.shape
     args = (
@@ -192,7 +193,7 @@ def test_flat_terrain_renders_like_the_building_floor(heading: int) -> None:
     arrays = scene(np.zeros((h, w)), smoke=smoke, temp=temp)
     pos = (10, 13)
     fp, tm = FireParams(), ThermalModel()
-    building = RC.Camera((48, 64), 90.0, (1, h, w), 5.0, fp, tm)
+    building = Camera((48, 64), 90.0, (1, h, w), 5.0, fp, tm)
     # the building camera's 1.6 m eye, over flat ground at an elevation that is not 0
     ground = TerrainGround.flat((h, w), elevation_m=312.5)
     terrain = TerrainCamera((48, 64), 90.0, (1, h, w), 5.0, fp, tm, ground, eye_m=RC.CAMERA_HEIGHT_M)
@@ -245,7 +246,7 @@ def test_wildfire_env_cameras_draw_the_terrain_and_checkers_pass() -> None:
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from firenav.sensors.terrain_camera import TerrainCamera as TCam
+    from firenav.sensors.caster import TerrainCamera as TCam
 
     env = gym.make("firenav/Wildfire-v0", plan="wildfire:1", sensors=("pose", *CAMS), camera_resolution=32).unwrapped
     check_env(env, skip_render_check=True)

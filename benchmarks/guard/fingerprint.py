@@ -96,6 +96,7 @@ def main() -> None:
                 n += nenv
     out = {"sha256": d.h.hexdigest(), "steps": n}
     out.update(observed_tier_digest())
+    out.update(terrain_camera_digest())
     print(json.dumps(out))
 
 
@@ -111,9 +112,7 @@ def observed_tier_digest() -> dict:
     n = 0
     for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
         for nenv in (3, 9):
-            kw = dict(
-                sensors=OBSERVED, camera_resolution=32, max_steps=30, fire_coverage=(0.2, 0.7), **SHAPING
-            )
+            kw = dict(sensors=OBSERVED, camera_resolution=32, max_steps=30, fire_coverage=(0.2, 0.7), **SHAPING)
             v = firenav.make_vec("firenav/PaperBuilding-v0", nenv, autoreset_mode=mode, **kw)
             obs, info = v.reset(seed=7)
             d.feed(obs)
@@ -145,6 +144,58 @@ def observed_tier_digest() -> dict:
             n += 1
             done = te or tr
     return {"observed_sha256": d.h.hexdigest(), "observed_steps": n}
+
+
+def terrain_camera_digest() -> dict:
+    """sha256 of terrain frames in every mode (thermal with gain and hot fraction, RGB, depth, semantic) over a
+    hilly ground with every surface class, fire, hot smoke and a person, for 3 and 9 envs (column blocks and
+    whole envs per task), at two resolutions: the terrain camera's own key."""
+    try:  # the camera's home before and after issue 28's one caster
+        from firenav.sensors.caster import TerrainCamera
+    except ImportError:
+        from firenav.sensors.terrain_camera import TerrainCamera
+    from firenav.fire.params import FireParams
+    from firenav.sensors import raycast as RC
+    from firenav.sensors.terrain_camera import NUM_SURFACES, TerrainGround
+    from firenav.sensors.thermal import ThermalModel
+
+    d = Digest()
+    rng = np.random.default_rng(11)
+    h, w = 30, 40
+    yy, xx = np.mgrid[0:h, 0:w]
+    elev = 6.0 * np.sin(yy / 5.0) * np.cos(xx / 7.0) + 0.3 * xx
+    ground = TerrainGround(elev, rng.integers(0, NUM_SURFACES, (h, w)).astype(np.uint8))
+    fp = FireParams()
+    for nenv in (3, 9):
+        burn = rng.choice(np.array([0, 0, 0, 1, 2], np.uint8), size=(nenv, 1, h, w))
+        temp = (fp.ambient_c + 400.0 * rng.random((nenv, 1, h, w)) * (burn > 0)).astype(np.float32)
+        smoke = (0.2 * rng.random((nenv, 1, h, w))).astype(np.float32)
+        kind = np.zeros((nenv, 1, h, w), np.uint8)
+        cam = np.stack([np.zeros(nenv, np.int64), rng.integers(2, h - 2, nenv), rng.integers(2, w - 2, nenv)], 1)
+        heading = rng.integers(0, 4, nenv).astype(np.int64)
+        person = np.stack([np.zeros(nenv, np.int64), cam[:, 1] + 2, cam[:, 2]], 1)
+        active = np.ones(nenv, np.bool_)
+        active[1] = False
+        for res in (24, (20, 36)):
+            tc = TerrainCamera(res, 90.0, (1, h, w), 5.0, fp, ThermalModel(), ground)
+            H, W = tc.shape
+            args = (kind, burn, temp, smoke, cam, heading, person, active)
+            u8 = np.zeros((nenv, H, W), np.uint8)
+            gain = np.zeros(nenv, np.int8)
+            hot = np.zeros(nenv)
+            keys = np.arange(nenv, dtype=np.uint64) * np.uint64(977)
+            tick = np.arange(nenv, dtype=np.int64)
+            sig = np.zeros((nenv, W, H), np.float32)
+            tc.render(RC.MODE_THERMAL, *args, sig=sig, out_u8=u8, gain=gain, hot_frac=hot, keys=keys, tick=tick)
+            d.feed({"thermal": u8, "gain": gain, "hot": hot, "sig": sig})
+            sem = np.zeros((nenv, H, W), np.uint8)
+            tc.render(RC.MODE_SEMANTIC, *args, out_u8=sem)
+            dep = np.zeros((nenv, H, W), np.float32)
+            tc.render(RC.MODE_DEPTH, *args, out_f32=dep)
+            rgb = np.zeros((nenv, H, W, 3), np.uint8)
+            tc.render(RC.MODE_RGB, *args, out_rgb=rgb)
+            d.feed({"semantic": sem, "depth": dep, "rgb": rgb})
+    return {"terrain_camera_sha256": d.h.hexdigest()}
 
 
 if __name__ == "__main__":

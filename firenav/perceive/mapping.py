@@ -55,7 +55,7 @@ _FIRE, _TARGET = SEMANTIC_CLASSES["fire"], SEMANTIC_CLASSES["target"]
 
 @dataclass(frozen=True)
 class CameraModel:
-    """The pinhole of the depth camera (as `raycast.Camera` builds it)."""
+    """The pinhole of the depth camera (as `caster.Camera` builds it)."""
 
     width: int = 64
     height: int = 64

@@ -29,8 +29,8 @@ from gymnasium import spaces
 
 from firenav.sensors import raycast as RC
 from firenav.sensors.base import Sensor, register_sensor
+from firenav.sensors.caster import Camera, TerrainCamera
 from firenav.sensors.semantic_classes import NUM_SEMANTIC_CLASSES
-from firenav.sensors.terrain_camera import TerrainCamera
 from firenav.sensors.thermal import GAIN_HIGH, GAIN_NAMES, ThermalModel, apparent_temperature, noise_key
 
 if TYPE_CHECKING:
@@ -51,12 +51,12 @@ def thermal_model_from_config(config: EnvConfig) -> ThermalModel:
 
 
 class CameraSensor(Sensor):
-    """Common set-up of the camera sensors: one `raycast.Camera` built from the env config."""
+    """Common set-up of the camera sensors: one `caster.Camera` built from the env config."""
 
     def __init__(self, config: EnvConfig, building: Building) -> None:
         super().__init__(config, building)
         self.model = thermal_model_from_config(config)
-        self.camera = RC.Camera(
+        self.camera = Camera(
             config.camera_resolution,
             config.camera_fov_deg,
             building.shape,
@@ -73,7 +73,7 @@ class CameraSensor(Sensor):
         if not isinstance(model, ThermalModel):
             raise TypeError(f"configure: model must be a ThermalModel, got {type(model).__name__}")
         self.model = model
-        self.camera = RC.Camera(
+        self.camera = Camera(
             self.config.camera_resolution,
             self.config.camera_fov_deg,
             self.building.shape,
@@ -83,7 +83,7 @@ class CameraSensor(Sensor):
         )
         self._terrain = None
 
-    def _cam(self, core: BatchCore) -> RC.Camera:
+    def _cam(self, core: BatchCore) -> Camera:
         """The building camera, or, for a core over terrain (one with a `ground`: `terrain_camera.TerrainGround`),
         a `TerrainCamera` with the same settings; building frames never take the terrain path."""
         ground = getattr(core, "ground", None)
@@ -398,10 +398,10 @@ class TargetViewSensor(CameraSensor):
 
 
 # --- rendering for people -------------------------------------------------------------------------------------
-_PANEL_CAMERAS: dict[tuple, RC.Camera] = {}
+_PANEL_CAMERAS: dict[tuple, Camera] = {}
 
 
-def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_params, ground=None) -> RC.Camera:
+def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_params, ground=None) -> Camera:
     """A cached panel camera; over terrain (`ground` not None) a TerrainCamera."""
     key = (side, float(fov), tuple(shape), float(cell_m), fire_params, None if ground is None else id(ground))
     cam = _PANEL_CAMERAS.get(key)
@@ -409,7 +409,7 @@ def _panel_camera(side: int, fov: float, shape: tuple, cell_m: float, fire_param
         if len(_PANEL_CAMERAS) > 16:
             _PANEL_CAMERAS.clear()
         if ground is None:
-            cam = RC.Camera(side, fov, shape, cell_m, fire_params, ThermalModel())
+            cam = Camera(side, fov, shape, cell_m, fire_params, ThermalModel())
         else:
             cam = TerrainCamera(side, fov, shape, cell_m, fire_params, ThermalModel(), ground)
         _PANEL_CAMERAS[key] = cam

@@ -40,9 +40,8 @@ import math
 import numba as nb
 import numpy as np
 
-from firenav._jit import batch_kernel
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
-from firenav.sensors.thermal import EXITANCE_TABLE, MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
+from firenav.sensors.thermal import MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
 from firenav.world.cells import CellKind
 from firenav.world.motion import DC, DR
 
@@ -381,6 +380,106 @@ def _ceiling_span(sp, n, top, bot, k, z0, z1, big_i, kk, tg, m_gas, mg, gl, hc, 
     return n, top
 
 
+# --- the ray and its gas: shared by the building and the terrain scene (`terrain_camera.cast_terrain_column`) ---
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ray_start(h, u):
+    """Column ray of a camera facing h at image coordinate u: its direction (dr, dc per unit of depth), its 3-D
+    path per metre of depth along the horizon row, its grid steps and the depths (in cells) between row and
+    column boundaries (1e30: never)."""
+    hr = (h + 1) % 4
+    dr = DR[h] + u * DR[hr]
+    dc = DC[h] + u * DC[hr]
+    s_mid = math.sqrt(1.0 + u * u)  # 3-D path per metre of depth along the horizon row
+    step_r = 1 if dr > 0 else -1
+    step_c = 1 if dc > 0 else -1
+    t_dr = abs(1.0 / dr) if dr != 0.0 else 1e30
+    t_dc = abs(1.0 / dc) if dc != 0.0 else 1e30
+    return dr, dc, s_mid, step_r, step_c, t_dr, t_dc
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _scene_params(p):
+    """(cell_m, camera height, flame and ambient temperature, IR extinction ratio, focal length px, centre row)."""
+    return p[P_CELL_M], p[P_HC], p[P_FLAME_C], p[P_AMB_C], p[P_KIR], p[P_FPX], p[P_CY]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _ray_next(r, c, t_r, t_c, t_dr, t_dc, step_r, step_c):
+    """One DDA step into the next cell: (r, c, entry depth in cells, t_r, t_c, side 0 row / 1 column)."""
+    if t_r < t_c:
+        return r + step_r, c, t_r, t_r + t_dr, t_c, 0
+    return r, c + step_c, t_c, t_r, t_c + t_dc, 1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _emitters(thermal, mtab, emis, t_cam, flame_c, cell_m):
+    """(exitance of the camera cell's gas, flame and person emission, person half-width in cells)."""
+    m_prev = exitance_lookup(mtab, t_cam) if thermal else 0.0
+    # surfaces inside an open cell sit at its gas temperature and reflect that gas: eps M + (1 - eps) M = M
+    m_flame = 0.0
+    m_person = 0.0
+    if thermal:
+        m_flame = emis[MAT_FLAME] * exitance_lookup(mtab, flame_c)
+        m_person = emis[MAT_BODY] * exitance_lookup(mtab, PERSON_C)
+    ph = PERSON_HALF_WIDTH_M / cell_m
+    if ph > 0.45:
+        ph = 0.45
+    return m_prev, m_flame, m_person, ph
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis):
+    """Gas in front of the cell being entered: IR-opacity-weighted mean exitance, visible glow."""
+    mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
+    gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
+    return mg, gl
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _cell_gas(thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis):
+    """Gas optics of an open cell crossed over depth dz at gas temperature tg and extinction kk: (m_gas, e_ir,
+    w_c, mg_in, e_vis, wv_c, glow_c, gl_in), the IR terms only in thermal mode, the visible ones only in RGB."""
+    m_gas = 0.0
+    e_ir = 1.0
+    w_c = 0.0
+    mg_in = 0.0
+    if thermal:
+        m_gas = exitance_lookup(mtab, tg)
+        if kk > 0.0:
+            e_ir = exp_neg(kir * kk * dz * s_mid)
+            w_c = tau_ir * (1.0 - e_ir)
+        mg_in = (a_ir + w_c * m_gas) / (w_ir + w_c) if w_ir + w_c > 1e-12 else m_gas
+    e_vis = 1.0
+    wv_c = 0.0
+    glow_c = 0.0
+    gl_in = 0.0
+    if rgb:
+        glow_c = (tg - 250.0) / 500.0
+        if glow_c < 0.0:
+            glow_c = 0.0
+        elif glow_c > 1.0:
+            glow_c = 1.0
+        if kk > 0.0:
+            e_vis = exp_neg(kk * dz * s_mid)
+            wv_c = tau_vis * (1.0 - e_vis)
+        gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
+    return m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _gas_add(a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis, big_i, m_gas, e_ir, w_c, e_vis, wv_c, glow_c, kk, dz):
+    """The sums along the ray after crossing a cell (`_cell_gas`'s terms)."""
+    return (
+        a_ir + w_c * m_gas,
+        w_ir + w_c,
+        tau_ir * e_ir,
+        g_vis + wv_c * glow_c,
+        w_vis + wv_c,
+        tau_vis * e_vis,
+        big_i + kk * dz,
+    )
+
+
 @nb.njit(cache=True, nogil=True)
 def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, mtab, emis, sp):
     """Spans of one column: rows [y0, y1] and the surface they see. Returns the number of spans in `sp`.
@@ -397,22 +496,9 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
     nh, nw = kind.shape
     thermal = mode == MODE_THERMAL
     rgb = mode == MODE_RGB
-    cell_m = p[P_CELL_M]
-    hc = p[P_HC]
-    flame_c = p[P_FLAME_C]
-    amb = p[P_AMB_C]
-    kir = p[P_KIR]
-    fpx = p[P_FPX]
-    cy = p[P_CY]
-    hr = (h + 1) % 4
-    dr = DR[h] + u * DR[hr]
-    dc = DC[h] + u * DC[hr]
-    s_mid = math.sqrt(1.0 + u * u)  # 3-D path per metre of depth along the horizon row
-    step_r = 1 if dr > 0 else -1
-    step_c = 1 if dc > 0 else -1
+    cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p)
+    dr, dc, s_mid, step_r, step_c, t_dr, t_dc = _ray_start(h, u)
     inf = 1e30
-    t_dr = abs(1.0 / dr) if dr != 0.0 else inf
-    t_dc = abs(1.0 / dc) if dc != 0.0 else inf
     t_r = 0.5 * t_dr  # depth (in cells) to the next row / column boundary
     t_c = 0.5 * t_dc
     r = r0
@@ -431,21 +517,11 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
     g_vis = 0.0
     w_vis = 0.0
     tau_vis = 1.0
-    m_prev = exitance_lookup(mtab, temp[r0, c0]) if thermal else 0.0
-    # surfaces inside an open cell sit at its gas temperature and reflect that gas: eps M + (1 - eps) M = M
-    m_flame = 0.0
-    m_person = 0.0
-    if thermal:
-        m_flame = emis[MAT_FLAME] * exitance_lookup(mtab, flame_c)
-        m_person = emis[MAT_BODY] * exitance_lookup(mtab, PERSON_C)
-    ph = PERSON_HALF_WIDTH_M / cell_m
-    if ph > 0.45:
-        ph = 0.45
+    m_prev, m_flame, m_person, ph = _emitters(thermal, mtab, emis, temp[r0, c0], flame_c, cell_m)
     for _ in range(nh + nw + 4):
         if r < 0 or r >= nh or c < 0 or c >= nw:
             if top <= bot:
-                mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
-                gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
+                mg, gl = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
                 ms = exitance_lookup(mtab, amb) if thermal else 0.0
                 zr = z_in * cell_m
                 n = _emit(sp, n, top, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, amb, ms, mg, gl, 1.0)
@@ -455,8 +531,7 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         z1 = z_out * cell_m
         k = kind[r, c]
         shade_side = 1.0 if side == 0 else 0.8
-        mg_front = a_ir / w_ir if w_ir > 1e-12 else m_prev
-        gl_front = g_vis / w_vis if w_vis > 1e-12 else 0.0
+        mg_front, gl_front = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
         if k == _K_WALL or k == _K_WINDOW:
             ts = temp[r, c]
             m_wall = _rad(thermal, emis[MAT_WALL], mtab, ts, m_prev)
@@ -469,57 +544,17 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         tg = temp[r, c]
         bstate = burn[r, c]
         dz = z1 - z0
-        m_gas = 0.0
-        e_ir = 1.0
-        w_c = 0.0
-        mg_in = 0.0
-        if thermal:
-            m_gas = exitance_lookup(mtab, tg)
-            if kk > 0.0:
-                e_ir = exp_neg(kir * kk * dz * s_mid)
-                w_c = tau_ir * (1.0 - e_ir)
-            mg_in = (a_ir + w_c * m_gas) / (w_ir + w_c) if w_ir + w_c > 1e-12 else m_gas
-        e_vis = 1.0
-        wv_c = 0.0
-        glow_c = 0.0
-        gl_in = 0.0
-        if rgb:
-            glow_c = (tg - 250.0) / 500.0
-            if glow_c < 0.0:
-                glow_c = 0.0
-            elif glow_c > 1.0:
-                glow_c = 1.0
-            if kk > 0.0:
-                e_vis = exp_neg(kk * dz * s_mid)
-                wv_c = tau_vis * (1.0 - e_vis)
-            gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
+        m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
+            thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
+        )
         own = z0 <= 1e-9
         # 1. faces on the entry plane (z0): lintel (top-down), flames (bottom-up)
         if not own:
             m_fl = m_flame + (1.0 - emis[MAT_FLAME]) * m_gas
             n, top, bot = _face_spans(
-                sp,
-                n,
-                top,
-                bot,
-                k,
-                z0,
-                FLAME_M,
-                bstate == _BURNING,
-                big_i,
-                kk,
-                tg,
-                m_gas,
-                m_fl,
-                mg_front,
-                gl_front,
-                shade_side,
-                hc,
-                cy,
-                fpx,
-                nrows,
-                flame_c,
-            )
+                sp, n, top, bot, k, z0, FLAME_M, bstate == _BURNING, big_i, kk, tg, m_gas, m_fl, mg_front,
+                gl_front, shade_side, hc, cy, fpx, nrows, flame_c,
+            )  # fmt: skip
         # 2. a block's front and top, or the floor (and the person standing on it)
         block_h = 0.0
         if k == _K_FURN:
@@ -528,81 +563,28 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
             block_h = STAIRS_M
         if block_h > 0.0:
             n, bot = _block_spans(
-                sp,
-                n,
-                top,
-                bot,
-                k,
-                bstate,
-                own,
-                z0,
-                z1,
-                big_i,
-                kk,
-                tg,
-                m_gas,
-                mg_front,
-                gl_front,
-                mg_in,
-                gl_in,
-                shade_side,
-                block_h,
-                hc,
-                cy,
-                fpx,
-                nrows,
-            )
+                sp, n, top, bot, k, bstate, own, z0, z1, big_i, kk, tg, m_gas, mg_front, gl_front, mg_in, gl_in,
+                shade_side, block_h, hc, cy, fpx, nrows,
+            )  # fmt: skip
         else:
             mat, sem = _floor_material(k, bstate)
             checker = 1.0 if (r + c) % 2 == 0 else 0.9
             z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf) if (r == pr and c == pc) else z1
             m_body = m_person + (1.0 - emis[MAT_BODY]) * m_gas
             n, bot = _floor_spans(
-                sp,
-                n,
-                top,
-                bot,
-                mat,
-                sem,
-                z0,
-                z1,
-                z_split,
-                big_i,
-                kk,
-                tg,
-                m_gas,
-                m_body,
-                mg_in,
-                gl_in,
-                checker,
-                hc,
-                cy,
-                fpx,
-                nrows,
-            )
+                sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg_in, gl_in, checker,
+                hc, cy, fpx, nrows,
+            )  # fmt: skip
         # 3. the ceiling (the soffit of a doorway)
         n, top = _ceiling_span(sp, n, top, bot, k, z0, z1, big_i, kk, tg, m_gas, mg_in, gl_in, hc, cy, fpx, nrows)
         # accumulate the cell's gas and step to the next cell
-        a_ir += w_c * m_gas
-        w_ir += w_c
-        tau_ir *= e_ir
-        g_vis += wv_c * glow_c
-        w_vis += wv_c
-        tau_vis *= e_vis
-        big_i += kk * dz
+        a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis, big_i = _gas_add(
+            a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis, big_i, m_gas, e_ir, w_c, e_vis, wv_c, glow_c, kk, dz
+        )
         m_prev = m_gas
         if top > bot:
             return n
-        if t_r < t_c:
-            r += step_r
-            z_in = t_r
-            t_r += t_dr
-            side = 0
-        else:
-            c += step_c
-            z_in = t_c
-            t_c += t_dc
-            side = 1
+        r, c, z_in, t_r, t_c, side = _ray_next(r, c, t_r, t_c, t_dr, t_dc, step_r, step_c)
     return n
 
 
@@ -712,6 +694,57 @@ def _to_u8(c):
     return np.uint8(min(max(c, 0.0), 1.0) * 255.0 + 0.5)
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _put_rgb(out, y, x, cr, cg, cb):
+    out[y, x, 0] = _to_u8(cr)
+    out[y, x, 1] = _to_u8(cg)
+    out[y, x, 2] = _to_u8(cb)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _span_record(sp, j):
+    """Span j's rows [y0, y1), plane flag, depth, gas references, material and whether its path is clear air."""
+    iref = sp[j, F_IREF]
+    kk = sp[j, F_K]
+    return (
+        int(sp[j, F_Y0]),
+        int(sp[j, F_Y1]) + 1,
+        sp[j, F_PLANE] > 0.5,
+        sp[j, F_Z],
+        sp[j, F_ZREF],
+        iref,
+        kk,
+        int(sp[j, F_MAT]),
+        iref <= 0.0 and kk <= 0.0,
+    )
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _span_colours(sp, j, mat, amb, heat_span, mat_rgb, mat_emissive, smoke_rgb, glow_rgb):
+    """RGB of span j before lighting and smoke: (diffuse colour times its shade, the light it adds (emitted, or
+    fire light and incandescence of a hot surface), the colour of the smoke veil in front of it (grey, glowing
+    orange where the gas is hot)). Shared by the headlamp and the daylight shader."""
+    shade = sp[j, F_SHADE]
+    gl = sp[j, F_GLOW]
+    heat = min(max((sp[j, F_TS] - amb) * heat_span, 0.0), 1.0)
+    br = mat_rgb[mat, 0] * shade
+    bg = mat_rgb[mat, 1] * shade
+    bb = mat_rgb[mat, 2] * shade
+    if mat_emissive[mat]:
+        ar, ag, ab = br, bg, bb
+        br = 0.0
+        bg = 0.0
+        bb = 0.0
+    else:  # fire light and incandescence of hot surfaces
+        ar = 0.7 * heat * glow_rgb[0]
+        ag = 0.7 * heat * glow_rgb[1]
+        ab = 0.7 * heat * glow_rgb[2]
+    vr = smoke_rgb[0] + gl * (glow_rgb[0] - smoke_rgb[0])
+    vg = smoke_rgb[1] + gl * (glow_rgb[1] - smoke_rgb[1])
+    vb = smoke_rgb[2] + gl * (glow_rgb[2] - smoke_rgb[2])
+    return br, bg, bb, ar, ag, ab, vr, vg, vb
+
+
 @nb.njit(cache=True, nogil=True, fastmath=True)
 def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, out):
     """Colour of column x: diffuse colour lit by a headlamp (0.3 + 0.7 / (1 + (z / 7 m)^2)) plus fire light
@@ -722,33 +755,10 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
     heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
     s3x = s3[x]
     for j in range(n):
-        y0 = int(sp[j, F_Y0])
-        y1 = int(sp[j, F_Y1]) + 1
-        plane = sp[j, F_PLANE] > 0.5
-        zc = sp[j, F_Z]
-        zref = sp[j, F_ZREF]
-        iref = sp[j, F_IREF]
-        kk = sp[j, F_K]
-        mat = int(sp[j, F_MAT])
-        shade = sp[j, F_SHADE]
-        gl = sp[j, F_GLOW]
-        heat = min(max((sp[j, F_TS] - amb) * heat_span, 0.0), 1.0)
-        br = mat_rgb[mat, 0] * shade
-        bg = mat_rgb[mat, 1] * shade
-        bb = mat_rgb[mat, 2] * shade
-        if mat_emissive[mat]:
-            ar, ag, ab = br, bg, bb
-            br = 0.0
-            bg = 0.0
-            bb = 0.0
-        else:  # fire light and incandescence of hot surfaces
-            ar = 0.7 * heat * glow_rgb[0]
-            ag = 0.7 * heat * glow_rgb[1]
-            ab = 0.7 * heat * glow_rgb[2]
-        vr = smoke_rgb[0] + gl * (glow_rgb[0] - smoke_rgb[0])
-        vg = smoke_rgb[1] + gl * (glow_rgb[1] - smoke_rgb[1])
-        vb = smoke_rgb[2] + gl * (glow_rgb[2] - smoke_rgb[2])
-        clear = iref <= 0.0 and kk <= 0.0
+        y0, y1, plane, zc, zref, iref, kk, mat, clear = _span_record(sp, j)
+        br, bg, bb, ar, ag, ab, vr, vg, vb = _span_colours(
+            sp, j, mat, amb, heat_span, mat_rgb, mat_emissive, smoke_rgb, glow_rgb
+        )
         if not plane:
             lamp = 0.3 + 0.7 / (1.0 + (zc * (1.0 / 7.0)) ** 2)
             cr0 = br * lamp + ar
@@ -769,9 +779,7 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
                     cr = vr + t * (cr - vr)
                     cg = vg + t * (cg - vg)
                     cb = vb + t * (cb - vb)
-                out[y, x, 0] = _to_u8(cr)
-                out[y, x, 1] = _to_u8(cg)
-                out[y, x, 2] = _to_u8(cb)
+                _put_rgb(out, y, x, cr, cg, cb)
         else:
             a = iref - kk * zref
             for y in range(y0, y1):
@@ -785,82 +793,7 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
                     cr = vr + t * (cr - vr)
                     cg = vg + t * (cg - vg)
                     cb = vb + t * (cb - vb)
-                out[y, x, 0] = _to_u8(cr)
-                out[y, x, 1] = _to_u8(cg)
-                out[y, x, 2] = _to_u8(cb)
-
-
-@nb.njit(cache=True, nogil=True)
-def _render_columns(
-    mode,
-    b,
-    xa,
-    xb,
-    kind,
-    burn,
-    temp,
-    smoke,
-    cam,
-    heading,
-    person,
-    u,
-    v,
-    inv_v,
-    inv_v32,
-    s3,
-    p,
-    mtab,
-    emis,
-    mat_rgb,
-    mat_emissive,
-    smoke_rgb,
-    glow_rgb,
-    sig,
-    out_u8,
-    out_rgb,
-    out_f32,
-):
-    """Columns [xa, xb) of env b; thermal: returns how many of their pixels read above the high span."""
-    nrows = v.shape[0]
-    nh = kind.shape[2]
-    nw = kind.shape[3]
-    sp = np.empty((8 * (nh + nw + 4) + 8, NFIELDS), np.float64)
-    f = cam[b, 0]
-    cnt = 0
-    pr = person[b, 1] if person[b, 0] == f else -1
-    pc = person[b, 2] if person[b, 0] == f else -1
-    # views made once per env, not per column (each view costs reference counting)
-    kb = kind[b, f]
-    bb = burn[b, f]
-    tb = temp[b, f]
-    mb = smoke[b, f]
-    r0 = cam[b, 1]
-    c0 = cam[b, 2]
-    hb = heading[b]
-    kir = p[P_KIR]
-    hot = p[P_HOT]
-    maxd = p[P_MAXD]
-    if mode == MODE_THERMAL:
-        sb = sig[b]
-        for x in range(xa, xb):
-            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
-            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sb)
-    elif mode == MODE_DEPTH:
-        ob = out_f32[b]
-        for x in range(xa, xb):
-            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
-            _shade_depth(sp, n, x, inv_v, maxd, ob)
-    elif mode == MODE_SEMANTIC:
-        ub = out_u8[b]
-        for x in range(xa, xb):
-            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
-            _shade_semantic(sp, n, x, ub)
-    else:
-        rb = out_rgb[b]
-        for x in range(xa, xb):
-            n = cast_column(mode, kb, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
-            _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, rb)
-    return cnt
+                _put_rgb(out, y, x, cr, cg, cb)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -871,271 +804,6 @@ def _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_fie
     g = gain_update(int(gain[b]), fr, p[P_UP], p[P_DOWN])
     gain[b] = g
     map_frame(sig[b], out_u8[b], g, lut, last, p[P_INVSTEP], p[P_SIGMA], noise_field, keys[b], tick[b])
-
-
-def _render_batch_py(
-    mode,
-    active,
-    kind,
-    burn,
-    temp,
-    smoke,
-    cam,
-    heading,
-    person,
-    u,
-    v,
-    inv_v,
-    inv_v32,
-    s3,
-    p,
-    mtab,
-    emis,
-    mat_rgb,
-    mat_emissive,
-    smoke_rgb,
-    glow_rgb,
-    nblk,
-    sig,
-    out_u8,
-    out_rgb,
-    out_f32,
-    gain,
-    hot_frac,
-    lut,
-    last,
-    noise_field,
-    keys,
-    tick,
-):
-    """Render `mode` for every env b with active[b].
-
-    cam int64 [B, 3] (floor, row, col), heading int64 [B], person int64 [B, 3] (floor -1: none).
-    Thermal: `sig` float32 [B, W, H] is scratch, the grey frame goes to out_u8 [B, H, W], gain [B] (int8) is
-    updated with hysteresis and hot_frac [B] receives the fraction of pixels above the high span.
-    RGB -> out_rgb [B, H, W, 3]; depth -> out_f32 [B, H, W]; semantic -> out_u8.
-    nblk = 1: one parallel region over envs; nblk > 1 (small batches): column blocks of each env run in
-    parallel, and thermal frames are finished in a second region.
-    """
-    nb_env = kind.shape[0]
-    ncols = u.shape[0]
-    if nblk <= 1:
-        for b in nb.prange(nb_env):
-            if not active[b]:
-                continue
-            cnt = _render_columns(
-                mode,
-                b,
-                0,
-                ncols,
-                kind,
-                burn,
-                temp,
-                smoke,
-                cam,
-                heading,
-                person,
-                u,
-                v,
-                inv_v,
-                inv_v32,
-                s3,
-                p,
-                mtab,
-                emis,
-                mat_rgb,
-                mat_emissive,
-                smoke_rgb,
-                glow_rgb,
-                sig,
-                out_u8,
-                out_rgb,
-                out_f32,
-            )
-            if mode == MODE_THERMAL:
-                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
-        return
-    per = (ncols + nblk - 1) // nblk
-    counts = np.zeros(nb_env * nblk, np.int64)
-    for task in nb.prange(nb_env * nblk):
-        b = task // nblk
-        if not active[b]:
-            continue
-        xa = (task % nblk) * per
-        counts[task] = _render_columns(
-            mode,
-            b,
-            xa,
-            min(ncols, xa + per),
-            kind,
-            burn,
-            temp,
-            smoke,
-            cam,
-            heading,
-            person,
-            u,
-            v,
-            inv_v,
-            inv_v32,
-            s3,
-            p,
-            mtab,
-            emis,
-            mat_rgb,
-            mat_emissive,
-            smoke_rgb,
-            glow_rgb,
-            sig,
-            out_u8,
-            out_rgb,
-            out_f32,
-        )
-    if mode == MODE_THERMAL:
-        for b in nb.prange(nb_env):
-            if active[b]:
-                cnt = 0
-                for blk in range(nblk):
-                    cnt += counts[b * nblk + blk]
-                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
-
-
-#: call as render_batch(tasks, *args), tasks = envs x column blocks: a frame is tens of microseconds or more,
-#: so two tasks can pay for threads; BatchKernel keeps whichever build runs faster on this machine's load
-render_batch = batch_kernel(_render_batch_py, min_batch=2)
-
-
-class Camera:
-    """Pinhole camera geometry (resolution, field of view) and the scene constants, ready for `render_batch`."""
-
-    def __init__(
-        self,
-        resolution: object,
-        fov_deg: float,
-        building_shape: tuple[int, int, int],
-        cell_m: float,
-        fire_params,
-        thermal_model,
-    ) -> None:
-        self.height, self.width = parse_resolution(resolution)
-        fov = float(fov_deg)
-        if not 1.0 <= fov <= 170.0:
-            raise ValueError(f"camera_fov_deg must be in [1, 170] degrees, got {fov_deg!r}")
-        self.fov_deg = fov
-        th = math.tan(math.radians(fov) / 2.0)
-        nh, nw = self.height, self.width
-        self.focal_px = (nw / 2.0) / th
-        self.u = ((2.0 * (np.arange(nw) + 0.5) / nw - 1.0) * th).astype(np.float64)
-        self.v = ((nh / 2.0 - (np.arange(nh) + 0.5)) / self.focal_px).astype(np.float64)
-        with np.errstate(divide="ignore"):
-            self.inv_v = np.where(self.v != 0.0, 1.0 / np.where(self.v != 0.0, self.v, 1.0), 1e30)
-        self.inv_v32 = self.inv_v.astype(np.float32)
-        self.s3 = np.ascontiguousarray(np.sqrt(1.0 + self.u[:, None] ** 2 + self.v[None, :] ** 2).astype(np.float32))
-        self.vfov_deg = float(np.degrees(2.0 * np.arctan((nh / 2.0) / self.focal_px)))
-        _, gh, gw = building_shape
-        self.max_depth = float(np.hypot(gh, gw) * cell_m)
-        self.model = thermal_model
-        self.lut, self.last = thermal_model.luts()
-        p = np.zeros(NPARAMS, np.float64)
-        p[P_CELL_M] = cell_m
-        p[P_HC] = CAMERA_HEIGHT_M
-        p[P_FLAME_C] = fire_params.flame_c
-        p[P_AMB_C] = fire_params.ambient_c
-        p[P_KIR] = thermal_model.ir_extinction_ratio
-        p[P_FPX] = self.focal_px
-        p[P_CY] = nh / 2.0
-        p[P_MAXD] = self.max_depth
-        p[P_HOT] = thermal_model.hot_signal
-        p[P_UP] = thermal_model.switch_up_fraction
-        p[P_DOWN] = thermal_model.switch_down_fraction
-        p[P_INVSTEP] = 1.0 / thermal_model.lut_step
-        p[P_SIGMA] = thermal_model.noise_sigma
-        self.params = p
-        self._dummy_u8 = np.zeros((1, 1, 1), np.uint8)
-        self._dummy_rgb = np.zeros((1, 1, 1, 3), np.uint8)
-        self._dummy_f32 = np.zeros((1, 1, 1), np.float32)
-        self._dummy_sig = np.zeros((1, 1, 1), np.float32)
-        self._dummy_i8 = np.zeros(1, np.int8)
-        self._dummy_f64 = np.zeros(1, np.float64)
-        self._dummy_u64 = np.zeros(1, np.uint64)
-        self._dummy_i64 = np.zeros(1, np.int64)
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.height, self.width
-
-    def blocks(self, num_envs: int) -> int:
-        """Column blocks per env so a small batch still uses every thread."""
-        threads = nb.get_num_threads()
-        if num_envs >= 2 * threads:
-            return 1
-        return int(max(1, min(self.width // 8, -(-2 * threads // num_envs))))
-
-    def render(
-        self,
-        mode: int,
-        kind,
-        burn,
-        temp,
-        smoke,
-        cam,
-        heading,
-        person,
-        active,
-        *,
-        sig=None,
-        out_u8=None,
-        out_rgb=None,
-        out_f32=None,
-        gain=None,
-        hot_frac=None,
-        keys=None,
-        tick=None,
-    ) -> None:
-        """Run `render_batch` over the given [B, F, H, W] state arrays (outputs written in place)."""
-        nblk = self.blocks(kind.shape[0])
-        render_batch(
-            kind.shape[0] * nblk,
-            mode,
-            active,
-            kind,
-            burn,
-            temp,
-            smoke,
-            cam,
-            heading,
-            person,
-            self.u,
-            self.v,
-            self.inv_v,
-            self.inv_v32,
-            self.s3,
-            self.params,
-            EXITANCE_TABLE,
-            MAT_EMISSIVITY,
-            MAT_RGB,
-            MAT_EMISSIVE,
-            SMOKE_RGB,
-            GLOW_RGB,
-            nblk,
-            self._dummy_sig if sig is None else sig,
-            self._dummy_u8 if out_u8 is None else out_u8,
-            self._dummy_rgb if out_rgb is None else out_rgb,
-            self._dummy_f32 if out_f32 is None else out_f32,
-            self._dummy_i8 if gain is None else gain,
-            self._dummy_f64 if hot_frac is None else hot_frac,
-            self.lut,
-            self.last,
-            _noise_field(),
-            self._dummy_u64 if keys is None else keys,
-            self._dummy_i64 if tick is None else tick,
-        )
-
-
-def _noise_field() -> np.ndarray:
-    from firenav.sensors.thermal import NOISE_FIELD
-
-    return NOISE_FIELD
 
 
 def parse_resolution(resolution: object) -> tuple[int, int]:

@@ -10,6 +10,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from firenav._jit import batch_kernel
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import WALKABLE, CellKind
 from firenav.world.geodesic import _bfs
@@ -135,7 +136,7 @@ class FireWaypointSensor(Sensor):
     def _rows(self, core, ids: np.ndarray) -> np.ndarray:
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
-        _fire_distance(core.kind, core.burn, core.target, _WALK, self._field, ids)  # every step
+        _fire_distance(ids.size, core.kind, core.burn, core.target, _WALK, self._field, ids)  # every step
         return cut_off_waypoint(core, self._field, ids)
 
     def observe(self, core) -> np.ndarray:
@@ -147,15 +148,20 @@ class FireWaypointSensor(Sensor):
         return out
 
 
-@nb.njit(cache=True, nogil=True)
-def _fire_distance(kind, burn, target, walk, out, ids):
-    """The distance field to the target around the cells burning now, for envs `ids`."""
+def _fire_distance_py(kind, burn, target, walk, out, ids):
+    """The distance field to the target around the cells burning now, for envs `ids` (one search each, every
+    step: the burning cells change on about 3 of 4 env steps, so a cache would rarely hit)."""
     nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
-    blocked = np.empty((nf, nh, nw), np.bool_)
-    for i in range(ids.shape[0]):
+    for i in nb.prange(ids.shape[0]):
         b = ids[i]
+        blocked = np.empty((nf, nh, nw), np.bool_)
         for f in range(nf):
             for r in range(nh):
                 for c in range(nw):
                     blocked[f, r, c] = burn[b, f, r, c] == 1
         _bfs(kind[b], blocked, target[b : b + 1], walk, out[b])
+
+
+#: call as _fire_distance(len(ids), kind, burn, target, walk, out, ids): a search per env is tens of
+#: microseconds, so threads can pay from a few envs (BatchKernel keeps whichever build is faster)
+_fire_distance = batch_kernel(_fire_distance_py)

@@ -92,14 +92,26 @@ def visibility_table(kind: np.ndarray, cos_half: float, view_range: int, sense_r
     return start, rows, cols
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _remember(b, f, r, c, burn, temp, amb, inv_span, belief, heat, seen, changed):
+    """Env b sees cell (f, r, c) now: it is seen, believed burning as it burns now, remembered at its heat."""
+    seen[b, f, r, c] = True
+    fire = burn[b, f, r, c] == BURNING
+    if belief[b, f, r, c] != fire:
+        belief[b, f, r, c] = fire
+        changed[b] = True
+    heat[b, f, r, c] = min(max((temp[b, f, r, c] - amb) * inv_span, 0.0), 1.0)
+
+
 @nb.njit(cache=True, nogil=True)
 def _update_memory(
     kind, burn, temp, pos, heading, ids, cos_half, view_range, sense_radius, now, belief, heat, seen, amb, inv_span,
-    use_table, tab_start, tab_rows, tab_cols,
+    use_table, tab_start, tab_rows, tab_cols, changed,
 ):  # fmt: skip
     """For every env b in `ids`: mark the cells visible from its pose, copy their burn state and gas temperature
     in. Envs with use_table[b] (their plan is the table's) read the visible cells from the `_visibility_table`
-    arrays; the others run `mark_visible` (the same cells: the table is made by it)."""
+    arrays; the others run `mark_visible` (the same cells: the table is made by it). changed[b] is set when a
+    believed cell of env b changes (what `seen_waypoint`'s route cache keys on)."""
     nh, nw = kind.shape[2], kind.shape[3]
     R = max(view_range, sense_radius)
     for i in range(ids.shape[0]):
@@ -108,20 +120,27 @@ def _update_memory(
         if use_table[b]:
             p = ((f * nh + r) * nw + c) * 4 + heading[b]
             for j in range(tab_start[p], tab_start[p + 1]):
-                r1 = np.int64(tab_rows[j])
-                c1 = np.int64(tab_cols[j])
-                seen[b, f, r1, c1] = True
-                belief[b, f, r1, c1] = burn[b, f, r1, c1] == BURNING
-                heat[b, f, r1, c1] = min(max((temp[b, f, r1, c1] - amb) * inv_span, 0.0), 1.0)
+                _remember(
+                    b,
+                    f,
+                    np.int64(tab_rows[j]),
+                    np.int64(tab_cols[j]),
+                    burn,
+                    temp,
+                    amb,
+                    inv_span,
+                    belief,
+                    heat,
+                    seen,
+                    changed,
+                )
             continue
         now[:] = False
         mark_visible(kind[b], f, r, c, heading[b], cos_half, view_range, sense_radius, now)
         for r1 in range(max(r - R, 0), min(r + R + 1, nh)):
             for c1 in range(max(c - R, 0), min(c + R + 1, nw)):
                 if now[f, r1, c1]:
-                    seen[b, f, r1, c1] = True
-                    belief[b, f, r1, c1] = burn[b, f, r1, c1] == BURNING
-                    heat[b, f, r1, c1] = min(max((temp[b, f, r1, c1] - amb) * inv_span, 0.0), 1.0)
+                    _remember(b, f, r1, c1, burn, temp, amb, inv_span, belief, heat, seen, changed)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -168,34 +187,23 @@ def _belief_distance(kind, belief, target, walk, out):
 
 
 @nb.njit(cache=True, nogil=True)
-def _belief_distance_cached(kind, belief, target, walk, out, last_belief, last_target, valid, ids):
-    """`_belief_distance` for envs `ids`, re-run only for those whose believed fire or target changed since
-    their last search (the field is a pure function of kind, belief and target, so this is exact). Profiling
-    showed the search was half of a step of the observed-tier sensors (docs/PERFORMANCE.md); the belief changes
-    on few steps."""
-    nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
+def _belief_distance_cached(kind, belief, target, walk, out, changed, last_target, valid, ids):
+    """`_belief_distance` for envs `ids`, re-run only for those whose believed fire changed (changed[b], set by
+    every write that changes a believed cell, by resets and by loads) or whose target changed since their last
+    search: the field is a pure function of kind, belief and target, so this is exact. Profiling showed the
+    search was half of a step of the observed-tier sensors and the comparison of whole beliefs that replaced
+    it still a third of the sensor (docs/PERFORMANCE.md); the belief changes on few steps."""
     for j in range(ids.shape[0]):
         b = ids[j]
-        same = valid[b]
+        same = valid[b] and not changed[b]
         if same:
             for i in range(3):
                 if last_target[b, i] != target[b, i]:
                     same = False
         if same:
-            for f in range(nf):
-                for r in range(nh):
-                    for c in range(nw):
-                        if belief[b, f, r, c] != last_belief[b, f, r, c]:
-                            same = False
-                            break
-                    if not same:
-                        break
-                if not same:
-                    break
-        if same:
             continue
         _bfs(kind[b], belief[b], target[b : b + 1], walk, out[b])
-        last_belief[b] = belief[b]
+        changed[b] = False
         last_target[b] = target[b]
         valid[b] = True
 
@@ -220,6 +228,8 @@ class _SeenStore:
         """bool [B]: env b's plan is the table's."""
         self.kind_version: np.ndarray | None = None
         """int64 [B]: `BatchCore.kind_version` when use_table[b] was decided."""
+        self.changed: np.ndarray | None = None
+        """bool [B]: env b's belief may have changed since `seen_waypoint` last searched on it."""
 
 
 class _SeenMemory(Sensor):
@@ -272,6 +282,7 @@ class _SeenMemory(Sensor):
             st.now = np.zeros(shp[1:], np.bool_)
             st.use_table = np.zeros(shp[0], np.bool_)
             st.kind_version = np.full(shp[0], -1, np.int64)
+            st.changed = np.ones(shp[0], np.bool_)
 
     def on_reset(self, core, env_ids: np.ndarray) -> None:
         self._ensure(core)
@@ -280,6 +291,7 @@ class _SeenMemory(Sensor):
         st.belief[ids] = False
         st.heat[ids] = 0.0
         st.seen[ids] = False
+        st.changed[ids] = True
         st.looked = False
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -294,6 +306,7 @@ class _SeenMemory(Sensor):
         self._ensure(core)
         self._load_arrays(state, {"belief": self.belief, "heat": self.heat, "seen": self.seen})
         self._store.looked = False
+        self._store.changed[:] = True
 
     def _tables(self, core) -> None:
         """Decide, for envs whose plan changed (`BatchCore.kind_version`), whether they read the visibility
@@ -345,6 +358,7 @@ class _SeenMemory(Sensor):
             1.0 / float(fp.flame_c - fp.ambient_c),
             st.use_table,
             *tab,
+            st.changed,
         )
 
 
@@ -411,7 +425,6 @@ class SeenWaypointSensor(_SeenMemory):
         B = core.num_envs
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
-            self._last_belief = np.zeros(core.kind.shape, np.bool_)
             self._last_target = np.zeros((B, 3), core.target.dtype)
             self._valid = np.zeros(B, np.bool_)
         _belief_distance_cached(
@@ -420,7 +433,7 @@ class SeenWaypointSensor(_SeenMemory):
             core.target,
             _WALK,
             self._field,
-            self._last_belief,
+            self._store.changed,
             self._last_target,
             self._valid,
             ids,

@@ -45,58 +45,39 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from firenav._jit import batch_kernel
 from firenav.sensors import raycast as RC
 from firenav.sensors.raycast import (
-    F_GLOW,
-    F_IREF,
-    F_K,
-    F_MAT,
-    F_PLANE,
-    F_SHADE,
-    F_TS,
-    F_Y0,
-    F_Y1,
-    F_Z,
-    F_ZREF,
     FLAME_M,
     MAT_BODY,
     MAT_CHAR,
     MAT_FLAME,
     MAT_HEAD,
     MAT_OUTSIDE,
-    MODE_DEPTH,
     MODE_RGB,
-    MODE_SEMANTIC,
     MODE_THERMAL,
-    NFIELDS,
     P_AMB_C,
-    P_CELL_M,
-    P_CY,
     P_FLAME_C,
-    P_FPX,
-    P_HC,
-    P_HOT,
-    P_KIR,
     P_MAXD,
     PERSON_C,
-    PERSON_HALF_WIDTH_M,
     PERSON_HEAD_M,
     PERSON_M,
-    Camera,
+    _cell_gas,
     _emit,
-    _finish_thermal,
+    _emitters,
+    _gas_add,
+    _gas_front,
     _person_depth,
+    _put_rgb,
+    _ray_next,
+    _ray_start,
     _row_ceil,
-    _shade_depth,
-    _shade_semantic,
-    _shade_thermal,
-    _to_u8,
+    _scene_params,
+    _span_colours,
+    _span_record,
     exp_neg,
 )
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
-from firenav.sensors.thermal import EXITANCE_TABLE, exitance_lookup
-from firenav.world.motion import DC, DR
+from firenav.sensors.thermal import exitance_lookup
 
 EYE_HEIGHT_M = 1.7
 """Camera height above the ground's elevation (the issue's eye height; the building helmet camera is 1.6 m)."""
@@ -258,22 +239,9 @@ def cast_terrain_column(
     nh, nw = burn.shape
     thermal = mode == MODE_THERMAL
     rgb = mode == MODE_RGB
-    cell_m = p[P_CELL_M]
-    hc = p[P_HC]
-    flame_c = p[P_FLAME_C]
-    amb = p[P_AMB_C]
-    kir = p[P_KIR]
-    fpx = p[P_FPX]
-    cy = p[P_CY]
-    hr = (h + 1) % 4
-    dr = DR[h] + u * DR[hr]
-    dc = DC[h] + u * DC[hr]
-    s_mid = math.sqrt(1.0 + u * u)
-    step_r = 1 if dr > 0 else -1
-    step_c = 1 if dc > 0 else -1
+    cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p)
+    dr, dc, s_mid, step_r, step_c, t_dr, t_dc = _ray_start(h, u)
     inf = 1e30
-    t_dr = abs(1.0 / dr) if dr != 0.0 else inf
-    t_dc = abs(1.0 / dc) if dc != 0.0 else inf
     t_r = 0.5 * t_dr
     t_c = 0.5 * t_dc
     r = r0
@@ -289,15 +257,7 @@ def cast_terrain_column(
     g_vis = 0.0
     w_vis = 0.0
     tau_vis = 1.0
-    m_prev = exitance_lookup(mtab, temp[r0, c0]) if thermal else 0.0
-    m_flame = 0.0
-    m_person = 0.0
-    if thermal:
-        m_flame = emis[MAT_FLAME] * exitance_lookup(mtab, flame_c)
-        m_person = emis[MAT_BODY] * exitance_lookup(mtab, PERSON_C)
-    ph = PERSON_HALF_WIDTH_M / cell_m
-    if ph > 0.45:
-        ph = 0.45
+    m_prev, m_flame, m_person, ph = _emitters(thermal, mtab, emis, temp[r0, c0], flame_c, cell_m)
     e_cam = elev[r0, c0]
     pr0 = r0 + 0.5
     pc0 = c0 + 0.5
@@ -323,32 +283,10 @@ def cast_terrain_column(
         tg = temp[r, c]
         bstate = burn[r, c]
         dz = z1 - z0
-        m_gas = 0.0
-        e_ir = 1.0
-        w_c = 0.0
-        mg_in = 0.0
-        if thermal:
-            m_gas = exitance_lookup(mtab, tg)
-            if kk > 0.0:
-                e_ir = exp_neg(kir * kk * dz * s_mid)
-                w_c = tau_ir * (1.0 - e_ir)
-            mg_in = (a_ir + w_c * m_gas) / (w_ir + w_c) if w_ir + w_c > 1e-12 else m_gas
-        e_vis = 1.0
-        wv_c = 0.0
-        glow_c = 0.0
-        gl_in = 0.0
-        if rgb:
-            glow_c = (tg - 250.0) / 500.0
-            if glow_c < 0.0:
-                glow_c = 0.0
-            elif glow_c > 1.0:
-                glow_c = 1.0
-            if kk > 0.0:
-                e_vis = exp_neg(kk * dz * s_mid)
-                wv_c = tau_vis * (1.0 - e_vis)
-            gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
-        mg_front = a_ir / w_ir if w_ir > 1e-12 else m_prev
-        gl_front = g_vis / w_vis if w_vis > 1e-12 else 0.0
+        m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
+            thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
+        )
+        mg_front, gl_front = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
         mat = SURFACE_MAT[sc]
         sem = SURFACE_SEM[sc]
         if bstate == _BURNT:
@@ -401,33 +339,19 @@ def cast_terrain_column(
                 sp, n, bot, g_in + rz, s, z0, z1, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, shade,
                 v, cy, fpx, nrows,
             )  # fmt: skip
-        a_ir += w_c * m_gas
-        w_ir += w_c
-        tau_ir *= e_ir
-        g_vis += wv_c * glow_c
-        w_vis += wv_c
-        tau_vis *= e_vis
-        big_i += kk * dz
+        a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis, big_i = _gas_add(
+            a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis, big_i, m_gas, e_ir, w_c, e_vis, wv_c, glow_c, kk, dz
+        )
         m_prev = m_gas
         raise_prev = rz
         g_in = g_out
         if bot < 0:
             return n
-        if t_r < t_c:
-            r += step_r
-            z_in = t_r
-            t_r += t_dr
-            side = 0
-        else:
-            c += step_c
-            z_in = t_c
-            t_c += t_dc
-            side = 1
+        r, c, z_in, t_r, t_c, side = _ray_next(r, c, t_r, t_c, t_dr, t_dc, step_r, step_c)
     if bot < 0:
         return n
     # beyond the grid: the ground goes on level at the edge's height (rows below the horizon), then the sky
-    mg = a_ir / w_ir if w_ir > 1e-12 else m_prev
-    gl = g_vis / w_vis if w_vis > 1e-12 else 0.0
+    mg, gl = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
     zr = z_in * cell_m
     y_h = int(math.floor(cy - 0.5)) + 1  # first row looking below the horizon
     if g_in < 0.0 and y_h <= bot:
@@ -463,33 +387,10 @@ def _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, 
     heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
     s3x = s3[x]
     for j in range(n):
-        y0 = int(sp[j, F_Y0])
-        y1 = int(sp[j, F_Y1]) + 1
-        plane = sp[j, F_PLANE] > 0.5
-        zc = sp[j, F_Z]
-        zref = sp[j, F_ZREF]
-        iref = sp[j, F_IREF]
-        kk = sp[j, F_K]
-        mat = int(sp[j, F_MAT])
-        shade = sp[j, F_SHADE]
-        gl = sp[j, F_GLOW]
-        heat = min(max((sp[j, F_TS] - amb) * heat_span, 0.0), 1.0)
-        br = mat_rgb[mat, 0] * shade
-        bg = mat_rgb[mat, 1] * shade
-        bb = mat_rgb[mat, 2] * shade
-        if mat_emissive[mat]:
-            ar, ag, ab = br, bg, bb
-            br = 0.0
-            bg = 0.0
-            bb = 0.0
-        else:
-            ar = 0.7 * heat * glow_rgb[0]
-            ag = 0.7 * heat * glow_rgb[1]
-            ab = 0.7 * heat * glow_rgb[2]
-        vr = smoke_rgb[0] + gl * (glow_rgb[0] - smoke_rgb[0])
-        vg = smoke_rgb[1] + gl * (glow_rgb[1] - smoke_rgb[1])
-        vb = smoke_rgb[2] + gl * (glow_rgb[2] - smoke_rgb[2])
-        clear = iref <= 0.0 and kk <= 0.0
+        y0, y1, plane, zc, zref, iref, kk, mat, clear = _span_record(sp, j)
+        br, bg, bb, ar, ag, ab, vr, vg, vb = _span_colours(
+            sp, j, mat, amb, heat_span, mat_rgb, mat_emissive, smoke_rgb, glow_rgb
+        )
         flame = mat == MAT_FLAME
         for y in range(y0, y1):
             z = zc * inv_v[y] if plane else zc
@@ -506,170 +407,4 @@ def _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, 
                 cr = vr + t * (cr - vr)
                 cg = vg + t * (cg - vg)
                 cb = vb + t * (cb - vb)
-            out[y, x, 0] = _to_u8(cr)
-            out[y, x, 1] = _to_u8(cg)
-            out[y, x, 2] = _to_u8(cb)
-
-
-@nb.njit(cache=True, nogil=True)
-def _terrain_columns(
-    mode, b, xa, xb, burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
-    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, sig, out_u8, out_rgb, out_f32,
-):  # fmt: skip
-    """Columns [xa, xb) of env b; thermal: returns how many of their pixels read above the high span."""
-    nrows = v.shape[0]
-    nh = burn.shape[2]
-    nw = burn.shape[3]
-    sp = np.empty((3 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
-    zb = np.empty(nh + nw + 5)
-    ib = np.empty(nh + nw + 5)
-    kb = np.empty(nh + nw + 5)
-    f = cam[b, 0]
-    cnt = 0
-    pr = person[b, 1] if person[b, 0] == f else -1
-    pc = person[b, 2] if person[b, 0] == f else -1
-    bb = burn[b, f]
-    tb = temp[b, f]
-    mb = smoke[b, f]
-    r0 = cam[b, 1]
-    c0 = cam[b, 2]
-    hb = heading[b]
-    kir = p[P_KIR]
-    hot = p[P_HOT]
-    maxd = p[P_MAXD]
-    for x in range(xa, xb):
-        n = cast_terrain_column(
-            mode, bb, tb, mb, elev, surf, raise_m, r0, c0, hb, u[x], pr, pc, v, nrows, p, mtab, emis, t_sky,
-            SMOKE_LAYER_M, sp, zb, ib, kb,
-        )  # fmt: skip
-        if mode == MODE_THERMAL:
-            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sig[b])
-        elif mode == MODE_DEPTH:
-            _shade_depth(sp, n, x, inv_v, maxd, out_f32[b])
-        elif mode == MODE_SEMANTIC:
-            _shade_semantic(sp, n, x, out_u8[b])
-        else:
-            _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, out_rgb[b])
-    return cnt
-
-
-def _terrain_batch_py(
-    mode, active, burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u, v, inv_v, inv_v32, s3, p,
-    mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, nblk, sig, out_u8, out_rgb, out_f32, gain,
-    hot_frac, lut, last, noise_field, keys, tick,
-):  # fmt: skip
-    """`raycast.render_batch` over terrain: envs (nblk = 1) or env x column-block tasks in one parallel region,
-    thermal frames finished (gain control, noise, 8 bits) by `raycast._finish_thermal`."""
-    nb_env = burn.shape[0]
-    ncols = u.shape[0]
-    per = (ncols + nblk - 1) // nblk
-    counts = np.zeros(nb_env * nblk, np.int64)
-    for task in nb.prange(nb_env * nblk):
-        b = task // nblk
-        if not active[b]:
-            continue
-        xa = (task % nblk) * per
-        counts[task] = _terrain_columns(
-            mode, b, xa, min(ncols, xa + per), burn, temp, smoke, elev, surf, raise_m, cam, heading, person, u,
-            v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, t_sky, sig,
-            out_u8, out_rgb, out_f32,
-        )  # fmt: skip
-    if mode == MODE_THERMAL:
-        for b in nb.prange(nb_env):
-            if active[b]:
-                cnt = 0
-                for blk in range(nblk):
-                    cnt += counts[b * nblk + blk]
-                _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)
-
-
-terrain_render_batch = batch_kernel(_terrain_batch_py, min_batch=2)
-
-
-class TerrainCamera(Camera):
-    """A `raycast.Camera` whose frames are drawn over a `TerrainGround` (same geometry, outputs and arguments;
-    the eye is `eye_m` above the ground)."""
-
-    def __init__(
-        self,
-        resolution: object,
-        fov_deg: float,
-        building_shape: tuple[int, int, int],
-        cell_m: float,
-        fire_params,
-        thermal_model,
-        ground: TerrainGround,
-        eye_m: float = EYE_HEIGHT_M,
-    ) -> None:
-        super().__init__(resolution, fov_deg, building_shape, cell_m, fire_params, thermal_model)
-        _, gh, gw = building_shape
-        if ground.elevation.shape != (gh, gw):
-            raise ValueError(f"TerrainCamera: ground is {ground.elevation.shape}, the grid is {(gh, gw)}")
-        self.ground = ground
-        self.params[P_HC] = float(eye_m)
-        self.t_sky_c = sky_temperature_c(float(fire_params.ambient_c))
-
-    def render(
-        self,
-        mode: int,
-        kind,
-        burn,
-        temp,
-        smoke,
-        cam,
-        heading,
-        person,
-        active,
-        *,
-        sig=None,
-        out_u8=None,
-        out_rgb=None,
-        out_f32=None,
-        gain=None,
-        hot_frac=None,
-        keys=None,
-        tick=None,
-    ) -> None:
-        """As `Camera.render` (`kind` is not read: the ground's surface classes describe the scene)."""
-        from firenav.sensors.thermal import NOISE_FIELD
-
-        nblk = self.blocks(burn.shape[0])
-        terrain_render_batch(
-            burn.shape[0] * nblk,
-            mode,
-            active,
-            burn,
-            temp,
-            smoke,
-            self.ground.elevation,
-            self.ground.surface,
-            SURFACE_RAISE_M,
-            cam,
-            heading,
-            person,
-            self.u,
-            self.v,
-            self.inv_v,
-            self.inv_v32,
-            self.s3,
-            self.params,
-            EXITANCE_TABLE,
-            T_MAT_EMISSIVITY,
-            T_MAT_RGB,
-            T_MAT_EMISSIVE,
-            RC.SMOKE_RGB,
-            RC.GLOW_RGB,
-            self.t_sky_c,
-            nblk,
-            self._dummy_sig if sig is None else sig,
-            self._dummy_u8 if out_u8 is None else out_u8,
-            self._dummy_rgb if out_rgb is None else out_rgb,
-            self._dummy_f32 if out_f32 is None else out_f32,
-            self._dummy_i8 if gain is None else gain,
-            self._dummy_f64 if hot_frac is None else hot_frac,
-            self.lut,
-            self.last,
-            NOISE_FIELD,
-            self._dummy_u64 if keys is None else keys,
-            self._dummy_i64 if tick is None else tick,
-        )
+            _put_rgb(out, y, x, cr, cg, cb)
