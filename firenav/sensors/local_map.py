@@ -19,6 +19,35 @@ _WINDOW = np.uint8(CellKind.WINDOW)
 _FURN = np.uint8(CellKind.FURNITURE)
 _UP = np.uint8(CellKind.STAIRS_UP)
 _DOWN = np.uint8(CellKind.STAIRS_DOWN)
+_OUTSIDE = np.uint8(255)  # beyond the grid (no cell kind): drawn as wall
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def ego_axes(h):
+    """Grid steps of an egocentric crop's axes for heading h: (ahead row, ahead col, right row, right col)."""
+    return DR[h], DC[h], DR[(h + 1) % 4], DC[(h + 1) % 4]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j):
+    """The cell under crop pixel (i, j) (row 0 ahead, the agent at the centre)."""
+    ahead = radius - i
+    right = j - radius
+    return r0 + ahead * fr + right * rr, c0 + ahead * fc + right * rc
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def plan_channels(o, i, j, k, second):
+    """The floor plan channels of a crop pixel on cell kind k: 0 walls and windows (and outside: k = 255), 1
+    cells of kind `second` (furniture for `local_map`, doors for `seen_fire`), 2 stairs (+1 up, -1 down)."""
+    if k == _WALL or k == _WINDOW or k == _OUTSIDE:
+        o[0, i, j] = 1.0
+    elif k == second:
+        o[1, i, j] = 1.0
+    elif k == _UP:
+        o[2, i, j] = 1.0
+    elif k == _DOWN:
+        o[2, i, j] = -1.0
 
 
 def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, span, smoke_scale, out):
@@ -28,29 +57,16 @@ def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, sp
     inv_span = 1.0 / span
     for b in nb.prange(B):
         f, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
-        h = heading[b]
-        fr, fc = DR[h], DC[h]
-        rr, rc = DR[(h + 1) % 4], DC[(h + 1) % 4]
+        fr, fc, rr, rc = ego_axes(heading[b])
         o = out[b]
         o[:] = 0.0
         for i in range(S):
-            ahead = radius - i
             for j in range(S):
-                right = j - radius
-                r = r0 + ahead * fr + right * rr
-                c = c0 + ahead * fc + right * rc
+                r, c = ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j)
                 if r < 0 or r >= nh or c < 0 or c >= nw:
-                    o[0, i, j] = 1.0
+                    plan_channels(o, i, j, _OUTSIDE, _FURN)
                     continue
-                k = kind[b, f, r, c]
-                if k == _WALL or k == _WINDOW:
-                    o[0, i, j] = 1.0
-                elif k == _FURN:
-                    o[1, i, j] = 1.0
-                elif k == _UP:
-                    o[2, i, j] = 1.0
-                elif k == _DOWN:
-                    o[2, i, j] = -1.0
+                plan_channels(o, i, j, kind[b, f, r, c], _FURN)
                 if burn[b, f, r, c] == BURNING:
                     o[3, i, j] = 1.0
                 o[4, i, j] = min(max((temp[b, f, r, c] - amb) * inv_span, 0.0), 1.0)

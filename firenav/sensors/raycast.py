@@ -1,4 +1,10 @@
-"""First-person raycaster over a floor's grid (numba, batched over envs with prange).
+"""First-person raycaster over a floor's grid: the scene model, the building's column caster and the shaders of
+the one camera caster (`firenav.sensors.caster` runs them over a batch of envs; `terrain_camera` casts the
+terrain's columns with the same ray, gas and colour helpers defined here).
+
+Why one file of about 800 lines: the span record, the scene's surfaces, the column caster that emits them and
+the shaders that read them are one data format and its two sides; split, every change to a span field would
+touch three files.
 
 Geometry. A camera stands at the centre of its cell, `CAMERA_HEIGHT_M` (1.6 m, a firefighter's helmet) above
 the floor, looking along the heading (0 N, 1 E, 2 S, 3 W), a pinhole with square pixels and horizontal field

@@ -29,10 +29,10 @@ from gymnasium import spaces
 
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
+from firenav.sensors.local_map import _OUTSIDE, ego_axes, ego_cell, plan_channels
 from firenav.sensors.route import _WALK, WAYPOINT_FIELDS, cut_off_waypoint
 from firenav.world.cells import CellKind
 from firenav.world.geodesic import _bfs
-from firenav.world.motion import DC, DR
 from firenav.world.visibility import mark_visible  # the rule D* Lite's FireMemory applies
 
 SEEN_FIRE_CHANNELS = ("wall", "door", "stairs", "seen_burning", "seen_heat", "seen")
@@ -150,29 +150,16 @@ def _crop(kind, belief, heat, seen, pos, heading, radius, out):
     S = 2 * radius + 1
     for b in range(B):
         f, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
-        h = heading[b]
-        fr, fc = DR[h], DC[h]
-        rr, rc = DR[(h + 1) % 4], DC[(h + 1) % 4]
+        fr, fc, rr, rc = ego_axes(heading[b])
         o = out[b]
         o[:] = 0.0
         for i in range(S):
-            ahead = radius - i
             for j in range(S):
-                right = j - radius
-                r = r0 + ahead * fr + right * rr
-                c = c0 + ahead * fc + right * rc
+                r, c = ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j)
                 if r < 0 or r >= nh or c < 0 or c >= nw:
-                    o[0, i, j] = 1.0
+                    plan_channels(o, i, j, _OUTSIDE, _DOOR)
                     continue
-                k = kind[b, f, r, c]
-                if k == _WALL or k == _WINDOW:
-                    o[0, i, j] = 1.0
-                elif k == _DOOR:
-                    o[1, i, j] = 1.0
-                elif k == _UP:
-                    o[2, i, j] = 1.0
-                elif k == _DOWN:
-                    o[2, i, j] = -1.0
+                plan_channels(o, i, j, kind[b, f, r, c], _DOOR)
                 if belief[b, f, r, c]:
                     o[3, i, j] = 1.0
                 o[4, i, j] = heat[b, f, r, c]

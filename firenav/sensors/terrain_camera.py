@@ -1,4 +1,6 @@
-"""First-person cameras over terrain: a height field under a sky (numba, batched over envs like `raycast`).
+"""First-person cameras over terrain: a height field under a sky. `cast_terrain_column` is the terrain scene of
+the one camera caster (`firenav.sensors.caster`: one batch driver and one `Camera` for both scenes; a
+`TerrainCamera` is a Camera over a `TerrainGround`).
 
 The building raycaster (`firenav.sensors.raycast`) draws a flat floor under a 2.5 m ceiling. Over terrain the
 camera stands `EYE_HEIGHT_M` (1.7 m) above the ground's elevation at the centre of its cell, the ground is a
