@@ -65,6 +65,7 @@ def test_seen_fire_matches_fire_memory(fov: float) -> None:
                 core.kind[b : b + 1],
                 belief[None].astype(np.uint8),
                 core.target[b : b + 1],
+                core.pos[b : b + 1],
                 firenav.sensors.route._WALK,
                 field,
                 np.zeros(1, np.int64),

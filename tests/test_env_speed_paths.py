@@ -101,3 +101,27 @@ def test_regenerated_buildings_skip_the_table_and_agree() -> None:
         f, r, c = v.core.pos[b]
         p = ((f * kind.shape[1] + r) * kind.shape[2] + c) * 4 + v.core.heading[b]
         assert seen[b, f, rows[start[p] : start[p + 1]], cols[start[p] : start[p + 1]]].all()
+
+
+def test_fire_waypoint_search_stopped_at_the_agent_equals_the_whole_field() -> None:
+    """fire_waypoint's search stops at the agent's layer; the vector equals the one read off the whole field."""
+    from firenav.fire.kernels import BURNING
+    from firenav.sensors.route import cut_off_waypoint
+    from firenav.world.geodesic import distance_field
+
+    v = firenav.make_vec(
+        "firenav/PaperBuilding-v0", 4, sensors=("fire_waypoint",), fire_coverage=(0.4, 0.8), max_steps=30
+    )
+    obs, _ = v.reset(seed=8)
+    rng = np.random.default_rng(2)
+    cut = 0
+    for _ in range(60):
+        core = v.core
+        field = np.stack(
+            [distance_field(core.kind[b], core.target[b : b + 1], core.burn[b] == BURNING) for b in range(4)]
+        )
+        want = cut_off_waypoint(core, field, np.arange(4))
+        np.testing.assert_array_equal(obs["fire_waypoint"], want)
+        cut += int(want[:, -1].sum())
+        obs, *_ = v.step(rng.integers(0, 5, 4))
+    assert cut > 0  # some steps were cut off by the fire: both paths of the vector were compared

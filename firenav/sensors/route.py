@@ -13,7 +13,7 @@ from gymnasium import spaces
 from firenav._jit import batch_kernel
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.world.cells import WALKABLE, CellKind
-from firenav.world.geodesic import _bfs
+from firenav.world.geodesic import _bfs_until
 from firenav.world.motion import DC, DR
 
 WAYPOINT_FIELDS = ("ahead", "right", "behind", "left", "stairs", "furniture_jump", "distance")
@@ -136,7 +136,7 @@ class FireWaypointSensor(Sensor):
     def _rows(self, core, ids: np.ndarray) -> np.ndarray:
         if getattr(self, "_field", None) is None or self._field.shape != core.dist.shape:
             self._field = np.empty_like(core.dist)
-        _fire_distance(ids.size, core.kind, core.burn, core.target, _WALK, self._field, ids)  # every step
+        _fire_distance(ids.size, core.kind, core.burn, core.target, core.pos, _WALK, self._field, ids)  # every step
         return cut_off_waypoint(core, self._field, ids)
 
     def observe(self, core) -> np.ndarray:
@@ -148,9 +148,10 @@ class FireWaypointSensor(Sensor):
         return out
 
 
-def _fire_distance_py(kind, burn, target, walk, out, ids):
+def _fire_distance_py(kind, burn, target, pos, walk, out, ids):
     """The distance field to the target around the cells burning now, for envs `ids` (one search each, every
-    step: the burning cells change on about 3 of 4 env steps, so a cache would rarely hit)."""
+    step: the burning cells change on about 3 of 4 env steps, so a cache would rarely hit). Each search stops
+    at the agent's layer (`_bfs_until`): the waypoint reads only the agent's cell and its neighbours."""
     nf, nh, nw = kind.shape[1], kind.shape[2], kind.shape[3]
     for i in nb.prange(ids.shape[0]):
         b = ids[i]
@@ -159,9 +160,9 @@ def _fire_distance_py(kind, burn, target, walk, out, ids):
             for r in range(nh):
                 for c in range(nw):
                     blocked[f, r, c] = burn[b, f, r, c] == 1
-        _bfs(kind[b], blocked, target[b : b + 1], walk, out[b])
+        _bfs_until(kind[b], blocked, target[b : b + 1], walk, out[b], pos[b, 0], pos[b, 1], pos[b, 2])
 
 
-#: call as _fire_distance(len(ids), kind, burn, target, walk, out, ids): a search per env is tens of
+#: call as _fire_distance(len(ids), kind, burn, target, pos, walk, out, ids): a search per env is tens of
 #: microseconds, so threads can pay from a few envs (BatchKernel keeps whichever build is faster)
 _fire_distance = batch_kernel(_fire_distance_py)

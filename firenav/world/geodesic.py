@@ -27,6 +27,24 @@ _FURN = np.uint8(CellKind.FURNITURE)
 
 @nb.njit(cache=True, nogil=True)
 def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.ndarray, out: np.ndarray) -> None:
+    _bfs_until(kind, blocked, sources, walk, out, -1, -1, -1)
+
+
+@nb.njit(cache=True, nogil=True)
+def _bfs_until(
+    kind: np.ndarray,
+    blocked: np.ndarray,
+    sources: np.ndarray,
+    walk: np.ndarray,
+    out: np.ndarray,
+    sf: int,
+    sr: int,
+    sc: int,
+) -> None:
+    """`_bfs`, stopping once cell (sf, sr, sc) is taken from the queue at distance d: every cell at distance <= d
+    then holds its distance and every other cell either its distance or UNREACHABLE (it is farther than d).
+    Enough for a waypoint at that cell, which compares its neighbours with d - 1 (`sensors.route`); sf = -1:
+    the whole field."""
     nf, nh, nw = kind.shape
     for f in range(nf):  # explicit loops: 3-D slice assignment takes numba's slow generic path
         for r in range(nh):
@@ -48,6 +66,8 @@ def _bfs(kind: np.ndarray, blocked: np.ndarray, sources: np.ndarray, walk: np.nd
     while head < tail:
         f, r, c = np.int64(qf[head]), np.int64(qr[head]), np.int64(qc[head])
         head += 1
+        if f == sf and r == sr and c == sc:  # FIFO: every cell of its layer and the ones before is labelled
+            break
         d = out[f, r, c] + 1
         for h in range(4):
             r1 = r + _DR[h]
