@@ -125,6 +125,11 @@ class EpisodeContext:
         return fire_rollout(self.building.kind, self.building.cell_m, self.spec, self.scenario, n)
 
 
+BatchActor = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
+"""(observations [N, ...] by entry, live [N] bool: the episodes still running) -> actions [N]; the first call
+gets the episodes' first observations."""
+
+
 class Agent(ABC):
     """Base class of everything `firenav bench` can run."""
 
@@ -151,6 +156,13 @@ class Agent(ABC):
     def env_kwargs(self) -> dict[str, Any]:
         """Extra env keyword arguments the agent needs (e.g. camera resolution of a learned policy)."""
         return {}
+
+    def batch_actor(self, specs: list[Any]) -> BatchActor | None:
+        """An actor for the episodes `specs` (`EpisodeSpec`s) run side by side in one vector env, or None when the
+        agent can only run one episode at a time (the default). `firenav bench --batch N` runs a learned agent
+        that returns one on N episodes at once; its actions must be those that `reset` and `act` would give in
+        each episode alone, so the records are the per-episode run's."""
+        return None
 
 
 # --- registry: agent names of `firenav bench --agents` -------------------------------------------------

@@ -99,6 +99,16 @@ def bench(
             )
         ),
     ] = None,
+    batch: Annotated[
+        int,
+        typer.Option(
+            help=(
+                "Run the learned agents that can act in batches (the DQN checkpoints) on this many episodes at once: "
+                "one vector env, one batched network forward per step; records equal the episode-by-episode run's. "
+                "0: every agent episode by episode."
+            )
+        ),
+    ] = 0,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     report_only: Annotated[
         bool, typer.Option("--report-only", help="Only rebuild the summary files of --out.")
@@ -145,6 +155,7 @@ def bench(
                 backend=backend,
                 address=address,
                 reuse=reuse,
+                batch=batch,
             )
             cert = summary.get("timing", {}).get("certification_s", 0.0)
             typer.echo(

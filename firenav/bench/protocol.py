@@ -288,3 +288,10 @@ def make_env(protocol: Protocol, **kwargs: Any) -> Any:
     from firenav.bench.scenarios import scenario_for
 
     return scenario_for(protocol.scenario).make_env(protocol.scenario, **kwargs)
+
+
+def make_vec_env(protocol: Protocol, num_envs: int, **kwargs: Any) -> Any:
+    """`num_envs` envs of the protocol's scenario stepped together (`Scenario.make_vec_env`); kwargs as `make_env`."""
+    from firenav.bench.scenarios import scenario_for
+
+    return scenario_for(protocol.scenario).make_vec_env(protocol.scenario, num_envs, **kwargs)

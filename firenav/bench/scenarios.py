@@ -38,6 +38,11 @@ class Scenario(Protocol):
         """A Gymnasium env of the scenario; kwargs are FireEnv's (`plan` is the scenario's Building)."""
         ...
 
+    def make_vec_env(self, name: str, num_envs: int, **kwargs: Any) -> Any:
+        """`num_envs` envs of the scenario stepped together (NEXT_STEP autoreset); env i reset with a spec's options
+        runs that episode exactly as `make_env` does (the batched evaluation of learned agents relies on it)."""
+        ...
+
 
 class BuildingScenario:
     """A building: 'paper', 'tiny', a generator name or a plan path (`firenav.world.builtin.resolve_scenario`)."""
@@ -59,6 +64,11 @@ class BuildingScenario:
         from firenav.env.fire_env import FireEnv
 
         return FireEnv(**kwargs)
+
+    def make_vec_env(self, name: str, num_envs: int, **kwargs: Any) -> Any:
+        from firenav.env.vector import FireVectorEnv
+
+        return FireVectorEnv(num_envs, **kwargs)
 
 
 def _kinds() -> tuple[Scenario, ...]:

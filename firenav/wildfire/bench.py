@@ -76,3 +76,8 @@ class TerrainScenario:
         from firenav.wildfire.env import WildfireEnv
 
         return WildfireEnv(**{**kwargs, "plan": load_scenario(name)})
+
+    def make_vec_env(self, name: str, num_envs: int, **kwargs: Any) -> Any:
+        from firenav.wildfire.env import WildfireVectorEnv
+
+        return WildfireVectorEnv(num_envs, **{**kwargs, "plan": load_scenario(name)})

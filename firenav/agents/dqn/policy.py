@@ -129,6 +129,30 @@ class DQNAgent(Agent):
             return int(self._rng.integers(0, 5))
         return int(np.argmax(q))
 
+    def batch_actor(self, specs: list[Any]) -> Any:
+        """`reset` + `act` for many episodes at once: one batched forward per step, and per episode the generator
+        that `reset` seeds, drawn in the same order as `act` draws it (so the actions are the per-episode ones)."""
+        rngs = [np.random.default_rng([int(s.seed) & (2**63 - 1), 0xD017]) for s in specs]
+        self.policy.stacker.buf = None
+        started = [False]
+
+        @torch.no_grad()
+        def act(obs: dict[str, np.ndarray], live: np.ndarray) -> np.ndarray:
+            if not started[0]:
+                check_obs_shapes(self.meta, {k: tuple(np.shape(v))[1:] for k, v in obs.items()}, self.path)
+            batch = {k: np.asarray(obs[k]) for k in self.sensors}
+            first = np.full(len(rngs), not started[0])
+            started[0] = True
+            q = self.policy.q_values(self.policy.observe(self.policy.encode(batch), first))
+            a = q.argmax(1).astype(np.int64)
+            if self.epsilon > 0:
+                for i in np.flatnonzero(live):
+                    if rngs[i].random() < self.epsilon:
+                        a[i] = int(rngs[i].integers(0, 5))
+            return a
+
+        return act
+
 
 def _factory(name: str) -> DQNAgent:
     return DQNAgent(resolve_checkpoint(name), name=name)
