@@ -225,10 +225,11 @@ def _cost_old(e: int, dst: np.ndarray, via: np.ndarray, blocked: np.ndarray, cma
 
 
 @nb.njit(cache=True, nogil=True)
-def _relax_edge(
-    e, indptr, dst, via, src, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark, stamp
-):
-    """The changed-edge step of D* Lite's main loop for edge e (once per update)."""
+def _relax_edge(e, G, S, stamp):
+    """The changed-edge step of D* Lite's main loop for edge e (once per update). G: the graph's arrays, S: the
+    search's (see `DStarLite._graph` and `DStarLite._state`)."""
+    indptr, dst, via, src = G[0], G[1], G[2], G[3]
+    blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta, cmark, emark = S
     if emark[e] == stamp:
         return
     emark[e] = stamp
@@ -251,37 +252,12 @@ def _relax_edge(
 
 
 @nb.njit(cache=True, nogil=True)
-def _sync(
-    new,
-    new64,
-    old64,
-    indptr,
-    dst,
-    via,
-    src,
-    rindptr,
-    redge,
-    via_indptr,
-    via_edges,
-    blocked,
-    is_goal,
-    g,
-    rhs,
-    hv,
-    hpos,
-    k1,
-    k2,
-    lm,
-    meta,
-    fmeta,
-    cmark,
-    emark,
-    stamp,
-    cells,
-):
+def _sync(new, new64, old64, G, S, stamp, cells):
     """Make blocked equal to `new`, applying D* Lite's edge-cost updates to every edge into (or jumping over) a
     changed cell, each edge once, then ComputeShortestPath (also when only the start moved, so an agent that
     left the path still gets a correct next step). Returns the number of cells that changed."""
+    indptr, dst, via, src, rindptr, redge, via_indptr, via_edges = G
+    blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta, cmark = S[:12]
     n = 0
     for w in range(new64.shape[0]):  # compare 8 cells at a time (both masks are padded to a multiple of 8)
         if new64[w] != old64[w]:
@@ -304,51 +280,11 @@ def _sync(
             if g[v] == INF:
                 continue
             for j in range(rindptr[v], rindptr[v + 1]):
-                _relax_edge(
-                    redge[j],
-                    indptr,
-                    dst,
-                    via,
-                    src,
-                    blocked,
-                    is_goal,
-                    g,
-                    rhs,
-                    hv,
-                    hpos,
-                    k1,
-                    k2,
-                    lm,
-                    meta,
-                    fmeta,
-                    cmark,
-                    emark,
-                    stamp,
-                )
+                _relax_edge(redge[j], G, S, stamp)
         for j in range(via_indptr[x], via_indptr[x + 1]):
             e = via_edges[j]
             if g[dst[e]] < INF:
-                _relax_edge(
-                    e,
-                    indptr,
-                    dst,
-                    via,
-                    src,
-                    blocked,
-                    is_goal,
-                    g,
-                    rhs,
-                    hv,
-                    hpos,
-                    k1,
-                    k2,
-                    lm,
-                    meta,
-                    fmeta,
-                    cmark,
-                    emark,
-                    stamp,
-                )
+                _relax_edge(e, G, S, stamp)
     _compute(indptr, dst, via, src, rindptr, redge, blocked, is_goal, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta)
     return n
 
@@ -368,68 +304,15 @@ def _best_edge(s, indptr, dst, via, blocked, g):
 
 
 @nb.njit(cache=True, nogil=True)
-def _replan(
-    state,
-    new,
-    new64,
-    old64,
-    indptr,
-    dst,
-    via,
-    src,
-    rindptr,
-    redge,
-    via_indptr,
-    via_edges,
-    blocked,
-    is_goal,
-    g,
-    rhs,
-    hv,
-    hpos,
-    k1,
-    k2,
-    lm,
-    meta,
-    fmeta,
-    cmark,
-    emark,
-    stamp,
-    cells,
-):
+def _replan(state, new, new64, old64, G, S, stamp, cells):
     """Move the start to `state`, sync the mask, repair, and return the edge to take (-1: at the goal / no path)."""
+    meta = S[9]
     meta[M_START] = state
-    _sync(
-        new,
-        new64,
-        old64,
-        indptr,
-        dst,
-        via,
-        src,
-        rindptr,
-        redge,
-        via_indptr,
-        via_edges,
-        blocked,
-        is_goal,
-        g,
-        rhs,
-        hv,
-        hpos,
-        k1,
-        k2,
-        lm,
-        meta,
-        fmeta,
-        cmark,
-        emark,
-        stamp,
-        cells,
-    )
+    _sync(new, new64, old64, G, S, stamp, cells)
+    is_goal, rhs = S[1], S[3]
     if is_goal[state] or not rhs[state] < INF:
         return -1
-    return _best_edge(state, indptr, dst, via, blocked, g)
+    return _best_edge(state, G[0], G[1], G[2], S[0], S[2])
 
 
 def landmark_table(graph: StateGraph, cells: list[tuple[int, int, int]]) -> np.ndarray:
@@ -494,6 +377,11 @@ class DStarLite:
         self._cmark = np.full(graph.num_cells, 0, np.int32)  # np.full touches the pages now, not in the first replan
         self._emark = np.full(graph.num_edges, 0, np.int32)
         self._stamp = 0
+        gr = graph
+        # the arrays the kernels read, packed once (every one is updated in place, never rebound)
+        self._graph = (gr.indptr, gr.dst, gr.via, gr.src, gr.rindptr, gr.redge, gr.via_indptr, gr.via_edges)
+        self._state = (self.blocked, self.is_goal, self.g, self.rhs, self.hv, self.hpos, self.k1, self.k2, self.lm)
+        self._state += (self.meta, self.fmeta, self._cmark, self._emark)
         for s in range(self.goal_cell * 4, self.goal_cell * 4 + 4):
             self.rhs[s] = 0.0
             _update_vertex(s, self.g, self.rhs, self.hv, self.hpos, self.k1, self.k2, self.lm, self.meta, self.fmeta)
@@ -502,26 +390,8 @@ class DStarLite:
 
     # --- the algorithm's entry points ------------------------------------------------------------------------
     def _args(self) -> tuple:
-        gr = self.graph
-        return (
-            gr.indptr,
-            gr.dst,
-            gr.via,
-            gr.src,
-            gr.rindptr,
-            gr.redge,
-            self.blocked,
-            self.is_goal,
-            self.g,
-            self.rhs,
-            self.hv,
-            self.hpos,
-            self.k1,
-            self.k2,
-            self.lm,
-            self.meta,
-            self.fmeta,
-        )
+        """_compute's arguments: the graph's first six arrays and the search's first eleven."""
+        return self._graph[:6] + self._state[:11]
 
     def compute(self) -> int:
         """ComputeShortestPath(); returns the vertices popped."""
@@ -532,9 +402,8 @@ class DStarLite:
         """The agent is now in `state` (call before `update_blocked` / `next_action`)."""
         self.meta[M_START] = int(state)
 
-    def update_blocked(self, blocked: np.ndarray) -> int:
-        """Make the blocked-cell mask `blocked` (bool [cells] or [F, H, W]) current and repair; returns the number
-        of cells changed."""
+    def _take_mask(self, blocked: np.ndarray) -> None:
+        """Copy a new blocked-cell mask into the padded buffer and open a new change stamp."""
         new = np.asarray(blocked, dtype=np.bool_).reshape(-1)
         if new.shape[0] != self.blocked.shape[0]:
             raise ValueError(f"blocked mask must have {self.blocked.shape[0]} cells, got {new.shape[0]}")
@@ -544,81 +413,25 @@ class DStarLite:
             self._cmark[:] = 0
             self._emark[:] = 0
             self._stamp = 1
-        gr = self.graph
+
+    def _masks(self) -> tuple:
+        """(new mask, new and current masks as uint64 words): what _sync compares."""
+        return self._new_buf, self._new_buf.view(np.uint64), self._blocked_buf.view(np.uint64)
+
+    def update_blocked(self, blocked: np.ndarray) -> int:
+        """Make the blocked-cell mask `blocked` (bool [cells] or [F, H, W]) current and repair; returns the number
+        of cells changed."""
+        self._take_mask(blocked)
         before = int(self.meta[M_EXPANSIONS])
-        n = _sync(
-            self._new_buf,
-            self._new_buf.view(np.uint64),
-            self._blocked_buf.view(np.uint64),
-            gr.indptr,
-            gr.dst,
-            gr.via,
-            gr.src,
-            gr.rindptr,
-            gr.redge,
-            gr.via_indptr,
-            gr.via_edges,
-            self.blocked,
-            self.is_goal,
-            self.g,
-            self.rhs,
-            self.hv,
-            self.hpos,
-            self.k1,
-            self.k2,
-            self.lm,
-            self.meta,
-            self.fmeta,
-            self._cmark,
-            self._emark,
-            self._stamp,
-            self._cells,
-        )
+        n = _sync(*self._masks(), self._graph, self._state, self._stamp, self._cells)
         self.last_expanded = int(self.meta[M_EXPANSIONS]) - before
         return int(n)
 
     def replan(self, state: int, blocked: np.ndarray) -> int | None:
         """One agent step in one call: `set_start(state)`, `update_blocked(blocked)`, `next_action()`."""
-        new = np.asarray(blocked, dtype=np.bool_).reshape(-1)
-        if new.shape[0] != self.blocked.shape[0]:
-            raise ValueError(f"blocked mask must have {self.blocked.shape[0]} cells, got {new.shape[0]}")
-        self._new_buf[: new.shape[0]] = new
-        self._stamp += 1
-        if self._stamp >= 2**31 - 1:
-            self._cmark[:] = 0
-            self._emark[:] = 0
-            self._stamp = 1
-        gr = self.graph
-        e = _replan(
-            int(state),
-            self._new_buf,
-            self._new_buf.view(np.uint64),
-            self._blocked_buf.view(np.uint64),
-            gr.indptr,
-            gr.dst,
-            gr.via,
-            gr.src,
-            gr.rindptr,
-            gr.redge,
-            gr.via_indptr,
-            gr.via_edges,
-            self.blocked,
-            self.is_goal,
-            self.g,
-            self.rhs,
-            self.hv,
-            self.hpos,
-            self.k1,
-            self.k2,
-            self.lm,
-            self.meta,
-            self.fmeta,
-            self._cmark,
-            self._emark,
-            self._stamp,
-            self._cells,
-        )
-        return None if e < 0 else int(gr.act[e])
+        self._take_mask(blocked)
+        e = _replan(int(state), *self._masks(), self._graph, self._state, self._stamp, self._cells)
+        return None if e < 0 else int(self.graph.act[e])
 
     # --- reading the result -----------------------------------------------------------------------------------
     @property
