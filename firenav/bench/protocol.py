@@ -1,7 +1,8 @@
 """The benchmark protocol: its settings, building, fingerprints and the raw protocol's episode placements.
 
-In the bench package's one-way chain `scenarios` < `protocol` < `certify` < `ray_backend` < `harness`: it imports
-only `scenarios` of bench, so certification and the Ray backend can use the protocol without importing the harness.
+In the bench package's one-way chain `scenarios` < `protocol` < `certify` < `ray_backend` < `runner` < `records` <
+`harness`: it imports only `scenarios` of bench, so certification and the Ray backend can use the protocol
+without importing the harness.
 The protocol's rules (targets, starts, fire seeds) are described in `firenav.bench.harness`'s docstring.
 """
 

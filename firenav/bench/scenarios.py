@@ -2,7 +2,8 @@
 terrain) is loaded, fingerprinted and turned into envs through the same small protocol, so neither the harness
 nor the certifier branches on which kind it is.
 
-The bottom of the bench package's chain `scenarios` < `protocol` < `certify` < `ray_backend` < `harness`.
+The bottom of the bench package's chain `scenarios` < `protocol` < `certify` < `ray_backend` < `runner` <
+`records` < `harness`.
 A new kind of world implements `Scenario` (in its own package, without importing bench) and is added to
 `SCENARIO_KINDS`; the first kind whose `matches` accepts a scenario name serves it.
 """
