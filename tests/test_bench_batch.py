@@ -18,9 +18,7 @@ def _strip(recs: list[dict]) -> list[dict]:
 
 def test_batched_episodes_equal_the_per_episode_ones_with_exploration() -> None:
     # epsilon 0.3: exploration draws on most steps, so a per-episode generator drawn out of order would show
-    proto, building = H.resolve(
-        H.Protocol(scenario="tiny", coverages=(0.1, 0.5), episodes=5, kind="raw", max_steps=40)
-    )
+    proto, building = H.resolve(H.Protocol(scenario="tiny", coverages=(0.1, 0.5), episodes=5, kind="raw", max_steps=40))
     runner = H.EpisodeRunner(proto, building)
     runner._agents["dqn-full"] = DQNAgent(resolve_checkpoint("dqn-full"), name="dqn-full", epsilon=0.3)
     eps = [(i, s, None) for lvl in H.episode_specs(building, proto) for i, s in enumerate(lvl)]

@@ -2,7 +2,8 @@
 decision_ms, wall_ms) and the `reused_from` note left out.
 
 python benchmarks/guard/compare.py BEFORE/episodes.jsonl AFTER/episodes.jsonl
-python benchmarks/guard/compare.py --common --agents dqn-camera results/certified_sweep/episodes.jsonl.gz OUT/episodes.jsonl
+python benchmarks/guard/compare.py --common --agents dqn-camera \
+    results/certified_sweep/episodes.jsonl.gz OUT/episodes.jsonl
 
 --common compares only the episodes (agent, coverage, slot) that both runs hold, e.g. a 20-slot run against
 the 100-slot sweep it is a slice of; --agents keeps only those agents' records.
