@@ -262,14 +262,14 @@ def test_tiny_plan_training_beats_random_walk_in_the_harness(tmp_path):
         coverage=(0.0, 0.1),
         max_steps=80,
         num_envs=16,
-        total_frames=24_000,
+        total_frames=8_000,  # 24,000 until issue 28; 8,000 wins 62.5 % (seed 0) and 95.8 % (seed 1) here, random 4.2 %
         learning_starts=1000,
-        eps_frames=8_000,
+        eps_frames=2_666,
         train_every=8,
         batch_size=64,
         buffer_frames=24_000,
         target_update_frames=2000,
-        eval_every=6000,
+        eval_every=10**9,  # the last checkpoint is played (no periodic evaluation to pick a best one)
         eval_episodes=16,
         eval_coverages=(0.02,),
         save_every=10**9,

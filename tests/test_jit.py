@@ -8,33 +8,48 @@ import sys
 
 from firenav.env import kernels as AK
 
+# A small batch kernel in a module of its own, so three fresh processes can share its on-disk cache quickly (the
+# env's step kernel did the same in 60-100 s of compiling per process; the mechanism under test is BatchKernel's)
+_KERNEL_MODULE = """
+import numba as nb
+from firenav._jit import BatchKernel
+
+def _double(out, x):
+    for i in nb.prange(x.shape[0]):
+        out[i] = 2.0 * x[i]
+
+double = BatchKernel(_double, threads_after_s=0)  # threads from the first call at 8 envs or more
+"""
+
 _PARALLEL_THEN_CHECK = """
-import numpy as np, numba, firenav
-v = firenav.make_vec("firenav/PaperBuilding-v0", 16, fire_coverage=0.3)
-v.reset(seed=0)
-v.step(np.zeros(16, np.int64))
+import numpy as np, numba, jit_toy
+x = np.arange(16.0); out = np.zeros(16)
+jit_toy.double(16, out, x)
+assert (out == 2 * x).all()
 print(numba.threading_layer())  # raises if the 'threaded' kernel ran serial machine code
 """
 
 _SERIAL_ONLY = """
-import numpy as np, gymnasium as gym, firenav
-env = gym.make("firenav/PaperBuilding-v0", fire_coverage=0.3).unwrapped
-env.reset(seed=0)
-for _ in range(5):
-    env.step(0)
+import numpy as np, jit_toy
+x = np.arange(4.0); out = np.zeros(4)
+jit_toy.double(4, out, x)
+assert (out == 2 * x).all()
 print("ok")
 """
 
 
-def test_serial_and_threaded_builds_have_their_own_cache_entries():
+def test_serial_and_threaded_builds_have_their_own_cache_entries(tmp_path):
     assert AK.step_batch.serial.py_func.__qualname__ != AK.step_batch.parallel.py_func.__qualname__
+    (tmp_path / "jit_toy.py").write_text(_KERNEL_MODULE)
     # fresh processes load both builds from the shared on-disk cache, in both orders: each must get its own
     # code (before the fix the threaded dispatcher ran serial code, and serial callers crashed on threaded code)
     for script in (_PARALLEL_THEN_CHECK, _SERIAL_ONLY, _PARALLEL_THEN_CHECK):
-        env = dict(os.environ, FIRENAV_THREADS_AFTER_S="0")  # threads from the first call (default: after 20 s)
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), NUMBA_NUM_THREADS="2")
+        env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), *sys.path])
         out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, env=env)
         assert out.returncode == 0, out.stderr[-2000:]
         assert out.stdout.strip().splitlines()[-1] in ("omp", "tbb", "workqueue", "ok")
+    assert len(list((tmp_path / "cache").rglob("*.nbi"))) == 2  # one index per build
 
 
 def _noop(x):
