@@ -94,14 +94,22 @@ def test_the_oracle_plan_wins_every_certified_episode_on_a_multi_floor_plan(tmp_
 
 def _brute_force_solvable(env: FireEnv, depth: int) -> bool:
     """Does any action sequence of at most `depth` steps reach the target? Every sequence is tried in the real
-    env (copied at each branch); no knowledge of the fire or of the oracle is used."""
-    for a in range(5):
-        e = copy.deepcopy(env)
-        _, _, term, trunc, info = e.step(a)
-        if info["outcome"] == "success":
-            return True
-        if not (term or trunc) and depth > 1 and _brute_force_solvable(e, depth - 1):
-            return True
+    env (copied at each branch), one step at a time; no knowledge of the fire or of the oracle is used. Sequences
+    that leave the agent in the same state (position, heading, heat dose) after the same number of steps are
+    followed once: the fire does not depend on the agent, so their futures are the same (issue 28: 780 env copies
+    per episode became a few dozen)."""
+    frontier = [env]
+    for _ in range(depth):
+        reached: dict = {}
+        for parent in frontier:
+            for a in range(5):
+                e = copy.deepcopy(parent)
+                _, _, term, trunc, info = e.step(a)
+                if info["outcome"] == "success":
+                    return True
+                if not (term or trunc):
+                    reached.setdefault((info["position"], info["heading"], info["heat_dose"]), e)
+        frontier = list(reached.values())
     return False
 
 
