@@ -7,6 +7,7 @@ imports are still dependencies); only imports under `if TYPE_CHECKING:` are left
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -111,6 +112,26 @@ def _imports(tree: ast.AST, module: str, is_pkg: bool) -> list[tuple[str, int]]:
     return [(m, ln) for m, ln in out if m == "firenav" or m.startswith("firenav.")]
 
 
+@functools.cache
+def _parse(path: Path, mtime_ns: int) -> ast.AST:
+    """A module's syntax tree, parsed once per test session (keyed by the file's mtime, so an edit is seen)."""
+    return ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+
+
+def _tree(path: Path) -> ast.AST:
+    return _parse(path, path.stat().st_mtime_ns)
+
+
+@functools.cache
+def _imports_of_key(module: str, path: Path, mtime_ns: int) -> tuple[tuple[str, int], ...]:
+    return tuple(_imports(_parse(path, mtime_ns), module, path.name == "__init__.py"))
+
+
+def _imports_of(module: str, path: Path) -> list[tuple[str, int]]:
+    """`_imports` of a module file, computed once per test session."""
+    return list(_imports_of_key(module, path, path.stat().st_mtime_ns))
+
+
 def _modules() -> list[tuple[str, Path]]:
     mods = []
     for path in sorted(ROOT.rglob("*.py")):
@@ -126,11 +147,8 @@ def _edges() -> list[tuple[str, str, str, int]]:
     """(importer, imported package, file:line, imported layer) for every upward import."""
     bad = []
     for module, path in _modules():
-        src = path.read_text(encoding="utf-8")
-        tree = ast.parse(src, filename=str(path))
-        is_pkg = path.name == "__init__.py"
         mine = _module_layer(module) if module != "firenav" else len(LAYERS) - 1
-        for target, line in _imports(tree, module, is_pkg):
+        for target, line in _imports_of(module, path):
             if target == "firenav":
                 continue
             theirs = _module_layer(target)
@@ -180,9 +198,10 @@ def _module_graph() -> dict[str, set[str]]:
     modules = dict(_modules())
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for module, path in modules.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        for target, _ in _imports(tree, module, path.name == "__init__.py"):
-            subs = {t for t, _ in _imports(tree, module, path.name == "__init__.py") if t.startswith(target + ".")}
+        tree = _tree(path)
+        imports = _imports_of(module, path)
+        for target, _ in imports:
+            subs = {t for t, _ in imports if t.startswith(target + ".")}
             if target in modules and target.startswith("firenav.") and modules[target].name == "__init__.py":
                 # a package named only to reach its submodules (`from . import kernels`) is not an import of it
                 names = _from_names(tree, module, path.name == "__init__.py", target)
@@ -264,8 +283,7 @@ def test_commands_sit_at_the_top_of_their_package():
             continue
         pkg = module.split(".")[1]
         own = {_layer_of_name(pkg)} | {_layer_of_name(v) for k, v in PLACED_MODULES.items() if k.split(".")[1] == pkg}
-        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        for target, line in _imports(tree, module, path.name == "__init__.py"):
+        for target, line in _imports_of(module, path):
             if target == "firenav" or target.split(".")[1] == pkg:
                 continue
             if _module_layer(target) > max(own):
