@@ -269,12 +269,13 @@ def test_one_scenario_interface_serves_buildings_and_terrains():
     wildfire kind (a WildfireEnv), any other name the building kind (a FireEnv)."""
     from firenav.bench.scenarios import BuildingScenario, Scenario, scenario_for
     from firenav.env.fire_env import FireEnv
+    from firenav.env.vector import FireVectorEnv
     from firenav.wildfire.bench import TerrainScenario
-    from firenav.wildfire.env import WildfireEnv
+    from firenav.wildfire.env import WildfireEnv, WildfireVectorEnv
 
     assert isinstance(scenario_for("wildfire:3"), TerrainScenario)
     assert isinstance(scenario_for("tiny"), BuildingScenario)
-    for name, env_type in (("tiny", FireEnv), ("wildfire:3", WildfireEnv)):
+    for name, env_type, vec_type in (("tiny", FireEnv, FireVectorEnv), ("wildfire:3", WildfireEnv, WildfireVectorEnv)):
         kind = scenario_for(name)
         assert isinstance(kind, Scenario)
         building = kind.load(name)
@@ -282,6 +283,9 @@ def test_one_scenario_interface_serves_buildings_and_terrains():
         env = kind.make_env(name, plan=building, sensors=("pose",))
         assert isinstance(env, env_type)
         env.close()
+        vec = kind.make_vec_env(name, 3, plan=building, sensors=("pose",))  # the env of `firenav bench --batch`
+        assert isinstance(vec, vec_type) and vec.num_envs == 3
+        vec.close()
     assert scenario_for("wildfire:3").fingerprint("wildfire:3", None) != scenario_for("wildfire:4").fingerprint(
         "wildfire:4", None
     )
