@@ -43,3 +43,17 @@ def test_bench_batch_writes_the_per_episode_records(tmp_path: Path) -> None:
     assert _strip(a) == _strip(b)
     with pytest.raises(H.BenchError, match="batch must be"):
         H.run_bench(proto, agents, tmp_path / "c", progress=False, batch=-1)
+
+
+def test_cli_batch_option(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from firenav.cli import app
+
+    args = ["bench", "--scenario", "tiny", "--protocol", "raw", "--agents", "dqn-full", "--coverage", "0.3"]
+    args += ["--episodes", "2", "--max-steps", "30", "--no-progress", "--out"]
+    res = CliRunner().invoke(app, [*args, str(tmp_path / "a"), "--batch", "2"])
+    assert res.exit_code == 0, res.output
+    assert "| dqn-full |" in res.output and len(H.read_episodes(tmp_path / "a" / H.EPISODES_FILE)) == 2
+    res = CliRunner().invoke(app, [*args, str(tmp_path / "b"), "--batch", "-1"])
+    assert res.exit_code == 2 and "batch must be an int >= 0" in res.output
