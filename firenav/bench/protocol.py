@@ -1,7 +1,8 @@
 """The benchmark protocol: its settings, building, fingerprints and the raw protocol's episode placements.
 
-In the bench package's one-way chain `scenarios` < `protocol` < `certify` < `ray_backend` < `harness`: it imports
-only `scenarios` of bench, so certification and the Ray backend can use the protocol without importing the harness.
+In the bench package's one-way chain `scenarios` < `protocol` < `certify` < `ray_backend` < `runner` < `records` <
+`harness`: it imports only `scenarios` of bench, so certification and the Ray backend can use the protocol
+without importing the harness.
 The protocol's rules (targets, starts, fire seeds) are described in `firenav.bench.harness`'s docstring.
 """
 
@@ -288,3 +289,10 @@ def make_env(protocol: Protocol, **kwargs: Any) -> Any:
     from firenav.bench.scenarios import scenario_for
 
     return scenario_for(protocol.scenario).make_env(protocol.scenario, **kwargs)
+
+
+def make_vec_env(protocol: Protocol, num_envs: int, **kwargs: Any) -> Any:
+    """`num_envs` envs of the protocol's scenario stepped together (`Scenario.make_vec_env`); kwargs as `make_env`."""
+    from firenav.bench.scenarios import scenario_for
+
+    return scenario_for(protocol.scenario).make_vec_env(protocol.scenario, num_envs, **kwargs)

@@ -2,7 +2,8 @@
 terrain) is loaded, fingerprinted and turned into envs through the same small protocol, so neither the harness
 nor the certifier branches on which kind it is.
 
-The bottom of the bench package's chain `scenarios` < `protocol` < `certify` < `ray_backend` < `harness`.
+The bottom of the bench package's chain `scenarios` < `protocol` < `certify` < `ray_backend` < `runner` <
+`records` < `harness`.
 A new kind of world implements `Scenario` (in its own package, without importing bench) and is added to
 `SCENARIO_KINDS`; the first kind whose `matches` accepts a scenario name serves it.
 """
@@ -38,6 +39,11 @@ class Scenario(Protocol):
         """A Gymnasium env of the scenario; kwargs are FireEnv's (`plan` is the scenario's Building)."""
         ...
 
+    def make_vec_env(self, name: str, num_envs: int, **kwargs: Any) -> Any:
+        """`num_envs` envs of the scenario stepped together (NEXT_STEP autoreset); env i reset with a spec's options
+        runs that episode exactly as `make_env` does (the batched evaluation of learned agents relies on it)."""
+        ...
+
 
 class BuildingScenario:
     """A building: 'paper', 'tiny', a generator name or a plan path (`firenav.world.builtin.resolve_scenario`)."""
@@ -59,6 +65,11 @@ class BuildingScenario:
         from firenav.env.fire_env import FireEnv
 
         return FireEnv(**kwargs)
+
+    def make_vec_env(self, name: str, num_envs: int, **kwargs: Any) -> Any:
+        from firenav.env.vector import FireVectorEnv
+
+        return FireVectorEnv(num_envs, **kwargs)
 
 
 def _kinds() -> tuple[Scenario, ...]:
