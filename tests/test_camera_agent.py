@@ -44,7 +44,7 @@ def test_every_shipped_observed_model_reads_only_allowed_sensors():
 
 
 #: shipped models whose card has no `firenav ablate` table yet (with why): keep this empty
-NOT_ABLATED = {"dqn-camera:wildfire": "its terrain protocol was never certified on the shared CPU (issue 24 report)"}
+NOT_ABLATED: dict[str, str] = {}
 
 
 def test_every_shipped_model_card_carries_its_ablation():
@@ -100,12 +100,12 @@ def _tiny_camera_cfg(**kw):
         coverage=(0.0, 0.1),
         max_steps=80,
         num_envs=8,
-        demo_frames=2400,
-        pretrain_updates=300,
-        total_frames=1600,
-        learning_starts=400,
+        demo_frames=1200,  # issue 28: half of the demonstrations and updates, a quarter of the RL frames
+        pretrain_updates=150,
+        total_frames=400,
+        learning_starts=200,
         batch_size=32,
-        buffer_frames=3200,
+        buffer_frames=1600,
         train_every=32,
         target_update_frames=800,
         eval_every=10**9,

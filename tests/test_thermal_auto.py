@@ -8,6 +8,7 @@ import pytest
 import firenav
 from firenav.env import FireEnv
 from firenav.sensors import raycast as RC
+from firenav.sensors.caster import Camera
 from firenav.sensors.thermal import (
     GAIN_HIGH,
     GAIN_LOW,
@@ -80,7 +81,7 @@ def test_default_camera_is_unchanged() -> None:
     env.reset(seed=7)
     env2.reset(seed=7)
     core = env.core
-    cam = RC.Camera(64, 90.0, core.shape, float(core.cell_m), env.config.fire_params, ThermalModel())
+    cam = Camera(64, 90.0, core.shape, float(core.cell_m), env.config.fire_params, ThermalModel())
     for a in (0, 0, 1, 0, 2, 0, 0, 0):
         gain = s._st.gain.copy()  # the gain control's state before the frame
         o1, *_ = env.step(a)

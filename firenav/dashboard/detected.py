@@ -19,6 +19,7 @@ import numpy as np
 from firenav.perceive.cues import DetectionCues
 from firenav.perceive.mapping import UNSEEN, CameraModel, SemanticMap
 from firenav.sensors import raycast as RC
+from firenav.sensors.caster import Camera
 from firenav.sensors.thermal import GAIN_HIGH, ThermalModel, apparent_surface_temp, auto_gain_batch, noise_key
 from firenav.world.building import Building
 
@@ -33,7 +34,7 @@ class HelmetCameras:
         self.building = building
         self.segmenter = segmenter if segmenter is not None else shared_segmenter()
         self.model = replace(ThermalModel(), gain=self.segmenter.thermal_gain)
-        self.camera = RC.Camera(resolution, fov_deg, building.shape, float(building.cell_m), fire_params, self.model)
+        self.camera = Camera(resolution, fov_deg, building.shape, float(building.cell_m), fire_params, self.model)
         h, w = self.camera.shape
         self.cam_model = CameraModel(w, h, float(fov_deg), float(self.camera.max_depth))
         self.maps: dict[str, SemanticMap] = {}
