@@ -159,3 +159,17 @@ def test_offsets_table_and_bad_options() -> None:
         ThermalModel(auto_min_span_k=0.0)
     with pytest.raises(ValueError, match="thermal_gain"):
         FireEnv(plan="tiny", sensors=("thermal",), thermal_gain="manual")
+
+
+def test_auto_camera_rows_rendered_alone_equal_the_full_frame() -> None:
+    """`observe_rows` (a vector env's reset of some envs) re-grades only the rows it renders, and those equal a
+    full render's."""
+    from firenav.env.vector import FireVectorEnv
+
+    env = FireVectorEnv(num_envs=3, plan=PLAN, sensors=("thermal",), fire_coverage=0.3, thermal_gain="auto")
+    env.reset(seed=4)
+    s = env.sensors[0]
+    full = s.observe(env.core)
+    prev = np.zeros_like(full)
+    part = s.observe_rows(env.core, np.array([1]), prev)
+    assert np.array_equal(part[1], full[1]) and not part[0].any() and not part[2].any()
