@@ -141,6 +141,7 @@ def say_step(step: Step, where: str | None = None) -> str:
         CueKind.ARRIVED: "Arrived" + (f" at {where}" if where else ""),
         CueKind.TURN_BACK: "Turn back",
         CueKind.MAYDAY: "Mayday",
+        CueKind.OWN_WAY: "Carry on your own way",
     }[k]
 
 

@@ -158,6 +158,8 @@ class SimulatedFirefighter:
         self.idle_s = 0.0
         self.request: Request | None = None
         self.last_heard: CueKind | None = None
+        self.taken: CueKind | None = None
+        """Kind of the last cue taken up (`take_ready`)."""
         self.heard = 0
         self.missed = 0
         self.misheard = 0
@@ -226,6 +228,7 @@ class SimulatedFirefighter:
             # of the cues understood by now the latest wins; later ones are still being taken in
             self.pending = [p for p in self.pending if p[0] > now + 1e-9]
             _, steps, at = ready[-1]
+            self.taken = steps[0].kind if steps else None
             # distances count from where the cue was heard: walking done since then counts towards the first walk
             done = self.moves_made - at
             if done > 0 and steps[0].kind in (CueKind.FORWARD, CueKind.BACK_OUT):
@@ -590,8 +593,17 @@ class Firefighter:
                 self.pending_routes = [p for p in self.pending_routes if p[0] > now + 1e-9]
                 _, self.told_route, self.told_kind = ready[-1]
         elif self.aided and self.cues.take_ready(now):
-            self.own_valid = False
-            self._skip_stale(pose)
+            if self.cues.taken == CueKind.OWN_WAY:
+                # "carry on your own way" (the assistant confirms, or its fix is too uncertain to direct): back to
+                # their own navigation; after following cues, re-planned from where they believe they are (the
+                # plan-knowing) or the search resumed. Already on their own: nothing changes.
+                if not self.own_valid:
+                    self.own_valid, self.plan = True, []
+                    if self.model.knows_plan and self.drift is not None:
+                        self.busy_until = now + self.drift.replan_s
+            else:
+                self.own_valid = False
+                self._skip_stale(pose)
         self.body.tick()
         if self.body.undo is not None:
             return self.body.hold(state)
@@ -644,11 +656,21 @@ class Firefighter:
         else:
             taken, ok = self._move_unnoticed_slip(state, a, felt)
         if following:
+            walk = self.cues.task
             self.cues.moved(state, a, ok)
             if ok and a == FORWARD and dr is not None and self.rng.random() < dr.miscount_per_m:
-                self.cues.left = max(self.cues.left + (1 if self.rng.random() < 0.5 else -1), 0)
-                if self.cues.left == 0:
-                    self.cues._advance()
+                more = self.rng.random() < 0.5
+                c = self.cues
+                if c.task is walk:  # still on that walk: it ends a metre later or sooner
+                    c.left = max(c.left + (1 if more else -1), 0)
+                    if c.left == 0:
+                        c._advance()
+                elif more and walk is not None:
+                    # the walk just ended but feels a metre short: one more metre before the next step (a
+                    # metre too many counted at its end changes nothing: it is already over)
+                    if c.task is not None:
+                        c.queue.insert(0, c.task)
+                    c.task, c.left = walk, 1
         else:
             if ok and a in (FORWARD, BACK):
                 self.cues.moves_made += 1  # walking of its own counts towards the distance of a cue being taken in

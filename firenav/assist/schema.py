@@ -163,6 +163,9 @@ class CueKind(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string o
     """Abandon the target and head out: air alarm, air short for the way out, or route to the target cut."""
     MAYDAY = "mayday"
     """No safe route to the target or to an exit remains."""
+    OWN_WAY = "own way"
+    """The assistant's position fix is too uncertain to direct: carry on by your own plan or search (hazards are
+    still called); directions resume when the fix is good again."""
 
 
 #: cue kinds that are directions the firefighter executes (the others are alerts carrying a `step`)
