@@ -161,7 +161,7 @@ def test_route_cut_by_fire_replans_with_warning() -> None:
 def test_off_route_gets_a_correction() -> None:
     a = Assistant(LOOP, target=(0, 1, 8))
     a.update(obs(0, 0, 1, 1, "E"))
-    g = a.update(obs(1, 0, 1, 1, "S"))  # turned right instead of walking on
+    g = a.update(obs(2, 0, 1, 1, "S"))  # turned right instead of walking on (after the 1 s settle window)
     assert g.new and g.reason.startswith("off route")
     assert g.route[0] == (0, 1, 1) and g.route[-1] == (0, 1, 8)
 

@@ -87,7 +87,8 @@ def test_do_no_harm_stays_quiet_on_an_equally_short_route(policy: str) -> None:
     assert g2.step.kind == (CueKind.TURN_LEFT if other == "S" else CueKind.TURN_RIGHT)
     assert "off route" not in g2.reason
     # without the rule the assistant corrects a person who was doing fine
-    b = Assistant(RING, policy=policy, target=(0, 2, 7), config=AssistConfig(do_no_harm=False))
+    # (settle_s=0: corrected at once rather than a second later, after the reaction window)
+    b = Assistant(RING, policy=policy, target=(0, 2, 7), config=AssistConfig(do_no_harm=False, settle_s=0.0))
     b.update(obs(0, 2, 1, "E"))
     assert b.update(obs(1, 2, 1, other)).new
 
@@ -112,8 +113,9 @@ def test_filter_beats_raw_noise_and_says_when_it_is_unsure() -> None:
     assert np.mean(filt[4:]) < np.mean(raw[4:])
     # a dropout only predicts; a first dropout gives nothing
     assert PositionFilter(DOORS).update(0, 3.0, 1.5, 50.0, 1) is None
-    # the assistant with big noise: says the position is uncertain and cues by landmark
-    a = Assistant(DOORS, target=(0, 1, 15))
+    # the assistant with big noise, still directing (release off): says the position is uncertain and cues by
+    # landmark (with the release on it stops directing instead: tests/test_assist_timing.py)
+    a = Assistant(DOORS, target=(0, 1, 15), config=AssistConfig(release_uncertainty_m=float("inf")))
     gs = []
     for t in range(3):
         pos = {"floor": 0, "x_m": max(1.5 + rng.normal(0, 6.0), 0.0), "y_m": 1.5, "uncertainty_m": 12.0}

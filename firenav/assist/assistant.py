@@ -33,7 +33,7 @@ from firenav.assist.air import AirClock, AirModel
 from firenav.assist.cues import MAX_BACK_OUT_MOVES, compose, metres, minutes, segments
 from firenav.assist.lifeline import Lifeline
 from firenav.assist.locate import PositionFilter
-from firenav.assist.policy import make_route_policy
+from firenav.assist.policy import EpisodePrior, make_route_policy
 from firenav.assist.schema import (
     CueKind,
     Guidance,
@@ -54,6 +54,17 @@ from firenav.world.building import Building
 from firenav.world.cells import WALKABLE
 
 KNOWLEDGE = ("plan", "initial", "observed", "full")
+#: cues that ask the person to move (an unheeded one is said again)
+_MOVES = (
+    CueKind.FORWARD,
+    CueKind.BACK_OUT,
+    CueKind.TURN_LEFT,
+    CueKind.TURN_RIGHT,
+    CueKind.TURN_AROUND,
+    CueKind.STAIRS_UP,
+    CueKind.STAIRS_DOWN,
+    CueKind.CLIMB_OVER,
+)
 HEADINGS = ("N", "E", "S", "W")
 
 
@@ -102,6 +113,41 @@ class AssistConfig:
     uncertain_spread_m: float = 1.5
     """Above this spread (m, one sigma) of the filtered position, cues name landmarks ("to the door") and the
     position is said to be uncertain (half the 3 m at 95 % of NIST PSCR)."""
+    settle_s: float = 1.0
+    """Seconds after a new cue during which an off-route correction waits: a person reacts in about 1 s
+    (`person.HumanLimits.reaction_s`), so where they stand then is not yet their response to the cue, and a
+    correction computed from it is stale when it is acted on. Measured on traced disoriented episodes: without
+    the wait, corrections chased the person's lag ("Turn right, then forward 6 metres" / "Turn around, then
+    forward 6 metres" alternating for 16 s in hot gas). 0: correct at once."""
+    unheeded_s: float = 3.0
+    """A cue that asks for a move is said again when the person still stands as they stood when it was said this
+    many seconds later (it was probably missed: 5 % of cues in the person models). Longer than a 2 s reaction,
+    so a slow person is not told twice; shorter than waiting for them to ask (3 s idle, then 1 s to react)."""
+    hot_block_c: float = math.inf
+    """Routes do not enter gas believed this hot (the cells are treated like fire; the cell stood on is not).
+    inf (default): off. Measured (docs/ASSIST.md): 200 deg C halves the disoriented person's harm but turns a
+    quarter of them back out (success -8 points); `dose_limit` does better. When no exit is open without such
+    cells, the exit route may cross them."""
+    dose_limit: float = 0.6
+    """A route to the target along which the person's heat dose (FED, ISO 13571 convective heat, at the
+    believed gas temperatures and the person's pace) would pass this is not given: the way round the gas of
+    `hot_gas_c` or more is taken, and with none the route counts as cut (hold, then turn back). The person feels
+    only the fire beside them, not the gas ahead. Traced on disoriented episodes: "Forward 22 metres" into
+    180-530 deg C gas (incapacitated). inf: off."""
+    release_uncertainty_m: float = 3.0
+    """Above this 95 % radius of the position (the larger of the fix's reported uncertainty and twice the
+    filter's spread) the assistant stops directing: "Position uncertain to N metres: carry on your own way"
+    (`CueKind.OWN_WAY`), hazards still called; directions resume once it is back under. 3 m at 95 % is the NIST
+    PSCR target for indoor positioning. Measured (docs/ASSIST.md): directions computed from a cell 2-3 m off
+    sent the disoriented person the wrong way (-17 points at sigma 2 m against unaided); the filter's own
+    spread stays near 1 m at sigma 2 m, so the fix's reported radius is read too. inf: always direct."""
+    watch_first: bool = False
+    """Confirm, then watch: the first update says "Carry on your own way" (`CueKind.OWN_WAY`) and nothing more
+    is said while the person's own moves keep to a shortest way under the assistant's belief; directions start
+    at the first move that does not, or at the first thing the person cannot know (fire cutting the route, gas
+    too hot to cross, a turn back, a request). Off in the library and the stream (directions from the start);
+    on in `firenav assist evaluate` (`EvalConfig.assist`), where it was measured better for every person model
+    (docs/ASSIST.md)."""
     air: AirModel = field(default_factory=AirModel)
     """Cylinder, consumption and alarm figures."""
 
@@ -122,6 +168,7 @@ class Assistant:
         knowledge: 'plan', 'initial', 'observed' or 'full' (see the module docstring).
         target: the cell to reach (floor, row, col); None: guide to the nearest safe exit only.
         config: thresholds (`AssistConfig`).
+        prior: what the incident commander knows before entry (`policy.EpisodePrior`); `belief-replan` needs it.
     """
 
     def __init__(
@@ -131,6 +178,7 @@ class Assistant:
         knowledge: str = "observed",
         target: tuple[int, int, int] | None = None,
         config: AssistConfig | None = None,
+        prior: EpisodePrior | None = None,
     ) -> None:
         if knowledge not in KNOWLEDGE:
             raise ValueError(f"knowledge must be one of {', '.join(KNOWLEDGE)}, got {knowledge!r}")
@@ -147,6 +195,11 @@ class Assistant:
         self._heuristics: dict[int, np.ndarray] = {}
         self.locator = PositionFilter(building)
         self._uncertain = False
+        self._released = False  # not directing: the fix is too uncertain (release_uncertainty_m)
+        self._spread_m = 0.0
+        self._fix_unc_m = 0.0  # the last reported uncertainty of a fix that was not a dropout
+        self._directing = not self.config.watch_first  # watch_first: directions start at the first wrong move
+        self._watch_state, self._watch_len = -1, None
         self._prev_len: int | None = None
         self.kind = np.ascontiguousarray(building.kind, np.uint8)
         self.cell_m = float(building.cell_m)
@@ -157,7 +210,9 @@ class Assistant:
             if len(t) != 3 or not building.is_walkable(*t):
                 raise ValueError(f"target {target!r} is not a walkable cell (floor, row, col) of {building.name!r}")
             self.target = t
-            self.policy = make_route_policy(policy, self.route_graph, self.search, t, self.config.camera_fov_deg)
+            self.policy = make_route_policy(
+                policy, self.route_graph, self.search, t, self.config.camera_fov_deg, prior=prior
+            )
         else:
             from firenav.assist.policy import check_policy_name
 
@@ -184,6 +239,11 @@ class Assistant:
         self._last_key: tuple | None = None
         self._announced: set[tuple] = set()
         self._last_state = -1
+        self._last_new_s: float | None = None  # when the last new cue was given (the settle window)
+        self._new_state = -1  # the state the person stood in when it was given
+        self._t0_s: float | None = None  # time of the first located update (the prior's step 0)
+        self._seen_now = np.zeros(building.kind.size, np.bool_)
+        self._route_blocked = np.zeros(building.kind.size, np.bool_)
         self._last: Guidance | None = None
         self._hazard_seen: dict[tuple, float] = {}
         self._hazard_prev: set[tuple] = set()
@@ -230,12 +290,15 @@ class Assistant:
             return HEADINGS.index(value)
         return int(round(float(value) / 90.0)) % 4
 
-    def _update_fire(self, obs: Observation) -> None:
+    def _update_fire(self, obs: Observation) -> np.ndarray:
+        """Take the fire report into the belief; returns the cells it showed (flat bool, a reused buffer)."""
+        sn = self._seen_now
+        sn[:] = False
         rep = obs.fire
         if rep is None or self.knowledge == "plan":
-            return
+            return sn
         if self.knowledge == "initial" and self._fire_reports > 0:
-            return
+            return sn
         self._fire_reports += 1
         F, H, W = self.building.shape
         full = self.knowledge in ("full", "initial") and rep.complete
@@ -276,6 +339,15 @@ class Assistant:
         burn = idx(rep.burning)
         if burn is not None:
             self.burning[burn] = True
+        if full:
+            sn[:] = True
+        else:
+            if seen is not None:
+                sn |= seen.reshape(-1)
+            s3 = sn.reshape(F, H, W)
+            for cells in (clear, burn):
+                if cells is not None:
+                    s3[cells] = True
         if rep.temperatures:
             a = np.asarray(rep.temperatures, np.float64).reshape(-1, 4)
             cells = a[:, :3].astype(np.int64)
@@ -291,6 +363,7 @@ class Assistant:
         self._frame_hot_c = None
         if rep.thermal_frame:
             self._frame_hot_c = _thermal_frame_centre_max(rep.thermal_frame)
+        return sn
 
     # --- the decision -------------------------------------------------------------------------------------
     def update(self, observation: Observation | dict[str, Any]) -> Guidance:
@@ -313,7 +386,8 @@ class Assistant:
         if cfg.position_filter and obs.position.uncertainty_m > 0.0:
             fix = self._filtered(obs, fix)
         else:
-            self.locator.p, self._uncertain = None, False  # an exact fix: the filter starts afresh from the next
+            # an exact fix: the filter starts afresh from the next
+            self.locator.p, self._uncertain, self._released = None, False, False
         hazards: dict[tuple, Hazard] = {}
         h = self._heading(obs.heading)
         moved = False
@@ -359,7 +433,12 @@ class Assistant:
                 None,
                 force=True,
             )
-        self._update_fire(obs)
+        seen_now = self._update_fire(obs)
+        if self._t0_s is None:
+            self._t0_s = now
+        if hasattr(self.policy, "observe"):
+            flat = self.burning.reshape(-1)
+            self.policy.observe(int(round(now - self._t0_s)), seen_now, flat & seen_now)
         lost = fix.status in (PositionStatus.OFF_MAP, PositionStatus.IN_WALL)
         f, r, c = self.cell
         state = self.graph.state(f, r, c, self.heading)
@@ -367,10 +446,20 @@ class Assistant:
         self.lifeline.record(cell)
         self.heat_dose += convective_fed_per_min(float(self.temp[f, r, c])) * dt / 60.0
         blocked = self._flat_burning
+        if math.isfinite(cfg.hot_block_c):
+            # gas believed too hot to walk through counts as fire for the routes (not the cell stood on)
+            rb = self._route_blocked
+            np.greater_equal(self.temp.reshape(-1), cfg.hot_block_c, out=rb)
+            rb |= self._flat_burning
+            rb[cell] = self._flat_burning[cell]
+            blocked = rb
         dose_per_step = 1.0 / 60.0
 
         # the lifeline, then the target route
         exit_plan, exit_kind = self.lifeline.route(state, blocked)
+        if exit_plan is None and blocked is not self._flat_burning:
+            blocked = self._flat_burning  # no exit without crossing hot gas: fire alone blocks
+            exit_plan, exit_kind = self.lifeline.route(state, blocked)
         exit_plan, _ = self._sticky(self._exit, state, exit_plan, blocked, None)
         tte = self._time_to_exit(exit_plan)
         margin = self.air.margin_s(tte)
@@ -396,12 +485,17 @@ class Assistant:
             )
 
         target_plan: Plan | None = None
+        raw_len: int | None = None
+        target_blocked = blocked  # what the target route avoids (with the hot gas when the dose check reroutes)
         route_cut: tuple[int, int] | None = None
         want_target = self.target is not None and (self.mode == Mode.TARGET or self._exit_reason == "cut")
         if want_target:
             route_cut = self._cut_ahead(self._route, state, blocked)
             raw = self.policy.route(state, blocked, self.temp, dose_per_step)
+            raw_len = None if raw is None else len(raw)
             target_plan, _ = self._sticky(self._route, state, raw, blocked, getattr(self.policy, "sticky", True))
+            if target_plan is not None and math.isfinite(cfg.dose_limit):
+                target_plan, target_blocked = self._within_dose(state, target_plan, blocked)
             if self.mode == Mode.EXIT and self._exit_reason == "cut" and target_plan is not None and not air_short:
                 self.mode, self._exit_reason, reason = Mode.TARGET, None, "route to the target is open again"
         at_target = self.target is not None and (f, r, c) == self.target
@@ -434,8 +528,8 @@ class Assistant:
 
         if target_plan is not None and self.mode == Mode.TARGET and not holding:
             if cfg.do_no_harm:
-                target_plan = self._carry_on(state, target_plan, blocked)
-            target_plan = self._no_long_back_out(state, target_plan, blocked)
+                target_plan = self._carry_on(state, target_plan, target_blocked)
+            target_plan = self._no_long_back_out(state, target_plan, target_blocked)
         if exit_plan is not None and self.mode == Mode.EXIT:
             exit_plan = self._no_long_back_out(state, exit_plan, blocked)
         plan = target_plan if self.mode == Mode.TARGET else exit_plan
@@ -461,6 +555,13 @@ class Assistant:
             if alert == CueKind.TURN_BACK:
                 cue = CueKind.TURN_BACK
                 spoken = f"Turn back: {reason}. " + spoken
+        if self._released and not lost and not holding and alert is None and plan is not None:
+            # too uncertain to direct: a cue from a cell metres off sends the person the wrong way
+            first, cue, then, covers, seg_key = Step(kind=CueKind.OWN_WAY), CueKind.OWN_WAY, [], (), ("own way",)
+            spoken = f"Position uncertain to {metres(2.0 * self._spread_m)}: carry on your own way."
+            plan_said = None
+        else:
+            plan_said = plan
         if lost:
             cue, first = CueKind.STOP, Step(kind=CueKind.STOP)
             spoken, reason = "Stop: position lost.", "position unusable: " + fix.status.value
@@ -498,6 +599,22 @@ class Assistant:
         key = (self.mode, cue) + seg_key
         new = key != self._last_key and key not in self._announced
         off_route = state != self._last_state and self._last is not None and not self._was_on_route(state)
+        if (
+            new
+            and not off_route
+            and cue in (CueKind.TURN_LEFT, CueKind.TURN_RIGHT)
+            and (self.mode, CueKind.TURN_AROUND, CueKind.TURN_AROUND) + seg_key[1:] in self._announced
+        ):
+            new = False  # the second half of an announced "turn around": the person is doing it already
+        unheeded = (
+            not new
+            and cfg.unheeded_s > 0.0
+            and self._last_new_s is not None
+            and now - self._last_new_s >= cfg.unheeded_s - 1e-9
+            and state == self._new_state
+            and cue in _MOVES
+            and not lost
+        )
         self._last_state = state
         quiet = (
             cfg.do_no_harm
@@ -516,6 +633,79 @@ class Assistant:
             # the person left the announced route for one as short (under the assistant's own belief): they know
             # their way; a correction would only cost them a reaction (do no harm). The route is re-anchored.
             new, reason = False, "on an equally short route of their own: confirmed silently"
+        settling = (
+            off_route
+            and new
+            and not quiet
+            and cfg.settle_s > 0.0
+            and self._last_new_s is not None
+            and now - self._last_new_s <= cfg.settle_s + 1e-9
+            and self.mode == prev_mode
+            and route_cut is None
+            and obs.request is None
+            and not lost
+        )
+        if cfg.watch_first and not self._directing:
+            # do no harm: while the person's own moves keep to a shortest way under the assistant's belief, say
+            # nothing (a cue only costs them a reaction); the first move that does not, or anything the person
+            # cannot know (fire cutting the route, gas too hot to cross, a mode change, a request), starts the
+            # directions
+            moved_now = state != self._watch_state
+            progress = raw_len is not None and self._watch_len is not None and raw_len <= self._watch_len - 1
+            if (
+                self.mode != Mode.TARGET
+                or self.mode != prev_mode
+                or route_cut is not None
+                or target_blocked is not blocked
+                or plan is None
+                or alert is not None
+                or holding
+                or lost
+                or self._released
+                or obs.request is not None
+                or (moved_now and self._watch_len is not None and not progress)
+            ):
+                self._directing = True
+            else:
+                opening = self._watch_len is None
+                if moved_now or opening:
+                    self._watch_state, self._watch_len = state, raw_len
+                return self._emit(
+                    obs,
+                    fix,
+                    "low"
+                    if fix.uncertainty_m > cfg.low_confidence_m or fix.status == PositionStatus.SNAPPED
+                    else "good",
+                    CueKind.OWN_WAY,
+                    Step(kind=CueKind.OWN_WAY),
+                    None,
+                    exit_plan,
+                    "Carry on your own way: I will call if the way goes wrong." if opening else "",
+                    "watching: the person's own way is a shortest one",
+                    hazards,
+                    exit_kind,
+                    tte,
+                    margin,
+                    force=opening or obs.request == Request.REPEAT,
+                )
+        if settling:
+            # the person has not had time to act on the last cue: the correction waits, the announced route stays
+            return self._emit(
+                obs,
+                fix,
+                "low" if fix.uncertainty_m > cfg.low_confidence_m or fix.status == PositionStatus.SNAPPED else "good",
+                self._last.cue if self._last is not None else cue,
+                self._last.step if self._last is not None else first,
+                plan,
+                exit_plan,
+                "",
+                "off route just after a cue: waiting for the person to act on it",
+                hazards,
+                exit_kind,
+                tte,
+                margin,
+                force=False,
+            )
         if off_route and plan is not None and new:
             reason = reason or "off route: corrected"
         if route_cut is not None and self.mode == Mode.TARGET and plan is not None:
@@ -523,10 +713,14 @@ class Assistant:
             reason = reason or f"route cut by fire {metres(route_cut[1] * self.cell_m)} ahead: replanned"
         if obs.request == Request.REPEAT and not lost:
             new, reason = True, reason or "repeat requested"
+        elif unheeded:
+            new, reason = True, reason or "no move since the cue: said again"
         if self.mode != prev_mode:
             new = True
         if not reason:
             reason = "next action" if new else "unchanged"
+        if new:
+            self._last_new_s, self._new_state = now, state
         self._last_key = key
         self._prev_len = None if plan is None else len(plan)
         if quiet:
@@ -554,7 +748,7 @@ class Assistant:
             ),
             cue,
             first,
-            plan,
+            plan_said,
             exit_plan,
             spoken,
             reason,
@@ -713,6 +907,33 @@ class Assistant:
             float(1 + len(rest)),
         )
 
+    def _route_dose(self, plan: Plan) -> float:
+        """Heat dose (FED) the person would take walking `plan` at the believed gas temperatures and their pace."""
+        if len(plan) == 0:
+            return 0.0
+        cells = plan.states[1:] >> 2
+        t = self.temp.reshape(-1)[cells].astype(np.float64)
+        per_min = np.maximum(t, 20.0) ** 3.61 / 4.1e8  # ISO 13571 convective heat (as convective_fed_per_min)
+        a = plan.actions
+        walk = (a == FORWARD) | (a == BACK) | (a == JUMP)
+        secs = np.where(walk, self.cell_m / self._pace(), self.config.turn_s)
+        return float(np.sum(per_min * secs) / 60.0)
+
+    def _within_dose(self, state: int, plan: Plan, blocked: np.ndarray) -> tuple[Plan | None, np.ndarray]:
+        """(`plan`, blocked), or the way round hot gas and the mask it avoids when walking `plan` would take the
+        dose past `dose_limit`; (None, blocked) when no way within the budget is known."""
+        cfg = self.config
+        budget = cfg.dose_limit - self.heat_dose
+        if self._route_dose(plan) < budget:
+            return plan, blocked
+        hot = np.asarray(blocked, np.bool_) | (self.temp.reshape(-1) >= cfg.hot_gas_c)
+        hot[int(state) >> 2] = bool(blocked[int(state) >> 2])
+        goal = int(plan.states[-1]) >> 2
+        alt = self.search.astar(int(state), goal, hot, self._heuristic(goal))
+        if alt is not None and self._route_dose(alt) < budget:
+            return alt, hot
+        return None, blocked
+
     def _hazard_just_ahead(self, state: int) -> bool:
         """Fire believed, or gas of `hot_gas_c`, in the two cells ahead: backing away from it is a retreat."""
         f, r, c, h = self.graph.pose(state)
@@ -765,7 +986,13 @@ class Assistant:
         if est is None:
             return fix
         cell, spread = est
-        self._uncertain = spread > self.config.uncertain_spread_m
+        cfg = self.config
+        self._uncertain = spread > cfg.uncertain_spread_m
+        unc = float(p.uncertainty_m)
+        if unc < self.locator.dropout_m:
+            self._fix_unc_m = unc  # a dropout says nothing about the tracker's accuracy
+        self._spread_m = max(spread, 0.5 * self._fix_unc_m)
+        self._released = 2.0 * self._spread_m > cfg.release_uncertainty_m
         status = PositionStatus.OK if fix.status == PositionStatus.OK else PositionStatus.SNAPPED
         return PositionFix(status=status, cell=cell, heading=None, uncertainty_m=round(2.0 * spread, 1))
 

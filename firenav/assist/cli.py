@@ -74,6 +74,12 @@ def assist(
     agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first's)."),
     coverage: Optional[float] = typer.Option(None, "--coverage", help="With --replay: the coverage level."),
     as_json: bool = typer.Option(False, "--json", help="With --replay: guidance JSON lines instead of narration."),
+    assist_opts: str = typer.Option(
+        "",
+        "--assist",
+        help="AssistConfig fields NAME=VALUE, e.g. watch_first=true (the evaluated configuration: confirm, then "
+        "direct from the first wrong move).",
+    ),
 ) -> None:
     """Read one observation JSON per line on stdin, write one guidance JSON per line on stdout."""
     if ctx.invoked_subcommand is not None:
@@ -96,7 +102,11 @@ def assist(
         return
     if plan is None:
         raise typer.BadParameter("--plan is required (or use a sub-command: evaluate, schema)")
-    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir)
+    try:
+        acfg = _assist_config(assist_opts)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg)
 
 
 def _check_speak_dir(speak: Path) -> None:
@@ -110,11 +120,11 @@ def _check_speak_dir(speak: Path) -> None:
         )
 
 
-def _make_assistant(building: Any, policy: str, knowledge: str, target: Any) -> Any:
+def _make_assistant(building: Any, policy: str, knowledge: str, target: Any, config: Any = None) -> Any:
     from firenav.assist.assistant import Assistant
 
     try:
-        return Assistant(building, policy=policy, knowledge=knowledge, target=target)
+        return Assistant(building, policy=policy, knowledge=knowledge, target=target, config=config)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
 
@@ -211,11 +221,17 @@ class _StreamChecks:
 
 
 def _stream(
-    building: Any, policy: str, knowledge: str, target: Any, speak: Optional[Path], thermal_dir: Optional[Path] = None
+    building: Any,
+    policy: str,
+    knowledge: str,
+    target: Any,
+    speak: Optional[Path],
+    thermal_dir: Optional[Path] = None,
+    config: Any = None,
 ) -> None:
     from firenav.assist.schema import ErrorReport, parse_observation_line
 
-    assistant = _make_assistant(building, policy, knowledge, target)
+    assistant = _make_assistant(building, policy, knowledge, target, config)
     checks = _StreamChecks(building, thermal_dir)
     out = sys.stdout
     for n, line in enumerate(sys.stdin, 1):
@@ -348,13 +364,14 @@ def _replay(
         typer.echo(f"outcome: {info['outcome']} after {info['steps']} s, heat dose {info['heat_dose']:.3f}")
 
 
-def _assist_config(text: str):
-    """AssistConfig with NAME=VALUE overrides (numbers, true/false); ValueError naming a bad item."""
+def _assist_config(text: str, base: Any = None):
+    """AssistConfig (`base`, default AssistConfig()) with NAME=VALUE overrides (numbers, true/false); ValueError
+    naming a bad item."""
     from dataclasses import fields, replace
 
     from firenav.assist.assistant import AssistConfig
 
-    cfg = AssistConfig()
+    cfg = base if base is not None else AssistConfig()
     types = {f.name: type(getattr(cfg, f.name)) for f in fields(AssistConfig)}
     allowed = sorted(k for k, t in types.items() if t in (bool, int, float))
     over: dict = {}
@@ -399,7 +416,10 @@ def evaluate_cmd(
     perfect: bool = typer.Option(False, "--perfect-listener", help="Diagnostic: a person with no human limits."),
     limits: str = typer.Option("", "--limits", help="Override human limits, e.g. reaction_s=0,p_miss=0 (ablations)."),
     assist: str = typer.Option(
-        "", "--assist", help="Override AssistConfig fields, e.g. walk_backwards=false,anticipate_moves=3 (ablations)."
+        "",
+        "--assist",
+        help="Override AssistConfig fields, e.g. watch_first=false,dose_limit=inf,settle_s=0 (ablations; the "
+        "evaluation's default watches first).",
     ),
     out: Path = typer.Option(
         Path("out/assist/evaluation.json"), "--out", help="Summary and records (JSON; out/ is git-ignored)."
@@ -428,7 +448,7 @@ def evaluate_cmd(
                     )
                 over[k.strip()] = float(v)
             lim = replace(lim, **over)
-        acfg = _assist_config(assist)
+        acfg = _assist_config(assist, EvalConfig().assist)  # the evaluation's own default (watch first)
         over_drift = []
         for item in (x for x in drift.split(",") if x.strip()):
             k, sep, v = item.partition("=")

@@ -42,6 +42,7 @@ from firenav.assist.air import AirModel
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.lifeline import Lifeline
 from firenav.assist.person import PERFECT, Firefighter, HumanLimits, person_model
+from firenav.assist.policy import EpisodePrior
 from firenav.assist.schema import Mode
 from firenav.env.kernels import BACK, FORWARD, JUMP
 from firenav.fire.kernels import BURNING
@@ -89,8 +90,9 @@ class EvalConfig:
     """Which conditions to run."""
     limits: HumanLimits = field(default_factory=HumanLimits)
     """The simulated firefighter's limits."""
-    assist: AssistConfig = field(default_factory=AssistConfig)
-    """The assistant's thresholds and options (ablations: `firenav assist evaluate --assist NAME=VALUE`)."""
+    assist: AssistConfig = field(default_factory=lambda: AssistConfig(watch_first=True))
+    """The assistant's thresholds and options (ablations: `firenav assist evaluate --assist NAME=VALUE`); the
+    evaluation's assistant confirms and watches first (`AssistConfig.watch_first`)."""
     prior_air_min: tuple[float, float] = (0.0, 6.0)
     """Minutes of air used before entering, drawn uniformly per episode (assumption)."""
     camera_fov_deg: float = 90.0
@@ -258,7 +260,12 @@ def run_episode(
     noise_rng = np.random.default_rng([int(spec.seed) & (2**63 - 1), 0x90E])
     if condition.startswith("assisted"):
         knowledge = condition.split("-", 1)[1]
-        assistant = Assistant(building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist)
+        # what an incident commander knows before entry (belief-replan reads it): never the fire seed
+        ctx = EpisodeContext.from_env(env)
+        prior = EpisodePrior(tuple(spec.start), int(spec.heading), float(spec.coverage), ctx.scenario)
+        assistant = Assistant(
+            building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist, prior=prior
+        )
         person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=True)
     elif condition == "unaided":
         person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=False)

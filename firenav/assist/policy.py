@@ -9,6 +9,8 @@ belief (its knowledge tier decides what that belief holds, not the policy):
 | dstar-lite    | `DStarLite`, repaired incrementally as believed-burning cells change (the registry's D* Lite) |
 | risk-astar    | `GraphSearch.astar` with `risk_costs` from believed fire and temperatures                |
 | astar-replan  | `GraphSearch.astar` from scratch on the believed fire                                    |
+| forecast-replan | `st_astar` over a forecast of the believed fire (`firenav.planners.forecast`)          |
+| belief-replan[:K] | the same plus K fire hypotheses from the incident's prior (`EpisodePrior`)           |
 
 Any other name is taken from the agent registry (`firenav.agents.base.make_agent`, e.g. ``dqn-camera``): the
 agent is driven on a belief world (a `BatchCore` whose fire arrays hold the assistant's belief, its sensors
@@ -19,6 +21,7 @@ that need the episode's future fire (the oracle) cannot guide a person and are r
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -232,19 +235,127 @@ class ForecastRoute(RoutePolicy):
         return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
 
 
+@dataclass(frozen=True)
+class EpisodePrior:
+    """What an incident commander knows of an incident before the crew goes in, and all `belief-replan` may read
+    beyond the assistant's own belief (`firenav.planners.belief`'s docstring): where the crew enters and which
+    way it faces, the reported fire extent (the scenario's coverage level) and the fire model (the scenario's
+    ignition, development and flare-up rules and physics). Never the episode's fire seed or its true fire."""
+
+    start: tuple[int, int, int]
+    heading: int
+    coverage: float
+    scenario: Any
+    """`firenav.fire.scenario.FireScenario` (its coverage is replaced by `coverage`)."""
+
+
+class BeliefRoute(ForecastRoute):
+    """`belief-replan` (branch i23's `BeliefReplanAgent`) on the assistant's belief: `forecast-replan` plus K
+    fire hypotheses drawn from the scenario's prior (`firenav.planners.belief.HypothesisBelief`, seeded from the
+    entry, target, heading and coverage only), re-weighted and refuted on what the feed shows each update
+    (`observe`), each route step charged the probability that its cell burns then. Needs an `EpisodePrior`.
+    The forecast is gated on the prior's coverage, as the agent's is."""
+
+    name = "belief-replan"
+
+    def __init__(
+        self, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], prior: EpisodePrior, k: int = 8
+    ) -> None:
+        from dataclasses import replace
+
+        from firenav.fire.params import FireParams
+        from firenav.fire.scenario import EpisodeSpec
+        from firenav.planners.belief import HypothesisBelief
+
+        super().__init__(graph, search, goal)
+        scenario = replace(prior.scenario, coverage=float(prior.coverage))
+        if isinstance(scenario.params, FireParams):
+            from firenav.planners.forecast import Forecaster
+
+            b = graph.building
+            self.forecaster = Forecaster(b.kind, b.cell_m, scenario.params, self.weights.horizon)
+        # the seed field is not read by the hypotheses (they draw seeds of their own from the other fields)
+        spec = EpisodeSpec(tuple(prior.start), tuple(goal), int(prior.heading), 0, float(prior.coverage))
+        b = graph.building
+        self.belief = HypothesisBelief(b.kind, b.cell_m, spec, scenario, int(k), 4 * self.weights.horizon)
+        self.coverage_target = float(prior.coverage) if prior.coverage > 0.0 else 1.0
+        self.t = 0
+
+    def observe(self, t: int, seen_now: np.ndarray, burning_now: np.ndarray) -> None:
+        """Filter the hypotheses on the cells the feed showed at step t (flat bool masks)."""
+        self.t = max(int(t), 0)
+        self.belief.update(self.t, seen_now, burning_now)
+
+    def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        from firenav.fire.kernels import BURNING, UNBURNT
+
+        st = self._state
+        st[:] = UNBURNT
+        st.reshape(-1)[np.asarray(blocked, np.bool_).reshape(-1)] = BURNING
+        fc_p, fc_t = self.forecaster.run(st, temp, self.coverage_target)
+        bel = self.belief
+        res = self.st.plan(
+            int(state),
+            self.goal_cell,
+            fc_p,
+            fc_t,
+            self.weights,
+            0.0,
+            dose_min_per_step,
+            self.weights.horizon,
+            hyp=bel.burn,
+            hyp_t0=self.t,
+            hyp_w=bel.weights,
+            hyp_ok=bel.ok,
+        )
+        if res is not None:
+            return res[0]
+        return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
+
+
 #: policies implemented directly over the planners (any other name goes through the agent registry)
 ROUTE_POLICIES = {
     "dstar-lite": DStarLiteRoute,
     "risk-astar": RiskAStarRoute,
     "astar-replan": AStarRoute,
     "forecast-replan": ForecastRoute,
+    "belief-replan": BeliefRoute,
 }
 
 
+def _belief_k(name: str) -> int | None:
+    """K of 'belief-replan' (8) or 'belief-replan:K'; None for any other name; ValueError for a bad K."""
+    base, _, arg = name.partition(":")
+    if base != "belief-replan":
+        return None
+    if not arg:
+        return 8
+    try:
+        k = int(arg)
+    except ValueError:
+        raise ValueError(f"policy {name!r}: the part after ':' must be the number of hypotheses") from None
+    if k < 1:
+        raise ValueError(f"policy {name!r}: K must be >= 1, got {k}")
+    return k
+
+
 def make_route_policy(
-    name: str, graph: StateGraph, search: GraphSearch, goal: tuple[int, int, int], camera_fov_deg: float = 90.0
+    name: str,
+    graph: StateGraph,
+    search: GraphSearch,
+    goal: tuple[int, int, int],
+    camera_fov_deg: float = 90.0,
+    prior: EpisodePrior | None = None,
 ) -> RoutePolicy:
     """The route policy `name` for goal cell `goal`; ValueError naming the policy if unknown or unusable."""
+    k = _belief_k(name)
+    if k is not None:
+        if prior is None:
+            raise ValueError(
+                f"policy {name!r} needs the incident's prior (entry, heading, reported fire coverage, fire model): "
+                "give Assistant(prior=EpisodePrior(...)); `firenav assist evaluate` gives it from each episode"
+            )
+        return BeliefRoute(graph, search, goal, prior, k)
     if name in ROUTE_POLICIES:
         return ROUTE_POLICIES[name](graph, search, goal)
     return AgentRoute(graph, search, goal, name, camera_fov_deg)
@@ -252,7 +363,7 @@ def make_route_policy(
 
 def check_policy_name(name: str) -> None:
     """ValueError (listing the known names) if `name` is neither a route policy nor a registered agent."""
-    if name in ROUTE_POLICIES:
+    if name in ROUTE_POLICIES or _belief_k(name) is not None:
         return
     from firenav.agents.base import agent_names, make_agent
 
