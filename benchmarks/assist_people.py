@@ -9,7 +9,7 @@ change; the summary of each goes to OUT_DIR/NAME.json and a compact table of all
 
 Rows: `head-<model>` (the defaults, with the oracle); `sens-<model>-<what>` (one assumption changed: heading
 veer, miscounting, reaction time, missed cues); `noise-<model>-<sigma>` (the assistant gets the position with
-sigma metres of noise and dropouts).
+sigma metres of noise and dropouts); `abl-disoriented-<rule>` (one of the assistant's rules off, AssistConfig).
 """
 
 from __future__ import annotations
@@ -50,6 +50,26 @@ def variants() -> list[tuple[str, dict]]:
     for m in ("expert", "disoriented", "unfamiliar"):
         for s in (1, 2, 3):
             rows.append((f"noise-{m}-{s}", {"person": m, "position_noise_m": float(s)}))
+    # ablations: each of this round's assistant rules off in turn (AssistConfig fields)
+    for name, over in (
+        ("watch-off", {"watch_first": False}),
+        ("settle-off", {"settle_s": 0.0}),
+        ("unheeded-off", {"unheeded_s": 0.0}),
+        ("dose-off", {"dose_limit": float("inf")}),
+        ("hot200", {"dose_limit": float("inf"), "hot_block_c": 200.0}),
+    ):
+        rows.append((f"abl-disoriented-{name}", {"person": "disoriented", "assist": over}))
+    for s in (2, 3):
+        rows.append(
+            (
+                f"abl-disoriented-noise{s}-release-off",
+                {
+                    "person": "disoriented",
+                    "position_noise_m": float(s),
+                    "assist": {"release_uncertainty_m": float("inf")},
+                },
+            )
+        )
     return rows
 
 
@@ -84,6 +104,7 @@ def main(argv: list[str] | None = None) -> dict:
             drift=tuple(over.get("drift", {}).items()),
             limits=replace(HumanLimits(), **over.get("limits", {})),
             position_noise_m=over.get("position_noise_m", 0.0),
+            assist=replace(base.assist, **over.get("assist", {})),
             conditions=base.conditions if name.startswith("head") else NO_ORACLE,
         )
         res = evaluate(cfg, progress=False)

@@ -555,14 +555,17 @@ class Assistant:
             if alert == CueKind.TURN_BACK:
                 cue = CueKind.TURN_BACK
                 spoken = f"Turn back: {reason}. " + spoken
-        if self._released and not lost and not holding and alert is None and plan is not None:
-            # too uncertain to direct: a cue from a cell metres off sends the person the wrong way
+        released = self._released and not (alert == CueKind.TURN_BACK and self._exit_reason in ("air", "request"))
+        if released:
+            # too uncertain to direct: a cue from a cell metres off sends the person the wrong way, and so does a
+            # hold or a turn back for fire believed from there (the camera's view is placed at that cell); only
+            # a turn back for air (position-free) is still said
             first, cue, then, covers, seg_key = Step(kind=CueKind.OWN_WAY), CueKind.OWN_WAY, [], (), ("own way",)
             spoken = f"Position uncertain to {metres(2.0 * self._spread_m)}: carry on your own way."
             plan_said = None
         else:
             plan_said = plan
-        if lost:
+        if lost and not released:
             cue, first = CueKind.STOP, Step(kind=CueKind.STOP)
             spoken, reason = "Stop: position lost.", "position unusable: " + fix.status.value
             then, covers, seg_key = [], (), ("lost",)

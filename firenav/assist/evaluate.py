@@ -43,7 +43,7 @@ from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.lifeline import Lifeline
 from firenav.assist.person import PERFECT, Firefighter, HumanLimits, person_model
 from firenav.assist.policy import EpisodePrior
-from firenav.assist.schema import Mode
+from firenav.assist.schema import CueKind, Mode
 from firenav.env.kernels import BACK, FORWARD, JUMP
 from firenav.fire.kernels import BURNING
 from firenav.fire.scenario import EpisodeSpec
@@ -312,7 +312,12 @@ def run_episode(
         obs, _, term, trunc, info = env.step(int(a))
         if term or trunc:
             break
-        if assistant is not None and assistant.mode == Mode.EXIT and kind[tuple(int(x) for x in core.pos[0])] == EXIT:
+        if (
+            assistant is not None
+            and assistant.mode == Mode.EXIT
+            and g.cue != CueKind.OWN_WAY  # told to turn back, not left to their own way
+            and kind[tuple(int(x) for x in core.pos[0])] == EXIT
+        ):
             info = dict(info, outcome="exited")  # turned back and out: safe, but the target was not reached
             break
     steps = int(info["steps"])
