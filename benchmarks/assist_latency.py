@@ -1,4 +1,5 @@
-"""Decision latency of the navigation assistant on the paper building (goal: p99 <= 10 ms per decision).
+"""Decision latency of the navigation assistant on the paper building (goal: p99 <= 10 ms per decision, 50 ms
+with belief-replan).
 
 One decision = `Assistant.update(observation_dict)`: validating the observation (pydantic), updating the fire
 belief, repairing the route (D* Lite by default), the lifeline, hazards and the cue. Measured inside the
@@ -25,6 +26,11 @@ import numpy as np
 
 # run from a checkout: its firenav wins over an installed one
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _goal(policy: str) -> float:
+    """Issue 25's p99 goal per decision: 50 ms for belief-replan (K hypotheses), 10 ms for the others."""
+    return 50.0 if policy.startswith("belief-replan") else 10.0
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -62,7 +68,7 @@ def main(argv: list[str] | None = None) -> dict:
         "coverages": list(covs),
         "machine": f"{platform.machine()} {os.cpu_count()} cpus (shared; timings indicative)",
         "warmup_s": round(time.perf_counter() - t0, 2),
-        "goal_p99_ms": 10.0,
+        "goal_p99_ms": "10 (belief-replan: 50)",
     }
     # the policies interleaved episode by episode, so each sees the same machine load
     acc = {(p, c): ([], [], []) for p in policies for c in ("assisted-observed", "assisted-full")}
@@ -88,8 +94,9 @@ def main(argv: list[str] | None = None) -> dict:
             "first_decision_p50_ms": round(float(np.median(first)), 3),
             "cpu_p50_ms": round(float(np.percentile(c, 50)), 3),
             "cpu_p99_ms": round(float(np.percentile(c, 99)), 3),
-            "goal_met": bool(np.percentile(a, 99) <= 10.0),
-            "goal_met_cpu": bool(np.percentile(c, 99) <= 10.0),
+            "goal_p99_ms": _goal(pol),
+            "goal_met": bool(np.percentile(a, 99) <= _goal(pol)),
+            "goal_met_cpu": bool(np.percentile(c, 99) <= _goal(pol)),
         }
     out["load_average"] = list(os.getloadavg())
     out["command"] = "benchmarks/assist_latency.py " + " ".join(sys.argv[1:] if argv is None else argv)

@@ -55,7 +55,7 @@ def variants() -> list[tuple[str, dict]]:
         ("watch-off", {"watch_first": False}),
         ("settle-off", {"settle_s": 0.0}),
         ("unheeded-off", {"unheeded_s": 0.0}),
-        ("dose-off", {"dose_limit": float("inf")}),
+        ("dose-0.6", {"dose_limit": 0.6}),
         ("hot200", {"dose_limit": float("inf"), "hot_block_c": 200.0}),
     ):
         rows.append((f"abl-disoriented-{name}", {"person": "disoriented", "assist": over}))

@@ -68,21 +68,22 @@ def test_a_cue_left_unheeded_is_said_again() -> None:
 
 def test_route_through_hot_gas_goes_round_or_holds() -> None:
     hot = [[0, 1, c, 400.0] for c in (3, 4, 5, 6)]  # the top corridor full of 400 deg C gas
-    a = Assistant(LOOP, target=(0, 1, 8))
+    on = AssistConfig(dose_limit=0.6)
+    a = Assistant(LOOP, target=(0, 1, 8), config=on)
     g = a.update(obs(0, 0, 1, 1, "E", fire={"temperatures": hot}))
     cells = set(g.route)
     assert g.route[-1] == (0, 1, 8) and not cells & {(0, 1, c) for c in (3, 4, 5, 6)}  # the way round, south
-    # dose check off: the shortest route straight through the gas (the person cannot feel it)
-    b = Assistant(LOOP, target=(0, 1, 8), config=AssistConfig(dose_limit=float("inf")))
+    # dose check off (the default): the shortest route straight through the gas (the person cannot feel it)
+    b = Assistant(LOOP, target=(0, 1, 8))
     g = b.update(obs(0, 0, 1, 1, "E", fire={"temperatures": hot}))
     assert (0, 1, 4) in g.route
     # no way round: the route counts as cut, the person holds (then turns back)
     hot2 = hot + [[0, 3, c, 400.0] for c in (3, 4, 5, 6)]
-    c = Assistant(LOOP, target=(0, 1, 8))
+    c = Assistant(LOOP, target=(0, 1, 8), config=on)
     g = c.update(obs(0, 0, 1, 1, "E", fire={"temperatures": hot2}))
     assert g.cue == CueKind.STOP and "hold" in g.reason and g.mode == Mode.TARGET
     # a short crossing of mild gas stays within the dose budget: taken
-    d = Assistant(LOOP, target=(0, 1, 8))
+    d = Assistant(LOOP, target=(0, 1, 8), config=on)
     g = d.update(obs(0, 0, 1, 1, "E", fire={"temperatures": [[0, 1, 4, 120.0]]}))
     assert (0, 1, 4) in g.route
 
@@ -191,3 +192,19 @@ def test_belief_replan_needs_the_prior_and_matches_the_agents_hypotheses() -> No
     f, r, c = spec.start
     g = a.update(obs(0, f, r, c, "NESW"[spec.heading], fire={"burning": [], "view": {"fov_deg": 90.0}}))
     assert g.route and g.route[-1] == tuple(spec.target)
+
+
+def test_watch_first_confirms_then_directs_from_the_first_wrong_move() -> None:
+    from firenav.assist.cli import _assist_config
+    from firenav.assist.evaluate import EvalConfig
+
+    # the evaluation measures the watching assistant; the library and the stream direct from the start
+    assert EvalConfig().assist.watch_first and not AssistConfig().watch_first
+    assert _assist_config("settle_s=0", EvalConfig().assist).watch_first
+    a = Assistant(LINE, target=(0, 1, 7), config=AssistConfig(watch_first=True))
+    g = a.update(obs(0, 0, 1, 2, "E"))
+    assert g.new and g.cue == CueKind.OWN_WAY and g.spoken.startswith("Carry on your own way")
+    assert not a.update(obs(1, 0, 1, 3, "E")).new  # a step along the shortest way: nothing said
+    assert not a.update(obs(2, 0, 1, 4, "E")).new
+    g = a.update(obs(3, 0, 1, 4, "W"))  # turned away from the target: directions start
+    assert g.new and g.cue == CueKind.TURN_AROUND

@@ -128,12 +128,13 @@ class AssistConfig:
     inf (default): off. Measured (docs/ASSIST.md): 200 deg C halves the disoriented person's harm but turns a
     quarter of them back out (success -8 points); `dose_limit` does better. When no exit is open without such
     cells, the exit route may cross them."""
-    dose_limit: float = 0.6
+    dose_limit: float = math.inf
     """A route to the target along which the person's heat dose (FED, ISO 13571 convective heat, at the
     believed gas temperatures and the person's pace) would pass this is not given: the way round the gas of
     `hot_gas_c` or more is taken, and with none the route counts as cut (hold, then turn back). The person feels
-    only the fire beside them, not the gas ahead. Traced on disoriented episodes: "Forward 22 metres" into
-    180-530 deg C gas (incapacitated). inf: off."""
+    only the fire beside them, not the gas ahead (traced: "Forward 22 metres" into 180-530 deg C gas,
+    incapacitated). inf (default): off. Measured (docs/ASSIST.md, ablations): 0.6 cost the disoriented person
+    3 points observed and 5 full with no less harm once the assistant watches first, so it is not the default."""
     release_uncertainty_m: float = 3.0
     """Above this 95 % radius of the position (the larger of the fix's reported uncertainty and twice the
     filter's spread) the assistant stops directing: "Position uncertain to N metres: carry on your own way"
