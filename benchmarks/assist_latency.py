@@ -10,7 +10,7 @@ time (`time.thread_time`: what the wall time would be on a core of its own; the 
 average is recorded beside them). Prints JSON; --out also writes it.
 
     .venv/bin/python benchmarks/assist_latency.py --episodes 6 --coverage 0.1,0.3 \
-        --policy dstar-lite,forecast-replan --out results/assist/latency.json
+        --policy dstar-lite,forecast-replan,belief-replan --out results/assist/latency.json
 """
 
 from __future__ import annotations
