@@ -114,7 +114,9 @@ def make_sb3(cfg, pool):
 
     venv = Vec()
     space = venv.env.single_observation_space
-    arch = architecture(tuple(cfg.sensors), {k: tuple(space[k].shape) for k in cfg.sensors}, cfg.hidden)
+    arch = architecture(
+        tuple(cfg.sensors), {k: tuple(space[k].shape) for k in cfg.sensors}, cfg.hidden, network=cfg.network
+    )
 
     class Extractor(BaseFeaturesExtractor):
         def __init__(self, observation_space: gym.spaces.Dict) -> None:
@@ -126,16 +128,7 @@ def make_sb3(cfg, pool):
             x = dict(obs)
             if "seen_fire" in x:
                 x["seen_fire"] = x["seen_fire"] * 127.0
-            net = self.net
-            parts = []
-            if net.thermal is not None:
-                t = x["thermal"]
-                parts.append(net.thermal(t.reshape(t.shape[0], 1, *t.shape[-2:]) / 255.0).flatten(1))
-            if net.seen is not None:
-                parts.append(net.seen(x["seen_fire"] / 127.0).flatten(1))
-            for k in net.vector_keys:
-                parts.append(x[k].reshape(x[k].shape[0], -1))
-            return net.trunk(torch.cat(parts, 1))
+            return self.net.features(x)
 
     model = PPO(
         "MultiInputPolicy",

@@ -8,6 +8,9 @@ The network is sized for two CPU cores (docs/PERFORMANCE.md): a Nature-sized CNN
     seen_fire int8 [6, 15, 15]   -> conv 16 @ 3x3 /2 -> conv 32 @ 3x3 /2 -> 288
     vectors  float32 (pointgoal, waypoint, vitals, seen_waypoint, ...) -> concatenated
     trunk    Linear(256 + 288 + V, hidden) -> ReLU -> Linear(hidden, hidden) -> ReLU -> logits [5], value [1]
+    ppo-mlp  (the CPU-sized network, `network='ppo-mlp'`) no convolution: thermal average-pooled 32^2 -> 8^2 = 64
+             inside the net (the coarse thermal summary), seen_fire flattened (1,350), vectors -> the same trunk;
+             about 2 x 10^5 multiply-adds per frame, all in matrix products (fast on CPU, also backwards)
     residual (rl-residual) logits += prior_scale * onehot(the seen_waypoint route's action): the untrained
              policy's greedy action is D* Lite's rule, and RL learns where to depart from it
 
@@ -74,11 +77,23 @@ def route_rule(w: torch.Tensor) -> torch.Tensor:
     return a
 
 
+NETWORKS = ("ppo-small", "ppo-mlp")
+"""`ppo-small`: conv branches (module docstring); `ppo-mlp`: the CPU-sized one, thermal average-pooled to 8 x 8
+inside the net and seen_fire flattened, both into the MLP trunk (no convolution: on one CPU core a conv's
+backward pass cost 47 % of an update, docs/PERFORMANCE.md)."""
+
+
 def architecture(
-    sensors: tuple[str, ...], obs_shapes: dict[str, tuple[int, ...]], hidden: int, prior_scale: float = 0.0
+    sensors: tuple[str, ...],
+    obs_shapes: dict[str, tuple[int, ...]],
+    hidden: int,
+    prior_scale: float = 0.0,
+    network: str = "ppo-small",
 ) -> dict[str, Any]:
     """What the network is built from (saved in every checkpoint). prior_scale > 0 (needs seen_waypoint) makes
     the policy residual: logits = head + prior_scale * onehot(route_rule(seen_waypoint))."""
+    if network not in NETWORKS:
+        raise ValueError(f"unknown PPO network {network!r}; known: {', '.join(NETWORKS)}")
     if prior_scale > 0 and "seen_waypoint" not in sensors:
         raise ValueError("a residual policy (prior_scale > 0) needs the seen_waypoint sensor")
     for k in sensors:
@@ -89,7 +104,7 @@ def architecture(
     if "seen_fire" in sensors and tuple(obs_shapes["seen_fire"])[0] != 6:
         raise ValueError(f"the PPO network reads 6-channel seen_fire, got {tuple(obs_shapes['seen_fire'])}")
     return {
-        "network": "ppo-small",
+        "network": network,
         "sensors": list(sensors),
         "obs_shapes": {k: list(obs_shapes[k]) for k in sensors},
         "vector_keys": [k for k in sensors if k not in IMAGE_KEYS],
@@ -109,14 +124,19 @@ class ActorCritic(nn.Module):
         self.vector_keys = tuple(arch["vector_keys"])
         self.prior_scale = float(arch.get("prior_scale", 0.0))
         width = 0
+        self.mlp = arch.get("network", "ppo-small") == "ppo-mlp"
+        self.has_thermal, self.has_seen = "thermal" in sensors, "seen_fire" in sensors
         self.thermal = None
-        if "thermal" in sensors:
+        self.seen = None
+        if self.mlp:  # no parameters before the trunk: thermal pooled to 8 x 8, seen_fire flat
+            width += 64 if "thermal" in sensors else 0
+            width += int(np.prod(shapes["seen_fire"])) if "seen_fire" in sensors else 0
+        elif "thermal" in sensors:
             self.thermal = nn.Sequential(
                 nn.Conv2d(1, 8, 4, stride=4), nn.ReLU(), nn.Conv2d(8, 16, 3, stride=2, padding=1), nn.ReLU()
             )
             width += 16 * 4 * 4
-        self.seen = None
-        if "seen_fire" in sensors:
+        if "seen_fire" in sensors and not self.mlp:
             s = shapes["seen_fire"][-1]
             self.seen = nn.Sequential(
                 nn.Conv2d(6, 16, 3, stride=2), nn.ReLU(), nn.Conv2d(16, 32, 3, stride=2), nn.ReLU()
@@ -136,22 +156,56 @@ class ActorCritic(nn.Module):
         nn.init.orthogonal_(self.pi.weight, 0.01)
         nn.init.orthogonal_(self.v.weight, 1.0)
 
-    def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+    def prepare(self, x: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The parameter-free part of the forward pass, done once per batch: for `ppo-mlp` the trunk's float
+        input `flat` [B, D] (pooled thermal, scaled seen_fire, vectors), for `ppo-small` the observations as
+        given; plus `rule` [B], the route's action, for a residual policy. The learner prepares a rollout once
+        and indexes minibatches of it, instead of converting uint8 / int8 again in every epoch."""
+        p: dict[str, torch.Tensor] = {}
+        if self.mlp:
+            parts = []
+            if self.has_thermal:
+                t = x["thermal"].reshape(x["thermal"].shape[0], 1, 32, 32).float()
+                parts.append(F.avg_pool2d(t, 4).flatten(1) * (1.0 / 255.0))
+            if self.has_seen:
+                parts.append(x["seen_fire"].flatten(1).float() * (1.0 / INT8_SCALE))
+            for k in self.vector_keys:
+                v = x[k]
+                parts.append(v.reshape(v.shape[0], -1).float())
+            p["flat"] = torch.cat(parts, dim=1)
+        else:
+            p.update(x)
+        if self.prior_scale > 0:
+            p["rule"] = route_rule(x["seen_waypoint"])
+        return p
+
+    def features_prepared(self, p: dict[str, torch.Tensor]) -> torch.Tensor:
+        if self.mlp:
+            return self.trunk(p["flat"])
         parts = []
         if self.thermal is not None:
-            t = x["thermal"]
+            t = p["thermal"]
             parts.append(self.thermal(t.reshape(t.shape[0], 1, *t.shape[-2:]).float() * (1.0 / 255.0)).flatten(1))
         if self.seen is not None:
-            parts.append(self.seen(x["seen_fire"].float() * (1.0 / INT8_SCALE)).flatten(1))
+            parts.append(self.seen(p["seen_fire"].float() * (1.0 / INT8_SCALE)).flatten(1))
         for k in self.vector_keys:
-            v = x[k]
+            v = p[k]
             parts.append(v.reshape(v.shape[0], -1).float())
-        z = self.trunk(torch.cat(parts, dim=1))
+        return self.trunk(torch.cat(parts, dim=1))
+
+    def features(self, x: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The trunk's output [B, hidden] (SB3's features extractor in benchmarks/ppo_throughput.py is this)."""
+        return self.features_prepared(self.prepare(x))
+
+    def forward_prepared(self, p: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        z = self.features_prepared(p)
         logits = self.pi(z)
         if self.prior_scale > 0:  # residual policy: the route's action gets a fixed head start
-            rule = route_rule(x["seen_waypoint"])
-            logits = logits + self.prior_scale * F.one_hot(rule, 5).to(logits.dtype)
+            logits = logits + self.prior_scale * F.one_hot(p["rule"], 5).to(logits.dtype)
         return logits, self.v(z).squeeze(1)
+
+    def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.forward_prepared(self.prepare(x))
 
 
 def to_tensors(enc: dict[str, np.ndarray], device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
@@ -167,7 +221,7 @@ def load_policy(path: str) -> tuple[ActorCritic, dict[str, Any]]:
     """(network in eval mode, metadata) of a PPO checkpoint; CheckpointError for a foreign one."""
     tensors, meta = load_checkpoint(path)
     arch = meta.get("architecture") or {}
-    if arch.get("network") != "ppo-small":
+    if arch.get("network") not in NETWORKS:
         raise CheckpointError(f"checkpoint {path} is not a PPO checkpoint (network {arch.get('network')!r})")
     net = ActorCritic(arch)
     load_state_into(net, tensors, "net.", path)

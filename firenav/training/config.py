@@ -42,6 +42,9 @@ class PPOConfig:
     """Vector steps per rollout (a batch is num_envs * num_steps frames)."""
     hidden: int = 128
     """Width of the trunk's two hidden layers."""
+    network: str = "ppo-small"
+    """'ppo-small' (conv branches) or 'ppo-mlp' (thermal pooled to 8 x 8 and seen_fire flat into the MLP trunk:
+    the CPU-sized one, firenav.agents.ppo)."""
     prior_scale: float = 0.0
     """Residual policy: logits += prior_scale * onehot(seen_waypoint route's action) (0: off; needs seen_waypoint)."""
     total_frames: int = 1_000_000
@@ -144,7 +147,31 @@ def residual_config(**overrides: Any) -> PPOConfig:
     """`rl-residual`: the same-tier route `seen_waypoint` plus thermal (32^2), seen_fire, vitals, pointgoal and
     waypoint; a residual policy whose untrained greedy action is the seen_waypoint route's (D* Lite's rule,
     prior_scale 3: the route's action has probability 0.83 before learning), and PPO learns when to depart."""
-    cfg = PPOConfig(prior_scale=3.0, bc_frames=0, bc_coef=0.0)
+    cfg = PPOConfig(
+        prior_scale=3.0,
+        bc_frames=0,
+        bc_coef=0.0,
+        # CPU-sized (docs/PERFORMANCE.md): no convolution, 128 envs x 32 steps, minibatches of 1,024
+        network="ppo-mlp",
+        num_envs=128,
+        num_steps=32,
+        minibatch_size=1024,
+        total_frames=10_000_000,
+        # exploration of departures: the prior already samples off-route 17 % of the time; keep it from collapsing
+        ent_coef=0.01,
+        # the dose counts: heat_dose_coef x the FED gained (1.0 incapacitates, which ends the episode at -10)
+        train_shaping={
+            "progress_coef": 0.1,
+            "step_cost": 0.01,
+            "near_fire_coef": 0.05,
+            "bump_cost": 0.02,
+            "heat_dose_coef": 2.0,
+        },
+        eval_every=1_000_000,
+        eval_episodes=96,
+        save_every=1_000_000,
+        log_every=131_072,
+    )
     return cfg.replace(**overrides) if overrides else cfg
 
 

@@ -106,7 +106,7 @@ class PPOTrainer:
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
         shapes = {k: tuple(space[k].shape) for k in self.sensors}
-        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale)
+        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network)
         self.net = ActorCritic(self.arch)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         specs = {}
@@ -205,12 +205,12 @@ class PPOTrainer:
                 t0 = time.perf_counter()
                 with torch.no_grad():
                     logits, value = self.net(to_tensors(self.enc))
-                    probs = torch.softmax(logits, 1)
-                    action = torch.multinomial(probs, 1).squeeze(1).numpy()
+                    logp_all = F.log_softmax(logits, 1)
+                    action = torch.multinomial(logp_all.exp(), 1).squeeze(1).numpy()
                 teacher = self.teacher_now
                 if imitating:
                     action = np.where(self.rng.random(N) < beta, teacher, action)
-                logp = torch.log(probs.gather(1, torch.as_tensor(action)[:, None]).squeeze(1) + 1e-12).numpy()
+                logp = logp_all.gather(1, torch.as_tensor(action)[:, None]).squeeze(1).numpy()
                 t1 = time.perf_counter()
                 obs, reward, term, trunc, info = self.env.step(action)
                 t2 = time.perf_counter()
@@ -270,7 +270,8 @@ class PPOTrainer:
 
     def _update(self, buf: RolloutStorage, adv: np.ndarray, ret: np.ndarray, imitating: bool) -> None:
         cfg = self.cfg
-        obs = to_tensors(buf.flat())
+        with torch.no_grad():  # the parameter-free part of the forward pass, once per rollout (not per epoch)
+            obs = self.net.prepare(to_tensors(buf.flat()))
         act = torch.as_tensor(buf.actions.reshape(-1))
         old_logp = torch.as_tensor(buf.logp.reshape(-1))
         teach = torch.as_tensor(buf.teacher.reshape(-1))
@@ -282,7 +283,7 @@ class PPOTrainer:
             perm = torch.randperm(cfg.batch)
             for s in range(0, cfg.batch, cfg.minibatch_size):
                 mb = perm[s : s + cfg.minibatch_size]
-                logits, v = self.net({k: x[mb] for k, x in obs.items()})
+                logits, v = self.net.forward_prepared({k: x[mb] for k, x in obs.items()})
                 logp_all = F.log_softmax(logits, 1)
                 ent = -(logp_all.exp() * logp_all).sum(1).mean()
                 v_loss = 0.5 * ((v - ret_t[mb]) ** 2).mean()
