@@ -46,6 +46,7 @@ def bench_ours(cfg, pool, frames: int) -> float:
 
     with tempfile.TemporaryDirectory() as d:
         tr = PPOTrainer(cfg, d, episode_pool=pool, quiet=True)
+        tr._start_eval = False  # no evaluation in these figures (the residual start's would run first)
         tr.run(stop_at=cfg.batch * 2, snapshot=False)  # warm-up: compile, first prefetch
         f0, t0 = tr.c["frames"], time.perf_counter()
         tr.run(stop_at=f0 + frames, snapshot=False)
@@ -186,11 +187,17 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=None, help="envs (default: the preset's)")
     ap.add_argument("--num-steps", type=int, default=None, help="rollout steps (default: the preset's)")
     ap.add_argument("--minibatch", type=int, default=None, help="minibatch size (default: the preset's)")
+    ap.add_argument("--network", default=None, help="ppo-small | ppo-mlp (default: the preset's)")
     ap.add_argument("--env-only", action="store_true", help="also measure the env alone (random actions)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cfg = make_cfg(args.config, args.frames).replace(threads=args.threads)
-    for field, val in (("num_envs", args.num_envs), ("num_steps", args.num_steps), ("minibatch_size", args.minibatch)):
+    for field, val in (
+        ("num_envs", args.num_envs),
+        ("num_steps", args.num_steps),
+        ("minibatch_size", args.minibatch),
+        ("network", args.network),
+    ):
         if val is not None:
             cfg = cfg.replace(**{field: val})
     pool = pool_for(cfg, args.pool_per_level)
@@ -209,6 +216,7 @@ def main() -> None:
     out = {
         "config": args.config,
         "sensors": list(cfg.sensors),
+        "network": cfg.network,
         "num_envs": cfg.num_envs,
         "num_steps": cfg.num_steps,
         "update_epochs": cfg.update_epochs,

@@ -94,3 +94,43 @@ def test_shipped_rl_models_are_observed_tier_with_full_metadata() -> None:
         assert agent.knowledge == "observed" and set(agent.required_sensors()) == set(meta["sensors"])
     planner_out = {"seen_waypoint", "fire_waypoint"}
     assert not planner_out & set(read_metadata(os.path.join(MODELS_DIR, SHIPPED["rl-camera"]))["sensors"])
+
+
+def _fake_batch(B: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    return {
+        "thermal": torch.randint(0, 256, (B, 32, 32), dtype=torch.uint8, generator=g),
+        "seen_fire": torch.randint(-127, 128, (B, 6, 15, 15), dtype=torch.int8, generator=g),
+        "vitals": torch.rand(B, 2, generator=g),
+        "seen_waypoint": (torch.rand(B, 8, generator=g) < 0.3).float(),
+    }
+
+
+def test_mlp_network_prepared_minibatches_match_the_full_forward() -> None:
+    from firenav.agents.ppo import ActorCritic, architecture, route_rule
+
+    shapes = {"thermal": (32, 32), "seen_fire": (6, 15, 15), "vitals": (2,), "seen_waypoint": (8,)}
+    arch = architecture(tuple(shapes), shapes, 32, prior_scale=3.0, network="ppo-mlp")
+    net = ActorCritic(arch)
+    assert not any(isinstance(m, torch.nn.Conv2d) for m in net.modules())
+    x = _fake_batch(64)
+    with torch.no_grad():
+        logits, value = net(x)
+        p = net.prepare(x)
+        # the trunk's input: 8 x 8 pooled thermal, 1,350 seen_fire values, 2 + 8 vector entries
+        assert p["flat"].shape == (64, 64 + 1350 + 10) and p["flat"].dtype == torch.float32
+        mb = torch.tensor([5, 0, 63, 17])
+        l2, v2 = net.forward_prepared({k: t[mb] for k, t in p.items()})
+    torch.testing.assert_close(l2, logits[mb])
+    torch.testing.assert_close(v2, value[mb])
+    # a residual start: the untrained greedy action is the route's (the head starts near 0)
+    assert torch.equal(logits.argmax(1), route_rule(x["seen_waypoint"]))
+    # pooled thermal, not the raw frame: a change inside one 4 x 4 block that keeps its mean changes nothing
+    y = dict(x, thermal=x["thermal"].clone())
+    y["thermal"][:, 0, 0], y["thermal"][:, 0, 1] = 100, 100
+    x2 = dict(x, thermal=x["thermal"].clone())
+    x2["thermal"][:, 0, 0], x2["thermal"][:, 0, 1] = 50, 150
+    with torch.no_grad():
+        torch.testing.assert_close(net(y)[0], net(x2)[0])
+    with pytest.raises(ValueError, match="unknown PPO network"):
+        architecture(tuple(shapes), shapes, 32, network="resnet")

@@ -157,8 +157,11 @@ def residual_config(**overrides: Any) -> PPOConfig:
         num_steps=32,
         minibatch_size=1024,
         total_frames=10_000_000,
-        # exploration of departures: the prior already samples off-route 17 % of the time; keep it from collapsing
-        ent_coef=0.01,
+        # the prior already samples off-route 17 % of the time: a small entropy bonus (0.01 drove the entropy from
+        # 0.54 to 1.08 nats in 262k frames, the policy towards uniform); updates were tiny (approx_kl 3e-4 at
+        # lr 3e-4), hence lr 1e-3
+        ent_coef=0.003,
+        lr=1e-3,
         # the dose counts: heat_dose_coef x the FED gained (1.0 incapacitates, which ends the episode at -10)
         train_shaping={
             "progress_coef": 0.1,

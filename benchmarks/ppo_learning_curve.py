@@ -1,0 +1,119 @@
+"""The learning curve of a PPO run (firenav train --config rl-*) against planners, on two x-axes (prints JSON,
+writes a PNG).
+
+The trainer evaluates greedily on its certified evaluation episodes (fire seeds 500,000+, saved in the run's
+eval_specs.json). This script runs reference agents (default: dstar-lite and astar-replan-observed, tier observed;
+astar-replan, tier full) on exactly those episodes, then plots the run's certified success against env frames and
+against training wall-clock (evaluation included), with each reference's level as a horizontal line.
+
+    python benchmarks/ppo_learning_curve.py runs/rl_residual_long --out results/rl/learning_curve.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def reference(specs: list, scenario: str, max_steps: int, agent_name: str) -> dict[str, Any]:
+    """One agent, one episode at a time, on the run's evaluation episodes (the trainer's env, sparse reward)."""
+    from firenav.agents.base import EpisodeContext, make_agent
+    from firenav.bench.harness import Protocol, agent_env_kwargs, reset_to_spec, resolve
+    from firenav.bench.protocol import make_env
+
+    protocol, building = resolve(Protocol(scenario=str(scenario), max_steps=int(max_steps)))
+    agent = make_agent(agent_name)
+    env = make_env(protocol, **agent_env_kwargs(agent, protocol, building))
+    wins, covs = [], []
+    for spec in specs:
+        obs, info = reset_to_spec(env, spec)
+        agent.reset(EpisodeContext.from_env(env), obs, info)
+        term = trunc = False
+        while not (term or trunc):
+            obs, _, term, trunc, info = env.step(int(agent.act(obs, info)))
+        wins.append(info["outcome"] == "success")
+        covs.append(spec.coverage)
+    w, c = np.array(wins), np.array(covs)
+    return {
+        "agent": agent_name,
+        "tier": agent.knowledge,
+        "success": float(w.mean()),
+        "success_by_coverage": {f"{x:g}": float(w[c == x].mean()) for x in sorted(set(c.tolist()))},
+    }
+
+
+def curve_of(run: str) -> list[dict[str, Any]]:
+    with open(os.path.join(run, "metrics.csv"), newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("eval_success") not in ("", None)]
+    return [
+        {
+            "frames": int(r["frames"]),
+            "rl_frames": int(r["rl_frames"]),
+            "wall_s": float(r["wall_s"]),
+            "eval_success": float(r["eval_success"]),
+            "eval_departure": float(r["eval_departure"] or 0.0),
+        }
+        for r in rows
+    ]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", help="a PPO run directory (config.json, metrics.csv, eval_specs.json)")
+    ap.add_argument("--agents", default="dstar-lite,astar-replan-observed,astar-replan")
+    ap.add_argument("--out", default="", help="PNG to write (atomically)")
+    args = ap.parse_args()
+    from firenav.io import atomic_path
+    from firenav.training.evaluate import certified_specs
+    from firenav.training.ppo import load_run_config
+
+    cfg = load_run_config(args.run)
+    spec_file = os.path.join(args.run, "eval_specs.json")
+    if not os.path.exists(spec_file):
+        raise SystemExit(f"error: {spec_file} does not exist (the run has not evaluated yet)")
+    specs = certified_specs(cfg.scenario, [], cfg.max_steps, spec_file)
+    curve = curve_of(args.run)
+    refs = [reference(specs, cfg.scenario, cfg.max_steps, n.strip()) for n in args.agents.split(",") if n.strip()]
+    res = {"run": args.run, "eval_episodes": len(specs), "curve": curve, "references": refs}
+    if args.out and curve:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4))
+        x = [p["frames"] / 1e6 for p in curve]
+        ax.plot(x, [p["eval_success"] for p in curve], marker="o", label=f"{cfg.name} (greedy)")
+        for ref, style in zip(refs, ("--", ":", "-."), strict=False):
+            ax.axhline(ref["success"], ls=style, color="grey", label=f"{ref['agent']} ({ref['tier']})")
+        ax.set_xlabel("env frames (millions)")
+        ax.set_ylabel(f"success, {len(specs)} certified evaluation episodes")
+        lo = min([p["eval_success"] for p in curve] + [r["success"] for r in refs])
+        ax.set_ylim(max(0.0, lo - 0.1), 1.0)
+        # second x-axis: the wall-clock at each evaluation (frames -> seconds is monotone, not linear)
+        top = ax.twiny()
+        top.set_xlim(ax.get_xlim())
+        top.set_xticks(x)
+        top.set_xticklabels([f"{p['wall_s'] / 60:.0f}" for p in curve], fontsize=7)
+        top.set_xlabel("training wall-clock (minutes, evaluation included)")
+        ax.legend(loc="lower right", fontsize=8)
+        fig.tight_layout()
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+        with atomic_path(args.out) as tmp:
+            fig.savefig(tmp, dpi=90, format="png")
+        plt.close(fig)
+        res["figure"] = args.out
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
