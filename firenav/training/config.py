@@ -158,21 +158,22 @@ def residual_config(**overrides: Any) -> PPOConfig:
         minibatch_size=1024,
         total_frames=10_000_000,
         # the prior already samples off-route 17 % of the time: a small entropy bonus (0.01 drove the entropy from
-        # 0.54 to 1.08 nats in 262k frames, the policy towards uniform); updates were tiny (approx_kl 3e-4 at
-        # lr 3e-4), hence lr 1e-3
+        # 0.54 to 1.08 nats in 262k frames); lr 1e-3 overfitted the 251 pool episodes within 1M frames (certified
+        # evaluation 83.2 -> 72.6 %, 23 % departures): lr 3e-4 (docs/RL_AGENTS.md, round 2)
         ent_coef=0.003,
-        lr=1e-3,
-        # the dose counts: heat_dose_coef x the FED gained (1.0 incapacitates, which ends the episode at -10)
+        lr=3e-4,
+        # shaping that no episode can sum past the -10 of fire: potential-based progress plus small costs (a
+        # near-fire term of 0.05 a step can reach -20 over 400 steps)
         train_shaping={
             "progress_coef": 0.1,
             "step_cost": 0.01,
-            "near_fire_coef": 0.05,
+            "near_fire_coef": 0.0,
             "bump_cost": 0.02,
-            "heat_dose_coef": 2.0,
+            "heat_dose_coef": 0.0,
         },
-        eval_every=1_000_000,
+        eval_every=500_000,
         eval_episodes=96,
-        save_every=1_000_000,
+        save_every=500_000,
         log_every=131_072,
     )
     return cfg.replace(**overrides) if overrides else cfg
