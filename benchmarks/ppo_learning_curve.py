@@ -71,6 +71,7 @@ def main() -> None:
     ap.add_argument("run", help="a PPO run directory (config.json, metrics.csv, eval_specs.json)")
     ap.add_argument("--agents", default="dstar-lite,astar-replan-observed,astar-replan")
     ap.add_argument("--out", default="", help="PNG to write (atomically)")
+    ap.add_argument("--refs", default="", help="JSON cache of the references' levels (read if present, else written)")
     args = ap.parse_args()
     from firenav.io import atomic_path
     from firenav.training.evaluate import certified_specs
@@ -82,7 +83,19 @@ def main() -> None:
         raise SystemExit(f"error: {spec_file} does not exist (the run has not evaluated yet)")
     specs = certified_specs(cfg.scenario, [], cfg.max_steps, spec_file)
     curve = curve_of(args.run)
-    refs = [reference(specs, cfg.scenario, cfg.max_steps, n.strip()) for n in args.agents.split(",") if n.strip()]
+    names = [n.strip() for n in args.agents.split(",") if n.strip()]
+    refs = None
+    if args.refs and os.path.exists(args.refs):
+        with open(args.refs, encoding="utf-8") as f:
+            cached = json.load(f)
+        if cached.get("eval_specs") == spec_file and [r["agent"] for r in cached["references"]] == names:
+            refs = cached["references"]
+    if refs is None:
+        refs = [reference(specs, cfg.scenario, cfg.max_steps, n) for n in names]
+        if args.refs:
+            from firenav.io import atomic_write_json
+
+            atomic_write_json(args.refs, {"eval_specs": spec_file, "references": refs})
     res = {"run": args.run, "eval_episodes": len(specs), "curve": curve, "references": refs}
     if args.out and curve:
         import matplotlib
