@@ -242,8 +242,14 @@ def test_registered_observed_and_as_assistant_policy() -> None:
         assert make_agent(name).knowledge == "observed"
     with pytest.raises(ValueError, match="number of hypotheses"):
         make_agent("belief-replan:x")
-    for name in ("forecast-replan", "belief-replan:2"):
-        a = Assistant(LOOP, policy=name, target=(0, 1, 8))
+    from firenav.assist.policy import EpisodePrior
+    from firenav.fire.scenario import FireScenario
+
+    with pytest.raises(ValueError, match="needs the incident's prior"):  # belief-replan reads the prior, no more
+        Assistant(LOOP, policy="belief-replan:2", target=(0, 1, 8))
+    prior = EpisodePrior((0, 1, 1), 1, 0.3, FireScenario())  # entering at the west end, facing east
+    for name, kw in (("forecast-replan", {}), ("belief-replan:2", {"prior": prior})):
+        a = Assistant(LOOP, policy=name, target=(0, 1, 8), **kw)
         g = a.update({"time_s": 0, "position": {"floor": 0, "row": 1, "col": 1}, "heading": "E"})
         assert g.route[-1] == (0, 1, 8) and len(g.route) == 8
         g = a.update(
