@@ -3,12 +3,16 @@ the same network, observations, envs, rollout length, epochs and minibatch, on t
 Prints JSON: frames/s of each (env, sensors, acting, updates; no evaluation), in `--repeats` interleaved rounds
 (ours, SB3, ours, SB3, ...), medians and [min, max], and the ratio of the medians. Report `uptime` beside it.
 
-    .venv/bin/python benchmarks/ppo_throughput.py [--config rl-residual] [--frames 16384] [--repeats 3]
+    .venv/bin/python benchmarks/ppo_throughput.py [--config rl-residual] [--frames 16384] [--repeats 3] [--double]
 
 Both learn from the same certified-pool episodes (`--pool-per-level`, default 32: the presets' cached pool; a
 pool episode's developed fire is cached in both). SB3 reads seen_fire as float32 and thermal as a float tensor
 (its rollout buffer stores float32); ours keeps uint8 thermal and int8 seen_fire. `--env-only` adds the env alone
-under random actions (the ceiling of any learner on this machine).
+under random actions (the ceiling of any learner on this machine). `--double` adds ours with
+`double_buffer=True` (two half vector envs, each stepped in a worker thread while the network acts on the other)
+to each round (ours, ours double-buffered, SB3, ...) and reports its ratios to ours and to SB3, and the trainer's
+time split (`PPOTrainer.timing` over the measured frames; under double buffering "env" is the time spent
+waiting for a step).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ def pool_for(cfg, per_level: int):
     return training_pool(cfg.scenario, cfg.coverage, per_level, seed=cfg.seed, max_steps=cfg.max_steps)
 
 
-def bench_ours(cfg, pool, frames: int) -> float:
+def bench_ours(cfg, pool, frames: int, split: dict[str, float] | None = None) -> float:
     from firenav.training.ppo import PPOTrainer
 
     with tempfile.TemporaryDirectory() as d:
@@ -49,8 +53,13 @@ def bench_ours(cfg, pool, frames: int) -> float:
         tr._start_eval = False  # no evaluation in these figures (the residual start's would run first)
         tr.run(stop_at=cfg.batch * 2, snapshot=False)  # warm-up: compile, first prefetch
         f0, t0 = tr.c["frames"], time.perf_counter()
+        before = dict(tr.timing)
         tr.run(stop_at=f0 + frames, snapshot=False)
-        return (tr.c["frames"] - f0) / (time.perf_counter() - t0)
+        fps = (tr.c["frames"] - f0) / (time.perf_counter() - t0)
+        if split is not None:  # µs per frame of each part over the measured frames, summed over repeats
+            for k, v in tr.timing.items():
+                split[k] = split.get(k, 0.0) + (v - before[k]) * 1e6 / (tr.c["frames"] - f0)
+        return fps
 
 
 def make_sb3(cfg, pool):
@@ -189,6 +198,7 @@ def main() -> None:
     ap.add_argument("--minibatch", type=int, default=None, help="minibatch size (default: the preset's)")
     ap.add_argument("--network", default=None, help="ppo-small | ppo-mlp (default: the preset's)")
     ap.add_argument("--env-only", action="store_true", help="also measure the env alone (random actions)")
+    ap.add_argument("--double", action="store_true", help="also measure ours with double_buffer=True")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     cfg = make_cfg(args.config, args.frames).replace(threads=args.threads)
@@ -201,10 +211,14 @@ def main() -> None:
         if val is not None:
             cfg = cfg.replace(**{field: val})
     pool = pool_for(cfg, args.pool_per_level)
-    ours, sb3, env = [], [], []
+    ours, double, sb3, env = [], [], [], []
+    split: dict[str, float] = {}
+    split_double: dict[str, float] = {}
     load = [os.getloadavg()[0]]
     for _ in range(args.repeats):
-        ours.append(bench_ours(cfg, pool, args.frames))
+        ours.append(bench_ours(cfg, pool, args.frames, split))
+        if args.double:
+            double.append(bench_ours(cfg.replace(double_buffer=True), pool, args.frames, split_double))
         sb3.append(bench_sb3(cfg, pool, args.frames))
         if args.env_only:
             env.append(bench_env(cfg, pool))
@@ -231,6 +245,14 @@ def main() -> None:
         "load_average_1min": [round(x, 2) for x in load],
         "cpus": os.cpu_count(),
     }
+    out["ours_us_per_frame"] = {k: round(v / args.repeats, 1) for k, v in split.items()}
+    if double:
+        med = statistics.median(double)
+        out["ours_double_frames_per_s"] = summ(double)
+        out["double_over_ours"] = round(med / statistics.median(ours), 2)
+        out["double_over_sb3"] = round(med / statistics.median(sb3), 2)
+        out["double_over_ours_per_round"] = [round(d / o, 2) for d, o in zip(double, ours, strict=True)]
+        out["ours_double_us_per_frame"] = {k: round(v / args.repeats, 1) for k, v in split_double.items()}
     if env:
         out["env_only_frames_per_s"] = summ(env)
     print(json.dumps(out, indent=2))

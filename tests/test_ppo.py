@@ -1,14 +1,17 @@
-"""The PPO learner on the training core: exact resume, and a short RL run on `tiny` that beats its own
-pretrained (imitation) start on certified episodes."""
+"""The PPO learner on the training core: exact resume (one vector env and double-buffered halves), the
+double-buffered rollout against a sequential replay, and a short RL run on `tiny` that beats its own pretrained
+(imitation) start on certified episodes."""
 
 from __future__ import annotations
 
 import csv
+import json
 
 import numpy as np
 import pytest
 import torch
 
+from firenav.agents.dqn.checkpoint import CheckpointError
 from firenav.agents.ppo import PPOAgent, load_policy
 from firenav.training.config import preset
 from firenav.training.ppo import PPOTrainer
@@ -19,7 +22,8 @@ def _rows(path: str) -> list[dict[str, str]]:
         return [{k: v for k, v in r.items() if k not in ("wall_s", "fps")} for r in csv.DictReader(f)]
 
 
-def test_resume_is_exact(tmp_path) -> None:
+@pytest.mark.parametrize("double_buffer", [False, True], ids=["one-env", "double-buffer"])
+def test_resume_is_exact(tmp_path, double_buffer: bool) -> None:
     cfg = preset(
         "rl-tiny",
         num_envs=8,
@@ -30,6 +34,7 @@ def test_resume_is_exact(tmp_path) -> None:
         save_every=256,
         log_every=128,
         eval_episodes=4,
+        double_buffer=double_buffer,
     )
     a = PPOTrainer(cfg, str(tmp_path / "a"), quiet=True)
     a.run()
@@ -38,6 +43,14 @@ def test_resume_is_exact(tmp_path) -> None:
     assert b.c["frames"] == 384
     with pytest.raises(FileExistsError):
         PPOTrainer(cfg, str(tmp_path / "b"), quiet=True)
+    # the other sampling scheme is another random stream: it cannot resume this run
+    with pytest.raises(CheckpointError, match="double_buffer"):
+        PPOTrainer(cfg.replace(double_buffer=not double_buffer), str(tmp_path / "b"), resume=True, quiet=True)
+    if not double_buffer:  # a snapshot made before the option existed (no double_buffer, no env_count) resumes
+        path = tmp_path / "b" / "state" / "state.json"
+        st = json.loads(path.read_text())
+        del st["config"]["double_buffer"], st["env_count"]
+        path.write_text(json.dumps(st))
     c = PPOTrainer(cfg, str(tmp_path / "b"), resume=True, quiet=True)
     c.run()
     for k, v in a.net.state_dict().items():
@@ -134,3 +147,76 @@ def test_mlp_network_prepared_minibatches_match_the_full_forward() -> None:
         torch.testing.assert_close(net(y)[0], net(x2)[0])
     with pytest.raises(ValueError, match="unknown PPO network"):
         architecture(tuple(shapes), shapes, 32, network="resnet")
+
+
+def _gae_reference(rew, val, done, last, gamma, lam):
+    """GAE one env at a time, in plain Python (the reference of RolloutStorage.gae)."""
+    T, N = rew.shape
+    adv = np.zeros((T, N))
+    for i in range(N):
+        a = 0.0
+        for t in reversed(range(T)):
+            nxt = last[i] if t == T - 1 else val[t + 1, i]
+            nd = 0.0 if done[t, i] else 1.0
+            a = rew[t, i] + gamma * nxt * nd - val[t, i] + gamma * lam * nd * a
+            adv[t, i] = a
+    return adv
+
+
+def test_double_buffered_rollout_matches_a_sequential_replay(tmp_path) -> None:
+    import firenav
+    from firenav.agents.expert import expert_actions
+    from firenav.agents.ppo import encode_obs, to_tensors
+    from firenav.training.ppo import env_kwargs
+
+    # 64 steps of 8 envs on tiny (60-step episodes): every env ends at least once inside the rollout
+    cfg = preset("rl-tiny", num_envs=8, num_steps=64, minibatch_size=64, bc_frames=0, double_buffer=True, seed=3)
+    a = PPOTrainer(cfg, str(tmp_path / "a"), quiet=True)
+    b = PPOTrainer(cfg, str(tmp_path / "b"), quiet=True)
+    b.threaded = False  # the same schedule inline: the sequential reference of the threaded path
+    assert [e.num_envs for e in a.envs] == [4, 4]
+    net0 = {k: v.clone() for k, v in a.net.state_dict().items()}
+    torch.manual_seed(7)  # sampling draws from torch's global generator: the same stream for both
+    a._collect(False, 0.0)
+    torch.manual_seed(7)
+    b._collect(False, 0.0)
+    for name in ("actions", "logp", "values", "rewards", "dones", "teacher"):
+        np.testing.assert_array_equal(getattr(a.buf, name), getattr(b.buf, name), err_msg=name)
+    for k in a.buf.obs:
+        np.testing.assert_array_equal(a.buf.obs[k], b.buf.obs[k], err_msg=k)
+    assert a.recent == b.recent and a.c["episodes"] == b.c["episodes"] >= 8
+    assert a.buf.dones.sum(0).min() >= 1  # every env's episode ended (and was reset) inside the rollout
+
+    # an independent replay: ONE vector env of all 8 envs, the same seeds, fed the stored actions
+    env = firenav.make_vec("firenav/Building-v0", 8, autoreset_mode="SameStep", **env_kwargs(cfg, True))
+    obs, _ = env.reset(seed=[cfg.seed * 1000 + i for i in range(8)])
+    net = type(a.net)(a.arch)
+    net.load_state_dict(net0)
+    for t in range(cfg.num_steps):
+        enc = encode_obs(obs, a.sensors)
+        for k in a.sensors:
+            np.testing.assert_array_equal(a.buf.obs[k][t], enc[k], err_msg=f"{k} at step {t}")
+        np.testing.assert_array_equal(a.buf.teacher[t], expert_actions(obs[cfg.teacher]))
+        with torch.no_grad():  # acting ran on halves of 4: the same numbers up to float rounding
+            logits, value = net(to_tensors(enc))
+            logp = torch.log_softmax(logits, 1).gather(1, torch.as_tensor(a.buf.actions[t])[:, None]).squeeze(1)
+        torch.testing.assert_close(torch.as_tensor(a.buf.values[t]), value)
+        torch.testing.assert_close(torch.as_tensor(a.buf.logp[t]), logp)
+        obs, reward, term, trunc, _ = env.step(a.buf.actions[t])
+        np.testing.assert_array_equal(a.buf.rewards[t], reward.astype(np.float32), err_msg=f"reward at step {t}")
+        np.testing.assert_array_equal(a.buf.dones[t], term | trunc, err_msg=f"done at step {t}")
+    for k, v in encode_obs(obs, a.sensors).items():  # the observation the next rollout starts from
+        np.testing.assert_array_equal(a.enc[k], v, err_msg=k)
+
+    last = np.random.default_rng(0).normal(size=8).astype(np.float32)
+    adv, ret = a.buf.gae(last, cfg.gamma, cfg.gae_lambda)
+    ref = _gae_reference(a.buf.rewards, a.buf.values, a.buf.dones, last, cfg.gamma, cfg.gae_lambda)
+    np.testing.assert_allclose(adv, ref, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(ret, ref + a.buf.values, rtol=1e-5, atol=1e-5)
+
+
+def test_double_buffer_config_is_checked() -> None:
+    with pytest.raises(ValueError, match="double_buffer must be true or false"):
+        preset("rl-tiny", double_buffer="yes")
+    with pytest.raises(ValueError, match="num_envs >= 2"):
+        preset("rl-tiny", num_envs=1, minibatch_size=16, double_buffer=True)

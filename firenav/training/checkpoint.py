@@ -77,6 +77,10 @@ def env_state_from_parts(z: dict[str, np.ndarray], meta: dict[str, Any], env) ->
     }
 
 
+def _env_list(env) -> list:
+    return list(env) if isinstance(env, (list, tuple)) else [env]
+
+
 def save_snapshot(
     folder: str,
     modules: dict[str, torch.nn.Module],
@@ -86,7 +90,10 @@ def save_snapshot(
     state: dict[str, Any],
 ) -> None:
     """Write folder (atomically): weights.safetensors (modules as `NAME.*`, optimizer, torch RNG), env.npz (the
-    env's arrays + the learner's `arrays` as `own__*`), state.json (the learner's `state` + env JSON)."""
+    env's arrays + the learner's `arrays` as `own__*`), state.json (the learner's `state` + env JSON).
+
+    `env` may be a list of vector envs (a double-buffered learner's two halves): the first is stored as a single
+    env is, the others' arrays under `envI__` and their JSON under `envI` (I = 1, 2, ...)."""
     with atomic_dir(folder) as tmp:
         tensors: dict[str, torch.Tensor] = {}
         for name, mod in modules.items():
@@ -97,17 +104,26 @@ def save_snapshot(
         save_file(
             {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
         )
-        earr, emeta = env_state_parts(env)
+        envs = _env_list(env)
+        earr, emeta = env_state_parts(envs[0])
+        extra: dict[str, Any] = {"env_count": len(envs)}
+        for i, e in enumerate(envs[1:], start=1):
+            a, m = env_state_parts(e)
+            earr.update({f"env{i}__{k}": v for k, v in a.items()})
+            extra[f"env{i}"] = m
         earr.update({f"own__{k}": v for k, v in arrays.items()})
         np.savez(os.path.join(tmp, "env.npz"), **earr)
-        atomic_write_json(os.path.join(tmp, "state.json"), {**state, "env": emeta, "optimizer": ometa}, sort_keys=True)
+        atomic_write_json(
+            os.path.join(tmp, "state.json"), {**state, "env": emeta, **extra, "optimizer": ometa}, sort_keys=True
+        )
 
 
 def load_snapshot(
     folder: str, modules: dict[str, torch.nn.Module], optimizer: torch.optim.Optimizer, env
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Restore what `save_snapshot` wrote into modules, optimizer, torch RNG and env; returns (arrays, state)
-    of the learner. CheckpointError when the snapshot is missing, truncated or does not fit."""
+    """Restore what `save_snapshot` wrote into modules, optimizer, torch RNG and env (or the list of envs it was
+    saved with); returns (arrays, state) of the learner. CheckpointError when the snapshot is missing, truncated
+    or does not fit."""
     found = read_atomic_dir(folder)
     if found is None:
         raise CheckpointError(f"no resumable snapshot in {folder}")
@@ -120,14 +136,25 @@ def load_snapshot(
             arrs = {k: z[k].copy() for k in z.files}
     except (OSError, ValueError) as exc:
         raise CheckpointError(f"snapshot {d} is missing or truncated ({exc})") from None
+    envs = _env_list(env)
+    saved_count = int(state.get("env_count", 1))  # snapshots before double buffering hold one env
+    if saved_count != len(envs):
+        raise CheckpointError(
+            f"snapshot {d} holds {saved_count} vector env(s), this learner has {len(envs)} (double_buffer differs?)"
+        )
     for name, mod in modules.items():
         load_state_into(mod, tensors, f"{name}.", d)
     load_optimizer(optimizer, tensors, state["optimizer"])
     torch.set_rng_state(tensors["torch_rng"])
     own = {k[5:]: v for k, v in arrs.items() if k.startswith("own__")}
-    env_arrays = {k: v for k, v in arrs.items() if not k.startswith("own__")}
+    extra = tuple(f"env{i}__" for i in range(1, len(envs)))
+    env_arrays = {k: v for k, v in arrs.items() if not k.startswith(("own__", *extra))}
     try:
-        env.load_state_dict(env_state_from_parts(env_arrays, state["env"], env))
-    except ValueError as exc:
+        envs[0].load_state_dict(env_state_from_parts(env_arrays, state["env"], envs[0]))
+        for i, e in enumerate(envs[1:], start=1):
+            p = f"env{i}__"
+            part = {k[len(p) :]: v for k, v in arrs.items() if k.startswith(p)}
+            e.load_state_dict(env_state_from_parts(part, state[f"env{i}"], e))
+    except (ValueError, KeyError) as exc:
         raise CheckpointError(f"snapshot {d}: {exc}") from None
     return own, state

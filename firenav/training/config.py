@@ -87,6 +87,9 @@ class PPOConfig:
     """Seed of init, sampling and training envs."""
     threads: int = 1
     """torch intra-op threads."""
+    double_buffer: bool = False
+    """Sample from two vector envs of num_envs / 2, each one's step in its own worker thread while the network
+    acts on the other (docs/PERFORMANCE.md); deterministic and resumable, but another random stream than off."""
     time_limit_s: float = 0.0
     """Stop (with a final evaluation and snapshot) once the run's wall-clock passes this (0: no limit); a
     resumed run may raise it. For fixed-budget comparisons and for a shared machine."""
@@ -121,6 +124,10 @@ class PPOConfig:
                 f"num_envs * num_steps ({self.num_envs * self.num_steps}) must be a multiple of minibatch_size "
                 f"({self.minibatch_size})"
             )
+        if not isinstance(self.double_buffer, bool):
+            raise ValueError(f"double_buffer must be true or false, got {self.double_buffer!r}")
+        if self.double_buffer and int(self.num_envs) < 2:
+            raise ValueError(f"double_buffer needs num_envs >= 2 (two halves), got {self.num_envs}")
         if not 0.0 < self.gamma <= 1.0 or not 0.0 <= self.gae_lambda <= 1.0:
             raise ValueError("gamma must be in (0, 1] and gae_lambda in [0, 1]")
 

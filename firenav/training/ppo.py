@@ -3,12 +3,14 @@
     imitate: the first bc_frames frames, DAgger (Ross et al. 2011): the teacher (`seen_waypoint` or the
              privileged `fire_waypoint`, an env sensor the network never reads) acts with probability beta
              falling from 1 to 0, the student otherwise; loss = cross-entropy to the teacher + value loss
-    collect: num_envs envs x num_steps steps, actions sampled from the policy on the whole batch at once
+    collect: num_envs envs x num_steps steps, actions sampled from the policy on the whole batch at once; with
+             double_buffer on two half vector envs in turn, each half's env step in a worker thread while the
+             network acts on the other half (`_collect`)
     learn:   GAE, update_epochs passes of clipped PPO over minibatches, entropy bonus, value loss, plus
              bc_coef x cross-entropy to the teacher fading to 0 over bc_anneal_frames
     track:   metrics.csv (+ TensorBoard), certified evaluation every eval_every frames (and at the end of
              imitation: the pretrained start, checkpoints/pretrained.safetensors), best checkpoint
-    resume:  a snapshot in DIR/state at rollout boundaries (network, Adam, env, generators, the current
+    resume:  a snapshot in DIR/state at rollout boundaries (network, Adam, env(s), generators, the current
              observation): a resumed run continues bit for bit
 
 Run folder: config.json, metrics.csv, eval_specs.json, checkpoints/{pretrained,best,last}.safetensors (+ .json),
@@ -22,6 +24,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -98,11 +101,25 @@ class PPOTrainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         N = cfg.num_envs
-        self.env = firenav.make_vec("firenav/Building-v0", N, autoreset_mode="SameStep", **env_kwargs(cfg, True))
+        # the envs 0..N-1, as one vector env or (double_buffer) two halves, each its own vector env: env i is
+        # seeded alike either way, and a vector env's env i behaves as a lone env of its seed (FireVectorEnv)
+        H = N // 2
+        self.parts = [slice(0, H), slice(H, N)] if cfg.double_buffer else [slice(0, N)]
+        kw = env_kwargs(cfg, True)
+        self.envs = [
+            firenav.make_vec("firenav/Building-v0", sl.stop - sl.start, autoreset_mode="SameStep", **kw)
+            for sl in self.parts
+        ]
+        self.env = self.envs[0]  # the one vector env when double_buffer is off
         if episode_pool:
-            self.env.set_episode_pool(list(episode_pool))
+            for env in self.envs:
+                env.set_episode_pool(list(episode_pool))
         elif cfg.train_episodes == "certified" and not resume:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
+        #: run each half's env step in its own worker thread (double_buffer); False runs the same schedule
+        #: inline, the sequential reference of the threaded path (tests)
+        self.threaded = bool(cfg.double_buffer)
+        self._pools: list[ThreadPoolExecutor] = []
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
         shapes = {k: tuple(space[k].shape) for k in self.sensors}
@@ -128,10 +145,14 @@ class PPOTrainer:
         #: updates) and evaluating, since this process started (docs/PERFORMANCE.md); not state
         self.timing = {"act": 0.0, "env": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
         if resume:
-            own, st = load_snapshot(os.path.join(out_dir, "state"), {"net": self.net}, self.opt, self.env)
+            own, st = load_snapshot(os.path.join(out_dir, "state"), {"net": self.net}, self.opt, self.envs)
             free = ("total_frames", "time_limit_s", "eval_every", "save_every", "log_every", "threads")
             learned = {k: v for k, v in json.loads(cfg.to_json()).items() if k not in free}
-            if {k: v for k, v in st["config"].items() if k not in free} != learned:
+            try:  # through PPOConfig: fields added since the snapshot was made take their defaults
+                saved = json.loads(PPOConfig.from_dict(st["config"]).to_json())
+            except (TypeError, ValueError) as exc:
+                raise CheckpointError(f"--resume {out_dir}: the snapshot's config does not load ({exc})") from None
+            if {k: v for k, v in saved.items() if k not in free} != learned:
                 raise CheckpointError(f"--resume {out_dir}: the snapshot was made with another config")
             self.c = {k: st["counters"][k] for k in COUNTERS}
             self.rng.bit_generator.state = st["rng"]
@@ -143,16 +164,20 @@ class PPOTrainer:
             self.log = MetricsLogger(out_dir, METRICS, resume_rows=int(st["log_rows"]))
         else:
             atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
-            obs, _ = self.env.reset(seed=[cfg.seed * 1000 + i for i in range(N)])
-            self._take(obs)
+            parts = [
+                self._observe(env.reset(seed=[cfg.seed * 1000 + i for i in range(sl.start, sl.stop)])[0])
+                for env, sl in zip(self.envs, self.parts, strict=True)
+            ]
+            # the newest observation of all N envs in stored form, and the teacher's action for it
+            self.enc = {k: np.concatenate([p[0][k] for p in parts]) for k in self.sensors}
+            self.teacher_now = np.concatenate([p[1] for p in parts]) if cfg.teacher else None
             self.log = MetricsLogger(out_dir, METRICS)
         atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
 
     # --- helpers ------------------------------------------------------------------------------------------
-    def _take(self, obs: dict[str, np.ndarray]) -> None:
-        """Keep the newest observation in stored form, and the teacher's action for it."""
-        self.enc = encode_obs(obs, self.sensors)
-        self.teacher_now = expert_actions(obs[self.cfg.teacher]) if self.cfg.teacher else None
+    def _observe(self, obs: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+        """An observation in stored form, and the teacher's action for it."""
+        return encode_obs(obs, self.sensors), expert_actions(obs[self.cfg.teacher]) if self.cfg.teacher else None
 
     def _say(self, text: str) -> None:
         if not self.quiet:
@@ -183,7 +208,14 @@ class PPOTrainer:
 
     # --- the loop -----------------------------------------------------------------------------------------
     def run(self, stop_at: int | None = None, snapshot: bool = True) -> dict[str, Any]:
-        cfg, buf, N = self.cfg, self.buf, self.cfg.num_envs
+        self._open_workers()
+        try:
+            return self._run(stop_at, snapshot)
+        finally:
+            self._close_workers()
+
+    def _run(self, stop_at: int | None, snapshot: bool) -> dict[str, Any]:
+        cfg, buf = self.cfg, self.buf
         end = cfg.bc_frames + cfg.total_frames if stop_at is None else min(stop_at, cfg.bc_frames + cfg.total_frames)
         if self._start_eval:  # a residual policy's start is the route rule itself: evaluate it as the start
             self._start_eval = False
@@ -200,36 +232,7 @@ class PPOTrainer:
             imitating = self.c["frames"] < cfg.bc_frames
             beta = 1.0 - self.c["frames"] / cfg.bc_frames if imitating else 0.0
             # ---- collect ----
-            buf.reset()
-            for _ in range(cfg.num_steps):
-                t0 = time.perf_counter()
-                with torch.no_grad():
-                    logits, value = self.net(to_tensors(self.enc))
-                    logp_all = F.log_softmax(logits, 1)
-                    action = torch.multinomial(logp_all.exp(), 1).squeeze(1).numpy()
-                teacher = self.teacher_now
-                if imitating:
-                    action = np.where(self.rng.random(N) < beta, teacher, action)
-                logp = logp_all.gather(1, torch.as_tensor(action)[:, None]).squeeze(1).numpy()
-                t1 = time.perf_counter()
-                obs, reward, term, trunc, info = self.env.step(action)
-                t2 = time.perf_counter()
-                done = term | trunc
-                buf.add(self.enc, action, logp, value.numpy(), reward, done, teacher)
-                self.ep_ret += reward
-                self.ep_len += 1
-                for i in np.flatnonzero(done):  # only envs that ended: a few per step
-                    ok = float(info["final_info"]["outcome"][i] == "success")
-                    self.recent.append([float(self.ep_ret[i]), ok, int(self.ep_len[i])])
-                    self.c["episodes"] += 1
-                self.ep_ret[done] = 0.0
-                self.ep_len[done] = 0
-                self.recent = self.recent[-200:]
-                self._take(obs)
-                t3 = time.perf_counter()
-                self.timing["act"] += t1 - t0
-                self.timing["env"] += t2 - t1
-                self.timing["store"] += t3 - t2
+            self._collect(imitating, beta)
             t4 = time.perf_counter()
             with torch.no_grad():
                 _, last_v = self.net(to_tensors(self.enc))
@@ -267,6 +270,113 @@ class PPOTrainer:
             "eval": self.last_eval,
             "timing_s": {k: round(v, 2) for k, v in self.timing.items()},
         }
+
+    def _collect(self, imitating: bool, beta: float) -> None:
+        """Fill the rollout buffer: num_steps vector steps of every env, acting on the newest observations.
+
+        The envs' halves (one: the whole vector env) go in turn: wait for half h's previous step, act on h,
+        hand h's step to its worker, go on to the next half. With double_buffer the network acts on one half
+        while the other's env step runs (the env kernels release the GIL). Each half's steps run in order on
+        its own thread, every random draw (torch sampling, the imitation coin) is on this thread in one fixed
+        order, and results are stored at their (t, env) place, so the rollout does not depend on the threads'
+        timing: it equals the same schedule run inline (`threaded = False`). `timing["env"]` is the time spent
+        waiting for env steps."""
+        buf, T = self.buf, self.cfg.num_steps
+        buf.reset()
+        pending: list[Any] = [None] * len(self.parts)
+        own = self.threaded and not self._pools  # called outside run(): workers for this rollout only
+        if own:
+            self._open_workers()
+        pools = self._pools
+        try:
+            for t in range(T):
+                for h, sl in enumerate(self.parts):
+                    if pending[h] is not None:
+                        self._finish(h, t - 1, pending[h])
+                        pending[h] = None
+                    t0 = time.perf_counter()
+                    action = self._act(t, sl, imitating, beta)
+                    t1 = time.perf_counter()
+                    self.timing["act"] += t1 - t0
+                    if pools:
+                        pending[h] = pools[h].submit(self._step_part, h, action)
+                    else:
+                        pending[h] = self._step_part(h, action)
+                        self.timing["env"] += time.perf_counter() - t1
+            for h in range(len(self.parts)):
+                self._finish(h, T - 1, pending[h])
+                pending[h] = None
+        except BaseException:
+            for fut in pending:  # a failed rollout waits for its steps in flight before it raises
+                if isinstance(fut, Future):
+                    fut.exception()
+            raise
+        finally:
+            if own:
+                self._close_workers()
+        buf.t = T
+
+    def _open_workers(self) -> None:
+        """One worker thread per half (double_buffer), kept for a whole run() (the kernels' OpenMP teams stay too)."""
+        if self.threaded and not self._pools:
+            self._pools = [ThreadPoolExecutor(1, thread_name_prefix=f"ppo-env{h}") for h in range(len(self.parts))]
+
+    def _close_workers(self) -> None:
+        for pool in self._pools:
+            pool.shutdown(wait=True)
+        self._pools = []
+
+    def _act(self, t: int, sl: slice, imitating: bool, beta: float) -> np.ndarray:
+        """Sample actions of envs `sl` from their newest observations; stores row t's acting part."""
+        enc = {k: v[sl] for k, v in self.enc.items()}
+        with torch.no_grad():
+            logits, value = self.net(to_tensors(enc))
+            logp_all = F.log_softmax(logits, 1)
+            action = torch.multinomial(logp_all.exp(), 1).squeeze(1).numpy()
+        teacher = None if self.teacher_now is None else self.teacher_now[sl]
+        if imitating:
+            action = np.where(self.rng.random(len(action)) < beta, teacher, action)
+        logp = logp_all.gather(1, torch.as_tensor(action)[:, None]).squeeze(1).numpy()
+        t0 = time.perf_counter()
+        self.buf.put_step(t, sl, enc, action, logp, value.numpy(), teacher)
+        self.timing["store"] += time.perf_counter() - t0
+        return action
+
+    def _step_part(self, h: int, action: np.ndarray) -> tuple:
+        """Half h's env step and what the learner keeps of it (a worker thread's job under double_buffer: it
+        touches nothing but half h's env)."""
+        env = self.envs[h]
+        obs, reward, term, trunc, info = env.step(action)
+        done = term | trunc
+        ended = np.flatnonzero(done)
+        ok = info["final_info"]["outcome"][ended] == "success" if ended.size else np.zeros(0, np.bool_)
+        enc, teacher = self._observe(obs)
+        return enc, teacher, reward, done, ended, ok
+
+    def _finish(self, h: int, t: int, res: tuple) -> None:
+        """Store half h's step t: reward and done in the buffer, episode statistics, its newest observation."""
+        if isinstance(res, Future):
+            t0 = time.perf_counter()
+            res = res.result()
+            self.timing["env"] += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        enc, teacher, reward, done, ended, ok = res
+        sl = self.parts[h]
+        self.buf.put_outcome(t, sl, reward, done)
+        ep_ret, ep_len = self.ep_ret[sl], self.ep_len[sl]  # views
+        ep_ret += reward
+        ep_len += 1
+        for i, good in zip(ended, ok, strict=True):  # only envs that ended: a few per step
+            self.recent.append([float(ep_ret[i]), float(good), int(ep_len[i])])
+            self.c["episodes"] += 1
+        ep_ret[done] = 0.0
+        ep_len[done] = 0
+        self.recent = self.recent[-200:]
+        for k in self.sensors:
+            self.enc[k][sl] = enc[k]
+        if teacher is not None:
+            self.teacher_now[sl] = teacher
+        self.timing["store"] += time.perf_counter() - t0
 
     def _update(self, buf: RolloutStorage, adv: np.ndarray, ret: np.ndarray, imitating: bool) -> None:
         cfg = self.cfg
@@ -401,7 +511,7 @@ class PPOTrainer:
             "last_eval": self.last_eval,
             "log_rows": self.log.rows,
         }
-        save_snapshot(os.path.join(self.out, "state"), {"net": self.net}, self.opt, self.env, arrays, state)
+        save_snapshot(os.path.join(self.out, "state"), {"net": self.net}, self.opt, self.envs, arrays, state)
 
 
 def load_run_config(run_dir: str) -> PPOConfig:

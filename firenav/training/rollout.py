@@ -40,6 +40,24 @@ class RolloutStorage:
             self.teacher[t] = teacher
         self.t = t + 1
 
+    def put_step(self, t: int, envs: slice, obs, action, logp, value, teacher=None) -> None:
+        """Row t of envs `envs` (a slice: a double-buffered learner's half), the part known when acting: the
+        observation acted on, action, log-prob, value, teacher's action. `put_outcome` adds the step's result."""
+        if not 0 <= t < self.T:
+            raise IndexError(f"RolloutStorage row {t} is outside 0..{self.T - 1}")
+        for k, buf in self.obs.items():
+            buf[t, envs] = obs[k]
+        self.actions[t, envs] = action
+        self.logp[t, envs] = logp
+        self.values[t, envs] = value
+        if teacher is not None:
+            self.teacher[t, envs] = teacher
+
+    def put_outcome(self, t: int, envs: slice, reward, done) -> None:
+        """Reward and done of row t, envs `envs` (after their env step)."""
+        self.rewards[t, envs] = reward
+        self.dones[t, envs] = done
+
     def reset(self) -> None:
         self.t = 0
 
