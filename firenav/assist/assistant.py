@@ -206,6 +206,13 @@ class Assistant:
         self.cell_m = float(building.cell_m)
         self.target: tuple[int, int, int] | None = None
         self.policy = None
+        self._prior = prior
+        #: flat bool per cell, or None: cells a map built on the way shows impassable (walls, windows, furniture
+        #: seen by the helmet cameras, `firenav.assist.mapped`); they block routes as fire does, but a route
+        #: crossing one is replanned silently (it is not "cut by fire")
+        self.map_blocked: np.ndarray | None = None
+        #: why to leave the person to their own way whatever the route (the map shows no way to the target yet)
+        self.release_reason: str | None = None
         if target is not None:
             t = tuple(int(x) for x in target)
             if len(t) != 3 or not building.is_walkable(*t):
@@ -250,6 +257,32 @@ class Assistant:
         self._hazard_prev: set[tuple] = set()
         self.decision_ms: list[float] = []
         self._frame_hot_c: float | None = None
+
+    def set_plan(self, building: Building) -> None:
+        """Plan on a new floor plan of the same grid from now on (`firenav.assist.mapped` calls it when its map
+        gains stairs or exits): graph, searches, position filter, route policy and lifeline are rebuilt; the
+        fire belief, mode, air and cue history are kept, the lifeline's trail is carried over and the current
+        routes are dropped (they were found on the old plan)."""
+        if building.shape != self.building.shape:
+            raise ValueError(f"set_plan: the new plan is {building.shape}, the assistant's grid {self.building.shape}")
+        trail = list(self.lifeline.trail)
+        self.building = building
+        self.graph = state_graph(building)
+        self.route_graph = self.graph if self.config.walk_backwards else without_actions(self.graph, (BACK,))
+        self.search = GraphSearch(self.route_graph)
+        self.fwd_search = GraphSearch(without_actions(self.graph, (BACK,)))
+        self._heuristics = {}
+        self.locator = PositionFilter(building)
+        self.kind = np.ascontiguousarray(building.kind, np.uint8)
+        if self.target is not None:
+            self.policy = make_route_policy(
+                self.policy_name, self.route_graph, self.search, self.target, self.config.camera_fov_deg,
+                prior=self._prior,
+            )  # fmt: skip
+        self.lifeline = Lifeline(self.route_graph, GraphSearch(self.route_graph))
+        for cell in trail:
+            self.lifeline.record(cell)
+        self._route, self._exit = _RouteState(), _RouteState()
 
     # --- input --------------------------------------------------------------------------------------------
     def _fix(self, obs: Observation) -> PositionFix:
@@ -446,20 +479,23 @@ class Assistant:
         cell = state >> 2
         self.lifeline.record(cell)
         self.heat_dose += convective_fed_per_min(float(self.temp[f, r, c])) * dt / 60.0
-        blocked = self._flat_burning
+        fire_blocked = self._flat_burning
+        if self.map_blocked is not None:
+            fire_blocked = fire_blocked | self.map_blocked  # --plan none: what the map shows solid blocks too
+        blocked = fire_blocked
         if math.isfinite(cfg.hot_block_c):
             # gas believed too hot to walk through counts as fire for the routes (not the cell stood on)
             rb = self._route_blocked
             np.greater_equal(self.temp.reshape(-1), cfg.hot_block_c, out=rb)
-            rb |= self._flat_burning
-            rb[cell] = self._flat_burning[cell]
+            rb |= fire_blocked
+            rb[cell] = fire_blocked[cell]
             blocked = rb
         dose_per_step = 1.0 / 60.0
 
         # the lifeline, then the target route
         exit_plan, exit_kind = self.lifeline.route(state, blocked)
-        if exit_plan is None and blocked is not self._flat_burning:
-            blocked = self._flat_burning  # no exit without crossing hot gas: fire alone blocks
+        if exit_plan is None and blocked is not fire_blocked:
+            blocked = fire_blocked  # no exit without crossing hot gas: fire alone blocks
             exit_plan, exit_kind = self.lifeline.route(state, blocked)
         exit_plan, _ = self._sticky(self._exit, state, exit_plan, blocked, None)
         tte = self._time_to_exit(exit_plan)
@@ -492,6 +528,8 @@ class Assistant:
         want_target = self.target is not None and (self.mode == Mode.TARGET or self._exit_reason == "cut")
         if want_target:
             route_cut = self._cut_ahead(self._route, state, blocked)
+            if route_cut is not None and self.map_blocked is not None and self.map_blocked[route_cut[0]]:
+                route_cut = None  # a wall newly seen on the route, not fire: replanned without a word
             raw = self.policy.route(state, blocked, self.temp, dose_per_step)
             raw_len = None if raw is None else len(raw)
             target_plan, _ = self._sticky(self._route, state, raw, blocked, getattr(self.policy, "sticky", True))
@@ -556,13 +594,18 @@ class Assistant:
             if alert == CueKind.TURN_BACK:
                 cue = CueKind.TURN_BACK
                 spoken = f"Turn back: {reason}. " + spoken
-        released = self._released and not (alert == CueKind.TURN_BACK and self._exit_reason in ("air", "request"))
+        released = (self._released or self.release_reason is not None) and not (
+            alert == CueKind.TURN_BACK and self._exit_reason in ("air", "request")
+        )
         if released:
             # too uncertain to direct: a cue from a cell metres off sends the person the wrong way, and so does a
             # hold or a turn back for fire believed from there (the camera's view is placed at that cell); only
             # a turn back for air (position-free) is still said
             first, cue, then, covers, seg_key = Step(kind=CueKind.OWN_WAY), CueKind.OWN_WAY, [], (), ("own way",)
-            spoken = f"Position uncertain to {metres(2.0 * self._spread_m)}: carry on your own way."
+            if self._released:
+                spoken = f"Position uncertain to {metres(2.0 * self._spread_m)}: carry on your own way."
+            else:
+                spoken = f"{self.release_reason}: carry on your own way."
             plan_said = None
         else:
             plan_said = plan

@@ -424,6 +424,15 @@ def evaluate_cmd(
     out: Path = typer.Option(
         Path("out/assist/evaluation.json"), "--out", help="Summary and records (JSON; out/ is git-ignored)."
     ),
+    plan_mode: str = typer.Option(
+        "given",
+        "--plan",
+        help="given: the assistant reads the floor plan; none: it guides from the map it builds from the person's "
+        "helmet cameras (depth + the segmenter's detections), unseen cells taken as free.",
+    ),
+    conditions: str = typer.Option(
+        "unaided,assisted-observed,assisted-full,oracle", "--conditions", help="Comma-separated conditions to run."
+    ),
     progress: bool = typer.Option(True, help="Progress bars."),
 ) -> None:
     """Unaided vs assisted (observed, full) vs the oracle on certified episodes; writes --out."""
@@ -474,6 +483,8 @@ def evaluate_cmd(
             policy=policy,
             limits=lim,
             assist=acfg,
+            plan=plan_mode,
+            conditions=tuple(c.strip() for c in conditions.split(",") if c.strip()),
         )
         for p in cfg.plans:
             _building(p)

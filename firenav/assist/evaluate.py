@@ -55,6 +55,8 @@ from firenav.world.building import Building
 from firenav.world.cells import CellKind
 
 CONDITIONS = ("unaided", "assisted-observed", "assisted-full", "oracle")
+#: what the assistant knows of the building: the floor plan, or only what the helmet cameras have mapped
+PLAN_MODES = ("given", "none")
 #: episode outcomes: the env's, plus 'exited' (turned back and reached an exit: safe, target not reached)
 OUTCOMES = ("success", "burnt", "incapacitated", "timeout", "exited")
 #: outcomes that hurt the person
@@ -105,6 +107,9 @@ class EvalConfig:
     """Overrides of the person model's `Drift` fields (sensitivity runs), e.g. (('veer_per_m', 0.1),)."""
     position_noise_m: float = 0.0
     """Standard deviation (m, each axis) of the position fed to the assistant; 0: exact cells."""
+    plan: str = "given"
+    """'given': the assistant reads the floor plan; 'none': it plans on the map it builds from the person's helmet
+    cameras (depth + the segmenter's detections at its pose estimate; `firenav.assist.mapped`)."""
     dropout: float = 0.1
     """With position noise: chance per update that the fix drops out (sent with `DROPOUT_M` of uncertainty;
     assumption: indoor trackers lose their fix now and then, ../shared/reference/learning-beyond-the-teacher.md)."""
@@ -118,6 +123,8 @@ class EvalConfig:
         if self.episodes < 1 or self.max_steps < 1:
             raise ValueError("episodes and max_steps must be >= 1")
         person_model(self.person, **dict(self.drift))  # ValueError naming an unknown model or field
+        if self.plan not in PLAN_MODES:
+            raise ValueError(f"plan must be one of {', '.join(PLAN_MODES)}, got {self.plan!r}")
         if not self.position_noise_m >= 0.0 or not 0.0 <= self.dropout < 1.0:
             raise ValueError(
                 f"position_noise_m must be >= 0 and dropout in [0, 1), got {self.position_noise_m!r}, {self.dropout!r}"
@@ -226,6 +233,71 @@ def _egress_s(
     return moves * cell_m / min(pace, 1.0) + (len(a) - moves) * 1.0
 
 
+def map_env(building: Building, max_steps: int) -> Any:
+    """The env of a `--plan none` assisted episode: pose plus the helmet's depth camera and the segmenter's
+    detections (64 x 64, the segmenter's resolution)."""
+    from firenav.env.fire_env import FireEnv
+
+    return FireEnv(
+        plan=building,
+        sensors=("pose", "depth", "detections"),
+        max_steps=max_steps,
+        fire_coverage=0.0,
+        camera_resolution=64,
+    )
+
+
+def _camera(env: Any) -> Any:
+    """The depth camera's pinhole (`firenav.perceive.mapping.CameraModel`) of `env`."""
+    from firenav.perceive.mapping import CameraModel
+    from firenav.sensors.cameras import DepthSensor
+
+    dep = next(s for s in env.sensors if isinstance(s, DepthSensor))
+    return CameraModel(int(dep.width), int(dep.height), float(env.config.camera_fov_deg), float(dep.camera.max_depth))
+
+
+def make_assistant(
+    building: Building,
+    env: Any,
+    obs: dict[str, Any],
+    spec: EpisodeSpec,
+    knowledge: str,
+    cfg: EvalConfig,
+    prior: EpisodePrior | None,
+) -> Any:
+    """The episode's assistant: `Assistant` on the floor plan, or with `cfg.plan` 'none' a `MapAssistant` that
+    gets only the grid's shape and cell size, the entry and the target from `building` (never its cells)."""
+    if cfg.plan == "none":
+        from firenav.assist.mapped import MapAssistant
+
+        if "depth" not in obs or "detections" not in obs:
+            raise ValueError("plan 'none' needs an env with the depth and detections sensors (map_env)")
+        return MapAssistant(
+            building.shape,
+            float(building.cell_m),
+            tuple(spec.start),
+            tuple(spec.target),
+            _camera(env),
+            policy=cfg.policy,
+            knowledge=knowledge,
+            config=cfg.assist,
+            prior=prior,
+        )
+    return Assistant(
+        building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist, prior=prior
+    )
+
+
+def assistant_update(
+    assistant: Any, observation: dict[str, Any], obs: dict[str, Any], frame_heading: int | None = None
+) -> Any:
+    """One decision: the observation, plus this step's helmet frames (and the helmet compass's heading when
+    they were taken) for a `MapAssistant`."""
+    if hasattr(assistant, "map"):
+        return assistant.update(observation, obs["depth"], obs["detections"], frame_heading)
+    return assistant.update(observation)
+
+
 def run_episode(
     building: Building,
     env: Any,
@@ -263,9 +335,7 @@ def run_episode(
         # what an incident commander knows before entry (belief-replan reads it): never the fire seed
         ctx = EpisodeContext.from_env(env)
         prior = EpisodePrior(tuple(spec.start), int(spec.heading), float(spec.coverage), ctx.scenario)
-        assistant = Assistant(
-            building, policy=cfg.policy, knowledge=knowledge, target=spec.target, config=cfg.assist, prior=prior
-        )
+        assistant = make_assistant(building, env, obs, spec, knowledge, cfg, prior)
         person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=True)
     elif condition == "unaided":
         person = Firefighter(model, graph, limits, person_seed, spec.target, start_state, step_s, aided=False)
@@ -295,7 +365,7 @@ def run_episode(
                 "request": None if person.request is None else person.request.value,
             }
             t0, c0 = time.perf_counter(), time.thread_time()
-            g = assistant.update(o)
+            g = assistant_update(assistant, o, obs, int(core.heading[0]))
             lat.append(1e3 * (time.perf_counter() - t0))
             cpu.append(1e3 * (time.thread_time() - c0))
             if on_guidance is not None:
@@ -361,6 +431,8 @@ def run_episode(
     }
     if isinstance(person, Firefighter):
         rec.update({"veers": person.veers, "replans": person.replans, "reanchors": person.resets})
+    if cfg.plan == "none" and assistant is not None:
+        rec.update({"map_rebuilds": assistant.rebuilds, "map_cells_seen": int(assistant.map.seen().sum())})
     if assistant is not None:
         rec.update(
             {
@@ -373,6 +445,7 @@ def run_episode(
                 "misheard": person.cues.misheard,
                 "final_mode": assistant.mode.value,
                 "decision_ms_max": max(lat) if lat else None,
+                "plan": cfg.plan,
                 "_lat": lat,
                 "_cpu": cpu,
             }
@@ -514,6 +587,11 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
     for name in cfg.plans:
         building = load_plan(name)
         env = FireEnv(plan=building, sensors=("pose",), max_steps=cfg.max_steps, fire_coverage=0.0)
+        # --plan none: the assisted person wears helmet cameras (same episodes: sensors do not change the world)
+        envs = {c: env for c in cfg.conditions}
+        if cfg.plan == "none":
+            cam_env = map_env(building, cfg.max_steps)
+            envs.update({c: cam_env for c in cfg.conditions if c.startswith("assisted")})
         specs = certified_specs(name, building, cfg.coverages, cfg.episodes, cfg.seed, cfg.max_steps)
         certified[building.name] = {"slots": cfg.episodes * len(cfg.coverages), "certified": len(specs)}
         if log is not None:
@@ -527,7 +605,7 @@ def evaluate(cfg: EvalConfig, progress: bool = True, log: Callable[[str], None] 
             it = tqdm(specs, desc=building.name, unit="ep")
         for i, spec, opt in it:
             for cond in cfg.conditions:
-                rec = run_episode(building, env, spec, cond, cfg)
+                rec = run_episode(building, envs[cond], spec, cond, cfg)
                 rec["episode"] = i
                 rec["optimal_length"] = opt
                 records.append(rec)

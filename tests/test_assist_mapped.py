@@ -1,0 +1,108 @@
+"""`--plan none`: the assistant guides from the helmet cameras' map and never reads the floor plan.
+
+The leak test: the same recorded walk (frames, positions, headings) is answered by the assistant `evaluate`
+builds for the true plan and for a plan whose walls are opened wherever the map has not seen; with no plan the
+answers (cue, words, route) must be identical, while the given-plan assistant's differ on the same two plans
+(so the alteration is one a plan reader would notice).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from firenav.assist.assistant import HEADINGS, AssistConfig
+from firenav.assist.evaluate import EvalConfig, assistant_update, make_assistant, map_env, run_episode
+from firenav.world.building import Building
+from firenav.world.cells import CellKind
+
+PLANS = Path(__file__).resolve().parent / "plans"
+
+
+@pytest.fixture(scope="module")
+def walk():
+    """The office plan, its first certified episode and the frames of the oracle's walk of it (true semantic
+    labels stand in for the detections: the test is about what the assistant reads, not the segmenter)."""
+    from firenav.env.fire_env import FireEnv
+    from firenav.perceive.frames import certified_specs, episode_frames
+
+    building, specs = certified_specs(str(PLANS / "office.plan"), 1, 0, (0.1,), max_steps=120)
+    spec = specs[0]
+    fs = episode_frames(building, [spec], agents=("oracle",), depth=True, max_steps=120)
+    env = FireEnv(plan=building, sensors=("pose", "depth"), camera_resolution=64)
+    return building, spec, fs, env
+
+
+def _answers(building: Building, spec, fs, env, cfg: EvalConfig) -> tuple[list[tuple], object]:
+    """Guidance (cue, words, route) for each frame of the walk, from the assistant evaluate builds on `building`."""
+    frames = {"depth": fs.depth[0], "detections": fs.semantic[0]}
+    a = make_assistant(building, env, frames, spec, "observed", cfg, None)
+    out = []
+    for i in range(len(fs)):
+        f, r, c, h = (int(x) for x in fs.pose[i])
+        o = {"time_s": float(i), "position": {"floor": f, "row": r, "col": c}, "heading": HEADINGS[h], "fire": None}
+        g = assistant_update(a, o, {"depth": fs.depth[i], "detections": fs.semantic[i]})
+        out.append((g.cue, g.spoken, g.reason, tuple(tuple(x) for x in g.route)))
+    return out, a
+
+
+def _opened(building: Building, seen: np.ndarray) -> Building:
+    """`building` with every wall the map has not seen turned to floor (the outer border kept)."""
+    kind = np.array(building.kind)
+    unseen_wall = (kind == CellKind.WALL) & ~seen
+    unseen_wall[:, [0, -1], :] = False
+    unseen_wall[:, :, [0, -1]] = False
+    assert unseen_wall.sum() > 20, "the walk saw nearly the whole plan: the test needs unseen walls"
+    kind[unseen_wall] = CellKind.FLOOR
+    return Building(kind=kind, targets=building.targets, starts=building.starts, cell_m=building.cell_m, name="opened")
+
+
+def test_no_plan_answers_ignore_unseen_walls(walk) -> None:
+    building, spec, fs, env = walk
+    cfg = EvalConfig(plan="none", assist=AssistConfig(), plans=("office",))
+    first, a = _answers(building, spec, fs, env, cfg)
+    seen = a.map.seen()
+    # what blocks routes is what the map has seen (walls it built), never a cell it has not
+    blocked = a.assistant.map_blocked.reshape(building.shape)
+    assert blocked.any() and not (blocked & ~seen).any()
+    other = _opened(building, seen)
+    second, _ = _answers(other, spec, fs, env, cfg)
+    assert second == first
+    # control: the given-plan assistant reads those walls, so its answers change
+    given = replace(cfg, plan="given")
+    g1, _ = _answers(building, spec, fs, env, given)
+    g2, _ = _answers(other, spec, fs, env, given)
+    assert g1 != g2
+
+
+def test_no_plan_routes_around_seen_walls(walk) -> None:
+    """Every route the map assistant gives avoids the walls and furniture its map shows."""
+    building, spec, fs, env = walk
+    cfg = EvalConfig(plan="none", assist=AssistConfig(), plans=("office",))
+    answers, a = _answers(building, spec, fs, env, cfg)
+    blocked = a.assistant.map_blocked.reshape(building.shape)
+    route = answers[-1][3]
+    assert route, "the last answer should carry a route to the target"
+    assert not any(blocked[f, r, c] for f, r, c in route[1:])
+    assert a.frames == len(fs)
+
+
+def test_plan_mode_is_checked() -> None:
+    with pytest.raises(ValueError, match="plan must be one of given, none"):
+        EvalConfig(plan="map")
+
+
+def test_no_plan_episode_end_to_end() -> None:
+    """One assisted episode with the helmet cameras and the shipped segmenter, as `assist evaluate --plan none`."""
+    from firenav.assist.evaluate import certified_specs, load_plan
+
+    building = load_plan("office")
+    cfg = EvalConfig(plans=("office",), person="unfamiliar", plan="none", max_steps=80, episodes=1, coverages=(0.1,))
+    specs = certified_specs("office", building, cfg.coverages, 1, 0, cfg.max_steps)
+    _, spec, _ = specs[0]
+    rec = run_episode(building, map_env(building, cfg.max_steps), spec, "assisted-observed", cfg)
+    assert rec["plan"] == "none" and rec["map_cells_seen"] > 20
+    assert rec["outcome"] in ("success", "burnt", "incapacitated", "timeout", "exited")
