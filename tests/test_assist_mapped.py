@@ -1,9 +1,9 @@
 """`--plan none`: the assistant guides from the helmet cameras' map and never reads the floor plan.
 
 The leak test: the same recorded walk (frames, positions, headings) is answered by the assistant `evaluate`
-builds for the true plan and for a plan whose walls are opened wherever the map has not seen; with no plan the
-answers (cue, words, route) must be identical, while the given-plan assistant's differ on the same two plans
-(so the alteration is one a plan reader would notice).
+builds for the true plan and for a plan whose walls and floors are swapped wherever the map has not seen;
+with no plan the answers (cue, words, routes) must be identical, while the given-plan assistant's differ on the
+same two plans (so the alteration is one a plan reader would notice).
 """
 
 from __future__ import annotations
@@ -29,35 +29,46 @@ def walk():
     from firenav.env.fire_env import FireEnv
     from firenav.perceive.frames import certified_specs, episode_frames
 
-    building, specs = certified_specs(str(PLANS / "office.plan"), 1, 0, (0.1,), max_steps=120)
-    spec = specs[0]
+    building, specs = certified_specs(str(PLANS / "office.plan"), 8, 0, (0.1,))
+    # the longest way (most of the plan unseen at the end: room for the alteration)
+    spec = max(specs, key=lambda s: sum(abs(a - b) for a, b in zip(s.start, s.target, strict=True)))
     fs = episode_frames(building, [spec], agents=("oracle",), depth=True, max_steps=120)
     env = FireEnv(plan=building, sensors=("pose", "depth"), camera_resolution=64)
     return building, spec, fs, env
 
 
 def _answers(building: Building, spec, fs, env, cfg: EvalConfig) -> tuple[list[tuple], object]:
-    """Guidance (cue, words, route) for each frame of the walk, from the assistant evaluate builds on `building`."""
+    """Guidance (cue, words, reason, route, exit route, time to exit) for each frame of the walk, from the
+    assistant evaluate builds on `building`."""
     frames = {"depth": fs.depth[0], "detections": fs.semantic[0]}
     a = make_assistant(building, env, frames, spec, "observed", cfg, None)
     out = []
+    a.into_walls = 0  # routes given through a cell the map showed solid at that moment
     for i in range(len(fs)):
         f, r, c, h = (int(x) for x in fs.pose[i])
         o = {"time_s": float(i), "position": {"floor": f, "row": r, "col": c}, "heading": HEADINGS[h], "fire": None}
         g = assistant_update(a, o, {"depth": fs.depth[i], "detections": fs.semantic[i]})
-        out.append((g.cue, g.spoken, g.reason, tuple(tuple(x) for x in g.route)))
+        route = tuple(tuple(x) for x in g.route)
+        out.append((g.cue, g.spoken, g.reason, route, tuple(tuple(x) for x in g.exit_route), g.time_to_exit_s))
+        if hasattr(a, "map"):
+            solid = a.assistant.map_blocked.reshape(building.shape)
+            a.into_walls += sum(bool(solid[x]) for x in route[1:])
     return out, a
 
 
-def _opened(building: Building, seen: np.ndarray) -> Building:
-    """`building` with every wall the map has not seen turned to floor (the outer border kept)."""
+def _altered(building: Building, seen: np.ndarray) -> Building:
+    """`building` with every cell the map has not seen swapped: walls to floor, floor to walls (the outer border,
+    exits, targets and starts kept)."""
     kind = np.array(building.kind)
-    unseen_wall = (kind == CellKind.WALL) & ~seen
-    unseen_wall[:, [0, -1], :] = False
-    unseen_wall[:, :, [0, -1]] = False
-    assert unseen_wall.sum() > 20, "the walk saw nearly the whole plan: the test needs unseen walls"
-    kind[unseen_wall] = CellKind.FLOOR
-    return Building(kind=kind, targets=building.targets, starts=building.starts, cell_m=building.cell_m, name="opened")
+    unseen = ~seen
+    unseen[:, [0, -1], :] = False
+    unseen[:, :, [0, -1]] = False
+    for cells in (building.targets, building.starts):
+        unseen[tuple(np.asarray(cells).T)] = False
+    wall, floor = unseen & (kind == CellKind.WALL), unseen & (kind == CellKind.FLOOR)
+    assert wall.sum() > 20 and floor.sum() > 20, "the walk saw nearly the whole plan: the test needs unseen cells"
+    kind[wall], kind[floor] = CellKind.FLOOR, CellKind.WALL
+    return Building(kind=kind, targets=building.targets, starts=building.starts, cell_m=building.cell_m, name="altered")
 
 
 def test_no_plan_answers_ignore_unseen_walls(walk) -> None:
@@ -68,7 +79,7 @@ def test_no_plan_answers_ignore_unseen_walls(walk) -> None:
     # what blocks routes is what the map has seen (walls it built), never a cell it has not
     blocked = a.assistant.map_blocked.reshape(building.shape)
     assert blocked.any() and not (blocked & ~seen).any()
-    other = _opened(building, seen)
+    other = _altered(building, seen)
     second, _ = _answers(other, spec, fs, env, cfg)
     assert second == first
     # control: the given-plan assistant reads those walls, so its answers change
@@ -79,14 +90,12 @@ def test_no_plan_answers_ignore_unseen_walls(walk) -> None:
 
 
 def test_no_plan_routes_around_seen_walls(walk) -> None:
-    """Every route the map assistant gives avoids the walls and furniture its map shows."""
+    """No route the map assistant gives crosses a wall or furniture its map shows at that moment."""
     building, spec, fs, env = walk
     cfg = EvalConfig(plan="none", assist=AssistConfig(), plans=("office",))
     answers, a = _answers(building, spec, fs, env, cfg)
-    blocked = a.assistant.map_blocked.reshape(building.shape)
-    route = answers[-1][3]
-    assert route, "the last answer should carry a route to the target"
-    assert not any(blocked[f, r, c] for f, r, c in route[1:])
+    assert sum(bool(x[3]) for x in answers) > len(answers) // 2, "most answers should carry a route"
+    assert a.into_walls == 0
     assert a.frames == len(fs)
 
 
@@ -101,7 +110,7 @@ def test_no_plan_episode_end_to_end() -> None:
 
     building = load_plan("office")
     cfg = EvalConfig(plans=("office",), person="unfamiliar", plan="none", max_steps=80, episodes=1, coverages=(0.1,))
-    specs = certified_specs("office", building, cfg.coverages, 1, 0, cfg.max_steps)
+    specs = certified_specs("office", building, cfg.coverages, 1, 0, 400)  # the evaluation's certified list
     _, spec, _ = specs[0]
     rec = run_episode(building, map_env(building, cfg.max_steps), spec, "assisted-observed", cfg)
     assert rec["plan"] == "none" and rec["map_cells_seen"] > 20

@@ -131,7 +131,7 @@ class MapAssistant:
             name="helmet-camera map",
         )
 
-    def _sync(self, here: tuple[int, int, int] | None = None) -> None:
+    def _sync(self, here: tuple[int, int, int] | None = None, heading: int | None = None) -> None:
         """The assistant's view of the map: blocked cells, line-of-sight kind, the graph when its structure
         changed, and whether the map shows any way to the target."""
         a = self.assistant
@@ -147,9 +147,9 @@ class MapAssistant:
         los = np.where(solid, _KIND[self.classes], np.asarray(a.building.kind))
         a.kind = np.ascontiguousarray(los, np.uint8)  # line of sight for the fire reports' view cone
         a.release_reason = None
-        if here is not None and a.heading is not None:
+        if here is not None and heading is not None:
             goal = a.graph.cell(*self.target)
-            state = a.graph.state(*here, a.heading)
+            state = a.graph.state(*here, heading)
             if a.search.astar(state, goal, a.map_blocked, a._heuristic(goal)) is None:
                 a.release_reason = "No way to the target on my map yet"
 
@@ -188,8 +188,7 @@ class MapAssistant:
             self._walked.add((min(cell[0], last[0]), cell[1], cell[2]))  # took a flight: both ends are known
         if cell is not None:
             self._last_cell = cell
-        # the reachability check uses the assistant's heading before this update (the first update has none)
-        self._sync(cell)
+        self._sync(cell, self._heading(obs))
         return self.assistant.update(obs)
 
     def _here(self, obs: Observation) -> tuple[int, float, float] | None:
