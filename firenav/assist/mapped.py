@@ -32,7 +32,7 @@ import numpy as np
 
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.policy import EpisodePrior
-from firenav.assist.schema import Guidance, Observation
+from firenav.assist.schema import CueKind, Guidance, Observation
 from firenav.perceive.mapping import UNSEEN, CameraModel, SemanticMap
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
 from firenav.world.building import Building
@@ -42,6 +42,9 @@ from firenav.world.cells import CellKind
 _SOLID = np.zeros(256, np.bool_)
 _SOLID[[SEMANTIC_CLASSES["wall"], SEMANTIC_CLASSES["window"], SEMANTIC_CLASSES["furniture"]]] = True
 _STAIRS = SEMANTIC_CLASSES["stairs"]
+#: updates without moving after a move cue before the cell moved into counts as felt solid (assumption: the
+#: person's reaction, about 1 s, plus two tries)
+FELT_AFTER = 4
 _EXIT = SEMANTIC_CLASSES["exit"]
 #: what the assistant's line-of-sight kind holds per map class (unseen: floor)
 _KIND = np.full(256, CellKind.FLOOR, np.uint8)
@@ -87,6 +90,10 @@ class MapAssistant:
         self._structure = b""
         self._walked: set[tuple[int, int, int]] = set()  # (lower floor, row, col) of flights the person took
         self._last_cell: tuple[int, int, int] | None = None
+        self._felt: set[tuple[int, int, int]] = set()  # cells the person was told to enter and could not
+        self._move_to: tuple[int, int, int] | None = None
+        self._last_moved: tuple[int, int, int] | None = None
+        self._still = 0
         self.classes = np.full(self.shape, UNSEEN, np.uint8)
         building = self._plan(self._structure_kind())
         self.assistant = Assistant(
@@ -140,6 +147,8 @@ class MapAssistant:
             a.set_plan(self._plan(kind))
             self.rebuilds += 1
         solid = _SOLID[self.classes]
+        for x in self._felt:
+            solid[x] = True
         solid[self.target] = False
         if here is not None:
             solid[here] = False  # the person stands there: it is open whatever the map says
@@ -188,8 +197,30 @@ class MapAssistant:
             self._walked.add((min(cell[0], last[0]), cell[1], cell[2]))  # took a flight: both ends are known
         if cell is not None:
             self._last_cell = cell
+        self._feel(cell)
         self._sync(cell, self._heading(obs))
-        return self.assistant.update(obs)
+        g = self.assistant.update(obs)
+        if g.cue in (CueKind.FORWARD, CueKind.BACK_OUT) and cell is not None:
+            nxt = next((tuple(x) for x in g.route if tuple(x) != cell), None)
+            if nxt != self._move_to:
+                self._move_to, self._still = nxt, 0
+        else:
+            self._move_to = None
+        return g
+
+    def _feel(self, cell: tuple[int, int, int] | None) -> None:
+        """Wall contact: told to move into a cell and still not there after `FELT_AFTER` updates without moving,
+        the person has met something solid (a wall the cameras never saw: behind them, say): the map takes the
+        cell as solid from now on (the person's touch is a sensor; the freespace assumption's correction)."""
+        if cell is None or self._move_to is None:
+            return
+        if cell != self._last_moved:
+            self._last_moved, self._still = cell, 0
+            return
+        self._still += 1
+        if self._still >= FELT_AFTER and self._move_to not in self._felt:
+            self._felt.add(self._move_to)
+            self._still = 0
 
     def _here(self, obs: Observation) -> tuple[int, float, float] | None:
         """(floor, row_m, col_m) of the position sent, or None without one."""
