@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One entry point for people and CI: sets up .venv (idempotent) and runs a job.
 #   bash scripts/run.sh demo   # the main job on the built-in paper building (installs the base package only)
-#   bash scripts/run.sh test   # the whole test suite (installs the dev extra: test-only dependencies)
+#   bash scripts/run.sh test   # the whole test suite (installs the dev extra: test-only dependencies), on two
+#                              # workers; with arguments, plain pytest ARGS
 #   bash scripts/run.sh lint   # ruff check + ruff format --check (config: pyproject.toml [tool.ruff])
 #   bash scripts/run.sh serve|play|demos|... # any firenav command, with the extra it needs
 set -euo pipefail
@@ -52,7 +53,14 @@ job=${1:-demo}
 shift || true
 case "$job" in
   demo) install "" && exec .venv/bin/firenav demo "$@" ;;
-  test) install dev && exec .venv/bin/python -m pytest "$@" ;;
+  test)
+    install dev
+    if [ $# -gt 0 ]; then exec .venv/bin/python -m pytest "$@"; fi
+    # the whole suite: two pytest-xdist workers (one per core; a test file stays on one worker, so its module
+    # fixtures are built once), then the tests that assert wall-clock time alone, with no worker beside them
+    .venv/bin/python -m pytest -n "${FIRENAV_TEST_WORKERS:-2}" --dist loadfile -m "not timing"
+    exec .venv/bin/python -m pytest -m timing
+    ;;
   lint)
     install dev
     # ruff is pinned in the dev extra: `ruff format` output changes between releases

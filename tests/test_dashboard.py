@@ -371,6 +371,7 @@ def test_bad_and_oversized_messages_rejected_without_dropping_others(tmp_path):
             assert len(seqs) >= 8  # ... and the others are not
 
 
+@pytest.mark.timing  # wall-clock bound: run alone, not beside another test worker
 def test_slow_client_does_not_stall_the_others():
     import socket
 

@@ -105,6 +105,7 @@ def test_many_targets_in_rooms() -> None:
             assert not door[f, r + 1 + dr, c + 1 + dc].any()  # never next to a doorway
 
 
+@pytest.mark.timing  # wall-clock bound: run alone, not beside another test worker
 def test_fast() -> None:
     generate_building(0)  # warm-up (numba cache load)
     times = []
