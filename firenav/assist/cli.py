@@ -80,8 +80,22 @@ def assist(
         help="AssistConfig fields NAME=VALUE, e.g. watch_first=true (the evaluated configuration: confirm, then "
         "direct from the first wrong move).",
     ),
+    grid: Optional[str] = typer.Option(
+        None, "--grid", help="With --plan none: FLOORS,ROWS,COLS of the building's footprint (the size-up)."
+    ),
+    cell_m: float = typer.Option(1.0, "--cell-m", help="With --plan none: the grid's cell size, metres."),
+    entry: Optional[str] = typer.Option(
+        None, "--entry", help="With --plan none: FLOOR,ROW,COL of the way in (default: the first position sent)."
+    ),
+    camera_fov: float = typer.Option(90.0, "--camera-fov", help="With --plan none: the depth camera's FOV, degrees."),
+    camera_resolution: int = typer.Option(
+        64, "--camera-resolution", help="With --plan none: the frames' side in pixels (the segmenter reads 64)."
+    ),
 ) -> None:
-    """Read one observation JSON per line on stdin, write one guidance JSON per line on stdout."""
+    """Read one observation JSON per line on stdin, write one guidance JSON per line on stdout.
+
+    With --plan none there is no floor plan: every observation carries the helmet's frames (`frames`: depth and
+    thermal or detections) and the assistant guides from the map it has built from them so far."""
     if ctx.invoked_subcommand is not None:
         return
     from firenav.assist.assistant import KNOWLEDGE
@@ -101,12 +115,78 @@ def assist(
         _replay(replay, plan, policy, knowledge, episode, agent, coverage, speak, as_json)
         return
     if plan is None:
-        raise typer.BadParameter("--plan is required (or use a sub-command: evaluate, schema)")
+        raise typer.BadParameter("--plan is required (or use a sub-command: evaluate, record, schema)")
     try:
         acfg = _assist_config(assist_opts)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
+    if plan == "none":
+        factory, shape, camera = _no_plan(
+            grid, cell_m, entry, target, camera_fov, camera_resolution, policy, knowledge, acfg
+        )
+        _stream(None, policy, knowledge, None, speak, thermal_dir, acfg, factory=factory, shape=shape, camera=camera)
+        return
+    if grid is not None or entry is not None:
+        raise typer.BadParameter("--grid and --entry are for --plan none (a plan gives its own grid and exits)")
     _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg)
+
+
+def _no_plan(
+    grid: Optional[str],
+    cell_m: float,
+    entry: Optional[str],
+    target: Optional[str],
+    fov: float,
+    resolution: int,
+    policy: str,
+    knowledge: str,
+    config: Any,
+) -> tuple[Any, tuple[int, int, int], Any]:
+    """(a factory of the `MapAssistant` from the first usable observation, the grid, the camera model) for --plan
+    none; every argument is checked before any line is read."""
+    import math
+
+    import numpy as np
+
+    from firenav.assist.policy import check_policy_name
+    from firenav.perceive.mapping import CameraModel
+
+    if grid is None:
+        raise typer.BadParameter("--plan none needs --grid FLOORS,ROWS,COLS (the building's footprint and storeys)")
+    shape = _cell(grid, "--grid")
+    if min(shape) < 1:
+        raise typer.BadParameter(f"--grid: every size must be >= 1, got {grid!r}")
+    if target is None:
+        raise typer.BadParameter("--plan none needs --target FLOOR,ROW,COL (the cell to reach)")
+    if not (cell_m > 0 and math.isfinite(cell_m)):
+        raise typer.BadParameter(f"--cell-m must be a positive number of metres, got {cell_m}")
+    if not 0 < fov < 180:
+        raise typer.BadParameter(f"--camera-fov must be between 0 and 180 degrees, got {fov}")
+    if resolution < 16 or resolution % 16:
+        raise typer.BadParameter(f"--camera-resolution must be a multiple of 16 (the segmenter), got {resolution}")
+    tgt = _cell(target, "--target")
+    ent = _cell(entry, "--entry")
+    for name, cell in (("--target", tgt), ("--entry", ent)):
+        if cell is not None and not all(0 <= v < n for v, n in zip(cell, shape, strict=True)):
+            raise typer.BadParameter(f"{name} {list(cell)} is outside --grid {list(shape)}")
+    try:
+        check_policy_name(policy)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    # the simulator's depth camera: 'no return' is the grid's diagonal (firenav.sensors.caster)
+    camera = CameraModel(resolution, resolution, float(fov), float(np.hypot(shape[1], shape[2]) * cell_m))
+
+    def make(first: Any) -> Any:
+        from firenav.assist.mapped import MapAssistant
+
+        start = ent
+        if start is None:
+            p = first.position
+            r, c = (p.row, p.col) if p.row is not None else (int(p.y_m // cell_m), int(p.x_m // cell_m))
+            start = (int(p.floor), min(max(int(r), 0), shape[1] - 1), min(max(int(c), 0), shape[2] - 1))
+        return MapAssistant(shape, cell_m, start, tgt, camera, policy=policy, knowledge=knowledge, config=config)
+
+    return make, shape, camera
 
 
 def _check_speak_dir(speak: Path) -> None:
@@ -146,10 +226,11 @@ class _StreamChecks:
     """What a line must also satisfy against this stream and building, past its schema: cells inside the plan, time
     that never goes back, and a thermal frame that is inline data or a file under --thermal-dir."""
 
-    def __init__(self, building: Any, thermal_dir: Optional[Path]) -> None:
+    def __init__(self, shape: tuple[int, int, int], thermal_dir: Optional[Path], camera: Any = None) -> None:
         import tempfile
 
-        self.shape = tuple(int(x) for x in building.kind.shape)  # (floors, rows, cols)
+        self.shape = tuple(int(x) for x in shape)  # (floors, rows, cols)
+        self.camera = camera  # --plan none: every line must carry frames of this camera's size
         self.thermal_dir = None if thermal_dir is None else thermal_dir.resolve()
         self.last_t: Optional[float] = None
         self._inline = tempfile.TemporaryDirectory(prefix="firenav-thermal-")  # inline frames, one file at a time
@@ -188,6 +269,20 @@ class _StreamChecks:
                 if why is not None:
                     return bad("fire.thermal_frame", why)
                 fire.thermal_frame = path
+        if self.camera is not None:
+            if obs.frames is None:
+                return bad(
+                    "frames.depth",
+                    "--plan none maps from the helmet's frames: this observation has no frames.depth (send frames: "
+                    "{depth, thermal or detections} on every line; `firenav assist schema` describes them)",
+                )
+            side = [self.camera.height, self.camera.width]
+            if list(obs.frames.depth.shape) != side:
+                return bad(
+                    "frames.depth",
+                    f"the frame is {list(obs.frames.depth.shape)} pixels (height, width); the camera is {side} "
+                    "(--camera-resolution)",
+                )
         self.last_t = obs.time_s
         return obs
 
@@ -228,11 +323,20 @@ def _stream(
     speak: Optional[Path],
     thermal_dir: Optional[Path] = None,
     config: Any = None,
+    factory: Any = None,
+    shape: Optional[tuple[int, int, int]] = None,
+    camera: Any = None,
 ) -> None:
+    """The stream: on a plan (`building`), or with `factory` (--plan none) a `MapAssistant` made at the first
+    usable observation, on the grid `shape`."""
     from firenav.assist.schema import ErrorReport, parse_observation_line
 
-    assistant = _make_assistant(building, policy, knowledge, target, config)
-    checks = _StreamChecks(building, thermal_dir)
+    if factory is None:
+        assistant = _make_assistant(building, policy, knowledge, target, config)
+        checks = _StreamChecks(building.kind.shape, thermal_dir)
+    else:
+        assistant = None
+        checks = _StreamChecks(shape, thermal_dir, camera=camera)
     out = sys.stdout
     for n, line in enumerate(sys.stdin, 1):
         if not line.strip():
@@ -244,6 +348,8 @@ def _stream(
             out.write(obs.model_dump_json() + "\n")
         else:
             try:
+                if assistant is None:
+                    assistant = factory(obs)
                 g = _say(assistant.update(obs), speak, n)
                 out.write(g.model_dump_json() + "\n")
             except typer.Exit:
@@ -508,6 +614,85 @@ def evaluate_cmd(
     if "goals" in s:
         typer.echo(json.dumps(s["goals"]))
     typer.echo(f"wrote {out} ({s['wall_s']} s)")
+
+
+@assist_app.command("record")
+def record_cmd(
+    plan: str = typer.Option(..., "--plan", help="Building to simulate: 'paper', 'office', ... or a plan file."),
+    out: Path = typer.Option(
+        ..., "--out", help="The observation stream to write (JSON lines, helmet frames included)."
+    ),
+    person: str = typer.Option("unfamiliar", "--person", help="Person model: expert | disoriented | unfamiliar."),
+    coverage: float = typer.Option(0.1, "--coverage", help="Fire coverage level of the certified episode."),
+    episode: int = typer.Option(0, "--episode", help="Certified protocol slot at that coverage."),
+    seed: int = typer.Option(0, "--seed", help="Protocol seed."),
+    policy: str = typer.Option(
+        DEFAULT_POLICY, "--policy", help="The in-loop assistant's route policy (as the stream)."
+    ),
+    knowledge: str = typer.Option("observed", "--knowledge", help="observed | full (the fire feed the lines carry)."),
+    assist_opts: str = typer.Option("", "--assist", help="AssistConfig NAME=VALUE overrides (as the stream)."),
+    labels: str = typer.Option(
+        "thermal", "--frames", help="thermal: send the thermal frames (the assistant segments them) | detections."
+    ),
+    depth: str = typer.Option("uint16", "--depth", help="uint16 (millimetres, 0 = no return) | float32 (metres)."),
+    compression: str = typer.Option("zlib", "--compression", help="zlib | none."),
+    max_steps: int = typer.Option(400, "--max-steps", help="Steps (seconds) before the episode times out."),
+    guidance: Optional[Path] = typer.Option(
+        None, "--guidance", help="Also write the guidance the person got while recording (JSON lines)."
+    ),
+) -> None:
+    """Simulate one certified episode with the no-plan assistant in the loop and write its observation stream (with
+    helmet frames) for `firenav assist --plan none`; prints the command that guides it live."""
+    from firenav.assist.evaluate import EvalConfig
+    from firenav.assist.policy import check_policy_name
+    from firenav.assist.record import record_episode
+    from firenav.io import atomic_write_text
+
+    try:
+        check_policy_name(policy)
+        acfg = _assist_config(assist_opts)
+        cfg = EvalConfig(person=person, policy=policy, assist=acfg, seed=seed, max_steps=max_steps, plans=(plan,))
+        _building(plan)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    lines: list[str] = []
+    said: list[str] = []
+    try:
+        rec = record_episode(
+            plan,
+            lines.append,
+            coverage=coverage,
+            episode=episode,
+            cfg=cfg,
+            knowledge=knowledge,
+            labels=labels,
+            depth=depth,
+            compression=compression,
+            on_guidance=lambda g: said.append(g.model_dump_json()),
+        )
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc)) from None
+    atomic_write_text(out, "".join(x + "\n" for x in lines))
+    if guidance is not None:
+        atomic_write_text(guidance, "".join(x + "\n" for x in said))
+    g = ",".join(str(x) for x in rec["grid"])
+    cmd = (
+        f"firenav assist --plan none --grid {g} --cell-m {rec['cell_m']:g} --entry "
+        f"{','.join(str(x) for x in rec['entry'])} --target {','.join(str(x) for x in rec['target'])} --policy {policy}"
+        f" --knowledge {knowledge}" + (f" --assist {assist_opts}" if assist_opts.strip() else "") + f" < {out}"
+    )
+    typer.echo(
+        f"wrote {out}: {rec['lines']} observations ({out.stat().st_size / 1e6:.1f} MB), {rec['building']} coverage "
+        f"{rec['coverage']}, person {person}: {rec['outcome']} after {rec['steps']} s"
+        + (
+            f"; {rec['label_mismatch_frames']} frames' labels differ from the detections sensor's"
+            if labels == "thermal" and rec["label_mismatch_frames"]
+            else ""
+        )  # fmt: skip
+    )
+    if guidance is not None:
+        typer.echo(f"wrote {guidance}: the guidance given while recording")
+    typer.echo(f"guide it live: {cmd}")
 
 
 @assist_app.command("schema")

@@ -233,17 +233,24 @@ def _egress_s(
     return moves * cell_m / min(pace, 1.0) + (len(a) - moves) * 1.0
 
 
-def map_env(building: Building, max_steps: int) -> Any:
+def map_env(building: Building, max_steps: int, thermal: bool = False) -> Any:
     """The env of a `--plan none` assisted episode: pose plus the helmet's depth camera and the segmenter's
-    detections (64 x 64, the segmenter's resolution)."""
+    detections (64 x 64, the segmenter's resolution); with `thermal`, also the segmenter's thermal camera's own
+    frames (the 'auto' camera: the frame the detections are labels of; `firenav assist record --frames thermal`)."""
     from firenav.env.fire_env import FireEnv
 
+    extra: dict[str, Any] = {}
+    if thermal:
+        from firenav.perceive.detections import shared_segmenter
+
+        extra["thermal_gain"] = shared_segmenter().thermal_gain
     return FireEnv(
         plan=building,
-        sensors=("pose", "depth", "detections"),
+        sensors=("pose", "depth", "detections") + (("thermal",) if thermal else ()),
         max_steps=max_steps,
         fire_coverage=0.0,
         camera_resolution=64,
+        **extra,
     )
 
 
@@ -305,8 +312,11 @@ def run_episode(
     condition: str,
     cfg: EvalConfig,
     on_guidance: Callable[[Any, int], None] | None = None,
+    frames_tap: Callable[[dict[str, Any], dict[str, Any], int], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """One episode of one condition; returns its record."""
+    """One episode of one condition; returns its record. `frames_tap(observation, env obs, helmet heading)`, when
+    given, is called before each decision and returns the frames the assistant gets (`firenav assist record`
+    writes the observation and its frames as a stream line and hands back the frames as the stream decodes them)."""
     from firenav.agents.base import EpisodeContext, make_agent
 
     graph = state_graph(building)
@@ -364,8 +374,9 @@ def run_episode(
                 ),
                 "request": None if person.request is None else person.request.value,
             }
+            frames = obs if frames_tap is None else frames_tap(o, obs, int(core.heading[0]))
             t0, c0 = time.perf_counter(), time.thread_time()
-            g = assistant_update(assistant, o, obs, int(core.heading[0]))
+            g = assistant_update(assistant, o, frames, int(core.heading[0]))
             lat.append(1e3 * (time.perf_counter() - t0))
             cpu.append(1e3 * (time.thread_time() - c0))
             if on_guidance is not None:

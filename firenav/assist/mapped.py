@@ -32,7 +32,7 @@ import numpy as np
 
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.policy import EpisodePrior
-from firenav.assist.schema import CueKind, Guidance, Observation
+from firenav.assist.schema import CueKind, Guidance, HelmetFrames, Observation
 from firenav.perceive.mapping import UNSEEN, CameraModel, SemanticMap
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
 from firenav.world.building import Building
@@ -177,6 +177,8 @@ class MapAssistant:
         obs = observation if isinstance(observation, Observation) else Observation.model_validate(observation)
         if (depth is None) != (detections is None):
             raise ValueError("MapAssistant.update: give depth and detections together (or neither)")
+        if depth is None and obs.frames is not None:  # the stream's frames (`firenav assist --plan none`)
+            depth, detections, frame_heading = self.decode_frames(obs.frames)
         here = self._here(obs)
         if depth is not None and here is not None:
             heading = self._heading(obs) if frame_heading is None else int(frame_heading) % 4
@@ -207,6 +209,10 @@ class MapAssistant:
         else:
             self._move_to = None
         return g
+
+    def decode_frames(self, frames: HelmetFrames) -> tuple[np.ndarray, np.ndarray, int | None]:
+        """`decode_frames` for this assistant's camera."""
+        return decode_frames(frames, self.map.camera)
 
     def _feel(self, cell: tuple[int, int, int] | None) -> None:
         """Wall contact: told to move into a cell and still not there after `FELT_AFTER` updates without moving,
@@ -246,3 +252,25 @@ class MapAssistant:
     @property
     def knowledge(self) -> str:
         return self.assistant.knowledge
+
+
+def decode_frames(frames: HelmetFrames, cam: CameraModel) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """(depth float32 m, detections uint8, frame heading 0..3 or None) of a stream's `HelmetFrames`: no-return
+    depth pixels at the camera's `max_depth` (as the simulator's depth camera has them), a thermal frame labelled
+    by the shipped segmenter (as the `detections` sensor labels it). ValueError when the frames are not the camera
+    model's size."""
+    if tuple(frames.depth.shape) != (cam.height, cam.width):
+        raise ValueError(
+            f"frames.depth: the frames are {list(frames.depth.shape)} (height, width), the camera model is "
+            f"{[cam.height, cam.width]}"
+        )
+    depth = frames.depth_m(cam.max_depth)
+    if frames.detections is not None:
+        labels = frames.detections.array().copy()
+    else:
+        from firenav.perceive.detections import shared_segmenter
+
+        labels = shared_segmenter().predict(frames.thermal.array()[None].copy())[0]
+    h = frames.heading
+    heading = None if h is None else (HEADINGS.index(h) if isinstance(h, str) else int(round(float(h) / 90.0)) % 4)
+    return depth, labels, heading

@@ -17,6 +17,16 @@ Position uncertainty
     an uncertainty radius and the guidance reports how the fix was used (ok, snapped to the nearest
     walkable cell within that radius, off the map, inside a wall) and a confidence level.
 
+Helmet frames (optional, issue 29)
+    An observation may carry the helmet's camera frames (`frames`: a `depth` frame plus the `thermal` frame or
+    the segmenter's `detections` of it); `firenav assist --plan none` builds its map from them. Each frame is
+    raw pixels, not an image file: ``{"dtype": "uint16", "shape": [64, 64], "data": BASE64, "compression":
+    "zlib"}``, the array's bytes little-endian in row-major order (row 0 at the top of the image), base64
+    (RFC 4648, with padding), optionally zlib-compressed first. Depth is z-depth (along the view axis):
+    uint16 in units of `scale_m` (default 0.001: millimetres, as depth cameras send it; 0 = no return) or
+    float32 metres (non-finite = no return). Thermal is the camera's uint8 video grey levels (after its gain
+    control: what the segmenter reads, not deg C); detections are uint8 `firenav.SEMANTIC_CLASSES` ids.
+
 Validation errors are reported as `ErrorReport` objects naming the field (`error_report`), so a stream can
 carry on after a bad line.
 """
@@ -27,7 +37,8 @@ import json
 from enum import Enum
 from typing import Annotated, Any, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 SCHEMA_VERSION = 1
 
@@ -107,6 +118,165 @@ class FireReport(_Model):
     )
 
 
+#: largest frame side accepted (pixels): bounds what one line can make the assistant allocate
+MAX_FRAME_SIDE = 1024
+_DTYPES = {"uint8": "<u1", "uint16": "<u2", "float32": "<f4"}
+
+
+class FrameData(_Model):
+    """One camera frame as raw pixels: the array's bytes (little-endian, row-major), optionally zlib-compressed,
+    in base64."""
+
+    dtype: Literal["uint8", "uint16", "float32"] = Field(description="Pixel type.")
+    shape: tuple[Annotated[int, Field(ge=1, le=MAX_FRAME_SIDE)], Annotated[int, Field(ge=1, le=MAX_FRAME_SIDE)]] = (
+        Field(description="[height, width] in pixels.")
+    )
+    data: str = Field(
+        description="Base64 (RFC 4648, padded) of the pixels' bytes, little-endian, row-major (row 0 at the top).",
+        max_length=8 * MAX_FRAME_SIDE * MAX_FRAME_SIDE,
+    )
+    compression: Literal["none", "zlib"] = Field("none", description="zlib: the bytes were zlib-compressed first.")
+    scale_m: Optional[float] = Field(
+        None, gt=0.0, le=1.0, description="Depth in uint16 only: metres per unit (default 0.001, millimetres)."
+    )
+    _raw: bytes = PrivateAttr(b"")  # the decoded pixels' bytes (bytes, not an array: models compare with ==)
+
+    @model_validator(mode="after")
+    def _decode(self) -> FrameData:
+        import base64
+        import binascii
+        import zlib
+
+        h, w = self.shape
+        need = h * w * np.dtype(_DTYPES[self.dtype]).itemsize
+        try:
+            raw = base64.b64decode(self.data, validate=True)
+        except (binascii.Error, ValueError):
+            raise ValueError("data is not valid base64") from None
+        if self.compression == "zlib":
+            d = zlib.decompressobj()
+            try:
+                out = d.decompress(raw, need + 1)  # bounded: a small line never inflates past the frame's size
+            except zlib.error as exc:
+                raise ValueError(f"data is not valid zlib ({exc})") from None
+            if len(out) > need or d.unconsumed_tail or not d.eof:
+                raise ValueError(f"data inflates to more than the {need} bytes of shape {[h, w]} {self.dtype}"
+                                 if len(out) > need else "data: truncated zlib stream")  # fmt: skip
+            raw = out
+        if len(raw) != need:
+            raise ValueError(f"data holds {len(raw)} bytes; shape {[h, w]} of {self.dtype} needs {need}")
+        if self.scale_m is not None and self.dtype != "uint16":
+            raise ValueError("scale_m applies to uint16 depth only")
+        self._raw = raw
+        return self
+
+    def array(self) -> np.ndarray:
+        """The pixels, [height, width], in native byte order (read-only)."""
+        a = np.frombuffer(self._raw, _DTYPES[self.dtype]).reshape(self.shape)
+        return a.astype(a.dtype.newbyteorder("="), copy=False)
+
+    @classmethod
+    def encode(cls, array: np.ndarray, compression: str = "zlib", scale_m: Optional[float] = None) -> FrameData:
+        """A frame of `array` ([H, W] uint8, uint16 or float32), as a client would send it."""
+        import base64
+        import zlib
+
+        a = np.asarray(array)
+        name = a.dtype.name
+        if name not in _DTYPES or a.ndim != 2:
+            raise ValueError(f"FrameData.encode: need a 2-D uint8, uint16 or float32 array, got {a.dtype} {a.shape}")
+        raw = np.ascontiguousarray(a, _DTYPES[name]).tobytes()
+        if compression == "zlib":
+            raw = zlib.compress(raw, 6)
+        return cls(
+            dtype=name,
+            shape=a.shape,
+            data=base64.b64encode(raw).decode("ascii"),
+            compression=compression,
+            scale_m=scale_m,
+        )
+
+
+class HelmetFrames(_Model):
+    """The helmet cameras' frames of this update (what `firenav assist --plan none` maps from): the depth frame and
+    either the thermal frame (the assistant runs the shipped segmenter on it) or the segmenter's labels of it."""
+
+    depth: FrameData = Field(
+        description="Z-depth: uint16 in units of scale_m (default mm; 0 = no return) or float32 metres "
+        "(non-finite = no return)."
+    )
+    thermal: Optional[FrameData] = Field(
+        None,
+        description="The thermal camera's uint8 grey levels (its video after gain control, the 'auto' camera the "
+        "segmenter was trained on), same shape as depth. Give thermal or detections.",
+    )
+    detections: Optional[FrameData] = Field(
+        None,
+        description="uint8 class ids (firenav.SEMANTIC_CLASSES) of each pixel, from a segmenter run on the helmet; "
+        "same shape as depth. Give thermal or detections.",
+    )
+    heading: Optional[Union[Literal["N", "E", "S", "W"], float]] = Field(
+        None,
+        description="Compass heading of the camera when the frames were taken (degrees or N/E/S/W); None: the "
+        "observation's heading.",
+    )
+
+    @field_validator("depth")
+    @classmethod
+    def _depth(cls, v: FrameData) -> FrameData:
+        if v.dtype == "uint8":
+            raise ValueError("depth must be uint16 (units of scale_m) or float32 (metres), got uint8")
+        if v.dtype == "float32" and (v.array() < 0).any():
+            raise ValueError("depth has negative values (metres along the view axis are >= 0)")
+        return v
+
+    @field_validator("thermal", "detections")
+    @classmethod
+    def _uint8(cls, v: Optional[FrameData]) -> Optional[FrameData]:
+        if v is not None and v.dtype != "uint8":
+            raise ValueError(f"must be uint8, got {v.dtype}")
+        return v
+
+    @field_validator("detections")
+    @classmethod
+    def _classes(cls, v: Optional[FrameData]) -> Optional[FrameData]:
+        from firenav.sensors.semantic_classes import NUM_SEMANTIC_CLASSES
+
+        if v is not None and int(v.array().max()) >= NUM_SEMANTIC_CLASSES:
+            raise ValueError(f"class id {int(v.array().max())} is not one of 0..{NUM_SEMANTIC_CLASSES - 1}")
+        return v
+
+    @field_validator("heading")
+    @classmethod
+    def _finite_heading(cls, v: Any) -> Any:
+        if isinstance(v, float) and v != v:
+            raise ValueError("heading must be a number of degrees or N/E/S/W, got NaN")
+        return v
+
+    @model_validator(mode="after")
+    def _pair(self) -> HelmetFrames:
+        if (self.thermal is None) == (self.detections is None):
+            raise ValueError("give frames.thermal (the segmenter's input) or frames.detections, one of the two")
+        labels = self.thermal if self.thermal is not None else self.detections
+        if tuple(labels.shape) != tuple(self.depth.shape):
+            which = "thermal" if self.thermal is not None else "detections"
+            raise ValueError(f"{which} is {list(labels.shape)} but depth is {list(self.depth.shape)}")
+        return self
+
+    def depth_m(self, max_depth: float) -> np.ndarray:
+        """float32 [H, W] z-depth in metres, no-return pixels (and anything past `max_depth`) at `max_depth`, as the
+        simulator's depth camera has them."""
+        d = self.depth
+        a = d.array()
+        if d.dtype == "uint16":
+            m = a.astype(np.float64) * (0.001 if d.scale_m is None else d.scale_m)
+            m[a == 0] = max_depth
+        else:
+            m = a.astype(np.float64)
+            m[~np.isfinite(m)] = max_depth
+        return np.minimum(m, max_depth).astype(np.float32)
+
+
 class Request(str, Enum):  # noqa: UP042  (StrEnum would change str()/f-string output from 'Cls.NAME' to the value)
     """What the firefighter asks for (a button press or a voice command)."""
 
@@ -133,6 +303,11 @@ class Observation(_Model):
     )
     fire: Optional[FireReport] = None
     request: Optional[Request] = None
+    frames: Optional[HelmetFrames] = Field(
+        None,
+        description="The helmet cameras' frames (depth + thermal or detections): `firenav assist --plan none` needs "
+        "them on every line; a plan-given stream ignores them.",
+    )
 
     @field_validator("heading")
     @classmethod
