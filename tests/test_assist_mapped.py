@@ -115,3 +115,32 @@ def test_no_plan_episode_end_to_end() -> None:
     rec = run_episode(building, map_env(building, cfg.max_steps), spec, "assisted-observed", cfg)
     assert rec["plan"] == "none" and rec["map_cells_seen"] > 20
     assert rec["outcome"] in ("success", "burnt", "incapacitated", "timeout", "exited")
+
+
+def test_a_stairs_cell_with_no_flight_is_dropped_after_two_tries() -> None:
+    """The map shows `stairs` where there is no flight (the segmenter's weakest class): told twice to take it and
+    walking off it on the same storey, the person has felt there is none; the assistant stops sending them there
+    (traced on the apartments plan: "Back out 1 metre, then stairs up" / "Stairs up" for 330 s)."""
+    from firenav.assist.mapped import MapAssistant
+    from firenav.assist.schema import CueKind
+    from firenav.perceive.mapping import CameraModel
+    from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
+
+    a = MapAssistant((2, 5, 8), 1.0, (0, 2, 1), (1, 2, 6), CameraModel())
+    a.classes[0, 1:4, 0:8] = SEMANTIC_CLASSES["floor"]
+    a.classes[0, 2, 4] = SEMANTIC_CLASSES["stairs"]  # the only way up on the map, and a false one
+
+    def at(t: float, c: int, h: str = "E"):
+        return a.update({"time_s": t, "position": {"floor": 0, "row": 2, "col": c}, "heading": h})
+
+    cues, off = [], []
+    t = 0.0
+    for _ in range(2):  # walk onto the "flight", get told to climb it, step off it (nothing to climb)
+        at(t, 3)
+        cues.append(at(t + 1, 4).cue)
+        off.append(at(t + 2, 5))
+        t += 3
+    assert cues == [CueKind.STAIRS_UP, CueKind.STAIRS_UP]
+    assert off[0].cue == CueKind.BACK_OUT  # once: perhaps a missed cue, sent back to it
+    assert off[1].cue == CueKind.OWN_WAY and "No way to the target on my map" in off[1].spoken, off[1]
+    assert at(t, 4).cue != CueKind.STAIRS_UP and (0, 2, 4) in a._no_flight

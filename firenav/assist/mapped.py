@@ -91,6 +91,10 @@ class MapAssistant:
         self._walked: set[tuple[int, int, int]] = set()  # (lower floor, row, col) of flights the person took
         self._last_cell: tuple[int, int, int] | None = None
         self._felt: set[tuple[int, int, int]] = set()  # cells the person was told to enter and could not
+        self._stair_cue: tuple[int, int, int] | None = None  # the cell a stairs cue was given on
+        self._stair_still = 0
+        self._stair_fails: dict[tuple[int, int, int], int] = {}
+        self._no_flight: set[tuple[int, int, int]] = set()  # 'stairs' cells the person found no flight on
         self._move_to: tuple[int, int, int] | None = None
         self._last_moved: tuple[int, int, int] | None = None
         self._still = 0
@@ -116,11 +120,13 @@ class MapAssistant:
         for f, r, c in self._walked:  # flights walked: their direction is known
             kind[f, r, c], kind[f + 1, r, c] = CellKind.STAIRS_UP, CellKind.STAIRS_DOWN
         for f, r, c in np.argwhere(cls == _STAIRS):  # a flight's few cells, not a loop over the grid
-            if kind[f, r, c] in (CellKind.STAIRS_UP, CellKind.STAIRS_DOWN):
+            if kind[f, r, c] in (CellKind.STAIRS_UP, CellKind.STAIRS_DOWN) or (f, r, c) in self._no_flight:
                 continue
             # optimistic: the other end is on the storey towards the target's
             up = f + 1 < nf and (tf >= f or f == 0)
             o = f + 1 if up else f - 1
+            if (o, r, c) in self._no_flight:
+                continue
             if 0 <= o < nf and kind[o, r, c] == CellKind.FLOOR and not _SOLID[cls[o, r, c]]:
                 lo = min(f, o)
                 kind[lo, r, c], kind[lo + 1, r, c] = CellKind.STAIRS_UP, CellKind.STAIRS_DOWN
@@ -200,6 +206,7 @@ class MapAssistant:
         if cell is not None:
             self._last_cell = cell
         self._feel(cell)
+        self._feel_stairs(cell)
         self._sync(cell, self._heading(obs))
         g = self.assistant.update(obs)
         if g.cue in (CueKind.FORWARD, CueKind.BACK_OUT) and cell is not None:
@@ -208,7 +215,30 @@ class MapAssistant:
                 self._move_to, self._still = nxt, 0
         else:
             self._move_to = None
+        if g.cue in (CueKind.STAIRS_UP, CueKind.STAIRS_DOWN) and cell is not None and self._stair_cue != cell:
+            self._stair_cue, self._stair_still = cell, 0
         return g
+
+    def _feel_stairs(self, cell: tuple[int, int, int] | None) -> None:
+        """Stairs by touch: told to take a flight on a cell the map shows as `stairs`, the person either changed
+        storey (it is a flight) or, on the same storey, walked off that cell or stood on it for `FELT_AFTER`
+        updates: no flight there (the segmenter's stairs are its weakest class, IoU 0.17; a stray stairs cell
+        beside the real flight otherwise kept the person backing on and off it, traced on the apartments plan).
+        Twice so, the cell is no longer taken as a flight."""
+        x = self._stair_cue
+        if x is None or cell is None:
+            return
+        if cell[0] != x[0]:
+            self._stair_cue = None  # took it
+            return
+        if cell == x:
+            self._stair_still += 1
+            if self._stair_still < FELT_AFTER:
+                return
+        self._stair_cue = None
+        self._stair_fails[x] = self._stair_fails.get(x, 0) + 1
+        if self._stair_fails[x] >= 2:
+            self._no_flight.add(x)
 
     def decode_frames(self, frames: HelmetFrames) -> tuple[np.ndarray, np.ndarray, int | None]:
         """`decode_frames` for this assistant's camera."""
