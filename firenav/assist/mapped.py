@@ -32,7 +32,7 @@ import numpy as np
 
 from firenav.assist.assistant import HEADINGS, Assistant, AssistConfig
 from firenav.assist.policy import EpisodePrior
-from firenav.assist.schema import CueKind, Guidance, Observation
+from firenav.assist.schema import CueKind, Guidance, HelmetFrames, Observation
 from firenav.perceive.mapping import UNSEEN, CameraModel, SemanticMap
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
 from firenav.world.building import Building
@@ -91,6 +91,10 @@ class MapAssistant:
         self._walked: set[tuple[int, int, int]] = set()  # (lower floor, row, col) of flights the person took
         self._last_cell: tuple[int, int, int] | None = None
         self._felt: set[tuple[int, int, int]] = set()  # cells the person was told to enter and could not
+        self._stair_cue: tuple[int, int, int] | None = None  # the cell a stairs cue was given on
+        self._stair_still = 0
+        self._stair_fails: dict[tuple[int, int, int], int] = {}
+        self._no_flight: set[tuple[int, int, int]] = set()  # 'stairs' cells the person found no flight on
         self._move_to: tuple[int, int, int] | None = None
         self._last_moved: tuple[int, int, int] | None = None
         self._still = 0
@@ -116,11 +120,13 @@ class MapAssistant:
         for f, r, c in self._walked:  # flights walked: their direction is known
             kind[f, r, c], kind[f + 1, r, c] = CellKind.STAIRS_UP, CellKind.STAIRS_DOWN
         for f, r, c in np.argwhere(cls == _STAIRS):  # a flight's few cells, not a loop over the grid
-            if kind[f, r, c] in (CellKind.STAIRS_UP, CellKind.STAIRS_DOWN):
+            if kind[f, r, c] in (CellKind.STAIRS_UP, CellKind.STAIRS_DOWN) or (f, r, c) in self._no_flight:
                 continue
             # optimistic: the other end is on the storey towards the target's
             up = f + 1 < nf and (tf >= f or f == 0)
             o = f + 1 if up else f - 1
+            if (o, r, c) in self._no_flight:
+                continue
             if 0 <= o < nf and kind[o, r, c] == CellKind.FLOOR and not _SOLID[cls[o, r, c]]:
                 lo = min(f, o)
                 kind[lo, r, c], kind[lo + 1, r, c] = CellKind.STAIRS_UP, CellKind.STAIRS_DOWN
@@ -177,6 +183,8 @@ class MapAssistant:
         obs = observation if isinstance(observation, Observation) else Observation.model_validate(observation)
         if (depth is None) != (detections is None):
             raise ValueError("MapAssistant.update: give depth and detections together (or neither)")
+        if depth is None and obs.frames is not None:  # the stream's frames (`firenav assist --plan none`)
+            depth, detections, frame_heading = self.decode_frames(obs.frames)
         here = self._here(obs)
         if depth is not None and here is not None:
             heading = self._heading(obs) if frame_heading is None else int(frame_heading) % 4
@@ -198,6 +206,7 @@ class MapAssistant:
         if cell is not None:
             self._last_cell = cell
         self._feel(cell)
+        self._feel_stairs(cell)
         self._sync(cell, self._heading(obs))
         g = self.assistant.update(obs)
         if g.cue in (CueKind.FORWARD, CueKind.BACK_OUT) and cell is not None:
@@ -206,7 +215,34 @@ class MapAssistant:
                 self._move_to, self._still = nxt, 0
         else:
             self._move_to = None
+        if g.cue in (CueKind.STAIRS_UP, CueKind.STAIRS_DOWN) and cell is not None and self._stair_cue != cell:
+            self._stair_cue, self._stair_still = cell, 0
         return g
+
+    def _feel_stairs(self, cell: tuple[int, int, int] | None) -> None:
+        """Stairs by touch: told to take a flight on a cell the map shows as `stairs`, the person either changed
+        storey (it is a flight) or, on the same storey, walked off that cell or stood on it for `FELT_AFTER`
+        updates: no flight there (the segmenter's stairs are its weakest class, IoU 0.17; a stray stairs cell
+        beside the real flight otherwise kept the person backing on and off it, traced on the apartments plan).
+        Twice so, the cell is no longer taken as a flight."""
+        x = self._stair_cue
+        if x is None or cell is None:
+            return
+        if cell[0] != x[0]:
+            self._stair_cue = None  # took it
+            return
+        if cell == x:
+            self._stair_still += 1
+            if self._stair_still < FELT_AFTER:
+                return
+        self._stair_cue = None
+        self._stair_fails[x] = self._stair_fails.get(x, 0) + 1
+        if self._stair_fails[x] >= 2:
+            self._no_flight.add(x)
+
+    def decode_frames(self, frames: HelmetFrames) -> tuple[np.ndarray, np.ndarray, int | None]:
+        """`decode_frames` for this assistant's camera."""
+        return decode_frames(frames, self.map.camera)
 
     def _feel(self, cell: tuple[int, int, int] | None) -> None:
         """Wall contact: told to move into a cell and still not there after `FELT_AFTER` updates without moving,
@@ -246,3 +282,25 @@ class MapAssistant:
     @property
     def knowledge(self) -> str:
         return self.assistant.knowledge
+
+
+def decode_frames(frames: HelmetFrames, cam: CameraModel) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """(depth float32 m, detections uint8, frame heading 0..3 or None) of a stream's `HelmetFrames`: no-return
+    depth pixels at the camera's `max_depth` (as the simulator's depth camera has them), a thermal frame labelled
+    by the shipped segmenter (as the `detections` sensor labels it). ValueError when the frames are not the camera
+    model's size."""
+    if tuple(frames.depth.shape) != (cam.height, cam.width):
+        raise ValueError(
+            f"frames.depth: the frames are {list(frames.depth.shape)} (height, width), the camera model is "
+            f"{[cam.height, cam.width]}"
+        )
+    depth = frames.depth_m(cam.max_depth)
+    if frames.detections is not None:
+        labels = frames.detections.array().copy()
+    else:
+        from firenav.perceive.detections import shared_segmenter
+
+        labels = shared_segmenter().predict(frames.thermal.array()[None].copy())[0]
+    h = frames.heading
+    heading = None if h is None else (HEADINGS.index(h) if isinstance(h, str) else int(round(float(h) / 90.0)) % 4)
+    return depth, labels, heading
