@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 def reference(cfg: Any, agent_name: str) -> dict[str, Any]:
     """One agent on the learner's evaluation episodes, each labelled solvable or not by the oracle."""
     from firenav.agents.base import EpisodeContext, make_agent
-    from firenav.agents.dqn.learner import eval_plan
     from firenav.bench.harness import EpisodeRunner, Protocol, agent_env_kwargs, resolve
     from firenav.env.fire_env import FireEnv
+    from firenav.training.dqn import eval_plan
 
     seeds, covs = eval_plan(cfg)
     protocol, building = resolve(Protocol(scenario=str(cfg.scenario), max_steps=int(cfg.max_steps)))
@@ -61,8 +61,8 @@ def main() -> None:
     ap.add_argument("--agents", default="dstar-lite,astar-replan")
     ap.add_argument("--out", default="", help="PNG to write (atomically)")
     args = ap.parse_args()
-    from firenav.agents.dqn.learner import load_run_config
     from firenav.io import atomic_path
+    from firenav.training.dqn import load_run_config
 
     cfg = load_run_config(args.run)
     with open(os.path.join(args.run, "metrics.csv"), newline="") as f:

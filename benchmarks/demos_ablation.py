@@ -85,9 +85,9 @@ CONDITIONS = {
 def reference(cfg, agent_name: str) -> dict[str, Any]:
     """An agent on the learner's evaluation episodes, each labelled by the oracle (solvable or not)."""
     from firenav.agents.base import EpisodeContext, make_agent
-    from firenav.agents.dqn.learner import eval_plan
     from firenav.bench.harness import EpisodeRunner, Protocol, agent_env_kwargs, resolve
     from firenav.env.fire_env import FireEnv
+    from firenav.training.dqn import eval_plan
 
     seeds, covs = eval_plan(cfg)
     protocol, building = resolve(Protocol(scenario="paper", max_steps=int(cfg.max_steps)))
@@ -134,7 +134,8 @@ def reference(cfg, agent_name: str) -> dict[str, Any]:
 
 
 def train_run(name: str, seed: int, args: argparse.Namespace, dstar: float, certified: list[tuple[int, float]]) -> dict:
-    from firenav.agents.dqn.learner import Trainer, evaluate
+    from firenav.training.dqn import Trainer
+    from firenav.training.evaluate import evaluate_dqn as evaluate
 
     cfg = CONDITIONS[name](seed, args)
     out = Path(args.work) / f"{name}_s{seed}"
@@ -215,7 +216,7 @@ def summarise(res: dict[str, Any], work: str) -> dict[str, Any]:
 
 
 def _plan(cfg):
-    from firenav.agents.dqn.learner import eval_plan
+    from firenav.training.dqn import eval_plan
 
     return eval_plan(cfg)
 

@@ -129,8 +129,8 @@ def train_camera(name: str, seed: int, args: argparse.Namespace, specs: list, le
     """One run of `--budget` training seconds; the certified success curve against training seconds and frames."""
     import torch
 
-    from firenav.agents.dqn.learner import Trainer
-    from firenav.bench.peers import _Clock, dqn_policy_fn, evaluate_specs
+    from firenav.training.dqn import Trainer
+    from firenav.training.peers import _Clock, dqn_policy_fn, evaluate_specs
 
     cfg = CONDITIONS[name](seed, args)
     out = Path(args.work) / f"camera_{name}_s{seed}"

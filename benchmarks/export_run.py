@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
         save_half,
         strip_backbone,
     )
-    from firenav.agents.dqn.learner import Trainer, load_run_config
+    from firenav.training.dqn import Trainer, load_run_config
 
     cfg = load_run_config(args.run)
     trainer = Trainer(cfg, args.run, resume=True, progress=False)

@@ -32,7 +32,7 @@ def main() -> None:
 
     from firenav.agents.dqn.config import camera_config
     from firenav.bench import harness as H
-    from firenav.bench import peers as P
+    from firenav.training import peers as P
 
     torch.set_num_threads(args.threads)
     cache = os.path.splitext(args.out)[0] + "_specs.json"

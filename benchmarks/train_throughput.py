@@ -25,7 +25,7 @@ import torch
 
 def bench_firenav(cfg, frames: int) -> dict:
     """frames/s of the firenav learner over `frames` frames after learning_starts (updates included)."""
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     with tempfile.TemporaryDirectory() as d:
         tr = Trainer(
@@ -60,9 +60,9 @@ def bench_sb3(cfg, frames: int) -> dict:
     from stable_baselines3.common.vec_env import DummyVecEnv
     from torch import nn
 
-    from firenav.agents.dqn.learner import env_kwargs
     from firenav.agents.dqn.networks import vector_input
     from firenav.env.fire_env import FireEnv
+    from firenav.training.dqn import env_kwargs
 
     _, kw = env_kwargs(cfg, train=True)
     vkeys = tuple(k for k in cfg.sensors if k != cfg.frame_key)
@@ -108,7 +108,7 @@ def bench_sb3(cfg, frames: int) -> dict:
 
 def bench_sb3_camera(cfg, frames: int) -> dict:
     """SB3 DQN (CNN policy on the stacked thermal frames) on the camera observations, same replay ratio."""
-    from firenav.bench.peers import make_sb3_model, make_sb3_vec_env
+    from firenav.training.peers import make_sb3_model, make_sb3_vec_env
 
     venv = make_sb3_vec_env(cfg, cfg.num_envs, seed=0)
     model = make_sb3_model("dqn", venv, cfg, seed=0)
@@ -160,7 +160,7 @@ def main() -> None:
         camera_main(args)
         return
     from firenav.agents.dqn.config import fast_config, paper_config
-    from firenav.agents.dqn.replay import ReplayMemory
+    from firenav.training.replay import ReplayMemory
 
     torch.set_num_threads(1)
     # the RL phase of the fast preset (demonstration mixing and margin loss included); a small demonstration

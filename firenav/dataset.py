@@ -1,6 +1,6 @@
 """Demonstrations as Minari datasets: writing episodes as they finish, validated loading, merge and split, and
 the checks and reward recomputation that training from recordings needs (the memory itself is built by
-`firenav.agents.dqn.demonstrations.demo_memory`). It sits below every package that reads or writes datasets
+`firenav.training.demonstrations.demo_memory`). It sits below every package that reads or writes datasets
 (the trainer, `firenav play`, `firenav demos`), so none of them imports another upwards.
 
 A DATASET argument is a directory in Minari's layout (``DIR/data/metadata.json``, one sub-directory per episode,

@@ -78,8 +78,8 @@ def test_every_shipped_model_card_carries_its_ablation():
 def test_camera_preset_replay_under_one_gigabyte():
     """Replay + demonstration memory at the camera settings, sized from the real observation spaces."""
     import firenav
-    from firenav.agents.dqn.learner import env_kwargs, stored_specs
-    from firenav.agents.dqn.replay import ReplayMemory
+    from firenav.training.dqn import env_kwargs, stored_specs
+    from firenav.training.replay import ReplayMemory
 
     cfg = preset("camera")
     env_id, kw = env_kwargs(cfg, train=True)
@@ -121,8 +121,8 @@ def _tiny_camera_cfg(**kw):
 def test_camera_training_on_tiny_beats_random_walk(tmp_path):
     """DQfD from the fire_waypoint teacher, the student reading thermal + pointgoal + plan waypoint + seen_fire; the
     harness then plays the same episodes for the student and the random walk."""
-    from firenav.agents.dqn.learner import Trainer
     from firenav.bench import harness as H
+    from firenav.training.dqn import Trainer
 
     torch.set_num_threads(1)
     Trainer(_tiny_camera_cfg(), str(tmp_path / "t"), progress=False).run()
@@ -160,7 +160,7 @@ def test_shipped_camera_model_beats_random_walk_on_certified_episodes(name):
 def test_sb3_peer_env_and_certified_evaluation():
     """SB3 trains through the ordinary API on the native vector env; terminal observations carry the stack."""
     pytest.importorskip("stable_baselines3")
-    from firenav.bench import peers as P
+    from firenav.training import peers as P
 
     cfg = camera_config(
         scenario="tiny",

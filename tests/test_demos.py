@@ -323,7 +323,7 @@ def _cfg(**kw):
 
 
 def test_mismatched_observation_spaces_get_one_clear_error(tmp_path, tiny_env):
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     short = _small_dataset(
         tmp_path, FireEnv(plan="tiny", sensors=("local_map", "pointgoal")), "short-v0", keys=("local_map", "pointgoal")
@@ -373,7 +373,7 @@ def test_shaped_rewards_recomputed_from_infos_match_the_env():
 
 
 def test_training_fills_the_demonstration_memory_from_datasets(tmp_path):
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     ds = tmp_path / "fw-v0"
     record_agent("fire-waypoint", str(ds), scenario="tiny", coverages=(0.1, 0.3), episodes=4, certified=True)

@@ -114,8 +114,8 @@ def test_human_style_actions_are_the_key_logs(camera_datasets):
 
 
 def test_camera_datasets_fill_the_camera_demonstration_memory(camera_datasets, tmp_path):
-    from firenav.agents.dqn.learner import Trainer
     from firenav.cli import app
+    from firenav.training.dqn import Trainer
 
     _, _, human, expert = camera_datasets
     eps = load_episodes(human) + load_episodes(expert)
@@ -162,9 +162,9 @@ def test_camera_datasets_fill_the_camera_demonstration_memory(camera_datasets, t
 
 
 def test_a_dataset_with_other_sensors_is_refused_clearly(tmp_path):
-    from firenav.agents.dqn.learner import Trainer
     from firenav.cli import app
     from firenav.env.fire_env import FireEnv
+    from firenav.training.dqn import Trainer
 
     invoke = CliRunner().invoke
     log = tmp_path / "k.txt"

@@ -11,10 +11,10 @@ import torch
 
 import firenav
 from firenav.agents.dqn.config import DQNConfig, fast_config
-from firenav.agents.dqn.learner import METRICS, Trainer, demo_count, env_kwargs, margin_loss
-from firenav.agents.dqn.replay import ReplayBatch, ReplayMemory
 from firenav.agents.expert import expert_actions
 from firenav.sensors.route import WAYPOINT_FIELDS
+from firenav.training.dqn import METRICS, Trainer, demo_count, env_kwargs, margin_loss
+from firenav.training.replay import ReplayBatch, ReplayMemory
 
 
 def _fw(*names, cut_off=False, distance=0.5):

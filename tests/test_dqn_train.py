@@ -10,7 +10,7 @@ import torch
 
 from firenav.agents.dqn.checkpoint import CheckpointError, read_metadata
 from firenav.agents.dqn.config import fast_config, paper_config
-from firenav.agents.dqn.learner import Trainer, env_kwargs
+from firenav.training.dqn import Trainer, env_kwargs
 
 #: the plain DQN (no demonstrations, the floor-plan waypoint) these tests were written for; tests/test_dqfd.py
 #: covers the demonstrations of the `fast` preset
@@ -179,7 +179,7 @@ _THREADS_SCRIPT = """
 import hashlib, sys
 sys.path.insert(0, {tests!r})
 from test_dqn_train import tiny_cfg
-from firenav.agents.dqn.learner import Trainer
+from firenav.training.dqn import Trainer
 cfg = tiny_cfg(total_frames=640, learning_starts=160, save_every=10**9)
 if sys.argv[1] == "part":
     tr = Trainer(cfg, sys.argv[2], progress=False)

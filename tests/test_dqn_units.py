@@ -9,8 +9,9 @@ import pytest
 import torch
 
 from firenav.agents.dqn.config import DQNConfig, paper_config, preset
-from firenav.agents.dqn.learner import epsilon_at, td_targets
-from firenav.agents.dqn.replay import FrameStacker, ReplayMemory
+from firenav.agents.dqn.frames import FrameStacker
+from firenav.training.dqn import epsilon_at, td_targets
+from firenav.training.replay import ReplayMemory
 
 
 def test_epsilon_schedule_paper_values():

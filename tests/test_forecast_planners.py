@@ -265,7 +265,7 @@ def test_registered_observed_and_as_assistant_policy() -> None:
 
 def test_teacher_agents_fill_the_demonstration_memory(tmp_path) -> None:
     from firenav.agents.dqn.config import DQNConfig, fast_config
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     with pytest.raises(ValueError, match="teacher agent"):
         DQNConfig(demo_expert="astar")

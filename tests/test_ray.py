@@ -419,7 +419,7 @@ def test_training_sweep_resume_on_ray_continues_interrupted_trials(head, local_s
     # half-trained by a process with one numba thread, as sweep workers are: the trainer's snapshot holds
     # per-thread scratch arrays, so a snapshot taken under another thread count does not resume
     code = (
-        "import sys; from firenav.agents.dqn.config import DQNConfig; from firenav.agents.dqn.learner import "
+        "import sys; from firenav.agents.dqn.config import DQNConfig; from firenav.training.dqn import "
         "Trainer; cfg = DQNConfig.from_dict(__import__('json').loads(sys.argv[1])); "
         "Trainer(cfg, sys.argv[2], progress=False).run(stop_at=200)"
     )

@@ -109,7 +109,7 @@ def test_config_checks_train_episodes_and_anneal():
 
 
 def test_trainer_draws_certified_episodes_and_fades_the_anchor(tmp_path):
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     cfg = fast_config(
         scenario="tiny",
@@ -145,7 +145,7 @@ def test_trainer_draws_certified_episodes_and_fades_the_anchor(tmp_path):
     assert tr._anchor() == 1.0
     tr.run()
     assert tr._anchor() == 0.0  # 256 RL frames > 128: the anchor is gone
-    from firenav.agents.dqn.learner import demo_count
+    from firenav.training.dqn import demo_count
 
     assert demo_count(cfg.batch_size, cfg.demo_fraction * tr._anchor()) == 0
     meta = tr.model_meta()
@@ -162,7 +162,7 @@ def test_export_run_ships_a_half_precision_checkpoint_of_the_latest_snapshot(tmp
     import torch
 
     from firenav.agents.dqn.checkpoint import load_checkpoint, read_metadata
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     cfg = fast_config(
         scenario="tiny", num_envs=4, max_steps=30, total_frames=128, learning_starts=32, batch_size=8,

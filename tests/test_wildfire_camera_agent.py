@@ -8,7 +8,7 @@ import json
 from typer.testing import CliRunner
 
 from firenav.agents.dqn.config import camera_config, fast_config
-from firenav.agents.dqn.learner import env_kwargs
+from firenav.training.dqn import env_kwargs
 
 
 def test_a_wildfire_scenario_trains_on_the_terrain_env():

@@ -23,7 +23,7 @@ import tempfile
 import torch
 
 from firenav.agents.dqn.config import camera_config, fast_config
-from firenav.agents.dqn.learner import Trainer
+from firenav.training.dqn import Trainer
 
 COMMON = dict(
     scenario="tiny",

@@ -82,7 +82,7 @@ def train_cmd(
         return
     from firenav.agents.dqn.checkpoint import CheckpointError
     from firenav.agents.dqn.config import preset
-    from firenav.agents.dqn.learner import Trainer, load_run_config
+    from firenav.training.dqn import Trainer, load_run_config
 
     try:
         if resume is not None:

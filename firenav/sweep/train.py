@@ -2,7 +2,7 @@
 
 A sweep is the product of its `--set KEY=V1,V2,...` axes (a single value fixes a field for every trial) times
 its seeds. Every trial is a normal run folder made by the trainer's public entry points
-(`firenav.agents.dqn.learner.train`, `resume`), so `firenav train --resume`, the shipped-model loader and the
+(`firenav.training.dqn.train`, `resume`), so `firenav train --resume`, the shipped-model loader and the
 learning-curve plot all work on it:
 
     OUT/sweep.json                       what the sweep is (config, seeds, axes, trials)
@@ -229,8 +229,8 @@ def final_metrics(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
 
 def run_trial(job: dict[str, Any]) -> dict[str, Any]:
     """Train (or continue) one trial's run folder and write its trial.json; returns that record."""
-    from firenav.agents.dqn import learner
     from firenav.io import atomic_write_json
+    from firenav.training import dqn as learner
 
     run_dir = Path(job["dir"])
     done = run_dir / TRIAL_FILE

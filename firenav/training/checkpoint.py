@@ -1,7 +1,8 @@
 """Run snapshots through each part's own state: network and optimizer `state_dict`s (safetensors), the native
 vector env's `state_dict()` (arrays as .npz, generator states as JSON), the learner's arrays and counters.
 Nothing is pickled. A snapshot folder is swapped in atomically (`firenav.io.atomic_dir`), so an interrupted save
-leaves the previous one whole. Usable by any learner (the DQN learner keeps its own copy of this for now).
+leaves the previous one whole. Usable by any learner: PPO writes `save_snapshot`'s layout; DQN keeps the layout
+its runs have always written (`firenav.training.dqn.Trainer.save_state`) with these same encodings.
 """
 
 from __future__ import annotations
@@ -59,7 +60,8 @@ def env_state_parts(env) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
 
 
 def env_state_from_parts(z: dict[str, np.ndarray], meta: dict[str, Any], env) -> dict[str, Any]:
-    core = {k[6:]: z[k] for k in z if k.startswith("core__")}
+    # snapshots written before state_dict() also hold the core's scratch arrays (core___sb, ...): not state
+    core = {k[6:]: z[k] for k in z if k.startswith("core__") and not k.startswith("core___")}
     sensors: dict[str, dict[str, np.ndarray]] = {}
     for k in z:
         if k.startswith("sensor__"):

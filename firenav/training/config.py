@@ -2,17 +2,18 @@
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 from firenav.agents.base import tier_of_sensors
+from firenav.agents.run_config import RunConfig, pick_preset
 
 
 @dataclass
-class PPOConfig:
+class PPOConfig(RunConfig):
     """PPO hyper-parameters, network inputs and env settings of one run (CleanRL's ppo.py arguments)."""
+
+    ALGO = "ppo"
 
     name: str = "rl-residual"
     """Preset this config started from."""
@@ -95,15 +96,11 @@ class PPOConfig:
     resumed run may raise it. For fixed-budget comparisons and for a shared machine."""
 
     def __post_init__(self) -> None:
-        self.coverage = tuple(float(x) for x in self.coverage)
-        self.sensors = tuple(self.sensors)
-        self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
-        if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
-            raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
+        self._normalise_shared()
+        self._check_coverage()
         if self.teacher not in ("", "seen_waypoint", "fire_waypoint"):
             raise ValueError(f"teacher must be '', 'seen_waypoint' or 'fire_waypoint', got {self.teacher!r}")
-        if self.train_episodes not in ("random", "certified"):
-            raise ValueError(f"train_episodes must be 'random' or 'certified', got {self.train_episodes!r}")
+        self._check_train_episodes()
         if "fire_waypoint" in self.sensors or "local_map" in self.sensors:
             raise ValueError("PPO agents are observed-tier: fire_waypoint / local_map cannot be network inputs")
         tier_of_sensors(self.sensors)  # ValueError for an unknown sensor
@@ -111,12 +108,8 @@ class PPOConfig:
             raise ValueError(
                 f"the PPO network reads 32 x 32 thermal frames, got camera_resolution {self.camera_resolution}"
             )
-        for name in ("num_envs", "num_steps", "minibatch_size", "update_epochs", "hidden", "eval_episodes"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
-        for name in ("total_frames", "bc_frames", "bc_anneal_frames"):
-            if int(getattr(self, name)) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        self._check_at_least(1, ("num_envs", "num_steps", "minibatch_size", "update_epochs", "hidden", "eval_episodes"))
+        self._check_at_least(0, ("total_frames", "bc_frames", "bc_anneal_frames"))
         if int(self.bc_frames) > 0 and not self.teacher:
             raise ValueError("bc_frames > 0 needs a teacher")
         if (self.num_envs * self.num_steps) % self.minibatch_size:
@@ -134,20 +127,6 @@ class PPOConfig:
     @property
     def batch(self) -> int:
         return int(self.num_envs * self.num_steps)
-
-    def to_json(self) -> str:
-        return json.dumps({"algo": "ppo", **dataclasses.asdict(self)}, indent=2, sort_keys=True)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> PPOConfig:
-        d = {k: v for k, v in d.items() if k != "algo"}
-        bad = sorted(set(d) - {f.name for f in fields(cls)})
-        if bad:
-            raise ValueError(f"unknown PPOConfig field(s) {', '.join(bad)}")
-        return cls(**d)
-
-    def replace(self, **kw: Any) -> PPOConfig:
-        return dataclasses.replace(self, **kw)
 
 
 def residual_config(**overrides: Any) -> PPOConfig:
@@ -226,6 +205,4 @@ PRESETS = {"rl-residual": residual_config, "rl-camera": camera_config, "rl-tiny"
 
 
 def preset(name: str, **overrides: Any) -> PPOConfig:
-    if name not in PRESETS:
-        raise ValueError(f"unknown PPO config {name!r}; known: {', '.join(PRESETS)}")
-    return PRESETS[name](**overrides)
+    return pick_preset(PRESETS, name, "PPO config", **overrides)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
+
+from firenav.agents.run_config import RunConfig, pick_preset
 
 #: sensors an agent of knowledge tier 'observed' may read: its own cameras (thermal, depth and a helmet rgb camera;
 #: not `semantic`, which no firefighter's kit provides), the target (pointgoal, target_view), the pre-incident plan
@@ -28,7 +28,7 @@ EVAL_SEED_BASE = 500_000
 
 
 @dataclass
-class DQNConfig:
+class DQNConfig(RunConfig):
     """DQN hyper-parameters, network choice and environment settings of one training run."""
 
     name: str = "fast"
@@ -125,7 +125,7 @@ class DQNConfig:
     """RL frames over which demo_fraction and margin_coef fade linearly to 0 (0 = never: a constant anchor)."""
     demo_datasets: tuple = ()
     """Minari demonstration datasets (`firenav play`, `firenav demos record`) that fill the demonstration memory
-    instead of demo_expert's collection (`--demos A,B`; firenav.agents.dqn.demonstrations.demo_memory)."""
+    instead of demo_expert's collection (`--demos A,B`; firenav.training.demonstrations.demo_memory)."""
     # --- bookkeeping ---------------------------------------------------------------------------------
     eval_every: int = 50_000
     """Frames between evaluations on the fixed evaluation seeds."""
@@ -148,12 +148,9 @@ class DQNConfig:
 
     # ---------------------------------------------------------------------------------------------------
     def __post_init__(self) -> None:
-        self.coverage = tuple(float(x) for x in self.coverage)
-        self.sensors = tuple(self.sensors)
-        self.eval_coverages = tuple(float(x) for x in self.eval_coverages)
+        self._normalise_shared()
         self.demo_datasets = tuple(str(x) for x in self.demo_datasets)
-        if len(self.coverage) != 2 or not 0.0 <= self.coverage[0] <= self.coverage[1] <= 1.0:
-            raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
+        self._check_coverage()
         if self.network not in ("fast", "paper", "camera"):
             raise ValueError(f"network must be 'fast', 'paper' or 'camera', got {self.network!r}")
         if self.loss not in ("huber", "mse"):
@@ -162,9 +159,9 @@ class DQNConfig:
             raise ValueError(f"optimizer must be 'adam' or 'rmsprop', got {self.optimizer!r}")
         if self.device not in ("cpu", "cuda", "auto"):
             raise ValueError(f"device must be 'cpu', 'cuda' or 'auto', got {self.device!r}")
-        for name in ("frame_stack", "n_step", "batch_size", "buffer_frames", "num_envs", "train_every", "total_frames"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        self._check_at_least(
+            1, ("frame_stack", "n_step", "batch_size", "buffer_frames", "num_envs", "train_every", "total_frames")
+        )
         if self.frame_key not in self.sensors:
             raise ValueError(f"frame_key {self.frame_key!r} must be one of sensors {self.sensors!r}")
         if self.demo_expert not in ("", "fire_waypoint", "seen_waypoint"):
@@ -189,8 +186,7 @@ class DQNConfig:
             raise ValueError("margin, margin_coef and pretrain_updates must be >= 0")
         if int(self.pretrain_updates) > 0 and not (self.demo_expert or self.demo_datasets):
             raise ValueError("pretrain_updates > 0 needs demonstrations (demo_expert or demo_datasets)")
-        if self.train_episodes not in ("random", "certified"):
-            raise ValueError(f"train_episodes must be 'random' or 'certified', got {self.train_episodes!r}")
+        self._check_train_episodes()
         if self.train_episodes == "certified" and (
             self.scenario == "generated" or str(self.scenario).split(":", 1)[0] == "wildfire"
         ):
@@ -199,20 +195,6 @@ class DQNConfig:
             raise ValueError("train_pool_per_level must be >= 1 and demo_anneal_frames >= 0")
         if not 0.0 < self.gamma <= 1.0:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
-
-    def to_json(self) -> str:
-        return json.dumps(dataclasses.asdict(self), indent=2, sort_keys=True)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> DQNConfig:
-        names = {f.name for f in fields(cls)}
-        bad = sorted(set(d) - names)
-        if bad:
-            raise ValueError(f"unknown DQNConfig field(s) {', '.join(bad)}")
-        return cls(**d)
-
-    def replace(self, **kw: Any) -> DQNConfig:
-        return dataclasses.replace(self, **kw)
 
 
 def paper_config(**overrides: Any) -> DQNConfig:
@@ -335,6 +317,4 @@ PRESETS = {"paper": paper_config, "fast": fast_config, "camera": camera_config}
 
 def preset(name: str, **overrides: Any) -> DQNConfig:
     """A preset by name ('paper', 'fast' or 'camera'); ValueError naming it otherwise."""
-    if name not in PRESETS:
-        raise ValueError(f"unknown config {name!r}; known: {', '.join(PRESETS)}")
-    return PRESETS[name](**overrides)
+    return pick_preset(PRESETS, name, "config", **overrides)

@@ -18,8 +18,8 @@ import torch
 
 from firenav.agents.dqn.checkpoint import CheckpointError, load_checkpoint, load_state_into
 from firenav.agents.dqn.config import DQNConfig
+from firenav.agents.dqn.frames import FrameStacker, _decode, _encode
 from firenav.agents.dqn.networks import FEATURE_DIM, VGGBackbone, build_qnet
-from firenav.agents.dqn.replay import FrameStacker, _decode, _encode
 
 
 def resolve_device(name: str) -> torch.device:

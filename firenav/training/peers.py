@@ -24,8 +24,8 @@ import numpy as np
 
 import firenav
 from firenav.agents.dqn.config import DQNConfig
+from firenav.agents.dqn.frames import FrameStacker
 from firenav.agents.dqn.inference import env_kwargs
-from firenav.agents.dqn.replay import FrameStacker
 from firenav.io import atomic_write_text
 
 PolicyFn = Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]
@@ -310,7 +310,7 @@ def train_sb3(
 
 def train_ours(cfg: DQNConfig, out_dir: str, specs: list, seconds: float, eval_every_s: float) -> dict[str, Any]:
     """Our camera DQN for `seconds` of training wall-clock (demonstration collection and pretraining count)."""
-    from firenav.agents.dqn.learner import Trainer
+    from firenav.training.dqn import Trainer
 
     clock = _Clock()
     curve: list[dict[str, Any]] = []

@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from firenav.agents.dqn.replay import ReplayMemory
 from firenav.dataset import DatasetError, Episode, check_spaces, load_episodes, shaped_rewards, validate
+from firenav.training.replay import ReplayMemory
 
 
 def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs: dict, encode: Any):

@@ -1,30 +1,38 @@
-"""DQN training, top to bottom in one place (CleanRL dqn.py style), with exact resume.
+"""DQN and DQfD over the native vector env, top to bottom in one place (CleanRL's dqn.py), with exact resume.
 
     collect: many envs through `firenav.make_vec` (SAME_STEP autoreset), epsilon-greedy on the online net
     store:   one single-frame slot per env step in `ReplayMemory` (backbone features for the paper net)
     learn:   every `train_every` frames a minibatch, n-step double-DQN TD targets from the target network,
              Huber or squared loss, gradient clipping, Adam or RMSProp
-    track:   metrics.csv, tqdm bar (frames/s, epsilon, return, success), periodic evaluation on fixed seeds
-             (EVAL_SEED_BASE + i, sparse paper reward), best checkpoint, learning_curve.png
+    track:   metrics.csv (+ TensorBoard), tqdm bar (frames/s, epsilon, return, success), periodic evaluation
+             on the certified episodes the caller passes (or fixed raw seeds), best checkpoint, learning_curve.png
     demos:   with cfg.demo_expert (DQfD, Hester et al. 2018): before RL, demo_frames of expert play go into a
              separate demonstration memory that is never overwritten; pretrain_updates updates on it alone, then
              every RL minibatch draws demo_fraction of its samples from it; demonstration samples add the
              large-margin loss J_E = max_a[Q(s, a) + margin 1(a != a_E)] - Q(s, a_E), weighted margin_coef
     resume:  a snapshot in DIR/state (weights, optimizer, replay .npz, demo .npz, env arrays, RNG states as JSON)
 
-Run directory: config.json, metrics.csv, checkpoints/{best,last}.safetensors (+ .json), learning_curve.png,
-state/ (resumable snapshot).
+Run directory: config.json, metrics.csv, tb/, checkpoints/{pretrained,best,last}.safetensors (+ .json),
+learning_curve.png, eval_episodes.json, init.json (a fine-tuned run), state/ (resumable snapshot).
 
 Phases of a run (each resumable from its snapshot): demonstration collection (new runs, in the constructor,
 then a snapshot), pretraining on demonstrations (snapshots every PRETRAIN_SNAPSHOT_EVERY updates, an evaluation
 at its end), RL to total_frames. `frames` counts RL frames only; demonstration frames are extra.
+
+The shared parts are the training core's (`firenav.training`): replay storage (`replay`), DQfD memories from
+datasets (`demonstrations`), evaluation (`evaluate`), the snapshot's state_dict encodings (`checkpoint`) and
+metrics.csv / TensorBoard / the learning curve (`logger`); what an agent needs at play time (networks, the
+inference policy, checkpoint files) stays in `firenav.agents.dqn`.
+
+Why over 500 lines: one algorithm that reads top to bottom (collection, pretraining, the loop, the update,
+snapshot and resume) is one file, as in CleanRL; its shared parts already live in the core.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import os
+import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -36,7 +44,7 @@ import torch.nn.functional as F
 
 import firenav
 from firenav.agents.dqn.checkpoint import CheckpointError, load_state_into, save_checkpoint
-from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig, sensor_tier
+from firenav.agents.dqn.config import DQNConfig, sensor_tier
 from firenav.agents.dqn.inference import (
     Policy,
     default_backbone_path,
@@ -46,8 +54,11 @@ from firenav.agents.dqn.inference import (
     stored_specs,
 )
 from firenav.agents.dqn.networks import architecture, architecture_hash, build_qnet
-from firenav.agents.dqn.replay import ReplayBatch, ReplayMemory
-from firenav.io import atomic_dir, atomic_open, atomic_path, atomic_write_json, read_atomic_dir
+from firenav.io import atomic_dir, atomic_write_json, read_atomic_dir
+from firenav.training.checkpoint import env_state_from_parts, env_state_parts, load_optimizer, optimizer_tensors
+from firenav.training.evaluate import eval_plan, evaluate_dqn
+from firenav.training.logger import MetricsLogger, plot_learning_curve
+from firenav.training.replay import ReplayBatch, ReplayMemory
 
 METRICS = (
     "frames",
@@ -119,78 +130,6 @@ def demo_count(batch_size: int, demo_fraction: float) -> int:
     return int(min(max(round(batch_size * demo_fraction), 1), batch_size - 1))
 
 
-# --- evaluation ---------------------------------------------------------------------------------------
-def eval_plan(cfg: DQNConfig) -> tuple[list[int], list[float]]:
-    """The fixed evaluation episodes: seeds EVAL_SEED_BASE + i, coverages spread evenly over eval_coverages."""
-    n = int(cfg.eval_episodes)
-    covs = [cfg.eval_coverages[i % len(cfg.eval_coverages)] for i in range(n)]
-    return [EVAL_SEED_BASE + i for i in range(n)], covs
-
-
-@torch.no_grad()
-def evaluate(
-    policy: Policy,
-    cfg: DQNConfig,
-    seeds: list[int],
-    coverages: list[float],
-    epsilon: float | None = None,
-    plan_seed: int = EVAL_SEED_BASE,
-    specs: list | None = None,
-) -> dict[str, Any]:
-    """Run one episode per (seed, coverage) with the paper's sparse reward; success, return, length.
-    specs: EpisodeSpecs to play instead (start, target, heading, fire seed and coverage each; the trainer's
-    certified evaluation episodes), seeds and coverages then being theirs."""
-    env_id, kw = env_kwargs(cfg, train=False, seed=plan_seed)
-    if specs:
-        seeds, coverages = [int(sp.seed) for sp in specs], [float(sp.coverage) for sp in specs]
-        opts = [
-            {"start": tuple(sp.start), "target": tuple(sp.target), "heading": int(sp.heading)}
-            | {"fire_seed": int(sp.seed), "coverage": float(sp.coverage)}
-            for sp in specs
-        ]
-    else:
-        opts = [{"coverage": float(c)} for c in coverages]
-    n = len(seeds)
-    env = firenav.make_vec(env_id, n, fire_coverage=0.5, **kw)
-    obs, _ = env.reset(seed=list(seeds), options=opts)
-    eps = cfg.eval_epsilon if epsilon is None else float(epsilon)
-    rng = np.random.default_rng(plan_seed)
-    saved = policy.stacker.buf
-    policy.stacker.buf = None
-    done = np.zeros(n, np.bool_)
-    outcome = np.empty(n, dtype=object)
-    ret = np.zeros(n)
-    length = np.zeros(n, np.int64)
-    first = np.ones(n, np.bool_)
-    while not done.all():
-        state = policy.observe(policy.encode(obs), first)
-        first[:] = False
-        a = policy.q_values(state).argmax(1)
-        rand = rng.random(n) < eps
-        a = np.where(rand, rng.integers(0, 5, n), a).astype(np.int64)
-        obs, r, term, trunc, info = env.step(a)
-        ret += np.where(done, 0.0, r)
-        new = (term | trunc) & ~done
-        for i in np.flatnonzero(new):
-            outcome[i] = info["outcome"][i]
-            length[i] = info["steps"][i]
-        done |= term | trunc
-    policy.stacker.buf = saved
-    succ = np.array([o == "success" for o in outcome])
-    by_cov = {}
-    for c in sorted(set(coverages)):
-        m = np.array(coverages) == c
-        by_cov[f"{c:g}"] = float(succ[m].mean())
-    return {
-        "episodes": "certified" if specs else "raw",
-        "success": float(succ.mean()),
-        "return": float(ret.mean()),
-        "length": float(length.mean()),
-        "success_by_coverage": by_cov,
-        "outcomes": {str(k): int((outcome == k).sum()) for k in set(outcome)},
-    }
-
-
 # --- the trainer ---------------------------------------------------------------------------------------
 @dataclass
 class Counters:
@@ -238,8 +177,6 @@ class Trainer:
         self.cfg = cfg
         self.out = out_dir
         self.progress = progress
-        import sys
-
         prog = "firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else sys.argv[0]
         self.command = " ".join([prog] + sys.argv[1:])
         os.makedirs(os.path.join(out_dir, "checkpoints"), exist_ok=True)
@@ -294,7 +231,7 @@ class Trainer:
         self.demo: ReplayMemory | None = None
         self.demo_stats: dict[str, Any] = {}
         if cfg.demo_datasets:  # recorded demonstrations replace the expert's collection (firenav/demos)
-            from firenav.agents.dqn.demonstrations import demo_memory
+            from firenav.training.demonstrations import demo_memory
 
             self.demo, self.demo_stats = demo_memory(cfg.demo_datasets, cfg, space, self.specs, self.policy.encode)
         elif cfg.demo_expert:
@@ -324,6 +261,8 @@ class Trainer:
             if init is not None:
                 raise ValueError("init is for a new run; a resumed run goes on from its own snapshot")
             self._restore()
+            # metrics rows logged after the snapshot go (the run logs them again)
+            self.log = MetricsLogger(out_dir, METRICS, resume_frames=self.count.frames, float_format=None)
             ipath = os.path.join(out_dir, "init.json")
             if os.path.exists(ipath):
                 with open(ipath, encoding="utf-8") as f:
@@ -338,8 +277,7 @@ class Trainer:
             obs, _ = self.env.reset(seed=[cfg.seed * 1000 + i for i in range(cfg.num_envs)])
             self.first = np.ones(cfg.num_envs, np.bool_)
             self.enc = self.policy.encode(obs)
-            with open(os.path.join(out_dir, "metrics.csv"), "w", newline="") as f:
-                csv.writer(f).writerow(METRICS)
+            self.log = MetricsLogger(out_dir, METRICS, float_format=None)
             if self.demo is not None:
                 if not cfg.demo_datasets:
                     self._collect_demos(obs)
@@ -650,7 +588,7 @@ class Trainer:
     # --- evaluation, logging, checkpoints -------------------------------------------------------------
     def _evaluate(self) -> None:
         seeds, covs = eval_plan(self.cfg)
-        res = evaluate(self.policy, self.cfg, seeds, covs, specs=self.eval_specs or None)
+        res = evaluate_dqn(self.policy, self.cfg, seeds, covs, specs=self.eval_specs or None)
         self.last_eval = res
         if res["success"] > self.count.best:
             self.count.best = res["success"]
@@ -681,28 +619,8 @@ class Trainer:
             "pretrain_updates": self.count.pretrained,
         }
         self.last_eval = None
-        with open(os.path.join(self.out, "metrics.csv"), "a", newline="") as f:
-            csv.writer(f).writerow([row[k] for k in METRICS])
-        self._tensorboard(row)
+        self.log.write(row)
         return row
-
-    def _tensorboard(self, row: dict[str, Any]) -> None:
-        """The same row to TensorBoard (DIR/tb; `tensorboard --logdir DIR/tb`). tensorboard is a dependency of
-        firenav (pyproject.toml), so every run writes it."""
-        if getattr(self, "_tb", None) is None:
-            try:
-                from torch.utils.tensorboard import SummaryWriter
-            except ImportError as exc:
-                raise ImportError(
-                    f"the trainer logs to TensorBoard and needs the tensorboard package, a firenav dependency "
-                    f"(pip install tensorboard): {exc}"
-                ) from None
-            self._tb = SummaryWriter(os.path.join(self.out, "tb"))
-        if self._tb:
-            for k, v in row.items():
-                if k != "frames" and v not in ("", None):
-                    self._tb.add_scalar(k, float(v), int(row["frames"]))
-            self._tb.flush()
 
     def model_meta(self, eval_result: dict[str, Any] | None = None) -> dict[str, Any]:
         _, kw = env_kwargs(self.cfg, train=False)
@@ -747,17 +665,17 @@ class Trainer:
         """A resumable snapshot in DIR/state, swapped in atomically (firenav.io.atomic_dir). Each part saves
         itself: the networks and optimizer (weights.safetensors), the replay and demonstration memories (.npz),
         the vector env (`FireVectorEnv.state_dict`: core arrays, stateful sensors, buildings, generators) and
-        the trainer's counters and generator (state.json). Arrays are .npz, the rest JSON: no pickles."""
+        the trainer's counters and generator (state.json). Arrays are .npz, the rest JSON: no pickles. The
+        layout (flat keys in state.json, the env's arrays unprefixed in env.npz) is the one every DQN run has
+        written, so their snapshots resume; the encodings are the core's (`firenav.training.checkpoint`)."""
         from safetensors.torch import save_file
 
         with atomic_dir(os.path.join(self.out, "state")) as tmp:
             tensors = self.model_tensors()
             if self.target is not None:
                 tensors.update({f"target.{k}": v for k, v in self.target.state_dict().items()})
-            opt = self.opt.state_dict()
-            for i, st in opt["state"].items():
-                for k, v in st.items():
-                    tensors[f"opt.{i}.{k}"] = v if torch.is_tensor(v) else torch.tensor(v)
+            opt_tensors, opt = optimizer_tensors(self.opt)
+            tensors.update(opt_tensors)
             tensors["torch_rng"] = torch.get_rng_state()
             save_file(
                 {k: v.detach().cpu().contiguous() for k, v in tensors.items()}, os.path.join(tmp, "weights.safetensors")
@@ -765,13 +683,7 @@ class Trainer:
             self.replay.save(os.path.join(tmp, "replay.npz"))
             if self.demo is not None:
                 self.demo.save(os.path.join(tmp, "demo.npz"))
-            env = self.env.state_dict()
-            arrays = {f"core__{k}": v for k, v in env["core"].items()}
-            arrays["core__kind"] = env["kind"]
-            for name, sensor_state in env["sensors"].items():
-                arrays.update({f"sensor__{name}__{k}": v for k, v in sensor_state.items()})
-            if env.get("episode_pool") is not None:  # certified training episodes
-                arrays["episode_pool"] = env["episode_pool"]
+            arrays, env = env_state_parts(self.env)
             stk = self.policy.stacker.buf
             arrays.update(first=self.first, ep_ret=self.ep_ret, **{f"enc__{k}": v for k, v in self.enc.items()})
             if stk is not None:
@@ -784,14 +696,12 @@ class Trainer:
                 "qs": self.qs[-100:],
                 "rng": self.rng.bit_generator.state,
                 "env_rngs": env["rng_states"],
-                "env_needs_reset": env["needs_reset"].tolist(),
+                "env_needs_reset": env["needs_reset"],
                 "env_was_reset": env["was_reset"],
-                "env_buildings": env.get("buildings"),
+                "env_buildings": env["buildings"],
                 "opt_param_groups": opt["param_groups"],
-                "opt_state_keys": {str(i): sorted(st) for i, st in opt["state"].items()},
-                "opt_scalar_keys": {
-                    str(i): sorted(k for k, v in st.items() if not torch.is_tensor(v)) for i, st in opt["state"].items()
-                },
+                "opt_state_keys": opt["keys"],
+                "opt_scalar_keys": opt["scalars"],
                 "config": json.loads(self.cfg.to_json()),
                 "architecture_hash": architecture_hash(self.arch),
                 "demo_stats": self.demo_stats,
@@ -822,13 +732,8 @@ class Trainer:
             load_state_into(self.policy.backbone, tensors, "backbone.", d)
         if self.target is not None:
             load_state_into(self.target, tensors, "target.", d)
-        opt_state: dict[int, dict[str, Any]] = {}
-        for i, keys in st["opt_state_keys"].items():
-            scal = set(st["opt_scalar_keys"][i])
-            opt_state[int(i)] = {
-                k: (tensors[f"opt.{i}.{k}"].item() if k in scal else tensors[f"opt.{i}.{k}"]) for k in keys
-            }
-        self.opt.load_state_dict({"state": opt_state, "param_groups": st["opt_param_groups"]})
+        opt = {"param_groups": st["opt_param_groups"], "keys": st["opt_state_keys"], "scalars": st["opt_scalar_keys"]}
+        load_optimizer(self.opt, tensors, opt)
         torch.set_rng_state(tensors["torch_rng"])
         self.replay.load(os.path.join(d, "replay.npz"))
         if self.demo is not None:
@@ -836,32 +741,22 @@ class Trainer:
             if not os.path.exists(dpath):
                 raise CheckpointError(f"--resume {self.out}: the snapshot has no demonstration memory ({dpath})")
             self.demo.load(dpath)
-        with np.load(os.path.join(d, "env.npz"), allow_pickle=False) as z:
-            # snapshots before state_dict() also hold the core's scratch arrays (core___sb, ...): not state
-            core_arrays = {k[6:]: z[k] for k in z.files if k.startswith("core__") and not k.startswith("core___")}
-            sensors: dict[str, dict[str, np.ndarray]] = {}
-            for k in z.files:
-                if k.startswith("sensor__"):
-                    name, key = k[8:].split("__", 1)
-                    sensors.setdefault(name, {})[key] = z[k]
-            env_state = {
-                "kind": core_arrays.pop("kind", self.env.core.kind),
-                "core": core_arrays,
-                "sensors": sensors,
-                "rng_states": st["env_rngs"],
-                "needs_reset": st["env_needs_reset"],
-                "was_reset": st.get("env_was_reset", True),
-                "buildings": st.get("env_buildings"),
-                "episode_pool": z["episode_pool"].copy() if "episode_pool" in z.files else None,
-            }
-            try:
-                self.env.load_state_dict(env_state)
-            except ValueError as exc:
-                raise CheckpointError(f"--resume {self.out}: {exc}") from None
-            self.first = z["first"].copy()
-            self.ep_ret = z["ep_ret"].copy()
-            self.enc = {k[5:]: z[k].copy() for k in z.files if k.startswith("enc__")}
-            self.policy.stacker.buf = z["stacker"].copy() if "stacker" in z.files else None
+        with np.load(os.path.join(d, "env.npz"), allow_pickle=False) as npz:
+            z = {k: npz[k].copy() for k in npz.files}
+        env_meta = {
+            "rng_states": st["env_rngs"],
+            "needs_reset": st["env_needs_reset"],
+            "was_reset": st.get("env_was_reset", True),
+            "buildings": st.get("env_buildings"),
+        }
+        try:
+            self.env.load_state_dict(env_state_from_parts(z, env_meta, self.env))
+        except ValueError as exc:
+            raise CheckpointError(f"--resume {self.out}: {exc}") from None
+        self.first = z["first"]
+        self.ep_ret = z["ep_ret"]
+        self.enc = {k[5:]: v for k, v in z.items() if k.startswith("enc__")}
+        self.policy.stacker.buf = z.get("stacker")
         self.rng.bit_generator.state = st["rng"]
         self.count = Counters(
             frames=int(st["frames"]),
@@ -875,50 +770,10 @@ class Trainer:
         self.losses, self.qs = list(st["losses"]), list(st["qs"])
         self.demo_stats = dict(st.get("demo_stats") or {})
         self.margins, self.agree = list(st.get("margins", [])), list(st.get("agree", []))
-        # drop metrics rows logged after the snapshot
-        mpath = os.path.join(self.out, "metrics.csv")
-        if os.path.exists(mpath):
-            with open(mpath, newline="") as f:
-                rows = list(csv.reader(f))
-            keep = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= self.count.frames]
-            with atomic_open(mpath, "w", newline="") as f:
-                csv.writer(f).writerows(keep)
 
     def plot(self) -> None:
         """learning_curve.png from metrics.csv (train and eval success, return), written atomically."""
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        with open(os.path.join(self.out, "metrics.csv"), newline="") as f:
-            rows = list(csv.DictReader(f))
-        if not rows:
-            return
-        fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
-
-        def series(key: str) -> tuple[list[float], list[float]]:
-            pts = [(float(r["frames"]), float(r[key])) for r in rows if r.get(key) not in ("", None)]
-            return [p[0] for p in pts], [p[1] for p in pts]
-
-        for key, lab in (("train_success", "train (shaped, epsilon)"), ("eval_success", "eval (fixed seeds)")):
-            x, y = series(key)
-            ax[0].plot(x, y, label=lab, marker="o" if key.startswith("eval") else None)
-        ax[0].set_xlabel("frames")
-        ax[0].set_ylabel("success rate")
-        ax[0].set_ylim(0, 1)
-        ax[0].legend()
-        for key in ("train_return", "eval_return"):
-            x, y = series(key)
-            ax[1].plot(x, y, label=key, marker="o" if key.startswith("eval") else None)
-        ax[1].set_xlabel("frames")
-        ax[1].set_ylabel("episode return")
-        ax[1].legend()
-        fig.suptitle(f"DQN ({self.cfg.name}) on {self.cfg.scenario}")
-        fig.tight_layout()
-        with atomic_path(os.path.join(self.out, "learning_curve.png")) as tmp:
-            fig.savefig(tmp, dpi=90)
-        plt.close(fig)
+        plot_learning_curve(self.out, f"DQN ({self.cfg.name}) on {self.cfg.scenario}")
 
 
 def load_run_config(out_dir: str) -> DQNConfig:
@@ -952,7 +807,8 @@ __all__ = [
     "demo_count",
     "env_kwargs",
     "epsilon_at",
-    "evaluate",
+    "eval_plan",
+    "evaluate_dqn",
     "load_backbone",
     "margin_loss",
     "resolve_device",
