@@ -1,4 +1,5 @@
-"""DQfD's demonstration memory filled from recorded datasets (the `--demos` path of `firenav train`).
+"""DQfD's demonstration memory, filled from recorded datasets (the `--demos` path of `firenav train`,
+`demo_memory`) or by an expert playing in the training envs (`collect_expert_demos`).
 
 The dataset format (validation, loading, observation-space checks, shaped rewards from recorded infos) is
 `firenav.dataset`; this module lays the loaded episodes into the trainer's `ReplayMemory`.
@@ -6,6 +7,7 @@ The dataset format (validation, loading, observation-space checks, shaped reward
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -71,3 +73,63 @@ def demo_memory(datasets: Sequence[str], cfg: Any, obs_space: spaces.Dict, specs
         "source": "datasets",
     }
     return mem, stats
+
+
+def collect_expert_demos(
+    env: Any,
+    memory: ReplayMemory,
+    expert: str,
+    obs: dict[str, np.ndarray],
+    enc: dict[str, np.ndarray],
+    first: np.ndarray,
+    encode: Any,
+    progress: bool = False,
+) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]]:
+    """Fill `memory` (memory.T vector steps) with `expert` playing the vector env `env` from `obs`: a route
+    sensor's rule (`firenav.agents.expert.EXPERTS`, read from obs) or a teacher agent, one per env. `enc`/`first`
+    are the current encoded observations and episode starts (`encode`: the policy's observation encoder). The envs'
+    running episodes go on afterwards; returns (enc, first, running returns, stats of the finished episodes)."""
+    from firenav.agents.expert import EXPERTS, AgentDemonstrator, expert_actions
+
+    N = env.num_envs
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=memory.T * N, unit="frame", desc="demonstrations", dynamic_ncols=True)
+    t0 = time.perf_counter()
+    ep_ret = np.zeros(N)
+    rets, succ, lens = [], [], []
+    teacher = None
+    if expert not in EXPERTS:  # a teacher agent, one per env (firenav.agents.expert)
+        teacher = AgentDemonstrator(expert, env)
+        teacher.reset(obs, {})
+    for _ in range(memory.T):
+        actions = expert_actions(obs[expert]) if teacher is None else teacher.actions(obs, {})
+        obs, reward, term, trunc, info = env.step(actions)
+        ended = term | trunc
+        if teacher is not None and ended.any():  # SAME_STEP: those envs already hold their next episode
+            teacher.reset(obs, info, np.flatnonzero(ended))
+        memory.add(enc, actions, reward, term, ended, first)
+        ep_ret += reward
+        for i in np.flatnonzero(ended):
+            fi = info["final_info"]
+            rets.append(float(ep_ret[i]))
+            succ.append(float(fi["outcome"][i] == "success"))
+            lens.append(int(fi["steps"][i]))
+            ep_ret[i] = 0.0
+        first = ended.copy()
+        enc = encode(obs)
+        if bar is not None:
+            bar.update(N)
+    if bar is not None:
+        bar.close()
+    stats = {
+        "frames": memory.frames,
+        "episodes": len(succ),
+        "success": float(np.mean(succ)) if succ else 0.0,
+        "return": float(np.mean(rets)) if rets else 0.0,
+        "length": float(np.mean(lens)) if lens else 0.0,
+        "wall_s": round(time.perf_counter() - t0, 2),
+    }
+    return enc, first, ep_ret, stats

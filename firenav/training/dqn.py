@@ -56,6 +56,7 @@ from firenav.agents.dqn.inference import (
 from firenav.agents.dqn.networks import architecture, architecture_hash, build_qnet
 from firenav.io import atomic_dir, atomic_write_json, read_atomic_dir
 from firenav.training.checkpoint import env_state_from_parts, env_state_parts, load_optimizer, optimizer_tensors
+from firenav.training.demonstrations import collect_expert_demos, demo_memory
 from firenav.training.evaluate import eval_plan, evaluate_dqn
 from firenav.training.logger import MetricsLogger, plot_learning_curve
 from firenav.training.replay import ReplayBatch, ReplayMemory
@@ -231,8 +232,6 @@ class Trainer:
         self.demo: ReplayMemory | None = None
         self.demo_stats: dict[str, Any] = {}
         if cfg.demo_datasets:  # recorded demonstrations replace the expert's collection (firenav/demos)
-            from firenav.training.demonstrations import demo_memory
-
             self.demo, self.demo_stats = demo_memory(cfg.demo_datasets, cfg, space, self.specs, self.policy.encode)
         elif cfg.demo_expert:
             self.demo = ReplayMemory(
@@ -344,55 +343,11 @@ class Trainer:
     # --- demonstrations -------------------------------------------------------------------------------
     def _collect_demos(self, obs: dict[str, np.ndarray]) -> None:
         """Fill the demonstration memory with expert play in the training envs (which then go on with RL)."""
-        from firenav.agents.expert import EXPERTS, AgentDemonstrator, expert_actions
-
-        cfg, N, demo = self.cfg, self.cfg.num_envs, self.demo
-        assert demo is not None
-        bar = None
-        if self.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=demo.T * N, unit="frame", desc="demonstrations", dynamic_ncols=True)
+        assert self.demo is not None
         t0 = time.perf_counter()
-        ep_ret = np.zeros(N)
-        rets, succ, lens = [], [], []
-        teacher = None
-        if cfg.demo_expert not in EXPERTS:  # a teacher agent, one per env (firenav.agents.expert)
-            teacher = AgentDemonstrator(cfg.demo_expert, self.env)
-            teacher.reset(obs, {})
-        for _ in range(demo.T):
-            if teacher is None:
-                actions = expert_actions(obs[cfg.demo_expert])
-            else:
-                actions = teacher.actions(obs, {})
-            obs, reward, term, trunc, info = self.env.step(actions)
-            ended = term | trunc
-            if teacher is not None:
-                if ended.any():  # SAME_STEP: those envs already hold their next episode
-                    teacher.reset(obs, info, np.flatnonzero(ended))
-            demo.add(self.enc, actions, reward, term, ended, self.first)
-            ep_ret += reward
-            for i in np.flatnonzero(ended):
-                fi = info["final_info"]
-                rets.append(float(ep_ret[i]))
-                succ.append(float(fi["outcome"][i] == "success"))
-                lens.append(int(fi["steps"][i]))
-                ep_ret[i] = 0.0
-            self.first = ended.copy()
-            self.enc = self.policy.encode(obs)
-            if bar is not None:
-                bar.update(N)
-        if bar is not None:
-            bar.close()
-        self.ep_ret = ep_ret  # the envs' running episodes continue under RL
-        self.demo_stats = {
-            "frames": demo.frames,
-            "episodes": len(succ),
-            "success": float(np.mean(succ)) if succ else 0.0,
-            "return": float(np.mean(rets)) if rets else 0.0,
-            "length": float(np.mean(lens)) if lens else 0.0,
-            "wall_s": round(time.perf_counter() - t0, 2),
-        }
+        self.enc, self.first, self.ep_ret, self.demo_stats = collect_expert_demos(
+            self.env, self.demo, self.cfg.demo_expert, obs, self.enc, self.first, self.policy.encode, self.progress
+        )
         self.count.wall += time.perf_counter() - t0
 
     def _pretrain(self) -> None:
