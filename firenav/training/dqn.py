@@ -58,7 +58,7 @@ from firenav.io import atomic_dir, atomic_write_json, read_atomic_dir
 from firenav.training.checkpoint import env_state_from_parts, env_state_parts, load_optimizer, optimizer_tensors
 from firenav.training.demonstrations import collect_expert_demos, demo_memory
 from firenav.training.evaluate import eval_plan, evaluate_dqn
-from firenav.training.logger import MetricsLogger, plot_learning_curve
+from firenav.training.logger import EPISODE_METRICS, MetricsLogger, plot_learning_curve
 from firenav.training.replay import ReplayBatch, ReplayMemory
 
 METRICS = (
@@ -70,12 +70,7 @@ METRICS = (
     "epsilon",
     "loss",
     "q_mean",
-    "train_return",
-    "train_success",
-    "train_length",
-    "eval_success",
-    "eval_return",
-    "eval_length",
+    *EPISODE_METRICS,
     "best_eval_success",
     "margin_loss",
     "demo_accuracy",

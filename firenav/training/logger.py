@@ -12,6 +12,10 @@ from typing import Any
 
 from firenav.io import atomic_open, atomic_path
 
+EPISODE_METRICS = ("train_return", "train_success", "train_length", "eval_success", "eval_return", "eval_length")
+"""The episode columns every learner's metrics.csv has, in this order (means over recent training episodes and over
+the last evaluation's episodes; the eval_* are empty on rows without an evaluation)."""
+
 
 class MetricsLogger:
     """Append rows of `columns` to DIR/metrics.csv; x-axis of TensorBoard is the `frames` column.

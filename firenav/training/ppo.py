@@ -39,7 +39,7 @@ from firenav.io import atomic_write_json
 from firenav.training.checkpoint import load_snapshot, save_snapshot
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import certified_specs, evaluate_certified
-from firenav.training.logger import MetricsLogger
+from firenav.training.logger import EPISODE_METRICS, MetricsLogger
 from firenav.training.rollout import RolloutStorage
 
 METRICS = (
@@ -57,12 +57,7 @@ METRICS = (
     "clip_frac",
     "imitation_loss",
     "teacher_agreement",
-    "train_return",
-    "train_success",
-    "train_length",
-    "eval_success",
-    "eval_return",
-    "eval_length",
+    *EPISODE_METRICS,
     "eval_departure",
     "best_eval_success",
 )
