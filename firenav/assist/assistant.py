@@ -44,7 +44,7 @@ from firenav.assist.fire_belief import FireBeliefMixin, _thermal_frame_centre_ma
 from firenav.assist.guidance import GuidanceMixin
 from firenav.assist.lifeline import Lifeline
 from firenav.assist.locate import PositionFilter
-from firenav.assist.policy import EpisodePrior, make_route_policy
+from firenav.assist.policy import EntryPrior, EpisodePrior, check_policy_name, make_route_policy
 from firenav.assist.position import PositionMixin, _motion_heading
 from firenav.assist.routing import Decision, RoutingMixin, _RouteState
 from firenav.assist.schema import CueKind, Guidance, Mode, Observation, PositionStatus, Request, Step
@@ -66,6 +66,8 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
         target: the cell to reach (floor, row, col); None: guide to the nearest safe exit only.
         config: thresholds (`AssistConfig`).
         prior: what the incident commander knows before entry (`policy.EpisodePrior`); `belief-replan` needs it.
+            A `policy.EntryPrior` (a live stream: coverage and fire model only) takes the entry and heading from
+            the first located update, and the policy is made then.
     """
 
     def __init__(
@@ -75,7 +77,7 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
         knowledge: str = "observed",
         target: tuple[int, int, int] | None = None,
         config: AssistConfig | None = None,
-        prior: EpisodePrior | None = None,
+        prior: EpisodePrior | EntryPrior | None = None,
     ) -> None:
         if knowledge not in KNOWLEDGE:
             raise ValueError(f"knowledge must be one of {', '.join(KNOWLEDGE)}, got {knowledge!r}")
@@ -103,6 +105,7 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
         self.target: tuple[int, int, int] | None = None
         self.policy = None
         self._prior = prior
+        self._entry_prior = prior if isinstance(prior, EntryPrior) else None
         #: flat bool per cell, or None: cells a map built on the way shows impassable (walls, windows, furniture
         #: seen by the helmet cameras, `firenav.assist.mapped`); they block routes as fire does, but a route
         #: crossing one is replanned silently (it is not "cut by fire")
@@ -114,12 +117,14 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
             if len(t) != 3 or not building.is_walkable(*t):
                 raise ValueError(f"target {target!r} is not a walkable cell (floor, row, col) of {building.name!r}")
             self.target = t
-            self.policy = make_route_policy(
-                policy, self.route_graph, self.search, t, self.config.camera_fov_deg, prior=prior
-            )
+            if isinstance(prior, EntryPrior):
+                check_policy_name(policy)  # made at the first located update, from the entry it shows
+                self._prior = None
+            else:
+                self.policy = make_route_policy(
+                    policy, self.route_graph, self.search, t, self.config.camera_fov_deg, prior=prior
+                )
         else:
-            from firenav.assist.policy import check_policy_name
-
             check_policy_name(policy)
         self.lifeline = Lifeline(self.route_graph, GraphSearch(self.route_graph))
         self.air = AirClock(self.config.air)
@@ -170,7 +175,7 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
         self._heuristics = {}
         self.locator = PositionFilter(building)
         self.kind = np.ascontiguousarray(building.kind, np.uint8)
-        if self.target is not None:
+        if self.target is not None and (self._entry_prior is None or self._prior is not None):
             self.policy = make_route_policy(
                 self.policy_name, self.route_graph, self.search, self.target, self.config.camera_fov_deg,
                 prior=self._prior,
@@ -221,6 +226,13 @@ class Assistant(PositionMixin, FireBeliefMixin, RoutingMixin, GuidanceMixin):
         seen_now = self._update_fire(obs)
         if self._t0_s is None:
             self._t0_s = now
+            if self._entry_prior is not None and self.target is not None:
+                # a live stream's prior: the entry is where the first located update stands, facing its heading
+                self._prior = self._entry_prior.at(self.cell, self.heading)
+                self.policy = make_route_policy(
+                    self.policy_name, self.route_graph, self.search, self.target, self.config.camera_fov_deg,
+                    prior=self._prior,
+                )  # fmt: skip
         if hasattr(self.policy, "observe"):
             flat = self.burning.reshape(-1)
             self.policy.observe(int(round(now - self._t0_s)), seen_now, flat & seen_now)

@@ -56,7 +56,8 @@ def assist(
     policy: str = typer.Option(
         DEFAULT_POLICY,
         "--policy",
-        help="forecast-replan (default) | dstar-lite | risk-astar | astar-replan | any registered agent.",
+        help="forecast-replan (default) | dstar-lite | belief-replan[:K] (needs --coverage) | risk-astar | astar-replan "
+        "| any registered agent.",
     ),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),
@@ -72,7 +73,9 @@ def assist(
     replay: Optional[Path] = typer.Option(None, "--replay", help="Narrate an episode of a benchmark's episodes.jsonl."),
     episode: int = typer.Option(0, "--episode", help="With --replay: the episode number."),
     agent: Optional[str] = typer.Option(None, "--agent", help="With --replay: the agent (default: the first's)."),
-    coverage: Optional[float] = typer.Option(None, "--coverage", help="With --replay: the coverage level."),
+    coverage: Optional[float] = typer.Option(
+        None, "--coverage", help="Reported fire extent 0-1 (belief-replan's prior); with --replay: the coverage level."
+    ),
     as_json: bool = typer.Option(False, "--json", help="With --replay: guidance JSON lines instead of narration."),
     assist_opts: str = typer.Option(
         "",
@@ -106,7 +109,7 @@ def assist(
         acfg = _assist_config(assist_opts)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
-    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg)
+    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg, coverage)
 
 
 def _check_speak_dir(speak: Path) -> None:
@@ -120,11 +123,15 @@ def _check_speak_dir(speak: Path) -> None:
         )
 
 
-def _make_assistant(building: Any, policy: str, knowledge: str, target: Any, config: Any = None) -> Any:
+def _make_assistant(
+    building: Any, policy: str, knowledge: str, target: Any, config: Any = None, coverage: Optional[float] = None
+) -> Any:
     from firenav.assist.assistant import Assistant
+    from firenav.assist.policy import stream_prior
 
     try:
-        return Assistant(building, policy=policy, knowledge=knowledge, target=target, config=config)
+        prior = stream_prior(policy, coverage)  # belief-replan: the entry is taken from the first located line
+        return Assistant(building, policy=policy, knowledge=knowledge, target=target, config=config, prior=prior)
     except ValueError as exc:
         raise typer.BadParameter(str(exc)) from None
 
@@ -228,10 +235,11 @@ def _stream(
     speak: Optional[Path],
     thermal_dir: Optional[Path] = None,
     config: Any = None,
+    coverage: Optional[float] = None,
 ) -> None:
     from firenav.assist.schema import ErrorReport, parse_observation_line
 
-    assistant = _make_assistant(building, policy, knowledge, target, config)
+    assistant = _make_assistant(building, policy, knowledge, target, config, coverage)
     checks = _StreamChecks(building, thermal_dir)
     out = sys.stdout
     for n, line in enumerate(sys.stdin, 1):

@@ -249,6 +249,39 @@ class EpisodePrior:
     """`firenav.fire.scenario.FireScenario` (its coverage is replaced by `coverage`)."""
 
 
+@dataclass(frozen=True)
+class EntryPrior:
+    """An `EpisodePrior` whose entry cell and heading are not known yet: a live stream (`firenav assist --policy
+    belief-replan`) knows the reported fire extent and the fire model before the crew goes in, and takes the entry
+    as where its first located observation stands, facing its heading (as `firenav assist evaluate` takes the
+    episode's start). The `Assistant` makes its policy at that observation (`at`)."""
+
+    coverage: float
+    scenario: Any
+    """`firenav.fire.scenario.FireScenario` (its coverage is replaced by `coverage`)."""
+
+    def at(self, start: tuple[int, int, int], heading: int) -> EpisodePrior:
+        return EpisodePrior(tuple(int(x) for x in start), int(heading), float(self.coverage), self.scenario)
+
+
+def stream_prior(policy: str, coverage: float | None) -> EntryPrior | None:
+    """The prior of a live stream for `policy`: None unless the policy reads one (`belief-replan[:K]`); then the
+    building fire model of the env's defaults (`firenav.env.config.FireConfig`, the model `firenav assist
+    evaluate` runs its episodes with) at the reported `coverage`. ValueError when it is missing or out of [0, 1]."""
+    if _belief_k(policy) is None:
+        return None
+    if coverage is None:
+        raise ValueError(
+            f"policy {policy!r} needs the reported fire extent: give --coverage C (the fraction of the building "
+            "burning, 0-1, as the incident commander reports it)"
+        )
+    if not 0.0 <= float(coverage) <= 1.0:
+        raise ValueError(f"--coverage must be in [0, 1], got {coverage!r}")
+    from firenav.env.config import FireConfig
+
+    return EntryPrior(float(coverage), FireConfig().scenario(float(coverage)))
+
+
 class BeliefRoute(ForecastRoute):
     """`belief-replan` (branch i23's `BeliefReplanAgent`) on the assistant's belief: `forecast-replan` plus K
     fire hypotheses drawn from the scenario's prior (`firenav.planners.belief.HypothesisBelief`, seeded from the
