@@ -56,8 +56,8 @@ def assist(
     policy: str = typer.Option(
         DEFAULT_POLICY,
         "--policy",
-        help="forecast-replan (default) | dstar-lite | belief-replan[:K] (needs --coverage) | risk-astar | astar-replan "
-        "| any registered agent.",
+        help="forecast-replan (default) | dstar-lite | belief-replan[:K] (needs --coverage) | risk-astar "
+        "| astar-replan | any registered agent.",
     ),
     knowledge: str = typer.Option("observed", "--knowledge", help="plan | initial | observed | full."),
     target: Optional[str] = typer.Option(None, "--target", help="FLOOR,ROW,COL to reach (default: exit only)."),

@@ -219,20 +219,67 @@ class ForecastRoute(RoutePolicy):
         self.forecaster = Forecaster(b.kind, b.cell_m, FireParams(), self.weights.horizon)
         self.st = SpaceTimeSearch(graph, self.heuristic)
         self._state = np.zeros(b.kind.shape, np.uint8)
+        self.coverage_target = 1.0
+        self._memo: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._slices = self.weights.horizon + 1  # slices the next decision forecasts first
+        self.forecast_stats = {"decisions": 0, "reused": 0, "extended": 0, "slices": 0}
+        """How the forecasts were computed (`_forecast_plan`): reused unchanged, carried on to the horizon."""
 
     def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
+        res = self._forecast_plan(state, blocked, temp, dose_min_per_step)
+        if res is not None:
+            return res[0]
+        return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
+
+    def _forecast_plan(
+        self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float, **hyp: Any
+    ) -> tuple[Plan, float] | None:
+        """`st_astar` over the forecast of the believed fire, computing no more of the forecast than the search
+        reads; the route is the one the whole forecast gives (issue 25: the latency goal, same decisions).
+
+        - The forecast depends only on the belief (burning cells, temperatures) and the coverage target: when
+          they are as at the last decision, the forecast still in the scratch is used again.
+        - The search reads slice min(t, S - 1) at each step t it reaches (`SpaceTimeSearch.last_t_read`), so
+          over a forecast of S slices it is the search over the whole horizon as long as it read no step past
+          S - 1. The first S is the last decision's reach plus 8 steps; when the search reached past it, the
+          forecast is carried on to the horizon (`Forecaster.extend`, bit-identical slices) and searched again.
+        `tests/test_assist_timing.py` checks the routes against the whole forecast's."""
         from firenav.fire.kernels import BURNING, UNBURNT
 
         st = self._state
         st[:] = UNBURNT
         st.reshape(-1)[np.asarray(blocked, np.bool_).reshape(-1)] = BURNING
-        fc_p, fc_t = self.forecaster.run(st, temp, 1.0)
-        res = self.st.plan(
-            int(state), self.goal_cell, fc_p, fc_t, self.weights, 0.0, dose_min_per_step, self.weights.horizon
-        )
-        if res is not None:
-            return res[0]
-        return self.search.astar(state, self.goal_cell, blocked, self.heuristic)
+        fc, full, cov = self.forecaster, self.weights.horizon + 1, self.coverage_target
+        memo = self._memo
+        stats = self.forecast_stats
+        stats["decisions"] += 1
+        if (
+            memo is not None
+            and fc.done > 0
+            and memo[2] == cov
+            and np.array_equal(memo[0], st)
+            and (np.array_equal(memo[1], temp))
+        ):
+            stats["reused"] += 1
+            fc_p, fc_t = fc.extend(max(self._slices, fc.done))
+        else:
+            fc_p, fc_t = fc.start(st, temp, cov, self._slices)
+            self._memo = (st.copy(), np.array(temp, dtype=np.float32, copy=True), cov)
+
+        def search(fc_p: np.ndarray, fc_t: np.ndarray) -> tuple[Plan, float] | None:
+            return self.st.plan(
+                int(state), self.goal_cell, fc_p, fc_t, self.weights, 0.0, dose_min_per_step, self.weights.horizon,
+                **hyp,
+            )  # fmt: skip
+
+        res = search(fc_p, fc_t)
+        if self.st.last_t_read > fc_p.shape[0] - 1:
+            stats["extended"] += 1
+            fc_p, fc_t = fc.extend(full)
+            res = search(fc_p, fc_t)
+        stats["slices"] += fc_p.shape[0]
+        self._slices = min(full, self.st.last_t_read + 9)
+        return res
 
 
 @dataclass(frozen=True)
@@ -320,26 +367,9 @@ class BeliefRoute(ForecastRoute):
         self.belief.update(self.t, seen_now, burning_now)
 
     def route(self, state: int, blocked: np.ndarray, temp: np.ndarray, dose_min_per_step: float) -> Plan | None:
-        from firenav.fire.kernels import BURNING, UNBURNT
-
-        st = self._state
-        st[:] = UNBURNT
-        st.reshape(-1)[np.asarray(blocked, np.bool_).reshape(-1)] = BURNING
-        fc_p, fc_t = self.forecaster.run(st, temp, self.coverage_target)
         bel = self.belief
-        res = self.st.plan(
-            int(state),
-            self.goal_cell,
-            fc_p,
-            fc_t,
-            self.weights,
-            0.0,
-            dose_min_per_step,
-            self.weights.horizon,
-            hyp=bel.burn,
-            hyp_t0=self.t,
-            hyp_w=bel.weights,
-            hyp_ok=bel.ok,
+        res = self._forecast_plan(
+            state, blocked, temp, dose_min_per_step, hyp=bel.burn, hyp_t0=self.t, hyp_w=bel.weights, hyp_ok=bel.ok
         )
         if res is not None:
             return res[0]

@@ -86,10 +86,37 @@ def forecast_rollout(
     """
     nf, nh, nw = kind.shape
     size = nf * nh * nw
-    m_f = nbr.ravel()
-    ns = out_p.shape[0]
     B = b0.copy()
     F = f0.copy()
+    for i in range(size):
+        out_p[0, i] = p0[i]
+        out_t[0, i] = t0[i]
+    rollout_slices(kind, nbr, ign, B, F, p, cell_area_m2, coverage_target, out_p, out_t, 1, out_p.shape[0])
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def rollout_slices(
+    kind: np.ndarray,
+    nbr: np.ndarray,
+    ign: np.ndarray,
+    B: np.ndarray,
+    F: np.ndarray,
+    p: np.ndarray,
+    cell_area_m2: float,
+    coverage_target: float,
+    out_p: np.ndarray,
+    out_t: np.ndarray,
+    s_from: int,
+    s_to: int,
+) -> None:
+    """Slices s_from .. s_to - 1 of `forecast_rollout`, from slice s_from - 1 of out_p / out_t and the burnt-out
+    probability B and fuel F it left (flat float32 [cells], updated in place): a forecast computed so far can be
+    carried on later (`Forecaster.start` / `extend`) with the same float32 operations in the same order, so the
+    slices are bit-identical to one `forecast_rollout` call's."""
+    nf, nh, nw = kind.shape
+    size = nf * nh * nw
+    m_f = nbr.ravel()
+    ns = s_to
     dt = p[FK.P_DT_S]
     amb = p[FK.P_AMBIENT_C]
     d_t64 = p[FK.P_HEAT_DIFFUSION]
@@ -122,13 +149,10 @@ def forecast_rollout(
         if m_f[i] & FK.M_STAIR_PAIR:
             stairs[j] = i
             j += 1
-    P = p0.copy()
-    T = t0.copy()
+    P = out_p[s_from - 1].copy()
+    T = out_t[s_from - 1].copy()
     Pn = np.empty(size, np.float32)
     Tn = np.empty(size, np.float32)
-    for i in range(size):
-        out_p[0, i] = P[i]
-        out_t[0, i] = T[i]
     n = np.uint64(size)
     unw = np.uint64(nw)
     one_u = np.uint64(1)
@@ -148,7 +172,7 @@ def forecast_rollout(
         if P[i] > zero or T[i] != amb_c:
             lo = min(lo, i)
             hi = max(hi, i)
-    for s in range(1, ns):
+    for s in range(s_from, ns):
         if hi < lo:  # nothing burns or is warm: the rest of the forecast is this slice
             for k in range(s, ns):
                 for i in range(size):
@@ -297,8 +321,9 @@ def st_astar(
     """Space-time A* (see the module docstring). fc_p / fc_t float32 [S, cells]: forecast burning probability
     and temperature, slice k = k steps from now (later steps read the last slice); hyp uint8 [K, T, cells]
     fire hypotheses (1 burning) indexed from hyp_t0, hyp_w float64 [K] their weights, hyp_ok bool [K, cells]
-    where each may still be believed (K = 0: none). Returns (actions int8 [L] or None-like empty with L = -1,
-    cost, dose)."""
+    where each may still be believed (K = 0: none). Returns (L, actions int8 [L] (L = -1: no route, empty),
+    cost, dose, t_read): t_read is the latest step whose slice the search asked for (it read slice
+    min(t, S - 1) for every t <= t_read), so a forecast of at least t_read + 1 slices gives the same search."""
     n = indptr.shape[0] - 1
     ns = fc_p.shape[0]
     K = hyp.shape[0]
@@ -310,8 +335,9 @@ def st_astar(
     pact = np.zeros(n, np.int8)
     closed = np.zeros(n, np.bool_)
     empty = np.zeros(0, np.int8)
+    t_read = 0
     if start >> 2 == goal_cell:
-        return 0, empty, 0.0, 0.0
+        return 0, empty, 0.0, 0.0, t_read
     g[start] = 0.0
     size = heap_push(hk1, hk2, hv, 0, h[start >> 2], 0.0, start)
     found = -1
@@ -326,6 +352,7 @@ def st_astar(
         t = tt[s]
         if t >= max_t:
             continue
+        t_read = max(t_read, t + 1)
         gs = g[s]
         d = dd[s]
         k0 = min(t, ns - 1)
@@ -381,7 +408,7 @@ def st_astar(
                 pact[s2] = a
                 size = heap_push(hk1, hk2, hv, size, g2 + h[c2], -g2, s2)
     if found < 0:
-        return -1, empty, 0.0, 0.0
+        return -1, empty, 0.0, 0.0, t_read
     L = 0
     x = found
     while x != start:
@@ -392,7 +419,7 @@ def st_astar(
     for i in range(L - 1, -1, -1):
         acts[i] = pact[x]
         x = parent[x]
-    return L, acts, g[found], dd[found]
+    return L, acts, g[found], dd[found], t_read
 
 
 @dataclass(frozen=True)
@@ -458,6 +485,11 @@ class Forecaster:
         n = self.kind.size
         self.out_p = np.zeros((self.horizon + 1, n), np.float32)
         self.out_t = np.zeros((self.horizon + 1, n), np.float32)
+        self._b = np.zeros(n, np.float32)  # burnt-out probability and fuel where `start` / `extend` left them
+        self._f = np.zeros(n, np.float32)
+        self._cov = 1.0
+        self.done = 0
+        """Slices of the last `start` computed so far."""
         self.persistence = False
         """True: hold the state given over the horizon instead of forecasting (a scenario with a fire model of
         its own, e.g. wildfire, whose spread this kernel does not model)."""
@@ -474,6 +506,7 @@ class Forecaster:
         f0 = np.where(st == FK.BURNT_OUT, np.float32(0.0), self.fuel0).astype(np.float32)
         t0 = np.ascontiguousarray(temp.reshape(-1), dtype=np.float32)
         out_p, out_t = self.out_p[:s], self.out_t[:s]
+        self.done = 0  # the scratch no longer holds a forecast `extend` may carry on
         if self.persistence:
             out_p[:] = p0
             out_t[:] = t0
@@ -482,6 +515,39 @@ class Forecaster:
             self.kind, self.nbr, self.ign, p0, b0, f0, t0, self.params, self.area, float(coverage_target), out_p, out_t
         )
         return out_p, out_t
+
+    def start(
+        self, state: np.ndarray, temp: np.ndarray, coverage_target: float, slices: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """As `run` for `slices` slices, keeping what the rollout needs to carry on (`extend`): a caller that
+        reads only the first slices of a long forecast computes only those, and the rest when it needs them."""
+        s = max(1, min(int(slices), self.horizon + 1))
+        st = state.reshape(-1)
+        t0 = np.ascontiguousarray(temp.reshape(-1), dtype=np.float32)
+        self.out_p[0] = st == FK.BURNING
+        self.out_t[0] = t0
+        self._b[:] = st == FK.BURNT_OUT
+        np.copyto(self._f, np.where(st == FK.BURNT_OUT, np.float32(0.0), self.fuel0).astype(np.float32))
+        self._cov = float(coverage_target)
+        self.done = 1
+        return self.extend(s)
+
+    def extend(self, slices: int) -> tuple[np.ndarray, np.ndarray]:
+        """Carry the forecast of the last `start` on to `slices` slices (bit-identical to `run` with as many)."""
+        if self.done == 0:
+            raise RuntimeError("Forecaster.extend: no forecast to carry on (call start first)")
+        s = max(1, min(int(slices), self.horizon + 1))
+        if s > self.done:
+            if self.persistence:
+                self.out_p[self.done : s] = self.out_p[0]
+                self.out_t[self.done : s] = self.out_t[0]
+            else:
+                rollout_slices(
+                    self.kind, self.nbr, self.ign, self._b, self._f, self.params, self.area, self._cov,
+                    self.out_p, self.out_t, self.done, s,
+                )  # fmt: skip
+            self.done = s
+        return self.out_p[:s], self.out_t[:s]
 
 
 class SpaceTimeSearch:
@@ -498,6 +564,8 @@ class SpaceTimeSearch:
         self.hk1 = np.zeros(cap, np.float64)
         self.hk2 = np.zeros(cap, np.float64)
         self.hv = np.zeros(cap, np.int64)
+        self.last_t_read = 0
+        """The latest step whose forecast slice the last `plan` read (`st_astar`'s t_read)."""
 
     def plan(
         self,
@@ -519,7 +587,7 @@ class SpaceTimeSearch:
         g = self.graph
         if hyp is None:
             hyp, hyp_w, hyp_ok = self._NO_HYP, self._NO_W, self._NO_OK
-        L, acts, cost, dose = st_astar(
+        L, acts, cost, dose, self.last_t_read = st_astar(
             g.indptr,
             g.dst,
             g.via,
