@@ -22,7 +22,8 @@ the episode ends, the walk out to the nearest safe exit at the person's pace wou
 NFPA 1981 alarm (33 %) before the exit (../shared/reference/firefighter-guidance.md, "Air is a hard clock").
 Burnt or incapacitated people are left out of that share.
 
-`evaluate(...)` returns the summary and `firenav assist evaluate` writes out/assist/evaluation.json.
+`evaluate(...)` returns the summary and `firenav assist evaluate` writes out/assist/evaluation.json. The
+statistics (`summarize`, `paired`, `sign_test`, `goals`) are in `eval_stats.py` and re-exported here.
 """
 
 from __future__ import annotations

@@ -31,7 +31,9 @@ same pace and heading slips.
 The module is in three parts (issue 28): `person_params.py` (the parameters and limits above: `HumanLimits`,
 `Drift`, `PersonModel`, `PERSON_MODELS`), `person_motion.py` (the body, landmarks, the cue follower
 `SimulatedFirefighter` and `UnaidedFirefighter`) and this file (`Firefighter`: the three person models' own
-navigation and how each takes cues); every name is importable from here as before.
+navigation and how each takes cues); every name is importable from here as before. This file is a little over
+issue 28's ~500 lines because it is one class: cutting `Firefighter` further would split one model's rules across
+files.
 """
 
 from __future__ import annotations
