@@ -197,12 +197,69 @@ def rollout_slices(
         # indices are clamped (a closed side has a zero mask bit, so its value is selected away) and the
         # body is written out here: as a helper function it was not inlined and cost 50x.
         amb32, d_t, heat_loss, wall_w, flame_w, flame = consts
-        for ii in range(lo2, hi2 + 1):
+        # The cells between the grid's first and last rows need no clamp on their neighbours' indices: that loop
+        # (the second below) vectorises and runs 2.5x faster than the clamped one (measured on the paper
+        # building, docs/ASSIST.md). The two loops' bodies are the same statements (keep them so: the
+        # slices are checked bit-identical in tests/test_assist_forecast_fast.py and against fire_rollout).
+        a1 = min(hi2, nw - 1)
+        b1 = max(min(hi2, size - 1 - nw), a1)  # (a grid of one row has no cells between)
+        for seg in range(2):  # the first and the last row of the grid: clamped neighbours
+            s0, s1 = (lo2, a1) if seg == 0 else (max(b1 + 1, lo2), hi2)
+            for ii in range(s0, s1 + 1):
+                i = np.uint64(ii)
+                iu = i - unw if i >= unw else i
+                isd = i + unw if i + unw <= last else i
+                ie = i + one_u if i < last else i
+                iw = i - one_u if i >= one_u else i
+                m = m_f[i]
+                on = (m & 1) != 0
+                oe = (m & 2) != 0
+                os_ = (m & 4) != 0
+                ow = (m & 8) != 0
+                is_open = (m & FK.M_SELF_OPEN) != 0
+                n_open = (one if on else zero) + (one if oe else zero) + (one if os_ else zero) + (one if ow else zero)
+                Ti = T[i]
+                Pi = P[i]
+                # the neighbours' values loaded unconditionally (clamped indices are always inside), so the choices
+                # below are selects, not branches
+                t_u, t_e, t_s, t_w = T[iu], T[ie], T[isd], T[iw]
+                p_u, p_e, p_s, p_w = P[iu], P[ie], P[isd], P[iw]
+                exchange = (
+                    (t_u if on else zero) + (t_e if oe else zero) + (t_s if os_ else zero) + (t_w if ow else zero)
+                ) - n_open * Ti
+                flame_gain = flame_w * (flame - Ti)
+                t_open = Ti + (d_t * exchange + Pi * flame_gain)
+                t_wall = Ti + wall_w * exchange
+                t_new = t_open if is_open else t_wall
+                t_new = t_new - heat_loss * (t_new - amb32)
+                Tn[i] = min(max(t_new, amb32), flame)
+                q = (
+                    (one - lam * (p_u if on else zero))
+                    * (one - lam * (p_e if oe else zero))
+                    * (one - lam * (p_s if os_ else zero))
+                    * (one - lam * (p_w if ow else zero))
+                )
+                q = q * (q_heat if Ti > t_ign else one)
+                Bi = B[i]
+                Fi = F[i]
+                u = one - Pi - Bi
+                ok = spread & is_open & (Fi > zero) & (u > zero)
+                hz = min(one, (one - q) * ign[i]) * u
+                hz = hz if ok else zero
+                burning = is_open & (Pi > zero)
+                left = Fi - Pi * bm32
+                out = burning & (left <= zero)
+                F[i] = zero if out else (left if burning else Fi)
+                B[i] = Bi + Pi if out else Bi
+                # flush probabilities below 1e-6 to 0: the mean-field front otherwise leaves float32 denormals
+                pn = (zero if out else Pi) + hz
+                Pn[i] = pn if pn >= np.float32(1e-6) else zero
+        for ii in range(max(a1 + 1, lo2), b1 + 1):  # every other cell of the span
             i = np.uint64(ii)
-            iu = i - unw if i >= unw else i
-            isd = i + unw if i + unw <= last else i
-            ie = i + one_u if i < last else i
-            iw = i - one_u if i >= one_u else i
+            iu = i - unw
+            isd = i + unw
+            ie = i + one_u
+            iw = i - one_u
             m = m_f[i]
             on = (m & 1) != 0
             oe = (m & 2) != 0
@@ -212,8 +269,12 @@ def rollout_slices(
             n_open = (one if on else zero) + (one if oe else zero) + (one if os_ else zero) + (one if ow else zero)
             Ti = T[i]
             Pi = P[i]
+            # the neighbours' values loaded unconditionally (clamped indices are always inside), so the choices
+            # below are selects, not branches
+            t_u, t_e, t_s, t_w = T[iu], T[ie], T[isd], T[iw]
+            p_u, p_e, p_s, p_w = P[iu], P[ie], P[isd], P[iw]
             exchange = (
-                (T[iu] if on else zero) + (T[ie] if oe else zero) + (T[isd] if os_ else zero) + (T[iw] if ow else zero)
+                (t_u if on else zero) + (t_e if oe else zero) + (t_s if os_ else zero) + (t_w if ow else zero)
             ) - n_open * Ti
             flame_gain = flame_w * (flame - Ti)
             t_open = Ti + (d_t * exchange + Pi * flame_gain)
@@ -222,10 +283,10 @@ def rollout_slices(
             t_new = t_new - heat_loss * (t_new - amb32)
             Tn[i] = min(max(t_new, amb32), flame)
             q = (
-                (one - lam * (P[iu] if on else zero))
-                * (one - lam * (P[ie] if oe else zero))
-                * (one - lam * (P[isd] if os_ else zero))
-                * (one - lam * (P[iw] if ow else zero))
+                (one - lam * (p_u if on else zero))
+                * (one - lam * (p_e if oe else zero))
+                * (one - lam * (p_s if os_ else zero))
+                * (one - lam * (p_w if ow else zero))
             )
             q = q * (q_heat if Ti > t_ign else one)
             Bi = B[i]
