@@ -118,6 +118,13 @@ class StateGraph:
     bump_action: np.ndarray
     """int8 [N]: an action that bumps (leaves the pose unchanged) in state s, or -1."""
 
+    def __post_init__(self) -> None:
+        # rows and columns kept: `state`, `cell` and `pose` run in per-decision Python loops, and
+        # `Building.shape` builds a new tuple on each call
+        _, nh, nw = self.building.shape
+        object.__setattr__(self, "_nh", int(nh))
+        object.__setattr__(self, "_nw", int(nw))
+
     @property
     def shape(self) -> tuple[int, int, int]:
         return self.building.shape
@@ -137,17 +144,17 @@ class StateGraph:
 
     def state(self, f: int, r: int, c: int, h: int) -> int:
         """State index of a pose."""
-        _, nh, nw = self.building.shape
+        nh, nw = self._nh, self._nw
         return ((int(f) * nh + int(r)) * nw + int(c)) * 4 + int(h)
 
     def cell(self, f: int, r: int, c: int) -> int:
         """Flat cell index."""
-        _, nh, nw = self.building.shape
+        nh, nw = self._nh, self._nw
         return (int(f) * nh + int(r)) * nw + int(c)
 
     def pose(self, s: int) -> tuple[int, int, int, int]:
         """(floor, row, col, heading) of a state."""
-        _, nh, nw = self.building.shape
+        nh, nw = self._nh, self._nw
         cell, h = divmod(int(s), 4)
         f, rest = divmod(cell, nh * nw)
         r, c = divmod(rest, nw)
