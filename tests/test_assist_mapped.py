@@ -144,3 +144,19 @@ def test_a_stairs_cell_with_no_flight_is_dropped_after_two_tries() -> None:
     assert off[0].cue == CueKind.BACK_OUT  # once: perhaps a missed cue, sent back to it
     assert off[1].cue == CueKind.OWN_WAY and "No way to the target on my map" in off[1].spoken, off[1]
     assert at(t, 4).cue != CueKind.STAIRS_UP and (0, 2, 4) in a._no_flight
+
+
+def test_a_person_left_to_their_own_way_is_told_why_not_a_fire_cut() -> None:
+    """With no way to the target on the map yet (a wall the helmet saw closes the floor), the assistant leaves the
+    person to their own search; the guidance's reason says so, not the route's "cut by fire"."""
+    from firenav.assist.mapped import MapAssistant
+    from firenav.assist.schema import CueKind
+    from firenav.perceive.mapping import CameraModel
+    from firenav.sensors.semantic_classes import SEMANTIC_CLASSES
+
+    a = MapAssistant((1, 5, 8), 1.0, (0, 2, 1), (0, 2, 6), CameraModel())
+    a.classes[0, :, :] = SEMANTIC_CLASSES["floor"]
+    a.classes[0, :, 4] = SEMANTIC_CLASSES["wall"]  # seen from wall to wall: no way through on the map
+    g = a.update({"time_s": 0.0, "position": {"floor": 0, "row": 2, "col": 1}, "heading": "E"})
+    assert g.cue == CueKind.OWN_WAY and "carry on your own way" in g.spoken
+    assert "no way to the target on my map" in g.reason and "fire" not in g.reason

@@ -65,8 +65,13 @@ class GuidanceMixin:
             first, cue, then, covers, seg_key = Step(kind=CueKind.OWN_WAY), CueKind.OWN_WAY, [], (), ("own way",)
             if self._released:
                 spoken = f"Position uncertain to {metres(2.0 * self._spread_m)}: carry on your own way."
+                reason = "position uncertain: the person is left to their own way"
             else:
                 spoken = f"{self.release_reason}: carry on your own way."
+                # the route's own reason ("cut by fire") is not why the person was left: the map shows no way yet
+                reason = (
+                    f"{self.release_reason[:1].lower()}{self.release_reason[1:]}: the person is left to their own way"
+                )
             plan_said = None
         else:
             plan_said = plan
