@@ -220,3 +220,41 @@ def test_double_buffer_config_is_checked() -> None:
         preset("rl-tiny", double_buffer="yes")
     with pytest.raises(ValueError, match="num_envs >= 2"):
         preset("rl-tiny", num_envs=1, minibatch_size=16, double_buffer=True)
+
+
+def test_timeout_and_departure_costs_fire_exactly_where_they_should(tmp_path) -> None:
+    # the same first rollout (same seed, no update yet) with and without the training-only costs: the rewards
+    # differ by timeout_cost exactly on the steps the env truncated and by departure_cost exactly on the steps
+    # whose action left the teacher's; with the defaults (0) the stored rewards are the env's own
+    cfg = preset("rl-tiny", num_envs=8, num_steps=16, minibatch_size=64, max_steps=6, eval_episodes=4)
+    assert cfg.timeout_cost == 0.0 and cfg.departure_cost == 0.0
+    assert preset("rl-residual").timeout_cost == 0.0 and preset("rl-residual").departure_cost == 0.0
+    runs = {}
+    for name, kw in {"plain": {}, "costs": {"timeout_cost": 10.0, "departure_cost": 0.25}}.items():
+        tr = PPOTrainer(cfg.replace(**kw), str(tmp_path / name), quiet=True)
+        env_step, rec = tr.env.step, {"rew": [], "trunc": []}
+
+        def step(action, env_step=env_step, rec=rec):
+            out = env_step(action)
+            rec["rew"].append(np.array(out[1], np.float32))
+            rec["trunc"].append(out[3].copy())
+            return out
+
+        tr.env.step = step
+        tr._collect(imitating=False, beta=0.0)
+        runs[name] = (tr.buf, np.stack(rec["rew"]), np.stack(rec["trunc"]))
+    plain, env_rew, trunc = runs["plain"]
+    costs, env_rew2, trunc2 = runs["costs"]
+    np.testing.assert_array_equal(plain.actions, costs.actions)  # the same rollout
+    np.testing.assert_array_equal(env_rew, env_rew2)
+    np.testing.assert_array_equal(trunc, trunc2)
+    np.testing.assert_array_equal(plain.rewards, env_rew)  # defaults: the env's reward, untouched
+    departed = costs.actions != costs.teacher
+    assert trunc.any()  # timeouts happened (max_steps 6 < 16 steps)
+    assert np.all(plain.dones[trunc])  # a truncation ends the episode (GAE does not bootstrap through it)
+    assert departed.any() and (~departed).any()
+    np.testing.assert_allclose(costs.rewards, env_rew - 10.0 * trunc - 0.25 * departed, rtol=0, atol=1e-5)
+    with pytest.raises(ValueError, match="timeout_cost"):
+        preset("rl-tiny", timeout_cost=-1.0)
+    with pytest.raises(ValueError, match="departure_cost > 0 needs a teacher"):
+        preset("rl-tiny", teacher="", bc_frames=0, departure_cost=0.1)

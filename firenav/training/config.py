@@ -34,6 +34,14 @@ class PPOConfig:
         default_factory=lambda: {"progress_coef": 0.1, "step_cost": 0.01, "near_fire_coef": 0.05, "bump_cost": 0.02}
     )
     """Reward shaping of the training envs only (evaluation uses the paper's sparse reward)."""
+    timeout_cost: float = 0.0
+    """Training only: subtracted from the reward of the step that runs out of max_steps (a truncation), so a
+    timeout costs like fire (10: the paper's -10). Without it a hopeless random episode pays PPO to stall:
+    wandering to the limit costs 400 x step_cost = -4 against the route's -10 of fire (docs/RL_AGENTS.md,
+    round 2). 0: off (evaluation never has it)."""
+    departure_cost: float = 0.0
+    """Training only: subtracted on every step whose action differs from the teacher's (for rl-residual the
+    seen_waypoint route's), a price on leaving the route that only a gain in outcome can pay. 0: off."""
     max_steps: int = 400
     """Episode length limit."""
     num_envs: int = 64
@@ -114,6 +122,12 @@ class PPOConfig:
         for name in ("num_envs", "num_steps", "minibatch_size", "update_epochs", "hidden", "eval_episodes"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        for name in ("timeout_cost", "departure_cost"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= float(v) < float("inf"):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        if float(self.departure_cost) > 0 and not self.teacher:
+            raise ValueError("departure_cost > 0 needs a teacher (departures are from the teacher's action)")
         for name in ("total_frames", "bc_frames", "bc_anneal_frames"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")

@@ -351,7 +351,7 @@ class PPOTrainer:
         ended = np.flatnonzero(done)
         ok = info["final_info"]["outcome"][ended] == "success" if ended.size else np.zeros(0, np.bool_)
         enc, teacher = self._observe(obs)
-        return enc, teacher, reward, done, ended, ok
+        return enc, teacher, reward, done, trunc, ended, ok
 
     def _finish(self, h: int, t: int, res: tuple) -> None:
         """Store half h's step t: reward and done in the buffer, episode statistics, its newest observation."""
@@ -360,8 +360,13 @@ class PPOTrainer:
             res = res.result()
             self.timing["env"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        enc, teacher, reward, done, ended, ok = res
+        enc, teacher, reward, done, trunc, ended, ok = res
         sl = self.parts[h]
+        cfg = self.cfg
+        if cfg.timeout_cost:  # training shaping: running out of steps costs like fire (PPOConfig.timeout_cost)
+            reward = reward - float(cfg.timeout_cost) * trunc
+        if cfg.departure_cost:  # and leaving the teacher's route costs a little on every step it happens
+            reward = reward - float(cfg.departure_cost) * (self.buf.actions[t, sl] != self.buf.teacher[t, sl])
         self.buf.put_outcome(t, sl, reward, done)
         ep_ret, ep_len = self.ep_ret[sl], self.ep_len[sl]  # views
         ep_ret += reward
