@@ -7,6 +7,9 @@ astar-replan, tier full) on exactly those episodes, then plots the run's certifi
 against training wall-clock (evaluation included), with each reference's level as a horizontal line.
 
     python benchmarks/ppo_learning_curve.py runs/rl_residual_long --out results/rl/learning_curve.png
+
+More run folders after the first draw their curves on the same axes (they must share its evaluation episodes);
+the wall-clock axis is the first run's.
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ def curve_of(run: str) -> list[dict[str, Any]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", help="a PPO run directory (config.json, metrics.csv, eval_specs.json)")
+    ap.add_argument("more", nargs="*", help="more run directories drawn on the same axes (same evaluation episodes)")
     ap.add_argument("--agents", default="dstar-lite,astar-replan-observed,astar-replan")
     ap.add_argument("--out", default="", help="PNG to write (atomically)")
     ap.add_argument("--refs", default="", help="JSON cache of the references' levels (read if present, else written)")
@@ -83,6 +87,13 @@ def main() -> None:
         raise SystemExit(f"error: {spec_file} does not exist (the run has not evaluated yet)")
     specs = certified_specs(cfg.scenario, [], cfg.max_steps, spec_file)
     curve = curve_of(args.run)
+    more = {}
+    for run in args.more:
+        other = os.path.join(run, "eval_specs.json")
+        with open(spec_file, encoding="utf-8") as f, open(other, encoding="utf-8") as g:
+            if json.load(f) != json.load(g):
+                raise SystemExit(f"error: {other} holds other evaluation episodes than {spec_file}")
+        more[run] = curve_of(run)
     names = [n.strip() for n in args.agents.split(",") if n.strip()]
     refs = None
     if args.refs and os.path.exists(args.refs):
@@ -97,20 +108,32 @@ def main() -> None:
 
             atomic_write_json(args.refs, {"eval_specs": spec_file, "references": refs})
     res = {"run": args.run, "eval_episodes": len(specs), "curve": curve, "references": refs}
+    if more:
+        res["more"] = more
     if args.out and curve:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, ax = plt.subplots(figsize=(7, 4))
+        fig, ax = plt.subplots(figsize=(9, 4) if more else (7, 4))
         x = [p["frames"] / 1e6 for p in curve]
-        ax.plot(x, [p["eval_success"] for p in curve], marker="o", label=f"{cfg.name} (greedy)")
+        label = f"{cfg.name} (greedy)" if not more else os.path.basename(os.path.normpath(args.run))
+        ax.plot(x, [p["eval_success"] for p in curve], marker="o", label=label)
+        for run, c in more.items():
+            ax.plot(
+                [p["frames"] / 1e6 for p in c],
+                [p["eval_success"] for p in c],
+                marker=".",
+                lw=1,
+                alpha=0.8,
+                label=os.path.basename(os.path.normpath(run)),
+            )
         for ref, style in zip(refs, ("--", ":", "-."), strict=False):
             ax.axhline(ref["success"], ls=style, color="grey", label=f"{ref['agent']} ({ref['tier']})")
         ax.set_xlabel("env frames (millions)")
         ax.set_ylabel(f"success, {len(specs)} certified evaluation episodes")
-        lo = min([p["eval_success"] for p in curve] + [r["success"] for r in refs])
+        lo = min([p["eval_success"] for c in [curve, *more.values()] for p in c] + [r["success"] for r in refs])
         ax.set_ylim(max(0.0, lo - 0.1), 1.0)
         # second x-axis: the wall-clock at each evaluation (frames -> seconds is monotone, not linear)
         top = ax.twiny()
@@ -118,7 +141,10 @@ def main() -> None:
         top.set_xticks(x)
         top.set_xticklabels([f"{p['wall_s'] / 60:.0f}" for p in curve], fontsize=7)
         top.set_xlabel("training wall-clock (minutes, evaluation included)")
-        ax.legend(loc="lower right", fontsize=8)
+        if more:  # many curves: the legend beside the axes, not over them
+            ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
+        else:
+            ax.legend(loc="lower right", fontsize=8)
         fig.tight_layout()
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with atomic_path(args.out) as tmp:
