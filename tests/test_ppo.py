@@ -149,6 +149,34 @@ def test_mlp_network_prepared_minibatches_match_the_full_forward() -> None:
         architecture(tuple(shapes), shapes, 32, network="resnet")
 
 
+def test_waypoint_prior_starts_as_the_fire_ignoring_route_rule() -> None:
+    """rl-camera's residual prior reads `waypoint` (no planner output): the untrained greedy action is the
+    fire-ignoring route's, whatever seen_waypoint says; a prior on a sensor the net lacks is refused."""
+    from firenav.agents.expert import expert_actions
+    from firenav.agents.ppo import ActorCritic, architecture
+
+    shapes = {"seen_fire": (6, 15, 15), "vitals": (2,), "waypoint": (7,)}
+    arch = architecture(tuple(shapes), shapes, 32, prior_scale=3.0, network="ppo-mlp", prior_sensor="waypoint")
+    net = ActorCritic(arch)
+    g = torch.Generator().manual_seed(1)
+    x = {k: v for k, v in _fake_batch(256, seed=1).items() if k in shapes}
+    x["waypoint"] = (torch.rand(256, 7, generator=g) < 0.3).float()
+    with torch.no_grad():
+        greedy = net(x)[0].argmax(1).numpy()
+    assert np.array_equal(greedy, expert_actions(x["waypoint"].numpy()))
+    assert len(set(greedy.tolist())) >= 3  # the batch covers several of the rule's actions
+    # an old checkpoint's architecture (no prior_sensor field) keeps the seen_waypoint prior
+    old = {k: v for k, v in architecture(("seen_waypoint",), {"seen_waypoint": (8,)}, 8, 3.0).items()}
+    del old["prior_sensor"]
+    assert ActorCritic(old).prior_sensor == "seen_waypoint"
+    with pytest.raises(ValueError, match="needs the waypoint sensor"):
+        architecture(("seen_fire",), shapes, 32, prior_scale=3.0, prior_sensor="waypoint")
+    with pytest.raises(ValueError, match="prior_sensor"):
+        preset("rl-camera", prior_scale=3.0, prior_sensor="fire_waypoint")
+    with pytest.raises(ValueError, match="among the sensors"):
+        preset("rl-camera", prior_scale=3.0, prior_sensor="seen_waypoint")
+
+
 def _gae_reference(rew, val, done, last, gamma, lam):
     """GAE one env at a time, in plain Python (the reference of RolloutStorage.gae)."""
     T, N = rew.shape

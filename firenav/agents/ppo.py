@@ -12,7 +12,8 @@ The network is sized for two CPU cores (docs/PERFORMANCE.md): a Nature-sized CNN
              inside the net (the coarse thermal summary), seen_fire flattened (1,350), vectors -> the same trunk;
              about 2 x 10^5 multiply-adds per frame, all in matrix products (fast on CPU, also backwards)
     residual (rl-residual) logits += prior_scale * onehot(the seen_waypoint route's action): the untrained
-             policy's greedy action is D* Lite's rule, and RL learns where to depart from it
+             policy's greedy action is D* Lite's rule, and RL learns where to depart from it; with
+             prior_sensor='waypoint' (rl-camera) the prior is the fire-ignoring route's action instead
 
 Observations travel as the env gives them except `seen_fire`, stored as int8 (x * 127, rounded): rollouts stay
 small and acting and learning read the same bytes. A shipped model's tier is that of the sensors it reads.
@@ -77,6 +78,9 @@ def route_rule(w: torch.Tensor) -> torch.Tensor:
     return a
 
 
+PRIOR_SENSORS = ("seen_waypoint", "waypoint")
+"""Route vectors a residual policy's prior may follow (`route_rule` reads both: waypoint has no cut_off entry)."""
+
 NETWORKS = ("ppo-small", "ppo-mlp")
 """`ppo-small`: conv branches (module docstring); `ppo-mlp`: the CPU-sized one, thermal average-pooled to 8 x 8
 inside the net and seen_fire flattened, both into the MLP trunk (no convolution: on one CPU core a conv's
@@ -89,13 +93,18 @@ def architecture(
     hidden: int,
     prior_scale: float = 0.0,
     network: str = "ppo-small",
+    prior_sensor: str = "seen_waypoint",
 ) -> dict[str, Any]:
-    """What the network is built from (saved in every checkpoint). prior_scale > 0 (needs seen_waypoint) makes
-    the policy residual: logits = head + prior_scale * onehot(route_rule(seen_waypoint))."""
+    """What the network is built from (saved in every checkpoint). prior_scale > 0 (needs the prior_sensor among
+    the sensors) makes the policy residual: logits = head + prior_scale * onehot(route_rule(prior_sensor)).
+    prior_sensor is `seen_waypoint` (rl-residual: D* Lite's rule) or `waypoint` (rl-camera: the pre-incident
+    plan's fire-ignoring route, no planner output)."""
     if network not in NETWORKS:
         raise ValueError(f"unknown PPO network {network!r}; known: {', '.join(NETWORKS)}")
-    if prior_scale > 0 and "seen_waypoint" not in sensors:
-        raise ValueError("a residual policy (prior_scale > 0) needs the seen_waypoint sensor")
+    if prior_sensor not in PRIOR_SENSORS:
+        raise ValueError(f"prior_sensor must be one of {', '.join(PRIOR_SENSORS)}, got {prior_sensor!r}")
+    if prior_scale > 0 and prior_sensor not in sensors:
+        raise ValueError(f"a residual policy (prior_scale > 0) needs the {prior_sensor} sensor")
     for k in sensors:
         if k not in obs_shapes:
             raise ValueError(f"sensor {k!r} has no observation shape")
@@ -110,6 +119,7 @@ def architecture(
         "vector_keys": [k for k in sensors if k not in IMAGE_KEYS],
         "hidden": int(hidden),
         "prior_scale": float(prior_scale),
+        "prior_sensor": prior_sensor,
     }
 
 
@@ -123,6 +133,7 @@ class ActorCritic(nn.Module):
         shapes = {k: tuple(v) for k, v in arch["obs_shapes"].items()}
         self.vector_keys = tuple(arch["vector_keys"])
         self.prior_scale = float(arch.get("prior_scale", 0.0))
+        self.prior_sensor = str(arch.get("prior_sensor", "seen_waypoint"))  # checkpoints before the field
         width = 0
         self.mlp = arch.get("network", "ppo-small") == "ppo-mlp"
         self.has_thermal, self.has_seen = "thermal" in sensors, "seen_fire" in sensors
@@ -176,7 +187,7 @@ class ActorCritic(nn.Module):
         else:
             p.update(x)
         if self.prior_scale > 0:
-            p["rule"] = route_rule(x["seen_waypoint"])
+            p["rule"] = route_rule(x[self.prior_sensor])
         return p
 
     def features_prepared(self, p: dict[str, torch.Tensor]) -> torch.Tensor:

@@ -28,6 +28,10 @@ class PPOConfig:
     """Observation entries the network reads (its tier is theirs)."""
     teacher: str = "seen_waypoint"
     """Imitation teacher: 'seen_waypoint' (same tier), 'fire_waypoint' (privileged: training only) or ''."""
+    teacher_cut_off: str = "idle"
+    """The teacher's action where its route is cut off (no path avoids the fire it knows of): 'idle' (wait, as
+    the route-following agents do) or 'follow' (the fire-ignoring route's move, the vector's other entries).
+    A student that cannot tell it is cut off learns to stall from 'idle' labels (docs/RL_AGENTS.md, round 3)."""
     camera_resolution: int = 32
     """Thermal frame side (the network reads 32 x 32)."""
     train_shaping: dict = field(
@@ -46,7 +50,10 @@ class PPOConfig:
     """'ppo-small' (conv branches) or 'ppo-mlp' (thermal pooled to 8 x 8 and seen_fire flat into the MLP trunk:
     the CPU-sized one, firenav.agents.ppo)."""
     prior_scale: float = 0.0
-    """Residual policy: logits += prior_scale * onehot(seen_waypoint route's action) (0: off; needs seen_waypoint)."""
+    """Residual policy: logits += prior_scale * onehot(prior_sensor route's action) (0: off; needs prior_sensor)."""
+    prior_sensor: str = "seen_waypoint"
+    """Route vector of the residual prior: 'seen_waypoint' (D* Lite's rule) or 'waypoint' (the fire-ignoring
+    pre-incident route: no planner output, rl-camera)."""
     total_frames: int = 1_000_000
     """RL frames (after imitation)."""
     bc_frames: int = 200_000
@@ -75,6 +82,9 @@ class PPOConfig:
     """RL frames over which bc_coef fades to 0 (0: constant)."""
     eval_every: int = 200_000
     """Frames between certified evaluations."""
+    eval_during_imitation: bool = False
+    """Also evaluate every eval_every frames during imitation (and at its end); off: the first evaluation is at
+    the end of imitation. Each evaluation during imitation rewrites checkpoints/pretrained.safetensors."""
     eval_episodes: int = 48
     """Certified evaluation episodes (spread over eval_coverages)."""
     eval_coverages: tuple = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
@@ -102,6 +112,12 @@ class PPOConfig:
             raise ValueError(f"coverage must be (lo, hi) with 0 <= lo <= hi <= 1, got {self.coverage!r}")
         if self.teacher not in ("", "seen_waypoint", "fire_waypoint"):
             raise ValueError(f"teacher must be '', 'seen_waypoint' or 'fire_waypoint', got {self.teacher!r}")
+        if self.teacher_cut_off not in ("idle", "follow"):
+            raise ValueError(f"teacher_cut_off must be 'idle' or 'follow', got {self.teacher_cut_off!r}")
+        if self.prior_sensor not in ("seen_waypoint", "waypoint"):
+            raise ValueError(f"prior_sensor must be 'seen_waypoint' or 'waypoint', got {self.prior_sensor!r}")
+        if self.prior_scale > 0 and self.prior_sensor not in self.sensors:
+            raise ValueError(f"prior_scale > 0 needs the prior_sensor {self.prior_sensor!r} among the sensors")
         if self.train_episodes not in ("random", "certified"):
             raise ValueError(f"train_episodes must be 'random' or 'certified', got {self.train_episodes!r}")
         if "fire_waypoint" in self.sensors or "local_map" in self.sensors:

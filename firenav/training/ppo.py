@@ -33,7 +33,7 @@ import torch.nn.functional as F
 
 import firenav
 from firenav.agents.dqn.checkpoint import CheckpointError, save_checkpoint
-from firenav.agents.expert import expert_actions
+from firenav.agents.expert import IDLE, expert_actions
 from firenav.agents.ppo import ActorCritic, architecture, encode_obs, to_tensors
 from firenav.io import atomic_write_json
 from firenav.training.checkpoint import load_snapshot, save_snapshot
@@ -123,7 +123,9 @@ class PPOTrainer:
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
         shapes = {k: tuple(space[k].shape) for k in self.sensors}
-        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network)
+        self.arch = architecture(
+            self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor
+        )
         self.net = ActorCritic(self.arch)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         specs = {}
@@ -135,6 +137,8 @@ class PPOTrainer:
         self.c = {k: 0 for k in COUNTERS}
         self.c.update(best=-1.0, wall=0.0, next_eval=cfg.eval_every, next_save=cfg.save_every, next_log=cfg.log_every)
         self.c["next_eval"] = cfg.bc_frames if cfg.bc_frames > 0 else cfg.eval_every
+        if cfg.eval_during_imitation and cfg.bc_frames > 0:
+            self.c["next_eval"] = min(cfg.eval_every, cfg.bc_frames)
         self._start_eval = not resume and cfg.bc_frames == 0 and cfg.prior_scale > 0
         self.recent: list[list[float]] = []  # (return, success, length) of recent training episodes
         self.ep_ret = np.zeros(N)
@@ -177,7 +181,12 @@ class PPOTrainer:
     # --- helpers ------------------------------------------------------------------------------------------
     def _observe(self, obs: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
         """An observation in stored form, and the teacher's action for it."""
-        return encode_obs(obs, self.sensors), expert_actions(obs[self.cfg.teacher]) if self.cfg.teacher else None
+        cfg = self.cfg
+        if not cfg.teacher:
+            return encode_obs(obs, self.sensors), None
+        # cut_off_action None: a cut-off route's action is its fire-ignoring move (expert_actions)
+        cut = None if cfg.teacher_cut_off == "follow" else IDLE
+        return encode_obs(obs, self.sensors), expert_actions(obs[cfg.teacher], cut)
 
     def _say(self, text: str) -> None:
         if not self.quiet:
@@ -469,6 +478,8 @@ class PPOTrainer:
         self._log(ev)
         while self.c["next_eval"] <= self.c["frames"]:
             self.c["next_eval"] += cfg.eval_every
+        if cfg.eval_during_imitation and self.c["frames"] < cfg.bc_frames:  # the end of imitation is evaluated too
+            self.c["next_eval"] = min(self.c["next_eval"], cfg.bc_frames)
         dt = time.perf_counter() - t0
         self.timing["eval"] += dt
         self.c["wall"] += dt  # evaluation is part of end-to-end wall-clock
