@@ -78,6 +78,31 @@ def test_rl_beats_its_pretrained_start_on_tiny(tmp_path) -> None:
     assert out["rl_frames"] == 4096 and out["updates"] > 0
 
 
+def test_teacher_cut_off_follow_and_evaluations_during_imitation(tmp_path) -> None:
+    """teacher_cut_off='follow' labels a cut-off route with its fire-ignoring move ('idle': wait); with
+    eval_during_imitation the imitation phase is evaluated every eval_every frames and at its end."""
+    from firenav.agents.expert import IDLE, expert_actions
+    from firenav.sensors.route import WAYPOINT_FIELDS
+
+    cfg = preset("rl-tiny", bc_frames=768, total_frames=256, eval_every=512, eval_during_imitation=True, seed=2)
+    follow = PPOTrainer(cfg.replace(teacher_cut_off="follow"), str(tmp_path / "f"), quiet=True)
+    idle = PPOTrainer(cfg, str(tmp_path / "i"), quiet=True)
+    sw = np.zeros((3, len(WAYPOINT_FIELDS) + 1), np.float32)
+    sw[:, 0] = 1.0  # the route's next cell is ahead ...
+    sw[:2, -1] = 1.0  # ... but envs 0 and 1 are cut off
+    obs = {k: np.zeros((3, *v.shape[1:]), v.dtype) for k, v in follow.enc.items()}
+    obs["seen_waypoint"] = sw
+    assert follow._observe(obs)[1].tolist() == [0, 0, 0] == expert_actions(sw, None).tolist()
+    assert idle._observe(obs)[1].tolist() == [IDLE, IDLE, 0]
+    out = follow.run()
+    with open(tmp_path / "f" / "metrics.csv", newline="") as f:
+        evaluated = [int(r["frames"]) for r in csv.DictReader(f) if r["eval_success"]]
+    # rl-tiny's batch is 256 frames: evaluations at 512 (imitating), 768 (the end of imitation), 1024 (the end)
+    assert evaluated == [512, 768, 1024] and out["frames"] == 1024
+    with pytest.raises(ValueError, match="teacher_cut_off"):
+        preset("rl-tiny", teacher_cut_off="wait")
+
+
 def test_route_rule_is_the_expert_rule() -> None:
     from firenav.agents.expert import expert_actions
     from firenav.agents.ppo import route_rule

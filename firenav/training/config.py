@@ -203,13 +203,38 @@ def residual_config(**overrides: Any) -> PPOConfig:
 
 
 def camera_config(**overrides: Any) -> PPOConfig:
-    """`rl-camera`: no planner output (thermal, seen_fire, pointgoal, waypoint, vitals); imitation of the
-    privileged fire_waypoint teacher (it acts from the whole current fire; the student never reads it)."""
+    """`rl-camera`: no planner output (thermal, seen_fire, pointgoal, waypoint, vitals). A residual policy on the
+    fire-ignoring pre-incident route (`waypoint`, prior_scale 3: the untrained greedy policy follows the plan's
+    route into the fire), then DAgger imitation of the same-tier `seen_waypoint` teacher (D* Lite's route on the
+    fire the agent's own camera has seen: the student reads that memory as the seen_fire crop, so the teacher's
+    detours are explainable from its inputs), cut-off routes labelled with their fire-ignoring move, on 1,003
+    certified training episodes; then PPO with the teacher's cross-entropy fading (docs/RL_AGENTS.md, round 3)."""
     cfg = PPOConfig(
         name="rl-camera",
         sensors=("thermal", "seen_fire", "pointgoal", "waypoint", "vitals"),
-        teacher="fire_waypoint",
-        bc_frames=300_000,
+        teacher="seen_waypoint",
+        # random episodes include hopeless ones, where the teacher is cut off and waits: 'idle' labels taught the
+        # student to stall (pilots: 25 % with them, 43 % with 'follow' on certified episodes, docs/RL_AGENTS.md)
+        teacher_cut_off="follow",
+        train_pool_per_level=128,
+        prior_scale=3.0,
+        prior_sensor="waypoint",
+        network="ppo-mlp",
+        hidden=256,
+        num_envs=128,
+        num_steps=32,
+        minibatch_size=1024,
+        update_epochs=4,  # 2 epochs left imitation under-fitted (teacher agreement 0.86 vs 0.94 after 65k frames)
+        lr=1e-3,
+        bc_frames=1_000_000,
+        bc_coef=0.5,
+        bc_anneal_frames=2_000_000,
+        total_frames=2_000_000,
+        eval_every=500_000,
+        eval_during_imitation=True,
+        eval_episodes=96,
+        save_every=500_000,
+        log_every=65_536,
     )
     return cfg.replace(**overrides) if overrides else cfg
 
