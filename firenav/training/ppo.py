@@ -123,9 +123,7 @@ class PPOTrainer:
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
         shapes = {k: tuple(space[k].shape) for k in self.sensors}
-        self.arch = architecture(
-            self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor
-        )
+        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor)
         self.net = ActorCritic(self.arch)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         specs = {}
