@@ -78,6 +78,31 @@ def test_rl_beats_its_pretrained_start_on_tiny(tmp_path) -> None:
     assert out["rl_frames"] == 4096 and out["updates"] > 0
 
 
+def test_teacher_cut_off_follow_and_evaluations_during_imitation(tmp_path) -> None:
+    """teacher_cut_off='follow' labels a cut-off route with its fire-ignoring move ('idle': wait); with
+    eval_during_imitation the imitation phase is evaluated every eval_every frames and at its end."""
+    from firenav.agents.expert import IDLE, expert_actions
+    from firenav.sensors.route import WAYPOINT_FIELDS
+
+    cfg = preset("rl-tiny", bc_frames=768, total_frames=256, eval_every=512, eval_during_imitation=True, seed=2)
+    follow = PPOTrainer(cfg.replace(teacher_cut_off="follow"), str(tmp_path / "f"), quiet=True)
+    idle = PPOTrainer(cfg, str(tmp_path / "i"), quiet=True)
+    sw = np.zeros((3, len(WAYPOINT_FIELDS) + 1), np.float32)
+    sw[:, 0] = 1.0  # the route's next cell is ahead ...
+    sw[:2, -1] = 1.0  # ... but envs 0 and 1 are cut off
+    obs = {k: np.zeros((3, *v.shape[1:]), v.dtype) for k, v in follow.enc.items()}
+    obs["seen_waypoint"] = sw
+    assert follow._observe(obs)[1].tolist() == [0, 0, 0] == expert_actions(sw, None).tolist()
+    assert idle._observe(obs)[1].tolist() == [IDLE, IDLE, 0]
+    out = follow.run()
+    with open(tmp_path / "f" / "metrics.csv", newline="") as f:
+        evaluated = [int(r["frames"]) for r in csv.DictReader(f) if r["eval_success"]]
+    # rl-tiny's batch is 256 frames: evaluations at 512 (imitating), 768 (the end of imitation), 1024 (the end)
+    assert evaluated == [512, 768, 1024] and out["frames"] == 1024
+    with pytest.raises(ValueError, match="teacher_cut_off"):
+        preset("rl-tiny", teacher_cut_off="wait")
+
+
 def test_route_rule_is_the_expert_rule() -> None:
     from firenav.agents.expert import expert_actions
     from firenav.agents.ppo import route_rule
@@ -147,6 +172,34 @@ def test_mlp_network_prepared_minibatches_match_the_full_forward() -> None:
         torch.testing.assert_close(net(y)[0], net(x2)[0])
     with pytest.raises(ValueError, match="unknown PPO network"):
         architecture(tuple(shapes), shapes, 32, network="resnet")
+
+
+def test_waypoint_prior_starts_as_the_fire_ignoring_route_rule() -> None:
+    """rl-camera's residual prior reads `waypoint` (no planner output): the untrained greedy action is the
+    fire-ignoring route's, whatever seen_waypoint says; a prior on a sensor the net lacks is refused."""
+    from firenav.agents.expert import expert_actions
+    from firenav.agents.ppo import ActorCritic, architecture
+
+    shapes = {"seen_fire": (6, 15, 15), "vitals": (2,), "waypoint": (7,)}
+    arch = architecture(tuple(shapes), shapes, 32, prior_scale=3.0, network="ppo-mlp", prior_sensor="waypoint")
+    net = ActorCritic(arch)
+    g = torch.Generator().manual_seed(1)
+    x = {k: v for k, v in _fake_batch(256, seed=1).items() if k in shapes}
+    x["waypoint"] = (torch.rand(256, 7, generator=g) < 0.3).float()
+    with torch.no_grad():
+        greedy = net(x)[0].argmax(1).numpy()
+    assert np.array_equal(greedy, expert_actions(x["waypoint"].numpy()))
+    assert len(set(greedy.tolist())) >= 3  # the batch covers several of the rule's actions
+    # an old checkpoint's architecture (no prior_sensor field) keeps the seen_waypoint prior
+    old = {k: v for k, v in architecture(("seen_waypoint",), {"seen_waypoint": (8,)}, 8, 3.0).items()}
+    del old["prior_sensor"]
+    assert ActorCritic(old).prior_sensor == "seen_waypoint"
+    with pytest.raises(ValueError, match="needs the waypoint sensor"):
+        architecture(("seen_fire",), shapes, 32, prior_scale=3.0, prior_sensor="waypoint")
+    with pytest.raises(ValueError, match="prior_sensor"):
+        preset("rl-camera", prior_scale=3.0, prior_sensor="fire_waypoint")
+    with pytest.raises(ValueError, match="among the sensors"):
+        preset("rl-camera", prior_scale=3.0, prior_sensor="seen_waypoint")
 
 
 def _gae_reference(rew, val, done, last, gamma, lam):

@@ -29,6 +29,10 @@ class PPOConfig(RunConfig):
     """Observation entries the network reads (its tier is theirs)."""
     teacher: str = "seen_waypoint"
     """Imitation teacher: 'seen_waypoint' (same tier), 'fire_waypoint' (privileged: training only) or ''."""
+    teacher_cut_off: str = "idle"
+    """The teacher's action where its route is cut off (no path avoids the fire it knows of): 'idle' (wait, as
+    the route-following agents do) or 'follow' (the fire-ignoring route's move, the vector's other entries).
+    A student that cannot tell it is cut off learns to stall from 'idle' labels (docs/RL_AGENTS.md, round 3)."""
     camera_resolution: int = 32
     """Thermal frame side (the network reads 32 x 32)."""
     train_shaping: dict = field(
@@ -55,7 +59,10 @@ class PPOConfig(RunConfig):
     """'ppo-small' (conv branches) or 'ppo-mlp' (thermal pooled to 8 x 8 and seen_fire flat into the MLP trunk:
     the CPU-sized one, firenav.agents.ppo)."""
     prior_scale: float = 0.0
-    """Residual policy: logits += prior_scale * onehot(seen_waypoint route's action) (0: off; needs seen_waypoint)."""
+    """Residual policy: logits += prior_scale * onehot(prior_sensor route's action) (0: off; needs prior_sensor)."""
+    prior_sensor: str = "seen_waypoint"
+    """Route vector of the residual prior: 'seen_waypoint' (D* Lite's rule) or 'waypoint' (the fire-ignoring
+    pre-incident route: no planner output, rl-camera)."""
     total_frames: int = 1_000_000
     """RL frames (after imitation)."""
     bc_frames: int = 200_000
@@ -84,6 +91,9 @@ class PPOConfig(RunConfig):
     """RL frames over which bc_coef fades to 0 (0: constant)."""
     eval_every: int = 200_000
     """Frames between certified evaluations."""
+    eval_during_imitation: bool = False
+    """Also evaluate every eval_every frames during imitation (and at its end); off: the first evaluation is at
+    the end of imitation. Each evaluation during imitation rewrites checkpoints/pretrained.safetensors."""
     eval_episodes: int = 48
     """Certified evaluation episodes (spread over eval_coverages)."""
     eval_coverages: tuple = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8)
@@ -108,6 +118,12 @@ class PPOConfig(RunConfig):
         self._check_coverage()
         if self.teacher not in ("", "seen_waypoint", "fire_waypoint"):
             raise ValueError(f"teacher must be '', 'seen_waypoint' or 'fire_waypoint', got {self.teacher!r}")
+        if self.teacher_cut_off not in ("idle", "follow"):
+            raise ValueError(f"teacher_cut_off must be 'idle' or 'follow', got {self.teacher_cut_off!r}")
+        if self.prior_sensor not in ("seen_waypoint", "waypoint"):
+            raise ValueError(f"prior_sensor must be 'seen_waypoint' or 'waypoint', got {self.prior_sensor!r}")
+        if self.prior_scale > 0 and self.prior_sensor not in self.sensors:
+            raise ValueError(f"prior_scale > 0 needs the prior_sensor {self.prior_sensor!r} among the sensors")
         self._check_train_episodes()
         if "fire_waypoint" in self.sensors or "local_map" in self.sensors:
             raise ValueError("PPO agents are observed-tier: fire_waypoint / local_map cannot be network inputs")
@@ -180,13 +196,38 @@ def residual_config(**overrides: Any) -> PPOConfig:
 
 
 def camera_config(**overrides: Any) -> PPOConfig:
-    """`rl-camera`: no planner output (thermal, seen_fire, pointgoal, waypoint, vitals); imitation of the
-    privileged fire_waypoint teacher (it acts from the whole current fire; the student never reads it)."""
+    """`rl-camera`: no planner output (thermal, seen_fire, pointgoal, waypoint, vitals). A residual policy on the
+    fire-ignoring pre-incident route (`waypoint`, prior_scale 3: the untrained greedy policy follows the plan's
+    route into the fire), then DAgger imitation of the same-tier `seen_waypoint` teacher (D* Lite's route on the
+    fire the agent's own camera has seen: the student reads that memory as the seen_fire crop, so the teacher's
+    detours are explainable from its inputs), cut-off routes labelled with their fire-ignoring move, on 1,003
+    certified training episodes; then PPO with the teacher's cross-entropy fading (docs/RL_AGENTS.md, round 3)."""
     cfg = PPOConfig(
         name="rl-camera",
         sensors=("thermal", "seen_fire", "pointgoal", "waypoint", "vitals"),
-        teacher="fire_waypoint",
-        bc_frames=300_000,
+        teacher="seen_waypoint",
+        # random episodes include hopeless ones, where the teacher is cut off and waits: 'idle' labels taught the
+        # student to stall (pilots: 25 % with them, 43 % with 'follow' on certified episodes, docs/RL_AGENTS.md)
+        teacher_cut_off="follow",
+        train_pool_per_level=128,
+        prior_scale=3.0,
+        prior_sensor="waypoint",
+        network="ppo-mlp",
+        hidden=256,
+        num_envs=128,
+        num_steps=32,
+        minibatch_size=1024,
+        update_epochs=4,  # 2 epochs left imitation under-fitted (teacher agreement 0.86 vs 0.94 after 65k frames)
+        lr=1e-3,
+        bc_frames=1_000_000,
+        bc_coef=0.5,
+        bc_anneal_frames=2_000_000,
+        total_frames=2_000_000,
+        eval_every=500_000,
+        eval_during_imitation=True,
+        eval_episodes=96,
+        save_every=500_000,
+        log_every=65_536,
     )
     return cfg.replace(**overrides) if overrides else cfg
 
