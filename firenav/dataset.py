@@ -18,6 +18,9 @@ metadata hold the reset seed and options (start, target, heading, fire seed, cov
 firenav's ``outcome`` (the env's, or ``quit`` / ``restarted`` / ``skipped`` when a player left it midway). The
 dataset's metadata hold a ``firenav`` block: plan fingerprint, scenario, sensors, env arguments, reward settings,
 firenav version and the producer (``human`` or an agent's name).
+
+Why one file of about 750 lines: one file format (Minari datasets: write, validate, merge, split, recompute rewards)
+and its checks with their error messages.
 """
 
 from __future__ import annotations

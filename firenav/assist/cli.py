@@ -4,6 +4,9 @@ firenav assist --plan paper --target 2,1,1 < observations.jsonl > guidance.jsonl
 firenav assist --plan paper --replay results/bench/episodes.jsonl --episode 3 --agent dstar-lite
 firenav assist evaluate --person unfamiliar --out out/assist/evaluation.json
 firenav assist schema
+
+Why one file of about 700 lines: the command's options and the checks of each, with clear errors, before any line is
+read; the work itself lives in the modules it calls.
 """
 
 from __future__ import annotations

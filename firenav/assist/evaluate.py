@@ -24,6 +24,9 @@ Burnt or incapacitated people are left out of that share.
 
 `evaluate(...)` returns the summary and `firenav assist evaluate` writes out/assist/evaluation.json. The
 statistics (`summarize`, `paired`, `sign_test`, `goals`) are in `eval_stats.py` and re-exported here.
+
+Why one file of about 550 lines: the evaluation's episode loop and its conditions; its statistics are in
+`eval_stats.py`.
 """
 
 from __future__ import annotations

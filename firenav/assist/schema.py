@@ -29,6 +29,9 @@ Helmet frames (optional, issue 29)
 
 Validation errors are reported as `ErrorReport` objects naming the field (`error_report`), so a stream can
 carry on after a bad line.
+
+Why one file of about 500 lines: the whole wire format in one place: the assistant, the `firenav assist` command and
+the dashboard read these models, and a message's fields, limits and error wording are reviewed together.
 """
 
 from __future__ import annotations

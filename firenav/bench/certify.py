@@ -25,6 +25,9 @@ fires.
 The list is stored as JSON with a fingerprint (`certified.json` in a run folder; `--protocol-file` reuses one
 for other runs); lists for the built-in protocols ship in `firenav/bench/protocols/`, and computed ones are
 cached under `~/.cache/firenav/certified/`.
+
+Why one file of about 700 lines: one protocol (the certification rule, its records, its cache and its worker pool);
+the harness calls only its public part.
 """
 
 from __future__ import annotations

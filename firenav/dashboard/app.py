@@ -18,6 +18,9 @@ page, so Origin checks cannot catch it; its requests still carry ``Host: evil.ex
 WebSocket must name an allowed host (`allowed_hosts`: localhost, 127.0.0.1, [::1], the address bound, and those
 given by ``--allowed-host``), else 400 / close 1008. Every response carries a Content-Security-Policy (scripts and
 connections from this origin only, no framing) and X-Frame-Options: DENY (clickjacking).
+
+Why one file of about 550 lines: the server's whole surface (routes, WebSocket, and the security checks on host,
+origin and token) in one file, so that what is exposed is reviewed in one place.
 """
 
 from __future__ import annotations

@@ -19,6 +19,9 @@ a mayday).
 Air: each person enters with a cylinder already used for a seeded 0-4 minutes (staging, climbing; an
 assumption) and breathes 100 L/min of 1,700 L (Bernzweig, via `firenav.assist.air.AirModel`), so the NFPA 1981
 low-air alarm (33 %) can sound during a long incident.
+
+Why one file of about 550 lines: one live incident's state and its step (fire, people, their assistants, the roll
+call); the step's order of checks mirrors the env's and reads best as one sequence.
 """
 
 from __future__ import annotations

@@ -4,6 +4,9 @@ State per env (batch-first arrays [B, F, H, W]): `fuel` (MJ left), `burn` (UNBUR
 `temp` (gas temperature, deg C; walls hold their surface temperature), `smoke` (extinction coefficient, 1/m).
 The fire never reads the agent. Its randomness is counter-based: the draw for cell i at fire step t of an
 episode with key s is `uniform(s, t, i)`, so any step can be recomputed on its own and envs stay independent.
+
+Why one file of about 600 lines: one cellular automaton's numba kernels; they call each other inline and their order
+of passes is the model, so they stay together.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@
 Run folder: config.json, metrics.csv, eval_specs.json, checkpoints/{pretrained,best,last}.safetensors (+ .json),
 state/, tb/ (when tensorboard imports). `frames` counts every env frame, imitation included; `rl_frames` and
 `updates` only those of PPO.
+
+Why one file of about 550 lines: one algorithm that reads top to bottom (imitate, collect, learn, track: CleanRL's
+habit, issue 28); the shared parts already live in the training core.
 """
 
 from __future__ import annotations

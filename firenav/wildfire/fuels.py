@@ -24,6 +24,9 @@ publications leave room follows the Behave engine that BehavePlus runs, which `t
 compares against over every model, four standard moisture scenarios, winds and slopes.
 
 Everything is vectorised numpy: `bed_params` (per model and moisture, once), `ellipse` (per cell or per query).
+
+Why one file of about 600 lines: about half of it is the fuel model tables (data transcribed from the publications);
+the Rothermel model that reads them sits beside them.
 """
 
 from __future__ import annotations
