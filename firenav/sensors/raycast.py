@@ -152,23 +152,25 @@ _S_EXIT = SC["exit"]
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _row_ceil(v: float, cy: float, fpx: float, nrows: int) -> int:
+def _row_at(v: float, cy: float, fpx: float, nrows: int, up: bool) -> int:
+    """The image row where a ray of slope v (height / depth) lands, rounded up (`up`) or down, clamped to
+    [-1, nrows]."""
     x = cy - 0.5 - v * fpx
     if x < -1.0:
         return -1
     if x > nrows:
         return nrows
-    return int(math.ceil(x))
+    return int(math.ceil(x)) if up else int(math.floor(x))
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row_ceil(v: float, cy: float, fpx: float, nrows: int) -> int:
+    return _row_at(v, cy, fpx, nrows, True)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
 def _row_floor(v: float, cy: float, fpx: float, nrows: int) -> int:
-    x = cy - 0.5 - v * fpx
-    if x < -1.0:
-        return -1
-    if x > nrows:
-        return nrows
-    return int(math.floor(x))
+    return _row_at(v, cy, fpx, nrows, False)
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -306,33 +308,25 @@ def _floor_material(k, bstate):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _slab(cr, d, ph, t_near, t_far):
+    """One axis of the slab test: the ray (direction d per cell of depth) against [cr - ph, cr + ph] narrows
+    (t_near, t_far); a ray parallel to the axis hits only if it starts inside. Returns (t_near, t_far, hit)."""
+    if d != 0.0:
+        ta = (cr - ph) / d
+        tb = (cr + ph) / d
+        if ta > tb:
+            ta, tb = tb, ta
+        return max(t_near, ta), min(t_far, tb), True
+    return t_near, t_far, not abs(cr) > ph
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf):
     """Depth (m) at which this column's ray enters the person's box in their cell, else z1 (slab test, in
     cells along the ray)."""
-    cr = pr - r0
-    cc = pc - c0
-    t_near = -inf
-    t_far = inf
-    hit = True
-    if dr != 0.0:
-        ta = (cr - ph) / dr
-        tb = (cr + ph) / dr
-        if ta > tb:
-            ta, tb = tb, ta
-        t_near = max(t_near, ta)
-        t_far = min(t_far, tb)
-    elif abs(cr) > ph:
-        hit = False
-    if dc != 0.0:
-        ta = (cc - ph) / dc
-        tb = (cc + ph) / dc
-        if ta > tb:
-            ta, tb = tb, ta
-        t_near = max(t_near, ta)
-        t_far = min(t_far, tb)
-    elif abs(cc) > ph:
-        hit = False
-    if hit and t_near <= t_far and t_near > 1e-6:
+    t_near, t_far, hit_r = _slab(pr - r0, dr, ph, -inf, inf)
+    t_near, t_far, hit_c = _slab(pc - c0, dc, ph, t_near, t_far)
+    if hit_r and hit_c and t_near <= t_far and t_near > 1e-6:
         return t_near * cell_m
     return z1
 
