@@ -321,10 +321,10 @@ def _slab(cr, d, ph, t_near, t_far):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf):
+def _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1):
     """Depth (m) at which this column's ray enters the person's box in their cell, else z1 (slab test, in
     cells along the ray)."""
-    t_near, t_far, hit_r = _slab(pr - r0, dr, ph, -inf, inf)
+    t_near, t_far, hit_r = _slab(pr - r0, dr, ph, -1e30, 1e30)
     t_near, t_far, hit_c = _slab(pc - c0, dc, ph, t_near, t_far)
     if hit_r and hit_c and t_near <= t_far and t_near > 1e-6:
         return t_near * cell_m
@@ -394,13 +394,40 @@ def _ray_start(h, u):
     step_c = 1 if dc > 0 else -1
     t_dr = abs(1.0 / dr) if dr != 0.0 else 1e30
     t_dc = abs(1.0 / dc) if dc != 0.0 else 1e30
-    return dr, dc, s_mid, step_r, step_c, t_dr, t_dc
+    # the camera stands at its cell's centre: half a cell to the first row / column boundary
+    return dr, dc, s_mid, step_r, step_c, t_dr, t_dc, 0.5 * t_dr, 0.5 * t_dc
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _scene_params(p):
-    """(cell_m, camera height, flame and ambient temperature, IR extinction ratio, focal length px, centre row)."""
-    return p[P_CELL_M], p[P_HC], p[P_FLAME_C], p[P_AMB_C], p[P_KIR], p[P_FPX], p[P_CY]
+def _gas_start():
+    """The gas sums along a ray before its first cell: (big_i, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis).
+    I = integral K dz; thermal: A / W is the IR-opacity-weighted mean gas exitance (emission (1 - tau) M_gas);
+    rgb: G / WV the visible-opacity-weighted glow of hot smoke."""
+    return 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _cell_depths(t_r, t_c, z_in, cell_m):
+    """Where the ray leaves the cell it is in (cells) and its entry and exit depths (m): (z_out, z0, z1)."""
+    z_out = t_r if t_r < t_c else t_c
+    return z_out, z_in * cell_m, z_out * cell_m
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _scene_params(p, mode):
+    """(thermal mode?, rgb mode?, cell_m, camera height, flame and ambient temperature, IR extinction ratio,
+    focal length px, centre row)."""
+    return (
+        mode == MODE_THERMAL,
+        mode == MODE_RGB,
+        p[P_CELL_M],
+        p[P_HC],
+        p[P_FLAME_C],
+        p[P_AMB_C],
+        p[P_KIR],
+        p[P_FPX],
+        p[P_CY],
+    )
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -436,9 +463,13 @@ def _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _cell_gas(thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis):
-    """Gas optics of an open cell crossed over depth dz at gas temperature tg and extinction kk: (m_gas, e_ir,
-    w_c, mg_in, e_vis, wv_c, glow_c, gl_in), the IR terms only in thermal mode, the visible ones only in RGB."""
+def _cell_gas(thermal, rgb, mtab, smoke, temp, r, c, z0, z1, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis):
+    """Gas optics of open cell (r, c) crossed from depth z0 to z1 (dz) at its gas temperature tg and extinction
+    kk: (kk, tg, dz, m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in), the IR terms only in thermal mode,
+    the visible ones only in RGB."""
+    kk = smoke[r, c]
+    tg = temp[r, c]
+    dz = z1 - z0
     m_gas = 0.0
     e_ir = 1.0
     w_c = 0.0
@@ -463,7 +494,7 @@ def _cell_gas(thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_
             e_vis = exp_neg(kk * dz * s_mid)
             wv_c = tau_vis * (1.0 - e_vis)
         gl_in = (g_vis + wv_c * glow_c) / (w_vis + wv_c) if w_vis + wv_c > 1e-12 else glow_c
-    return m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in
+    return kk, tg, dz, m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -494,29 +525,13 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
     and stairs blocks (`_block_spans`), the floor and the person (`_floor_spans`), the ceiling (`_ceiling_span`).
     """
     nh, nw = kind.shape
-    thermal = mode == MODE_THERMAL
-    rgb = mode == MODE_RGB
-    cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p)
-    dr, dc, s_mid, step_r, step_c, t_dr, t_dc = _ray_start(h, u)
-    inf = 1e30
-    t_r = 0.5 * t_dr  # depth (in cells) to the next row / column boundary
-    t_c = 0.5 * t_dc
-    r = r0
-    c = c0
-    z_in = 0.0
-    side = 0
+    thermal, rgb, cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p, mode)
+    # t_r / t_c: depth (in cells) to the next row / column boundary
+    dr, dc, s_mid, step_r, step_c, t_dr, t_dc, t_r, t_c = _ray_start(h, u)
+    r, c, z_in, side, n = r0, c0, 0.0, 0, 0
     top = 0
     bot = nrows - 1
-    n = 0
-    # gas along the ray: I = integral K dz; thermal: A / W is the IR-opacity-weighted mean gas exitance
-    # (emission (1 - tau) M_gas); rgb: G / WV the visible-opacity-weighted glow of hot smoke
-    big_i = 0.0
-    a_ir = 0.0
-    w_ir = 0.0
-    tau_ir = 1.0
-    g_vis = 0.0
-    w_vis = 0.0
-    tau_vis = 1.0
+    big_i, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis = _gas_start()
     m_prev, m_flame, m_person, ph = _emitters(thermal, mtab, emis, temp[r0, c0], flame_c, cell_m)
     for _ in range(nh + nw + 4):
         if r < 0 or r >= nh or c < 0 or c >= nw:
@@ -526,9 +541,7 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 zr = z_in * cell_m
                 n = _emit(sp, n, top, bot, 0.0, p[P_MAXD], zr, big_i, 0.0, _S_OUT, MAT_OUTSIDE, amb, ms, mg, gl, 1.0)
             return n
-        z_out = t_r if t_r < t_c else t_c
-        z0 = z_in * cell_m
-        z1 = z_out * cell_m
+        z_out, z0, z1 = _cell_depths(t_r, t_c, z_in, cell_m)
         k = kind[r, c]
         shade_side = 1.0 if side == 0 else 0.8
         mg_front, gl_front = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
@@ -540,12 +553,9 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
                 sp, n, top, bot, k, z0, ts, m_wall, m_glass, big_i, mg_front, gl_front, shade_side, hc, cy, fpx, nrows
             )
         # --- an open cell: its gas optics first ------------------------------------------------------------
-        kk = smoke[r, c]
-        tg = temp[r, c]
         bstate = burn[r, c]
-        dz = z1 - z0
-        m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
-            thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
+        kk, tg, dz, m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
+            thermal, rgb, mtab, smoke, temp, r, c, z0, z1, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
         )
         own = z0 <= 1e-9
         # 1. faces on the entry plane (z0): lintel (top-down), flames (bottom-up)
@@ -569,7 +579,7 @@ def cast_column(mode, kind, burn, temp, smoke, r0, c0, h, u, pr, pc, nrows, p, m
         else:
             mat, sem = _floor_material(k, bstate)
             checker = 1.0 if (r + c) % 2 == 0 else 0.9
-            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf) if (r == pr and c == pc) else z1
+            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1) if (r == pr and c == pc) else z1
             m_body = m_person + (1.0 - emis[MAT_BODY]) * m_gas
             n, bot = _floor_spans(
                 sp, n, top, bot, mat, sem, z0, z1, z_split, big_i, kk, tg, m_gas, m_body, mg_in, gl_in, checker,
@@ -745,15 +755,33 @@ def _span_colours(sp, j, mat, amb, heat_span, mat_rgb, mat_emissive, smoke_rgb, 
     return br, bg, bb, ar, ag, ab, vr, vg, vb
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _shade_start(p, s3, x):
+    """What every RGB shader reads first: (ambient temperature, 1 / the heat span that lights a hot surface,
+    column x's 3-D path per metre of depth by row)."""
+    amb = p[P_AMB_C]
+    return amb, 1.5 / max(p[P_FLAME_C] - amb, 1.0), s3[x]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _veil(t, cr, cg, cb, vr, vg, vb):
+    """The smoke veil: blend the colour toward the veil's by 1 - t (t the smoke's visible transmittance)."""
+    return vr + t * (cr - vr), vg + t * (cg - vg), vb + t * (cb - vb)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _flame_tint(cg, cb, hgt):
+    """Flames are yellow at the base (hgt 0) and red at the top (hgt 1)."""
+    return cg * (1.0 - 0.65 * hgt), cb * (1.0 - 0.9 * hgt)
+
+
 @nb.njit(cache=True, nogil=True, fastmath=True)
 def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, out):
     """Colour of column x: diffuse colour lit by a headlamp (0.3 + 0.7 / (1 + (z / 7 m)^2)) plus fire light
     on hot surfaces, or the emitted colour; then the smoke veil: blend toward the veil colour (grey, glowing
     orange where the gas is hot) by 1 - exp(-integral K ds) (Jin: 5 % contrast left at S = 3 / K)."""
-    amb = p[P_AMB_C]
+    amb, heat_span, s3x = _shade_start(p, s3, x)
     hc = p[P_HC]
-    heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
-    s3x = s3[x]
     for j in range(n):
         y0, y1, plane, zc, zref, iref, kk, mat, clear = _span_record(sp, j)
         br, bg, bb, ar, ag, ab, vr, vg, vb = _span_colours(
@@ -772,13 +800,9 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
                 cb = cb0
                 if flame:  # yellow at the base, red at the top
                     hgt = min(max((hc + v[y] * zc) * (1.0 / FLAME_M), 0.0), 1.0)
-                    cg = cg * (1.0 - 0.65 * hgt)
-                    cb = cb * (1.0 - 0.9 * hgt)
+                    cg, cb = _flame_tint(cg, cb, hgt)
                 if not clear:
-                    t = exp_neg(s3x[y] * od0)
-                    cr = vr + t * (cr - vr)
-                    cg = vg + t * (cg - vg)
-                    cb = vb + t * (cb - vb)
+                    cr, cg, cb = _veil(exp_neg(s3x[y] * od0), cr, cg, cb, vr, vg, vb)
                 _put_rgb(out, y, x, cr, cg, cb)
         else:
             a = iref - kk * zref
@@ -789,10 +813,7 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
                 cg = bg * lamp + ag
                 cb = bb * lamp + ab
                 if not clear:
-                    t = exp_neg(s3x[y] * (a + kk * z))
-                    cr = vr + t * (cr - vr)
-                    cg = vg + t * (cg - vg)
-                    cb = vb + t * (cb - vb)
+                    cr, cg, cb = _veil(exp_neg(s3x[y] * (a + kk * z)), cr, cg, cb, vr, vg, vb)
                 _put_rgb(out, y, x, cr, cg, cb)
 
 

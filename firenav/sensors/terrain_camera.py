@@ -55,27 +55,28 @@ from firenav.sensors.raycast import (
     MAT_FLAME,
     MAT_HEAD,
     MAT_OUTSIDE,
-    MODE_RGB,
-    MODE_THERMAL,
-    P_AMB_C,
-    P_FLAME_C,
     P_MAXD,
     PERSON_C,
     PERSON_HEAD_M,
     PERSON_M,
+    _cell_depths,
     _cell_gas,
     _emit,
     _emitters,
+    _flame_tint,
     _gas_add,
     _gas_front,
+    _gas_start,
     _person_depth,
     _put_rgb,
     _ray_next,
     _ray_start,
     _row_ceil,
     _scene_params,
+    _shade_start,
     _span_colours,
     _span_record,
+    _veil,
     exp_neg,
 )
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
@@ -239,26 +240,11 @@ def cast_terrain_column(
     `raycast.cast_column` (the same accumulations in the same order). zb / ib / kb are scratch: each cell's entry
     depth, smoke integral there and extinction, for the sky rows, which see smoke only below `layer_m`."""
     nh, nw = burn.shape
-    thermal = mode == MODE_THERMAL
-    rgb = mode == MODE_RGB
-    cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p)
-    dr, dc, s_mid, step_r, step_c, t_dr, t_dc = _ray_start(h, u)
-    inf = 1e30
-    t_r = 0.5 * t_dr
-    t_c = 0.5 * t_dc
-    r = r0
-    c = c0
-    z_in = 0.0
-    side = 0
+    thermal, rgb, cell_m, hc, flame_c, amb, kir, fpx, cy = _scene_params(p, mode)
+    dr, dc, s_mid, step_r, step_c, t_dr, t_dc, t_r, t_c = _ray_start(h, u)
+    r, c, z_in, side, n = r0, c0, 0.0, 0, 0
     bot = nrows - 1
-    n = 0
-    big_i = 0.0
-    a_ir = 0.0
-    w_ir = 0.0
-    tau_ir = 1.0
-    g_vis = 0.0
-    w_vis = 0.0
-    tau_vis = 1.0
+    big_i, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis = _gas_start()
     m_prev, m_flame, m_person, ph = _emitters(thermal, mtab, emis, temp[r0, c0], flame_c, cell_m)
     e_cam = elev[r0, c0]
     pr0 = r0 + 0.5
@@ -271,9 +257,7 @@ def cast_terrain_column(
     for _ in range(nh + nw + 4):
         if r < 0 or r >= nh or c < 0 or c >= nw:
             break
-        z_out = t_r if t_r < t_c else t_c
-        z0 = z_in * cell_m
-        z1 = z_out * cell_m
+        z_out, z0, z1 = _cell_depths(t_r, t_c, z_in, cell_m)
         zb[ncell] = z0
         ib[ncell] = big_i
         kb[ncell] = smoke[r, c]
@@ -281,12 +265,9 @@ def cast_terrain_column(
         g_out = (_ground_at(elev, pr0 + z_out * dr, pc0 + z_out * dc) - e_cam) - hc
         sc = surf[r, c]
         rz = raise_m[sc]
-        kk = smoke[r, c]
-        tg = temp[r, c]
         bstate = burn[r, c]
-        dz = z1 - z0
-        m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
-            thermal, rgb, mtab, tg, kk, dz, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
+        kk, tg, dz, m_gas, e_ir, w_c, mg_in, e_vis, wv_c, glow_c, gl_in = _cell_gas(
+            thermal, rgb, mtab, smoke, temp, r, c, z0, z1, s_mid, kir, a_ir, w_ir, tau_ir, g_vis, w_vis, tau_vis
         )
         mg_front, gl_front = _gas_front(a_ir, w_ir, m_prev, g_vis, w_vis)
         mat = SURFACE_MAT[sc]
@@ -313,7 +294,7 @@ def cast_terrain_column(
         shade = (1.0 if (r + c) % 2 == 0 else 0.94) / math.sqrt(1.0 + s * s)
         z_split = z1
         if r == pr and c == pc:
-            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1, inf)
+            z_split = _person_depth(pr, pc, r0, c0, dr, dc, ph, cell_m, z1)
         if z_split < z1 and z_split > z0:
             n, bot = _segment(
                 sp, n, bot, g_in + rz, s, z0, z_split, big_i, kk, sem, mat, tg, m_gas, mg_in, gl_in, shade,
@@ -385,9 +366,7 @@ def cast_terrain_column(
 def _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, out):
     """`raycast._shade_rgb` under daylight: diffuse colour times the span's shade (no headlamp fall-off), fire
     light on hot surfaces, the emitted colour of emissive materials, then the same smoke veil."""
-    amb = p[P_AMB_C]
-    heat_span = 1.5 / max(p[P_FLAME_C] - amb, 1.0)
-    s3x = s3[x]
+    amb, heat_span, s3x = _shade_start(p, s3, x)
     for j in range(n):
         y0, y1, plane, zc, zref, iref, kk, mat, clear = _span_record(sp, j)
         br, bg, bb, ar, ag, ab, vr, vg, vb = _span_colours(
@@ -401,12 +380,8 @@ def _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, 
             cb = bb + ab
             if flame:  # yellow at the base, red at the top (heights from the span's row range)
                 hgt = min(max(float(y1 - 1 - y) / max(float(y1 - y0), 1.0), 0.0), 1.0)
-                cg = cg * (1.0 - 0.65 * hgt)
-                cb = cb * (1.0 - 0.9 * hgt)
+                cg, cb = _flame_tint(cg, cb, hgt)
             if not clear:
                 od = iref + kk * (z - zref)
-                t = exp_neg(s3x[y] * od)
-                cr = vr + t * (cr - vr)
-                cg = vg + t * (cg - vg)
-                cb = vb + t * (cb - vb)
+                cr, cg, cb = _veil(exp_neg(s3x[y] * od), cr, cg, cb, vr, vg, vb)
             _put_rgb(out, y, x, cr, cg, cb)
