@@ -58,6 +58,13 @@ def _cost(e: int, dst: np.ndarray, via: np.ndarray, blocked: np.ndarray) -> floa
 # --- indexed binary heap: hv[i] is a state, hpos[state] its slot (-1: not queued), keys per state ----------
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _place(hv, hpos, i, s):
+    """Put state s in slot i."""
+    hv[i] = s
+    hpos[s] = i
+
+
 @nb.njit(cache=True, nogil=True)
 def _sift_up(hv, hpos, k1, k2, i):
     s = hv[i]
@@ -66,14 +73,11 @@ def _sift_up(hv, hpos, k1, k2, i):
     while i > 0:
         p = (i - 1) >> 1
         ps = hv[p]
-        if _less(a1, a2, k1[ps], k2[ps]):
-            hv[i] = ps
-            hpos[ps] = i
-            i = p
-        else:
+        if not _less(a1, a2, k1[ps], k2[ps]):
             break
-    hv[i] = s
-    hpos[s] = i
+        _place(hv, hpos, i, ps)  # the parent moves down
+        i = p
+    _place(hv, hpos, i, s)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -90,14 +94,11 @@ def _sift_down(hv, hpos, k1, k2, i, size):
         if r < size and _less(k1[hv[r]], k2[hv[r]], k1[hv[lc]], k2[hv[lc]]):
             m = r
         ms = hv[m]
-        if _less(k1[ms], k2[ms], a1, a2):
-            hv[i] = ms
-            hpos[ms] = i
-            i = m
-        else:
+        if not _less(k1[ms], k2[ms], a1, a2):
             break
-    hv[i] = s
-    hpos[s] = i
+        _place(hv, hpos, i, ms)  # the smaller child moves up
+        i = m
+    _place(hv, hpos, i, s)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -109,8 +110,7 @@ def _hset(hv, hpos, k1, k2, meta, s, a1, a2):
     if i < 0:
         i = meta[M_HEAP_SIZE]
         meta[M_HEAP_SIZE] += 1
-        hv[i] = s
-        hpos[s] = i
+        _place(hv, hpos, i, s)
         _sift_up(hv, hpos, k1, k2, i)
     else:
         _sift_up(hv, hpos, k1, k2, i)
@@ -125,8 +125,7 @@ def _hremove(hv, hpos, k1, k2, meta, s):
     size = meta[M_HEAP_SIZE]
     if i < size:
         last = hv[size]
-        hv[i] = last
-        hpos[last] = i
+        _place(hv, hpos, i, last)
         _sift_up(hv, hpos, k1, k2, i)
         _sift_down(hv, hpos, k1, k2, hpos[last], size)
 
@@ -155,16 +154,25 @@ def _update_vertex(u, g, rhs, hv, hpos, k1, k2, lm, meta, fmeta):
         _hremove(hv, hpos, k1, k2, meta, u)
 
 
-@nb.njit(cache=True, nogil=True)
-def _min_succ(u, indptr, dst, via, blocked, g):
+@nb.njit(cache=True, nogil=True, inline="always")
+def _best_succ(u, indptr, dst, via, blocked, g):
+    """min over u's open out-edges e of c(e) + g(dst e), and the first edge that reaches it: (value, edge),
+    (INF, -1) when every edge is blocked."""
     best = INF
+    be = -1
     for e in range(indptr[u], indptr[u + 1]):
         c = _cost(e, dst, via, blocked)
         if c < INF:
             v = c + g[dst[e]]
             if v < best:
                 best = v
-    return best
+                be = e
+    return best, be
+
+
+@nb.njit(cache=True, nogil=True)
+def _min_succ(u, indptr, dst, via, blocked, g):
+    return _best_succ(u, indptr, dst, via, blocked, g)[0]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -291,16 +299,7 @@ def _sync(new, new64, old64, G, S, stamp, cells):
 
 @nb.njit(cache=True, nogil=True)
 def _best_edge(s, indptr, dst, via, blocked, g):
-    best = INF
-    be = -1
-    for e in range(indptr[s], indptr[s + 1]):
-        c = _cost(e, dst, via, blocked)
-        if c < INF:
-            v = c + g[dst[e]]
-            if v < best:
-                best = v
-                be = e
-    return be
+    return _best_succ(s, indptr, dst, via, blocked, g)[1]
 
 
 @nb.njit(cache=True, nogil=True)
