@@ -235,84 +235,38 @@ def fire_advance(
     spots,
     n_spots,
     q,
+    stop_reached=-1,
+    stop_when_out=False,
 ):
     """Run n_steps fire steps from fire step t0 (2-D arrays of one env). Spread is allowed while the reached
-    fraction (burning or burnt out) of burnable area is below `coverage`. Returns (t, n_reached)."""
+    fraction (burning or burnt out) of burnable area is below `coverage`. Returns (t, n_reached).
+
+    The warm-up (`FireRun.develop`) runs the same loop with two early stops: before a step once `stop_reached`
+    cells have been reached (>= 0), and after one once the fire can spread no further (`stop_when_out`)."""
     t = t0
     dt = q[Q_DT_S]
     for _ in range(n_steps):
+        if stop_reached >= 0 and n_reached >= stop_reached:
+            break
         ok = n_reached < coverage * n_burnable
         n_reached = spread_step(
             burn, t_ign, arr, arr_tt, t_out, tt, resid, allow, newbuf, t, ok, spots, n_spots, dt, n_reached
         )
         transport_step(burn, temp, smoke, st, ss, soot, q)
         t += 1
+        if stop_when_out and not _alive(burn, arr, allow):
+            break
     return t, n_reached
 
 
 @nb.njit(cache=True, nogil=True)
-def develop(
-    burn,
-    temp,
-    smoke,
-    st,
-    ss,
-    newbuf,
-    t_ign,
-    arr,
-    arr_tt,
-    t_out,
-    tt,
-    resid,
-    soot,
-    allow,
-    n_reached,
-    n_burnable,
-    coverage,
-    stop_reached,
-    max_steps,
-    q,
-):
-    """Warm-up: step from the ignitions until `stop_reached` cells have been reached (or max_steps, or the fire
-    can spread no further). Returns (steps run, n_reached)."""
-    t = np.int64(0)
-    empty = np.zeros((0, 5), dtype=np.int64)
-    while t < max_steps and n_reached < stop_reached:
-        t, n_reached = fire_advance(
-            burn,
-            temp,
-            smoke,
-            st,
-            ss,
-            newbuf,
-            t_ign,
-            arr,
-            arr_tt,
-            t_out,
-            tt,
-            resid,
-            soot,
-            allow,
-            n_reached,
-            n_burnable,
-            t,
-            1,
-            coverage,
-            empty,
-            0,
-            q,
-        )
-        alive = False  # burning somewhere, or fire still on its way into a cell
-        for r in range(burn.shape[0]):
-            for c in range(burn.shape[1]):
-                if burn[r, c] == BURNING or (burn[r, c] == UNBURNT and allow[r, c] and arr[r, c] < np.inf):
-                    alive = True
-                    break
-            if alive:
-                break
-        if not alive:
-            break
-    return t, n_reached
+def _alive(burn, arr, allow):
+    """Burning somewhere, or fire still on its way into a cell."""
+    for r in range(burn.shape[0]):
+        for c in range(burn.shape[1]):
+            if burn[r, c] == BURNING or (burn[r, c] == UNBURNT and allow[r, c] and arr[r, c] < np.inf):
+                return True
+    return False
 
 
 @nb.njit(cache=True, nogil=True)

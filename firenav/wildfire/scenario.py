@@ -377,9 +377,11 @@ class FireRun:
     def develop(self, coverage: float, stop_reached: int, max_steps: int) -> None:
         """Warm-up: step until `stop_reached` cells are reached (or max_steps, or the fire can go no further)."""
         f = self.state
-        t, n = WK.develop(
+        no_spots = np.zeros((0, 5), dtype=np.int64)  # spot fires are scheduled after the warm-up
+        t, n = WK.fire_advance(
             f.burn, f.temp, f.smoke, self._st, self._ss, self._newbuf, f.t_ign, f.arr, f.arr_tt, f.t_out, f.tt,
-            f.resid, f.soot, f.allow, f.n_reached, f.n_burnable, coverage, stop_reached, max_steps, self.q,
+            f.resid, f.soot, f.allow, f.n_reached, f.n_burnable, 0, max_steps, coverage, no_spots, 0, self.q,
+            stop_reached, True,
         )  # fmt: skip
         f.t0, f.n_reached = int(t), int(n)
 
