@@ -50,23 +50,38 @@ def plan_channels(o, i, j, k, second):
         o[2, i, j] = -1.0
 
 
-def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, span, smoke_scale, out):
-    B = kind.shape[0]
+@nb.njit(cache=True, nogil=True, inline="always")
+def crop_start(out, b, pos, heading):
+    """Env b's crop, cleared, and where it stands: (o, floor, row, col, ahead row, ahead col, right row, right
+    col)."""
+    o = out[b]
+    o[:] = 0.0
+    fr, fc, rr, rc = ego_axes(heading[b])
+    return o, pos[b, 0], pos[b, 1], pos[b, 2], fr, fc, rr, rc
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def crop_plan(o, i, j, kind, b, f, r0, c0, fr, fc, rr, rc, radius, second):
+    """Crop pixel (i, j)'s plan channels (`plan_channels`); returns its cell (r, c), r = -1 beyond the grid."""
     nh, nw = kind.shape[2], kind.shape[3]
+    r, c = ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j)
+    if r < 0 or r >= nh or c < 0 or c >= nw:
+        plan_channels(o, i, j, _OUTSIDE, second)
+        return -1, -1
+    plan_channels(o, i, j, kind[b, f, r, c], second)
+    return r, c
+
+
+def _local_map_py(kind, burn, temp, smoke, pos, heading, target, radius, amb, span, smoke_scale, out):
     S = 2 * radius + 1
     inv_span = 1.0 / span
-    for b in nb.prange(B):
-        f, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
-        fr, fc, rr, rc = ego_axes(heading[b])
-        o = out[b]
-        o[:] = 0.0
+    for b in nb.prange(kind.shape[0]):
+        o, f, r0, c0, fr, fc, rr, rc = crop_start(out, b, pos, heading)
         for i in range(S):
             for j in range(S):
-                r, c = ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j)
-                if r < 0 or r >= nh or c < 0 or c >= nw:
-                    plan_channels(o, i, j, _OUTSIDE, _FURN)
+                r, c = crop_plan(o, i, j, kind, b, f, r0, c0, fr, fc, rr, rc, radius, _FURN)
+                if r < 0:
                     continue
-                plan_channels(o, i, j, kind[b, f, r, c], _FURN)
                 if burn[b, f, r, c] == BURNING:
                     o[3, i, j] = 1.0
                 o[4, i, j] = min(max((temp[b, f, r, c] - amb) * inv_span, 0.0), 1.0)

@@ -29,7 +29,7 @@ from gymnasium import spaces
 
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
-from firenav.sensors.local_map import _OUTSIDE, ego_axes, ego_cell, plan_channels
+from firenav.sensors.local_map import crop_plan, crop_start
 from firenav.sensors.route import _WALK, WAYPOINT_FIELDS, cut_off_waypoint
 from firenav.world.cells import CellKind
 from firenav.world.geodesic import _bfs
@@ -145,21 +145,14 @@ def _update_memory(
 
 @nb.njit(cache=True, nogil=True)
 def _crop(kind, belief, heat, seen, pos, heading, radius, out):
-    B = kind.shape[0]
-    nh, nw = kind.shape[2], kind.shape[3]
     S = 2 * radius + 1
-    for b in range(B):
-        f, r0, c0 = pos[b, 0], pos[b, 1], pos[b, 2]
-        fr, fc, rr, rc = ego_axes(heading[b])
-        o = out[b]
-        o[:] = 0.0
+    for b in range(kind.shape[0]):
+        o, f, r0, c0, fr, fc, rr, rc = crop_start(out, b, pos, heading)
         for i in range(S):
             for j in range(S):
-                r, c = ego_cell(r0, c0, fr, fc, rr, rc, radius, i, j)
-                if r < 0 or r >= nh or c < 0 or c >= nw:
-                    plan_channels(o, i, j, _OUTSIDE, _DOOR)
+                r, c = crop_plan(o, i, j, kind, b, f, r0, c0, fr, fc, rr, rc, radius, _DOOR)
+                if r < 0:
                     continue
-                plan_channels(o, i, j, kind[b, f, r, c], _DOOR)
                 if belief[b, f, r, c]:
                     o[3, i, j] = 1.0
                 o[4, i, j] = heat[b, f, r, c]
