@@ -125,6 +125,22 @@ class CameraSensor(Sensor):
             )
         return tc
 
+    def _render_view(self, core: BatchCore, mode: int, active: np.ndarray, temp=None, **out: np.ndarray) -> None:
+        """Render `mode` from each active env's agent pose (the person on its target) into the `out` arrays
+        (`Camera.render`'s keywords); `temp`: the temperatures the camera sees (default the core's)."""
+        self._cam(core).render(
+            mode,
+            core.kind,
+            core.burn,
+            core.temp if temp is None else temp,
+            core.smoke,
+            core.pos,
+            core.heading,
+            core.target,
+            active,
+            **out,
+        )
+
     def _all(self, core: BatchCore) -> np.ndarray:
         if self._ones is None or self._ones.shape[0] != core.num_envs:
             self._ones = np.ones(core.num_envs, np.bool_)
@@ -188,16 +204,11 @@ class ThermalSensor(CameraSensor):
 
     def _render(self, core: BatchCore, active: np.ndarray, out: np.ndarray) -> None:
         st = self._state(core)
-        self._cam(core).render(
+        self._render_view(
+            core,
             RC.MODE_THERMAL,
-            core.kind,
-            core.burn,
-            _thermal_inputs(self.model, core),
-            core.smoke,
-            core.pos,
-            core.heading,
-            core.target,
             active,
+            _thermal_inputs(self.model, core),
             sig=st.sig,
             out_u8=out,
             gain=st.gain,
@@ -249,18 +260,7 @@ class RgbSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width, 3), np.uint8)
-        self._cam(core).render(
-            RC.MODE_RGB,
-            core.kind,
-            core.burn,
-            core.temp,
-            core.smoke,
-            core.pos,
-            core.heading,
-            core.target,
-            self._all(core),
-            out_rgb=out,
-        )
+        self._render_view(core, RC.MODE_RGB, self._all(core), out_rgb=out)
         return out
 
 
@@ -273,18 +273,7 @@ class DepthSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.float32)
-        self._cam(core).render(
-            RC.MODE_DEPTH,
-            core.kind,
-            core.burn,
-            core.temp,
-            core.smoke,
-            core.pos,
-            core.heading,
-            core.target,
-            self._all(core),
-            out_f32=out,
-        )
+        self._render_view(core, RC.MODE_DEPTH, self._all(core), out_f32=out)
         return out
 
 
@@ -297,18 +286,7 @@ class SemanticSensor(CameraSensor):
 
     def observe(self, core: BatchCore) -> np.ndarray:
         out = np.empty((core.num_envs, self.height, self.width), np.uint8)
-        self._cam(core).render(
-            RC.MODE_SEMANTIC,
-            core.kind,
-            core.burn,
-            core.temp,
-            core.smoke,
-            core.pos,
-            core.heading,
-            core.target,
-            self._all(core),
-            out_u8=out,
-        )
+        self._render_view(core, RC.MODE_SEMANTIC, self._all(core), out_u8=out)
         return out
 
 
@@ -480,20 +458,10 @@ def auto_gain(
     return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
-def render_thermal_view(
-    core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None
-) -> tuple[np.ndarray, np.ndarray, int]:
-    """(grey uint8 [side, side], signal float32 [side, side] (W, H order), gain used) of env b's thermal view.
-
-    `gain` None: decided from this frame alone, else the state the gain control starts from.
-    """
-    cam = _panel_camera(side, fov_deg, core.shape, core.cell_m, core.fire_params, getattr(core, "ground", None))
+def _env_view_args(core: BatchCore, b: int) -> tuple:
+    """`Camera.render`'s scene arguments for env b alone, seen from its agent's pose."""
     sl = slice(b, b + 1)
-    g = np.array([GAIN_HIGH if gain is None else gain], np.int8)
-    sig = np.zeros((1, side, side), np.float32)
-    out = np.zeros((1, side, side), np.uint8)
-    cam.render(
-        RC.MODE_THERMAL,
+    return (
         core.kind[sl],
         core.burn[sl],
         core.temp[sl],
@@ -502,12 +470,29 @@ def render_thermal_view(
         core.heading[sl],
         core.target[sl],
         np.ones(1, np.bool_),
+    )
+
+
+def render_thermal_view(
+    core: BatchCore, b: int, side: int, fov_deg: float, gain: int | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """(grey uint8 [side, side], signal float32 [side, side] (W, H order), gain used) of env b's thermal view.
+
+    `gain` None: decided from this frame alone, else the state the gain control starts from.
+    """
+    cam = _panel_camera(side, fov_deg, core.shape, core.cell_m, core.fire_params, getattr(core, "ground", None))
+    g = np.array([GAIN_HIGH if gain is None else gain], np.int8)
+    sig = np.zeros((1, side, side), np.float32)
+    out = np.zeros((1, side, side), np.uint8)
+    cam.render(
+        RC.MODE_THERMAL,
+        *_env_view_args(core, b),
         sig=sig,
         out_u8=out,
         gain=g,
         hot_frac=np.zeros(1),
         keys=np.array([noise_key(int(core.episode_seed[b]), 2)], np.uint64),
-        tick=core.t[sl].copy(),
+        tick=core.t[b : b + 1].copy(),
     )
     return out[0], sig[0], int(g[0])
 
@@ -545,17 +530,7 @@ def render_views(core: BatchCore, b: int, config: EnvConfig, side: int = 160) ->
     cam = _panel_camera(
         side, float(config.camera_fov_deg), core.shape, core.cell_m, core.fire_params, getattr(core, "ground", None)
     )
-    sl = slice(b, b + 1)
-    args = (
-        core.kind[sl],
-        core.burn[sl],
-        core.temp[sl],
-        core.smoke[sl],
-        core.pos[sl],
-        core.heading[sl],
-        core.target[sl],
-        np.ones(1, np.bool_),
-    )
+    args = _env_view_args(core, b)
     grey, sig, _ = render_thermal_view(core, b, side, float(config.camera_fov_deg))
     rgb = np.zeros((1, side, side, 3), np.uint8)
     cam.render(RC.MODE_RGB, *args, out_rgb=rgb)
