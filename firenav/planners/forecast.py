@@ -47,7 +47,7 @@ import numpy as np
 from firenav.env.kernels import convective_fed_per_min
 from firenav.fire import kernels as FK
 from firenav.fire.params import FireParams
-from firenav.planners.graph import StateGraph
+from firenav.planners.graph import StateGraph, n_options, option
 from firenav.planners.searches import Plan, heap_pop, heap_push
 from firenav.world.cells import CIRCULATION_IGNITABILITY
 
@@ -330,19 +330,9 @@ def st_astar(
         d = dd[s]
         k0 = min(t, ns - 1)
         k1 = min(t + 1, ns - 1)
-        lo = indptr[s]
-        hi = indptr[s + 1]
-        nopt = hi - lo + (1 if bump[s] >= 0 else 0)
+        lo, hi, nopt = n_options(s, indptr, bump)
         for j in range(nopt):
-            if lo + j < hi:
-                e = lo + j
-                s2 = dst[e]
-                w = via[e]
-                a = act[e]
-            else:
-                s2 = s
-                w = -1
-                a = bump[s]
+            s2, w, a = option(s, j, lo, hi, dst, via, act, bump)
             if closed[s2]:
                 continue
             c2 = s2 >> 2

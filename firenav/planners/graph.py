@@ -208,3 +208,21 @@ def without_actions(graph: StateGraph, actions: tuple[int, ...]) -> StateGraph:
     for a in arrays:
         a.setflags(write=False)
     return StateGraph(graph.building, *arrays)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def n_options(s, indptr, bump):
+    """The moves of state s: its out-edges indptr[s] .. indptr[s + 1], then its bump (the failed move that
+    leaves it in place) when it has one. Returns (lo, hi, number of moves)."""
+    lo = indptr[s]
+    hi = indptr[s + 1]
+    return lo, hi, hi - lo + (1 if bump[s] >= 0 else 0)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def option(s, j, lo, hi, dst, via, act, bump):
+    """Move j of state s (`n_options`): (the state it leads to, the cell it jumps over or -1, its action)."""
+    if lo + j < hi:
+        e = lo + j
+        return dst[e], via[e], act[e]
+    return s, -1, bump[s]

@@ -29,7 +29,7 @@ import numpy as np
 from firenav.env.kernels import convective_fed_per_min
 from firenav.fire.kernels import BURNING
 from firenav.fire.scenario import EpisodeSpec, FireScenario, FireTimeline, fire_rollout
-from firenav.planners.graph import StateGraph, state_graph
+from firenav.planners.graph import StateGraph, n_options, option, state_graph
 from firenav.world.building import Building
 
 
@@ -79,19 +79,9 @@ def _search(indptr, dst, via, act, bump, burn, temp, start, goal_cell, max_steps
         for i in range(ncur):
             s = cur[i]
             d = cur_d[s]
-            lo = indptr[s]
-            hi = indptr[s + 1]
-            nopt = hi - lo + (1 if bump[s] >= 0 else 0)
+            lo, hi, nopt = n_options(s, indptr, bump)
             for k in range(nopt):
-                if lo + k < hi:
-                    e = lo + k
-                    s2 = dst[e]
-                    w = via[e]
-                    a = act[e]
-                else:
-                    s2 = s
-                    w = -1
-                    a = bump[s]
+                s2, w, a = option(s, k, lo, hi, dst, via, act, bump)
                 c2 = s2 >> 2
                 if b[t, c2] == BURNING or (w >= 0 and b[t, w] == BURNING):
                     continue
