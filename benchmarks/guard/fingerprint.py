@@ -53,23 +53,41 @@ class Digest:
             self.h.update(repr(x).encode())
 
 
+def feed_episodes(d: Digest, env: FireEnv, episodes: int, rng: np.random.Generator, with_reset_info: bool) -> int:
+    """Feed `episodes` episodes (seeds 0, 1, ...) of random actions from `rng` into d: each reset's
+    observation (and info), then every step's observation, reward and info. Returns the steps taken."""
+    n = 0
+    for ep in range(episodes):
+        obs, info = env.reset(seed=ep)
+        d.feed(obs)
+        if with_reset_info:
+            d.feed(info)
+        done = False
+        while not done:
+            obs, r, te, tr, info = env.step(int(rng.integers(5)))
+            for x in (obs, r, info):
+                d.feed(x)
+            n += 1
+            done = te or tr
+    return n
+
+
+def feed_vec_step(d: Digest, v, actions: np.ndarray) -> None:
+    """Step vector env v and feed its observation, rewards, flags and info (the autoreset's final ones last)."""
+    obs, r, te, tr, info = v.step(actions)
+    for x in (obs, r, te, tr, {k: x for k, x in info.items() if k not in ("final_obs", "final_info")}):
+        d.feed(x)
+    if "final_info" in info:
+        d.feed(info["final_info"])
+        d.feed(info["final_obs"])
+
+
 def main() -> None:
     d = Digest()
     n = 0
     for plan, cov in (("paper", 0.5), ("tiny", 0.3), (None, 0.4)):
         env = FireEnv(plan=plan, sensors=SENSORS, fire_coverage=cov, camera_resolution=24, max_steps=60, **SHAPING)
-        rng = np.random.default_rng(1)
-        for ep in range(3):
-            obs, info = env.reset(seed=ep)
-            d.feed(obs)
-            d.feed(info)
-            done = False
-            while not done:
-                obs, r, te, tr, info = env.step(int(rng.integers(5)))
-                for x in (obs, r, info):
-                    d.feed(x)
-                n += 1
-                done = te or tr
+        n += feed_episodes(d, env, 3, np.random.default_rng(1), with_reset_info=True)
     for mode in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
         for nenv in (3, 9):
             v = firenav.make_vec(
@@ -87,12 +105,7 @@ def main() -> None:
             d.feed(info)
             rng = np.random.default_rng(2)
             for _ in range(120):
-                obs, r, te, tr, info = v.step(rng.integers(5, size=nenv))
-                for x in (obs, r, te, tr, {k: x for k, x in info.items() if k not in ("final_obs", "final_info")}):
-                    d.feed(x)
-                if "final_info" in info:
-                    d.feed(info["final_info"])
-                    d.feed(info["final_obs"])
+                feed_vec_step(d, v, rng.integers(5, size=nenv))
                 n += nenv
     out = {"sha256": d.h.hexdigest(), "steps": n}
     out.update(observed_tier_digest())
@@ -124,25 +137,10 @@ def observed_tier_digest() -> dict:
                     twin.reset(seed=123)
                     twin.load_state_dict(v.state_dict())
                     v = twin
-                obs, r, te, tr, info = v.step(rng.integers(5, size=nenv))
-                for x in (obs, r, te, tr, {k: x for k, x in info.items() if k not in ("final_obs", "final_info")}):
-                    d.feed(x)
-                if "final_info" in info:
-                    d.feed(info["final_info"])
-                    d.feed(info["final_obs"])
+                feed_vec_step(d, v, rng.integers(5, size=nenv))
                 n += nenv
     env = FireEnv(plan="paper", sensors=OBSERVED, fire_coverage=0.5, camera_resolution=32, max_steps=40)
-    rng = np.random.default_rng(4)
-    for ep in range(2):
-        obs, info = env.reset(seed=ep)
-        d.feed(obs)
-        done = False
-        while not done:
-            obs, r, te, tr, info = env.step(int(rng.integers(5)))
-            for x in (obs, r, info):
-                d.feed(x)
-            n += 1
-            done = te or tr
+    n += feed_episodes(d, env, 2, np.random.default_rng(4), with_reset_info=False)
     return {"observed_sha256": d.h.hexdigest(), "observed_steps": n}
 
 
