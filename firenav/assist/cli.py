@@ -134,7 +134,7 @@ def assist(
         return
     if grid is not None or entry is not None:
         raise typer.BadParameter("--grid and --entry are for --plan none (a plan gives its own grid and exits)")
-    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg, coverage)
+    _stream(_building(plan), policy, knowledge, _cell(target, "--target"), speak, thermal_dir, acfg, coverage=coverage)
 
 
 def _no_plan(
