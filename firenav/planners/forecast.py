@@ -199,7 +199,9 @@ def rollout_slices(
         amb32, d_t, heat_loss, wall_w, flame_w, flame = consts
         # The cells between the grid's first and last rows need no clamp on their neighbours' indices: that loop
         # (the second below) vectorises and runs 2.5x faster than the clamped one (measured on the paper
-        # building, docs/ASSIST.md). The two loops' bodies are the same statements (keep them so: the
+        # building, docs/ASSIST.md). The two loops' bodies are the same statements, written out twice on purpose: one
+        # body in an `inline='always'` helper called from both loops gave bit-identical slices but a 6x slower
+        # rollout (paper building: 9.0-10.7 ms against 1.5-1.7 ms, measured side by side). Keep them the same (the
         # slices are checked bit-identical in tests/test_assist_forecast_fast.py and against fire_rollout).
         a1 = min(hi2, nw - 1)
         b1 = max(min(hi2, size - 1 - nw), a1)  # (a grid of one row has no cells between)
