@@ -35,6 +35,9 @@ waits (`PlannerAgent.safe_wait`) when no route is open.
 The forecast is this building fire model's. A scenario with a fire model of its own (the wildfire terrain,
 `firenav.wildfire`, Rothermel spread) gets no forecast of its spread: `Forecaster.persistence` holds the seen
 fire and temperatures over the horizon (the search is then dose-aware on the seen fire only).
+
+Why one file of about 700 lines: the forecast rollout, the space-time search that reads it and the classes that
+carry both between decisions (`Forecaster`, `SpaceTimeSearch`) share the forecast's arrays and its horizon.
 """
 
 from __future__ import annotations

@@ -17,6 +17,9 @@ documented there) and the env arguments `camera_resolution` (int or (H, W), defa
   stands at step 0, and cached per env for the whole episode: it is the goal specification (the paper's
   target observation s_t), so it must not change under the policy, and re-rendering it every step would
   double the camera cost for no new information about where to go. Its gain is chosen from its own frame.
+
+Why one file of about 550 lines: the five camera sensors share one render path (`_render_view`) and one thermal
+camera model, so a change to what a camera sees is made once, here; the caster itself is `raycast.py`.
 """
 
 from __future__ import annotations
