@@ -8,6 +8,9 @@ import types
 from collections.abc import Callable
 
 import numba as nb
+from numba import types as nbtypes
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 #: below this many envs a batched kernel runs in the calling thread: launching threads costs more than it
 #: saves, and spinning worker threads starve other processes on a busy 2-core machine
@@ -257,3 +260,36 @@ class CompileStage:
                 f"compiled {self.watch.count} kernels in {time.perf_counter() - self._t0:.0f} s; cached for later "
                 f"runs in {where}"
             )
+
+
+# --- arrays without a reference count ---------------------------------------------------------------------------
+
+
+@intrinsic
+def borrowed(typingctx, arr):
+    """The same array (data, shape, strides) without its reference count: a view whose meminfo is NULL.
+
+    Why: numba increfs and decrefs every array it passes to a function that is not fully inlined, and every view
+    it makes (`a[b]`), with an atomic `lock inc` / `lock dec` on the array's meminfo. In the camera's column loop
+    that happened about 30 times per column (a dozen arrays per `cast_column` call, in and out): the atomics,
+    each a full barrier that stalls the pipeline, took about a third of a thermal frame's CPU time (perf: 27-33 %
+    of its samples on two instructions of NRT_incref / NRT_decref). A NULL meminfo makes both a test and a jump.
+    Use only for arrays whose owner outlives every use inside one kernel call (arguments and views of them), and
+    never return one from a kernel to Python.
+    """
+    if not isinstance(arr, nbtypes.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        out = context.make_array(arr)(context, builder)
+        out.meminfo = cgutils.get_null_value(out.meminfo.type)
+        out.parent = cgutils.get_null_value(out.parent.type)
+        out.nitems = src.nitems
+        out.itemsize = src.itemsize
+        out.data = src.data
+        out.shape = src.shape
+        out.strides = src.strides
+        return out._getvalue()
+
+    return arr(arr), codegen

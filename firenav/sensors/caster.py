@@ -16,10 +16,11 @@ import math
 import numba as nb
 import numpy as np
 
-from firenav._jit import batch_kernel
+from firenav._jit import batch_kernel, borrowed
 from firenav.sensors import raycast as RC
 from firenav.sensors.raycast import (
     MODE_DEPTH,
+    MODE_RGB,
     MODE_SEMANTIC,
     MODE_THERMAL,
     NFIELDS,
@@ -66,28 +67,34 @@ __all__ = ["Camera", "TerrainCamera", "render_batch"]
 def _render_columns(
     mode, terrain, b, xa, xb, kind, burn, temp, smoke, elev, surf, raise_m, t_sky, cam, heading, person, u, v,
     inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, sig, out_u8, out_rgb, out_f32,
+    sp, zb, ib, kb,
 ):  # fmt: skip
     """Columns [xa, xb) of env b, of a building (terrain False: `kind` is read) or over terrain (`elev`, `surf`
     and `raise_m` describe the ground, the sky is at `t_sky`); thermal: returns how many of their pixels read
-    above the high span."""
+    above the high span. sp, zb, ib, kb: the caller's scratch (`_scratch`)."""
     nrows = v.shape[0]
-    nh = burn.shape[2]
-    nw = burn.shape[3]
-    # span scratch: a building column emits at most 8 spans per cell it crosses; terrain adds a span per row of
-    # sloped ground and sky
-    sp = np.empty((3 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
-    zb = np.empty(nh + nw + 5)
-    ib = np.empty(nh + nw + 5)
-    kb = np.empty(nh + nw + 5)
     f = cam[b, 0]
     cnt = 0
     pr = person[b, 1] if person[b, 0] == f else -1
     pc = person[b, 2] if person[b, 0] == f else -1
-    # views made once per env, not per column (each view costs reference counting)
-    kf = kind[b, f]
-    bb = burn[b, f]
-    tb = temp[b, f]
-    mb = smoke[b, f]
+    # Every array the column loop hands to the casters and shaders, borrowed (`_jit.borrowed`: no reference
+    # count; all are arguments or views of them, alive for the whole call): passing a dozen counted arrays to
+    # `cast_column` and the shader per column cost two atomic operations each, about a third of a thermal frame.
+    # The views of env b are made once per env, not per column.
+    sp, zb, ib, kb = borrowed(sp), borrowed(zb), borrowed(ib), borrowed(kb)
+    v, inv_v, inv_v32, s3, p = borrowed(v), borrowed(inv_v), borrowed(inv_v32), borrowed(s3), borrowed(p)
+    mtab, emis, elev, surf = borrowed(mtab), borrowed(emis), borrowed(elev), borrowed(surf)
+    mat_rgb, mat_emissive = borrowed(mat_rgb), borrowed(mat_emissive)
+    smoke_rgb, glow_rgb = borrowed(smoke_rgb), borrowed(glow_rgb)
+    kf = borrowed(kind[b, f])
+    bb = borrowed(burn[b, f])
+    tb = borrowed(temp[b, f])
+    mb = borrowed(smoke[b, f])
+    # each output's frame of env b (env 0's stand-in when the mode does not write that output)
+    sig_b = borrowed(sig[b if mode == MODE_THERMAL else 0])
+    u8_b = borrowed(out_u8[b if mode == MODE_SEMANTIC else 0])
+    f32_b = borrowed(out_f32[b if mode == MODE_DEPTH else 0])
+    rgb_b = borrowed(out_rgb[b if mode == MODE_RGB else 0])
     r0 = cam[b, 1]
     c0 = cam[b, 2]
     hb = heading[b]
@@ -103,15 +110,15 @@ def _render_columns(
         else:
             n = cast_column(mode, kf, bb, tb, mb, r0, c0, hb, u[x], pr, pc, nrows, p, mtab, emis, sp)
         if mode == MODE_THERMAL:
-            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sig[b])
+            cnt += _shade_thermal(sp, n, x, inv_v32, s3, kir, hot, sig_b)
         elif mode == MODE_DEPTH:
-            _shade_depth(sp, n, x, inv_v, maxd, out_f32[b])
+            _shade_depth(sp, n, x, inv_v, maxd, f32_b)
         elif mode == MODE_SEMANTIC:
-            _shade_semantic(sp, n, x, out_u8[b])
+            _shade_semantic(sp, n, x, u8_b)
         elif terrain:
-            _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, out_rgb[b])
+            _shade_rgb_day(sp, n, x, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, inv_v, rgb_b)
         else:
-            _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, out_rgb[b])
+            _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow_rgb, rgb_b)
     return cnt
 
 
@@ -132,6 +139,9 @@ def _render_batch_py(
     """
     nb_env = burn.shape[0]
     ncols = u.shape[0]
+    nrows = v.shape[0]
+    nh = burn.shape[2]
+    nw = burn.shape[3]
     per = (ncols + nblk - 1) // nblk
     counts = np.zeros(nb_env * nblk, np.int64)
     for task in nb.prange(nb_env * nblk):
@@ -139,10 +149,17 @@ def _render_batch_py(
         if not active[b]:
             continue
         xa = (task % nblk) * per
+        # span scratch of this task (allocated here, so it outlives the borrowed views `_render_columns` makes of
+        # it): a building column emits at most 8 spans per cell it crosses; terrain adds a span per row of sloped
+        # ground and sky
+        sp = np.empty((3 * nrows + 8 * (nh + nw + 4) + 16, NFIELDS), np.float64)
+        zb = np.empty(nh + nw + 5)
+        ib = np.empty(nh + nw + 5)
+        kb = np.empty(nh + nw + 5)
         cnt = _render_columns(
             mode, terrain, b, xa, min(ncols, xa + per), kind, burn, temp, smoke, elev, surf, raise_m, t_sky, cam,
             heading, person, u, v, inv_v, inv_v32, s3, p, mtab, emis, mat_rgb, mat_emissive, smoke_rgb, glow_rgb,
-            sig, out_u8, out_rgb, out_f32,
+            sig, out_u8, out_rgb, out_f32, sp, zb, ib, kb,
         )  # fmt: skip
         if nblk == 1 and mode == MODE_THERMAL:
             _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick)

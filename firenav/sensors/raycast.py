@@ -46,6 +46,7 @@ import math
 import numba as nb
 import numpy as np
 
+from firenav._jit import borrowed
 from firenav.sensors.semantic_classes import SEMANTIC_CLASSES as SC
 from firenav.sensors.thermal import MATERIAL_EMISSIVITY, exitance_lookup, gain_update, map_frame
 from firenav.world.cells import CellKind
@@ -819,12 +820,16 @@ def _shade_rgb(sp, n, x, v, inv_v, s3, p, mat_rgb, mat_emissive, smoke_rgb, glow
 
 @nb.njit(cache=True, nogil=True)
 def _finish_thermal(b, cnt, p, sig, out_u8, gain, hot_frac, lut, last, noise_field, keys, tick):
-    """Gain control (hysteresis) from the frame's hot-pixel count, then the grey frame of env b."""
+    """Gain control (hysteresis) from the frame's hot-pixel count, then the grey frame of env b (its arrays
+    borrowed, `_jit.borrowed`: the frame makes a view per row, each an atomic reference count otherwise)."""
     fr = cnt / (sig.shape[1] * sig.shape[2])
     hot_frac[b] = fr
     g = gain_update(int(gain[b]), fr, p[P_UP], p[P_DOWN])
     gain[b] = g
-    map_frame(sig[b], out_u8[b], g, lut, last, p[P_INVSTEP], p[P_SIGMA], noise_field, keys[b], tick[b])
+    map_frame(
+        borrowed(sig[b]), borrowed(out_u8[b]), g, borrowed(lut), borrowed(last), p[P_INVSTEP], p[P_SIGMA],
+        borrowed(noise_field), keys[b], tick[b],
+    )  # fmt: skip
 
 
 def parse_resolution(resolution: object) -> tuple[int, int]:

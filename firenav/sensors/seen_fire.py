@@ -27,6 +27,7 @@ import numba as nb
 import numpy as np
 from gymnasium import spaces
 
+from firenav._jit import borrowed
 from firenav.fire.kernels import BURNING
 from firenav.sensors.base import Sensor, register_sensor
 from firenav.sensors.local_map import crop_plan, crop_start
@@ -114,6 +115,9 @@ def _update_memory(
     believed cell of env b changes (what `seen_waypoint`'s route cache keys on)."""
     nh, nw = kind.shape[2], kind.shape[3]
     R = max(view_range, sense_radius)
+    # borrowed (`_jit.borrowed`: arguments, no reference counts): `_remember` runs per visible cell
+    burn, temp, belief, heat = borrowed(burn), borrowed(temp), borrowed(belief), borrowed(heat)
+    seen, changed, now, kind = borrowed(seen), borrowed(changed), borrowed(now), borrowed(kind)
     for i in range(ids.shape[0]):
         b = ids[i]
         f, r, c = pos[b, 0], pos[b, 1], pos[b, 2]
@@ -146,6 +150,8 @@ def _update_memory(
 @nb.njit(cache=True, nogil=True)
 def _crop(kind, belief, heat, seen, pos, heading, radius, out):
     S = 2 * radius + 1
+    # borrowed (`_jit.borrowed`: arguments, no reference counts): the crop's helpers run per pixel
+    kind, belief, heat, seen, out = borrowed(kind), borrowed(belief), borrowed(heat), borrowed(seen), borrowed(out)
     for b in range(kind.shape[0]):
         o, f, r0, c0, fr, fc, rr, rc = crop_start(out, b, pos, heading)
         for i in range(S):
