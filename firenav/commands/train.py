@@ -40,7 +40,10 @@ def _common_overrides(
 
 def train_cmd(
     config: str = typer.Option(
-        "fast", "--config", help="Preset: DQN 'fast' (default), 'camera', 'paper'; PPO 'rl-residual', 'rl-camera'."
+        "fast",
+        "--config",
+        help="Preset: DQN 'fast' (default), 'camera', 'paper'; PPO 'rl-residual', 'rl-camera' (and each's "
+        "':generated' variant).",
     ),
     scenario: Optional[str] = typer.Option(
         None, "--scenario", help="paper | generated | tiny | PLAN_PATH (default paper)."

@@ -18,7 +18,14 @@ class PPOConfig(RunConfig):
     name: str = "rl-residual"
     """Preset this config started from."""
     scenario: str = "paper"
-    """Training building: 'paper', 'tiny' or a plan path (a fixed building)."""
+    """Training building: 'paper', 'tiny', a plan path (a fixed building) or 'generated' (a new procedural
+    building every training episode, `firenav.world.generator`; random episodes: there is no fixed building to
+    certify a pool on)."""
+    generator: dict = field(default_factory=lambda: {"floors": 3, "height": 21, "width": 41})
+    """`generate_building` arguments (size) of scenario 'generated' (the paper building's 3 x 21 x 41)."""
+    eval_scenario: str = ""
+    """Building of the periodic certified evaluation: '' is the training scenario's, and 'paper' for
+    'generated' (the held-out plans of the generalisation study are never selected on, docs/RL_AGENTS.md)."""
     coverage: tuple = (0.1, 0.8)
     """Fire coverage of training episodes, [lo, hi]."""
     train_episodes: str = "certified"
@@ -125,6 +132,15 @@ class PPOConfig(RunConfig):
         if self.prior_scale > 0 and self.prior_sensor not in self.sensors:
             raise ValueError(f"prior_scale > 0 needs the prior_sensor {self.prior_sensor!r} among the sensors")
         self._check_train_episodes()
+        if self.scenario == "generated" and self.train_episodes == "certified":
+            raise ValueError(
+                "scenario 'generated' draws a new building per episode: it needs train_episodes 'random' "
+                "(a certified pool needs one fixed building)"
+            )
+        if self.eval_scenario == "generated":
+            raise ValueError("eval_scenario must be a fixed building ('paper', 'tiny' or a plan path), not 'generated'")
+        if not isinstance(self.generator, dict) or set(self.generator) - {"floors", "height", "width"}:
+            raise ValueError(f"generator takes floors, height and width, got {self.generator!r}")
         if "fire_waypoint" in self.sensors or "local_map" in self.sensors:
             raise ValueError("PPO agents are observed-tier: fire_waypoint / local_map cannot be network inputs")
         tier_of_sensors(self.sensors)  # ValueError for an unknown sensor
@@ -157,6 +173,13 @@ class PPOConfig(RunConfig):
     @property
     def batch(self) -> int:
         return int(self.num_envs * self.num_steps)
+
+    @property
+    def eval_building(self) -> str:
+        """The fixed building the trainer's certified evaluation plays (`eval_scenario`)."""
+        if self.eval_scenario:
+            return self.eval_scenario
+        return "paper" if self.scenario == "generated" else self.scenario
 
 
 def residual_config(**overrides: Any) -> PPOConfig:
@@ -256,7 +279,37 @@ def tiny_config(**overrides: Any) -> PPOConfig:
     return cfg.replace(**overrides) if overrides else cfg
 
 
-PRESETS = {"rl-residual": residual_config, "rl-camera": camera_config, "rl-tiny": tiny_config}
+def generated_residual_config(**overrides: Any) -> PPOConfig:
+    """`rl-residual:generated`: rl-residual's recipe on a new generated building per training episode (random
+    episodes), evaluated on the paper building's certified episodes (docs/RL_AGENTS.md, `:generated`)."""
+    base = {"name": "rl-residual:generated", "scenario": "generated", "train_episodes": "random"}
+    return residual_config(**{**base, **overrides})
+
+
+def generated_camera_config(**overrides: Any) -> PPOConfig:
+    """`rl-camera:generated`: rl-camera's recipe (waypoint prior, DAgger from seen_waypoint with 'follow'
+    cut-off labels, then PPO) on a new generated building per training episode, with imitation cut to
+    400,000 frames so that one run fits about 35 minutes of the 2-core machine (docs/RL_AGENTS.md)."""
+    base = {
+        "name": "rl-camera:generated",
+        "scenario": "generated",
+        "train_episodes": "random",
+        "bc_frames": 400_000,
+        "bc_anneal_frames": 1_000_000,
+        "total_frames": 1_000_000,
+        "eval_every": 200_000,
+        "save_every": 200_000,
+    }
+    return camera_config(**{**base, **overrides})
+
+
+PRESETS = {
+    "rl-residual": residual_config,
+    "rl-camera": camera_config,
+    "rl-tiny": tiny_config,
+    "rl-residual:generated": generated_residual_config,
+    "rl-camera:generated": generated_camera_config,
+}
 
 
 def preset(name: str, **overrides: Any) -> PPOConfig:

@@ -74,7 +74,11 @@ def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
     sensors = tuple(cfg.sensors)
     if train and cfg.teacher and cfg.teacher not in sensors:
         sensors = sensors + (cfg.teacher,)
-    kw: dict[str, Any] = {"plan": cfg.scenario, "sensors": sensors, "max_steps": int(cfg.max_steps)}
+    kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
+    if train and cfg.scenario == "generated":  # a new procedural building every episode, drawn by each env's rng
+        kw.update(plan=None, regenerate_each_episode=True, generator=dict(cfg.generator, seed=int(cfg.seed)))
+    else:  # evaluation plays its fixed building's certified episodes
+        kw["plan"] = cfg.scenario if train else cfg.eval_building
     if "thermal" in cfg.sensors:
         kw["camera_resolution"] = int(cfg.camera_resolution)
     if train:
@@ -204,7 +208,7 @@ class PPOTrainer:
         if self.eval_specs is None:
             covs = [cfg.eval_coverages[i % len(cfg.eval_coverages)] for i in range(cfg.eval_episodes)]
             self.eval_specs = certified_specs(
-                cfg.scenario, covs, cfg.max_steps, os.path.join(self.out, "eval_specs.json")
+                cfg.eval_building, covs, cfg.max_steps, os.path.join(self.out, "eval_specs.json")
             )
         self.net.eval()
         res = evaluate_certified(self.greedy, self.eval_specs, env_kwargs(cfg, False), self.sensors)
