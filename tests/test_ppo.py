@@ -120,18 +120,22 @@ def test_shipped_rl_models_are_observed_tier_with_full_metadata() -> None:
     from firenav.agents.dqn.config import OBSERVED_SENSORS
     from firenav.agents.ppo import MODELS_DIR, SHIPPED
 
-    assert set(SHIPPED) == {"rl-residual", "rl-camera"}
+    assert set(SHIPPED) == {"rl-residual", "rl-camera", "rl-residual:generated", "rl-camera:generated"}
     for name, fname in SHIPPED.items():
         meta = read_metadata(os.path.join(MODELS_DIR, fname))
+        # a ':generated' variant was trained on a new generated building per episode, the others on the paper's
+        assert meta["config"]["scenario"] == ("generated" if name.endswith(":generated") else "paper"), name
+        assert meta["config"]["sensors"] == meta["sensors"], name
         sensors = set(meta["sensors"]) | set(meta["architecture"]["obs_shapes"])
         assert meta["tier"] == tier_of_sensors(sorted(sensors)) == "observed", name
         assert sensors <= OBSERVED_SENSORS and not sensors & {"fire_waypoint", "local_map", "semantic"}, name
-        for key in ("frames", "rl_frames", "rl_updates", "wall_s", "command", "teacher", "eval"):
+        for key in ("frames", "imitation_frames", "rl_frames", "rl_updates", "wall_s", "command", "teacher", "eval"):
             assert meta.get(key) not in (None, ""), f"{name}: metadata lacks {key!r}"
         agent = make_agent(name)
         assert agent.knowledge == "observed" and set(agent.required_sensors()) == set(meta["sensors"])
     planner_out = {"seen_waypoint", "fire_waypoint"}
-    assert not planner_out & set(read_metadata(os.path.join(MODELS_DIR, SHIPPED["rl-camera"]))["sensors"])
+    for name in ("rl-camera", "rl-camera:generated"):
+        assert not planner_out & set(read_metadata(os.path.join(MODELS_DIR, SHIPPED[name]))["sensors"]), name
 
 
 def _fake_batch(B: int, seed: int = 0) -> dict[str, torch.Tensor]:

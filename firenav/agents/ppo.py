@@ -1,5 +1,6 @@
 """The inference side of the PPO learner (`firenav.training.ppo`): observation codec, the actor-critic network and
-`PPOAgent`, a trained checkpoint as a benchmark agent (`rl-residual`, `rl-camera`, `ppo:PATH`).
+`PPOAgent`, a trained checkpoint as a benchmark agent (`rl-residual`, `rl-camera`, their `:generated` variants
+trained on a new generated building per episode, `ppo:PATH`).
 
 The network is sized for two CPU cores (docs/PERFORMANCE.md): a Nature-sized CNN on 4 x 64^2 frames costs about
 10^8 FLOP per frame, this one about 4 x 10^5 (forward):
@@ -40,6 +41,9 @@ from firenav.agents.dqn.checkpoint import (
 
 MODELS_DIR = os.path.join(os.path.dirname(__file__), "models")
 SHIPPED = {"rl-residual": "rl_residual.safetensors", "rl-camera": "rl_camera.safetensors"}
+# issue 24 §3 "Generalisation": each recipe on a new generated building per training episode
+SHIPPED.update({"rl-residual:generated": "rl_residual_generated.safetensors"})
+SHIPPED.update({"rl-camera:generated": "rl_camera_generated.safetensors"})
 """Agent names of the shipped PPO models -> files in firenav/agents/models/ (docs/RL_AGENTS.md)."""
 
 IMAGE_KEYS = ("thermal", "seen_fire")
@@ -272,6 +276,6 @@ def _factory(name: str) -> PPOAgent:
     return PPOAgent(resolve_checkpoint(name), name=name)
 
 
-register_agent("rl-residual", _factory)
-register_agent("rl-camera", _factory)
+for _name in SHIPPED:
+    register_agent(_name, _factory)
 register_agent("ppo", _factory, prefix=True)
