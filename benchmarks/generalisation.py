@@ -81,6 +81,7 @@ def main(argv: list[str]) -> None:
     ap.add_argument("--generated", required=True, help="comma-separated plan folder names: held-out generated plans")
     ap.add_argument("--reference", default="dstar-lite")
     ap.add_argument("--paper-margin", action="append", default=[], help="AGENT=POINTS (repeatable)")
+    ap.add_argument("--markdown", action="store_true", help="print the docs' tables instead of JSON")
     args = ap.parse_args(argv)
     paper: dict[str, float] = {}
     for item in args.paper_margin:
@@ -133,7 +134,40 @@ def main(argv: list[str]) -> None:
             v[name] = {"margin": margin, "change": round(margin - m, 1), "keeps": margin >= m - TOLERANCE}
         verdict[a] = {"paper_margin": m, "per_plan": v, "keeps_on_every_plan": all(x["keeps"] for x in v.values())}
     out["keeps_paper_margin"] = verdict
-    print(json.dumps(out, indent=1))
+    print(markdown(out, agents) if args.markdown else json.dumps(out, indent=1))
+
+
+def markdown(out: dict, agents: list[str]) -> str:
+    """Two tables: success % [95 % CI] per plan and pooled; margin over the reference, points [95 % CI] (sign
+    test p, episodes won alone by each), per plan and pooled."""
+    ref = out["reference"]
+    others = [a for a in agents if a != ref]
+    rows = [(p, v["agents"]) for p, v in out["plans"].items()]
+    rows += [(f"**all {g.replace('_', '-')}**", r) for g, r in out["pooled"].items()]
+
+    def pct(r: dict) -> str:
+        lo, hi = r["success_ci95"]
+        return f"{100 * r['success']:.1f} [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+    lines = ["| plan | episodes | " + " | ".join([ref, *others]) + " |", "|---|---:|" + "---:|" * (1 + len(others))]
+    for name, r in rows:
+        n = r[ref]["episodes"]
+        lines.append(f"| {name} | {n} | " + " | ".join(pct(r[a]) if a in r else "-" for a in [ref, *others]) + " |")
+    lines += ["", "| plan | " + " | ".join(f"{a} − {ref}" for a in others) + " |", "|---|" + "---:|" * len(others)]
+    for name, r in rows:
+        cells = []
+        for a in others:
+            if a not in r:
+                cells.append("-")
+                continue
+            v = r[a]["vs_reference"]
+            lo, hi = v["margin_ci95"]
+            cells.append(
+                f"{v['margin_points']:+.1f} [{lo:+.0f}, {hi:+.0f}] ({v['only_agent']}:{v['only_reference']}, "
+                f"p={v['sign_test_p']:.2g})"
+            )
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
