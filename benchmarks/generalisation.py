@@ -20,6 +20,7 @@ over the hand-drawn and the generated plans:
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import math
 import os
@@ -34,13 +35,19 @@ TOLERANCE = 5.0
 """Points a margin may fall below its paper-building value (issue 24 §3)."""
 
 
-def load(folder: str) -> dict[str, dict[tuple[float, int], bool]]:
-    """agent -> {(coverage, episode): success} of one bench folder."""
-    path = os.path.join(folder, "episodes.jsonl")
+def load(runs: str, plan: str) -> dict[str, dict[tuple[float, int], bool]]:
+    """agent -> {(coverage, episode): success} of one plan: RUNS/PLAN/episodes.jsonl (a bench folder), else the
+    published records RUNS/episodes_PLAN.jsonl.gz (results/rl/generated/)."""
+    path = os.path.join(runs, plan, "episodes.jsonl")
     if not os.path.exists(path):
-        raise SystemExit(f"{folder}: no episodes.jsonl (run `firenav bench ... --out {folder}` first)")
+        path = os.path.join(runs, f"episodes_{plan}.jsonl.gz")
+    if not os.path.exists(path):
+        raise SystemExit(
+            f"{runs}: neither {plan}/episodes.jsonl nor episodes_{plan}.jsonl.gz (run firenav bench first)"
+        )
     out: dict[str, dict[tuple[float, int], bool]] = {}
-    with open(path, encoding="utf-8") as fh:
+    opener = gzip.open if path.endswith(".gz") else open
+    with opener(path, "rt", encoding="utf-8") as fh:
         for line in fh:
             if line.strip():
                 r = json.loads(line)
@@ -76,7 +83,9 @@ def rate(wins: dict) -> dict:
 
 def main(argv: list[str]) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", required=True, help="folder holding one bench folder per plan")
+    ap.add_argument(
+        "--runs", required=True, help="folder holding one bench folder per plan (or the episodes_PLAN.jsonl.gz files)"
+    )
     ap.add_argument("--hand", required=True, help="comma-separated plan folder names: the hand-drawn plans")
     ap.add_argument("--generated", required=True, help="comma-separated plan folder names: held-out generated plans")
     ap.add_argument("--reference", default="dstar-lite")
@@ -90,7 +99,7 @@ def main(argv: list[str]) -> None:
             raise SystemExit(f"--paper-margin expects AGENT=POINTS, got {item!r}")
         paper[name] = float(pts)
     groups = {"hand_drawn": args.hand.split(","), "generated": args.generated.split(",")}
-    runs = {p: load(os.path.join(args.runs, p)) for ps in groups.values() for p in ps}
+    runs = {p: load(args.runs, p) for ps in groups.values() for p in ps}
     ref = args.reference
     for p, run in runs.items():
         if ref not in run:
