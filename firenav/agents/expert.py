@@ -57,6 +57,32 @@ def is_agent_teacher(name: str) -> bool:
     return name.split(":", 1)[0] in AGENT_TEACHERS
 
 
+def env_context(env: Any, b: int) -> EpisodeContext:
+    """The `EpisodeContext` of env b of a `FireVectorEnv`, right after its reset (while its heading is still its
+    episode's; the fire does not depend on the heading): teachers that act per env (`AgentDemonstrator`, the
+    trainer's oracle teacher) reset with it."""
+    from firenav.fire.scenario import EpisodeSpec
+
+    core = env.core
+    spec = EpisodeSpec(
+        tuple(int(x) for x in core.start[b]),
+        tuple(int(x) for x in core.target[b]),
+        int(core.heading[b]),
+        int(core.episode_seed[b]),
+        float(core.coverage[b]),
+    )
+    cfg = env.config
+    return EpisodeContext(
+        building=core.buildings[b],
+        spec=spec,
+        scenario=core.scenario.with_coverage(spec.coverage),
+        max_steps=int(cfg.max_steps),
+        core=core,
+        env_index=b,
+        camera_fov_deg=float(cfg.camera_fov_deg),
+    )
+
+
 class AgentDemonstrator:
     """One registered agent per env of a `FireVectorEnv` (SAME_STEP autoreset), acting as the demonstrator:
     each agent is reset with its env's `EpisodeContext` at the start and after every episode that ends."""
@@ -71,26 +97,7 @@ class AgentDemonstrator:
             raise ValueError(f"demo_expert {name!r} needs the future fire: no teacher for a learner")
 
     def _ctx(self, b: int) -> EpisodeContext:
-        from firenav.fire.scenario import EpisodeSpec
-
-        core = self.env.core
-        spec = EpisodeSpec(
-            tuple(int(x) for x in core.start[b]),
-            tuple(int(x) for x in core.target[b]),
-            int(core.heading[b]),
-            int(core.episode_seed[b]),
-            float(core.coverage[b]),
-        )
-        cfg = self.env.config
-        return EpisodeContext(
-            building=core.buildings[b],
-            spec=spec,
-            scenario=core.scenario.with_coverage(spec.coverage),
-            max_steps=int(cfg.max_steps),
-            core=core,
-            env_index=b,
-            camera_fov_deg=float(cfg.camera_fov_deg),
-        )
+        return env_context(self.env, b)
 
     @staticmethod
     def _row(d: dict[str, Any], b: int) -> dict[str, Any]:

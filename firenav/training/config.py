@@ -28,7 +28,14 @@ class PPOConfig(RunConfig):
     sensors: tuple = ("thermal", "seen_fire", "vitals", "pointgoal", "waypoint", "seen_waypoint")
     """Observation entries the network reads (its tier is theirs)."""
     teacher: str = "seen_waypoint"
-    """Imitation teacher: 'seen_waypoint' (same tier), 'fire_waypoint' (privileged: training only) or ''."""
+    """Imitation teacher: 'seen_waypoint' (same tier), 'fire_waypoint' or 'oracle' (privileged: training only; the
+    oracle knows the episode's actual future fire, firenav.training.oracle_teacher) or ''."""
+    oracle_route: str = "seen_waypoint"
+    """teacher 'oracle': the route vector whose action the label keeps wherever it still wins (and falls back to
+    where nothing wins): 'seen_waypoint' (D* Lite's rule, rl-residual's prior) or 'waypoint'."""
+    oracle_slack: int = 0
+    """teacher 'oracle': keep the route's action when it still reaches the target within the oracle's fewest steps
+    + oracle_slack; -1: whenever it still reaches it at all (the oracle departs only to save the episode)."""
     teacher_cut_off: str = "idle"
     """The teacher's action where its route is cut off (no path avoids the fire it knows of): 'idle' (wait, as
     the route-following agents do) or 'follow' (the fire-ignoring route's move, the vector's other entries).
@@ -116,8 +123,14 @@ class PPOConfig(RunConfig):
     def __post_init__(self) -> None:
         self._normalise_shared()
         self._check_coverage()
-        if self.teacher not in ("", "seen_waypoint", "fire_waypoint"):
-            raise ValueError(f"teacher must be '', 'seen_waypoint' or 'fire_waypoint', got {self.teacher!r}")
+        if self.teacher not in ("", "seen_waypoint", "fire_waypoint", "oracle"):
+            raise ValueError(
+                f"teacher must be '', 'seen_waypoint', 'fire_waypoint' or 'oracle', got {self.teacher!r}"
+            )
+        if self.oracle_route not in ("seen_waypoint", "waypoint"):
+            raise ValueError(f"oracle_route must be 'seen_waypoint' or 'waypoint', got {self.oracle_route!r}")
+        if isinstance(self.oracle_slack, bool) or not isinstance(self.oracle_slack, int) or self.oracle_slack < -1:
+            raise ValueError(f"oracle_slack must be an int >= -1, got {self.oracle_slack!r}")
         if self.teacher_cut_off not in ("idle", "follow"):
             raise ValueError(f"teacher_cut_off must be 'idle' or 'follow', got {self.teacher_cut_off!r}")
         if self.prior_sensor not in ("seen_waypoint", "waypoint"):

@@ -43,6 +43,7 @@ from firenav.training.checkpoint import load_snapshot, save_snapshot
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import certified_specs, evaluate_certified
 from firenav.training.logger import EPISODE_METRICS, MetricsLogger
+from firenav.training.oracle_teacher import OracleTeacher
 from firenav.training.rollout import RolloutStorage
 
 METRICS = (
@@ -72,8 +73,10 @@ COUNTERS = ("frames", "rl_frames", "updates", "episodes", "wall", "best", "next_
 def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
     """Keyword arguments of the training (shaped, with the teacher's sensor) or evaluation (sparse) envs."""
     sensors = tuple(cfg.sensors)
-    if train and cfg.teacher and cfg.teacher not in sensors:
-        sensors = sensors + (cfg.teacher,)
+    if train and cfg.teacher:
+        # the oracle teacher reads no sensor of its own: it labels from its tables and the route's action
+        need = (cfg.oracle_route,) if cfg.teacher == "oracle" else (cfg.teacher,)
+        sensors = sensors + tuple(k for k in need if k not in sensors)
     kw: dict[str, Any] = {"plan": cfg.scenario, "sensors": sensors, "max_steps": int(cfg.max_steps)}
     if "thermal" in cfg.sensors:
         kw["camera_resolution"] = int(cfg.camera_resolution)
@@ -114,6 +117,8 @@ class PPOTrainer:
                 env.set_episode_pool(list(episode_pool))
         elif cfg.train_episodes == "certified" and not resume:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
+        #: the privileged oracle teacher, one per vector env (teacher 'oracle'): its programs run at resets
+        self.oracles = [OracleTeacher(env, cfg.oracle_slack) for env in self.envs] if cfg.teacher == "oracle" else []
         #: run each half's env step in its own worker thread (double_buffer); False runs the same schedule
         #: inline, the sequential reference of the threaded path (tests)
         self.threaded = bool(cfg.double_buffer)
@@ -159,15 +164,19 @@ class PPOTrainer:
             self.recent = st["recent"]
             self.last_eval = st.get("last_eval")
             self.ep_ret, self.ep_len = own["ep_ret"], own["ep_len"]
+            for oracle in self.oracles:  # tables are derived data: solved again (the fire ignores the heading)
+                oracle.reset()
             self.enc = {k[4:]: v for k, v in own.items() if k.startswith("obs_")}
             self.teacher_now = own.get("teacher")
             self.log = MetricsLogger(out_dir, METRICS, resume_rows=int(st["log_rows"]))
         else:
             atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
-            parts = [
-                self._observe(env.reset(seed=[cfg.seed * 1000 + i for i in range(sl.start, sl.stop)])[0])
-                for env, sl in zip(self.envs, self.parts, strict=True)
-            ]
+            parts = []
+            for h, (env, sl) in enumerate(zip(self.envs, self.parts, strict=True)):
+                obs = env.reset(seed=[cfg.seed * 1000 + i for i in range(sl.start, sl.stop)])[0]
+                if self.oracles:
+                    self.oracles[h].reset()
+                parts.append(self._observe(obs, h))
             # the newest observation of all N envs in stored form, and the teacher's action for it
             self.enc = {k: np.concatenate([p[0][k] for p in parts]) for k in self.sensors}
             self.teacher_now = np.concatenate([p[1] for p in parts]) if cfg.teacher else None
@@ -175,13 +184,15 @@ class PPOTrainer:
         atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
 
     # --- helpers ------------------------------------------------------------------------------------------
-    def _observe(self, obs: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
-        """An observation in stored form, and the teacher's action for it."""
+    def _observe(self, obs: dict[str, np.ndarray], h: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+        """An observation of half h in stored form, and the teacher's action for it."""
         cfg = self.cfg
         if not cfg.teacher:
             return encode_obs(obs, self.sensors), None
         # cut_off_action None: a cut-off route's action is its fire-ignoring move (expert_actions)
         cut = None if cfg.teacher_cut_off == "follow" else IDLE
+        if cfg.teacher == "oracle":  # the route's action where it still wins, the oracle's where it loses
+            return encode_obs(obs, self.sensors), self.oracles[h].labels(expert_actions(obs[cfg.oracle_route], cut))[0]
         return encode_obs(obs, self.sensors), expert_actions(obs[cfg.teacher], cut)
 
     def _say(self, text: str) -> None:
@@ -274,6 +285,22 @@ class PPOTrainer:
             "best_eval_success": self.c["best"],
             "eval": self.last_eval,
             "timing_s": {k: round(v, 2) for k, v in self.timing.items()},
+            **({"oracle": self.oracle_stats()} if self.oracles else {}),
+        }
+
+    def oracle_stats(self) -> dict[str, Any]:
+        """The oracle teacher's labels since this process started (kept / departed from the route / nothing wins)
+        and the seconds its fire replays and programs took."""
+        n = sum(o.counts for o in self.oracles)
+        eps = sum(o.timing["episodes"] for o in self.oracles)
+        return {
+            "labels": int(n.sum()),
+            "kept": int(n[0]),
+            "departed": int(n[1]),
+            "lost": int(n[2]),
+            "programs": int(eps),
+            "rollout_s": round(sum(o.timing["rollout"] for o in self.oracles), 2),
+            "program_s": round(sum(o.timing["program"] for o in self.oracles), 2),
         }
 
     def _collect(self, imitating: bool, beta: float) -> None:
@@ -355,7 +382,9 @@ class PPOTrainer:
         done = term | trunc
         ended = np.flatnonzero(done)
         ok = info["final_info"]["outcome"][ended] == "success" if ended.size else np.zeros(0, np.bool_)
-        enc, teacher = self._observe(obs)
+        if self.oracles and ended.size:  # the new episodes' programs (one per reset; labels are look-ups)
+            self.oracles[h].reset(ended)
+        enc, teacher = self._observe(obs, h)
         return enc, teacher, reward, done, trunc, ended, ok
 
     def _finish(self, h: int, t: int, res: tuple) -> None:
@@ -505,6 +534,7 @@ class PPOTrainer:
             "wall_s": round(float(self.c["wall"]), 1),
             "command": self.command,
             "teacher": self.cfg.teacher,
+            **({"oracle_labels": self.oracle_stats()} if self.oracles else {}),
             "eval": ev,
         }
 
