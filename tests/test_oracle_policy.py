@@ -75,7 +75,9 @@ def test_unsolvable_episodes_and_states_are_flagged() -> None:
         for i in np.random.default_rng(b).choice(len(t_idx), size=min(20, len(t_idx)), replace=False):
             t, s = int(t_idx[i]), int(s_idx[i])
             for a in range(5):
-                v = option_value(tab.value, tab.code, tab.goal_cell, g.indptr, g.dst, g.via, g.act, g.bump_action, t, s, a)
+                v = option_value(
+                    tab.value, tab.code, tab.goal_cell, g.indptr, g.dst, g.via, g.act, g.bump_action, t, s, a
+                )
                 assert v == UNREACHABLE
             label, flag = teacher_label(
                 tab.value, tab.action, tab.code, tab.goal_cell, g.indptr, g.dst, g.via, g.act, g.bump_action,

@@ -36,6 +36,15 @@ class PPOConfig(RunConfig):
     oracle_slack: int = 0
     """teacher 'oracle': keep the route's action when it still reaches the target within the oracle's fewest steps
     + oracle_slack; -1: whenever it still reaches it at all (the oracle departs only to save the episode)."""
+    oracle_horizon: int = 0
+    """teacher 'oracle': agent steps its programs look ahead from each episode's start (0: max_steps, exact; less is
+    cheaper: states after it, and routes that win only after it, are labelled lost, i.e. with the route's action)."""
+    oracle_departure_weight: float = 1.0
+    """teacher 'oracle' with a residual prior: weight of the imitation loss on labels that depart from the prior's
+    route (they are about 1 % of the labels; 1: unweighted)."""
+    oracle_cache: int = 0
+    """teacher 'oracle': tables of the last oracle_cache episodes kept (a certified pool's episodes come back; about
+    13 MB each on the paper building at 400 steps). 0: none."""
     teacher_cut_off: str = "idle"
     """The teacher's action where its route is cut off (no path avoids the fire it knows of): 'idle' (wait, as
     the route-following agents do) or 'follow' (the fire-ignoring route's move, the vector's other entries).
@@ -124,13 +133,24 @@ class PPOConfig(RunConfig):
         self._normalise_shared()
         self._check_coverage()
         if self.teacher not in ("", "seen_waypoint", "fire_waypoint", "oracle"):
-            raise ValueError(
-                f"teacher must be '', 'seen_waypoint', 'fire_waypoint' or 'oracle', got {self.teacher!r}"
-            )
+            raise ValueError(f"teacher must be '', 'seen_waypoint', 'fire_waypoint' or 'oracle', got {self.teacher!r}")
         if self.oracle_route not in ("seen_waypoint", "waypoint"):
             raise ValueError(f"oracle_route must be 'seen_waypoint' or 'waypoint', got {self.oracle_route!r}")
         if isinstance(self.oracle_slack, bool) or not isinstance(self.oracle_slack, int) or self.oracle_slack < -1:
             raise ValueError(f"oracle_slack must be an int >= -1, got {self.oracle_slack!r}")
+        for name in ("oracle_horizon", "oracle_cache"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be an int >= 0, got {v!r}")
+        w = self.oracle_departure_weight
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not 1.0 <= float(w) < float("inf"):
+            raise ValueError(f"oracle_departure_weight must be a number >= 1, got {w!r}")
+        if float(w) != 1.0 and not (self.teacher == "oracle" and self.prior_scale > 0):
+            raise ValueError(
+                "oracle_departure_weight != 1 needs teacher 'oracle' and a residual prior (prior_scale > 0)"
+            )
+        if self.oracle_horizon > self.max_steps:
+            raise ValueError(f"oracle_horizon ({self.oracle_horizon}) cannot exceed max_steps ({self.max_steps})")
         if self.teacher_cut_off not in ("idle", "follow"):
             raise ValueError(f"teacher_cut_off must be 'idle' or 'follow', got {self.teacher_cut_off!r}")
         if self.prior_sensor not in ("seen_waypoint", "waypoint"):

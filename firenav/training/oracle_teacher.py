@@ -13,7 +13,9 @@ knows the future ("learning by cheating", Chen et al. 2019, CoRL); the network n
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -29,12 +31,18 @@ KEPT, DEPARTED, LOST = 0, 1, 2
 class OracleTeacher:
     """Oracle tables for the envs of one `FireVectorEnv`, and their labels at the envs' current states."""
 
-    def __init__(self, env: Any, slack: int = 0) -> None:
+    def __init__(self, env: Any, slack: int = 0, horizon: int = 0, cache: int = 0) -> None:
         self.env = env
         self.slack = int(slack)
+        #: steps the programs look ahead from each episode's start (0: the env's max_steps, exact); a shorter
+        #: horizon labels states after it, and routes that win only after it, as lost (the route's action)
+        self.horizon = int(horizon) if horizon else int(env.config.max_steps)
         self.tables: list[PolicyTable | None] = [None] * env.num_envs
+        #: the last `cache` episodes' tables by spec (a pool episode comes back; its fire is a function of it)
+        self.cache_size = int(cache)
+        self._cache: OrderedDict[Any, PolicyTable] = OrderedDict()
         #: seconds in the fire replays and the programs, and how many (docs/RL_AGENTS.md); not state
-        self.timing = {"rollout": 0.0, "program": 0.0, "episodes": 0}
+        self.timing = {"rollout": 0.0, "program": 0.0, "episodes": 0, "hits": 0}
         self.counts = np.zeros(3, np.int64)
 
     def reset(self, ids: Any = None) -> None:
@@ -43,15 +51,26 @@ class OracleTeacher:
         for b in range(self.env.num_envs) if ids is None else ids:
             b = int(b)
             ctx = env_context(self.env, b)
+            key = (id(ctx.building), dataclasses.replace(ctx.spec, heading=0))  # the fire ignores the heading
+            hit = self._cache.get(key) if self.cache_size else None
+            if hit is not None:
+                self._cache.move_to_end(key)
+                self.tables[b] = hit
+                self.timing["hits"] += 1
+                continue
             t0 = time.perf_counter()
-            timeline = ctx.future_fire()
+            timeline = ctx.future_fire(self.horizon)
             t1 = time.perf_counter()
             self.tables[b] = policy_table(
-                state_graph(ctx.building), ctx.spec, timeline, ctx.max_steps, float(core._dose_min_per_step)
+                state_graph(ctx.building), ctx.spec, timeline, self.horizon, float(core._dose_min_per_step)
             )
             self.timing["rollout"] += t1 - t0
             self.timing["program"] += time.perf_counter() - t1
             self.timing["episodes"] += 1
+            if self.cache_size:
+                self._cache[key] = self.tables[b]
+                while len(self._cache) > self.cache_size:
+                    self._cache.popitem(last=False)
 
     def labels(self, route: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(int64 [N] labels, int8 [N] flags KEPT / DEPARTED / LOST) at every env's current (t, state), given the

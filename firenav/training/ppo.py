@@ -118,7 +118,11 @@ class PPOTrainer:
         elif cfg.train_episodes == "certified" and not resume:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
         #: the privileged oracle teacher, one per vector env (teacher 'oracle'): its programs run at resets
-        self.oracles = [OracleTeacher(env, cfg.oracle_slack) for env in self.envs] if cfg.teacher == "oracle" else []
+        self.oracles = (
+            [OracleTeacher(env, cfg.oracle_slack, cfg.oracle_horizon, cfg.oracle_cache) for env in self.envs]
+            if cfg.teacher == "oracle"
+            else []
+        )
         #: run each half's env step in its own worker thread (double_buffer); False runs the same schedule
         #: inline, the sequential reference of the threaded path (tests)
         self.threaded = bool(cfg.double_buffer)
@@ -145,6 +149,9 @@ class PPOTrainer:
         self.ep_ret = np.zeros(N)
         self.ep_len = np.zeros(N, np.int64)
         self.stats: dict[str, float] = {}
+        #: teacher 'oracle' with a residual prior: the share of the last update's labels that depart from the
+        #: prior's route which the network's greedy action matches
+        self.departure_agreement: float | None = None
         self.last_eval: dict[str, Any] | None = None
         #: seconds spent acting (network forward + sampling), in env.step, storing (+ teacher), learning (GAE +
         #: updates) and evaluating, since this process started (docs/PERFORMANCE.md); not state
@@ -299,6 +306,8 @@ class PPOTrainer:
             "departed": int(n[1]),
             "lost": int(n[2]),
             "programs": int(eps),
+            "cache_hits": int(sum(o.timing["hits"] for o in self.oracles)),
+            "departure_agreement_last_update": self.departure_agreement,
             "rollout_s": round(sum(o.timing["rollout"] for o in self.oracles), 2),
             "program_s": round(sum(o.timing["program"] for o in self.oracles), 2),
         }
@@ -426,8 +435,10 @@ class PPOTrainer:
         teach = torch.as_tensor(buf.teacher.reshape(-1))
         adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(ret)
         has_teacher = bool(cfg.teacher)
+        dep_w = float(cfg.oracle_departure_weight)
         bc_w = 1.0 if imitating else self._bc_weight()
         acc: dict[str, list[float]] = {k: [] for k in ("pl", "vl", "ent", "kl", "cf", "il", "agree")}
+        dep_hits = [0, 0]
         for _ in range(cfg.update_epochs):
             perm = torch.randperm(cfg.batch)
             for s in range(0, cfg.batch, cfg.minibatch_size):
@@ -437,7 +448,12 @@ class PPOTrainer:
                 ent = -(logp_all.exp() * logp_all).sum(1).mean()
                 v_loss = 0.5 * ((v - ret_t[mb]) ** 2).mean()
                 loss = cfg.vf_coef * v_loss
-                if has_teacher and bc_w > 0:
+                if has_teacher and bc_w > 0 and dep_w != 1.0:  # departures from the prior's route weigh more
+                    w = torch.where(teach[mb] != obs["rule"][mb], dep_w, 1.0)
+                    il = (w * F.nll_loss(logp_all, teach[mb], reduction="none")).sum() / w.sum()
+                    loss = loss + bc_w * il
+                    acc["il"].append(il.item())
+                elif has_teacher and bc_w > 0:
                     il = F.nll_loss(logp_all, teach[mb])
                     loss = loss + bc_w * il
                     acc["il"].append(il.item())
@@ -461,9 +477,15 @@ class PPOTrainer:
                 acc["ent"].append(ent.item())
                 if has_teacher:
                     acc["agree"].append((logits.argmax(1) == teach[mb]).float().mean().item())
+                if self.oracles and "rule" in obs:  # how well the oracle's departures are learned (not a column)
+                    dep = teach[mb] != obs["rule"][mb]
+                    dep_hits[0] += int((logits.argmax(1)[dep] == teach[mb][dep]).sum())
+                    dep_hits[1] += int(dep.sum())
         names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
         names.update(il="imitation_loss", agree="teacher_agreement")
         self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v}
+        if dep_hits[1]:
+            self.departure_agreement = dep_hits[0] / dep_hits[1]
 
     def _log(self, ev: dict[str, Any] | None = None) -> None:
         rec = np.array(self.recent[-100:]) if self.recent else np.zeros((0, 3))
@@ -486,6 +508,8 @@ class PPOTrainer:
             )
         row["best_eval_success"] = self.c["best"]
         self.log.write(row)
+        if self.oracles:
+            self._say(f"frames {self.c['frames']:,}: oracle teacher {json.dumps(self.oracle_stats())}")
 
     def _evaluate_and_save(self) -> float:
         """Certified evaluation, best / pretrained / last checkpoints; returns its seconds (not training time)."""
