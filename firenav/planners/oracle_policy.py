@@ -243,6 +243,22 @@ def teacher_label(value, action, code, goal_cell, indptr, dst, via, act, bump, t
 
 
 @nb.njit(cache=True, nogil=True)
+def winning_set(value, code, goal_cell, indptr, dst, via, act, bump, t, s, slack):
+    """Bit mask over the 5 actions of those that still win at (t, s) within V[t, s] + slack steps (slack < 0:
+    that still win at all); 0 where nothing wins. The set-valued label of `OracleTeacher` (labels='set')."""
+    t = min(t, value.shape[0] - 1)
+    v = value[t, s]
+    if v == UNREACHABLE:
+        return 0
+    m = 0
+    for a in range(5):
+        va = option_value(value, code, goal_cell, indptr, dst, via, act, bump, t, s, a)
+        if va != UNREACHABLE and (slack < 0 or va <= np.int32(v) + slack):
+            m |= 1 << a
+    return m
+
+
+@nb.njit(cache=True, nogil=True)
 def _follow(value, action, code, goal_cell, indptr, dst, via, act, bump, t, s):
     """Play the table's actions from (t, s) on the graph: (steps, won)."""
     n = 0

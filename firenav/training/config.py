@@ -39,6 +39,11 @@ class PPOConfig(RunConfig):
     oracle_horizon: int = 0
     """teacher 'oracle': agent steps its programs look ahead from each episode's start (0: max_steps, exact; less is
     cheaper: states after it, and routes that win only after it, are labelled lost, i.e. with the route's action)."""
+    oracle_labels: str = "action"
+    """teacher 'oracle': 'action' (cross-entropy to one action: the route's where it wins within oracle_slack, else
+    the oracle's) or 'set' (-log of the policy's mass on the set of actions that still win within oracle_slack:
+    where the student cannot tell a flare-up is coming it learns the action most likely to keep the episode
+    winnable given what it sees; DAgger's acting label stays 'action')."""
     oracle_departure_weight: float = 1.0
     """teacher 'oracle' with a residual prior: weight of the imitation loss on labels that depart from the prior's
     route (they are about 1 % of the labels; 1: unweighted)."""
@@ -142,6 +147,8 @@ class PPOConfig(RunConfig):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name} must be an int >= 0, got {v!r}")
+        if self.oracle_labels not in ("action", "set"):
+            raise ValueError(f"oracle_labels must be 'action' or 'set', got {self.oracle_labels!r}")
         w = self.oracle_departure_weight
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not 1.0 <= float(w) < float("inf"):
             raise ValueError(f"oracle_departure_weight must be a number >= 1, got {w!r}")

@@ -22,17 +22,27 @@ import numpy as np
 
 from firenav.agents.expert import env_context
 from firenav.planners.graph import state_graph
-from firenav.planners.oracle_policy import PolicyTable, policy_table, teacher_label
+from firenav.planners.oracle_policy import PolicyTable, policy_table, teacher_label, winning_set
 
 KEPT, DEPARTED, LOST = 0, 1, 2
 """Label flags: the route's action kept, an oracle departure from it, no winning action (the route's kept)."""
+SET_SHIFT = 8
+"""labels='set': the label is action | (winning-set mask << SET_SHIFT) in one int64 (`split_labels`)."""
+
+
+def split_labels(teacher: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(actions, 5-bit winning-set masks) of labels made with sets."""
+    return teacher & ((1 << SET_SHIFT) - 1), teacher >> SET_SHIFT
 
 
 class OracleTeacher:
     """Oracle tables for the envs of one `FireVectorEnv`, and their labels at the envs' current states."""
 
-    def __init__(self, env: Any, slack: int = 0, horizon: int = 0, cache: int = 0) -> None:
+    def __init__(self, env: Any, slack: int = 0, horizon: int = 0, cache: int = 0, sets: bool = False) -> None:
         self.env = env
+        #: also label with the set of actions that still win (within slack): the student learns to put its mass
+        #: on that set, i.e. the action most likely to keep the episode winnable given what it observes
+        self.sets = bool(sets)
         self.slack = int(slack)
         #: steps the programs look ahead from each episode's start (0: the env's max_steps, exact); a shorter
         #: horizon labels states after it, and routes that win only after it, as lost (the route's action)
@@ -74,7 +84,7 @@ class OracleTeacher:
 
     def labels(self, route: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(int64 [N] labels, int8 [N] flags KEPT / DEPARTED / LOST) at every env's current (t, state), given the
-        route's actions `route` [N]."""
+        route's actions `route` [N]; with sets the labels carry their winning sets (`split_labels`)."""
         core = self.env.core
         n = self.env.num_envs
         out = np.empty(n, np.int64)
@@ -92,5 +102,11 @@ class OracleTeacher:
             )  # fmt: skip
             out[b] = a
             flags[b] = f
+            if self.sets:  # where nothing wins the set is the route's action alone
+                m = winning_set(
+                    tab.value, tab.code, tab.goal_cell, g.indptr, g.dst, g.via, g.act, g.bump_action,
+                    int(core.t[b]), int(state[b]), self.slack,
+                )  # fmt: skip
+                out[b] |= (m if m else 1 << int(route[b])) << SET_SHIFT
         np.add.at(self.counts, flags, 1)
         return out, flags

@@ -43,7 +43,7 @@ from firenav.training.checkpoint import load_snapshot, save_snapshot
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import certified_specs, evaluate_certified
 from firenav.training.logger import EPISODE_METRICS, MetricsLogger
-from firenav.training.oracle_teacher import OracleTeacher
+from firenav.training.oracle_teacher import OracleTeacher, split_labels
 from firenav.training.rollout import RolloutStorage
 
 METRICS = (
@@ -119,13 +119,18 @@ class PPOTrainer:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
         #: the privileged oracle teacher, one per vector env (teacher 'oracle'): its programs run at resets
         self.oracles = (
-            [OracleTeacher(env, cfg.oracle_slack, cfg.oracle_horizon, cfg.oracle_cache) for env in self.envs]
+            [
+                OracleTeacher(env, cfg.oracle_slack, cfg.oracle_horizon, cfg.oracle_cache, cfg.oracle_labels == "set")
+                for env in self.envs
+            ]
             if cfg.teacher == "oracle"
             else []
         )
         #: run each half's env step in its own worker thread (double_buffer); False runs the same schedule
         #: inline, the sequential reference of the threaded path (tests)
         self.threaded = bool(cfg.double_buffer)
+        #: teacher 'oracle' with labels 'set': the stored teacher values carry winning sets (`split_labels`)
+        self.sets = cfg.teacher == "oracle" and cfg.oracle_labels == "set"
         self._pools: list[ThreadPoolExecutor] = []
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
@@ -375,8 +380,9 @@ class PPOTrainer:
             logp_all = F.log_softmax(logits, 1)
             action = torch.multinomial(logp_all.exp(), 1).squeeze(1).numpy()
         teacher = None if self.teacher_now is None else self.teacher_now[sl]
+        teacher_act = teacher if not self.sets else split_labels(teacher)[0]
         if imitating:
-            action = np.where(self.rng.random(len(action)) < beta, teacher, action)
+            action = np.where(self.rng.random(len(action)) < beta, teacher_act, action)
         logp = logp_all.gather(1, torch.as_tensor(action)[:, None]).squeeze(1).numpy()
         t0 = time.perf_counter()
         self.buf.put_step(t, sl, enc, action, logp, value.numpy(), teacher)
@@ -409,7 +415,8 @@ class PPOTrainer:
         if cfg.timeout_cost:  # training shaping: running out of steps costs like fire (PPOConfig.timeout_cost)
             reward = reward - float(cfg.timeout_cost) * trunc
         if cfg.departure_cost:  # and leaving the teacher's route costs a little on every step it happens
-            reward = reward - float(cfg.departure_cost) * (self.buf.actions[t, sl] != self.buf.teacher[t, sl])
+            taught = self.buf.teacher[t, sl] if not self.sets else split_labels(self.buf.teacher[t, sl])[0]
+            reward = reward - float(cfg.departure_cost) * (self.buf.actions[t, sl] != taught)
         self.buf.put_outcome(t, sl, reward, done)
         ep_ret, ep_len = self.ep_ret[sl], self.ep_len[sl]  # views
         ep_ret += reward
@@ -433,6 +440,11 @@ class PPOTrainer:
         act = torch.as_tensor(buf.actions.reshape(-1))
         old_logp = torch.as_tensor(buf.logp.reshape(-1))
         teach = torch.as_tensor(buf.teacher.reshape(-1))
+        win = None  # labels='set': the mask [B, 5] of the actions that still win
+        if self.sets:
+            acts, masks = split_labels(buf.teacher.reshape(-1))
+            teach = torch.as_tensor(acts)
+            win = torch.as_tensor((masks[:, None] >> np.arange(5)) & 1 == 1)
         adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(ret)
         has_teacher = bool(cfg.teacher)
         dep_w = float(cfg.oracle_departure_weight)
@@ -448,7 +460,14 @@ class PPOTrainer:
                 ent = -(logp_all.exp() * logp_all).sum(1).mean()
                 v_loss = 0.5 * ((v - ret_t[mb]) ** 2).mean()
                 loss = cfg.vf_coef * v_loss
-                if has_teacher and bc_w > 0 and dep_w != 1.0:  # departures from the prior's route weigh more
+                if has_teacher and bc_w > 0 and win is not None:  # the policy's mass on the winning set
+                    m = win[mb]
+                    per = -torch.logsumexp(logp_all.masked_fill(~m, float("-inf")), 1)
+                    w = torch.where(teach[mb] != obs["rule"][mb], dep_w, 1.0) if dep_w != 1.0 else torch.ones_like(per)
+                    il = (w * per).sum() / w.sum()
+                    loss = loss + bc_w * il
+                    acc["il"].append(il.item())
+                elif has_teacher and bc_w > 0 and dep_w != 1.0:  # departures from the prior's route weigh more
                     w = torch.where(teach[mb] != obs["rule"][mb], dep_w, 1.0)
                     il = (w * F.nll_loss(logp_all, teach[mb], reduction="none")).sum() / w.sum()
                     loss = loss + bc_w * il
@@ -475,11 +494,17 @@ class PPOTrainer:
                 self.opt.step()
                 acc["vl"].append(v_loss.item())
                 acc["ent"].append(ent.item())
-                if has_teacher:
+                if has_teacher and win is not None:  # agreement: the greedy action is in the winning set
+                    acc["agree"].append(win[mb].gather(1, logits.argmax(1)[:, None]).float().mean().item())
+                elif has_teacher:
                     acc["agree"].append((logits.argmax(1) == teach[mb]).float().mean().item())
                 if self.oracles and "rule" in obs:  # how well the oracle's departures are learned (not a column)
                     dep = teach[mb] != obs["rule"][mb]
-                    dep_hits[0] += int((logits.argmax(1)[dep] == teach[mb][dep]).sum())
+                    if win is not None:  # the route's action loses: is the greedy one in the winning set?
+                        dep = ~win[mb].gather(1, obs["rule"][mb][:, None]).squeeze(1)
+                        dep_hits[0] += int(win[mb][dep].gather(1, logits.argmax(1)[dep][:, None]).sum())
+                    else:
+                        dep_hits[0] += int((logits.argmax(1)[dep] == teach[mb][dep]).sum())
                     dep_hits[1] += int(dep.sum())
         names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
         names.update(il="imitation_loss", agree="teacher_agreement")
