@@ -14,7 +14,14 @@ from firenav.agents.expert import IDLE, env_context, expert_actions
 from firenav.bench.certify import training_pool
 from firenav.planners.graph import state_graph
 from firenav.planners.oracle import solve
-from firenav.planners.oracle_policy import UNREACHABLE, follow, option_value, policy_table, teacher_label
+from firenav.planners.oracle_policy import (
+    UNREACHABLE,
+    follow,
+    option_value,
+    policy_table,
+    teacher_label,
+    winning_set,
+)
 
 MAX_STEPS = 60
 
@@ -167,6 +174,11 @@ def test_teacher_keeps_the_route_where_it_wins_and_departs_where_it_loses() -> N
                     seen[flag] += 1
                     if not keep:  # a departure's action is an optimal one
                         assert int(option_value(*args[:1], *args[2:], t, int(s), label)) == v
+                    # the set label: every action that still wins within the slack, the optimal ones always in it
+                    m = int(winning_set(*args[:1], *args[2:], t, int(s), slack))
+                    va = [int(option_value(*args[:1], *args[2:], t, int(s), a)) for a in range(5)]
+                    want = sum(1 << a for a in range(5) if va[a] != UNREACHABLE and (slack < 0 or va[a] <= v + slack))
+                    assert m == want and m >> int(tab.action[t, s]) & 1
     assert seen[0] > 0 and seen[1] > 0
 
 
@@ -211,3 +223,27 @@ def test_dagger_from_the_oracle_teacher_reaches_high_agreement_on_tiny(tmp_path)
     assert after >= 0.85 and after > before + 0.3, (before, after)
     with pytest.raises(ValueError, match="oracle_slack"):
         preset("rl-tiny", teacher="oracle", oracle_slack=-2)
+
+
+def test_set_labels_carry_the_winning_set_through_the_trainer(tmp_path) -> None:
+    """labels='set': each stored teacher value is an action and its winning set; the acting label is in the set
+    (the route's action alone where nothing wins), and the loss is the policy's mass on the set."""
+    from firenav.training.config import preset
+    from firenav.training.oracle_teacher import split_labels
+    from firenav.training.ppo import PPOTrainer
+
+    cfg = preset(
+        "rl-tiny", teacher="oracle", oracle_labels="set", oracle_slack=2, train_episodes="certified",
+        sensors=("seen_fire", "pointgoal", "waypoint", "vitals", "seen_waypoint"), prior_scale=3.0,
+        oracle_departure_weight=5.0, bc_frames=512, total_frames=0, eval_every=10**9, seed=1,
+    )  # fmt: skip
+    tr = PPOTrainer(cfg, str(tmp_path / "run"), quiet=True, episode_pool=_pool())
+    tr.run(snapshot=False)
+    act, mask = split_labels(tr.buf.teacher)
+    assert act.min() >= 0 and act.max() <= 4 and mask.min() >= 1 and mask.max() <= 31
+    assert np.all((mask >> act) & 1 == 1)
+    assert tr.stats["imitation_loss"] >= 0.0
+    with pytest.raises(ValueError, match="oracle_labels"):
+        preset("rl-tiny", teacher="oracle", oracle_labels="many")
+    with pytest.raises(ValueError, match="oracle_departure_weight"):
+        preset("rl-tiny", teacher="oracle", oracle_departure_weight=3.0)  # no residual prior
