@@ -247,3 +247,26 @@ def test_set_labels_carry_the_winning_set_through_the_trainer(tmp_path) -> None:
         preset("rl-tiny", teacher="oracle", oracle_labels="many")
     with pytest.raises(ValueError, match="oracle_departure_weight"):
         preset("rl-tiny", teacher="oracle", oracle_departure_weight=3.0)  # no residual prior
+
+
+def test_a_run_with_the_oracle_teacher_resumes_exactly(tmp_path) -> None:
+    """The tables are derived data: a resumed run solves its envs' episodes again and continues bit for bit."""
+    import torch
+
+    from firenav.training.config import preset
+    from firenav.training.ppo import PPOTrainer
+
+    cfg = preset(
+        "rl-tiny", teacher="oracle", oracle_labels="set", oracle_slack=0, oracle_cache=8, train_episodes="certified",
+        num_envs=8, num_steps=16, minibatch_size=64, bc_frames=256, total_frames=256, save_every=256, log_every=128,
+        eval_episodes=4,
+    )  # fmt: skip
+    a = PPOTrainer(cfg, str(tmp_path / "a"), quiet=True, episode_pool=_pool())
+    a.run()
+    b = PPOTrainer(cfg, str(tmp_path / "b"), quiet=True, episode_pool=_pool())
+    b.run(stop_at=256)
+    c = PPOTrainer(cfg, str(tmp_path / "b"), resume=True, quiet=True, episode_pool=_pool())
+    c.run()
+    for k, v in a.net.state_dict().items():
+        assert torch.equal(v, c.net.state_dict()[k]), k
+    assert a.c["frames"] == c.c["frames"] == 512
