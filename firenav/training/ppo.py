@@ -43,6 +43,7 @@ from firenav.training.checkpoint import load_snapshot, save_snapshot
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import certified_specs, evaluate_certified
 from firenav.training.logger import EPISODE_METRICS, MetricsLogger
+from firenav.training.oracle_teacher import OracleTeacher, split_labels
 from firenav.training.rollout import RolloutStorage
 
 METRICS = (
@@ -72,8 +73,10 @@ COUNTERS = ("frames", "rl_frames", "updates", "episodes", "wall", "best", "next_
 def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
     """Keyword arguments of the training (shaped, with the teacher's sensor) or evaluation (sparse) envs."""
     sensors = tuple(cfg.sensors)
-    if train and cfg.teacher and cfg.teacher not in sensors:
-        sensors = sensors + (cfg.teacher,)
+    if train and cfg.teacher:
+        # the oracle teacher reads no sensor of its own: it labels from its tables and the route's action
+        need = (cfg.oracle_route,) if cfg.teacher == "oracle" else (cfg.teacher,)
+        sensors = sensors + tuple(k for k in need if k not in sensors)
     kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
     if train and cfg.scenario == "generated":  # a new procedural building every episode, drawn by each env's rng
         kw.update(plan=None, regenerate_each_episode=True, generator=dict(cfg.generator, seed=int(cfg.seed)))
@@ -118,9 +121,20 @@ class PPOTrainer:
                 env.set_episode_pool(list(episode_pool))
         elif cfg.train_episodes == "certified" and not resume:
             raise ValueError("train_episodes 'certified' needs its episode pool (firenav train passes it)")
+        #: the privileged oracle teacher, one per vector env (teacher 'oracle'): its programs run at resets
+        self.oracles = (
+            [
+                OracleTeacher(env, cfg.oracle_slack, cfg.oracle_horizon, cfg.oracle_cache, cfg.oracle_labels == "set")
+                for env in self.envs
+            ]
+            if cfg.teacher == "oracle"
+            else []
+        )
         #: run each half's env step in its own worker thread (double_buffer); False runs the same schedule
         #: inline, the sequential reference of the threaded path (tests)
         self.threaded = bool(cfg.double_buffer)
+        #: teacher 'oracle' with labels 'set': the stored teacher values carry winning sets (`split_labels`)
+        self.sets = cfg.teacher == "oracle" and cfg.oracle_labels == "set"
         self._pools: list[ThreadPoolExecutor] = []
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
@@ -144,6 +158,9 @@ class PPOTrainer:
         self.ep_ret = np.zeros(N)
         self.ep_len = np.zeros(N, np.int64)
         self.stats: dict[str, float] = {}
+        #: teacher 'oracle' with a residual prior: the share of the last update's labels that depart from the
+        #: prior's route which the network's greedy action matches
+        self.departure_agreement: float | None = None
         self.last_eval: dict[str, Any] | None = None
         #: seconds spent acting (network forward + sampling), in env.step, storing (+ teacher), learning (GAE +
         #: updates) and evaluating, since this process started (docs/PERFORMANCE.md); not state
@@ -163,15 +180,19 @@ class PPOTrainer:
             self.recent = st["recent"]
             self.last_eval = st.get("last_eval")
             self.ep_ret, self.ep_len = own["ep_ret"], own["ep_len"]
+            for oracle in self.oracles:  # tables are derived data: solved again (the fire ignores the heading)
+                oracle.reset()
             self.enc = {k[4:]: v for k, v in own.items() if k.startswith("obs_")}
             self.teacher_now = own.get("teacher")
             self.log = MetricsLogger(out_dir, METRICS, resume_rows=int(st["log_rows"]))
         else:
             atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
-            parts = [
-                self._observe(env.reset(seed=[cfg.seed * 1000 + i for i in range(sl.start, sl.stop)])[0])
-                for env, sl in zip(self.envs, self.parts, strict=True)
-            ]
+            parts = []
+            for h, (env, sl) in enumerate(zip(self.envs, self.parts, strict=True)):
+                obs = env.reset(seed=[cfg.seed * 1000 + i for i in range(sl.start, sl.stop)])[0]
+                if self.oracles:
+                    self.oracles[h].reset()
+                parts.append(self._observe(obs, h))
             # the newest observation of all N envs in stored form, and the teacher's action for it
             self.enc = {k: np.concatenate([p[0][k] for p in parts]) for k in self.sensors}
             self.teacher_now = np.concatenate([p[1] for p in parts]) if cfg.teacher else None
@@ -179,13 +200,15 @@ class PPOTrainer:
         atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
 
     # --- helpers ------------------------------------------------------------------------------------------
-    def _observe(self, obs: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
-        """An observation in stored form, and the teacher's action for it."""
+    def _observe(self, obs: dict[str, np.ndarray], h: int = 0) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+        """An observation of half h in stored form, and the teacher's action for it."""
         cfg = self.cfg
         if not cfg.teacher:
             return encode_obs(obs, self.sensors), None
         # cut_off_action None: a cut-off route's action is its fire-ignoring move (expert_actions)
         cut = None if cfg.teacher_cut_off == "follow" else IDLE
+        if cfg.teacher == "oracle":  # the route's action where it still wins, the oracle's where it loses
+            return encode_obs(obs, self.sensors), self.oracles[h].labels(expert_actions(obs[cfg.oracle_route], cut))[0]
         return encode_obs(obs, self.sensors), expert_actions(obs[cfg.teacher], cut)
 
     def _say(self, text: str) -> None:
@@ -278,6 +301,24 @@ class PPOTrainer:
             "best_eval_success": self.c["best"],
             "eval": self.last_eval,
             "timing_s": {k: round(v, 2) for k, v in self.timing.items()},
+            **({"oracle": self.oracle_stats()} if self.oracles else {}),
+        }
+
+    def oracle_stats(self) -> dict[str, Any]:
+        """The oracle teacher's labels since this process started (kept / departed from the route / nothing wins)
+        and the seconds its fire replays and programs took."""
+        n = sum(o.counts for o in self.oracles)
+        eps = sum(o.timing["episodes"] for o in self.oracles)
+        return {
+            "labels": int(n.sum()),
+            "kept": int(n[0]),
+            "departed": int(n[1]),
+            "lost": int(n[2]),
+            "programs": int(eps),
+            "cache_hits": int(sum(o.timing["hits"] for o in self.oracles)),
+            "departure_agreement_last_update": self.departure_agreement,
+            "rollout_s": round(sum(o.timing["rollout"] for o in self.oracles), 2),
+            "program_s": round(sum(o.timing["program"] for o in self.oracles), 2),
         }
 
     def _collect(self, imitating: bool, beta: float) -> None:
@@ -343,8 +384,9 @@ class PPOTrainer:
             logp_all = F.log_softmax(logits, 1)
             action = torch.multinomial(logp_all.exp(), 1).squeeze(1).numpy()
         teacher = None if self.teacher_now is None else self.teacher_now[sl]
+        teacher_act = teacher if not self.sets else split_labels(teacher)[0]
         if imitating:
-            action = np.where(self.rng.random(len(action)) < beta, teacher, action)
+            action = np.where(self.rng.random(len(action)) < beta, teacher_act, action)
         logp = logp_all.gather(1, torch.as_tensor(action)[:, None]).squeeze(1).numpy()
         t0 = time.perf_counter()
         self.buf.put_step(t, sl, enc, action, logp, value.numpy(), teacher)
@@ -359,7 +401,9 @@ class PPOTrainer:
         done = term | trunc
         ended = np.flatnonzero(done)
         ok = info["final_info"]["outcome"][ended] == "success" if ended.size else np.zeros(0, np.bool_)
-        enc, teacher = self._observe(obs)
+        if self.oracles and ended.size:  # the new episodes' programs (one per reset; labels are look-ups)
+            self.oracles[h].reset(ended)
+        enc, teacher = self._observe(obs, h)
         return enc, teacher, reward, done, trunc, ended, ok
 
     def _finish(self, h: int, t: int, res: tuple) -> None:
@@ -375,7 +419,8 @@ class PPOTrainer:
         if cfg.timeout_cost:  # training shaping: running out of steps costs like fire (PPOConfig.timeout_cost)
             reward = reward - float(cfg.timeout_cost) * trunc
         if cfg.departure_cost:  # and leaving the teacher's route costs a little on every step it happens
-            reward = reward - float(cfg.departure_cost) * (self.buf.actions[t, sl] != self.buf.teacher[t, sl])
+            taught = self.buf.teacher[t, sl] if not self.sets else split_labels(self.buf.teacher[t, sl])[0]
+            reward = reward - float(cfg.departure_cost) * (self.buf.actions[t, sl] != taught)
         self.buf.put_outcome(t, sl, reward, done)
         ep_ret, ep_len = self.ep_ret[sl], self.ep_len[sl]  # views
         ep_ret += reward
@@ -399,10 +444,17 @@ class PPOTrainer:
         act = torch.as_tensor(buf.actions.reshape(-1))
         old_logp = torch.as_tensor(buf.logp.reshape(-1))
         teach = torch.as_tensor(buf.teacher.reshape(-1))
+        win = None  # labels='set': the mask [B, 5] of the actions that still win
+        if self.sets:
+            acts, masks = split_labels(buf.teacher.reshape(-1))
+            teach = torch.as_tensor(acts)
+            win = torch.as_tensor((masks[:, None] >> np.arange(5)) & 1 == 1)
         adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(ret)
         has_teacher = bool(cfg.teacher)
+        dep_w = float(cfg.oracle_departure_weight)
         bc_w = 1.0 if imitating else self._bc_weight()
         acc: dict[str, list[float]] = {k: [] for k in ("pl", "vl", "ent", "kl", "cf", "il", "agree")}
+        dep_hits = [0, 0]
         for _ in range(cfg.update_epochs):
             perm = torch.randperm(cfg.batch)
             for s in range(0, cfg.batch, cfg.minibatch_size):
@@ -412,7 +464,19 @@ class PPOTrainer:
                 ent = -(logp_all.exp() * logp_all).sum(1).mean()
                 v_loss = 0.5 * ((v - ret_t[mb]) ** 2).mean()
                 loss = cfg.vf_coef * v_loss
-                if has_teacher and bc_w > 0:
+                if has_teacher and bc_w > 0 and win is not None:  # the policy's mass on the winning set
+                    m = win[mb]
+                    per = -torch.logsumexp(logp_all.masked_fill(~m, float("-inf")), 1)
+                    w = torch.where(teach[mb] != obs["rule"][mb], dep_w, 1.0) if dep_w != 1.0 else torch.ones_like(per)
+                    il = (w * per).sum() / w.sum()
+                    loss = loss + bc_w * il
+                    acc["il"].append(il.item())
+                elif has_teacher and bc_w > 0 and dep_w != 1.0:  # departures from the prior's route weigh more
+                    w = torch.where(teach[mb] != obs["rule"][mb], dep_w, 1.0)
+                    il = (w * F.nll_loss(logp_all, teach[mb], reduction="none")).sum() / w.sum()
+                    loss = loss + bc_w * il
+                    acc["il"].append(il.item())
+                elif has_teacher and bc_w > 0:
                     il = F.nll_loss(logp_all, teach[mb])
                     loss = loss + bc_w * il
                     acc["il"].append(il.item())
@@ -434,11 +498,23 @@ class PPOTrainer:
                 self.opt.step()
                 acc["vl"].append(v_loss.item())
                 acc["ent"].append(ent.item())
-                if has_teacher:
+                if has_teacher and win is not None:  # agreement: the greedy action is in the winning set
+                    acc["agree"].append(win[mb].gather(1, logits.argmax(1)[:, None]).float().mean().item())
+                elif has_teacher:
                     acc["agree"].append((logits.argmax(1) == teach[mb]).float().mean().item())
+                if self.oracles and "rule" in obs:  # how well the oracle's departures are learned (not a column)
+                    dep = teach[mb] != obs["rule"][mb]
+                    if win is not None:  # the route's action loses: is the greedy one in the winning set?
+                        dep = ~win[mb].gather(1, obs["rule"][mb][:, None]).squeeze(1)
+                        dep_hits[0] += int(win[mb][dep].gather(1, logits.argmax(1)[dep][:, None]).sum())
+                    else:
+                        dep_hits[0] += int((logits.argmax(1)[dep] == teach[mb][dep]).sum())
+                    dep_hits[1] += int(dep.sum())
         names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
         names.update(il="imitation_loss", agree="teacher_agreement")
         self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v}
+        if dep_hits[1]:
+            self.departure_agreement = dep_hits[0] / dep_hits[1]
 
     def _log(self, ev: dict[str, Any] | None = None) -> None:
         rec = np.array(self.recent[-100:]) if self.recent else np.zeros((0, 3))
@@ -461,6 +537,8 @@ class PPOTrainer:
             )
         row["best_eval_success"] = self.c["best"]
         self.log.write(row)
+        if self.oracles:
+            self._say(f"frames {self.c['frames']:,}: oracle teacher {json.dumps(self.oracle_stats())}")
 
     def _evaluate_and_save(self) -> float:
         """Certified evaluation, best / pretrained / last checkpoints; returns its seconds (not training time)."""
@@ -509,6 +587,7 @@ class PPOTrainer:
             "wall_s": round(float(self.c["wall"]), 1),
             "command": self.command,
             "teacher": self.cfg.teacher,
+            **({"oracle_labels": self.oracle_stats()} if self.oracles else {}),
             "eval": ev,
         }
 
