@@ -51,12 +51,17 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1")
     ap.add_argument("--algos", default="ours,ppo,dqn", help="ours, ppo, dqn (SB3's)")
     ap.add_argument("--ours-set", action="append", default=[], metavar="K=V", help="override in our config only")
+    ap.add_argument("--pool-seed", type=int, default=None, help="training pool's seed (default: each run's)")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--table", action="store_true", help="only print --out's results as a Markdown table")
     args = ap.parse_args()
+    if args.table:
+        with open(args.out, encoding="utf-8") as f:
+            print(table(json.load(f)))
+        return
     import torch
     from ppo_learning_curve import reference
 
-    from firenav.bench.certify import training_pool_for
     from firenav.io import atomic_write_json
     from firenav.training import peers_rl as P
     from firenav.training.config import preset
@@ -89,19 +94,19 @@ def main() -> None:
         "ours_overrides": ours_over,
         "torch_threads": int(cfg.threads),
         "nice": os.nice(0),
+        "pool_seed": args.pool_seed if args.pool_seed is not None else "each run's seed",
         "cpus": os.cpu_count(),
         "runs": [],
     }
     for seed in [int(s) for s in args.seeds.split(",")]:
         scfg = cfg.replace(seed=seed)
-        pool = training_pool_for(scfg)  # certified once per building and seed (cached), outside every budget
+        # certified once per building and seed (cached), outside every budget
+        pool = P.training_pool(scfg, args.pool_seed)
         for algo in [a.strip() for a in args.algos.split(",") if a.strip()]:
             t0, load0 = time.perf_counter(), P.load_avg()
             if algo == "ours":
                 with tempfile.TemporaryDirectory() as d:
-                    r = P.train_ours(
-                        scfg.replace(**ours_over), d, pool, specs, 60 * args.minutes, args.eval_every
-                    )
+                    r = P.train_ours(scfg.replace(**ours_over), d, pool, specs, 60 * args.minutes, args.eval_every)
             elif algo in ("ppo", "dqn"):
                 r = P.train_sb3(algo, scfg, pool, specs, 60 * args.minutes, args.eval_every)
             else:
@@ -117,6 +122,28 @@ def main() -> None:
             atomic_write_json(args.out, out)
     plot(out, base + ".png")
     print(json.dumps({"levels": levels, "episodes": len(specs)}))
+    print(table(out))
+
+
+def table(out: dict) -> str:
+    """One row per run: frames, start / final / best success, time (and frames) to each level or 'not reached'."""
+    names = list(out["levels"])
+    head = ["learner", "seed", "frames in budget", "frames/s", "start", "final", "best", "departure (final)"]
+    head += [f"to {n} ({out['levels'][n]:.1%})" for n in names] + ["load avg (1 min) before / after"]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in out["runs"]:
+        cells = [r["algo"], str(r["seed"]), f"{r['final_frames']:,}", f"{r['frames_per_train_s']:,.0f}"]
+        cells += [f"{r[k]:.1%}" for k in ("start_success", "final_success", "best_success")]
+        cells.append(f"{r['final_departure']:.1%}")
+        for n in names:
+            t = r["thresholds"][n]
+            if t["time_s"] is None:
+                cells.append(f"not reached (final {r['final_success']:.1%})")
+            else:
+                cells.append(("at start" if t["at_start"] else f"{t['time_s']:.0f} s") + f", {t['frames']:,} frames")
+        cells.append(f"{r['load_avg_before'][0]:.1f} / {r['load_avg_after'][0]:.1f}")
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
 
 
 def plot(out: dict, path: str) -> None:

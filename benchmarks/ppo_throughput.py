@@ -6,8 +6,11 @@ Prints JSON: frames/s of each (env, sensors, acting, updates; no evaluation), in
     .venv/bin/python benchmarks/ppo_throughput.py [--config rl-residual] [--frames 16384] [--repeats 3] [--double]
 
 Both learn from the same certified-pool episodes (`--pool-per-level`, default 32: the presets' cached pool; a
-pool episode's developed fire is cached in both). SB3 reads seen_fire as float32 and thermal as a float tensor
-(its rollout buffer stores float32); ours keeps uint8 thermal and int8 seen_fire. `--env-only` adds the env alone
+pool episode's developed fire is cached in both). SB3's policy is our network with our residual prior
+(firenav/training/peers_rl.py). SB3 reads seen_fire as float32 and thermal as a float tensor (its rollout buffer
+stores float32); ours keeps uint8 thermal and int8 seen_fire. Each learner's time split (µs per frame) is printed:
+ours from `PPOTrainer.timing`, SB3's from timers around its collect_rollouts, train and the VecEnv's step_wait.
+`--env-only` adds the env alone
 under random actions (the ceiling of any learner on this machine). `--double` adds ours with
 `double_buffer=True` (two half vector envs, each stepped in a worker thread while the network acts on the other)
 to each round (ours, ours double-buffered, SB3, ...) and reports its ratios to ours and to SB3, and the trainer's
@@ -63,110 +66,45 @@ def bench_ours(cfg, pool, frames: int, split: dict[str, float] | None = None) ->
 
 
 def make_sb3(cfg, pool):
-    """SB3 PPO over an SB3 VecEnv wrapping one native vector env; its features extractor is our network's trunk
-    (same convolutions and layers), net_arch [] so its heads are Linear(hidden, 5) and Linear(hidden, 1)."""
-    import gymnasium as gym
-    from gymnasium import spaces
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
-    from stable_baselines3.common.vec_env import VecEnv
+    """SB3 PPO over an SB3 VecEnv wrapping one native vector env built as our trainer builds its own, with our
+    network as its policy (firenav/training/peers_rl.py: our trunk as the features extractor, net_arch [], our
+    residual prior on the logits; tests/test_peers_rl.py checks that our weights give our logits in it)."""
+    from firenav.training import peers_rl
 
-    from firenav.agents.ppo import ActorCritic, architecture
-    from firenav.training.ppo import env_kwargs
-
-    kw = env_kwargs(cfg, True)
-    kw["sensors"] = tuple(cfg.sensors)
-    N = cfg.num_envs
-
-    class Vec(VecEnv):
-        def __init__(self) -> None:
-            self.env = firenav.make_vec("firenav/Building-v0", N, autoreset_mode="SameStep", **kw)
-            if pool:
-                self.env.set_episode_pool(pool)
-            sp = self.env.single_observation_space
-            super().__init__(N, spaces.Dict({k: sp[k] for k in cfg.sensors}), self.env.single_action_space)
-            self._a = np.zeros(N, np.int64)
-
-        def reset(self):
-            return self.env.reset(seed=list(range(N)))[0]
-
-        def step_async(self, actions) -> None:
-            self._a = np.asarray(actions, np.int64).reshape(N)
-
-        def step_wait(self):
-            obs, r, term, trunc, info = self.env.step(self._a)
-            done = term | trunc
-            infos: list[dict[str, Any]] = [{} for _ in range(N)]
-            for i in np.flatnonzero(done):
-                infos[i] = {
-                    "terminal_observation": {k: info["final_obs"][k][i] for k in cfg.sensors},
-                    "TimeLimit.truncated": bool(trunc[i] and not term[i]),
-                }
-            return obs, r.astype(np.float32), done, infos
-
-        def close(self) -> None:
-            pass
-
-        def get_attr(self, attr_name, indices=None):
-            return [getattr(self, attr_name, None)] * N
-
-        def set_attr(self, attr_name, value, indices=None) -> None:
-            pass
-
-        def env_method(self, method_name, *args, indices=None, **kwargs):
-            return [None] * N
-
-        def env_is_wrapped(self, wrapper_class, indices=None):
-            return [False] * N
-
-        def seed(self, seed=None):
-            return [seed] * N
-
-    venv = Vec()
-    space = venv.env.single_observation_space
-    arch = architecture(
-        tuple(cfg.sensors), {k: tuple(space[k].shape) for k in cfg.sensors}, cfg.hidden, network=cfg.network
-    )
-
-    class Extractor(BaseFeaturesExtractor):
-        def __init__(self, observation_space: gym.spaces.Dict) -> None:
-            super().__init__(observation_space, features_dim=cfg.hidden)
-            self.net = ActorCritic(arch)
-
-        def forward(self, obs: dict) -> torch.Tensor:
-            # our trunk on SB3's float observations: thermal arrives as float 0..255, seen_fire as float [-1, 1]
-            x = dict(obs)
-            if "seen_fire" in x:
-                x["seen_fire"] = x["seen_fire"] * 127.0
-            return self.net.features(x)
-
-    model = PPO(
-        "MultiInputPolicy",
-        venv,
-        n_steps=cfg.num_steps,
-        batch_size=cfg.minibatch_size,
-        n_epochs=cfg.update_epochs,
-        learning_rate=cfg.lr,
-        gamma=cfg.gamma,
-        gae_lambda=cfg.gae_lambda,
-        clip_range=cfg.clip_coef,
-        ent_coef=cfg.ent_coef,
-        vf_coef=cfg.vf_coef,
-        max_grad_norm=cfg.max_grad_norm,
-        policy_kwargs={"features_extractor_class": Extractor, "net_arch": [], "share_features_extractor": True},
-        device="cpu",
-        seed=cfg.seed,
-        verbose=0,
-    )
-    return model
+    return peers_rl.make_model("ppo", peers_rl.make_vec_env(cfg, pool), cfg)
 
 
-def bench_sb3(cfg, pool, frames: int) -> float:
+def _timed(obj: Any, name: str, acc: dict[str, float], key: str) -> None:
+    """Wrap obj.name so that its seconds add up in acc[key] (SB3 calls these through self.)."""
+    fn = getattr(obj, name)
+
+    def wrapper(*a: Any, **kw: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return fn(*a, **kw)
+        finally:
+            acc[key] += time.perf_counter() - t0
+
+    setattr(obj, name, wrapper)
+
+
+def bench_sb3(cfg, pool, frames: int, split: dict[str, float] | None = None) -> float:
     model = make_sb3(cfg, pool)
     model.learn(total_timesteps=cfg.batch * 2)  # warm-up
+    t = {"collect": 0.0, "env": 0.0, "learn": 0.0}
+    _timed(model, "collect_rollouts", t, "collect")  # acting, buffer, env steps, GAE
+    _timed(model, "train", t, "learn")  # epochs of minibatch updates
+    _timed(model.env, "step_wait", t, "env")
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames, reset_num_timesteps=False)
-    return frames / (time.perf_counter() - t0)
+    dt = time.perf_counter() - t0
+    n = model.num_timesteps - cfg.batch * 2
+    if split is not None:  # µs per frame, summed over repeats; "act+store" is collection less the env's steps
+        parts = {"act+store": t["collect"] - t["env"], "env": t["env"], "learn": t["learn"]}
+        parts["other"] = dt - t["collect"] - t["learn"]
+        for k, v in parts.items():
+            split[k] = split.get(k, 0.0) + v * 1e6 / n
+    return n / dt
 
 
 def bench_env(cfg, pool, seconds: float = 5.0) -> float:
@@ -213,13 +151,14 @@ def main() -> None:
     pool = pool_for(cfg, args.pool_per_level)
     ours, double, sb3, env = [], [], [], []
     split: dict[str, float] = {}
+    split_sb3: dict[str, float] = {}
     split_double: dict[str, float] = {}
     load = [os.getloadavg()[0]]
     for _ in range(args.repeats):
         ours.append(bench_ours(cfg, pool, args.frames, split))
         if args.double:
             double.append(bench_ours(cfg.replace(double_buffer=True), pool, args.frames, split_double))
-        sb3.append(bench_sb3(cfg, pool, args.frames))
+        sb3.append(bench_sb3(cfg, pool, args.frames, split_sb3))
         if args.env_only:
             env.append(bench_env(cfg, pool))
         load.append(os.getloadavg()[0])
@@ -246,6 +185,8 @@ def main() -> None:
         "cpus": os.cpu_count(),
     }
     out["ours_us_per_frame"] = {k: round(v / args.repeats, 1) for k, v in split.items()}
+    out["sb3_us_per_frame"] = {k: round(v / args.repeats, 1) for k, v in split_sb3.items()}
+    out["ratio_per_round"] = [round(o / b, 2) for o, b in zip(ours, sb3, strict=True)]
     if double:
         med = statistics.median(double)
         out["ours_double_frames_per_s"] = summ(double)

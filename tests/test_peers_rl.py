@@ -123,5 +123,5 @@ def test_budgeted_runs_and_certified_evaluation(tmp_path):
             r = P.train_sb3(algo, cfg, None, specs, seconds=2.0, eval_every_s=1.0)
         c = r["curve"]
         assert len(c) >= 2 and c[0]["frames"] == 0 and c[-1]["frames"] > 0, (algo, c)
-        assert all(a["frames"] <= b["frames"] for a, b in zip(c, c[1:], strict=False)), algo
+        assert all(a["frames"] < b["frames"] for a, b in zip(c, c[1:], strict=False)), (algo, c)  # no repeats
         assert 2.0 <= r["train_s"] < 8.0, (algo, r["train_s"])

@@ -46,6 +46,19 @@ def arch_of(cfg: PPOConfig, shapes: dict[str, tuple[int, ...]]) -> dict[str, Any
     return architecture(tuple(cfg.sensors), shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor)
 
 
+def training_pool(cfg: PPOConfig, seed: int | None = None) -> list:
+    """The certified training pool `firenav train` gives the trainer for cfg (protocol seed of `seed`, default
+    cfg.seed; cached after the first call); [] for random training episodes."""
+    if cfg.train_episodes != "certified":
+        return []
+    from firenav.bench.certify import training_pool as certified_pool
+
+    s = int(cfg.seed if seed is None else seed)
+    return certified_pool(
+        cfg.scenario, cfg.coverage, cfg.train_pool_per_level, seed=s, max_steps=cfg.max_steps, workers=1
+    )
+
+
 def make_vec_env(cfg: PPOConfig, pool: list | None, seed: int | None = None) -> Any:
     """An SB3 VecEnv of cfg's observations over one native vector env of cfg.num_envs, as `PPOTrainer` makes it."""
     from gymnasium import spaces
@@ -239,6 +252,7 @@ def _point(clock: _Clock, frames: int, res: dict[str, Any], **extra: Any) -> dic
         **extra,
         "success": res["success"],
         "departure": round(float(res["departure"]), 4),
+        "load1": round(os.getloadavg()[0], 2),  # the shared machine's load at this evaluation
     }
 
 
@@ -273,7 +287,8 @@ def train_sb3(
 
     clock.pause(ev)  # the untrained policy (with the prior: the route rule)
     model.learn(total_timesteps=LEARN_FOREVER, callback=Budget())
-    clock.pause(ev)
+    if curve[-1]["frames"] < model.num_timesteps:  # the callback's last evaluation may already be at the end
+        clock.pause(ev)
     venv.close()
     return {"algo": f"sb3-{algo}", "seed": int(cfg.seed), "train_s": round(clock.now(), 1), "curve": curve}
 
@@ -342,4 +357,3 @@ def curve_summary(curve: list[dict[str, Any]]) -> dict[str, Any]:
 
 def load_avg() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
-
