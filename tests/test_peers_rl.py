@@ -111,7 +111,7 @@ def test_budgeted_runs_and_certified_evaluation(tmp_path):
     training clock stops near the budget (evaluation excluded), and a policy that never moves wins nothing."""
     from firenav.training.evaluate import certified_specs
 
-    cfg = _cfg(max_steps=60, timeout_cost=0.0)
+    cfg = _cfg(max_steps=60, timeout_cost=0.0, bc_frames=256)
     specs = certified_specs(cfg.scenario, [0.2, 0.2, 0.5, 0.5], cfg.max_steps)
     assert len(specs) >= 2
     idle = P.evaluate(lambda obs: np.full(len(obs["pointgoal"]), 2), cfg, specs)  # turning left in place
@@ -119,6 +119,8 @@ def test_budgeted_runs_and_certified_evaluation(tmp_path):
     for algo in ("ours", "ppo", "dqn"):
         if algo == "ours":
             r = P.train_ours(cfg, str(tmp_path / "ours"), None, specs, seconds=2.0, eval_every_s=1.0)
+            # rl-tiny imitates first: the trainer's own evaluation at the end of imitation must not run in the budget
+            assert r["imitation_frames"] == cfg.bc_frames and r["timing_s"]["eval"] == 0.0
         else:
             r = P.train_sb3(algo, cfg, None, specs, seconds=2.0, eval_every_s=1.0)
         c = r["curve"]

@@ -298,9 +298,13 @@ def train_ours(
 ) -> dict[str, Any]:
     """Our PPO trainer (imitation, if the preset has it, counts as training time) for `seconds`, evaluated every
     `eval_every_s` by the same evaluation as the peers, on the same episodes."""
-    cfg = cfg.replace(total_frames=10**10, eval_every=10**12, save_every=10**12, time_limit_s=0.0)
+    cfg = cfg.replace(
+        total_frames=10**10, eval_every=10**12, eval_during_imitation=False, save_every=10**12, time_limit_s=0.0
+    )
     tr = PPOTrainer(cfg, out_dir, episode_pool=pool, quiet=True)
-    tr._start_eval = False  # our clock evaluates the start below
+    # the trainer's own evaluations (its start, the end of imitation) would run inside the budget: only ours run
+    tr._start_eval = False
+    tr.c["next_eval"] = 10**15
     clock = _Clock()
     curve: list[dict[str, Any]] = []
 
@@ -318,6 +322,7 @@ def train_ours(
             next_eval += eval_every_s
         tr.run(stop_at=tr.c["frames"] + cfg.batch, snapshot=False)
     clock.pause(ev)
+    assert tr.timing["eval"] == 0.0, "the trainer evaluated inside the budget"
     return {
         "algo": f"firenav-ppo-{cfg.name}",
         "seed": int(cfg.seed),
