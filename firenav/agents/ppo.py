@@ -81,6 +81,9 @@ def route_rule(w: torch.Tensor) -> torch.Tensor:
 PRIOR_SENSORS = ("seen_waypoint", "waypoint")
 """Route vectors a residual policy's prior may follow (`route_rule` reads both: waypoint has no cut_off entry)."""
 
+CRITICS = ("shared", "separate")
+"""Value function on the policy's trunk ('shared') or on its own trunk of the same width ('separate')."""
+
 NETWORKS = ("ppo-small", "ppo-mlp")
 """`ppo-small`: conv branches (module docstring); `ppo-mlp`: the CPU-sized one, thermal average-pooled to 8 x 8
 inside the net and seen_fire flattened, both into the MLP trunk (no convolution: on one CPU core a conv's
@@ -94,17 +97,24 @@ def architecture(
     prior_scale: float = 0.0,
     network: str = "ppo-small",
     prior_sensor: str = "seen_waypoint",
+    critic: str = "shared",
 ) -> dict[str, Any]:
     """What the network is built from (saved in every checkpoint). prior_scale > 0 (needs the prior_sensor among
     the sensors) makes the policy residual: logits = head + prior_scale * onehot(route_rule(prior_sensor)).
     prior_sensor is `seen_waypoint` (rl-residual: D* Lite's rule) or `waypoint` (rl-camera: the pre-incident
-    plan's fire-ignoring route, no planner output)."""
+    plan's fire-ignoring route, no planner output).
+    critic 'separate' (ppo-mlp only) gives the value its own two-layer trunk, so value learning never moves the
+    policy (round 4's value warm-up); 'shared' (the default, and every checkpoint before it) is one trunk."""
     if network not in NETWORKS:
         raise ValueError(f"unknown PPO network {network!r}; known: {', '.join(NETWORKS)}")
     if prior_sensor not in PRIOR_SENSORS:
         raise ValueError(f"prior_sensor must be one of {', '.join(PRIOR_SENSORS)}, got {prior_sensor!r}")
     if prior_scale > 0 and prior_sensor not in sensors:
         raise ValueError(f"a residual policy (prior_scale > 0) needs the {prior_sensor} sensor")
+    if critic not in CRITICS:
+        raise ValueError(f"critic must be one of {', '.join(CRITICS)}, got {critic!r}")
+    if critic == "separate" and network != "ppo-mlp":
+        raise ValueError("critic 'separate' is built for network 'ppo-mlp' only")
     for k in sensors:
         if k not in obs_shapes:
             raise ValueError(f"sensor {k!r} has no observation shape")
@@ -112,7 +122,7 @@ def architecture(
         raise ValueError(f"the PPO network reads 32 x 32 thermal frames, got {tuple(obs_shapes['thermal'])}")
     if "seen_fire" in sensors and tuple(obs_shapes["seen_fire"])[0] != 6:
         raise ValueError(f"the PPO network reads 6-channel seen_fire, got {tuple(obs_shapes['seen_fire'])}")
-    return {
+    arch = {
         "network": network,
         "sensors": list(sensors),
         "obs_shapes": {k: list(obs_shapes[k]) for k in sensors},
@@ -121,6 +131,9 @@ def architecture(
         "prior_scale": float(prior_scale),
         "prior_sensor": prior_sensor,
     }
+    if critic != "shared":  # only then: a shared-trunk architecture (and its checkpoints) stays as it was
+        arch["critic"] = critic
+    return arch
 
 
 class ActorCritic(nn.Module):
@@ -157,6 +170,12 @@ class ActorCritic(nn.Module):
         vdim = sum(int(np.prod(shapes[k])) for k in self.vector_keys)
         h = int(arch["hidden"])
         self.trunk = nn.Sequential(nn.Linear(width + vdim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        self.separate_critic = arch.get("critic", "shared") == "separate"
+        self.critic = (
+            nn.Sequential(nn.Linear(width + vdim, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+            if self.separate_critic
+            else None
+        )
         self.pi = nn.Linear(h, 5)
         self.v = nn.Linear(h, 1)
         # CleanRL's init: orthogonal, small policy head so the first policy is near uniform
@@ -208,12 +227,24 @@ class ActorCritic(nn.Module):
         """The trunk's output [B, hidden] (SB3's features extractor in benchmarks/ppo_throughput.py is this)."""
         return self.features_prepared(self.prepare(x))
 
+    def value_parameters(self) -> list[nn.Parameter]:
+        """The parameters only the value reads: its head, and its own trunk with critic 'separate'. Training
+        these alone (the value warm-up) leaves the policy bit for bit as it was."""
+        mods = [self.v] + ([self.critic] if self.critic is not None else [])
+        return [p for m in mods for p in m.parameters()]
+
+    def value_prepared(self, p: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The value [B] alone (with a shared trunk the trunk is run, but only the head is trained in warm-up)."""
+        z = self.critic(p["flat"]) if self.critic is not None else self.features_prepared(p)
+        return self.v(z).squeeze(1)
+
     def forward_prepared(self, p: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         z = self.features_prepared(p)
         logits = self.pi(z)
         if self.prior_scale > 0:  # residual policy: the route's action gets a fixed head start
             logits = logits + self.prior_scale * F.one_hot(p["rule"], 5).to(logits.dtype)
-        return logits, self.v(z).squeeze(1)
+        zv = self.critic(p["flat"]) if self.critic is not None else z
+        return logits, self.v(zv).squeeze(1)
 
     def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         return self.forward_prepared(self.prepare(x))

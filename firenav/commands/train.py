@@ -205,7 +205,18 @@ def _train_ppo(
                     workers=1,
                 )
                 typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
-            trainer = PPOTrainer(cfg, out, episode_pool=pool, quiet=quiet)
+            focus = None
+            if pool and float(cfg.train_pool_focus) > 0:
+                from firenav.training.focus import focus_list
+                from firenav.training.ppo import env_kwargs
+
+                t0 = time.perf_counter()
+                focus = focus_list(pool, env_kwargs(cfg, False))
+                typer.echo(
+                    f"focus list: {len(focus)} pool episodes the route rule loses ({time.perf_counter() - t0:.0f} s)",
+                    err=True,
+                )
+            trainer = PPOTrainer(cfg, out, episode_pool=pool, quiet=quiet, focus_pool=focus)
             out_dir = out
     except (ValueError, TypeError, FileExistsError, CheckpointError) as exc:
         typer.echo(f"error: {exc}", err=True)

@@ -47,6 +47,11 @@ class PPOConfig(RunConfig):
     departure_cost: float = 0.0
     """Training only: subtracted on every step whose action differs from the teacher's (for rl-residual the
     seen_waypoint route's), a price on leaving the route that only a gain in outcome can pay. 0: off."""
+    train_pool_focus: float = 0.0
+    """Share of training episodes drawn from the focus list: the certified pool episodes the start's route rule
+    (the `seen_waypoint` rule, rl-residual's untrained greedy policy) loses though the oracle wins them, where
+    any gain must come from (firenav.training.focus; the rest are drawn from the whole pool). Needs
+    train_episodes 'certified'. 0: off (every pool episode equally likely)."""
     max_steps: int = 400
     """Episode length limit."""
     num_envs: int = 64
@@ -60,6 +65,9 @@ class PPOConfig(RunConfig):
     the CPU-sized one, firenav.agents.ppo)."""
     prior_scale: float = 0.0
     """Residual policy: logits += prior_scale * onehot(prior_sensor route's action) (0: off; needs prior_sensor)."""
+    critic: str = "shared"
+    """'shared' (the value head on the policy's trunk) or 'separate' (ppo-mlp: the value has its own trunk of the
+    same width, so value learning never moves the policy; firenav.agents.ppo)."""
     prior_sensor: str = "seen_waypoint"
     """Route vector of the residual prior: 'seen_waypoint' (D* Lite's rule) or 'waypoint' (the fire-ignoring
     pre-incident route: no planner output, rl-camera)."""
@@ -85,6 +93,17 @@ class PPOConfig(RunConfig):
     """Value loss weight."""
     max_grad_norm: float = 0.5
     """Gradient L2 clip."""
+    value_warmup_frames: int = 0
+    """RL frames at the start of RL in which only the value learns (its head; with critic 'separate' its whole
+    trunk) on rollouts of the frozen start policy, so the first PPO advantages come from a trained critic and
+    not from a random one. They count in total_frames and rl_frames, not in updates. 0: off."""
+    kl_coef: float = 0.0
+    """Weight of an anchor KL(pi || pi_start) in the PPO loss, pi_start a frozen copy of the policy as RL
+    began (for rl-residual: the route rule with its untrained head). It never fades: a departure must pay for
+    itself in advantage. 0: off."""
+    target_kl: float = 0.0
+    """Stop an update's remaining epochs once an epoch's mean approximate KL to the rollout's policy passes
+    this (CleanRL's target_kl). 0: off."""
     bc_coef: float = 0.1
     """Weight of the imitation (cross-entropy to the teacher) loss during RL, fading to 0 over bc_anneal_frames."""
     bc_anneal_frames: int = 500_000
@@ -147,6 +166,20 @@ class PPOConfig(RunConfig):
                 f"num_envs * num_steps ({self.num_envs * self.num_steps}) must be a multiple of minibatch_size "
                 f"({self.minibatch_size})"
             )
+        if self.critic not in ("shared", "separate"):
+            raise ValueError(f"critic must be 'shared' or 'separate', got {self.critic!r}")
+        if self.critic == "separate" and self.network != "ppo-mlp":
+            raise ValueError("critic 'separate' needs network 'ppo-mlp'")
+        self._check_at_least(0, ("value_warmup_frames",))
+        for name in ("kl_coef", "target_kl"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= float(v) < float("inf"):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        f = self.train_pool_focus
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not 0.0 <= float(f) < 1.0:
+            raise ValueError(f"train_pool_focus must be a fraction in [0, 1), got {f!r}")
+        if float(f) > 0 and self.train_episodes != "certified":
+            raise ValueError("train_pool_focus > 0 needs train_episodes 'certified' (it draws from the pool)")
         if not isinstance(self.double_buffer, bool):
             raise ValueError(f"double_buffer must be true or false, got {self.double_buffer!r}")
         if self.double_buffer and int(self.num_envs) < 2:

@@ -23,6 +23,7 @@ habit, issue 28); the shared parts already live in the training core.
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import sys
@@ -42,6 +43,7 @@ from firenav.io import atomic_write_json
 from firenav.training.checkpoint import load_snapshot, save_snapshot
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import certified_specs, evaluate_certified
+from firenav.training.focus import mix_pool
 from firenav.training.logger import EPISODE_METRICS, MetricsLogger
 from firenav.training.rollout import RolloutStorage
 
@@ -66,6 +68,11 @@ METRICS = (
 )
 """Columns of metrics.csv, in order (eval_* empty on rows without an evaluation)."""
 
+ROUND4_METRICS = ("ref_kl", "epochs")
+"""Appended to METRICS only when a round-4 option is on (value_warmup_frames, kl_coef, target_kl): ref_kl is the
+mean KL(pi || pi_start) over the update's minibatches, epochs the passes it made (target_kl may stop it early).
+Runs without them keep the header they always had, so they resume as before."""
+
 COUNTERS = ("frames", "rl_frames", "updates", "episodes", "wall", "best", "next_eval", "next_save", "next_log")
 
 
@@ -83,11 +90,23 @@ def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
     return kw
 
 
+def anchor_kl(logp: torch.Tensor, ref_logp: torch.Tensor) -> torch.Tensor:
+    """Mean KL(pi || pi_ref) = sum_a pi(a) (log pi(a) - log pi_ref(a)) of log-probabilities [B, A] (the anchor
+    of kl_coef: exactly 0 where the policy is its reference, > 0 wherever it differs)."""
+    return (logp.exp() * (logp - ref_logp)).sum(1).mean()
+
+
 class PPOTrainer:
     """One run in `out_dir`; `run()` trains to bc_frames + total_frames (resumable with resume=True)."""
 
     def __init__(
-        self, cfg: PPOConfig, out_dir: str, resume: bool = False, episode_pool: list | None = None, quiet: bool = False
+        self,
+        cfg: PPOConfig,
+        out_dir: str,
+        resume: bool = False,
+        episode_pool: list | None = None,
+        quiet: bool = False,
+        focus_pool: list | None = None,
     ) -> None:
         self.cfg, self.out, self.quiet = cfg, out_dir, quiet
         prog = "firenav" if sys.argv[0].endswith(("cli.py", "firenav")) else os.path.basename(sys.argv[0])
@@ -109,6 +128,17 @@ class PPOTrainer:
             for sl in self.parts
         ]
         self.env = self.envs[0]  # the one vector env when double_buffer is off
+        #: share of the pool list's draws that come from the focus list (train_pool_focus; 0 when off)
+        self.focus_share = 0.0
+        if episode_pool and float(cfg.train_pool_focus) > 0 and not resume:
+            if not focus_pool:
+                raise ValueError("train_pool_focus > 0 needs the focus list (firenav train passes it)")
+            n_pool = len(episode_pool)
+            episode_pool, self.focus_share = mix_pool(list(episode_pool), list(focus_pool), cfg.train_pool_focus)
+            self._say(
+                f"focus: {len(focus_pool)} of {n_pool} pool episodes lost by the route rule, drawn "
+                f"{self.focus_share:.3f} of the time ({len(episode_pool)} pool entries)"
+            )
         if episode_pool:
             for env in self.envs:
                 env.set_episode_pool(list(episode_pool))
@@ -121,9 +151,20 @@ class PPOTrainer:
         space = self.env.single_observation_space
         self.sensors = tuple(cfg.sensors)
         shapes = {k: tuple(space[k].shape) for k in self.sensors}
-        self.arch = architecture(self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor)
+        self.arch = architecture(
+            self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor, cfg.critic
+        )
         self.net = ActorCritic(self.arch)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
+        #: the frozen start policy of the KL anchor (kl_coef > 0): the network as RL begins (copied again at the
+        #: first RL update, after any imitation), part of the snapshot
+        self.ref: ActorCritic | None = None
+        if float(cfg.kl_coef) > 0:
+            self.ref = copy.deepcopy(self.net).eval()
+            for p in self.ref.parameters():
+                p.requires_grad_(False)
+        self.round4 = bool(cfg.value_warmup_frames or cfg.kl_coef or cfg.target_kl)
+        self.metrics = METRICS + (ROUND4_METRICS if self.round4 else ())
         specs = {}
         for k in self.sensors:
             shape = tuple(space[k].shape)
@@ -145,7 +186,7 @@ class PPOTrainer:
         #: updates) and evaluating, since this process started (docs/PERFORMANCE.md); not state
         self.timing = {"act": 0.0, "env": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
         if resume:
-            own, st = load_snapshot(os.path.join(out_dir, "state"), {"net": self.net}, self.opt, self.envs)
+            own, st = load_snapshot(os.path.join(out_dir, "state"), self._modules(), self.opt, self.envs)
             free = ("total_frames", "time_limit_s", "eval_every", "save_every", "log_every", "threads")
             learned = {k: v for k, v in json.loads(cfg.to_json()).items() if k not in free}
             try:  # through PPOConfig: fields added since the snapshot was made take their defaults
@@ -161,7 +202,7 @@ class PPOTrainer:
             self.ep_ret, self.ep_len = own["ep_ret"], own["ep_len"]
             self.enc = {k[4:]: v for k, v in own.items() if k.startswith("obs_")}
             self.teacher_now = own.get("teacher")
-            self.log = MetricsLogger(out_dir, METRICS, resume_rows=int(st["log_rows"]))
+            self.log = MetricsLogger(out_dir, self.metrics, resume_rows=int(st["log_rows"]))
         else:
             atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
             parts = [
@@ -171,10 +212,14 @@ class PPOTrainer:
             # the newest observation of all N envs in stored form, and the teacher's action for it
             self.enc = {k: np.concatenate([p[0][k] for p in parts]) for k in self.sensors}
             self.teacher_now = np.concatenate([p[1] for p in parts]) if cfg.teacher else None
-            self.log = MetricsLogger(out_dir, METRICS)
+            self.log = MetricsLogger(out_dir, self.metrics)
         atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
 
     # --- helpers ------------------------------------------------------------------------------------------
+    def _modules(self) -> dict[str, torch.nn.Module]:
+        """What a snapshot holds of the networks: the learner's, and the KL anchor's frozen start when on."""
+        return {"net": self.net} if self.ref is None else {"net": self.net, "ref": self.ref}
+
     def _observe(self, obs: dict[str, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
         """An observation in stored form, and the teacher's action for it."""
         cfg = self.cfg
@@ -392,14 +437,28 @@ class PPOTrainer:
         cfg = self.cfg
         with torch.no_grad():  # the parameter-free part of the forward pass, once per rollout (not per epoch)
             obs = self.net.prepare(to_tensors(buf.flat()))
+        if not imitating and self.c["rl_frames"] < int(cfg.value_warmup_frames):
+            self._warm_value(obs, torch.as_tensor(ret))
+            return
+        ref_logp = None
+        if self.ref is not None and not imitating:
+            if self.c["updates"] == 0:  # the first PPO update: the anchor is the policy as it is now (after
+                # imitation and value warm-up, which leaves the policy as it was)
+                self.ref.load_state_dict(self.net.state_dict())
+            with torch.no_grad():
+                ref_logp = F.log_softmax(self.ref.forward_prepared(obs)[0], 1)
         act = torch.as_tensor(buf.actions.reshape(-1))
         old_logp = torch.as_tensor(buf.logp.reshape(-1))
         teach = torch.as_tensor(buf.teacher.reshape(-1))
         adv_t, ret_t = torch.as_tensor(adv), torch.as_tensor(ret)
         has_teacher = bool(cfg.teacher)
         bc_w = 1.0 if imitating else self._bc_weight()
-        acc: dict[str, list[float]] = {k: [] for k in ("pl", "vl", "ent", "kl", "cf", "il", "agree")}
-        for _ in range(cfg.update_epochs):
+        acc: dict[str, list[float]] = {k: [] for k in ("pl", "vl", "ent", "kl", "cf", "il", "agree", "rk", "ep")}
+        for epoch in range(cfg.update_epochs):
+            if epoch and cfg.target_kl and not imitating:  # CleanRL's target_kl: the last epoch went too far
+                if float(np.mean(acc["kl"][-(cfg.batch // cfg.minibatch_size) :])) > float(cfg.target_kl):
+                    break
+            acc["ep"].append(1.0)
             perm = torch.randperm(cfg.batch)
             for s in range(0, cfg.batch, cfg.minibatch_size):
                 mb = perm[s : s + cfg.minibatch_size]
@@ -419,6 +478,10 @@ class PPOTrainer:
                     a = (a - a.mean()) / (a.std() + 1e-8)
                     pg = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
                     loss = loss + pg - cfg.ent_coef * ent
+                    if ref_logp is not None:  # the anchor: KL(pi || pi_start), never faded
+                        rk = anchor_kl(logp_all, ref_logp[mb])
+                        loss = loss + float(cfg.kl_coef) * rk
+                        acc["rk"].append(rk.item())
                     with torch.no_grad():
                         acc["kl"].append(float(((ratio - 1) - (logp - old_logp[mb])).mean()))
                         acc["cf"].append(float(((ratio - 1).abs() > cfg.clip_coef).float().mean()))
@@ -433,14 +496,42 @@ class PPOTrainer:
                 if has_teacher:
                     acc["agree"].append((logits.argmax(1) == teach[mb]).float().mean().item())
         names = {"pl": "policy_loss", "vl": "value_loss", "ent": "entropy", "kl": "approx_kl", "cf": "clip_frac"}
-        names.update(il="imitation_loss", agree="teacher_agreement")
-        self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v}
+        names.update(il="imitation_loss", agree="teacher_agreement", rk="ref_kl")
+        self.stats = {names[k]: float(np.mean(v)) for k, v in acc.items() if v and k != "ep"}
+        if self.round4:
+            self.stats["epochs"] = float(len(acc["ep"]))
+
+    def _warm_value(self, obs: dict[str, torch.Tensor], ret: torch.Tensor) -> None:
+        """Value warm-up (value_warmup_frames): the value loss alone, stepped on the value's own parameters
+        (`ActorCritic.value_parameters`); every other gradient is dropped before Adam's step, and Adam skips a
+        parameter without one, so the policy stays bit for bit the start's."""
+        cfg = self.cfg
+        vparams = self.net.value_parameters()
+        own = {id(p) for p in vparams}
+        others = [p for p in self.net.parameters() if id(p) not in own]
+        vl = []
+        for _ in range(cfg.update_epochs):
+            perm = torch.randperm(cfg.batch)
+            for s in range(0, cfg.batch, cfg.minibatch_size):
+                mb = perm[s : s + cfg.minibatch_size]
+                v = self.net.value_prepared({k: x[mb] for k, x in obs.items()})
+                v_loss = 0.5 * ((v - ret[mb]) ** 2).mean()
+                self.opt.zero_grad(set_to_none=True)
+                (cfg.vf_coef * v_loss).backward()
+                for p in others:
+                    p.grad = None
+                torch.nn.utils.clip_grad_norm_(vparams, cfg.max_grad_norm)
+                self.opt.step()
+                vl.append(v_loss.item())
+        self.stats = {"value_loss": float(np.mean(vl)), "epochs": float(cfg.update_epochs)}
 
     def _log(self, ev: dict[str, Any] | None = None) -> None:
         rec = np.array(self.recent[-100:]) if self.recent else np.zeros((0, 3))
         row: dict[str, Any] = {k: self.c[k] for k in ("frames", "rl_frames", "updates", "episodes")}
         row.update(wall_s=round(self.c["wall"], 2), fps=round(self.c["frames"] / max(self.c["wall"], 1e-9), 1))
         row["phase"] = "imitate" if self.c["frames"] <= self.cfg.bc_frames and self.cfg.bc_frames else "rl"
+        if row["phase"] == "rl" and 0 < self.c["rl_frames"] <= int(self.cfg.value_warmup_frames):
+            row["phase"] = "warmup"
         row.update(self.stats)
         if len(rec):
             row.update(
@@ -523,7 +614,7 @@ class PPOTrainer:
             "last_eval": self.last_eval,
             "log_rows": self.log.rows,
         }
-        save_snapshot(os.path.join(self.out, "state"), {"net": self.net}, self.opt, self.envs, arrays, state)
+        save_snapshot(os.path.join(self.out, "state"), self._modules(), self.opt, self.envs, arrays, state)
 
 
 def load_run_config(run_dir: str) -> PPOConfig:
