@@ -161,7 +161,9 @@ def test_resume_is_exact_with_the_round4_options(tmp_path) -> None:
         eval_episodes=4,
         value_warmup_frames=256,
         kl_coef=0.5,
-        target_kl=0.001,
+        target_kl=1e-5,
+        update_epochs=4,
+        lr=3e-3,
         train_pool_focus=0.5,
     )
     focus = pool[:2]
