@@ -186,6 +186,13 @@ def test_sb3_peer_env_and_certified_evaluation():
             assert np.all(obs["thermal"][i] == obs["thermal"][i][-1])  # the new episode's stack restarts
     assert ended == 2
     model = P.make_sb3_model("dqn", venv, cfg, seed=0)
+    # its epsilon follows ours over learn(LEARN_FOREVER): eps_start -> eps_end over eps_frames, then flat (a plain
+    # exploration_fraction of 0.1 kept it near 1 for any minutes-long budget)
+    at = [
+        model.exploration_schedule(1.0 - f / P.LEARN_FOREVER) for f in (0, cfg.eps_frames // 2, cfg.eps_frames, 10**7)
+    ]
+    mid = (cfg.eps_start + cfg.eps_end) / 2
+    assert at == pytest.approx([cfg.eps_start, mid, cfg.eps_end, cfg.eps_end], abs=1e-6), at
     model.learn(total_timesteps=64)
     specs = P.certified_specs("tiny", coverages=(0.05,), per_level=2)
     res = P.evaluate_specs(P.sb3_policy_fn(model, cfg), cfg, specs, epsilon=0.0, per_episode=True)

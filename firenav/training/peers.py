@@ -210,6 +210,10 @@ def make_sb3_vec_env(cfg: DQNConfig, num_envs: int, seed: int = 0) -> Any:
     return SB3FireVecEnv()
 
 
+LEARN_FOREVER = 10**9
+"""total_timesteps of SB3's learn(): the wall-clock callback stops it. SB3 schedules exploration as a fraction of
+this, so DQN's fraction is scaled to it (below)."""
+
 SB3_BUFFER = 10_000
 """SB3 DQN's replay size: its buffer keeps every stacked observation twice (obs and next_obs, 4 x 64 x 64 uint8
 plus float32 seen_fire: about 43 KB a transition, 0.43 GB for 10,000), against 5.5 KB a frame in ours."""
@@ -234,7 +238,11 @@ def make_sb3_model(algo: str, venv: Any, cfg: DQNConfig, seed: int) -> Any:
             train_freq=max(1, cfg.train_every // cfg.num_envs),
             gradient_steps=1,
             target_update_interval=max(1, cfg.target_update_frames // cfg.num_envs),
-            exploration_fraction=0.1,
+            # ours: epsilon eps_start -> eps_end over eps_frames. SB3 counts the fraction of total_timesteps, which is
+            # LEARN_FOREVER here; a plain 0.1 kept epsilon near 1 for the whole of a minutes-long budget (1e8 frames)
+            exploration_initial_eps=float(cfg.eps_start),
+            exploration_final_eps=float(cfg.eps_end),
+            exploration_fraction=int(cfg.eps_frames) / LEARN_FOREVER,
             optimize_memory_usage=False,
             **common,
         )
@@ -296,7 +304,7 @@ def train_sb3(
             return clock.now() < seconds
 
     clock.pause(evaluate)  # the untrained policy
-    model.learn(total_timesteps=10**9, callback=Budget())
+    model.learn(total_timesteps=LEARN_FOREVER, callback=Budget())
     clock.pause(evaluate)
     return {
         "algo": f"sb3-{algo}",
