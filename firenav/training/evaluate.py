@@ -24,6 +24,7 @@ from firenav.agents.dqn.config import EVAL_SEED_BASE, DQNConfig
 from firenav.agents.dqn.inference import Policy as DQNPolicy
 from firenav.agents.dqn.inference import env_kwargs as dqn_env_kwargs
 from firenav.agents.expert import expert_actions
+from firenav.bench.runner import spec_options
 from firenav.fire.scenario import EpisodeSpec
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
@@ -72,10 +73,7 @@ def evaluate_certified(
     sens = tuple(sensors) + (() if "seen_waypoint" in sensors else ("seen_waypoint",))
     kw = dict(env_kwargs, sensors=sens)
     env = firenav.make_vec("firenav/Building-v0", n, **kw)
-    opts = [
-        {"start": s.start, "target": s.target, "heading": s.heading, "fire_seed": s.seed, "coverage": s.coverage}
-        for s in specs
-    ]
+    opts = [spec_options(s) for s in specs]
     obs, _ = env.reset(seed=list(range(n)), options=opts)
     done = np.zeros(n, np.bool_)
     success = np.zeros(n, np.bool_)

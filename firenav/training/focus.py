@@ -22,6 +22,7 @@ import numpy as np
 
 import firenav
 from firenav.agents.expert import expert_actions
+from firenav.bench.runner import spec_options
 from firenav.fire.scenario import EpisodeSpec
 from firenav.io import atomic_write_json
 
@@ -40,10 +41,7 @@ def route_rule_outcomes(specs: list[EpisodeSpec], env_kwargs: dict[str, Any], ch
         part = specs[lo : lo + chunk]
         n = len(part)
         env = firenav.make_vec("firenav/Building-v0", n, **kw)
-        opts = [
-            {"start": s.start, "target": s.target, "heading": s.heading, "fire_seed": s.seed, "coverage": s.coverage}
-            for s in part
-        ]
+        opts = [spec_options(s) for s in part]
         obs, _ = env.reset(seed=list(range(n)), options=opts)
         done = np.zeros(n, np.bool_)
         while not done.all():

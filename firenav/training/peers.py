@@ -275,22 +275,10 @@ class _Clock:
             self._since = None
 
 
-def train_sb3(
-    algo: str, cfg: DQNConfig, specs: list, seconds: float, eval_every_s: float, seed: int = 0, num_envs: int = 8
-) -> dict[str, Any]:
-    """Train an SB3 peer for `seconds` of training wall-clock; the certified success every `eval_every_s`."""
-    import torch
+def learn_within(model: Any, clock: _Clock, seconds: float, eval_every_s: float, evaluate: Callable[[], Any]) -> None:
+    """SB3's learn() until `clock` passes `seconds` of training, with `evaluate` run (clock stopped) every
+    `eval_every_s`: the budget of every SB3 peer (here and in `peers_rl`)."""
     from stable_baselines3.common.callbacks import BaseCallback
-
-    torch.set_num_threads(int(cfg.threads))
-    venv = make_sb3_vec_env(cfg, num_envs, seed)
-    model = make_sb3_model(algo, venv, cfg, seed)
-    clock = _Clock()
-    curve: list[dict[str, Any]] = []
-
-    def evaluate() -> None:
-        res = evaluate_specs(sb3_policy_fn(model, cfg), cfg, specs, seed=seed)
-        curve.append({"train_s": round(clock.now(), 1), "frames": int(model.num_timesteps), "success": res["success"]})
 
     class Budget(BaseCallback):
         def __init__(self) -> None:
@@ -303,8 +291,27 @@ def train_sb3(
                 self.next_eval += eval_every_s
             return clock.now() < seconds
 
-    clock.pause(evaluate)  # the untrained policy
     model.learn(total_timesteps=LEARN_FOREVER, callback=Budget())
+
+
+def train_sb3(
+    algo: str, cfg: DQNConfig, specs: list, seconds: float, eval_every_s: float, seed: int = 0, num_envs: int = 8
+) -> dict[str, Any]:
+    """Train an SB3 peer for `seconds` of training wall-clock; the certified success every `eval_every_s`."""
+    import torch
+
+    torch.set_num_threads(int(cfg.threads))
+    venv = make_sb3_vec_env(cfg, num_envs, seed)
+    model = make_sb3_model(algo, venv, cfg, seed)
+    clock = _Clock()
+    curve: list[dict[str, Any]] = []
+
+    def evaluate() -> None:
+        res = evaluate_specs(sb3_policy_fn(model, cfg), cfg, specs, seed=seed)
+        curve.append({"train_s": round(clock.now(), 1), "frames": int(model.num_timesteps), "success": res["success"]})
+
+    clock.pause(evaluate)  # the untrained policy
+    learn_within(model, clock, seconds, eval_every_s, evaluate)
     clock.pause(evaluate)
     return {
         "algo": f"sb3-{algo}",

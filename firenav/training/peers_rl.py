@@ -31,11 +31,9 @@ import firenav
 from firenav.agents.ppo import INT8_SCALE, ActorCritic, architecture
 from firenav.training.config import PPOConfig
 from firenav.training.evaluate import evaluate_certified
-from firenav.training.peers import _Clock
+from firenav.training.peers import LEARN_FOREVER, _Clock, learn_within
 from firenav.training.ppo import PPOTrainer, env_kwargs
 
-LEARN_FOREVER = 10**9
-"""total_timesteps of every SB3 learn(): the wall-clock callback stops it."""
 SB3_DQN_BUFFER = 50_000
 """SB3 DQN's replay size in transitions. Its Dict buffer keeps obs and next_obs in the space's dtypes: thermal
 uint8 1 KB plus seen_fire float32 5.4 KB plus vectors, about 13 KB a transition, 0.65 GB for 50,000."""
@@ -260,7 +258,6 @@ def train_sb3(
     algo: str, cfg: PPOConfig, pool: list | None, specs: list, seconds: float, eval_every_s: float
 ) -> dict[str, Any]:
     """An SB3 peer on cfg's observations for `seconds` of training wall-clock, evaluated every `eval_every_s`."""
-    from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(int(cfg.threads))
     venv = make_vec_env(cfg, pool)
@@ -274,19 +271,9 @@ def train_sb3(
         res = evaluate(sb3_greedy(model, sensors), cfg, specs)
         curve.append(_point(clock, model.num_timesteps, res))
 
-    class Budget(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.next_eval = eval_every_s
-
-        def _on_step(self) -> bool:
-            if clock.now() >= self.next_eval:
-                clock.pause(ev)  # predict() leaves training mode off, as collection has it anyway
-                self.next_eval += eval_every_s
-            return clock.now() < seconds
-
     clock.pause(ev)  # the untrained policy (with the prior: the route rule)
-    model.learn(total_timesteps=LEARN_FOREVER, callback=Budget())
+    # predict() in the evaluations leaves training mode off, as collection has it anyway
+    learn_within(model, clock, seconds, eval_every_s, ev)
     if curve[-1]["frames"] < model.num_timesteps:  # the callback's last evaluation may already be at the end
         clock.pause(ev)
     venv.close()
