@@ -691,10 +691,25 @@ def training_pool(
 
 
 def training_pool_for(cfg: Any) -> list[EpisodeSpec]:
-    """The certified training pool of a `DQNConfig` (`train_episodes='certified'`; [] otherwise): its scenario,
-    coverage range, `train_pool_per_level`, seed, max_steps and flare-ups; 2 worker processes."""
+    """The certified training pool of a `DQNConfig` / `PPOConfig` (`train_episodes='certified'`; [] otherwise): its
+    scenario, coverage range, `train_pool_per_level`, seed, max_steps and flare-ups; 2 worker processes. For
+    scenario 'generated' (PPO): the pool across `train_pool_buildings` generated buildings
+    (`generated_training_pool`, (building, episode) pairs)."""
     if getattr(cfg, "train_episodes", "random") != "certified":
         return []
+    if cfg.scenario == "generated":  # a pool across generated buildings: (building, episode) pairs
+        pool = generated_training_pool(
+            tuple(cfg.coverage),
+            buildings=int(cfg.train_pool_buildings),
+            episodes_per_building=int(cfg.train_pool_per_building),
+            seed=int(cfg.seed),
+            max_steps=int(cfg.max_steps),
+            flareups=(getattr(cfg, "env_kwargs", None) or {}).get("flareups"),
+            generator=dict(cfg.generator),
+        )
+        if not pool:
+            raise ValueError("no certified training episode in the generated buildings")
+        return pool
     pool = training_pool(
         cfg.scenario,
         tuple(cfg.coverage),
@@ -707,3 +722,122 @@ def training_pool_for(cfg: Any) -> list[EpisodeSpec]:
     if not pool:
         raise ValueError(f"no certified training episode for scenario {cfg.scenario!r}")
     return pool
+
+
+# --- a certified pool across generated buildings ------------------------------------------------------------
+
+GEN_POOL_BUILDING_SEED_BASE = 5_000_000
+"""Generator seeds of the cross-building training pool's buildings: building i is `generate_building(seed=
+GEN_POOL_BUILDING_SEED_BASE + i)`. Far from every plan anything is evaluated on (the paper building is generator
+seed 1, the held-out plans of the generalisation study 90001-90003), so no evaluation plan is trained on."""
+
+
+def generated_pool_protocol(
+    building: Building,
+    index: int,
+    coverages: tuple[float, ...],
+    episodes: int,
+    seed: int = 0,
+    max_steps: int = 400,
+    flareups: int | None = None,
+) -> Protocol:
+    """The certified protocol of building `index` of a cross-building pool: ONE coverage level,
+    coverages[index % len(coverages)], with `episodes` slots (so the building's episodes have `episodes` distinct
+    targets, and the pool's buildings cycle through the levels), protocol seed TRAIN_PROTOCOL_SEED_BASE + seed
+    (never a benchmark's), the training pool's caps (16 draws, 2 replacements). Plan and fire fingerprints are
+    stamped as `bench.protocol.resolve` does, so the list is cached by fingerprint like any certified list."""
+    from dataclasses import replace
+
+    from firenav.bench.protocol import Protocol, fire_fingerprint, plan_fingerprint
+
+    proto = Protocol(
+        scenario=building.name,  # a label: the building itself is passed along (never loaded by name)
+        coverages=(float(coverages[int(index) % len(coverages)]),),
+        episodes=int(episodes),
+        seed=TRAIN_PROTOCOL_SEED_BASE + int(seed),
+        max_steps=int(max_steps),
+        flareups=flareups,
+        max_draws=16,
+        max_replacements=2,
+    )
+    proto.validate()
+    return replace(proto, plan_sha256=plan_fingerprint(building), fire_sha256=fire_fingerprint(proto))
+
+
+def generated_pool_cache() -> Path:
+    """Where the cross-building pool's certified lists are cached: `cache_dir()/generated/`, one file per
+    building and protocol (kept apart from the benchmark lists, whose look-up scans its folder for slices)."""
+    return cache_dir() / "generated"
+
+
+def generated_training_pool(
+    coverage: tuple[float, float],
+    buildings: int = 96,
+    episodes_per_building: int = 8,
+    levels: int = 8,
+    seed: int = 0,
+    max_steps: int = 400,
+    flareups: int | None = None,
+    generator: dict[str, Any] | None = None,
+    progress: bool = False,
+    time_limit_s: float | None = None,
+    cache: bool = True,
+) -> list[tuple[Building, EpisodeSpec]]:
+    """Oracle-certified training episodes across `buildings` generated buildings (`PPOConfig.scenario='generated'`
+    with `train_episodes='certified'`): (building, episode) pairs for `FireVectorEnv.set_episode_pool`.
+
+    Building i is `generate_building(seed=GEN_POOL_BUILDING_SEED_BASE + i, **generator)` (the paper building's
+    3 x 21 x 41 by default); its episodes are certified on `generated_pool_protocol` (one of `levels` coverage
+    levels evenly over `coverage`, cycling with i; `episodes_per_building` slots). Each building's list is
+    cached under `generated_pool_cache()`, so the oracle's cost (about 1 s an episode) is paid once; the pool is
+    a function of its arguments alone. `time_limit_s` (pre-certifying in the background) stops after the
+    building that passes it, returning the buildings done; unfilled slots are left out."""
+    from firenav.world.generator import generate_building
+
+    lo, hi = float(coverage[0]), float(coverage[1])
+    if not 0.0 <= lo <= hi <= 1.0:
+        raise ValueError(f"training pool coverage must satisfy 0 <= lo <= hi <= 1, got {coverage!r}")
+    for name, v in (("buildings", buildings), ("episodes_per_building", episodes_per_building), ("levels", levels)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"generated training pool: {name} must be an int >= 1, got {v!r}")
+    gen = dict(generator or {"floors": 3, "height": 21, "width": 41})
+    if "seed" in gen:
+        raise ValueError("generated training pool: the generator's seed is the pool's (building i: base + i)")
+    covs = tuple(sorted({round(float(c), 3) for c in np.linspace(lo, hi, int(levels))}))
+    folder = generated_pool_cache()
+    t0 = time.perf_counter()
+    out: list[tuple[Building, EpisodeSpec]] = []
+    done = 0
+    for i in range(int(buildings)):
+        bld = generate_building(seed=GEN_POOL_BUILDING_SEED_BASE + i, **gen)
+        proto = generated_pool_protocol(bld, i, covs, episodes_per_building, seed, max_steps, flareups)
+        fp = protocol_fingerprint(proto)
+        path = folder / f"{fp[:16]}.json"
+        cs = None
+        if path.exists():
+            try:
+                cs = CertifiedSet.load(path)
+                if cs.fingerprint != fp:
+                    cs = None
+            except CertifyError:
+                cs = None  # a damaged cache entry is recomputed
+        if cs is None:
+            cs = certify(proto, bld)
+            if cache:
+                try:
+                    folder.mkdir(parents=True, exist_ok=True)
+                    cs.save(path)
+                except OSError:
+                    pass  # a read-only home: recomputed next time
+        out.extend((bld, e.spec) for level in cs.levels for e in level)
+        done += 1
+        if progress:
+            print(
+                f"generated pool: building {i + 1}/{buildings} ({bld.name}, coverage {proto.coverages[0]}): "
+                f"{sum(len(lv) for lv in cs.levels)}/{episodes_per_building} certified, {len(out)} episodes, "
+                f"{time.perf_counter() - t0:.0f} s",
+                flush=True,
+            )
+        if time_limit_s is not None and time.perf_counter() - t0 >= float(time_limit_s):
+            break
+    return out

@@ -196,17 +196,29 @@ def _train_ppo(
             cfg = preset(config, **over)
             pool = None
             if cfg.train_episodes == "certified":
-                from firenav.bench.certify import training_pool
+                from firenav.bench.certify import generated_training_pool, training_pool
 
                 t0 = time.perf_counter()
-                pool = training_pool(
-                    cfg.scenario,
-                    cfg.coverage,
-                    cfg.train_pool_per_level,
-                    seed=cfg.seed,
-                    max_steps=cfg.max_steps,
-                    workers=1,
-                )
+                if cfg.scenario == "generated":  # a pool across generated buildings ((building, episode) pairs)
+                    pool = generated_training_pool(
+                        tuple(cfg.coverage),
+                        buildings=int(cfg.train_pool_buildings),
+                        episodes_per_building=int(cfg.train_pool_per_building),
+                        seed=int(cfg.seed),
+                        max_steps=int(cfg.max_steps),
+                        generator=dict(cfg.generator),
+                    )
+                    n_bld = len({id(b) for b, _ in pool})
+                    typer.echo(f"certified pool across {n_bld} generated buildings", err=True)
+                else:
+                    pool = training_pool(
+                        cfg.scenario,
+                        cfg.coverage,
+                        cfg.train_pool_per_level,
+                        seed=cfg.seed,
+                        max_steps=cfg.max_steps,
+                        workers=1,
+                    )
                 typer.echo(f"{len(pool)} certified training episodes ({time.perf_counter() - t0:.0f} s)", err=True)
             focus = None
             if pool and float(cfg.train_pool_focus) > 0:

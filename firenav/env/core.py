@@ -110,6 +110,9 @@ class BatchCore:
         #: drawing start, target, heading and fire freely: e.g. oracle-certified training episodes
         #: (`FireVectorEnv.set_episode_pool`); empty = draw freely
         self.episode_pool: tuple[EpisodeSpec, ...] = ()
+        #: the building of each pool episode (parallel to episode_pool) for a pool across buildings; empty: the
+        #: pool's episodes are of each env's current building
+        self.episode_pool_buildings: tuple[Building, ...] = ()
         self._records()
 
     def state_arrays(self) -> tuple[str, ...]:
@@ -156,7 +159,8 @@ class BatchCore:
         """`draw_spec` without side effects: (spec, the episode's building, distance field to its target).
         Draws from `rng` exactly as draw_spec does."""
         if not options and self.episode_pool:
-            s = self.episode_pool[int(rng.integers(len(self.episode_pool)))]
+            k = int(rng.integers(len(self.episode_pool)))
+            s = self.episode_pool[k]
             options = {
                 "start": s.start,
                 "target": s.target,
@@ -164,6 +168,8 @@ class BatchCore:
                 "fire_seed": s.seed,
                 "coverage": s.coverage,
             }
+            if self.episode_pool_buildings:  # a pool across buildings: the episode brings its own
+                options["building"] = self.episode_pool_buildings[k]
         options = dict(options or {})
         unknown = set(options) - {"start", "target", "heading", "fire_seed", "coverage", "building"}
         if unknown:

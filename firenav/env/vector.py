@@ -21,8 +21,9 @@ from firenav.sensors.base import link_sensors, observe_all, observe_rows
 from firenav.world.building import Building
 
 _OUTCOME_NAMES = np.array(AK.OUTCOME_NAMES, dtype=object)
-FIRE_CACHE_SIZE = 1024
-"""Developed fires of pool episodes kept per vector env (about 40 kB each on the paper building)."""
+FIRE_CACHE_SIZE = 4096
+"""Developed fires of pool episodes kept per vector env (about 40 kB each on the paper building; a pool across
+buildings holds a few thousand episodes)."""
 
 
 @dataclass
@@ -74,7 +75,7 @@ class FireVectorEnv(VectorEnv):
         # autoreset prefetch: env b's next episode, drawn and its fire developed ahead of time (see _autoreset)
         self._next: list[_NextEpisode | None] = [None] * self.num_envs
         #: developed fires of pool episodes (see _prefetch); derived data, not state
-        self._fire_cache: dict[EpisodeSpec, FireInit] = {}
+        self._fire_cache: dict[tuple[int, EpisodeSpec], FireInit] = {}
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | list[dict] | None = None):
         self._drop_prefetch()
@@ -132,16 +133,19 @@ class FireVectorEnv(VectorEnv):
         # With an episode pool (a fixed building, a finite set of episodes) each episode's developed fire is
         # kept: the warm-up is a pure function of building and spec, and it was most of a training step's time
         # once episodes got short (docs/PERFORMANCE.md). reset_env copies it in, so sharing it is safe.
+        # keyed by (building, spec): a pool across buildings may hold one spec in two buildings; the pool (or
+        # the core) holds each building alive while its entries are cached, so its id stays its own
         cache = self._fire_cache if core.episode_pool else None
-        todo = [i for i, d in enumerate(drawn) if cache is None or d[2] not in cache]
+        keys = [(id(d[3]), d[2]) for d in drawn]
+        todo = [i for i in range(len(drawn)) if cache is None or keys[i] not in cache]
         made = init_fires([core.fire_job(drawn[i][2], drawn[i][3]) for i in todo]) if todo else []
         fires: list[FireInit | None] = [None] * len(drawn)
         for i, fire in zip(todo, made, strict=True):
             fires[i] = fire
             if cache is not None:
-                cache[drawn[i][2]] = fire
+                cache[keys[i]] = fire
         for i, (b, before, spec, bld, dist) in enumerate(drawn):
-            fire = fires[i] if fires[i] is not None else cache[spec]
+            fire = fires[i] if fires[i] is not None else cache[keys[i]]
             self._next[b] = _NextEpisode(before, spec, bld, dist, fire)
         if cache is not None:
             while len(cache) > FIRE_CACHE_SIZE:
@@ -155,26 +159,76 @@ class FireVectorEnv(VectorEnv):
                 self._rngs[b].bit_generator.state = nxt.rng_state
                 self._next[b] = None
 
-    def set_episode_pool(self, specs: list | tuple) -> None:
-        """Make resets without options (autoresets included) draw their episode uniformly from `specs`
-        (`EpisodeSpec`s of this env's building, e.g. oracle-certified ones: `firenav.bench.certify.
-        training_pool`) with each env's generator; an empty list draws freely again. Drops prefetched episodes.
-        The pool is part of `state_dict()`."""
+    def set_episode_pool(self, items: list | tuple) -> None:
+        """Make resets without options (autoresets included) draw their episode uniformly from `items` with each
+        env's generator; an empty list draws freely again. Drops prefetched episodes. The pool is part of
+        `state_dict()`.
+
+        Items are either all `EpisodeSpec`s of this env's building (e.g. oracle-certified ones:
+        `firenav.bench.certify.training_pool`), or all `(Building, EpisodeSpec)` pairs: a pool across buildings
+        (`firenav.bench.certify.generated_training_pool`), where a reset lays out the item's building with its
+        episode. Pair buildings must have this env's shape and cell size; they may be used with buildings
+        regenerated per episode (the pool then decides every reset's building)."""
         from firenav.fire.scenario import EpisodeSpec
 
-        if self.config.regenerate_each_episode and specs:
-            raise ValueError("an episode pool needs one fixed building, not buildings regenerated per episode")
-        specs = tuple(specs)
-        for i, s in enumerate(specs):
+        items = tuple(items)
+        pairs = [isinstance(x, (tuple, list)) for x in items]
+        if any(pairs) and not all(pairs):
+            i = pairs.index(False) if pairs[0] else pairs.index(True)
+            raise ValueError(
+                f"set_episode_pool: item {i} mixes forms: give all EpisodeSpecs or all (Building, EpisodeSpec) pairs"
+            )
+        across = bool(items) and all(pairs)
+        if self.config.regenerate_each_episode and items and not across:
+            raise ValueError(
+                "an episode pool of EpisodeSpecs needs one fixed building, not buildings regenerated per episode "
+                "(give (Building, EpisodeSpec) pairs for a pool across buildings)"
+            )
+        specs: list[EpisodeSpec] = []
+        blds: list[Building] = []
+        core = self.core
+        for i, x in enumerate(items):
+            if across:
+                if len(x) != 2:
+                    raise ValueError(f"set_episode_pool: item {i} has {len(x)} entries, not (Building, EpisodeSpec)")
+                bld, s = x
+                if not isinstance(bld, Building):
+                    raise ValueError(f"set_episode_pool: item {i}'s building is {type(bld).__name__}, not a Building")
+                if bld.shape != core.shape:
+                    raise ValueError(
+                        f"set_episode_pool: item {i}'s building {bld.name!r} has shape {bld.shape}, this env's "
+                        f"is {core.shape}"
+                    )
+                if float(bld.cell_m) != core.cell_m:
+                    raise ValueError(
+                        f"set_episode_pool: item {i}'s building {bld.name!r} has cell size {bld.cell_m} m, this "
+                        f"env's is {core.cell_m} m"
+                    )
+            else:
+                bld, s = None, x
             if not isinstance(s, EpisodeSpec):
-                raise ValueError(f"set_episode_pool: item {i} is {type(s).__name__}, not an EpisodeSpec")
-            shape = self.core.kind.shape[1:]
+                raise ValueError(f"set_episode_pool: item {i}'s episode is {type(s).__name__}, not an EpisodeSpec")
             for what, cell in (("start", s.start), ("target", s.target)):
-                if len(cell) != 3 or not all(0 <= int(v) < n for v, n in zip(cell, shape, strict=True)):
+                if len(cell) != 3 or not all(0 <= int(v) < n for v, n in zip(cell, core.shape, strict=True)):
                     raise ValueError(f"set_episode_pool: item {i}'s {what} {tuple(cell)} is outside the building")
+                if bld is not None and not bld.is_walkable(*(int(v) for v in cell)):
+                    raise ValueError(
+                        f"set_episode_pool: item {i}'s {what} {tuple(cell)} is not a walkable cell of {bld.name!r}"
+                    )
+            specs.append(s)
+            if bld is not None:
+                blds.append(bld)
         self._drop_prefetch()
-        self.core.episode_pool = specs
+        core.episode_pool = tuple(specs)
+        core.episode_pool_buildings = tuple(blds)
         self._fire_cache.clear()
+
+    def episode_pool(self) -> list:
+        """The pool as given to `set_episode_pool` (specs, or (Building, spec) pairs for a pool across buildings)."""
+        core = self.core
+        if core.episode_pool_buildings:
+            return list(zip(core.episode_pool_buildings, core.episode_pool, strict=True))
+        return list(core.episode_pool)
 
     def _pool_array(self) -> np.ndarray:
         """The episode pool as int64 [P, 9]: start (3), target (3), heading, fire seed, coverage (float64 bits)."""
@@ -183,6 +237,19 @@ class FireVectorEnv(VectorEnv):
             for s in self.core.episode_pool
         ]
         return np.array(rows, np.int64).reshape(-1, 9)
+
+    def _pool_buildings(self) -> tuple[list[str], np.ndarray]:
+        """A pool across buildings' buildings: the distinct plans (text) and each item's index into them."""
+        texts: list[str] = []
+        index: dict[int, int] = {}
+        rows = np.empty(len(self.core.episode_pool_buildings), np.int64)
+        for i, bld in enumerate(self.core.episode_pool_buildings):
+            j = index.get(id(bld))
+            if j is None:
+                j = index[id(bld)] = len(texts)
+                texts.append(bld.to_text())
+            rows[i] = j
+        return texts, rows
 
     def _load_buildings(self, texts: list[str]) -> None:
         """Install saved per-env buildings (plan text) into the core: its buildings and layout arrays."""
@@ -217,8 +284,8 @@ class FireVectorEnv(VectorEnv):
 
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue exactly from here: the core's per-env state arrays
-        (`BatchCore.state_arrays`), each env's building when buildings are regenerated per episode (as plan
-        text), every stateful sensor's memory (thermal gain control, seen fire, target view), each env's
+        (`BatchCore.state_arrays`), each env's building when buildings are regenerated per episode or drawn
+        from a pool across buildings (as plan text; the pool's own buildings too), every stateful sensor's memory (thermal gain control, seen fire, target view), each env's
         generator state (as if nothing had been prefetched, see `rng_states`) and which envs reset on their
         next step. Kernel scratch is not state, so a state saved under one numba thread count loads under
         another.
@@ -234,10 +301,14 @@ class FireVectorEnv(VectorEnv):
             "needs_reset": self._needs_reset.copy(),
             "was_reset": bool(self._was_reset),
         }
-        if self.config.regenerate_each_episode:
+        if self.config.regenerate_each_episode or core.episode_pool_buildings:
             state["buildings"] = [b.to_text() for b in core.buildings]
         if core.episode_pool:
             state["episode_pool"] = self._pool_array()
+        if core.episode_pool_buildings:
+            texts, rows = self._pool_buildings()
+            state["episode_pool_buildings"] = texts
+            state["episode_pool_building"] = rows
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -280,6 +351,20 @@ class FireVectorEnv(VectorEnv):
                 )
                 for r in rows
             ]
+            if state.get("episode_pool_buildings") is not None:
+                from firenav.world.plan_format import parse_plan
+
+                plans = [
+                    parse_plan(t, source=f"<saved pool building {j}>")
+                    for j, t in enumerate(state["episode_pool_buildings"])
+                ]
+                which = np.asarray(state["episode_pool_building"], np.int64).reshape(-1)
+                if which.shape != (len(pool),) or (which.size and not 0 <= which.min() <= which.max() < len(plans)):
+                    raise ValueError(
+                        f"load_state_dict: episode_pool_building must index {len(plans)} saved pool buildings "
+                        f"for {len(pool)} pool episodes"
+                    )
+                pool = [(plans[int(j)], sp) for j, sp in zip(which, pool, strict=True)]
             self.set_episode_pool(pool)
         self.set_rng_states(state["rng_states"])
         self._needs_reset[:] = np.asarray(state["needs_reset"], dtype=np.bool_)

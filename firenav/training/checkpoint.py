@@ -50,12 +50,16 @@ def env_state_parts(env) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         arrays.update({f"sensor__{name}__{k}": v for k, v in sensor_state.items()})
     if st.get("episode_pool") is not None:
         arrays["episode_pool"] = st["episode_pool"]
+    if st.get("episode_pool_building") is not None:  # a pool across buildings: each item's building
+        arrays["episode_pool_building"] = st["episode_pool_building"]
     meta = {
         "rng_states": st["rng_states"],
         "needs_reset": st["needs_reset"].tolist(),
         "was_reset": st["was_reset"],
         "buildings": st.get("buildings"),
     }
+    if st.get("episode_pool_buildings") is not None:
+        meta["episode_pool_buildings"] = st["episode_pool_buildings"]
     return arrays, meta
 
 
@@ -76,6 +80,8 @@ def env_state_from_parts(z: dict[str, np.ndarray], meta: dict[str, Any], env) ->
         "was_reset": meta["was_reset"],
         "buildings": meta.get("buildings"),
         "episode_pool": z.get("episode_pool"),
+        "episode_pool_buildings": meta.get("episode_pool_buildings"),
+        "episode_pool_building": z.get("episode_pool_building"),
     }
 
 

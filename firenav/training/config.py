@@ -18,9 +18,9 @@ class PPOConfig(RunConfig):
     name: str = "rl-residual"
     """Preset this config started from."""
     scenario: str = "paper"
-    """Training building: 'paper', 'tiny', a plan path (a fixed building) or 'generated' (a new procedural
-    building every training episode, `firenav.world.generator`; random episodes: there is no fixed building to
-    certify a pool on)."""
+    """Training building: 'paper', 'tiny', a plan path (a fixed building) or 'generated' (procedural buildings,
+    `firenav.world.generator`: with train_episodes 'random' a new one every training episode; with 'certified'
+    the certified pool across train_pool_buildings generated buildings, each reset in its item's building)."""
     generator: dict = field(default_factory=lambda: {"floors": 3, "height": 21, "width": 41})
     """`generate_building` arguments (size) of scenario 'generated' (the paper building's 3 x 21 x 41)."""
     eval_scenario: str = ""
@@ -32,6 +32,12 @@ class PPOConfig(RunConfig):
     """'certified' (drawn from the oracle-certified training pool, protocol seeds 1,000,000+) or 'random'."""
     train_pool_per_level: int = 32
     """Certified training pool: episodes per coverage level (8 levels)."""
+    train_pool_buildings: int = 96
+    """scenario 'generated' with train_episodes 'certified': generated buildings in the certified pool (building i
+    is generator seed 5,000,000 + i, never an evaluation plan; `bench.certify.generated_training_pool`)."""
+    train_pool_per_building: int = 8
+    """scenario 'generated' with train_episodes 'certified': certified slots per building (each building at one of
+    the 8 coverage levels, cycling; its slots are distinct targets)."""
     sensors: tuple = ("thermal", "seen_fire", "vitals", "pointgoal", "waypoint", "seen_waypoint")
     """Observation entries the network reads (its tier is theirs)."""
     teacher: str = "seen_waypoint"
@@ -191,10 +197,11 @@ class PPOConfig(RunConfig):
         if self.prior_scale > 0 and self.prior_sensor not in self.sensors:
             raise ValueError(f"prior_scale > 0 needs the prior_sensor {self.prior_sensor!r} among the sensors")
         self._check_train_episodes()
-        if self.scenario == "generated" and self.train_episodes == "certified":
+        self._check_at_least(1, ("train_pool_buildings", "train_pool_per_building"))
+        if self.scenario == "generated" and self.train_episodes == "certified" and float(self.train_pool_focus) > 0:
             raise ValueError(
-                "scenario 'generated' draws a new building per episode: it needs train_episodes 'random' "
-                "(a certified pool needs one fixed building)"
+                "train_pool_focus needs a fixed building (its focus list is played on one); scenario 'generated' "
+                "with a certified pool across buildings takes train_pool_focus 0"
             )
         if self.eval_scenario == "generated":
             raise ValueError("eval_scenario must be a fixed building ('paper', 'tiny' or a plan path), not 'generated'")

@@ -85,7 +85,9 @@ def env_kwargs(cfg: PPOConfig, train: bool) -> dict[str, Any]:
         need = (cfg.oracle_route,) if cfg.teacher == "oracle" else (cfg.teacher,)
         sensors = sensors + tuple(k for k in need if k not in sensors)
     kw: dict[str, Any] = {"sensors": sensors, "max_steps": int(cfg.max_steps)}
-    if train and cfg.scenario == "generated":  # a new procedural building every episode, drawn by each env's rng
+    if train and cfg.scenario == "generated":
+        # a new procedural building every episode, drawn by each env's rng; with a certified pool across buildings
+        # every reset draws from the pool instead, which brings each episode's building (set_episode_pool)
         kw.update(plan=None, regenerate_each_episode=True, generator=dict(cfg.generator, seed=int(cfg.seed)))
     else:  # evaluation plays its fixed building's certified episodes
         kw["plan"] = cfg.scenario if train else cfg.eval_building
