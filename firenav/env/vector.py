@@ -287,8 +287,8 @@ class FireVectorEnv(VectorEnv):
         (`BatchCore.state_arrays`), each env's building when buildings are regenerated per episode or drawn
         from a pool across buildings (as plan text; the pool's own buildings too), every stateful sensor's
         memory (thermal gain control, seen fire, target view), each env's generator state (as if nothing had
-        been prefetched, see `rng_states`) and which envs reset on their next step. Kernel scratch is not state, so a state saved under one numba thread count loads under
-        another.
+        been prefetched, see `rng_states`) and which envs reset on their next step. Kernel scratch is
+        not state, so a state saved under one numba thread count loads under another.
 
         Arrays are copies; the dict holds only arrays, strings, lists, dicts and bools (JSON for the generator
         states, `np.savez` for the arrays), so a checkpoint never needs pickle."""
