@@ -88,8 +88,10 @@ def test_generated_presets_and_clear_errors() -> None:
         for k in ("sensors", "prior_sensor", "prior_scale", "teacher", "teacher_cut_off", "network", "hidden", "lr"):
             assert getattr(g, k) == getattr(p, k), (name, k)
     assert preset("rl-camera:generated").bc_frames < preset("rl-camera").bc_frames  # imitation fits the machine
-    with pytest.raises(ValueError, match="train_episodes 'random'"):
-        preset("rl-camera", scenario="generated")  # the certified pool needs one fixed building
+    # a certified pool on generated buildings is the pool across buildings (tests/test_generated_pool.py)
+    assert preset("rl-camera", scenario="generated").train_pool_buildings >= 1
+    with pytest.raises(ValueError, match="train_pool_focus needs a fixed building"):
+        preset("rl-residual", scenario="generated", train_pool_focus=0.3)
     with pytest.raises(ValueError, match="eval_scenario"):
         preset("rl-tiny", eval_scenario="generated")
     with pytest.raises(ValueError, match="generator"):

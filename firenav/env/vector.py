@@ -207,7 +207,8 @@ class FireVectorEnv(VectorEnv):
             else:
                 bld, s = None, x
             if not isinstance(s, EpisodeSpec):
-                raise ValueError(f"set_episode_pool: item {i}'s episode is {type(s).__name__}, not an EpisodeSpec")
+                what = f"item {i}'s episode" if across else f"item {i}"
+                raise ValueError(f"set_episode_pool: {what} is {type(s).__name__}, not an EpisodeSpec")
             for what, cell in (("start", s.start), ("target", s.target)):
                 if len(cell) != 3 or not all(0 <= int(v) < n for v, n in zip(cell, core.shape, strict=True)):
                     raise ValueError(f"set_episode_pool: item {i}'s {what} {tuple(cell)} is outside the building")
