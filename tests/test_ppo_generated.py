@@ -83,11 +83,15 @@ def test_generated_run_is_determined_by_its_seed_and_resumes_exactly(tmp_path) -
 def test_generated_presets_and_clear_errors() -> None:
     for name, base in (("rl-camera:generated", "rl-camera"), ("rl-residual:generated", "rl-residual")):
         g, p = preset(name), preset(base)
-        assert g.scenario == "generated" and g.train_episodes == "random" and g.eval_building == "paper"
+        assert g.scenario == "generated" and g.eval_building == "paper"
         # the recipe is its paper preset's: same inputs, prior, teacher and network
         for k in ("sensors", "prior_sensor", "prior_scale", "teacher", "teacher_cut_off", "network", "hidden", "lr"):
             assert getattr(g, k) == getattr(p, k), (name, k)
-    assert preset("rl-camera:generated").bc_frames < preset("rl-camera").bc_frames  # imitation fits the machine
+    # rl-camera:generated trains on the certified pool across 300 generated buildings (round 5); rl-residual's on
+    # random generated episodes
+    cam = preset("rl-camera:generated")
+    assert cam.train_episodes == "certified" and cam.train_pool_buildings == 300 and cam.bc_frames == 1_000_000
+    assert preset("rl-residual:generated").train_episodes == "random"
     # a certified pool on generated buildings is the pool across buildings (tests/test_generated_pool.py)
     assert preset("rl-camera", scenario="generated").train_pool_buildings >= 1
     with pytest.raises(ValueError, match="train_pool_focus needs a fixed building"):

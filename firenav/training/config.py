@@ -368,17 +368,19 @@ def generated_residual_config(**overrides: Any) -> PPOConfig:
 
 def generated_camera_config(**overrides: Any) -> PPOConfig:
     """`rl-camera:generated`: rl-camera's recipe (waypoint prior, DAgger from seen_waypoint with 'follow'
-    cut-off labels, then PPO) on a new generated building per training episode, with imitation cut to
-    400,000 frames so that one run fits about 35 minutes of the 2-core machine (docs/RL_AGENTS.md)."""
+    cut-off labels, then PPO) on generated buildings: since round 5 on the certified pool across 300 generated
+    buildings (8 certified episodes each, 2,366 in all; `bench.certify.generated_training_pool`), where round 4's
+    random generated episodes were mostly hopeless (docs/RL_AGENTS.md, "Round 5: a certified pool across
+    buildings")."""
     base = {
         "name": "rl-camera:generated",
         "scenario": "generated",
-        "train_episodes": "random",
-        "bc_frames": 400_000,
-        "bc_anneal_frames": 1_000_000,
-        "total_frames": 1_000_000,
-        "eval_every": 200_000,
-        "save_every": 200_000,
+        "train_episodes": "certified",
+        "train_pool_buildings": 300,
+        "train_pool_per_building": 8,
+        "eval_every": 163_840,
+        "save_every": 163_840,
+        "log_every": 32_768,
     }
     return camera_config(**{**base, **overrides})
 
