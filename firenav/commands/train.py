@@ -71,14 +71,17 @@ def train_cmd(
     no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
 ) -> None:
     """Train a navigation agent: DQN presets (fast, camera, paper) or PPO presets (rl-residual, rl-camera,
-    rl-tiny); continue a run with --resume DIR; fine-tune a DQN checkpoint with --init."""
+    rl-tiny); continue a run with --resume DIR; fine-tune a checkpoint with --init (DQN or PPO: its network and
+    sensors must be the preset's)."""
     from firenav.training.config import PRESETS as PPO_PRESETS
     from firenav.training.ppo import is_ppo_run
 
     if (resume is None and config in PPO_PRESETS) or (resume is not None and is_ppo_run(resume)):
         over = _common_overrides(scenario, coverage, seed, num_envs)
         if init is not None:
-            raise typer.BadParameter("--init fine-tunes DQN checkpoints; PPO presets start from their teacher")
+            if resume is not None:
+                raise typer.BadParameter("--init starts a new run (--out DIR); a resumed run goes on from its snapshot")
+            over["init"] = init  # PPOConfig.init: the whole network (policy and value) starts from it
         if device not in (None, "cpu", "auto") or demos:
             raise typer.BadParameter("PPO presets run on the CPU and take no --demos (their teacher is a sensor)")
         _train_ppo(config, over, set_, frames, out, resume, no_progress)

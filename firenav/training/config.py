@@ -129,6 +129,14 @@ class PPOConfig(RunConfig):
     """Weight of an anchor KL(pi || pi_start) in the PPO loss, pi_start a frozen copy of the policy as RL
     began (for rl-residual: the route rule with its untrained head). It never fades: a departure must pay for
     itself in advantage. 0: off."""
+    init: str = ""
+    """Fine-tune (`firenav train --init`): start the network (policy and value, the separate critic included)
+    from this checkpoint, a shipped agent name (rl-residual), a .safetensors file or a run directory; it must
+    have this run's architecture. Adam starts fresh, and the KL anchor (kl_coef) is the loaded network as RL
+    begins. '': the preset's own start."""
+    checkpoint_every: int = 0
+    """Also keep the network every checkpoint_every frames as checkpoints/frames_NNNNNNNNN.safetensors (for
+    held-out curves of one run; best and last are kept anyway). 0: off."""
     target_kl: float = 0.0
     """Stop an update's remaining epochs once an epoch's mean approximate KL to the rollout's policy passes
     this (CleanRL's target_kl). 0: off."""
@@ -226,7 +234,9 @@ class PPOConfig(RunConfig):
             raise ValueError(f"critic must be 'shared' or 'separate', got {self.critic!r}")
         if self.critic == "separate" and self.network != "ppo-mlp":
             raise ValueError("critic 'separate' needs network 'ppo-mlp'")
-        self._check_at_least(0, ("value_warmup_frames",))
+        self._check_at_least(0, ("value_warmup_frames", "checkpoint_every"))
+        if not isinstance(self.init, str):
+            raise ValueError(f"init must be a checkpoint path or agent name (a string), got {self.init!r}")
         for name in ("kl_coef", "target_kl"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= float(v) < float("inf"):

@@ -173,6 +173,10 @@ class PPOTrainer:
             self.sensors, shapes, cfg.hidden, cfg.prior_scale, cfg.network, cfg.prior_sensor, cfg.critic
         )
         self.net = ActorCritic(self.arch)
+        #: where the network started (init): {"init", "checkpoint", "sha256", "rl_frames", "rl_updates"}, or None
+        self.init_info: dict[str, Any] | None = None
+        if cfg.init and not resume:  # a resumed run's network comes from its snapshot
+            self.init_info = self._load_init(cfg.init)
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5)
         #: the frozen start policy of the KL anchor (kl_coef > 0): the network as RL begins (copied again at the
         #: first RL update, after any imitation), part of the snapshot
@@ -220,6 +224,7 @@ class PPOTrainer:
             self.rng.bit_generator.state = st["rng"]
             self.recent = st["recent"]
             self.last_eval = st.get("last_eval")
+            self.init_info = st.get("init_info")
             self.ep_ret, self.ep_len = own["ep_ret"], own["ep_len"]
             for oracle in self.oracles:  # tables are derived data: solved again (the fire ignores the heading)
                 oracle.reset()
@@ -241,6 +246,36 @@ class PPOTrainer:
         atomic_write_json(os.path.join(out_dir, "config.json"), json.loads(cfg.to_json()), sort_keys=True)
 
     # --- helpers ------------------------------------------------------------------------------------------
+    def _load_init(self, name_or_path: str) -> dict[str, Any]:
+        """Load a checkpoint's whole network (policy, value, separate critic) as the run's start (cfg.init);
+        CheckpointError unless it has this run's architecture."""
+        from firenav.agents.dqn.checkpoint import file_sha256, load_checkpoint, load_state_into
+        from firenav.agents.ppo import resolve_checkpoint
+
+        try:
+            path = resolve_checkpoint(name_or_path)
+        except (ValueError, FileNotFoundError, OSError) as exc:
+            raise CheckpointError(f"--init {name_or_path}: {exc}") from None
+        tensors, meta = load_checkpoint(path)
+        theirs = meta.get("architecture") or {}
+        if theirs != self.arch:
+            diff = sorted(k for k in set(self.arch) | set(theirs) if theirs.get(k) != self.arch.get(k))
+            raise CheckpointError(
+                f"--init {name_or_path}: {path} has another network or inputs than this run (differs in "
+                f"{', '.join(diff) or 'everything'}); it was made by: {meta.get('command', 'unknown')}"
+            )
+        load_state_into(self.net, tensors, "net.", path)
+        info = {
+            "init": name_or_path,
+            "checkpoint": os.path.abspath(path),
+            "sha256": file_sha256(path),
+            "rl_frames": int(meta.get("rl_frames", 0) + (meta.get("init") or {}).get("rl_frames", 0)),
+            "rl_updates": int(meta.get("rl_updates", 0) + (meta.get("init") or {}).get("rl_updates", 0)),
+            "command": meta.get("command"),
+        }
+        self._say(f"init: {path} ({info['rl_frames']:,} RL frames before this run)")
+        return info
+
     def _modules(self) -> dict[str, torch.nn.Module]:
         """What a snapshot holds of the networks: the learner's, and the KL anchor's frozen start when on."""
         return {"net": self.net} if self.ref is None else {"net": self.net, "ref": self.ref}
@@ -333,6 +368,11 @@ class PPOTrainer:
                     self._log()
                 while self.c["next_log"] <= self.c["frames"]:
                     self.c["next_log"] += cfg.log_every
+            if cfg.checkpoint_every and self.c["frames"] // cfg.checkpoint_every > (
+                self.c["frames"] - cfg.batch
+            ) // int(cfg.checkpoint_every):  # this rollout crossed a multiple of checkpoint_every
+                ck = os.path.join(self.out, "checkpoints", f"frames_{self.c['frames']:09d}.safetensors")
+                self.save_model(ck, self.last_eval if evaluated else None)
             if snapshot and (self.c["frames"] >= self.c["next_save"] or self.c["frames"] >= end):
                 while self.c["next_save"] <= self.c["frames"]:
                     self.c["next_save"] += cfg.save_every
@@ -678,6 +718,7 @@ class PPOTrainer:
             "wall_s": round(float(self.c["wall"]), 1),
             "command": self.command,
             "teacher": self.cfg.teacher,
+            **({"init": self.init_info} if self.init_info else {}),
             **({"oracle_labels": self.oracle_stats()} if self.oracles else {}),
             "eval": ev,
         }
@@ -696,6 +737,7 @@ class PPOTrainer:
             "recent": self.recent,
             "last_eval": self.last_eval,
             "log_rows": self.log.rows,
+            "init_info": self.init_info,
         }
         save_snapshot(os.path.join(self.out, "state"), self._modules(), self.opt, self.envs, arrays, state)
 
