@@ -10,6 +10,13 @@ against training wall-clock (evaluation included), with each reference's level a
 
 More run folders after the first draw their curves on the same axes (they must share its evaluation episodes);
 the wall-clock axis is the first run's.
+
+A fine-tuned run (`firenav train --init`) continues another: `--before CURVE.json` (this script's JSON output for
+the run it started from, e.g. results/rl/learning_curve_round4.json) draws that curve first and shifts this
+run's frames and wall-clock by that curve's end, so both axes count the RL frames and minutes of both runs:
+
+    python benchmarks/ppo_learning_curve.py runs/rl_residual_r5 --before results/rl/learning_curve_round4.json \
+        --refs results/rl/learning_curve_round4_refs.json --out results/rl/round5/learning_curve.png
 """
 
 from __future__ import annotations
@@ -76,6 +83,11 @@ def main() -> None:
     ap.add_argument("--agents", default="dstar-lite,astar-replan-observed,astar-replan")
     ap.add_argument("--out", default="", help="PNG to write (atomically)")
     ap.add_argument("--refs", default="", help="JSON cache of the references' levels (read if present, else written)")
+    ap.add_argument(
+        "--before",
+        default="",
+        help="learning-curve JSON of the run this one was --init from: drawn first, this run's axes offset by its end",
+    )
     args = ap.parse_args()
     from firenav.io import atomic_path
     from firenav.training.evaluate import certified_specs
@@ -87,6 +99,15 @@ def main() -> None:
         raise SystemExit(f"error: {spec_file} does not exist (the run has not evaluated yet)")
     specs = certified_specs(cfg.scenario, [], cfg.max_steps, spec_file)
     curve = curve_of(args.run)
+    before: list[dict[str, Any]] = []
+    if args.before:
+        with open(args.before, encoding="utf-8") as f:
+            before = json.load(f)["curve"]
+        f0, w0 = before[-1]["rl_frames"], before[-1]["wall_s"]
+        # this run's first evaluation (frames 0) is its start: the previous run's last checkpoint again
+        curve = [
+            dict(p, frames=p["frames"] + f0, rl_frames=p["rl_frames"] + f0, wall_s=p["wall_s"] + w0) for p in curve
+        ]
     more = {}
     for run in args.more:
         other = os.path.join(run, "eval_specs.json")
@@ -108,6 +129,8 @@ def main() -> None:
 
             atomic_write_json(args.refs, {"eval_specs": spec_file, "references": refs})
     res = {"run": args.run, "eval_episodes": len(specs), "curve": curve, "references": refs}
+    if before:
+        res["before"] = {"curve": args.before, "rl_frames": before[-1]["rl_frames"], "wall_s": before[-1]["wall_s"]}
     if more:
         res["more"] = more
     if args.out and curve:
@@ -119,6 +142,15 @@ def main() -> None:
         fig, ax = plt.subplots(figsize=(9, 4) if more else (7, 4))
         x = [p["frames"] / 1e6 for p in curve]
         label = f"{cfg.name} (greedy)" if not more else os.path.basename(os.path.normpath(args.run))
+        if before:
+            ax.plot(
+                [p["frames"] / 1e6 for p in before],
+                [p["eval_success"] for p in before],
+                marker="o",
+                color="tab:grey",
+                label=f"{args.before.rsplit('/', 1)[-1].removesuffix('.json')} (the start of this run)",
+            )
+            ax.axvline(before[-1]["frames"] / 1e6, color="tab:grey", lw=0.8, ls=":")
         ax.plot(x, [p["eval_success"] for p in curve], marker="o", label=label)
         for run, c in more.items():
             ax.plot(
@@ -133,13 +165,15 @@ def main() -> None:
             ax.axhline(ref["success"], ls=style, color="grey", label=f"{ref['agent']} ({ref['tier']})")
         ax.set_xlabel("env frames (millions)")
         ax.set_ylabel(f"success, {len(specs)} certified evaluation episodes")
-        lo = min([p["eval_success"] for c in [curve, *more.values()] for p in c] + [r["success"] for r in refs])
+        lo = min([p["eval_success"] for c in [before, curve, *more.values()] for p in c] + [r["success"] for r in refs])
         ax.set_ylim(max(0.0, lo - 0.1), 1.0)
         # second x-axis: the wall-clock at each evaluation (frames -> seconds is monotone, not linear)
         top = ax.twiny()
         top.set_xlim(ax.get_xlim())
-        top.set_xticks(x)
-        top.set_xticklabels([f"{p['wall_s'] / 60:.0f}" for p in curve], fontsize=7)
+        ticks = before + curve  # with --before, both runs' evaluations (every other one: they are dense)
+        ticks = ticks[:: 2 if len(ticks) > 24 else 1]
+        top.set_xticks([p["frames"] / 1e6 for p in ticks])
+        top.set_xticklabels([f"{p['wall_s'] / 60:.0f}" for p in ticks], fontsize=7)
         top.set_xlabel("training wall-clock (minutes, evaluation included)")
         if more:  # many curves: the legend beside the axes, not over them
             ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
