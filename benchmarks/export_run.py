@@ -8,6 +8,10 @@ evaluating any further: for shipping a long run stopped between evaluations (`dq
 (looked up beside the checkpoint, then among the shipped models), with its SHA-256; loading checks the hash.
 --half stores the float32 tensors as float16 (`firenav.agents.dqn.checkpoint.save_half`); the checkpoint's
 metadata (frames, updates, tier, sensors, config, command) is the snapshot's. Prints the metadata's counters.
+
+--checkpoint NAME ships one of the run's saved checkpoints (RUN/checkpoints/NAME.safetensors: best, pretrained,
+last) as it is instead of the snapshot's weights, e.g. the best by the trainer's certified evaluation
+(`dqn-paper-plus`); a model of a preset with declared deviations gets them (`deviations`) if it lacks them.
 """
 
 from __future__ import annotations
@@ -30,6 +34,11 @@ def main(argv: list[str] | None = None) -> int:
         help="a backbone file (beside --out or shipped) equal to the run's frozen backbone: store a reference "
         "with its SHA-256 instead of a copy",
     )
+    ap.add_argument(
+        "--checkpoint",
+        default="",
+        help="ship RUN/checkpoints/NAME.safetensors (best, pretrained, last) instead of the latest snapshot",
+    )
     args = ap.parse_args(argv)
 
     from firenav.agents.dqn.checkpoint import (
@@ -39,18 +48,30 @@ def main(argv: list[str] | None = None) -> int:
         save_half,
         strip_backbone,
     )
+    from firenav.agents.dqn.config import PRESET_DEVIATIONS
     from firenav.training.dqn import Trainer, load_run_config
 
     cfg = load_run_config(args.run)
-    trainer = Trainer(cfg, args.run, resume=True, progress=False)
-    last = os.path.join(args.run, "checkpoints", "last.safetensors")
-    last_meta = read_metadata(last) if os.path.exists(last) else {}
-    # the command that trained the run, not this export; the evaluation when the last checkpoint is this snapshot's
-    trainer.command = last_meta.get("command", trainer.command)
-    last_eval = last_meta.get("eval") if last_meta.get("frames") == trainer.frames else None
     with tempfile.TemporaryDirectory() as tmp:
         full = os.path.join(tmp, "model.safetensors")
-        trainer.save_model(full, last_eval)
+        if args.checkpoint:
+            src = os.path.join(args.run, "checkpoints", f"{args.checkpoint}.safetensors")
+            if not os.path.exists(src):
+                ap.error(f"--checkpoint {args.checkpoint!r}: {src} does not exist")
+            tensors, meta = load_checkpoint(src)
+            if cfg.name in PRESET_DEVIATIONS and "deviations" not in meta:
+                meta["deviations"] = list(PRESET_DEVIATIONS[cfg.name])
+            meta["shipped_checkpoint"] = args.checkpoint
+            save_checkpoint(full, tensors, meta)
+        else:
+            trainer = Trainer(cfg, args.run, resume=True, progress=False)
+            last = os.path.join(args.run, "checkpoints", "last.safetensors")
+            last_meta = read_metadata(last) if os.path.exists(last) else {}
+            # the command that trained the run, not this export; the evaluation when the last checkpoint is this
+            # snapshot's
+            trainer.command = last_meta.get("command", trainer.command)
+            last_eval = last_meta.get("eval") if last_meta.get("frames") == trainer.frames else None
+            trainer.save_model(full, last_eval)
         dst = os.path.join(tmp, "kept.safetensors") if args.backbone_ref else args.out
         if args.half:
             meta = save_half(full, dst, note=args.note)

@@ -44,7 +44,7 @@ import torch.nn.functional as F
 
 import firenav
 from firenav.agents.dqn.checkpoint import CheckpointError, load_state_into, save_checkpoint
-from firenav.agents.dqn.config import DQNConfig, sensor_tier
+from firenav.agents.dqn.config import PRESET_DEVIATIONS, DQNConfig, sensor_tier
 from firenav.agents.dqn.inference import (
     Policy,
     default_backbone_path,
@@ -597,7 +597,7 @@ class Trainer:
             "train_pool": len(self.env.core.episode_pool),
             "command": self.command,
             "init": self.init,
-        }
+        } | ({"deviations": list(PRESET_DEVIATIONS[self.cfg.name])} if self.cfg.name in PRESET_DEVIATIONS else {})
 
     def model_tensors(self) -> dict[str, torch.Tensor]:
         t = {f"qnet.{k}": v for k, v in self.qnet.state_dict().items()}

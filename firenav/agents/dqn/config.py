@@ -312,9 +312,55 @@ def camera_config(**overrides: Any) -> DQNConfig:
     return cfg.replace(**overrides) if overrides else cfg
 
 
-PRESETS = {"paper": paper_config, "fast": fast_config, "camera": camera_config}
+#: what `paper-plus` changes in the paper's recipe, in order of size (each declared in the `dqn-paper-plus` card,
+#: docs/CAMERA_AGENT.md "dqn-paper-plus"); everything else (network, backbone, optimiser, loss, targets, replay,
+#: batch, reward, teacher) is `paper`'s
+PAPER_PLUS_DEVIATIONS = (
+    "inputs: pointgoal (4) and waypoint (7, the pre-incident plan's fire-ignoring route: no planner output) join "
+    "target_view's 4,096 backbone features in the target branch (4,107 -> 64 instead of 4,096 -> 64); tier stays "
+    "observed",
+    "training episodes: the oracle-certified training pool (1,003 episodes, protocol seeds 1,000,000+, never a "
+    "benchmark episode) instead of random draws, so the same-tier teacher's demonstrations are winnable episodes",
+    "demonstrations: 16,000 frames of the same seen_waypoint teacher (paper preset: 8,000) and 5,000 pretraining "
+    "updates (paper preset: 1,000)",
+    "RL phase: epsilon 0.1 from the start (the paper's final value; the policy starts pretrained, so no decay "
+    "from 1.0), and the frames the 2-core CPU allowed instead of 100,000 (the card's rl_frames)",
+    "16 training envs batched through the frozen backbone (paper preset: 4); 1 torch thread (faster than 2 on the "
+    "shared 2-core machine)",
+)
+
+
+def paper_plus_config(**overrides: Any) -> DQNConfig:
+    """`dqn-paper-plus` (issue 24, section 4): the paper's network and training (`paper_config`) with the smallest
+    declared deviations that make it navigate, `PAPER_PLUS_DEVIATIONS`: pointgoal and the plan's fire-ignoring
+    `waypoint` beside `target_view`, certified training episodes, more demonstrations and pretraining from the
+    same-tier `seen_waypoint` teacher, epsilon 0.1 after pretraining, 16 envs."""
+    cfg = paper_config(
+        name="paper-plus",
+        sensors=("thermal", "target_view", "pointgoal", "waypoint"),
+        train_episodes="certified",
+        train_pool_per_level=128,
+        num_envs=16,
+        demo_frames=16_000,
+        pretrain_updates=5_000,
+        eps_start=0.1,
+        eps_end=0.1,
+        eps_frames=0,
+        total_frames=20_000,
+        eval_every=20_000,
+        save_every=4_000,
+        log_every=1_000,
+        threads=1,
+    )
+    return cfg.replace(**overrides) if overrides else cfg
+
+
+#: a preset's declared deviations from the recipe it is named after, copied into every model it trains (`deviations`)
+PRESET_DEVIATIONS: dict[str, tuple[str, ...]] = {"paper-plus": PAPER_PLUS_DEVIATIONS}
+
+PRESETS = {"paper": paper_config, "paper-plus": paper_plus_config, "fast": fast_config, "camera": camera_config}
 
 
 def preset(name: str, **overrides: Any) -> DQNConfig:
-    """A preset by name ('paper', 'fast' or 'camera'); ValueError naming it otherwise."""
+    """A preset by name ('paper', 'paper-plus', 'fast' or 'camera'); ValueError naming it otherwise."""
     return pick_preset(PRESETS, name, "config", **overrides)

@@ -37,6 +37,9 @@ SHIPPED.update({"dqn-camera:generated": "dqn_camera_generated.safetensors"})
 # issue 12: Algorithm 1's network (frozen VGG-like backbone on 4 x 224 x 224 thermal frames + target_view), 50,000
 # of the paper's 100,000 frames, stored as float16 (docs/CAMERA_AGENT.md)
 SHIPPED.update({"dqn-paper": "dqn_paper.safetensors"})
+# issue 24: the paper's network with its smallest declared deviations (pointgoal and the plan's waypoint beside
+# target_view, certified episodes, more same-tier demonstrations; `paper-plus` preset, docs/CAMERA_AGENT.md)
+SHIPPED.update({"dqn-paper-plus": "dqn_paper_plus.safetensors"})
 ALIASES = {"dqn": "dqn-camera"}
 """Agent names that stand for another shipped model."""
 
@@ -162,3 +165,4 @@ register_agent("dqn", _factory, prefix=True)
 register_agent("dqn-full", _factory, prefix=True)
 register_agent("dqn-camera", _factory, prefix=True)
 register_agent("dqn-paper", _factory, prefix=True)
+register_agent("dqn-paper-plus", _factory, prefix=True)
