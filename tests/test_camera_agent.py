@@ -39,7 +39,7 @@ def test_every_shipped_observed_model_reads_only_allowed_sensors():
             assert not sensors & FORBIDDEN_OBSERVED
             for key in ("frames", "rl_updates", "command", "sensors"):
                 assert meta.get(key) not in (None, ""), f"{name}: metadata lacks {key!r}"
-    assert {"dqn-camera", "dqn-camera:generated", "dqn-camera:wildfire"} <= set(observed)
+    assert {"dqn-camera", "dqn-camera:generated", "dqn-camera:wildfire", "dqn-paper", "dqn-paper-plus"} <= set(observed)
     assert resolve_checkpoint("dqn") == resolve_checkpoint(ALIASES["dqn"])
 
 
