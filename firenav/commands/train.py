@@ -199,18 +199,11 @@ def _train_ppo(
             cfg = preset(config, **over)
             pool = None
             if cfg.train_episodes == "certified":
-                from firenav.bench.certify import generated_training_pool, training_pool
+                from firenav.bench.certify import training_pool, training_pool_for
 
                 t0 = time.perf_counter()
                 if cfg.scenario == "generated":  # a pool across generated buildings ((building, episode) pairs)
-                    pool = generated_training_pool(
-                        tuple(cfg.coverage),
-                        buildings=int(cfg.train_pool_buildings),
-                        episodes_per_building=int(cfg.train_pool_per_building),
-                        seed=int(cfg.seed),
-                        max_steps=int(cfg.max_steps),
-                        generator=dict(cfg.generator),
-                    )
+                    pool = training_pool_for(cfg)
                     n_bld = len({id(b) for b, _ in pool})
                     typer.echo(f"certified pool across {n_bld} generated buildings", err=True)
                 else:
