@@ -71,7 +71,7 @@ def test_learner_configs_share_their_json_round_trip(cls, make, algo):
 
 
 def test_preset_lookup_names_the_known_presets():
-    with pytest.raises(ValueError, match="unknown config 'nope'; known: paper, fast, camera"):
+    with pytest.raises(ValueError, match="unknown config 'nope'; known: paper, paper-plus, fast, camera"):
         dqn_preset("nope")
     with pytest.raises(ValueError, match="unknown PPO config 'nope'; known: rl-residual"):
         ppo_preset("nope")
