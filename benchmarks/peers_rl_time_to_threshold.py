@@ -153,6 +153,8 @@ def plot(out: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from firenav.io import atomic_open
+
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     colors = {"sb3-ppo": "C2", "sb3-dqn": "C1"}
     for r in out["runs"]:
@@ -172,10 +174,9 @@ def plot(out: dict, path: str) -> None:
     ax[1].legend(fontsize=7)
     fig.suptitle(f"{out['config']}: equal wall-clock budgets of {out['minutes']:g} min", fontsize=9)
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=90)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

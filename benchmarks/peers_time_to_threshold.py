@@ -104,6 +104,8 @@ def plot(out: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from firenav.io import atomic_open
+
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     colors = {"firenav-dqn-camera": "C0", "sb3-dqn": "C1", "sb3-ppo": "C2", "sb3-a2c": "C3"}
     for r in out["runs"]:
@@ -123,10 +125,9 @@ def plot(out: dict, path: str) -> None:
     ax[1].set_xlabel("training wall-clock, min (2-core shared machine, evaluations excluded)")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=90)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 if __name__ == "__main__":
